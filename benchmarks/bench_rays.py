@@ -80,7 +80,9 @@ def bench_model(path: Path, repeat: int) -> dict:
     field = force_field(path, backend="embree")
     vertices = field.model.vertices
     skin = field.model.faces[field.grid.skin_faces]
-    n_rays = field.n_rays_cast
+    # Rates count point-direction pairs resolved: on the lattice the field casts fewer rays
+    # than that (points on one grid line share them), so it can beat one raw call on all pairs.
+    n_rays = field.n_pairs
     n = len(field.directions)
     origins = np.repeat(field.grid.centers.astype(np.float32), n, axis=0)
     directions = np.tile(field.directions.astype(np.float32), (field.n_points, 1))

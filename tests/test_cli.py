@@ -41,6 +41,22 @@ def test_field_summary_and_npz(sphere_file, tmp_path, capsys):
     assert sorted(os.listdir(tmp_path)) == ["field.npz", "sphere.obj"]
 
 
+@pytest.mark.parametrize("directions, count", [("lattice", 98), ("fibonacci", 60)])
+def test_field_direction_sets(sphere_file, capsys, directions, count):
+    status, out, err = run(["field", sphere_file, "--voxel-size", 1 / 24, "--rays",
+                            100 if directions == "lattice" else 60, "--directions", directions],
+                           capsys)
+    assert status == 0, err
+    line = next(x for x in out.splitlines() if x.startswith("rays:"))
+    words = line.split()  # rays: CAST cast for PAIRS point-direction pairs (...)
+    cast, pairs = int(words[1]), int(words[4])
+    assert f"({count} {directions} directions" in line
+    interior = int(next(x for x in out.splitlines() if x.startswith("interior:")).split()[1])
+    assert pairs == interior * count
+    # On the lattice the points along a grid line share their rays.
+    assert (cast < pairs / 2) if directions == "lattice" else (cast == pairs)
+
+
 def bad_inputs(tmp_path):
     cases = {}
     cases["missing"] = (str(tmp_path / "nope.obj"), "no such file")

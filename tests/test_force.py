@@ -8,7 +8,7 @@ import trimesh
 from scipy.stats import spearmanr
 
 import forcerig
-from forcerig.directions import sphere_directions
+from forcerig.directions import DIRECTION_SETS, sphere_directions
 from forcerig.errors import ForcerigError, InputError, OptionError
 from forcerig.force import ForceField, cast_force_rays, force_field
 from forcerig.model import load
@@ -53,16 +53,16 @@ def test_sphere_force_is_the_analytic_one_within_the_tessellation(sphere_field):
     inner = np.linalg.norm(p - center, axis=1) < 0.9 * r_in
     assert inner.sum() > 5000
     p = p[inner]
-    s = field.directions
+    s, w = field.directions, field.weights
     # The icosphere lies between its inscribed sphere and the sphere through its vertices, so
     # along every ray r_in-sphere exit <= mesh hit <= R-sphere exit: 1/t^2 is bracketed.
     t_out = exit_distance(p, s, center, radius)
     t_in = exit_distance(p, s, center, r_in)
-    expected = (t_out**-2) @ s
-    slack = (t_in**-2 - t_out**-2).sum(axis=1) + 1e-5 * (t_in**-2).sum(axis=1)  # + float32
+    expected = (w * t_out**-2) @ s
+    slack = (w * (t_in**-2 - t_out**-2)).sum(axis=1) + 1e-5 * (w * t_in**-2).sum(axis=1)
     error = np.linalg.norm(field.vectors[inner] - expected, axis=1)
     assert (error <= slack).all()
-    assert (slack < 1e-2 * (t_out**-2).sum(axis=1)).all()  # and the bracket is tight
+    assert (slack < 1e-2 * (w * t_out**-2).sum(axis=1)).all()  # and the bracket is tight
     np.testing.assert_allclose(field.magnitude, np.linalg.norm(field.vectors, axis=1))
     shortest = field.shortest[inner]
     assert (shortest >= t_in.min(axis=1) * (1 - 1e-5)).all()
@@ -127,23 +127,78 @@ def test_minimum_force_line_of_a_long_capsule_is_its_axis():
 
 # -- exact geometry: a box --------------------------------------------------------------------
 
+@pytest.mark.parametrize("directions", DIRECTION_SETS)
 @pytest.mark.parametrize("backend", available_backends())
-def test_box_force_is_exact(backend):
+def test_box_force_is_exact(backend, directions):
     # Planes are tessellated exactly, so every hit distance is known in closed form.
     box = trimesh.creation.box(extents=(1.0, 0.7, 0.5))
-    field = force_field(box, voxel_size=1 / 24, backend=backend, n_rays=60)
+    field = force_field(box, voxel_size=1 / 24, backend=backend, n_rays=60,
+                        directions=directions)
     model = field.model
     lo, hi = model.vertices.min(axis=0), model.vertices.max(axis=0)
-    p, s = field.grid.centers, field.directions
+    p, s, w = field.grid.centers, field.directions, field.weights
     with np.errstate(divide="ignore"):
         to_plane = np.where(s[None] > 0, (hi - p[:, None]) / s[None],
                             np.where(s[None] < 0, (lo - p[:, None]) / s[None], np.inf))
     t = to_plane.min(axis=2)
-    np.testing.assert_allclose(field.vectors, (t**-2) @ s, rtol=2e-5,
-                               atol=2e-5 * (t**-2).sum(axis=1).max())
+    np.testing.assert_allclose(field.vectors, (w * t**-2) @ s, rtol=2e-5,
+                               atol=2e-5 * (w * t**-2).sum(axis=1).max())
     np.testing.assert_allclose(field.shortest, t.min(axis=1), rtol=2e-6, atol=1e-6)
     assert field.backend == backend
-    assert field.n_rays_cast == field.n_points * 60
+    if directions == "fibonacci":
+        assert len(s) == 60 and field.n_rays_cast == field.n_pairs == field.n_points * 60
+    else:
+        # 60 is nearer 26 (the unit steps) than 98. In a box every grid line is one run of
+        # interior points, so each direction casts one ray per line: two per line and axis
+        # pair for the six axis directions, which alone would cost n_points each.
+        assert len(s) == 26 and field.n_pairs == field.n_points * 26
+        assert field.n_rays_cast < field.n_pairs / 4
+
+
+# -- lattice directions: one ray serves every point on it before its hit ----------------------
+
+DATA = __import__("pathlib").Path(__file__).parent / "data"
+
+
+def holed_ball():
+    mesh = ball(subdivisions=4)
+    keep = mesh.triangles_center[:, 2] < 0.6
+    return trimesh.Trimesh(mesh.vertices, mesh.faces[keep], process=False)
+
+
+@pytest.mark.parametrize("mesh", ["nut.ply", "ant.ply", "holed ball", "balls and rod"])
+@pytest.mark.parametrize("backend", available_backends())
+def test_lattice_sharing_gives_what_casting_every_ray_gives(mesh, backend):
+    from forcerig.force import _maybe_buried
+
+    source = {"holed ball": holed_ball,
+              "balls and rod": lambda: trimesh.util.concatenate(balls_and_rod())}.get(mesh)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ThinPartWarning)
+        field = force_field(source() if source else DATA / mesh, voxel_size=1 / 40,
+                            backend=backend)
+    model, grid = field.model, field.grid
+    kept = np.flatnonzero(grid.skin_faces)
+    scene = build_scene(model.vertices, model.faces[kept], backend=backend)
+    maybe = _maybe_buried(model, grid)
+    vectors, _, shortest, escaped = cast_force_rays(
+        scene, grid.centers, field.directions, field.weights,
+        maybe_buried=None if maybe is None else maybe[kept],
+        solid=(model.vertices, model.faces, model.part))
+    # A ray that grazes a hole's rim within float32 rounding may hit or miss it: one in tens
+    # of thousands of points (measured: 1 of 30052 on the holed ball) differs by that ray.
+    same = field.escaped == escaped
+    assert np.abs(field.escaped - escaped).max() <= 1 and same.mean() > 0.9995
+    # The shared distances are the cast ones up to float32 rounding of unit-cube lengths.
+    np.testing.assert_allclose(field.shortest[same], shortest[same], rtol=0, atol=1e-6)
+    # So are the terms, but for points a hair from the skin, where 1/t^2 magnifies that
+    # rounding: off them, to a few float32 steps of the sum of the terms' sizes.
+    off_skin = same & (shortest > grid.voxel_size / 10)
+    assert off_skin.mean() > 0.5
+    size = field.weights.sum() / shortest[off_skin] ** 2  # >= sum_i w_i / t_i^2
+    error = np.linalg.norm(field.vectors[off_skin] - vectors[off_skin], axis=1)
+    assert (error <= 1e-5 * size).all()
+    assert field.n_rays_cast < field.n_pairs
 
 
 # -- holes and overlaps -------------------------------------------------------------------------
@@ -152,7 +207,8 @@ def test_rays_leaving_through_a_hole_escape_and_add_nothing():
     mesh = ball(subdivisions=4)
     cap = mesh.triangles_center[:, 2] >= 0.6
     holed = trimesh.Trimesh(mesh.vertices, mesh.faces[~cap], process=False)
-    field = force_field(holed, voxel_size=1 / 32)
+    # Every ray cast (the lattice's shared rays give the same, as tested above).
+    field = force_field(holed, voxel_size=1 / 32, directions="fibonacci")
     model = field.model
     p, s = field.grid.centers, field.directions
     # In the closed sphere (same coordinates), the rays that escape the holed one are exactly
@@ -165,8 +221,8 @@ def test_rays_leaving_through_a_hole_escape_and_add_nothing():
     t = t.reshape(len(p), len(s))
     np.testing.assert_array_equal(field.escaped, through_cap.sum(axis=1))
     assert field.n_escaped == field.escaped.sum() > 1000
-    closed_vectors, _, _, _ = cast_force_rays(closed, p, s)
-    missing = np.where(through_cap, t**-2, 0.0) @ s
+    closed_vectors, _, _, _ = cast_force_rays(closed, p, s, field.weights)
+    missing = np.where(through_cap, field.weights * t**-2, 0.0) @ s
     np.testing.assert_allclose(field.vectors, closed_vectors - missing, rtol=1e-5,
                                atol=1e-6 * field.magnitude.max())
     hit = np.where(through_cap, np.inf, t)
@@ -255,7 +311,8 @@ def test_rays_leave_overlapping_parts_where_they_leave_the_solid_even_across_str
     np.testing.assert_allclose(model.length_to_input(field.shortest[sample]), t.min(axis=1),
                                rtol=0, atol=1e-5)
     # The force too: every ray ends where it leaves the solid, not on a buried face.
-    exact = (t**-2) @ s / model.scale**2  # lengths in the unit cube are input * scale
+    # Lengths in the unit cube are input * scale.
+    exact = (field.weights * t**-2) @ s / model.scale**2
     np.testing.assert_allclose(field.vectors[sample], exact, rtol=1e-4,
                                atol=1e-6 * field.magnitude.max())
     assert field.n_escaped == 0
@@ -333,12 +390,12 @@ def test_inputs_are_not_modified_and_results_are_frozen():
     assert tri.__hash__() == key
     np.testing.assert_array_equal(tri.faces, f0)
     assert isinstance(field, ForceField)
-    for name in ("vectors", "magnitude", "shortest", "escaped", "directions"):
+    for name in ("vectors", "magnitude", "shortest", "escaped", "directions", "weights"):
         assert not getattr(field, name).flags.writeable
     k = field.n_points
     assert field.vectors.shape == (k, 3) and field.magnitude.shape == (k,)
     assert field.shortest.shape == (k,) and field.escaped.shape == (k,)
-    assert field.directions.shape == (100, 3)
+    assert field.directions.shape == (98, 3) and field.weights.shape == (98,)
     grid = field.to_grid(field.magnitude)
     np.testing.assert_array_equal(grid[field.grid.interior], field.magnitude)
     assert np.isnan(grid[~field.grid.interior]).all()

@@ -127,11 +127,14 @@ def test_capsule_gives_a_chain_along_its_axis(capsule):
 
 
 def test_limbs_survive_where_the_literal_method_shrinks_them(capsule):
-    # What the literal method gets wrong (1): with no kept ends, a capsule, which has one force
-    # minimum, thins back to that minimum and its skeleton is one joint.
+    # What the literal method gets wrong (1): with no kept ends, a capsule thins back to its
+    # few force minima (at this coarse grid a flat middle and two shallow dips a half-length
+    # from it), and no joint reaches the caps.
     mesh, field, skeleton = capsule
     paper = skeletonize(field, SkeletonOptions(method="paper"))
-    assert paper.n_joints <= 2
+    h = voxel_in_input(field)
+    assert paper.n_joints <= 3
+    assert np.abs(paper.positions[:, 2]).max() < CAPSULE_HALF - 2 * h
     z, paper_z = skeleton.positions[:, 2], paper.positions[:, 2]
     assert z.max() - z.min() > 2 * CAPSULE_HALF
     assert z.max() - z.min() > paper_z.max() - paper_z.min() + 2 * CAPSULE_RADIUS
@@ -625,6 +628,38 @@ def test_a_stray_voxel_part_gets_no_joint_of_its_own():
     assert small.n_joints == every.n_joints - near_speck(every)
     assert_valid_tree(small)
     assert_inside(mesh, small.positions)
+
+
+def short_legged_body(leg_length=0.3, leg_radius=0.14):
+    """An ellipsoid belly (2 x 0.9 x 0.84, bottom at y = -0.45) on four cylinder legs whose
+    bottoms lie at y = -0.35 - leg_length."""
+    body = trimesh.creation.icosphere(subdivisions=4)
+    body.apply_scale((1.0, 0.45, 0.42))
+    parts = [body]
+    for x in (-0.55, 0.55):
+        for z in (-0.22, 0.22):
+            leg = trimesh.creation.cylinder(radius=leg_radius, height=leg_length + 0.3,
+                                            sections=24)
+            leg.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, (1, 0, 0)))
+            leg.apply_translation((x, -0.2 - leg_length / 2, z))
+            parts.append(leg)
+    return trimesh.util.concatenate(parts)
+
+
+@pytest.mark.parametrize("leg_length", [0.25, 0.3])
+def test_short_legs_under_a_long_belly_are_limbs(leg_length):
+    # The legs meet at a hub in the belly, whose extent (its half-length) they do not reach:
+    # the spread test alone keeps 3 of the 4 (measured); they stick out of the ball that fits
+    # the belly there, so limb_protrusion keeps all four, each ending in its own leg.
+    field = forcerig.force_field(short_legged_body(leg_length))
+    skeleton = skeletonize(field)
+    leaves = [j for j, kids in enumerate(skeleton.children) if not kids]
+    feet = skeleton.positions[[j for j in leaves if skeleton.positions[j, 1] < -0.3]]
+    assert len(feet) == 4
+    legs = {(np.sign(x), np.sign(z)) for x, _, z in feet}
+    assert len(legs) == 4
+    assert np.allclose(np.abs(feet[:, [0, 2]]), (0.55, 0.22), atol=0.14)
+    assert (feet[:, 1] < -0.35 - leg_length + 0.2).all()  # near the leg's bottom
 
 
 @needs_shared

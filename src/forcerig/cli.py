@@ -45,7 +45,7 @@ class TerminalProgress:
 def _add_pipeline_options(parser: argparse.ArgumentParser, *, skeleton: bool = True,
                           binding: bool = False) -> None:
     from .defaults import DEFAULT_VOXEL_SIZE
-    from .directions import DEFAULT_N_RAYS
+    from .directions import DEFAULT_DIRECTIONS, DEFAULT_N_RAYS, DIRECTION_SETS
     from .rays import BACKENDS, DEFAULT_OCTREE_LEVEL
 
     parser.add_argument("--voxel-size", type=float, default=DEFAULT_VOXEL_SIZE,
@@ -53,7 +53,12 @@ def _add_pipeline_options(parser: argparse.ArgumentParser, *, skeleton: bool = T
     parser.add_argument("--octree-level", type=int, default=DEFAULT_OCTREE_LEVEL,
                         help="the paper's Octree-Level, used by the octree backend (default: %(default)s)")
     parser.add_argument("--rays", type=int, default=DEFAULT_N_RAYS, dest="n_rays",
-                        help="rays per interior point (default: %(default)s)")
+                        help="about how many ray directions per interior point (default: "
+                             "%(default)s; 98 on the lattice)")
+    parser.add_argument("--directions", choices=DIRECTION_SETS, default=DEFAULT_DIRECTIONS,
+                        help="ray directions: lattice (steps of the voxel grid, so that points on "
+                             "one grid line share their rays: several times fewer rays) or "
+                             "fibonacci (exactly --rays, evenly spread) (default: %(default)s)")
     parser.add_argument("--backend", choices=BACKENDS, default="auto",
                         help="ray-casting backend; auto picks embree when installed (default: %(default)s)")
     if skeleton:
@@ -209,7 +214,7 @@ def _first_run_notice(args) -> None:
 
 def _pipeline_kwargs(args) -> dict:
     kwargs = {"voxel_size": args.voxel_size, "octree_level": args.octree_level,
-              "n_rays": args.n_rays, "backend": args.backend}
+              "n_rays": args.n_rays, "directions": args.directions, "backend": args.backend}
     if hasattr(args, "method"):
         kwargs["method"] = args.method
     if getattr(args, "binding", None) is not None:
@@ -261,7 +266,8 @@ def cmd_field(args) -> int:
     _first_run_notice(args)
     progress = TerminalProgress(not args.quiet)
     field = force_field(args.model, voxel_size=args.voxel_size, octree_level=args.octree_level,
-                        n_rays=args.n_rays, backend=args.backend, progress=progress)
+                        n_rays=args.n_rays, directions=args.directions, backend=args.backend,
+                        progress=progress)
     grid, model = field.grid, field.model
     if args.output:
         import io
@@ -283,7 +289,8 @@ def cmd_field(args) -> int:
          f"grid:      {grid.shape[0]} x {grid.shape[1]} x {grid.shape[2]} at voxel size "
          f"{grid.voxel_size:.5g}",
          f"interior:  {grid.n_interior} voxels",
-         f"rays:      {field.n_rays_cast} cast ({len(field.directions)} per point, {field.backend}), "
+         f"rays:      {field.n_rays_cast} cast for {field.n_pairs} point-direction pairs "
+         f"({len(field.directions)} {args.directions} directions, {field.backend}), "
          f"{field.n_escaped} escaped through holes",
          f"force:     |F| min {shown.min():.4g}, median {np.median(shown):.4g}, max {shown.max():.4g}",
          _timing_line(field.timings))
@@ -305,7 +312,8 @@ def cmd_skeleton(args) -> int:
     progress = TerminalProgress(not args.quiet)
     field = force_field(args.model, voxel_size=options.voxel_size,
                         octree_level=options.octree_level, n_rays=options.n_rays,
-                        backend=options.backend, progress=progress)
+                        directions=options.directions, backend=options.backend,
+                        progress=progress)
     clock = time.perf_counter()
     skeleton = skeletonize(field, options.skeleton)
     timings = dict(field.timings, skeleton=time.perf_counter() - clock)

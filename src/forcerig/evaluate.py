@@ -1291,7 +1291,8 @@ def _cell(value, fmt):
 def _effective_line(options) -> str:
     if not options:
         return ""
-    keys = ("method", "binding", "joints_per_vertex", "voxel_size", "n_rays", "backend")
+    keys = ("method", "binding", "joints_per_vertex", "voxel_size", "n_rays", "directions",
+            "backend")
     shown = ", ".join(f"`{k}={options[k]}`" for k in keys if k in options)
     return f" In effect: {shown}." if shown else ""
 

@@ -5,9 +5,10 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 
-from .directions import DEFAULT_N_RAYS, sphere_directions
+from .directions import DEFAULT_DIRECTIONS, DEFAULT_N_RAYS, ray_directions
 from .errors import InputError, OptionError
 from .model import Model, _frozen, load
 from .rays import DEFAULT_OCTREE_LEVEL, build_scene
@@ -18,6 +19,10 @@ from .winding import winding_numbers
 #: the caches, which measured 5-10% faster than 2**21-ray batches, while a batch still spans
 #: many of the Embree backend's thread chunks.
 RAYS_PER_BATCH = 1 << 19
+
+#: Point-direction pairs resolved together on the lattice (:func:`cast_lattice_force_rays`):
+#: a block of that many float64 distances (32 MB) is the most it holds at once.
+PAIRS_PER_BLOCK = 1 << 22
 
 
 @dataclass(frozen=True, eq=False)
@@ -34,8 +39,11 @@ class ForceField:
         The voxel grid; its ``voxels`` and ``centers`` give the k interior points, in order.
     directions : (n_rays, 3) float64
         The unit ray directions s_i.
+    weights : (n_rays,) float64
+        Each direction's weight w_i (its share of the sphere, mean 1; all 1 when the
+        directions are evenly spread).
     vectors : (k, 3) float64
-        F(p) = sum_i |r_i - p|^-2 s_i over the rays that hit the skin.
+        F(p) = sum_i w_i |r_i - p|^-2 s_i over the rays that hit the skin.
     magnitude : (k,) float64
         |F(p)|.
     shortest : (k,) float64
@@ -44,6 +52,9 @@ class ForceField:
         Rays from p that left through a hole and contributed nothing.
     backend : str
         The ray backend used.
+    rays_cast : int
+        Rays actually cast: on the lattice, fewer than the point-direction pairs, since the
+        points along one grid line share their hits.
     timings : dict of str to float
         Seconds spent per stage (``voxelize``, ``scene``, ``rays``).
     """
@@ -51,11 +62,13 @@ class ForceField:
     model: Model
     grid: Grid
     directions: np.ndarray
+    weights: np.ndarray
     vectors: np.ndarray
     magnitude: np.ndarray
     shortest: np.ndarray
     escaped: np.ndarray
     backend: str
+    rays_cast: int
     timings: dict = field(default_factory=dict)
 
     @property
@@ -63,8 +76,13 @@ class ForceField:
         return len(self.magnitude)
 
     @property
-    def n_rays_cast(self) -> int:
+    def n_pairs(self) -> int:
+        """Point-direction pairs: the terms of the force's sums."""
         return int(self.n_points * len(self.directions))
+
+    @property
+    def n_rays_cast(self) -> int:
+        return int(self.rays_cast)
 
     @property
     def n_escaped(self) -> int:
@@ -79,20 +97,24 @@ class ForceField:
 
 def force_field(mesh, *, voxel_size: float = DEFAULT_VOXEL_SIZE,
                 octree_level: int = DEFAULT_OCTREE_LEVEL, n_rays: int = DEFAULT_N_RAYS,
-                backend: str = "auto", progress=None) -> ForceField:
+                directions: str = DEFAULT_DIRECTIONS, backend: str = "auto",
+                progress=None) -> ForceField:
     """Compute the repulsive force field inside a mesh (paper §3.1-3.2).
 
     Steps:
 
     1. load and normalise the mesh into the unit cube (§3);
     2. voxelise it at ``voxel_size`` and find the interior voxel centres (§3.1);
-    3. spread ``n_rays`` directions evenly over the sphere (§3.1, ref. [1]);
+    3. spread about ``n_rays`` directions over the sphere (§3.1, ref. [1]), each weighted by
+       its share of the sphere;
     4. build the ray scene over every face but those certainly buried inside the solid (the
        octree of §3.2, or Embree), and mark the faces that may be buried (where parts
        overlap; none on a single closed part);
-    5. from every interior point shoot the rays and sum ``|r_i - p|^-2 s_i`` over the hits
+    5. from every interior point shoot the rays and sum ``w_i |r_i - p|^-2 s_i`` over the hits
        where they leave the solid, recording the shortest hit distance (§3.1): a ray whose
-       first hit is on a face that may be buried is followed on through the solid.
+       first hit is on a face that may be buried is followed on through the solid. Along
+       lattice directions a ray's hit also serves the interior points that lie on it before
+       the hit, which then cast no ray of their own.
 
     Parameters
     ----------
@@ -102,7 +124,12 @@ def force_field(mesh, *, voxel_size: float = DEFAULT_VOXEL_SIZE,
     octree_level : int
         The paper's *Octree-Level* (used by the ``octree`` backend).
     n_rays : int
-        Rays per interior point (the paper's "about 100").
+        About how many ray directions per interior point (the paper's "about 100").
+    directions : {"lattice", "fibonacci"}
+        The direction set (:func:`forcerig.directions.ray_directions`): ``lattice``, integer
+        steps of the voxel grid (98 for ``n_rays=100``; several times fewer rays cast, see
+        :func:`cast_lattice_force_rays`), or ``fibonacci``, exactly ``n_rays`` directions of
+        equal area, every point casting all of them.
     backend : {"auto", "embree", "octree"}
     progress : callable, optional
         Called as ``progress(stage, done, total)`` while the rays are cast.
@@ -141,7 +168,7 @@ def force_field(mesh, *, voxel_size: float = DEFAULT_VOXEL_SIZE,
             model.source,
         )
 
-    directions = sphere_directions(n_rays)
+    units, weights, steps = ray_directions(directions, n_rays)
     clock = time.perf_counter()
     # The scene holds every face but those certainly buried (Grid.skin_faces); rays whose
     # first hit is on a face that may be buried are followed on until they leave the solid.
@@ -152,25 +179,33 @@ def force_field(mesh, *, voxel_size: float = DEFAULT_VOXEL_SIZE,
     timings["scene"] = time.perf_counter() - clock
 
     clock = time.perf_counter()
-    vectors, magnitude, shortest, escaped = cast_force_rays(
-        scene, grid.centers, directions, progress=progress,
-        maybe_buried=None if maybe is None else maybe[kept],
-        solid=(model.vertices, model.faces, model.part))
+    buried = {"maybe_buried": None if maybe is None else maybe[kept],
+              "solid": (model.vertices, model.faces, model.part)}
+    if steps is None:
+        vectors, magnitude, shortest, escaped = cast_force_rays(
+            scene, grid.centers, units, weights, progress=progress, **buried)
+        rays_cast = len(grid.centers) * len(units)
+    else:
+        vectors, magnitude, shortest, escaped, rays_cast = cast_lattice_force_rays(
+            scene, grid, steps, weights, progress=progress, **buried)
     timings["rays"] = time.perf_counter() - clock
     return ForceField(
         model=model,
         grid=grid,
-        directions=_frozen(directions),
+        directions=_frozen(units),
+        weights=_frozen(weights),
         vectors=_frozen(vectors),
         magnitude=_frozen(magnitude),
         shortest=_frozen(shortest),
         escaped=_frozen(escaped),
         backend=scene.backend,
+        rays_cast=int(rays_cast),
         timings=timings,
     )
 
 
-def cast_force_rays(scene, points: np.ndarray, directions: np.ndarray, progress=None, *,
+def cast_force_rays(scene, points: np.ndarray, directions: np.ndarray,
+                    weights: np.ndarray | None = None, progress=None, *,
                     maybe_buried: np.ndarray | None = None, solid=None):
     """Shoot every direction from every point and accumulate the repulsive force (§3.1).
 
@@ -190,6 +225,8 @@ def cast_force_rays(scene, points: np.ndarray, directions: np.ndarray, progress=
     points : (k, 3) float
     directions : (n, 3) float
         Unit vectors s_i.
+    weights : (n,) float, optional
+        w_i (default: all 1).
     maybe_buried : (f,) bool, optional
         Per face of ``scene``: hits on it must be checked (see
         :func:`_maybe_buried`). Needs ``solid``.
@@ -210,6 +247,7 @@ def cast_force_rays(scene, points: np.ndarray, directions: np.ndarray, progress=
     .. [1] Liu et al. 2003, §3.1: F(p) = sum_i |r_i - p|^-2 s_i over the rays' skin hits.
     """
     k, n = len(points), len(directions)
+    weights = np.ones(n) if weights is None else np.asarray(weights, dtype=np.float64)
     vectors = np.zeros((k, 3))
     shortest = np.full(k, np.inf)
     escaped = np.zeros(k, dtype=np.int32)
@@ -228,6 +266,7 @@ def cast_force_rays(scene, points: np.ndarray, directions: np.ndarray, progress=
     per_batch = max(1, RAYS_PER_BATCH // n)
     dirs32 = np.ascontiguousarray(directions, dtype=np.float32)
     dirs64 = np.ascontiguousarray(directions, dtype=np.float64)
+    weighted = dirs64 * weights[:, None]
     points32 = np.ascontiguousarray(points, dtype=np.float32)
     # The directions of a whole batch, made once: every batch casts the same (m * n, 3) block.
     block = np.tile(dirs32, (min(per_batch, k), 1))
@@ -258,16 +297,223 @@ def cast_force_rays(scene, points: np.ndarray, directions: np.ndarray, progress=
             np.divide(1.0, inverse_square, out=inverse_square)
         if shortest[start:stop].min() == 0.0:
             inverse_square[t == 0.0] = 0.0
-        vectors[start:stop] = inverse_square @ dirs64
+        vectors[start:stop] = inverse_square @ weighted
         if check and (n_held >= BURIED_RAYS_PER_PASS or stop == k):
             ids = np.concatenate(held_ids)
             held_ids, n_held = [], 0
-            t_exit = _follow_buried(solid, points32, dirs64, ids)
-            _add_rays(vectors, shortest, escaped, ids // n, dirs64[ids % n], t_exit)
+            t_exit = _follow_buried(solid, points32, ids // n, dirs64[ids % n])
+            _add_rays(vectors, shortest, escaped, ids // n, weighted[ids % n], t_exit)
         if progress is not None:
             progress("rays", stop, k)
     magnitude = np.linalg.norm(vectors, axis=1)
     return vectors, magnitude, shortest, escaped
+
+
+def cast_lattice_force_rays(scene, grid: Grid, steps: np.ndarray, weights: np.ndarray,
+                            progress=None, *, maybe_buried: np.ndarray | None = None,
+                            solid=None):
+    """The force of §3.1 along lattice directions, each hit shared along its grid line.
+
+    The interior points lie on a grid and every direction is a primitive integer step ``d``
+    of it (:func:`forcerig.directions.lattice_steps`), so the points ``p, p + d, p + 2d, ...``
+    lie on one ray from ``p``. If that ray leaves the solid at distance ``t``, every point of
+    it at ``j |d| h < t`` leaves it at exactly ``t - j |d| h``: nothing lies between. One ray is
+    cast from the first interior point of each run of interior points along each direction's
+    grid lines; the points its hit covers take their distances from it, and the first point
+    of the run beyond the hit (the line left the solid and came back between two points)
+    casts the next ray, round after round. Every point gets the first hit along every
+    direction, as if it had cast all its rays (up to float32 rounding of the distances);
+    at the default 98 directions a 64-cell grid casts 4-8 times fewer rays.
+
+    Parameters
+    ----------
+    scene : ray scene from :func:`forcerig.rays.build_scene`
+    grid : Grid
+        The interior points are ``grid.centers``.
+    steps : (n, 3) int
+        Primitive integer steps: the directions are ``s_i = steps_i / |steps_i|``.
+    weights : (n,) float
+        w_i.
+    progress, maybe_buried, solid
+        As for :func:`cast_force_rays`.
+
+    Returns
+    -------
+    vectors : (k, 3) float64
+    magnitude : (k,) float64
+    shortest : (k,) float64
+    escaped : (k,) int32
+    rays_cast : int
+        Rays cast (rays followed through buried faces count once).
+
+    References
+    ----------
+    .. [1] Liu et al. 2003, §3.1: F(p) = sum_i |r_i - p|^-2 s_i over the rays' skin hits.
+    """
+    steps = np.ascontiguousarray(steps, dtype=np.int64)
+    lengths = np.linalg.norm(steps, axis=1)
+    units = steps / lengths[:, None]
+    weighted = units * np.asarray(weights, dtype=np.float64)[:, None]
+    lengths = lengths * grid.voxel_size
+    voxels = np.ascontiguousarray(grid.voxels, dtype=np.int64)
+    k, n = len(voxels), len(steps)
+    index = np.full(grid.shape, -1, dtype=np.int64)
+    index[tuple(voxels.T)] = np.arange(k)
+    points32 = np.ascontiguousarray(grid.centers, dtype=np.float32)
+    units32 = units.astype(np.float32)
+    cast = _ExitCaster(scene, points32, maybe_buried, solid)
+    vectors = np.zeros((k, 3))
+    shortest = np.full(k, np.inf)
+    escaped = np.zeros(k, dtype=np.int32)
+    per_block = max(1, min(n, PAIRS_PER_BLOCK // max(k, 1)))
+    for first in range(0, n, per_block):
+        block = slice(first, min(n, first + per_block))
+        t = np.empty((block.stop - block.start, k))
+        point, direction = _run_starts(index, voxels, steps[block])
+        while len(point):
+            hit = cast(point, units[block][direction], units32[block][direction])
+            point, direction = _share_along_lines(index, voxels, steps[block],
+                                                  lengths[block], point, direction, hit, t)
+        _accumulate(t, weighted[block], vectors, shortest, escaped)
+        if progress is not None:
+            progress("rays", k * block.stop // n, k)
+    magnitude = np.linalg.norm(vectors, axis=1)
+    return vectors, magnitude, shortest, escaped, cast.rays_cast
+
+
+class _ExitCaster:
+    """Casts rays from interior points to where they leave the solid (paper §3.1).
+
+    A ray whose first hit is on a face that may be buried is walked on through the solid
+    (:func:`_follow_buried`); with no such face it is the plain first hit.
+    """
+
+    def __init__(self, scene, points32, maybe_buried, solid):
+        self.scene, self.points32 = scene, points32
+        self.rays_cast = 0
+        self.maybe = None
+        if maybe_buried is not None and bool(np.any(maybe_buried)):
+            if solid is None:
+                raise ValueError("maybe_buried needs solid=(vertices, faces)")
+            # One extra slot, False, for the misses' face index -1.
+            self.maybe = np.append(np.asarray(maybe_buried, dtype=np.bool_), False)
+            if not isinstance(solid, _Solid):
+                vertices, faces = solid[0], solid[1]
+                part = solid[2] if len(solid) > 2 else np.zeros(len(faces), dtype=np.int64)
+                solid = _Solid(vertices, faces, part, scene.backend)
+        self.solid = solid
+
+    def __call__(self, point, direction, direction32):
+        """Exit distance ``(r,) float64`` (``inf``: escaped) of each ray ``(point, direction)``."""
+        r = len(point)
+        self.rays_cast += r
+        t = np.empty(r)
+        held = []
+        for start in range(0, r, RAYS_PER_BATCH):
+            stop = min(r, start + RAYS_PER_BATCH)
+            origins = self.points32[point[start:stop]]
+            if self.maybe is None:
+                t[start:stop] = self.scene.distances(origins, direction32[start:stop])
+            else:
+                t[start:stop], face = self.scene.first_hit(origins, direction32[start:stop])
+                held.append(start + np.flatnonzero(self.maybe[face]))
+        if held:
+            ids = np.concatenate(held)
+            if len(ids):
+                t[ids] = _follow_buried(self.solid, self.points32, point[ids], direction[ids])
+        return t
+
+
+@numba.njit(cache=True)
+def _accumulate(t, weighted, vectors, shortest, escaped):
+    """Add the terms ``w_j |r_j - p|^-2 s_j`` of distances ``t (n, k)`` to the sums, in place.
+
+    A miss (``inf``) adds nothing but an escape; a zero distance has no direction to push
+    along and adds nothing.
+    """
+    n, k = t.shape
+    for j in range(n):
+        wx, wy, wz = weighted[j, 0], weighted[j, 1], weighted[j, 2]
+        for p in range(k):
+            h = t[j, p]
+            if h < shortest[p]:
+                shortest[p] = h
+            if h == np.inf:
+                escaped[p] += 1
+            elif h > 0.0:
+                f = 1.0 / (h * h)
+                vectors[p, 0] += f * wx
+                vectors[p, 1] += f * wy
+                vectors[p, 2] += f * wz
+
+
+@numba.njit(cache=True)
+def _run_starts(index, voxels, steps):
+    """The interior points whose predecessor ``p - d`` along a step is not interior.
+
+    Returns ``(point, direction)`` int64 arrays, direction by direction (so that the rays of
+    one direction are cast together, as Embree likes), points in grid order within each.
+    """
+    nx, ny, nz = index.shape
+    k, n = len(voxels), len(steps)
+    count = 0
+    starts = np.zeros((n, k), dtype=np.bool_)
+    for j in range(n):
+        for p in range(k):
+            x = voxels[p, 0] - steps[j, 0]
+            y = voxels[p, 1] - steps[j, 1]
+            z = voxels[p, 2] - steps[j, 2]
+            if not (0 <= x < nx and 0 <= y < ny and 0 <= z < nz) or index[x, y, z] < 0:
+                starts[j, p] = True
+                count += 1
+    point = np.empty(count, dtype=np.int64)
+    direction = np.empty(count, dtype=np.int64)
+    at = 0
+    for j in range(n):
+        for p in range(k):
+            if starts[j, p]:
+                point[at] = p
+                direction[at] = j
+                at += 1
+    return point, direction
+
+
+@numba.njit(cache=True)
+def _share_along_lines(index, voxels, steps, lengths, point, direction, hit, t):
+    """Give each cast ray's hit to the interior points on it before the hit (paper §3.1).
+
+    ``t[j, p]`` is set for the ray's own point and the points ``p + m d_j`` at
+    ``m * lengths[j] < hit``; the first interior point at or past the hit is returned to
+    cast next, as ``(point, direction)`` arrays.
+    """
+    nx, ny, nz = index.shape
+    next_point = np.empty(len(point), dtype=np.int64)
+    next_direction = np.empty(len(point), dtype=np.int64)
+    count = 0
+    for r in range(len(point)):
+        p, j, h = point[r], direction[r], hit[r]
+        t[j, p] = h
+        x, y, z = voxels[p, 0], voxels[p, 1], voxels[p, 2]
+        m = 0
+        while True:
+            m += 1
+            x += steps[j, 0]
+            y += steps[j, 1]
+            z += steps[j, 2]
+            if not (0 <= x < nx and 0 <= y < ny and 0 <= z < nz):
+                break
+            q = index[x, y, z]
+            if q < 0:
+                break
+            along = m * lengths[j]
+            if along < h:
+                t[j, q] = h - along
+            else:
+                next_point[count] = q
+                next_direction[count] = j
+                count += 1
+                break
+    return next_point[:count], next_direction[:count]
 
 
 #: How far past a crossing a held ray's winding number is evaluated and the ray cast again
@@ -350,7 +596,7 @@ def _consistently_closed(faces, part, n_vertices):
     return closed
 
 
-def _follow_buried(solid, points, directions, ids):
+def _follow_buried(solid, points, point, direction):
     """Distance along each held ray to where it leaves the solid (paper §3.1).
 
     Each ray is walked from its point over every face of the model, crossing by crossing:
@@ -373,25 +619,23 @@ def _follow_buried(solid, points, directions, ids):
     ----------
     solid : _Solid
     points : (k, 3) float32
-    directions : (n, 3) float64
-    ids : (h,) int64
-        The held rays, ``point * n + direction``.
+    point : (h,) int64
+        The point each held ray starts from.
+    direction : (h, 3) float64
+        Its unit direction.
 
     Returns
     -------
     (h,) float64
         Distance to where the ray leaves the solid; ``inf`` if it escapes.
     """
-    n = len(directions)
-    point = ids // n
-    direction = directions[ids % n]
     starts, index = np.unique(point, return_inverse=True)
     origin = points[starts].astype(np.float64)
     count = solid.closed_winding(origin)[index]
     origin = origin[index]
-    t = np.full(len(ids), np.inf)
-    along = np.zeros(len(ids))  # where each ray's next cast starts
-    live = np.arange(len(ids))
+    t = np.full(len(point), np.inf)
+    along = np.zeros(len(point))  # where each ray's next cast starts
+    live = np.arange(len(point))
     miscounted = []
     for _ in range(BURIED_MAX_ROUNDS):
         if not len(live):
@@ -473,7 +717,8 @@ def _walk_exactly(solid, origin, direction):
 
 
 def _add_rays(vectors, shortest, escaped, point, direction, t):
-    """Add the terms of rays ``(point, direction, t)`` to the per-point sums of §3.1, in place."""
+    """Add the terms of rays ``(point, direction, t)`` to the per-point sums of §3.1, in place
+    (``direction`` already multiplied by the ray's weight)."""
     k = len(vectors)
     hit = t < np.inf
     escaped += np.bincount(point[~hit], minlength=k).astype(np.int32)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
-from .directions import DEFAULT_N_RAYS
+from .directions import DEFAULT_DIRECTIONS, DEFAULT_N_RAYS
 from .force import ForceField
 from .model import Model
 from .rays import DEFAULT_OCTREE_LEVEL
@@ -30,7 +30,11 @@ class RigOptions:
     octree_level : int
         The paper's *Octree-Level* (§3.2), used by the ``octree`` ray backend.
     n_rays : int
-        Rays per interior point (§3.1).
+        About how many ray directions per interior point (§3.1).
+    directions : str
+        The direction set: ``lattice`` (integer steps of the voxel grid, whose rays the points
+        along one grid line share) or ``fibonacci`` (exactly ``n_rays``, every point casting
+        all); see :func:`forcerig.directions.ray_directions`.
     backend : str
         Ray backend: ``auto``, ``embree`` or ``octree``.
     method : str
@@ -48,6 +52,7 @@ class RigOptions:
     voxel_size: float = DEFAULT_VOXEL_SIZE
     octree_level: int = DEFAULT_OCTREE_LEVEL
     n_rays: int = DEFAULT_N_RAYS
+    directions: str = DEFAULT_DIRECTIONS
     backend: str = "auto"
     method: str = "forcerig"
     binding: str = DEFAULT_BINDING
@@ -123,7 +128,7 @@ def rig(mesh, *, options: RigOptions | None = None, progress=None, **overrides) 
 
     1. load the mesh and normalise it into the unit cube (§3);
     2. voxelise it at *Voxel-Size* and find the interior voxel centres (§3.1);
-    3. spread about 100 ray directions evenly over the sphere (§3.1);
+    3. spread about 100 ray directions over the sphere, weighted by their share of it (§3.1);
     4. build the ray scene (the octree of §3.2 at *Octree-Level*, or Embree);
     5. cast the rays and sum the repulsive force at every interior point (§3.1);
     6. take the 26-neighbour force minima as joint candidates (§3.3);
@@ -162,7 +167,8 @@ def rig(mesh, *, options: RigOptions | None = None, progress=None, **overrides) 
     report = progress or (lambda stage, done, total: None)
 
     field = force_field(mesh, voxel_size=options.voxel_size, octree_level=options.octree_level,
-                        n_rays=options.n_rays, backend=options.backend, progress=progress)
+                        n_rays=options.n_rays, directions=options.directions,
+                        backend=options.backend, progress=progress)
     timings = dict(field.timings)
     report("skeleton", 0, 1)
     clock = time.perf_counter()

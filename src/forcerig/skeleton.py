@@ -203,6 +203,15 @@ class SkeletonOptions:
     min_limb_length : float, default 0.06
         (forcerig) Unit; leaf chains shorter than this are removed too (shortest first), which
         prunes the twigs a thin sheet (a wing, an ear, a cape) thins into.
+    limb_protrusion : float, default 1.6
+        (forcerig) A leaf chain (its leaf not in a sheet) hanging from a thick branch joint
+        (surface distance at least two voxels) is a limb, whatever ``spur_ratio`` says, when
+        the leaf's distance from the joint plus its own surface distance exceeds this many
+        times the joint's surface distance: it sticks out of the ball that fits the body
+        there. Short legs under a wide, long belly meet at a hub whose extent
+        (:func:`spread_radius`) is the belly's length, which they do not reach; a thinning
+        spur on a blob barely leaves that ball. On the shared data it keeps spot's four legs
+        and the trex's arms; 0 disables.
     junction_ratio : float, default 1.5
         (forcerig) A chain between two branch joints shorter than this times their larger
         surface distance is contracted, so limbs that meet in a clump of branch points meet in
@@ -283,6 +292,7 @@ class SkeletonOptions:
     sheet_aware_spurs: bool = True
     sheet_ratio: float = 6.0
     min_limb_length: float = 0.06
+    limb_protrusion: float = 1.6
     junction_ratio: float = 1.5
     remove_extra_loops: bool = True
     bend_tolerance: float = 0.15
@@ -313,6 +323,7 @@ class SkeletonOptions:
             raise OptionError(f"end_isolation must be an integer in [0, 124], got "
                               f"{self.end_isolation!r}")
         for name in ("group_factor", "min_group_radius", "spur_ratio", "min_limb_length",
+                     "limb_protrusion",
                      "junction_ratio", "tip_ratio", "sheet_ratio", "limb_root",
                      "bend_tolerance", "max_bone_length", "min_joint_spacing",
                      "constriction", "symmetry", "bone_length"):
@@ -336,7 +347,7 @@ class SkeletonOptions:
             self, keep_holes=False, keep_ends=False, end_isolation=124,
             thinning_keeps_minima=True, end_candidates=False, merge_branch_clusters=False,
             grouping="transitive", min_group_radius=0.0, simplify_chains=False, spur_ratio=0.0,
-            sheet_aware_spurs=False, sheet_ratio=0.0, min_limb_length=0.0,
+            sheet_aware_spurs=False, sheet_ratio=0.0, min_limb_length=0.0, limb_protrusion=0.0,
             remove_extra_loops=False, junction_ratio=0.0, tip_ratio=0.0, bend_tolerance=0.0,
             max_bone_length=0.0, limb_root=0.0, constriction=0.0, symmetry=0.0,
             bone_length=0.0, min_part_extent=1)
@@ -1015,7 +1026,8 @@ def merge_junctions(graph: ThinnedGraph, chains: list, *, ratio: float = 1.5,
 
 def remove_spurs(graph: ThinnedGraph, chains: list, *, ratio: float = 1.0,
                  min_length: float = 0.0, spread: np.ndarray | None = None,
-                 sheet_ratio: float = 0.0, join: bool = True) -> list:
+                 sheet_ratio: float = 0.0, protrusion: float = 0.0,
+                 join: bool = True) -> list:
     """Remove leaf chains too short to be limbs (spurs of thinning, twigs of thinned sheets).
 
     A leaf chain from a branch joint b to a leaf l is a spur when
@@ -1024,7 +1036,11 @@ def remove_spurs(graph: ThinnedGraph, chains: list, *, ratio: float = 1.0,
     ``length < min_length``. When the leaf lies inside a sheet, ``spread[l] > sheet_ratio *
     max(shortest[l], voxel)``, the first test uses twice ``ratio``: a curve of a thinned sheet
     stops in the middle of the sheet, where the end rule of thinning let it go, not at a limb's
-    tip, and must reach twice as far to count as a limb. Removal repeats, shortest spur first,
+    tip, and must reach twice as far to count as a limb. A leaf out of sheets whose branch
+    joint is thick (surface distance ``r_b`` of two voxels or more) is a limb, whatever the
+    first test says, when ``|l - b| + shortest[l] > protrusion * r_b``: it sticks out of the
+    ball that fits the body at ``b`` (where short legs meet under a long belly, the body's
+    extent at their hub is the belly's length). Removal repeats, shortest spur first,
     and a branch joint left with two chains joins them into one, so a thin sheet's tree of
     short twigs is pruned down to its few long branches (a wing's tips), as an iterated length
     pruning does.
@@ -1042,6 +1058,8 @@ def remove_spurs(graph: ThinnedGraph, chains: list, *, ratio: float = 1.0,
         distance ``graph.shortest`` when not given.
     sheet_ratio : float
         0 (or no ``spread``) turns the sheet test off.
+    protrusion : float
+        0 turns the protrusion test off.
     join : bool
         Join the two chains at a joint left with two (as ``simplify_chains`` does).
 
@@ -1075,7 +1093,12 @@ def remove_spurs(graph: ThinnedGraph, chains: list, *, ratio: float = 1.0,
                                 > sheet_ratio * max(graph.shortest[leaf], voxel))
                     # A twig ending inside a sheet must reach twice as far to count as a limb.
                     threshold = (2.0 if in_sheet else 1.0) * ratio * extent[branch]
-                    if reach < threshold or length < min_length:
+                    radius = graph.shortest[branch]
+                    protrudes = (protrusion > 0 and not in_sheet and radius >= 2 * voxel
+                                 and np.linalg.norm(graph.positions[leaf]
+                                                    - graph.positions[branch])
+                                 + graph.shortest[leaf] > protrusion * radius)
+                    if (reach < threshold and not protrudes) or length < min_length:
                         spurs.append((length, k))
         if not spurs:
             return chains
@@ -1694,7 +1717,8 @@ def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton
             else None
         chains = remove_spurs(graph, chains, ratio=opts.spur_ratio,
                               min_length=opts.min_limb_length, spread=spread,
-                              sheet_ratio=opts.sheet_ratio, join=opts.simplify_chains)
+                              sheet_ratio=opts.sheet_ratio, protrusion=opts.limb_protrusion,
+                              join=opts.simplify_chains)
         chains = merge_junctions(graph, chains, ratio=opts.junction_ratio,
                                  join=opts.simplify_chains)
         joint_graph = place_chain_joints(graph, chains, grid, bend_tolerance=opts.bend_tolerance,
