@@ -630,36 +630,35 @@ def test_a_stray_voxel_part_gets_no_joint_of_its_own():
     assert_inside(mesh, small.positions)
 
 
-def short_legged_body(leg_length=0.3, leg_radius=0.14):
-    """An ellipsoid belly (2 x 0.9 x 0.84, bottom at y = -0.45) on four cylinder legs whose
-    bottoms lie at y = -0.35 - leg_length."""
-    body = trimesh.creation.icosphere(subdivisions=4)
-    body.apply_scale((1.0, 0.45, 0.42))
-    parts = [body]
-    for x in (-0.55, 0.55):
-        for z in (-0.22, 0.22):
-            leg = trimesh.creation.cylinder(radius=leg_radius, height=leg_length + 0.3,
-                                            sections=24)
-            leg.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, (1, 0, 0)))
-            leg.apply_translation((x, -0.2 - leg_length / 2, z))
-            parts.append(leg)
-    return trimesh.util.concatenate(parts)
+def tee(stub, stub_radius=0.08, radius=0.15, half_length=0.6):
+    """A capsule along x (radius 0.15) with a cylinder stub along +y from its middle, its end
+    ``stub`` beyond the capsule's surface."""
+    body = trimesh.creation.capsule(height=2 * half_length, radius=radius, count=[32, 32])
+    body.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, (0, 1, 0)))
+    arm = trimesh.creation.cylinder(radius=stub_radius, height=radius + stub, sections=24)
+    arm.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, (1, 0, 0)))
+    arm.apply_translation((0, (radius + stub) / 2, 0))
+    return trimesh.util.concatenate([body, arm])
 
 
-@pytest.mark.parametrize("leg_length", [0.25, 0.3])
-def test_short_legs_under_a_long_belly_are_limbs(leg_length):
-    # The legs meet at a hub in the belly, whose extent (its half-length) they do not reach:
-    # the spread test alone keeps 3 of the 4 (measured); they stick out of the ball that fits
-    # the belly there, so limb_protrusion keeps all four, each ending in its own leg.
-    field = forcerig.force_field(short_legged_body(leg_length))
-    skeleton = skeletonize(field)
+@pytest.mark.parametrize("stub", [0.15, 0.2, 0.25])
+def test_a_short_arm_off_a_long_body_is_a_limb(stub):
+    # The arm hangs from a joint in the body whose spread (along the body) it does not reach
+    # (at 0.2 the spread test alone cuts it: measured), but it reaches past the body's far
+    # side: limb_protrusion keeps it, at every length here.
+    skeleton = skeletonize(forcerig.force_field(tee(stub)))
     leaves = [j for j, kids in enumerate(skeleton.children) if not kids]
-    feet = skeleton.positions[[j for j in leaves if skeleton.positions[j, 1] < -0.3]]
-    assert len(feet) == 4
-    legs = {(np.sign(x), np.sign(z)) for x, _, z in feet}
-    assert len(legs) == 4
-    assert np.allclose(np.abs(feet[:, [0, 2]]), (0.55, 0.22), atol=0.14)
-    assert (feet[:, 1] < -0.35 - leg_length + 0.2).all()  # near the leg's bottom
+    in_arm = [j for j in leaves if skeleton.positions[j, 1] > 0.15]
+    assert len(in_arm) == 1
+    x, y, z = skeleton.positions[in_arm[0]]
+    assert abs(x) < 0.08 and abs(z) < 0.08 and y > 0.15 + stub / 2
+
+
+def test_a_bump_is_not_a_limb():
+    # A stub shorter than the body's radius stays a bump: no joint in it.
+    skeleton = skeletonize(forcerig.force_field(tee(0.08)))
+    leaves = [j for j, kids in enumerate(skeleton.children) if not kids]
+    assert not [j for j in leaves if skeleton.positions[j, 1] > 0.15]
 
 
 @needs_shared

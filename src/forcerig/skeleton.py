@@ -203,15 +203,16 @@ class SkeletonOptions:
     min_limb_length : float, default 0.06
         (forcerig) Unit; leaf chains shorter than this are removed too (shortest first), which
         prunes the twigs a thin sheet (a wing, an ear, a cape) thins into.
-    limb_protrusion : float, default 1.6
+    limb_protrusion : float, default 1.4
         (forcerig) A leaf chain (its leaf not in a sheet) hanging from a thick branch joint
         (surface distance at least two voxels) is a limb, whatever ``spur_ratio`` says, when
         the leaf's distance from the joint plus its own surface distance exceeds this many
-        times the joint's surface distance: it sticks out of the ball that fits the body
-        there. Short legs under a wide, long belly meet at a hub whose extent
-        (:func:`spread_radius`) is the belly's length, which they do not reach; a thinning
-        spur on a blob barely leaves that ball. On the shared data it keeps spot's four legs
-        and the trex's arms; 0 disables.
+        times the body's extent from the joint the opposite way (:func:`remove_spurs`).
+        Short legs under a long belly meet at a hub whose :func:`spread_radius` is the
+        belly's length, which they do not reach, though they reach well past the belly's
+        far side; a thinning spur on a blob or a box reaches about as far as the body does
+        the other way (measured: at most 1.25 times on nut's corners, 1.53 on spot's hind
+        legs). On the shared data it keeps spot's four legs and the trex's arms; 0 disables.
     junction_ratio : float, default 1.5
         (forcerig) A chain between two branch joints shorter than this times their larger
         surface distance is contracted, so limbs that meet in a clump of branch points meet in
@@ -292,7 +293,7 @@ class SkeletonOptions:
     sheet_aware_spurs: bool = True
     sheet_ratio: float = 6.0
     min_limb_length: float = 0.06
-    limb_protrusion: float = 1.6
+    limb_protrusion: float = 1.4
     junction_ratio: float = 1.5
     remove_extra_loops: bool = True
     bend_tolerance: float = 0.15
@@ -1027,7 +1028,7 @@ def merge_junctions(graph: ThinnedGraph, chains: list, *, ratio: float = 1.5,
 def remove_spurs(graph: ThinnedGraph, chains: list, *, ratio: float = 1.0,
                  min_length: float = 0.0, spread: np.ndarray | None = None,
                  sheet_ratio: float = 0.0, protrusion: float = 0.0,
-                 join: bool = True) -> list:
+                 interior: np.ndarray | None = None, join: bool = True) -> list:
     """Remove leaf chains too short to be limbs (spurs of thinning, twigs of thinned sheets).
 
     A leaf chain from a branch joint b to a leaf l is a spur when
@@ -1037,10 +1038,13 @@ def remove_spurs(graph: ThinnedGraph, chains: list, *, ratio: float = 1.0,
     max(shortest[l], voxel)``, the first test uses twice ``ratio``: a curve of a thinned sheet
     stops in the middle of the sheet, where the end rule of thinning let it go, not at a limb's
     tip, and must reach twice as far to count as a limb. A leaf out of sheets whose branch
-    joint is thick (surface distance ``r_b`` of two voxels or more) is a limb, whatever the
-    first test says, when ``|l - b| + shortest[l] > protrusion * r_b``: it sticks out of the
-    ball that fits the body at ``b`` (where short legs meet under a long belly, the body's
-    extent at their hub is the belly's length). Removal repeats, shortest spur first,
+    joint is thick (surface distance of two voxels or more) is a limb, whatever the first
+    test says, when ``|l - b| + shortest[l] > protrusion * e``, with ``e`` how far the
+    interior goes from ``b`` straight away from ``l``: a limb sticks out farther than the body
+    reaches the other way, while a bump or a box's corner, on a body about as thick either
+    side of its medial point, does not (where short legs meet under a long belly, the
+    body's extent at their hub is the belly's length, which they do not reach, while they
+    reach well past its far side). Removal repeats, shortest spur first,
     and a branch joint left with two chains joins them into one, so a thin sheet's tree of
     short twigs is pruned down to its few long branches (a wing's tips), as an iterated length
     pruning does.
@@ -1059,7 +1063,9 @@ def remove_spurs(graph: ThinnedGraph, chains: list, *, ratio: float = 1.0,
     sheet_ratio : float
         0 (or no ``spread``) turns the sheet test off.
     protrusion : float
-        0 turns the protrusion test off.
+        0 (or no ``interior``) turns the protrusion test off.
+    interior : (nx, ny, nz) bool, optional
+        The grid's interior, which the protrusion test walks.
     join : bool
         Join the two chains at a joint left with two (as ``simplify_chains`` does).
 
@@ -1093,17 +1099,31 @@ def remove_spurs(graph: ThinnedGraph, chains: list, *, ratio: float = 1.0,
                                 > sheet_ratio * max(graph.shortest[leaf], voxel))
                     # A twig ending inside a sheet must reach twice as far to count as a limb.
                     threshold = (2.0 if in_sheet else 1.0) * ratio * extent[branch]
-                    radius = graph.shortest[branch]
-                    protrudes = (protrusion > 0 and not in_sheet and radius >= 2 * voxel
-                                 and np.linalg.norm(graph.positions[leaf]
-                                                    - graph.positions[branch])
-                                 + graph.shortest[leaf] > protrusion * radius)
-                    if (reach < threshold and not protrudes) or length < min_length:
+                    if (reach < threshold and not (
+                            protrusion > 0 and interior is not None and not in_sheet
+                            and _protrudes(graph, interior, leaf, branch, protrusion))) \
+                            or length < min_length:
                         spurs.append((length, k))
         if not spurs:
             return chains
         _, k = min(spurs)
         chains = _join_links([c for i, c in enumerate(chains) if i != k], join)
+
+
+def _protrudes(graph: ThinnedGraph, interior: np.ndarray, leaf: int, branch: int,
+               factor: float) -> bool:
+    """The leaf reaches more than ``factor`` times as far from a thick branch joint as the
+    interior goes from it the opposite way (:func:`remove_spurs`)."""
+    voxel = graph.voxel_size
+    if graph.shortest[branch] < 2 * voxel:
+        return False
+    away = graph.positions[leaf] - graph.positions[branch]
+    distance = float(np.linalg.norm(away))
+    if distance == 0.0:
+        return False
+    back = _exit_steps(interior, graph.voxels[[branch]].astype(np.int64),
+                       (-away / distance)[None])[0, 0] * voxel
+    return distance + graph.shortest[leaf] > factor * back
 
 
 def euler_loops(points: np.ndarray) -> int:
@@ -1718,6 +1738,7 @@ def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton
         chains = remove_spurs(graph, chains, ratio=opts.spur_ratio,
                               min_length=opts.min_limb_length, spread=spread,
                               sheet_ratio=opts.sheet_ratio, protrusion=opts.limb_protrusion,
+                              interior=np.ascontiguousarray(grid.interior),
                               join=opts.simplify_chains)
         chains = merge_junctions(graph, chains, ratio=opts.junction_ratio,
                                  join=opts.simplify_chains)
