@@ -311,6 +311,47 @@ def test_narrowing_gets_a_joint():
     assert np.abs(without.positions[:, 2]).min() > 0.3
 
 
+def letter_h(half=0.5, radius=0.1):
+    """An H: a bar along x from -half to half between two uprights along y at x = +-half."""
+    bar = trimesh.creation.capsule(height=2 * half, radius=radius, count=[16, 16])
+    bar.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [0, 1, 0]))
+    parts = [bar]
+    for x in (-half, half):
+        upright = trimesh.creation.capsule(height=2 * half, radius=radius, count=[16, 16])
+        upright.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [1, 0, 0]))
+        upright.apply_translation([x, 0, 0])
+        parts.append(upright)
+    return trimesh.util.concatenate(parts)
+
+
+def test_limb_roots_on_limbs_only_unless_link_roots():
+    # An H: four limbs leave two branch joints, which the bar links. Each limb gets its root
+    # joint a branch radius out; the bar gets none unless link_roots, then one at each end.
+    mesh = letter_h()
+    field = forcerig.force_field(mesh, voxel_size=VOXEL)
+    plain = dict(bend_tolerance=0.0, constriction=0.0, max_bone_length=0.0, bone_length=0.0,
+                 tip_ratio=0.0, symmetry=0.0)
+    h = voxel_in_input(field)
+
+    def on_bar(skeleton):
+        p = skeleton.positions
+        return np.flatnonzero((np.abs(p[:, 1]) < 0.05) & (np.abs(p[:, 0]) < 0.5 - 0.05))
+
+    limbs_only = skeletonize(field, SkeletonOptions(**plain))
+    assert (degree(limbs_only) >= 3).sum() == 2 and (degree(limbs_only) == 1).sum() == 4
+    assert len(on_bar(limbs_only)) == 0
+    assert limbs_only.n_joints == 2 + 4 + 4
+    both = skeletonize(field, SkeletonOptions(link_roots=True, **plain))
+    bar = on_bar(both)
+    assert len(bar) == 2 and both.n_joints == limbs_only.n_joints + 2
+    # One at each end, a branch radius (0.1) in from the branch joint at that end.
+    branches = np.flatnonzero(degree(both) >= 3)
+    for x in both.positions[bar, 0]:
+        nearest = branches[np.argmin(np.abs(both.positions[branches, 0] - x))]
+        assert abs(abs(both.positions[nearest, 0] - x) - 0.1) <= h
+    assert np.sign(both.positions[bar, 0]).sum() == 0
+
+
 def test_tiny_spur_is_removed():
     body = trimesh.creation.capsule(height=1.2, radius=0.15)
     bump = trimesh.creation.icosphere(subdivisions=2, radius=0.06)

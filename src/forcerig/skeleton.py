@@ -218,6 +218,16 @@ class SkeletonOptions:
         (forcerig) Each chain gets a joint where it leaves a branch joint, this many times the
         branch's surface distance along it: hips, shoulders, the base of a neck or tail
         (:func:`place_chain_joints`). 0 disables.
+    link_roots : bool, default False
+        (forcerig) ``limb_root`` joints also on chains between two branch joints, such as a
+        spine between the hips and the shoulders, at both ends. A limb leaves the body where
+        it leaves the branch joint's ball, but a link of the torso leaves one hub only to enter
+        the next: its joints are placed by the spacing and bend rules, as an animator spaces a
+        spine, rather than one body radius from each hub (which gave a quadruped's spine four
+        unevenly spaced joints between hips and shoulders where artists put one or two). On the
+        shared rigs (``benchmarks/quality_report.py``), against ``True`` (the former rule):
+        median CD-J2J 0.0423 -> 0.0411, joint ratio 1.31 -> 1.24, CD-B2B 0.0293 -> 0.0295,
+        precision 0.886 -> 0.875, recall unchanged.
     constriction : float, default 0.3
         (forcerig) Chains get a joint at each narrowing of the body, where the surface
         distance dips by at least this fraction below the widest point on both sides (a wrist,
@@ -287,6 +297,7 @@ class SkeletonOptions:
     remove_extra_loops: bool = True
     bend_tolerance: float = 0.15
     limb_root: float = 1.0
+    link_roots: bool = False
     constriction: float = 0.3
     max_bone_length: float = 0.3
     bone_length: float = 0.2
@@ -1208,7 +1219,8 @@ def _segment_inside(interior: np.ndarray, grid, a: np.ndarray, b: np.ndarray) ->
 
 def place_chain_joints(graph: ThinnedGraph, chains: list, grid, *, bend_tolerance: float = 0.15,
                        max_bone_length: float = 0.3, limb_root: float = 1.0,
-                       constriction: float = 0.3, bone_length: float = 0.2) -> JointGraph:
+                       constriction: float = 0.3, bone_length: float = 0.2,
+                       link_roots: bool = False) -> JointGraph:
     """Put joints along every chain: its ends, its bends, and even spacing on long runs.
 
     For each chain (a path of thinned points between two joints):
@@ -1218,7 +1230,8 @@ def place_chain_joints(graph: ThinnedGraph, chains: list, grid, *, bend_toleranc
        skeleton keeps the loop with distinct bones;
     2. limb roots: where a chain leaves a branch joint, at ``limb_root`` times the branch's
        surface distance along it (the edge of the body's ball there), a joint (a hip, a
-       shoulder, the base of the neck), when the chain is more than twice as long;
+       shoulder, the base of the neck), when the chain is more than twice as long; only on
+       chains that end in a leaf (limbs) unless ``link_roots``;
     3. narrowings: on each piece, the deepest dip of the surface distance (a wrist, an
        ankle, a neck), when it is at least ``constriction`` (a fraction) below the widest
        point on each side, two voxels or more from the ends; repeated on both halves;
@@ -1246,6 +1259,8 @@ def place_chain_joints(graph: ThinnedGraph, chains: list, grid, *, bend_toleranc
         0 disables step 3.
     bone_length : float
         Unit; the bone length step 5 aims at; 0: only ``max_bone_length`` counts.
+    link_roots : bool
+        Step 2 also on chains between two branch joints (links of the torso).
 
     Returns
     -------
@@ -1341,6 +1356,9 @@ def place_chain_joints(graph: ThinnedGraph, chains: list, grid, *, bend_toleranc
         # Where a chain leaves a branch joint's ball: a hip, a shoulder, the base of a neck.
         s = arc(path)
         cuts = []
+        if not link_roots and min(degree.get(int(path[0]), 0),
+                                  degree.get(int(path[-1]), 0)) >= 3:
+            return [path]  # a link of the torso (a spine between hips and shoulders)
         for end, along in ((path[0], path), (path[-1], path[::-1])):
             if degree.get(int(end), 0) >= 3:
                 d = limb_root * graph.shortest[end]
@@ -1701,7 +1719,8 @@ def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton
                                          max_bone_length=opts.max_bone_length,
                                          limb_root=opts.limb_root,
                                          constriction=opts.constriction,
-                                         bone_length=opts.bone_length)
+                                         bone_length=opts.bone_length,
+                                         link_roots=opts.link_roots)
     kept, edges = merge_close_joints(graph.positions[joint_graph.joints],
                                      graph.force[joint_graph.joints], joint_graph.edges,
                                      opts.min_joint_spacing * h)
