@@ -35,7 +35,8 @@ What the literal method gets wrong, and what fixes it here (each an option):
   prune twigs, so the joint count follows the articulation;
 * joints sit where the shape is thick, not where it bends: ``bend_tolerance`` puts a joint at
   the sharpest bend of each chain (and wherever a bone would leave the mesh), ``limb_root``
-  puts one where a limb leaves the body (hips, shoulders, neck), ``constriction`` one at each
+  puts one where a limb leaves the body (hips, shoulders, neck; not along the torso's links
+  unless ``link_roots``), ``constriction`` one at each
   narrowing (wrists, ankles), and ``max_bone_length`` spaces joints evenly along long chains
   such as a spine or a tail;
 * a symmetric model should get a symmetric skeleton, but thinning breaks ties in grid order:
@@ -235,8 +236,9 @@ class SkeletonOptions:
         spine, rather than one body radius from each hub (which gave a quadruped's spine four
         unevenly spaced joints between hips and shoulders where artists put one or two). On the
         shared rigs (``benchmarks/quality_report.py``), against ``True`` (the former rule):
-        median CD-J2J 0.0423 -> 0.0411, joint ratio 1.31 -> 1.24, CD-B2B 0.0293 -> 0.0295,
-        precision 0.886 -> 0.875, recall unchanged.
+        median CD-J2J 0.0412 -> 0.0403, joint ratio 1.28 -> 1.21 (bat 2.48 -> 2.43), CD-B2B
+        0.0281 -> 0.0284, precision 0.873 -> 0.866, recall unchanged; the worst CD-J2J
+        moves from robot_expressive 0.0825 to dwarf 0.0856 (0.0802 with ``True``).
     constriction : float, default 0.3
         (forcerig) Chains get a joint at each narrowing of the body, where the surface
         distance dips by at least this fraction below the widest point on both sides (a wrist,
