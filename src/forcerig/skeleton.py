@@ -35,7 +35,8 @@ What the literal method gets wrong, and what fixes it here (each an option):
   prune twigs, so the joint count follows the articulation;
 * joints sit where the shape is thick, not where it bends: ``bend_tolerance`` puts a joint at
   the sharpest bend of each chain (and wherever a bone would leave the mesh), ``limb_root``
-  puts one where a limb leaves the body (hips, shoulders, neck), ``constriction`` one at each
+  puts one where a limb leaves the body (hips, shoulders, neck; not along the torso's links
+  unless ``link_roots``), ``constriction`` one at each
   narrowing (wrists, ankles), and ``max_bone_length`` spaces joints evenly along long chains
   such as a spine or a tail;
 * a symmetric model should get a symmetric skeleton, but thinning breaks ties in grid order:
@@ -228,6 +229,17 @@ class SkeletonOptions:
         (forcerig) Each chain gets a joint where it leaves a branch joint, this many times the
         branch's surface distance along it: hips, shoulders, the base of a neck or tail
         (:func:`place_chain_joints`). 0 disables.
+    link_roots : bool, default False
+        (forcerig) ``limb_root`` joints also on chains between two branch joints, such as a
+        spine between the hips and the shoulders, at both ends. A limb leaves the body where
+        it leaves the branch joint's ball, but a link of the torso leaves one hub only to enter
+        the next: its joints are placed by the spacing and bend rules, as an animator spaces a
+        spine, rather than one body radius from each hub (which gave a quadruped's spine four
+        unevenly spaced joints between hips and shoulders where artists put one or two). On the
+        shared rigs (``benchmarks/quality_report.py``), against ``True`` (the former rule):
+        median CD-J2J 0.0412 -> 0.0403, joint ratio 1.28 -> 1.21 (bat 2.48 -> 2.43), CD-B2B
+        0.0281 -> 0.0284, precision 0.873 -> 0.866, recall unchanged; the worst CD-J2J
+        moves from robot_expressive 0.0825 to dwarf 0.0856 (0.0802 with ``True``).
     constriction : float, default 0.3
         (forcerig) Chains get a joint at each narrowing of the body, where the surface
         distance dips by at least this fraction below the widest point on both sides (a wrist,
@@ -298,6 +310,7 @@ class SkeletonOptions:
     remove_extra_loops: bool = True
     bend_tolerance: float = 0.15
     limb_root: float = 1.0
+    link_roots: bool = False
     constriction: float = 0.3
     max_bone_length: float = 0.3
     bone_length: float = 0.2
@@ -1251,7 +1264,8 @@ def _segment_inside(interior: np.ndarray, grid, a: np.ndarray, b: np.ndarray) ->
 
 def place_chain_joints(graph: ThinnedGraph, chains: list, grid, *, bend_tolerance: float = 0.15,
                        max_bone_length: float = 0.3, limb_root: float = 1.0,
-                       constriction: float = 0.3, bone_length: float = 0.2) -> JointGraph:
+                       constriction: float = 0.3, bone_length: float = 0.2,
+                       link_roots: bool = False) -> JointGraph:
     """Put joints along every chain: its ends, its bends, and even spacing on long runs.
 
     For each chain (a path of thinned points between two joints):
@@ -1261,7 +1275,8 @@ def place_chain_joints(graph: ThinnedGraph, chains: list, grid, *, bend_toleranc
        skeleton keeps the loop with distinct bones;
     2. limb roots: where a chain leaves a branch joint, at ``limb_root`` times the branch's
        surface distance along it (the edge of the body's ball there), a joint (a hip, a
-       shoulder, the base of the neck), when the chain is more than twice as long;
+       shoulder, the base of the neck), when the chain is more than twice as long; only on
+       chains that end in a leaf (limbs) unless ``link_roots``;
     3. narrowings: on each piece, the deepest dip of the surface distance (a wrist, an
        ankle, a neck), when it is at least ``constriction`` (a fraction) below the widest
        point on each side, two voxels or more from the ends; repeated on both halves;
@@ -1289,6 +1304,8 @@ def place_chain_joints(graph: ThinnedGraph, chains: list, grid, *, bend_toleranc
         0 disables step 3.
     bone_length : float
         Unit; the bone length step 5 aims at; 0: only ``max_bone_length`` counts.
+    link_roots : bool
+        Step 2 also on chains between two branch joints (links of the torso).
 
     Returns
     -------
@@ -1384,6 +1401,9 @@ def place_chain_joints(graph: ThinnedGraph, chains: list, grid, *, bend_toleranc
         # Where a chain leaves a branch joint's ball: a hip, a shoulder, the base of a neck.
         s = arc(path)
         cuts = []
+        if not link_roots and min(degree.get(int(path[0]), 0),
+                                  degree.get(int(path[-1]), 0)) >= 3:
+            return [path]  # a link of the torso (a spine between hips and shoulders)
         for end, along in ((path[0], path), (path[-1], path[::-1])):
             if degree.get(int(end), 0) >= 3:
                 d = limb_root * graph.shortest[end]
@@ -1746,7 +1766,8 @@ def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton
                                          max_bone_length=opts.max_bone_length,
                                          limb_root=opts.limb_root,
                                          constriction=opts.constriction,
-                                         bone_length=opts.bone_length)
+                                         bone_length=opts.bone_length,
+                                         link_roots=opts.link_roots)
     kept, edges = merge_close_joints(graph.positions[joint_graph.joints],
                                      graph.force[joint_graph.joints], joint_graph.edges,
                                      opts.min_joint_spacing * h)
