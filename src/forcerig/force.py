@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import os
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numba
@@ -23,6 +25,13 @@ RAYS_PER_BATCH = 1 << 19
 #: Point-direction pairs resolved together on the lattice (:func:`cast_lattice_force_rays`):
 #: a block of that many float64 distances (32 MB) is the most it holds at once.
 PAIRS_PER_BLOCK = 1 << 22
+
+#: Threads for the lattice's bookkeeping kernels (compiled without the GIL), as many as the
+#: Embree backend casts with.
+THREADS = max(1, min(8, os.cpu_count() or 1))
+
+#: Below this many items a kernel runs on one thread: a pool costs more than it saves.
+ITEMS_PER_THREAD = 1 << 14
 
 
 @dataclass(frozen=True, eq=False)
@@ -369,12 +378,23 @@ def cast_lattice_force_rays(scene, grid: Grid, steps: np.ndarray, weights: np.nd
     for first in range(0, n, per_block):
         block = slice(first, min(n, first + per_block))
         t = np.empty((block.stop - block.start, k))
-        point, direction = _run_starts(index, voxels, steps[block])
+        block_steps, block_lengths = steps[block], lengths[block]
+        # Each kernel's pieces write disjoint entries, and their outputs are joined in order,
+        # so the result is the one-thread result.
+        starts = _in_pieces(len(block_steps), k, lambda a, b: _run_starts(
+            index, voxels, block_steps[a:b], a))
+        point = np.concatenate([p for p, _ in starts])
+        direction = np.concatenate([d for _, d in starts])
         while len(point):
             hit = cast(point, units[block][direction], units32[block][direction])
-            point, direction = _share_along_lines(index, voxels, steps[block],
-                                                  lengths[block], point, direction, hit, t)
-        _accumulate(t, weighted[block], vectors, shortest, escaped)
+            shared = _in_pieces(len(point), 1, lambda a, b: _share_along_lines(
+                index, voxels, block_steps, block_lengths, point[a:b], direction[a:b],
+                hit[a:b], t))
+            point = np.concatenate([p for p, _ in shared])
+            direction = np.concatenate([d for _, d in shared])
+        weighted_block = weighted[block]
+        _in_pieces(k, len(t), lambda a, b: _accumulate(
+            t[:, a:b], weighted_block, vectors[a:b], shortest[a:b], escaped[a:b]))
         if progress is not None:
             progress("rays", k * block.stop // n, k)
     magnitude = np.linalg.norm(vectors, axis=1)
@@ -424,7 +444,19 @@ class _ExitCaster:
         return t
 
 
-@numba.njit(cache=True)
+def _in_pieces(n: int, cost: int, work) -> list:
+    """``[work(a, b), ...]`` over ``[0, n)`` cut into :data:`THREADS` contiguous pieces run
+    together, in order; one piece when ``n * cost`` is under :data:`ITEMS_PER_THREAD` per
+    thread."""
+    pieces = THREADS if n * cost >= THREADS * ITEMS_PER_THREAD else 1
+    bounds = np.linspace(0, n, min(pieces, max(n, 1)) + 1).astype(np.int64)
+    if len(bounds) <= 2:
+        return [work(0, n)]
+    with ThreadPoolExecutor(len(bounds) - 1) as pool:
+        return list(pool.map(work, bounds[:-1], bounds[1:]))
+
+
+@numba.njit(cache=True, nogil=True)
 def _accumulate(t, weighted, vectors, shortest, escaped):
     """Add the terms ``w_j |r_j - p|^-2 s_j`` of distances ``t (n, k)`` to the sums, in place.
 
@@ -447,12 +479,13 @@ def _accumulate(t, weighted, vectors, shortest, escaped):
                 vectors[p, 2] += f * wz
 
 
-@numba.njit(cache=True)
-def _run_starts(index, voxels, steps):
+@numba.njit(cache=True, nogil=True)
+def _run_starts(index, voxels, steps, first):
     """The interior points whose predecessor ``p - d`` along a step is not interior.
 
     Returns ``(point, direction)`` int64 arrays, direction by direction (so that the rays of
-    one direction are cast together, as Embree likes), points in grid order within each.
+    one direction are cast together, as Embree likes), points in grid order within each;
+    directions are numbered from ``first``.
     """
     nx, ny, nz = index.shape
     k, n = len(voxels), len(steps)
@@ -473,12 +506,12 @@ def _run_starts(index, voxels, steps):
         for p in range(k):
             if starts[j, p]:
                 point[at] = p
-                direction[at] = j
+                direction[at] = first + j
                 at += 1
     return point, direction
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _share_along_lines(index, voxels, steps, lengths, point, direction, hit, t):
     """Give each cast ray's hit to the interior points on it before the hit (paper §3.1).
 
