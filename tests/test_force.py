@@ -201,6 +201,19 @@ def test_lattice_sharing_gives_what_casting_every_ray_gives(mesh, backend):
     assert field.n_rays_cast < field.n_pairs
 
 
+def test_lattice_field_is_the_same_on_one_thread_and_many(monkeypatch):
+    import forcerig.force
+
+    fields = []
+    for threads in (1, 2, 3):
+        monkeypatch.setattr(forcerig.force, "THREADS", threads)
+        fields.append(force_field(DATA / "nut.ply", voxel_size=1 / 40))
+    for other in fields[1:]:
+        for name in ("vectors", "shortest", "escaped"):
+            assert getattr(other, name).tobytes() == getattr(fields[0], name).tobytes(), name
+        assert other.n_rays_cast == fields[0].n_rays_cast
+
+
 # -- holes and overlaps -------------------------------------------------------------------------
 
 def test_rays_leaving_through_a_hole_escape_and_add_nothing():
