@@ -260,16 +260,9 @@ def cast_force_rays(scene, points: np.ndarray, directions: np.ndarray,
     vectors = np.zeros((k, 3))
     shortest = np.full(k, np.inf)
     escaped = np.zeros(k, dtype=np.int32)
-    check = maybe_buried is not None and bool(np.any(maybe_buried))
+    maybe, solid = _buried_check(scene, maybe_buried, solid)
+    check = maybe is not None
     if check:
-        if solid is None:
-            raise ValueError("maybe_buried needs solid=(vertices, faces)")
-        # One extra slot, False, for the misses' face index -1.
-        maybe = np.append(np.asarray(maybe_buried, dtype=np.bool_), False)
-        if not isinstance(solid, _Solid):
-            vertices, faces = solid[0], solid[1]
-            part = solid[2] if len(solid) > 2 else np.zeros(len(faces), dtype=np.int64)
-            solid = _Solid(vertices, faces, part, scene.backend)
         held_ids: list[np.ndarray] = []
         n_held = 0
     per_batch = max(1, RAYS_PER_BATCH // n)
@@ -401,6 +394,22 @@ def cast_lattice_force_rays(scene, grid: Grid, steps: np.ndarray, weights: np.nd
     return vectors, magnitude, shortest, escaped, cast.rays_cast
 
 
+def _buried_check(scene, maybe_buried, solid):
+    """``(maybe, solid)``: per face of the scene plus one False slot for a miss's face -1,
+    whether a hit must be followed on, and the :class:`_Solid` to follow it through; ``(None,
+    solid)`` when no face may be buried."""
+    if maybe_buried is None or not np.any(maybe_buried):
+        return None, solid
+    if solid is None:
+        raise ValueError("maybe_buried needs solid=(vertices, faces)")
+    maybe = np.append(np.asarray(maybe_buried, dtype=np.bool_), False)
+    if not isinstance(solid, _Solid):
+        vertices, faces = solid[0], solid[1]
+        part = solid[2] if len(solid) > 2 else np.zeros(len(faces), dtype=np.int64)
+        solid = _Solid(vertices, faces, part, scene.backend)
+    return maybe, solid
+
+
 class _ExitCaster:
     """Casts rays from interior points to where they leave the solid (paper §3.1).
 
@@ -411,17 +420,7 @@ class _ExitCaster:
     def __init__(self, scene, points32, maybe_buried, solid):
         self.scene, self.points32 = scene, points32
         self.rays_cast = 0
-        self.maybe = None
-        if maybe_buried is not None and bool(np.any(maybe_buried)):
-            if solid is None:
-                raise ValueError("maybe_buried needs solid=(vertices, faces)")
-            # One extra slot, False, for the misses' face index -1.
-            self.maybe = np.append(np.asarray(maybe_buried, dtype=np.bool_), False)
-            if not isinstance(solid, _Solid):
-                vertices, faces = solid[0], solid[1]
-                part = solid[2] if len(solid) > 2 else np.zeros(len(faces), dtype=np.int64)
-                solid = _Solid(vertices, faces, part, scene.backend)
-        self.solid = solid
+        self.maybe, self.solid = _buried_check(scene, maybe_buried, solid)
 
     def __call__(self, point, direction, direction32):
         """Exit distance ``(r,) float64`` (``inf``: escaped) of each ray ``(point, direction)``."""
