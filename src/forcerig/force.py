@@ -359,8 +359,9 @@ def cast_lattice_force_rays(scene, grid: Grid, steps: np.ndarray, weights: np.nd
     lengths = lengths * grid.voxel_size
     voxels = np.ascontiguousarray(grid.voxels, dtype=np.int64)
     k, n = len(voxels), len(steps)
-    index = np.full(grid.shape, -1, dtype=np.int64)
-    index[tuple(voxels.T)] = np.arange(k)
+    # int32: a grid is capped at 2**26 cells (voxelize.MAX_GRID_CELLS).
+    index = np.full(grid.shape, -1, dtype=np.int32)
+    index[tuple(voxels.T)] = np.arange(k, dtype=np.int32)
     points32 = np.ascontiguousarray(grid.centers, dtype=np.float32)
     units32 = units.astype(np.float32)
     cast = _ExitCaster(scene, points32, maybe_buried, solid)
