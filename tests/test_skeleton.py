@@ -712,3 +712,64 @@ def test_spot_keeps_four_legs():
     height = np.ptp(vertices[:, 1])
     feet = leaves[skeleton.positions[leaves, 1] < vertices[:, 1].min() + 0.25 * height]
     assert len(feet) == 4
+
+
+def square_ring(plate_thickness):
+    """A square ring in the xy plane: three sides are capsules of radius 0.1, the fourth (at
+    y = 0.4) a flat plate ``plate_thickness`` thick (along z) and 0.2 wide."""
+    parts = []
+    for a, b in (((-0.4, -0.4), (0.4, -0.4)), ((0.4, -0.4), (0.4, 0.4)),
+                 ((-0.4, 0.4), (-0.4, -0.4))):
+        a, b = np.array(a + (0.0,)), np.array(b + (0.0,))
+        side = trimesh.creation.capsule(height=np.linalg.norm(b - a), radius=0.1)
+        side.apply_transform(trimesh.geometry.align_vectors([0, 0, 1], b - a))
+        side.apply_translation((a + b) / 2)
+        parts.append(side)
+    plate = trimesh.creation.box((0.8, 0.2, plate_thickness))
+    plate.apply_translation((0, 0.4, 0))
+    return trimesh.util.concatenate(parts + [plate])
+
+
+def test_a_loop_through_a_sliver_is_opened_and_a_thick_ring_keeps_its_loop(torus):
+    # The ring's plate is 2 voxels thick (0.05 scaled by 0.8 into the unit cube, voxel 1/40):
+    # its voxel centres lie within a voxel of the surface, so loop_min_thickness=1 opens the
+    # loop there. An 8-voxel plate (surface distance 4) and the torus (12) keep theirs.
+    thin = forcerig.force_field(square_ring(0.05), voxel_size=VOXEL)
+    assert euler_loops(thin.grid.interior) == 1
+    assert n_loops(skeletonize(thin)) == 1                     # off by default
+    opened = skeletonize(thin, SkeletonOptions(loop_min_thickness=1.0))
+    assert n_loops(opened) == 0
+    assert_valid_tree(opened)
+    thick = forcerig.force_field(square_ring(0.2), voxel_size=VOXEL)
+    assert n_loops(skeletonize(thick, SkeletonOptions(loop_min_thickness=1.0))) == 1
+    _, field, _ = torus
+    assert n_loops(skeletonize(field, SkeletonOptions(loop_min_thickness=2.0))) == 1
+
+
+def tee_blade(thickness):
+    """A capsule along z (radius 0.12) with a flat T-shaped plate ``thickness`` thick (along
+    y) off its side: a stem 0.5 long along +x and a crossbar 0.8 long along z at its end."""
+    body = trimesh.creation.capsule(height=1.0, radius=0.12)
+    stem = trimesh.creation.box((0.5, thickness, 0.12))
+    stem.apply_translation((0.35, 0, 0))
+    bar = trimesh.creation.box((0.12, thickness, 0.8))
+    bar.apply_translation((0.65, 0, 0))
+    return trimesh.util.concatenate([body, stem, bar])
+
+
+@pytest.mark.parametrize("thickness, blade_leaves", [(0.04, 1), (0.1, 2)])
+def test_a_blade_too_thin_for_the_voxels_keeps_one_chain(thickness, blade_leaves):
+    # Scaled into the unit cube (by 0.8) at voxel 1/40, the plate is 1.3 voxels thick at 0.04
+    # (surface distance under a voxel everywhere in it) and 3.2 at 0.1. The thin T's fork
+    # lies in the plate, so min_limb_thickness prunes one of its arms and the plate keeps
+    # one chain from the body; the thick T is a fork (as a hand is) and keeps both arms.
+    field = forcerig.force_field(tee_blade(thickness), voxel_size=VOXEL)
+
+    def blade_leaves_of(skeleton):
+        return sum(1 for j, kids in enumerate(skeleton.children)
+                   if not kids and skeleton.positions[j, 0] > 0.5)
+
+    assert blade_leaves_of(skeletonize(field, SkeletonOptions(min_limb_thickness=0.0))) == 2
+    skeleton = skeletonize(field)
+    assert blade_leaves_of(skeleton) == blade_leaves
+    assert_valid_tree(skeleton)

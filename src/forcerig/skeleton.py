@@ -214,6 +214,19 @@ class SkeletonOptions:
         far side; a thinning spur on a blob or a box reaches about as far as the body does
         the other way (measured: at most 1.25 times on nut's corners, 1.53 on spot's hind
         legs). On the shared data it keeps spot's four legs and the trex's arms; 0 disables.
+    min_limb_thickness : float, default 1.0
+        (forcerig) Voxels; a leaf chain whose surface distance stays below this all along,
+        its branch joint included, is removed (:func:`remove_spurs`): it is a twig of a part
+        thinner than about two voxels that forks within itself (an axe's blade, a flat prop, a
+        wing's membrane), where the voxels cannot tell a limb from the arbitrary curves
+        thinning leaves in a sheet. A thin limb off a thick body (a finger, a small arm, a
+        flipper) is kept, since its chain starts in the body. After each removal the fork
+        joins its last two chains, so such a part keeps one chain from where it meets the
+        thicker body. 0 disables. On the shared rigs (``benchmarks/quality_report.py``),
+        against 0: worst CD-J2J dwarf 0.0841 -> 0.0578 (its axe's blade) and
+        robot_expressive 0.0837 -> 0.0787 (an eyebrow), bat 0.0746 -> 0.0721; median CD-B2B
+        0.0284 -> 0.0275, precision 0.866 -> 0.882, CD-J2J and recall unchanged. 1.5 also
+        cuts the dwarf's fingers (0.0591); 0.8 keeps the bat's twigs.
     junction_ratio : float, default 1.5
         (forcerig) A chain between two branch joints shorter than this times their larger
         surface distance is contracted, so limbs that meet in a clump of branch points meet in
@@ -221,6 +234,18 @@ class SkeletonOptions:
     remove_extra_loops : bool, default True
         (forcerig) Keep only as many loops as the thinned shape has tunnels (its first Betti
         number, from its Euler characteristic); cycles made by merging connections are cut.
+    loop_min_thickness : float, default 0.0
+        (forcerig) Voxels; before ``remove_extra_loops``, every loop of the chain graph that
+        passes through a point of surface distance below this is cut there, at its thinnest
+        point (:func:`open_thin_loops`): a genuine tunnel (a handle, a torus) is ringed by a
+        solid several voxels thick, a voxel tunnel where two parts touch closes through a
+        sliver. 0 keeps every loop the shape's tunnel count allows. Off: on the shared rigs
+        the dwarf's loops (beard on chest, shoulder pads on arms; slivers of 0.09-0.12
+        voxels) carry joints the artist has there too, and once opened their pieces are
+        pruned: against 0 (with the other defaults), 0.1 gives dwarf 0.0578 -> 0.0587,
+        robot_expressive 0.0787 -> 0.0780, trex 0.0398 -> 0.0368, median CD-B2B 0.0275 ->
+        0.0265; 0.5 or 1 gives dwarf 0.070-0.071 (0.103-0.107 without
+        ``min_limb_thickness``).
     bend_tolerance : float, default 0.15
         (forcerig) A chain gets a joint at its farthest point from the straight bone when that
         distance exceeds ``bend_tolerance`` times the bone's length (and one voxel), repeated on
@@ -306,8 +331,10 @@ class SkeletonOptions:
     sheet_ratio: float = 6.0
     min_limb_length: float = 0.06
     limb_protrusion: float = 1.4
+    min_limb_thickness: float = 1.0
     junction_ratio: float = 1.5
     remove_extra_loops: bool = True
+    loop_min_thickness: float = 0.0
     bend_tolerance: float = 0.15
     limb_root: float = 1.0
     link_roots: bool = False
@@ -340,7 +367,8 @@ class SkeletonOptions:
                      "limb_protrusion",
                      "junction_ratio", "tip_ratio", "sheet_ratio", "limb_root",
                      "bend_tolerance", "max_bone_length", "min_joint_spacing",
-                     "constriction", "symmetry", "bone_length"):
+                     "constriction", "symmetry", "bone_length", "loop_min_thickness",
+                     "min_limb_thickness"):
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or not np.isfinite(value) or value < 0:
                 raise OptionError(f"{name} must be a finite number >= 0, got {value!r}")
@@ -362,7 +390,8 @@ class SkeletonOptions:
             thinning_keeps_minima=True, end_candidates=False, merge_branch_clusters=False,
             grouping="transitive", min_group_radius=0.0, simplify_chains=False, spur_ratio=0.0,
             sheet_aware_spurs=False, sheet_ratio=0.0, min_limb_length=0.0, limb_protrusion=0.0,
-            remove_extra_loops=False, junction_ratio=0.0, tip_ratio=0.0, bend_tolerance=0.0,
+            min_limb_thickness=0.0, remove_extra_loops=False, loop_min_thickness=0.0,
+            junction_ratio=0.0, tip_ratio=0.0, bend_tolerance=0.0,
             max_bone_length=0.0, limb_root=0.0, constriction=0.0, symmetry=0.0,
             bone_length=0.0, min_part_extent=1)
 
@@ -1041,7 +1070,8 @@ def merge_junctions(graph: ThinnedGraph, chains: list, *, ratio: float = 1.5,
 def remove_spurs(graph: ThinnedGraph, chains: list, *, ratio: float = 1.0,
                  min_length: float = 0.0, spread: np.ndarray | None = None,
                  sheet_ratio: float = 0.0, protrusion: float = 0.0,
-                 interior: np.ndarray | None = None, join: bool = True) -> list:
+                 interior: np.ndarray | None = None, join: bool = True,
+                 min_thickness: float = 0.0) -> list:
     """Remove leaf chains too short to be limbs (spurs of thinning, twigs of thinned sheets).
 
     A leaf chain from a branch joint b to a leaf l is a spur when
@@ -1057,7 +1087,9 @@ def remove_spurs(graph: ThinnedGraph, chains: list, *, ratio: float = 1.0,
     reaches the other way, while a bump or a box's corner, on a body about as thick either
     side of its medial point, does not (where short legs meet under a long belly, the
     body's extent at their hub is the belly's length, which they do not reach, while they
-    reach well past its far side). Removal repeats, shortest spur first,
+    reach well past its far side). A leaf chain whose surface distance stays below
+    ``min_thickness`` all along, branch joint included, is a twig of a part too thin for the
+    voxels to tell a limb in (an axe's blade). Removal repeats, shortest spur first,
     and a branch joint left with two chains joins them into one, so a thin sheet's tree of
     short twigs is pruned down to its few long branches (a wing's tips), as an iterated length
     pruning does.
@@ -1081,6 +1113,8 @@ def remove_spurs(graph: ThinnedGraph, chains: list, *, ratio: float = 1.0,
         The grid's interior, which the protrusion test walks.
     join : bool
         Join the two chains at a joint left with two (as ``simplify_chains`` does).
+    min_thickness : float
+        Unit; 0 turns the thickness test off.
 
     Returns
     -------
@@ -1090,7 +1124,7 @@ def remove_spurs(graph: ThinnedGraph, chains: list, *, ratio: float = 1.0,
     ----------
     .. [1] Liu et al. 2003, §3.3 (refining the initial skeleton, Figure 2c).
     """
-    if ratio <= 0 and min_length <= 0:
+    if ratio <= 0 and min_length <= 0 and min_thickness <= 0:
         return list(chains)
     chains = list(chains)
     extent = graph.shortest if spread is None else np.asarray(spread, dtype=np.float64)
@@ -1115,12 +1149,21 @@ def remove_spurs(graph: ThinnedGraph, chains: list, *, ratio: float = 1.0,
                     if (reach < threshold and not (
                             protrusion > 0 and interior is not None and not in_sheet
                             and _protrudes(graph, interior, leaf, branch, protrusion))) \
-                            or length < min_length:
+                            or length < min_length \
+                            or _flat(graph, chain.path, min_thickness):
                         spurs.append((length, k))
         if not spurs:
             return chains
         _, k = min(spurs)
         chains = _join_links([c for i, c in enumerate(chains) if i != k], join)
+
+
+def _flat(graph: ThinnedGraph, path: np.ndarray, thickness: float) -> bool:
+    """Whether every point of a chain, its ends included, has a surface distance below
+    ``thickness`` (:func:`remove_spurs`)."""
+    if thickness <= 0:
+        return False
+    return float(graph.shortest[path].max()) < thickness
 
 
 def _protrudes(graph: ThinnedGraph, interior: np.ndarray, leaf: int, branch: int,
@@ -1252,6 +1295,91 @@ def select_loops(graph: ThinnedGraph, chains: list, n_loops: int, *, join: bool 
     kept = sorted(extra, key=lambda k: (-cycle[k], k))[:n_loops]
     keep = set(tree) | set(kept)
     return _join_links([c for k, c in enumerate(chains) if k in keep], join)
+
+
+def _cycle_chains(chains: list) -> list:
+    """Indices of the chains that lie on a cycle of the chain graph (that are not bridges)."""
+    on_cycle = []
+    for k, chain in enumerate(chains):
+        if len(chain.path) < 2:
+            continue
+        if chain.start == chain.end:
+            on_cycle.append(k)
+            continue
+        # Is chain k's far end reachable from its start without it?
+        nodes = sorted({c.start for c in chains} | {c.end for c in chains})
+        parent = {n: n for n in nodes}
+
+        def find(n):
+            while parent[n] != n:
+                parent[n] = parent[parent[n]]
+                n = parent[n]
+            return n
+
+        for i, other in enumerate(chains):
+            if i != k and len(other.path) > 1:
+                parent[find(other.start)] = find(other.end)
+        if find(chain.start) == find(chain.end):
+            on_cycle.append(k)
+    return on_cycle
+
+
+def open_thin_loops(graph: ThinnedGraph, chains: list, min_thickness: float, *,
+                    join: bool = True) -> list:
+    """Open every loop of the chain graph that passes through a sliver, where it is thinnest.
+
+    A genuine tunnel of the shape (a handle, a donut's hole) is surrounded by a solid ring
+    several voxels thick all round. A false loop, the thinned image of a voxel tunnel where
+    two parts touch (a hand resting on a thigh, a helmet's rim on a shoulder), closes
+    through a sliver whose voxel centres lie within a voxel of the surface: there the
+    loop's chain is cut, at the point of the lowest surface distance of any chain on a
+    cycle, and this repeats while a cycle is that thin. Cutting there, rather than
+    removing the chain that closes the shortest cycle (:func:`select_loops`), keeps both
+    limbs that met at the contact, each ending at it; :func:`remove_spurs` then prunes what
+    is left of the bridge.
+
+    Parameters
+    ----------
+    graph : ThinnedGraph
+    chains : list of Chain
+    min_thickness : float
+        Voxels; a cycle is opened when a point of it (other than a chain's end joints) has a
+        surface distance below this. 0 keeps every loop.
+    join : bool
+        Join the two chains at a joint left with two (as ``simplify_chains`` does).
+
+    Returns
+    -------
+    list of Chain
+
+    References
+    ----------
+    .. [1] Liu et al. 2003, §3.3 (the skeleton conforms to the model's topology, Figure 5);
+       the voxel grid of §3.1 adds tunnels the model does not have where parts touch.
+    """
+    chains = list(chains)
+    limit = min_thickness * graph.voxel_size
+    if limit <= 0:
+        return chains
+    while True:
+        best = None
+        for k in _cycle_chains(chains):
+            inner = chains[k].path[1:-1]
+            if len(inner) == 0:
+                continue
+            i = int(np.argmin(graph.shortest[inner]))
+            key = (float(graph.shortest[inner[i]]), k)
+            if key[0] < limit and (best is None or key < best[0]):
+                best = (key, k, i + 1)
+        if best is None:
+            return chains
+        _, k, i = best
+        path = chains[k].path
+        # The sliver point itself goes; each side keeps its piece, ending next to it.
+        pieces = [Chain(int(path[0]), int(path[i - 1]), path[:i]),
+                  Chain(int(path[i + 1]), int(path[-1]), path[i + 1:])]
+        pieces = [p for p in pieces if len(p.path) > 1]
+        chains = _join_links([c for j, c in enumerate(chains) if j != k] + pieces, join)
 
 
 def _segment_inside(interior: np.ndarray, grid, a: np.ndarray, b: np.ndarray) -> bool:
@@ -1750,6 +1878,8 @@ def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton
     # 5. Clean-up.
     if opts.method == "forcerig":
         chains = chains_of(graph, joint_graph, graph.force, simplify=opts.simplify_chains)
+        chains = open_thin_loops(graph, chains, opts.loop_min_thickness,
+                                 join=opts.simplify_chains)
         if opts.remove_extra_loops:
             chains = select_loops(graph, chains, euler_loops(thinned),
                                   join=opts.simplify_chains)
@@ -1759,7 +1889,8 @@ def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton
                               min_length=opts.min_limb_length, spread=spread,
                               sheet_ratio=opts.sheet_ratio, protrusion=opts.limb_protrusion,
                               interior=np.ascontiguousarray(grid.interior),
-                              join=opts.simplify_chains)
+                              join=opts.simplify_chains,
+                              min_thickness=opts.min_limb_thickness * h)
         chains = merge_junctions(graph, chains, ratio=opts.junction_ratio,
                                  join=opts.simplify_chains)
         joint_graph = place_chain_joints(graph, chains, grid, bend_tolerance=opts.bend_tolerance,
