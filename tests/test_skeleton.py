@@ -449,6 +449,9 @@ def test_options_are_checked_and_the_paper_preset_is_literal():
     assert paper.method == "paper" and paper.grouping == "transitive"
     assert not paper.keep_ends and not paper.keep_holes and paper.thinning_keeps_minima
     assert paper.border_only
+    assert paper.min_limb_thickness == 0 and paper.loop_min_thickness == 0
+    with pytest.raises(OptionError):
+        SkeletonOptions(min_limb_thickness=-1.0)
 
 
 def _one_voxel_field():
