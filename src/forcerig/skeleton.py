@@ -1797,8 +1797,9 @@ def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton
     4. candidates are grouped by surface distance, connections merged, and the lowest-force
        candidate of each group is the joint (§3.3, paragraph 3);
     5. clean-up (forcerig): chains through two-bone joints are joined (:func:`chains_of`),
-       loops cut down to the shape's own tunnels (:func:`select_loops`), spurs removed
-       (:func:`remove_spurs`), clumps of branch joints contracted (:func:`merge_junctions`),
+       loops through slivers opened under ``loop_min_thickness`` (:func:`open_thin_loops`)
+       and cut down to the shape's own tunnels (:func:`select_loops`), spurs and the twigs
+       of parts thinner than ``min_limb_thickness`` removed (:func:`remove_spurs`), clumps of branch joints contracted (:func:`merge_junctions`),
        joints placed at limb roots, narrowings, bends and regular spacing
        (:func:`place_chain_joints`);
        then, for both methods, joints closer than ``min_joint_spacing`` voxels merged
