@@ -10,8 +10,10 @@ import trimesh
 from forcerig.errors import ForcerigError, OptionError
 from forcerig.model import load
 from forcerig.voxelize import (DEFAULT_VOXEL_SIZE, MAX_GRID_CELLS, ThinPartWarning,
-                               _mark_surface, check_voxel_size, grid_shape, voxelize)
-from forcerig.winding import buried_faces, winding_numbers
+                               _closed_and_consistent, _interior_closed, _interior_general,
+                               _mark_surface, _used_bounds, check_voxel_size, grid_shape,
+                               voxelize)
+from forcerig.winding import buried_faces, closed_winding_numbers, winding_numbers
 
 
 def ball(radius=1.0, center=(0.0, 0.0, 0.0), subdivisions=2):
@@ -296,3 +298,106 @@ def test_a_real_closed_model_matches_trimesh_contains():
     grid = quiet_voxelize(model, DEFAULT_VOXEL_SIZE)
     expected = mesh.contains(model.to_input(all_centres(grid)))
     np.testing.assert_array_equal(grid.interior.ravel(), expected)
+
+
+# -- closed surfaces: crossing counts ------------------------------------------------------------
+
+def _aligned_box(voxel_size):
+    """A box with a smaller box inside (w = 2 there) whose corners are voxel centres: grid
+    lines through it run along its edges and in its faces, and centres lie on its surface."""
+    outer = trimesh.creation.box(extents=(1.0, 0.5, 0.25))
+    outer.apply_translation((0.5, 0.5, 0.5))  # already the unit cube: load keeps it exact
+    origin, _ = grid_shape(load(outer), voxel_size)
+    corners = np.array([[4, 4, 3], [9, 8, 5]])
+    low, high = origin + (corners + 0.5) * voxel_size
+    inner = trimesh.creation.box(bounds=np.array([low, high]))
+    both = trimesh.util.concatenate([outer, inner])
+    return load((np.asarray(both.vertices), np.asarray(both.faces)))
+
+
+def _reference_closed_and_consistent(faces, n_vertices):
+    """The sort-based test :func:`_closed_and_consistent` replaced."""
+    f = faces[(faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2])
+              & (faces[:, 2] != faces[:, 0])]
+    if not len(f):
+        return False
+    directed = f[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2).astype(np.int64)
+    key = np.sort(directed[:, 0] * n_vertices + directed[:, 1])
+    if (key[1:] == key[:-1]).any():
+        return False
+    reverse = np.sort(directed[:, 1] * n_vertices + directed[:, 0])
+    return bool(np.array_equal(key, reverse))
+
+
+def test_closed_and_consistent_matches_the_sorting_reference():
+    rng = np.random.default_rng(0)
+    closed = load(blob()).faces
+    cases = {"closed": closed, "open": holed_ball().faces, "empty": closed[:0],
+             "flipped": closed.copy(), "doubled": np.concatenate([closed, closed[:1]]),
+             "degenerate": np.concatenate([closed, [[0, 0, 5]]]),
+             "random": rng.integers(0, 30, (200, 3))}
+    cases["flipped"][3] = cases["flipped"][3, ::-1]
+    for name, faces in cases.items():
+        n = int(faces.max()) + 1 if len(faces) else 1
+        assert _closed_and_consistent(faces, n) == _reference_closed_and_consistent(faces, n), name
+    assert _closed_and_consistent(closed, int(closed.max()) + 1)
+
+
+def test_used_bounds_are_those_of_the_used_vertices():
+    rng = np.random.default_rng(0)
+    vertices = rng.normal(size=(500, 3))
+    faces = rng.integers(0, 400, (300, 3))  # vertices 400.. are unused
+    used = np.unique(faces)
+    lo, hi = _used_bounds(vertices, faces)
+    np.testing.assert_array_equal(lo, vertices[used].min(axis=0))
+    np.testing.assert_array_equal(hi, vertices[used].max(axis=0))
+
+
+def grid_centres(origin, voxel_size, shape):
+    idx = np.indices(shape).reshape(3, -1).T
+    return origin + (idx + 0.5) * voxel_size
+
+
+@pytest.mark.parametrize("mesh, deepest", [(blob(), 1), (_two_balls(), 2),
+                                           (trimesh.creation.torus(1.0, 0.3), 1)],
+                         ids=["blob", "overlapping", "torus"])
+@pytest.mark.parametrize("voxel_size", [1 / 24, 1 / 61])
+def test_crossing_counts_are_the_winding_numbers_of_a_closed_surface(mesh, deepest, voxel_size):
+    model = load(mesh)
+    assert _closed_and_consistent(model.faces, len(model.vertices))
+    origin, shape = grid_shape(model, voxel_size)
+    w, unsure = closed_winding_numbers(model.vertices, model.faces, origin, voxel_size, shape)
+    reference = winding_numbers(model.vertices, model.faces,
+                                grid_centres(origin, voxel_size, shape)).reshape(shape)
+    assert not unsure.any()
+    np.testing.assert_array_equal(w, np.round(reference))
+    assert np.abs(reference - w).max() < 0.01
+    assert w.min() == 0 and w.max() == deepest
+
+
+@pytest.mark.parametrize("voxel_size", [1 / 16, 1 / 40])
+def test_centres_on_the_surface_of_a_closed_surface_are_left_to_the_winding_number(voxel_size):
+    model = _aligned_box(voxel_size)
+    origin, shape = grid_shape(model, voxel_size)
+    w, unsure = closed_winding_numbers(model.vertices, model.faces, origin, voxel_size, shape)
+    centres = grid_centres(origin, voxel_size, shape)
+    gap = np.sqrt(igl.point_mesh_squared_distance(centres, model.vertices, model.faces)[0])
+    on_surface = (gap < 1e-12).reshape(shape)
+    assert on_surface.any()
+    # Unsure wherever the centre is on the surface; every other centre counted right.
+    assert unsure[on_surface].all()
+    reference = winding_numbers(model.vertices, model.faces, centres).reshape(shape)
+    np.testing.assert_array_equal(w[~unsure], np.round(reference[~unsure]))
+
+
+@pytest.mark.parametrize("make", [blob, _two_balls, lambda: trimesh.creation.torus(1.0, 0.3),
+                                  lambda: _aligned_box(1 / 40)],
+                         ids=["blob", "overlapping", "torus", "aligned-box"])
+def test_closed_shortcut_equals_the_general_path(make):
+    model = load(make())
+    h = 1 / 40
+    origin, shape = grid_shape(model, h)
+    closed = _interior_closed(model.vertices, model.faces, origin, h, shape)
+    general = _interior_general(model.vertices, model.faces, origin, h, shape)
+    np.testing.assert_array_equal(closed[0], general[0])
+    np.testing.assert_array_equal(closed[1], general[1])

@@ -7,7 +7,9 @@ where they can change: in a band of voxels along the surface, and on the boundar
 connected region of the rest. The winding number is harmonic off the surface, so by the maximum
 principle a region whose boundary values are all above (or all below) 1/2 is inside (or outside)
 throughout, and only regions that straddle 1/2 (those that reach through a hole) are evaluated
-voxel by voxel.
+voxel by voxel. On a closed, consistently oriented surface (most real models) the winding number
+is the signed count of surface crossings along a ray, so counting them along the grid lines
+gives it at every voxel centre at once.
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ from scipy import ndimage
 
 from .errors import OptionError
 from .model import Model, _frozen
-from .winding import winding_numbers
+from .winding import closed_winding_numbers, winding_numbers
 
 #: Default *Voxel-Size* (paper §3.1) as a fraction of the unit cube: 1/64 gives a 64-cell grid
 #: along the model's longest side, fine enough for the legs of the shared quadrupeds and the
@@ -98,11 +100,9 @@ def grid_shape(model: Model, voxel_size: float) -> tuple[np.ndarray, tuple]:
     origin : (3,) float64
     shape : tuple of 3 int
     """
-    used = np.zeros(len(model.vertices), dtype=np.bool_)
-    used[model.faces.ravel()] = True
-    corners = model.vertices[used]
-    lo = corners.min(axis=0) - voxel_size
-    hi = corners.max(axis=0) + voxel_size
+    low, high = _used_bounds(model.vertices, model.faces)
+    lo = low - voxel_size
+    hi = high + voxel_size
     shape = tuple(int(n) for n in np.maximum(np.ceil((hi - lo) / voxel_size), 1))
     return lo, shape
 
@@ -111,13 +111,16 @@ def voxelize(model: Model, voxel_size: float = DEFAULT_VOXEL_SIZE) -> Grid:
     """Voxelise ``model`` and mark interior voxel centres (paper §3.1, *Voxel-Size*).
 
     A voxel centre is interior when the generalised winding number of the whole surface there
-    exceeds 1/2. Winding numbers are evaluated at the centres of the voxels the surface touches
-    and at the centres of the free voxels next to them (just one per region when the surface
-    is closed and consistently oriented, where w is an integer constant on each region); every
-    other voxel takes the verdict of its connected region of free voxels by the maximum
-    principle, and only regions whose boundary values straddle 1/2 (they reach through a hole)
-    are cut into pieces decided one by one (:func:`_resolve_mixed`). The result equals
-    evaluating ``w > 1/2`` at every voxel centre (tested), at a fraction of the cost.
+    exceeds 1/2. When the surface is closed and consistently oriented, w is an integer off it,
+    the signed number of crossings along a ray: crossings are counted along the grid lines
+    through the voxel centres (:func:`_interior_closed`), and only centres on or within
+    rounding of the surface are evaluated. Otherwise (:func:`_interior_general`) winding
+    numbers are evaluated at the centres of the voxels the surface touches and at the centres
+    of the free voxels next to them; every other voxel takes the verdict of its connected
+    region of free voxels by the maximum principle, and only regions whose boundary values
+    straddle 1/2 (they reach through a hole) are cut into pieces decided one by one
+    (:func:`_resolve_mixed`). Either way the result equals evaluating ``w > 1/2`` at every
+    voxel centre (tested), at a fraction of the cost.
 
     Faces buried inside the solid (overlapping parts) are found too (``Grid.skin_faces``), and
     parts with no interior voxel of their own are listed (``Grid.empty_parts``) and warned of.
@@ -152,6 +155,78 @@ def voxelize(model: Model, voxel_size: float = DEFAULT_VOXEL_SIZE) -> Grid:
     vertices = model.vertices
     faces = model.faces
     h = float(voxel_size)
+    if _closed_and_consistent(faces, len(vertices)):
+        interior, doubled = _interior_closed(vertices, faces, origin, h, shape)
+    else:
+        interior, doubled = _interior_general(vertices, faces, origin, h, shape)
+
+    voxels = _argwhere32(interior)
+    skin, empty = _skin_and_empty_parts(model, origin, h, doubled, voxels)
+    if empty and not len(voxels):
+        warnings.warn(
+            f"{model.source}: no voxel centre lies inside the model at voxel size "
+            f"{voxel_size:.4g} ({model.n_parts} of {model.n_parts} parts are thinner than a "
+            "voxel); use a smaller voxel size",
+            ThinPartWarning,
+            stacklevel=2,
+        )
+    elif empty:
+        shown = ", ".join(str(p) for p in empty[:10]) + (" ..." if len(empty) > 10 else "")
+        warnings.warn(
+            f"{model.source}: {len(empty)} of {model.n_parts} parts hold no interior voxel at "
+            f"voxel size {voxel_size:.4g} (parts {shown}); they get no joints of their own and "
+            "are bound to the nearest joints. Use a smaller voxel size to give them joints.",
+            ThinPartWarning,
+            stacklevel=2,
+        )
+    return Grid(
+        origin=_frozen(origin),
+        voxel_size=h,
+        shape=shape,
+        interior=_frozen(interior),
+        voxels=_frozen(voxels),
+        centers=_frozen(_centres_of(voxels, origin, h)),
+        skin_faces=_frozen(skin),
+        empty_parts=tuple(empty),
+    )
+
+
+def _interior_closed(vertices, faces, origin, h, shape):
+    """Interior (w > 1/2) and doubly covered (w > 3/2) voxels of a closed, consistently
+    oriented surface, from crossing counts along the grid lines.
+
+    There the winding number is an integer off the surface and equals the signed crossing
+    count (:func:`forcerig.winding.closed_winding_numbers`), which costs a pass over the faces
+    where the fast winding number would build a tree over them and sum over it per voxel. The
+    few centres the count leaves unsure (on or within rounding of the surface) are evaluated
+    with :func:`forcerig.winding.winding_numbers`, so that every voxel gets what
+    :func:`_interior_general` gives it.
+
+    Returns
+    -------
+    interior, doubled : (nx, ny, nz) bool
+    """
+    w, unsure = closed_winding_numbers(vertices, faces, origin, h, shape)
+    interior = w > 0
+    doubled = w > 1
+    if unsure.any():
+        idx = np.argwhere(unsure)
+        value = winding_numbers(vertices, faces, origin + (idx + 0.5) * h)
+        where = tuple(idx.T)
+        interior[where] = value > 0.5
+        doubled[where] = value > 1.5
+    return interior, doubled
+
+
+def _interior_general(vertices, faces, origin, h, shape):
+    """Interior (w > 1/2) and doubly covered (w > 3/2) voxels of any surface (holes, open
+    parts, inconsistent windings), by winding numbers in the surface band and the maximum
+    principle on the free regions (see :func:`voxelize`).
+
+    Returns
+    -------
+    interior, doubled : (nx, ny, nz) bool
+    """
 
     def centres(idx):
         return origin + (idx + 0.5) * h
@@ -167,11 +242,6 @@ def voxelize(model: Model, voxel_size: float = DEFAULT_VOXEL_SIZE) -> Grid:
     boundary = free & ndimage.binary_dilation(surface)
     surface_idx = np.argwhere(surface)
     boundary_idx = np.argwhere(boundary)
-    if _closed_and_consistent(faces, len(vertices)):
-        # Off a closed, consistently oriented surface w is an integer, constant on each free
-        # region: one voxel of each region's boundary decides it.
-        _, first = np.unique(labels[tuple(boundary_idx.T)], return_index=True)
-        boundary_idx = boundary_idx[np.sort(first)]
     w = winding_numbers(vertices, faces, centres(np.concatenate([surface_idx, boundary_idx])))
     interior = np.zeros(shape, dtype=np.bool_)
     interior[tuple(surface_idx.T)] = w[:len(surface_idx)] > 0.5
@@ -209,36 +279,7 @@ def voxelize(model: Model, voxel_size: float = DEFAULT_VOXEL_SIZE) -> Grid:
             _resolve_mixed(vertices, faces, origin, h, undecided, interior, doubled, known)
         else:
             del labels
-
-    voxels = _argwhere32(interior)
-    skin, empty = _skin_and_empty_parts(model, origin, h, doubled, voxels)
-    if empty and not len(voxels):
-        warnings.warn(
-            f"{model.source}: no voxel centre lies inside the model at voxel size "
-            f"{voxel_size:.4g} ({model.n_parts} of {model.n_parts} parts are thinner than a "
-            "voxel); use a smaller voxel size",
-            ThinPartWarning,
-            stacklevel=2,
-        )
-    elif empty:
-        shown = ", ".join(str(p) for p in empty[:10]) + (" ..." if len(empty) > 10 else "")
-        warnings.warn(
-            f"{model.source}: {len(empty)} of {model.n_parts} parts hold no interior voxel at "
-            f"voxel size {voxel_size:.4g} (parts {shown}); they get no joints of their own and "
-            "are bound to the nearest joints. Use a smaller voxel size to give them joints.",
-            ThinPartWarning,
-            stacklevel=2,
-        )
-    return Grid(
-        origin=_frozen(origin),
-        voxel_size=h,
-        shape=shape,
-        interior=_frozen(interior),
-        voxels=_frozen(voxels),
-        centers=_frozen(_centres_of(voxels, origin, h)),
-        skin_faces=_frozen(skin),
-        empty_parts=tuple(empty),
-    )
+    return interior, doubled
 
 
 #: Mixed regions are split until their pieces are at most this many voxels a side, then the
@@ -438,16 +479,58 @@ def _closed_and_consistent(faces: np.ndarray, n_vertices: int) -> bool:
     Then the surface is closed and consistently oriented, and its winding number is an
     integer everywhere off it.
     """
-    f = faces[(faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2])
-              & (faces[:, 2] != faces[:, 0])]
-    if not len(f):
+    return bool(_closed_and_consistent_kernel(np.ascontiguousarray(faces, dtype=np.int64),
+                                              int(n_vertices)))
+
+
+@numba.njit(cache=True)
+def _closed_and_consistent_kernel(faces, n_vertices):
+    """:func:`_closed_and_consistent`: no directed edge twice and each one's reverse present.
+
+    The directed edges are bucketed by their first vertex (a counting sort), so each test
+    scans a vertex's few out-edges instead of sorting every edge's key.
+    """
+    m = faces.shape[0]
+    start = np.zeros(n_vertices + 1, dtype=np.int64)
+    n_edges = 0
+    for f in range(m):
+        a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
+        if a == b or b == c or c == a:
+            continue
+        start[a + 1] += 1
+        start[b + 1] += 1
+        start[c + 1] += 1
+        n_edges += 3
+    if n_edges == 0:
         return False
-    directed = f[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2).astype(np.int64)
-    key = np.sort(directed[:, 0] * n_vertices + directed[:, 1])
-    if (key[1:] == key[:-1]).any():
-        return False
-    reverse = np.sort(directed[:, 1] * n_vertices + directed[:, 0])
-    return bool(np.array_equal(key, reverse))
+    for v in range(n_vertices):
+        start[v + 1] += start[v]
+    fill = start[:-1].copy()
+    head = np.empty(n_edges, dtype=np.int64)
+    for f in range(m):
+        a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
+        if a == b or b == c or c == a:
+            continue
+        head[fill[a]] = b
+        fill[a] += 1
+        head[fill[b]] = c
+        fill[b] += 1
+        head[fill[c]] = a
+        fill[c] += 1
+    for a in range(n_vertices):
+        for e in range(start[a], start[a + 1]):
+            b = head[e]
+            for e2 in range(e + 1, start[a + 1]):
+                if head[e2] == b:
+                    return False  # a -> b twice
+            found = False
+            for e2 in range(start[b], start[b + 1]):
+                if head[e2] == a:
+                    found = True
+                    break
+            if not found:
+                return False  # a -> b without b -> a
+    return True
 
 
 def _closed_parts(faces: np.ndarray, part: np.ndarray, n_vertices: int) -> np.ndarray:
@@ -461,6 +544,23 @@ def _closed_parts(faces: np.ndarray, part: np.ndarray, n_vertices: int) -> np.nd
     closed = np.ones(n_parts, dtype=np.bool_)
     closed[np.unique(owner[open_edge])] = False
     return closed
+
+
+@numba.njit(cache=True)
+def _used_bounds(vertices, faces):
+    """Lowest and highest corner ``(3,), (3,)`` of the vertices the faces use."""
+    lo = np.full(3, np.inf)
+    hi = np.full(3, -np.inf)
+    for f in range(faces.shape[0]):
+        for corner in range(3):
+            v = faces[f, corner]
+            for axis in range(3):
+                x = vertices[v, axis]
+                if x < lo[axis]:
+                    lo[axis] = x
+                if x > hi[axis]:
+                    hi[axis] = x
+    return lo, hi
 
 
 def _part_box(model, p):
