@@ -320,3 +320,82 @@ def test_pieces_glued_along_a_non_manifold_edge_are_two_parts():
     np.testing.assert_array_equal(model.part, [0] * 4 + [1] * 4)
     for p in (0, 1):
         assert signed_volume(model.vertices - 0.5, model.faces[model.part == p]) > 0
+
+
+# -- the topology kernels against the sorting references they replaced ---------------------------
+
+def _reference_edge_table(faces, n_vertices):
+    directed = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+    owner = np.repeat(np.arange(len(faces)), 3)
+    proper = directed[:, 0] != directed[:, 1]
+    directed, owner = directed[proper], owner[proper]
+    low = np.minimum(directed[:, 0], directed[:, 1])
+    high = np.maximum(directed[:, 0], directed[:, 1])
+    order = np.argsort(low * np.int64(n_vertices) + high, kind="stable")
+    key = (low * np.int64(n_vertices) + high)[order]
+    starts = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
+    count = np.diff(np.r_[starts, len(key)])
+    pair = starts[count == 2]
+    forward = (directed[:, 0] < directed[:, 1])[order]
+    return owner[order][pair], owner[order][pair + 1], bool(
+        (forward[pair] != forward[pair + 1]).all())
+
+
+def _random_soups():
+    rng = np.random.default_rng(0)
+    closed = load(trimesh.creation.icosphere(subdivisions=2)).faces
+    flipped = closed.copy()
+    flipped[::7] = flipped[::7, ::-1]
+    yield "closed", closed, int(closed.max()) + 1
+    yield "flipped", flipped, int(closed.max()) + 1
+    # Few vertices: non-manifold edges, degenerate faces, faces running an edge both ways.
+    for n in (4, 12, 60):
+        yield f"random{n}", rng.integers(0, n, (300, 3)), n
+    fan = np.stack([np.zeros(200, int), np.arange(1, 201), np.arange(2, 202)], axis=1)
+    yield "fan", fan, 202  # one vertex with many edges
+
+
+def test_edge_pairs_match_the_sorted_edge_table():
+    from forcerig.model import _edge_pairs
+
+    for name, faces, n in _random_soups():
+        first, second, consistent = _edge_pairs(faces, n)
+        ref_first, ref_second, ref_consistent = _reference_edge_table(faces, n)
+        got = sorted(zip(first.tolist(), second.tolist()))
+        assert got == sorted(zip(ref_first.tolist(), ref_second.tolist())), name
+        assert consistent == ref_consistent, name
+
+
+def test_parts_match_scipy_connected_components():
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    from forcerig.model import _components
+
+    rng = np.random.default_rng(0)
+    for m, links in ((1, 0), (50, 10), (500, 400), (2000, 3000)):
+        rows = rng.integers(0, m, links)
+        cols = rng.integers(0, m, links)
+        label = _components(m, rows, cols)
+        graph = coo_matrix((np.ones(links), (rows, cols)), (m, m))
+        _, ref = connected_components(graph, directed=False)
+        _, first = np.unique(ref, return_index=True)
+        relabel = np.empty(ref.max() + 1, dtype=np.int32)
+        relabel[np.unique(ref)[np.argsort(first, kind="stable")]] = np.arange(len(first))
+        np.testing.assert_array_equal(label, relabel[ref])
+
+
+def test_merged_rows_are_numbered_by_first_appearance():
+    from forcerig.model import _merge_rows
+
+    rng = np.random.default_rng(0)
+    for n, span in ((1, 3), (100, 2), (5000, 5), (5000, 2**40)):
+        rows = rng.integers(-span, span, (n, 3))
+        first, inverse = _merge_rows(rows)
+        _, ref_first, ref_inverse = np.unique(rows, axis=0, return_index=True,
+                                              return_inverse=True)
+        order = np.argsort(ref_first, kind="stable")
+        rank = np.empty_like(order)
+        rank[order] = np.arange(len(order))
+        np.testing.assert_array_equal(first, np.sort(ref_first))
+        np.testing.assert_array_equal(inverse, rank[ref_inverse.ravel()])

@@ -11,9 +11,9 @@ from forcerig.errors import ForcerigError, OptionError
 from forcerig.model import load
 from forcerig.voxelize import (DEFAULT_VOXEL_SIZE, MAX_GRID_CELLS, ThinPartWarning,
                                _closed_and_consistent, _interior_closed, _interior_general,
-                               _mark_surface, _used_bounds, check_voxel_size, grid_shape,
-                               voxelize)
-from forcerig.winding import buried_faces, closed_winding_numbers, winding_numbers
+                               _mark_surface, _used_bounds, check_voxel_size,
+                               closed_winding_numbers, grid_shape, voxelize)
+from forcerig.winding import buried_faces, winding_numbers
 
 
 def ball(radius=1.0, center=(0.0, 0.0, 0.0), subdivisions=2):

@@ -11,6 +11,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 
 from .errors import InputError
@@ -323,16 +324,12 @@ def _build_model(vertices, faces, uv, visual, source) -> Model:
 
     # Exact duplicates (seams split by UVs or normals) are one point of the surface.
     quantised = np.round(unit * 2.0**30).astype(np.int64)
-    first, merged_index = _unique_rows(quantised)
-    # Renumber merged vertices by first appearance so the order follows the input.
-    order = np.argsort(first, kind="stable")
-    rank = np.empty_like(order)
-    rank[order] = np.arange(len(order))
-    merged_index = rank[merged_index]
-    merged_vertices = unit[np.sort(first)]
+    # Merged vertices are numbered by first appearance so the order follows the input.
+    first, merged_index = _merge_rows(quantised)
+    merged_vertices = unit[first]
     merged_faces = merged_index[faces]
 
-    edges = _edge_table(merged_faces, len(merged_vertices))
+    edges = _edge_pairs(merged_faces, len(merged_vertices))
     part = _parts(merged_faces, len(merged_vertices), edges)
     oriented = _orient(merged_vertices, merged_faces, part, edges)
     return Model(
@@ -350,29 +347,73 @@ def _build_model(vertices, faces, uv, visual, source) -> Model:
     )
 
 
-def _edge_table(faces: np.ndarray, n_vertices: int):
-    """The faces' edges (corners 0-1, 1-2, 2-0), degenerate ones dropped, sorted by their
-    undirected key ``low * n_vertices + high`` (stable), for :func:`_parts` and
-    :func:`_winding_consistent`, which would otherwise each sort them.
+def _edge_pairs(faces: np.ndarray, n_vertices: int):
+    """The pairs of faces on the edges (corners 0-1, 1-2, 2-0) that exactly two faces share,
+    for :func:`_parts` and :func:`_winding_consistent`.
 
     Returns
     -------
-    key : (e,) int64
-        Sorted keys.
-    owner : (e,) int64
-        Face of each sorted edge.
-    forward : (e,) bool
-        Whether the face runs along the sorted edge from low to high.
+    first, second : (p,) int64
+        The two faces of each such edge (the same face twice for a face that runs along one
+        edge both ways), in no particular order.
+    consistent : bool
+        Whether every such edge is run along in opposite directions by its two faces.
     """
-    directed = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
-    owner = np.repeat(np.arange(len(faces)), 3)
-    proper = directed[:, 0] != directed[:, 1]
-    directed, owner = directed[proper], owner[proper]
-    low = np.minimum(directed[:, 0], directed[:, 1])
-    high = np.maximum(directed[:, 0], directed[:, 1])
-    key = low * np.int64(n_vertices) + high
-    order = np.argsort(key, kind="stable")
-    return key[order], owner[order], (directed[:, 0] < directed[:, 1])[order]
+    return _edge_pairs_kernel(np.ascontiguousarray(faces, dtype=np.int64), int(n_vertices))
+
+
+@numba.njit(cache=True)
+def _edge_pairs_kernel(faces, n_vertices):
+    """:func:`_edge_pairs`, by bucketing the edges on their lower vertex (a counting sort)
+    instead of sorting all edge keys."""
+    m = faces.shape[0]
+    start = np.zeros(n_vertices + 1, dtype=np.int64)
+    for f in range(m):
+        for c in range(3):
+            p, q = faces[f, c], faces[f, (c + 1) % 3]
+            if p != q:
+                start[min(p, q) + 1] += 1
+    for v in range(n_vertices):
+        start[v + 1] += start[v]
+    fill = start[:-1].copy()
+    high = np.empty(start[n_vertices], dtype=np.int64)
+    owner = np.empty(start[n_vertices], dtype=np.int64)
+    forward = np.empty(start[n_vertices], dtype=np.bool_)
+    for f in range(m):
+        for c in range(3):
+            p, q = faces[f, c], faces[f, (c + 1) % 3]
+            if p != q:
+                low = min(p, q)
+                e = fill[low]
+                high[e] = max(p, q)
+                owner[e] = f
+                forward[e] = p < q
+                fill[low] += 1
+    first = np.empty(start[n_vertices] // 2 + 1, dtype=np.int64)
+    second = np.empty(start[n_vertices] // 2 + 1, dtype=np.int64)
+    n_pairs = 0
+    consistent = True
+    for v in range(n_vertices):
+        lo, hi = start[v], start[v + 1]
+        if hi - lo > 1:
+            # Group the bucket by the upper vertex (stable, so a pair keeps its face order).
+            order = np.argsort(high[lo:hi], kind="mergesort") + lo
+        else:
+            order = np.arange(lo, hi)
+        e = 0
+        while e < len(order):
+            end = e + 1
+            while end < len(order) and high[order[end]] == high[order[e]]:
+                end += 1
+            if end - e == 2:
+                a, b = order[e], order[e + 1]
+                first[n_pairs] = owner[a]
+                second[n_pairs] = owner[b]
+                n_pairs += 1
+                if forward[a] == forward[b]:
+                    consistent = False
+            e = end
+    return first[:n_pairs], second[:n_pairs], consistent
 
 
 def _parts(faces: np.ndarray, n_vertices: int, edges=None) -> np.ndarray:
@@ -390,23 +431,16 @@ def _parts(faces: np.ndarray, n_vertices: int, edges=None) -> np.ndarray:
     faces : (m, 3) int64
     n_vertices : int
     edges : tuple, optional
-        :func:`_edge_table` of ``faces``, if already made.
+        :func:`_edge_pairs` of ``faces``, if already made.
 
     Returns
     -------
     (m,) int32
     """
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
     m = len(faces)
-    key, owner, _ = _edge_table(faces, n_vertices) if edges is None else edges
     # Edges shared by exactly two faces join them; a non-manifold edge (three or more faces,
     # e.g. separate meshes glued along a seam) joins nothing, as in trimesh.
-    starts = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
-    count = np.diff(np.r_[starts, len(key)])
-    pair = starts[count == 2]
-    rows, cols = owner[pair], owner[pair + 1]
+    rows, cols, _ = _edge_pairs(faces, n_vertices) if edges is None else edges
     # Faces with no shared edge hang on to a face sharing a vertex with them.
     shares = np.zeros(m, dtype=bool)
     shares[rows] = True
@@ -424,13 +458,39 @@ def _parts(faces: np.ndarray, n_vertices: int, edges=None) -> np.ndarray:
             ok = other >= 0
             rows = np.concatenate([rows, lonely[ok]])
             cols = np.concatenate([cols, other[ok]])
-    graph = coo_matrix((np.ones(len(rows), dtype=np.int8), (rows, cols)), (m, m))
-    _, face_label = connected_components(graph, directed=False)
-    _, first = np.unique(face_label, return_index=True)
-    order = np.argsort(first, kind="stable")
-    relabel = np.empty(face_label.max() + 1, dtype=np.int32)
-    relabel[np.unique(face_label)[order]] = np.arange(len(order), dtype=np.int32)
-    return relabel[face_label]
+    return _components(m, np.ascontiguousarray(rows, dtype=np.int64),
+                       np.ascontiguousarray(cols, dtype=np.int64))
+
+
+@numba.njit(cache=True)
+def _components(m, rows, cols):
+    """Connected components of ``m`` nodes joined by the links ``rows[i]``-``cols[i]``,
+    numbered by their first node (union-find with path halving)."""
+    root = np.arange(m)
+    for i in range(rows.shape[0]):
+        a, b = rows[i], cols[i]
+        while root[a] != a:
+            root[a] = root[root[a]]
+            a = root[a]
+        while root[b] != b:
+            root[b] = root[root[b]]
+            b = root[b]
+        if a != b:
+            if a < b:
+                root[b] = a
+            else:
+                root[a] = b
+    label = np.full(m, -1, dtype=np.int32)
+    n = 0
+    for f in range(m):
+        r = f
+        while root[r] != r:
+            r = root[r]
+        if label[r] < 0:
+            label[r] = n
+            n += 1
+        label[f] = label[r]
+    return label
 
 
 def _orient(vertices: np.ndarray, faces: np.ndarray, part: np.ndarray, edges=None) -> np.ndarray:
@@ -464,29 +524,51 @@ def _winding_consistent(faces: np.ndarray, n_vertices: int, edges=None) -> bool:
     faces : (m, 3) int64
     n_vertices : int
     edges : tuple, optional
-        :func:`_edge_table` of ``faces``, if already made.
+        :func:`_edge_pairs` of ``faces``, if already made.
     """
-    key, _, forward = _edge_table(faces, n_vertices) if edges is None else edges
-    starts = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
-    count = np.diff(np.r_[starts, len(key)])
-    pair = starts[count == 2]
-    return bool((forward[pair] != forward[pair + 1]).all())
+    return bool((_edge_pairs(faces, n_vertices) if edges is None else edges)[2])
 
 
-def _unique_rows(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """First occurrence and inverse of the distinct rows of ``(n, 3) int64``, by lexsort.
+def _merge_rows(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The distinct rows of ``(n, 3) int64``, numbered by first appearance.
 
     Returns
     -------
     first : (u,) int64
-        Index of the first row of each distinct row, distinct rows in sorted order.
+        Index of the first occurrence of each distinct row, increasing.
     inverse : (n,) int64
-        For each row, its distinct row.
+        For each row, the number of its distinct row.
     """
-    order = np.lexsort((np.arange(len(rows)), rows[:, 2], rows[:, 1], rows[:, 0]))
-    ordered = rows[order]
-    new = np.r_[True, (ordered[1:] != ordered[:-1]).any(axis=1)]
-    group = np.cumsum(new) - 1
-    inverse = np.empty(len(rows), dtype=np.int64)
-    inverse[order] = group
-    return order[new], inverse
+    return _merge_rows_kernel(np.ascontiguousarray(rows, dtype=np.int64))
+
+
+@numba.njit(cache=True)
+def _merge_rows_kernel(rows):
+    """:func:`_merge_rows` by open-addressing hashing, in one pass in input order."""
+    n = rows.shape[0]
+    size = 1
+    while size < 2 * n:
+        size *= 2
+    table = np.full(size, -1, dtype=np.int64)  # a row index of each distinct row, or -1
+    first = np.empty(n, dtype=np.int64)
+    inverse = np.empty(n, dtype=np.int64)
+    u = 0
+    for i in range(n):
+        x, y, z = rows[i, 0], rows[i, 1], rows[i, 2]
+        h = (x * np.int64(-7046029254386353131)) ^ (y * np.int64(-4658895280553007687)) \
+            ^ (z * np.int64(-8442209824131178207))
+        h ^= h >> np.int64(29)
+        slot = h & (size - 1)
+        while True:
+            j = table[slot]
+            if j < 0:
+                table[slot] = i
+                first[u] = i
+                inverse[i] = u
+                u += 1
+                break
+            if rows[j, 0] == x and rows[j, 1] == y and rows[j, 2] == z:
+                inverse[i] = inverse[j]
+                break
+            slot = (slot + 1) & (size - 1)
+    return first[:u], inverse
