@@ -399,3 +399,17 @@ def test_merged_rows_are_numbered_by_first_appearance():
         rank[order] = np.arange(len(order))
         np.testing.assert_array_equal(first, np.sort(ref_first))
         np.testing.assert_array_equal(inverse, rank[ref_inverse.ravel()])
+
+
+def test_corner_and_cross_round_exactly_as_numpy():
+    from forcerig.model import _corner_and_cross
+
+    rng = np.random.default_rng(0)
+    vertices = rng.random((1000, 3))
+    faces = rng.integers(0, 1000, (5000, 3))
+    a, b, c = (vertices[faces[:, k]] - 0.5 for k in range(3))
+    got_a, got_cross = _corner_and_cross(vertices, faces)
+    np.testing.assert_array_equal(got_a, a)
+    # Bit for bit: a fused multiply-add would round differently and could flip a part whose
+    # signed volume is about zero.
+    np.testing.assert_array_equal(got_cross, np.cross(b, c))

@@ -345,3 +345,62 @@ def test_bad_skeletons():
         bind(model, skeleton([[0, 0, np.nan]], [-1]))
     with pytest.raises(InputError, match="parent 5"):
         bind(model, skeleton([[0, 0, 0], [1, 0, 0]], [-1, 5]))
+
+
+# -- kernels against the references they replace -------------------------------------------------
+
+def _grid_and_points(seed=0):
+    from forcerig.model import load
+
+    model = load(trimesh.creation.torus(major_radius=1.0, minor_radius=0.35))
+    grid = voxelize(model, 1 / 24)
+    rng = np.random.default_rng(seed)
+    points = rng.random((4000, 3))  # many far from the interior: left to the tree
+    # Points on voxel faces and edges tie between centres; the surface's own vertices.
+    on_faces = grid.origin + np.round(rng.random((500, 3)) * 48) / 2 * grid.voxel_size
+    return model, grid, np.concatenate([points, on_faces, model.vertices])
+
+
+def test_nearest_centres_are_the_trees_to_the_bit():
+    from scipy.spatial import cKDTree
+
+    from forcerig.skinning import _nearest_by_shells, _nearest_centres
+
+    model, grid, points = _grid_and_points()
+    node_of = np.full(grid.shape, -1, dtype=np.int64)
+    node_of[tuple(grid.voxels.T)] = np.arange(grid.n_interior)
+    tree = cKDTree(grid.centers)
+    gap, voxel = _nearest_centres(points, grid, node_of, lambda: tree)
+    ref_gap, ref_voxel = tree.query(points)
+    np.testing.assert_array_equal(gap, ref_gap)
+    np.testing.assert_array_equal(voxel, ref_voxel)
+    # The shells decide most points themselves and leave ties and far points to the tree.
+    _, own = _nearest_by_shells(points, grid.origin, grid.voxel_size, node_of, grid.centers, 3)
+    assert (own[-len(model.vertices):] >= 0).mean() > 0.9
+    assert (own < 0).any()
+
+
+def test_owner_distances_of_chosen_joints_match_the_full_table():
+    from forcerig.skinning import _owner_distances, _owner_distances_of
+
+    rng = np.random.default_rng(0)
+    points = rng.random((300, 3))
+    a = rng.random((25, 3))
+    b = np.where(rng.random((25, 1)) < 0.3, a, a + 0.2 * rng.random((25, 3)))  # some points
+    owner = rng.integers(0, 10, 25)
+    owner[:10] = np.arange(10)  # every joint owns a segment
+    index = rng.integers(0, 10, (300, 5))
+    full = _owner_distances(points, a, b, owner, 10)
+    np.testing.assert_array_equal(_owner_distances_of(points, a, b, owner, 10, index),
+                                  np.take_along_axis(full, index, axis=1))
+    # and the full table is the least rooted distance over each joint's segments.
+    ref = np.full((300, 10), np.inf)
+    for t in range(25):
+        ab = b[t] - a[t]
+        length2 = ab @ ab
+        u = ((points - a[t]) @ ab) / length2 if length2 > 0 else np.zeros(300)
+        closest = np.where((u <= 0)[:, None], a[t], np.where((u >= 1)[:, None], b[t],
+                                                              a[t] + u[:, None] * ab))
+        ref[:, owner[t]] = np.minimum(ref[:, owner[t]],
+                                      np.linalg.norm(points - closest, axis=1))
+    np.testing.assert_allclose(full, ref, rtol=1e-12, atol=1e-15)

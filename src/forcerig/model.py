@@ -393,13 +393,22 @@ def _edge_pairs_kernel(faces, n_vertices):
     second = np.empty(start[n_vertices] // 2 + 1, dtype=np.int64)
     n_pairs = 0
     consistent = True
+    scratch = np.empty(32, dtype=np.int64)
     for v in range(n_vertices):
         lo, hi = start[v], start[v + 1]
-        if hi - lo > 1:
-            # Group the bucket by the upper vertex (stable, so a pair keeps its face order).
+        # Group the bucket by the upper vertex (stable, so a pair keeps its face order): an
+        # insertion sort for the few edges of a usual vertex, a merge sort for a fan's hub.
+        if hi - lo > 32:
             order = np.argsort(high[lo:hi], kind="mergesort") + lo
         else:
-            order = np.arange(lo, hi)
+            order = scratch[:hi - lo]
+            for e in range(hi - lo):
+                x = lo + e
+                slot = e
+                while slot > 0 and high[order[slot - 1]] > high[x]:
+                    order[slot] = order[slot - 1]
+                    slot -= 1
+                order[slot] = x
         e = 0
         while e < len(order):
             end = e + 1
@@ -508,12 +517,39 @@ def _orient(vertices: np.ndarray, faces: np.ndarray, part: np.ndarray, edges=Non
     else:
         faces = faces.copy()
     # Signed volume per part, from the divergence theorem; flip parts that enclose negatively.
-    a, b, c = (vertices[faces[:, k]] - 0.5 for k in range(3))
-    signed = np.einsum("ij,ij->i", a, np.cross(b, c)) / 6.0
+    a, bc = _corner_and_cross(vertices, faces)
+    signed = np.einsum("ij,ij->i", a, bc) / 6.0
     volume = np.bincount(part, weights=signed, minlength=int(part.max()) + 1)
     flip = volume[part] < 0
     faces[flip] = faces[flip][:, ::-1]
     return faces
+
+
+@numba.njit(cache=True)
+def _corner_and_cross(vertices, faces):
+    """``a`` and ``b x c`` ``(m, 3)`` of the faces' corners about the cube's centre, exactly as
+    ``vertices[faces[:, k]] - 0.5`` and ``np.cross(b, c)`` compute them (each product rounded,
+    then the difference), in one pass without the gathers' temporaries."""
+    m = faces.shape[0]
+    a = np.empty((m, 3))
+    bc = np.empty((m, 3))
+    for f in range(m):
+        i, j, k = faces[f, 0], faces[f, 1], faces[f, 2]
+        a[f, 0] = vertices[i, 0] - 0.5
+        a[f, 1] = vertices[i, 1] - 0.5
+        a[f, 2] = vertices[i, 2] - 0.5
+        b0, b1, b2 = vertices[j, 0] - 0.5, vertices[j, 1] - 0.5, vertices[j, 2] - 0.5
+        c0, c1, c2 = vertices[k, 0] - 0.5, vertices[k, 1] - 0.5, vertices[k, 2] - 0.5
+        p = b1 * c2
+        q = b2 * c1
+        bc[f, 0] = p - q
+        p = b2 * c0
+        q = b0 * c2
+        bc[f, 1] = p - q
+        p = b0 * c1
+        q = b1 * c0
+        bc[f, 2] = p - q
+    return a, bc
 
 
 def _winding_consistent(faces: np.ndarray, n_vertices: int, edges=None) -> bool:

@@ -379,6 +379,26 @@ def _euclidean_nearest(points, a, b, owner, n_joints, k):
     return _k_smallest(_owner_distances(points, a, b, owner, n_joints), k)
 
 
+@numba.njit(cache=True, inline="always")
+def _segment_distance2(px, py, pz, a, b, t):
+    """Squared distance from ``(px, py, pz)`` to segment ``a[t]``-``b[t]``; where the closest
+    point is an end, to that end exactly."""
+    ax, ay, az = a[t, 0], a[t, 1], a[t, 2]
+    bx, by, bz = b[t, 0], b[t, 1], b[t, 2]
+    ex, ey, ez = bx - ax, by - ay, bz - az
+    length2 = ex * ex + ey * ey + ez * ez
+    u = 0.0
+    if length2 > 0.0:
+        u = ((px - ax) * ex + (py - ay) * ey + (pz - az) * ez) / length2
+    if u <= 0.0:
+        dx, dy, dz = px - ax, py - ay, pz - az
+    elif u >= 1.0:
+        dx, dy, dz = px - bx, py - by, pz - bz
+    else:
+        dx, dy, dz = px - (ax + u * ex), py - (ay + u * ey), pz - (az + u * ez)
+    return dx * dx + dy * dy + dz * dz
+
+
 @numba.njit(cache=True)
 def _owner_distances(points, a, b, owner, n_joints):
     """``(m, n_joints)``: from each point, the distance to the nearest segment of each joint.
@@ -388,26 +408,46 @@ def _owner_distances(points, a, b, owner, n_joints):
     """
     m = points.shape[0]
     out = np.full((m, n_joints), np.inf)
-    for t in range(a.shape[0]):
-        ax, ay, az = a[t, 0], a[t, 1], a[t, 2]
-        bx, by, bz = b[t, 0], b[t, 1], b[t, 2]
-        ex, ey, ez = bx - ax, by - ay, bz - az
-        length2 = ex * ex + ey * ey + ez * ez
-        o = owner[t]
-        for i in range(m):
-            px, py, pz = points[i, 0], points[i, 1], points[i, 2]
-            u = 0.0
-            if length2 > 0.0:
-                u = ((px - ax) * ex + (py - ay) * ey + (pz - az) * ez) / length2
-            if u <= 0.0:
-                dx, dy, dz = px - ax, py - ay, pz - az
-            elif u >= 1.0:
-                dx, dy, dz = px - bx, py - by, pz - bz
-            else:
-                dx, dy, dz = px - (ax + u * ex), py - (ay + u * ey), pz - (az + u * ez)
-            d = np.sqrt(dx * dx + dy * dy + dz * dz)
-            if d < out[i, o]:
-                out[i, o] = d
+    # Point by point, so that each point's row of ``out`` stays in cache (the minimum over a
+    # joint's segments does not depend on their order). The root is monotonic: the nearest
+    # segment's squared distance, rooted once, is the least of the rooted distances, to the bit.
+    for i in range(m):
+        px, py, pz = points[i, 0], points[i, 1], points[i, 2]
+        for t in range(a.shape[0]):
+            d = _segment_distance2(px, py, pz, a, b, t)
+            if d < out[i, owner[t]]:
+                out[i, owner[t]] = d
+        for o in range(n_joints):
+            out[i, o] = np.sqrt(out[i, o])
+    return out
+
+
+@numba.njit(cache=True)
+def _owner_distances_of(points, a, b, owner, n_joints, index):
+    """``(m, c)``: ``_owner_distances(...)[i, index[i, j]]``, computing only those entries."""
+    # The segments of each joint, by a counting sort on the owner.
+    start = np.zeros(n_joints + 1, dtype=np.int64)
+    for t in range(owner.shape[0]):
+        start[owner[t] + 1] += 1
+    for o in range(n_joints):
+        start[o + 1] += start[o]
+    fill = start[:-1].copy()
+    segments = np.empty(owner.shape[0], dtype=np.int64)
+    for t in range(owner.shape[0]):
+        segments[fill[owner[t]]] = t
+        fill[owner[t]] += 1
+    m, c = index.shape
+    out = np.empty((m, c))
+    for i in range(m):
+        px, py, pz = points[i, 0], points[i, 1], points[i, 2]
+        for j in range(c):
+            o = index[i, j]
+            best = np.inf
+            for e in range(start[o], start[o + 1]):
+                d = _segment_distance2(px, py, pz, a, b, segments[e])
+                if d < best:
+                    best = d
+            out[i, j] = np.sqrt(best)
     return out
 
 
@@ -451,7 +491,13 @@ def _volume_nearest(points, a, b, owner, n_joints, k, grid):
     node_of = np.full(grid.shape, -1, dtype=np.int64)
     node_of[tuple(grid.voxels.T)] = np.arange(n_nodes)
     centers = grid.centers
-    tree = cKDTree(centers)
+    trees = []
+
+    def tree():
+        # Built only when a query falls outside the few voxels around a point (rare).
+        if not trees:
+            trees.append(cKDTree(centers))
+        return trees[0]
 
     seed_node, seed_source, seed_dist = _seeds(a, b, owner, n_joints, grid, node_of, centers, tree)
     candidates = min(n_joints, k + EXTRA_CANDIDATES)
@@ -462,14 +508,12 @@ def _volume_nearest(points, a, b, owner, n_joints, k, grid):
     )
     near_dist = np.where(near_src >= 0, near_units * (h / UNITS_PER_VOXEL), np.inf)
 
-    gap, voxel = tree.query(points)
+    gap, voxel = _nearest_centres(points, grid, node_of, tree)
     index = near_src[voxel]
     path = near_dist[voxel] + gap[:, None]
     # Where the path through the volume is about as short as the straight line, the straight
     # line stays inside: use its exact length; elsewhere the path's.
-    straight = np.take_along_axis(
-        _owner_distances(points, a, b, owner, n_joints), np.maximum(index, 0), axis=1
-    )
+    straight = _owner_distances_of(points, a, b, owner, n_joints, np.maximum(index, 0))
     visible = path <= (1.0 + VISIBLE_RATIO) * straight + VISIBLE_VOXELS * h
     dist = np.where(index < 0, np.inf, np.where(visible, straight, path))
     key = np.where(index < 0, n_joints, index)
@@ -487,7 +531,8 @@ def _volume_nearest(points, a, b, owner, n_joints, k, grid):
 
 
 def _seeds(a, b, owner, n_joints, grid, node_of, centers, tree):
-    """Interior voxels within one voxel of each joint's targets, at their distance to them.
+    """Interior voxels within one voxel of each joint's targets, at their distance to them
+    (``tree()`` gives a ``cKDTree`` of ``centers``, for joints far from the interior).
 
     Seeding the whole one-voxel tube around a target, at exact straight distances (rather than
     only the voxels it passes through) keeps the volume distance close to the straight one near
@@ -523,7 +568,7 @@ def _seeds(a, b, owner, n_joints, grid, node_of, centers, tree):
         lost_seg = np.repeat(lost, 9)
         t = np.tile(np.linspace(0.0, 1.0, 9), len(lost))
         probe = a[lost_seg] + t[:, None] * (b[lost_seg] - a[lost_seg])
-        gap, nearest = tree.query(probe)
+        gap, nearest = tree().query(probe)
         extra_node, extra_src, extra_d = [], [], []
         for j in missing:
             mine = np.flatnonzero(owner[lost_seg] == j)
@@ -541,6 +586,76 @@ def _seeds(a, b, owner, n_joints, grid, node_of, centers, tree):
     keep = np.r_[True, key[1:] != key[:-1]]
     key, d = key[keep], d[keep]
     return key % len(centers), key // len(centers), d
+
+
+def _nearest_centres(points, grid, node_of, tree):
+    """``cKDTree(grid.centers).query(points)``, the same distances and indices, found by
+    searching the voxels around each point (:func:`_nearest_by_shells`); points with a tie or
+    no interior voxel near them are left to the tree."""
+    gap, voxel = _nearest_by_shells(np.ascontiguousarray(points, dtype=np.float64),
+                                    grid.origin, float(grid.voxel_size), node_of, grid.centers,
+                                    _NEAREST_SHELLS)
+    rest = np.flatnonzero(voxel < 0)
+    if len(rest):
+        gap[rest], voxel[rest] = tree().query(points[rest])
+    return gap, voxel
+
+
+#: :func:`_nearest_by_shells` searches this many shells of voxels around a point before it
+#: leaves the point to the tree (a vertex of a part holding no interior voxel).
+_NEAREST_SHELLS = 3
+
+
+@numba.njit(cache=True)
+def _nearest_by_shells(points, origin, h, node_of, centers, max_shell):
+    """Nearest interior voxel centre of each point, searching shells of voxels outwards.
+
+    Distances are computed as ``cKDTree`` computes them (squared differences summed in axis
+    order, then the root), so they are the same to the bit. A centre in shell ``r + 1`` or
+    beyond lies at least ``(r + 1/2) h`` from a point in the middle voxel, so the search stops
+    once the best squared distance is below that. Where two centres tie for nearest, or none
+    is found within ``max_shell`` shells, the point gets index -1.
+    """
+    m = points.shape[0]
+    nx, ny, nz = node_of.shape
+    gap = np.empty(m)
+    index = np.full(m, -1, dtype=np.int64)
+    for p in range(m):
+        x, y, z = points[p, 0], points[p, 1], points[p, 2]
+        ci = min(max(int(np.floor((x - origin[0]) / h)), 0), nx - 1)
+        cj = min(max(int(np.floor((y - origin[1]) / h)), 0), ny - 1)
+        ck = min(max(int(np.floor((z - origin[2]) / h)), 0), nz - 1)
+        best = np.inf
+        best_node = -1
+        tie = False
+        for r in range(max_shell + 1):
+            for i in range(max(ci - r, 0), min(ci + r, nx - 1) + 1):
+                for j in range(max(cj - r, 0), min(cj + r, ny - 1) + 1):
+                    for k in range(max(ck - r, 0), min(ck + r, nz - 1) + 1):
+                        if max(abs(i - ci), abs(j - cj), abs(k - ck)) != r:
+                            continue
+                        node = node_of[i, j, k]
+                        if node < 0:
+                            continue
+                        dx = x - centers[node, 0]
+                        dy = y - centers[node, 1]
+                        dz = z - centers[node, 2]
+                        d = dx * dx
+                        d += dy * dy
+                        d += dz * dz
+                        if d < best:
+                            best = d
+                            best_node = node
+                            tie = False
+                        elif d == best:
+                            tie = True
+            bound = (r + 0.5) * h
+            if best_node >= 0 and best < bound * bound * (1.0 - 1e-9):
+                if not tie:
+                    gap[p] = np.sqrt(best)
+                    index[p] = best_node
+                break
+    return gap, index
 
 
 def _closest_on_segment(p, a, b):
