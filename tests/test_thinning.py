@@ -137,3 +137,33 @@ def test_thinning_is_deterministic_and_leaves_inputs_alone():
 def test_shapes_must_agree():
     with pytest.raises(InputError):
         thin(np.ones((3, 3, 3), bool), np.ones((3, 3, 3)), np.ones((3, 3, 2), bool))
+
+
+def test_shift_growth_matches_the_adjacency_tables():
+    # The connectivity tests grow by bit shifts; the tables of _cube_tables are the reference.
+    from forcerig.thinning import _ADJ6, _ADJ26, _N18, _grow6, _grow26
+
+    def grow(seed, allowed, adjacency):
+        seen = frontier = seed
+        while frontier:
+            grown = 0
+            for i in range(27):
+                if (frontier >> i) & 1:
+                    grown |= int(adjacency[i])
+            frontier = grown & allowed & ~seen
+            seen |= frontier
+        return seen
+
+    rng = np.random.default_rng(0)
+    full = (1 << 27) - 1 - (1 << 13)
+    for _ in range(3000):
+        allowed = int(rng.integers(0, 1 << 27)) & full & int(rng.integers(0, 1 << 27))
+        if not allowed:
+            continue
+        bits = [i for i in range(27) if (allowed >> i) & 1]
+        seed = 1 << int(rng.choice(bits))
+        assert _grow26(np.int64(seed), np.int64(allowed)) == grow(seed, allowed, _ADJ26)
+        empty = allowed & int(_N18)
+        if empty:
+            seed6 = 1 << int(rng.choice([i for i in range(27) if (empty >> i) & 1]))
+            assert _grow6(np.int64(seed6), np.int64(empty)) == grow(seed6, empty, _ADJ6)

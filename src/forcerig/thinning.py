@@ -136,7 +136,7 @@ def thin(interior: np.ndarray, magnitude: np.ndarray, keep: np.ndarray, *,
     # Highest force first; a stable sort keeps C order among equal forces (determinism).
     order = flat[np.argsort(-force, kind="stable")]
     _thin(present, protected.ravel(), order, border_only, keep_holes, keep_ends,
-          int(end_isolation), _ADJ26, _ADJ6, _FACES)
+          int(end_isolation), _FACES)
     return present[2:-2, 2:-2, 2:-2].astype(np.bool_)
 
 
@@ -172,23 +172,59 @@ def _crowd(present, p, sx, sy):
     return count - present[p]
 
 
+def _layer_masks():
+    """Bit masks of the 3x3x3 cube's positions (numbered as in :func:`_cube_tables`) with
+    offset -1 or +1 along z, y and x: what may not shift further that way."""
+    index = np.arange(27)
+    masks = []
+    for coordinate in (index % 3, (index // 3) % 3, index // 9):
+        for value in (0, 2):
+            masks.append(int(sum(1 << int(i) for i in np.flatnonzero(coordinate == value))))
+    return tuple(np.int64(m) for m in masks)
+
+
+_Z_LOW, _Z_HIGH, _Y_LOW, _Y_HIGH, _X_LOW, _X_HIGH = _layer_masks()
+
+
+@numba.njit(cache=True, inline="always")
+def _spread(bits, step, low, high):
+    """``bits`` and their neighbours one step along an axis (``step`` 1, 3 or 9 positions)."""
+    return bits | ((bits & ~high) << step) | ((bits & ~low) >> step)
+
+
 @numba.njit(cache=True)
-def _grow(seed, allowed, adjacency):
-    """Bits of ``allowed`` connected to ``seed`` (bit masks of the 3x3x3 cube)."""
+def _grow26(seed, allowed):
+    """Bits of ``allowed`` 26-connected to ``seed`` (bit masks of the 3x3x3 cube).
+
+    The 26-neighbourhood is the product of one step along each axis, so each round dilates
+    the frontier by bit shifts along z, y and x in turn instead of OR-ing a table row per bit.
+    """
     seen = seed
     frontier = seed
     while frontier:
-        grown = np.int64(0)
-        for i in range(27):
-            if (frontier >> i) & 1:
-                grown |= adjacency[i]
+        grown = _spread(frontier, 1, _Z_LOW, _Z_HIGH)
+        grown = _spread(grown, 3, _Y_LOW, _Y_HIGH)
+        grown = _spread(grown, 9, _X_LOW, _X_HIGH)
         frontier = grown & allowed & ~seen
         seen |= frontier
     return seen
 
 
 @numba.njit(cache=True)
-def _removable(present, p, sx, sy, keep_holes, keep_ends, end_isolation, adj26, adj6, faces):
+def _grow6(seed, allowed):
+    """Bits of ``allowed`` 6-connected to ``seed`` (one step along one axis at a time)."""
+    seen = seed
+    frontier = seed
+    while frontier:
+        grown = (_spread(frontier, 1, _Z_LOW, _Z_HIGH) | _spread(frontier, 3, _Y_LOW, _Y_HIGH)
+                 | _spread(frontier, 9, _X_LOW, _X_HIGH))
+        frontier = grown & allowed & ~seen
+        seen |= frontier
+    return seen
+
+
+@numba.njit(cache=True)
+def _removable(present, p, sx, sy, keep_holes, keep_ends, end_isolation, faces):
     """Rule 2 (and the hole and end rules) for the point at flat index p."""
     points = np.int64(0)
     n_points = 0
@@ -207,7 +243,7 @@ def _removable(present, p, sx, sy, keep_holes, keep_ends, end_isolation, adj26, 
             return False
     # Rule 2: the remaining 26-neighbours must form exactly one 26-connected part.
     lowest = points & -points
-    if _grow(lowest, points, adj26) != points:
+    if _grow26(lowest, points) != points:
         return False
     if not keep_holes:
         return True
@@ -221,13 +257,12 @@ def _removable(present, p, sx, sy, keep_holes, keep_ends, end_isolation, adj26, 
             parts += 1
             if parts > 1:
                 return False
-            seen |= _grow(bit, empty, adj6)
+            seen |= _grow6(bit, empty)
     return parts == 1
 
 
 @numba.njit(cache=True)
-def _thin(present, protected, order, border_only, keep_holes, keep_ends, end_isolation,
-          adj26, adj6, faces):
+def _thin(present, protected, order, border_only, keep_holes, keep_ends, end_isolation, faces):
     """Passes over the points in force order until a pass removes nothing; edits ``present``.
 
     A pass tests, in force order, the border points (at its start) among the points whose
@@ -266,8 +301,7 @@ def _thin(present, protected, order, border_only, keep_holes, keep_ends, end_iso
         n_removed = 0
         for i in range(n_tests):
             p = tests[i]
-            if _removable(flat, p, sx, sy, keep_holes, keep_ends, end_isolation,
-                          adj26, adj6, faces):
+            if _removable(flat, p, sx, sy, keep_holes, keep_ends, end_isolation, faces):
                 flat[p] = 0
                 removed[n_removed] = p
                 n_removed += 1
