@@ -637,3 +637,20 @@ def test_spot_keeps_four_legs():
     height = np.ptp(vertices[:, 1])
     feet = leaves[skeleton.positions[leaves, 1] < vertices[:, 1].min() + 0.25 * height]
     assert len(feet) == 4
+
+
+def test_segment_inside_samples_as_numpy_does():
+    # The kernel behind _segment_inside against the numpy sampling it replaced.
+    from forcerig.skeleton import _samples_inside
+
+    rng = np.random.default_rng(0)
+    interior = rng.random((12, 10, 8)) < 0.8
+    origin, h = np.array([0.1, -0.2, 0.05]), 0.07
+    for _ in range(500):
+        a = origin + rng.random(3) * np.array([12, 10, 8]) * h
+        b = a + rng.normal(size=3) * 2 * h
+        n = max(2, int(np.ceil(np.linalg.norm(b - a) / (0.25 * h))) + 1)
+        t = np.linspace(0.0, 1.0, n)[:, None]
+        index = np.floor((a + t * (b - a) - origin) / h)
+        index = np.clip(index, 0, np.asarray(interior.shape) - 1).astype(np.int64)
+        assert _samples_inside(interior, origin, h, a, b, n) == interior[tuple(index.T)].all()

@@ -566,12 +566,14 @@ def connect_candidates(graph: ThinnedGraph, candidates: np.ndarray,
         # Candidates next to one run: split the (run, candidate) rows by run, join all pairs.
         if len(run_touch):
             starts = np.flatnonzero(np.r_[True, np.diff(run_touch[:, 0]) != 0])
-            bounds = list(starts) + [len(run_touch)]
-            for s, e in zip(bounds[:-1], bounds[1:]):
-                members = run_touch[s:e, 1]
-                if len(members) > 1:
-                    i, j = np.triu_indices(len(members), 1)
-                    pairs.append(np.stack([members[i], members[j]], axis=1))
+            sizes = np.diff(np.r_[starts, len(run_touch)])
+            # Most runs join two candidates: their pairs at once (the pairs are sorted below).
+            two = starts[sizes == 2]
+            pairs.append(np.stack([run_touch[two, 1], run_touch[two + 1, 1]], axis=1))
+            for s, size in zip(starts[sizes > 2], sizes[sizes > 2]):
+                members = run_touch[s:s + size, 1]
+                i, j = np.triu_indices(len(members), 1)
+                pairs.append(np.stack([members[i], members[j]], axis=1))
     pairs = np.sort(np.concatenate(pairs).reshape(-1, 2), axis=1)
     pairs = pairs[pairs[:, 0] != pairs[:, 1]]
     return np.unique(pairs, axis=0).astype(np.int64).reshape(-1, 2)
@@ -1201,9 +1203,27 @@ def select_loops(graph: ThinnedGraph, chains: list, n_loops: int, *, join: bool 
 def _segment_inside(interior: np.ndarray, grid, a: np.ndarray, b: np.ndarray) -> bool:
     """Whether the straight segment a-b (unit) stays in interior voxels, sampled at h/4."""
     n = max(2, int(np.ceil(np.linalg.norm(b - a) / (0.25 * grid.voxel_size))) + 1)
-    t = np.linspace(0.0, 1.0, n)[:, None]
-    index = grid.voxel_of(a + t * (b - a))
-    return bool(interior[tuple(index.T)].all())
+    return bool(_samples_inside(interior, grid.origin, float(grid.voxel_size),
+                                np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64),
+                                n))
+
+
+@numba.njit(cache=True)
+def _samples_inside(interior, origin, h, a, b, n):
+    """Whether the n points ``a + t (b - a)``, ``t = np.linspace(0, 1, n)``, all lie in
+    interior voxels (``Grid.voxel_of``), computed as numpy computes them, stopping at the
+    first outside; one call instead of a handful of numpy calls per bone tested."""
+    step = 1.0 / (n - 1)
+    for i in range(n):
+        t = 1.0 if i == n - 1 else i * step
+        inside = True
+        index = np.empty(3, dtype=np.int64)
+        for c in range(3):
+            k = np.floor((a[c] + t * (b[c] - a[c]) - origin[c]) / h)
+            index[c] = int(min(max(k, 0.0), interior.shape[c] - 1))
+        if not interior[index[0], index[1], index[2]]:
+            return False
+    return True
 
 
 def place_chain_joints(graph: ThinnedGraph, chains: list, grid, *, bend_tolerance: float = 0.15,
@@ -1267,7 +1287,7 @@ def place_chain_joints(graph: ThinnedGraph, chains: list, grid, *, bend_toleranc
 
     def arc(path):
         steps = np.linalg.norm(np.diff(positions[path], axis=0), axis=1)
-        return np.r_[0.0, np.cumsum(steps)]
+        return np.concatenate(([0.0], np.cumsum(steps)))
 
     def cut_at_fractions(path, fractions):
         s = arc(path)
@@ -1550,7 +1570,8 @@ def build_hierarchy(positions: np.ndarray, shortest: np.ndarray, edges: np.ndarr
 # The whole stage
 
 
-def _check_field(field) -> None:
+def _check_field(field):
+    """Refuse fields too small for a skeleton; return :func:`_parts` of the interior."""
     grid = field.grid
     hint = "use a smaller voxel size"
     if grid.n_interior == 0:
@@ -1560,11 +1581,12 @@ def _check_field(field) -> None:
         raise InputError(f"the force field has a single interior voxel at voxel size "
                          f"{grid.voxel_size:.4g}, too few for a skeleton; {hint}",
                          field.model.source)
-    _, sizes = _parts(grid.interior)
+    label, sizes = _parts(grid.interior)
     if sizes.max() < 2:
         raise InputError(f"no two interior voxels touch at voxel size {grid.voxel_size:.4g}: "
                          f"the model is thinner than a voxel everywhere; {hint}",
                          field.model.source)
+    return label, sizes
 
 
 def _minima_on(graph: ThinnedGraph, slot: np.ndarray, minima: np.ndarray, field) -> np.ndarray:
@@ -1639,7 +1661,7 @@ def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton
     """
     if not isinstance(options, SkeletonOptions):
         raise OptionError(f"options must be a SkeletonOptions, got {type(options).__name__}")
-    _check_field(field)
+    parts = _check_field(field)
     opts = options.effective()
     grid = field.grid
     h = grid.voxel_size
@@ -1723,7 +1745,7 @@ def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton
             rows = symmetrize_joints(field, rows, *plane)
 
     # 6. Hierarchy.
-    part_label, part_sizes = _parts(grid.interior)
+    part_label, part_sizes = parts
     size = part_sizes[part_label[tuple(grid.voxels[rows].T)]].astype(np.float64)
     if opts.method == "forcerig" and opts.min_part_extent > 1:
         extent = np.zeros(len(part_sizes))
