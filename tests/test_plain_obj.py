@@ -61,3 +61,20 @@ def test_load_is_the_same_either_way(tmp_path, monkeypatch):
     for name in ("vertices", "faces", "part", "input_vertices", "input_faces"):
         if hasattr(fast, name):
             assert np.array_equal(getattr(fast, name), getattr(slow, name)), name
+
+
+
+def test_face_indices_read_as_fromstring_reads_them():
+    from forcerig.model import _parse_indices
+
+    rng = np.random.default_rng(0)
+    numbers = [str(x) for x in rng.integers(0, 10**12, 3000)] + ["0007", "0" * 25 + "12"]
+    text = "".join(f"f {' '.join(numbers[i:i + 3])}\r\n" for i in range(0, len(numbers) - 2, 3))
+    reference = np.fromstring(text.replace("f", " "), dtype=np.int64, sep=" ")
+    got = _parse_indices(np.frombuffer(text.encode(), dtype=np.uint8), len(reference))
+    np.testing.assert_array_equal(got, reference)
+    # Too many or too few indices, or one too large for int64: nothing.
+    raw = np.frombuffer(text.encode(), dtype=np.uint8)
+    assert len(_parse_indices(raw, len(reference) + 1)) == 0
+    assert len(_parse_indices(raw, len(reference) - 1)) == 0
+    assert len(_parse_indices(np.frombuffer(b"f 1 2 99999999999999999999", np.uint8), 3)) == 0

@@ -245,10 +245,11 @@ def _read_plain_obj(path: str):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # older numpy warns and stops short: counted below
             vertices = np.fromstring(vertex_text.replace(b"v", b" ").decode("ascii"), sep=" ")
-            faces = np.fromstring(face_text.replace(b"f", b" ").decode("ascii"),
-                                  dtype=np.int64, sep=" ")
     except ValueError:  # unparsable text (numpy 2 raises), or not ASCII
         return None
+    # The indices are digits only (checked above): a kernel reads them in a fraction of
+    # np.fromstring's time.
+    faces = _parse_indices(np.frombuffer(face_text, dtype=np.uint8), 3 * n_f)
     if len(vertices) != 3 * n_v or len(faces) != 3 * n_f:
         return None
     vertices = vertices.reshape(-1, 3)
@@ -256,6 +257,34 @@ def _read_plain_obj(path: str):
     if faces.min() < 0 or faces.max() >= len(vertices):
         return None  # let trimesh decide what a file with bad indices means
     return vertices, faces
+
+
+@numba.njit(cache=True)
+def _parse_indices(text, count):
+    """The runs of ASCII digits of ``text`` as int64, or an empty array if there are not
+    ``count`` of them or one is too large for int64 (then no vertex has that index anyway)."""
+    out = np.empty(count, dtype=np.int64)
+    n = 0
+    value = 0
+    in_run = False
+    largest = (np.iinfo(np.int64).max - 9) // 10
+    for i in range(text.shape[0] + 1):
+        c = text[i] if i < text.shape[0] else 32
+        if 48 <= c <= 57:
+            if value > largest:
+                return np.empty(0, dtype=np.int64)
+            value = value * 10 + (c - 48)
+            in_run = True
+        elif in_run:
+            if n == count:
+                return np.empty(0, dtype=np.int64)
+            out[n] = value
+            n += 1
+            value = 0
+            in_run = False
+    if n != count:
+        return np.empty(0, dtype=np.int64)
+    return out
 
 
 def _fan(polygons: np.ndarray) -> np.ndarray:
