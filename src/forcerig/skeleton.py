@@ -57,6 +57,7 @@ from scipy.spatial import cKDTree
 
 from .candidates import force_minima
 from .errors import InputError, OptionError
+from .thinning import label as label_parts
 from .thinning import thin
 
 __all__ = [
@@ -1125,8 +1126,8 @@ def euler_loops(points: np.ndarray) -> int:
     edges = any_shift((0, 1)) + any_shift((0, 2)) + any_shift((1, 2))
     vertices = any_shift((0, 1, 2))
     chi = vertices - edges + faces - cubes
-    _, b0 = ndimage.label(x, structure=np.ones((3, 3, 3)))
-    _, n_empty = ndimage.label(x == 0, structure=ndimage.generate_binary_structure(3, 1))
+    _, b0 = label_parts(x.astype(bool), 26)
+    _, n_empty = label_parts(x == 0, 6)
     b2 = n_empty - 1
     return int(b0 + b2 - chi)
 
@@ -1607,7 +1608,7 @@ def _minima_on(graph: ThinnedGraph, slot: np.ndarray, minima: np.ndarray, field)
 
 
 def _parts(interior):
-    label, n = ndimage.label(interior, structure=np.ones((3, 3, 3)))
+    label, n = label_parts(interior, 26)
     sizes = np.bincount(label.ravel(), minlength=n + 1)
     sizes[0] = 0
     return label, sizes
