@@ -404,3 +404,23 @@ def test_owner_distances_of_chosen_joints_match_the_full_table():
         ref[:, owner[t]] = np.minimum(ref[:, owner[t]],
                                       np.linalg.norm(points - closest, axis=1))
     np.testing.assert_allclose(full, ref, rtol=1e-12, atol=1e-15)
+
+
+def test_volume_search_is_the_same_with_either_table_width():
+    from forcerig.skinning import _k_nearest_sources, _tentative_dtype, _tentative_table
+
+    _, grid, _ = _grid_and_points()
+    n = grid.n_interior
+    node_of = np.full(grid.shape, -1, dtype=np.int64)
+    node_of[tuple(grid.voxels.T)] = np.arange(n)
+    rng = np.random.default_rng(0)
+    seed_node = rng.integers(0, n, 40)
+    seed_source = rng.integers(0, 6, 40)
+    seed_units = rng.integers(0, 64, 40)
+    table = _tentative_table(6, n, seed_units)
+    assert table.dtype == np.int32 and table.shape == (6, n)
+    wide = np.full((6, n), np.iinfo(np.int64).max)
+    args = (node_of, grid.voxels.astype(np.int64), seed_node, seed_source, seed_units, 6, 3)
+    for got, ref in zip(_k_nearest_sources(*args, table), _k_nearest_sources(*args, wide)):
+        np.testing.assert_array_equal(got, ref)
+    assert _tentative_dtype(2**25, seed_units) == np.int64  # 2**25 steps of 111 units

@@ -504,7 +504,7 @@ def _volume_nearest(points, a, b, owner, n_joints, k, grid):
     seed_units = np.round(seed_dist / h * UNITS_PER_VOXEL).astype(np.int64)
     near_src, near_units = _k_nearest_sources(
         node_of, grid.voxels.astype(np.int64), seed_node, seed_source, seed_units,
-        n_joints, candidates,
+        n_joints, candidates, _tentative_table(n_joints, n_nodes, seed_units),
     )
     near_dist = np.where(near_src >= 0, near_units * (h / UNITS_PER_VOXEL), np.inf)
 
@@ -674,6 +674,21 @@ def _closest_on_segment(p, a, b):
 UNITS_PER_VOXEL = 64
 
 
+def _tentative_table(n_sources, n_nodes, seed_units):
+    """The table of tentative lengths for :func:`_k_nearest_sources`, of
+    :func:`_tentative_dtype`, filled with its largest value."""
+    dtype = _tentative_dtype(n_nodes, seed_units)
+    return np.full((n_sources, n_nodes), np.iinfo(dtype).max, dtype=dtype)
+
+
+def _tentative_dtype(n_nodes, seed_units):
+    """int32 when every length fits (a shortest path visits each node once, each step at most
+    a voxel's diagonal), as on every grid but the largest that fit in memory; else int64."""
+    step = int(np.ceil(UNITS_PER_VOXEL * np.sqrt(3)))
+    longest = int(seed_units.max(initial=0)) + n_nodes * step
+    return np.int32 if longest < np.iinfo(np.int32).max - 2 else np.int64
+
+
 @numba.njit(cache=True)
 def _queue(bucket, fill, cap, slot, key):
     """Append ``key`` to ring bucket ``slot``, doubling every bucket's capacity when full."""
@@ -688,24 +703,27 @@ def _queue(bucket, fill, cap, slot, key):
 
 
 @numba.njit(cache=True)
-def _k_nearest_sources(node_of, voxels, seed_node, seed_source, seed_units, n_sources, k):
+def _k_nearest_sources(node_of, voxels, seed_node, seed_source, seed_units, n_sources, k,
+                       best):
     """Dijkstra from all sources at once, settling each node for at most k sources.
 
     Lengths are integers (see :data:`UNITS_PER_VOXEL`), so the queue is a ring of buckets, one
     per length (Dial's algorithm): every push and pop is O(1). Entries of one bucket are taken
     first in, first out, which is deterministic.
 
+    ``best`` ``(n_sources, n)``, filled with its dtype's largest value, holds the tentative
+    lengths per source, source-major (a settled node's neighbours are close in memory); below
+    -1: queued seed; -1: settled. int32 (see :func:`_tentative_table`) halves the memory the
+    search walks through at random, which is what it spends its time on.
+
     Returns ``(n, k)`` source indices (-1 where fewer than k reach the node) and lengths in
     units (-1 there), nearest first.
     """
     n = voxels.shape[0]
     nx, ny, nz = node_of.shape
-    # Tentative lengths per source, source-major: a settled node's neighbours are close in
-    # memory. Below -1: queued seed; -1: settled.
-    best = np.full((n_sources, n), np.iinfo(np.int64).max)
     near_src = np.full((n, k), -1, dtype=np.int64)
     near_len = np.full((n, k), -1, dtype=np.int64)
-    count = np.zeros(n, dtype=np.int64)
+    count = np.zeros(n, dtype=np.int32)
     offsets = np.empty((26, 3), dtype=np.int64)
     steps = np.empty(26, dtype=np.int64)
     m = 0
@@ -719,7 +737,7 @@ def _k_nearest_sources(node_of, voxels, seed_node, seed_source, seed_units, n_so
                 offsets[m, 2] = dk
                 steps[m] = int(np.round(UNITS_PER_VOXEL * np.sqrt(di * di + dj * dj + dk * dk)))
                 m += 1
-    neighbours = np.full((n, 26), -1, dtype=np.int64)
+    neighbours = np.full((n, 26), -1, dtype=np.int32)
     for v in range(n):
         i = voxels[v, 0]
         j = voxels[v, 1]
