@@ -654,3 +654,25 @@ def test_segment_inside_samples_as_numpy_does():
         index = np.floor((a + t * (b - a) - origin) / h)
         index = np.clip(index, 0, np.asarray(interior.shape) - 1).astype(np.int64)
         assert _samples_inside(interior, origin, h, a, b, n) == interior[tuple(index.T)].all()
+
+
+def test_mirror_overlaps_count_as_the_reflected_slices_do():
+    from forcerig.skeleton import _mirror_overlaps
+
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        interior = rng.random(tuple(int(n) for n in rng.integers(2, 15, 3))) < 0.4
+        voxels = np.argwhere(interior)
+        for axis in range(3):
+            a = np.moveaxis(interior, axis, 0)
+            n = a.shape[0]
+            planes = np.arange(-2, 2 * n + 2)
+            got = _mirror_overlaps(interior, voxels, axis, planes)
+            for m, both in zip(planes, got):
+                lo, hi = max(0, m - n + 1), min(n - 1, m)
+                if hi < lo:
+                    assert both == 0
+                    continue
+                ref = np.count_nonzero(a[lo:hi + 1] & a[m - lo:m - hi - 1 if m - hi > 0
+                                                       else None:-1])
+                assert both == ref

@@ -1109,8 +1109,9 @@ def euler_loops(points: np.ndarray) -> int:
     points = np.asarray(points, dtype=bool)
     if not points.any():
         return 0
-    lo = np.argwhere(points).min(axis=0)
-    hi = np.argwhere(points).max(axis=0) + 1
+    where = np.argwhere(points)
+    lo = where.min(axis=0)
+    hi = where.max(axis=0) + 1
     x = np.pad(points[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]], 1).astype(np.int8)
     cubes = int(x.sum())
 
@@ -1892,23 +1893,56 @@ def mirror_plane(interior: np.ndarray, *, min_iou: float = 0.9, search: int = 8)
     if total == 0:
         return None
     best = None
+    # A sparse set (a slender model in its box) is counted voxel by voxel, a dense one slice
+    # by slice; the counts are the same.
+    voxels = np.argwhere(interior) if 10 * total < interior.size else None
     for axis in range(3):
         a = np.moveaxis(interior, axis, 0)
         n = a.shape[0]
         profile = a.reshape(n, -1).sum(axis=1)
         centre = int(np.round(2.0 * (profile @ np.arange(n)) / total))
-        for m in range(centre - search, centre + search + 1):
+        planes = np.arange(centre - search, centre + search + 1)
+        if voxels is not None:
+            overlaps = _mirror_overlaps(interior, voxels, axis, planes).tolist()
+        for p, m in enumerate(planes.tolist()):
             # Voxel i meets its mirror m - i; both in the grid for max(0, m - n + 1) <= i
             # <= min(n - 1, m).
             lo, hi = max(0, m - n + 1), min(n - 1, m)
             if hi < lo:
                 continue
-            both = int(np.count_nonzero(a[lo:hi + 1] & a[m - lo:m - hi - 1 if m - hi > 0
-                                                       else None:-1]))
+            if voxels is not None:
+                both = overlaps[p]
+            else:
+                both = int(np.count_nonzero(a[lo:hi + 1] & a[m - lo:m - hi - 1 if m - hi > 0
+                                                           else None:-1]))
             iou = both / (2 * total - both)
             if best is None or iou > best[2]:
                 best = (axis, m, iou)
     return best if best[2] >= min_iou else None
+
+
+@numba.njit(cache=True)
+def _mirror_overlaps(interior, voxels, axis, planes):
+    """For each plane ``m``, the voxels whose mirror ``i -> m - i`` along ``axis`` is in the
+    grid and interior too (:func:`mirror_plane`'s overlap of the set and its reflection)."""
+    n = interior.shape[axis]
+    out = np.zeros(planes.shape[0], dtype=np.int64)
+    for v in range(voxels.shape[0]):
+        i, j, k = voxels[v, 0], voxels[v, 1], voxels[v, 2]
+        for p in range(planes.shape[0]):
+            if axis == 0:
+                mirror = planes[p] - i
+                if 0 <= mirror < n and interior[mirror, j, k]:
+                    out[p] += 1
+            elif axis == 1:
+                mirror = planes[p] - j
+                if 0 <= mirror < n and interior[i, mirror, k]:
+                    out[p] += 1
+            else:
+                mirror = planes[p] - k
+                if 0 <= mirror < n and interior[i, j, mirror]:
+                    out[p] += 1
+    return out
 
 
 def symmetrize_joints(field, rows: np.ndarray, axis: int, m: int, iou: float = 1.0):
