@@ -676,3 +676,31 @@ def test_mirror_overlaps_count_as_the_reflected_slices_do():
                 ref = np.count_nonzero(a[lo:hi + 1] & a[m - lo:m - hi - 1 if m - hi > 0
                                                        else None:-1])
                 assert both == ref
+
+
+def test_voxel_adjacency_is_the_coo_construction():
+    from scipy.sparse import coo_matrix
+
+    from forcerig.skeleton import voxel_adjacency
+
+    rng = np.random.default_rng(0)
+    for order in ("c", "shuffled"):
+        voxels = np.argwhere(rng.random((9, 7, 8)) < 0.3)
+        if order == "shuffled":
+            voxels = voxels[rng.permutation(len(voxels))]
+        got = voxel_adjacency(voxels, 0.1)
+        lo = voxels.min(axis=0) - 1
+        lookup = np.full(tuple(voxels.max(axis=0) - lo + 2), -1)
+        lookup[tuple((voxels - lo).T)] = np.arange(len(voxels))
+        rows, cols, weights = [], [], []
+        for offset in np.argwhere(np.ones((3, 3, 3), bool)) - 1:
+            if offset.any():
+                other = lookup[tuple((voxels - lo + offset).T)]
+                rows.append(np.flatnonzero(other >= 0))
+                cols.append(other[other >= 0])
+                weights.append(np.full(len(cols[-1]), 0.1 * float(np.linalg.norm(offset))))
+        ref = coo_matrix((np.concatenate(weights), (np.concatenate(rows), np.concatenate(cols))),
+                         shape=got.shape).tocsr()
+        for name in ("indptr", "indices", "data"):
+            np.testing.assert_array_equal(getattr(got, name), getattr(ref, name))
+            assert getattr(got, name).dtype == getattr(ref, name).dtype

@@ -434,19 +434,41 @@ def voxel_adjacency(voxels: np.ndarray, voxel_size: float) -> csr_matrix:
     lookup = np.full(tuple(shape), -1, dtype=np.int64)
     local = voxels - lo
     lookup[tuple(local.T)] = np.arange(n)
-    rows, cols, weights = [], [], []
-    for offset in np.argwhere(np.ones((3, 3, 3), bool)) - 1:
-        if not offset.any():
-            continue
-        other = lookup[tuple((local + offset).T)]
-        has = other >= 0
-        rows.append(np.flatnonzero(has))
-        cols.append(other[has])
-        weights.append(np.full(int(has.sum()), voxel_size * float(np.linalg.norm(offset))))
-    rows = np.concatenate(rows)
-    cols = np.concatenate(cols)
-    weights = np.concatenate(weights)
-    return coo_matrix((weights, (rows, cols)), shape=(n, n)).tocsr()
+    offsets = np.argwhere(np.ones((3, 3, 3), bool)) - 1
+    step = np.array([voxel_size * float(np.linalg.norm(offset)) for offset in offsets])
+    # One pass in numba straight to the canonical CSR arrays (what coo_matrix.tocsr gives).
+    indptr, indices, data = _adjacency_csr(lookup, local, offsets, step)
+    index_dtype = np.int32 if max(n, len(indices)) < np.iinfo(np.int32).max else np.int64
+    return csr_matrix((data, indices.astype(index_dtype), indptr.astype(index_dtype)),
+                      shape=(n, n))
+
+
+@numba.njit(cache=True)
+def _adjacency_csr(lookup, local, offsets, step):
+    """CSR arrays of the 26-adjacency, each row's columns sorted (they come out sorted when
+    the voxels are in C order, as thinned points are)."""
+    n = local.shape[0]
+    indptr = np.zeros(n + 1, dtype=np.int64)
+    indices = np.empty(26 * n, dtype=np.int64)
+    data = np.empty(26 * n)
+    e = 0
+    for v in range(n):
+        for o in range(27):
+            if offsets[o, 0] == 0 and offsets[o, 1] == 0 and offsets[o, 2] == 0:
+                continue
+            u = lookup[local[v, 0] + offsets[o, 0], local[v, 1] + offsets[o, 1],
+                       local[v, 2] + offsets[o, 2]]
+            if u >= 0:
+                slot = e
+                while slot > indptr[v] and indices[slot - 1] > u:
+                    indices[slot] = indices[slot - 1]
+                    data[slot] = data[slot - 1]
+                    slot -= 1
+                indices[slot] = u
+                data[slot] = step[o]
+                e += 1
+        indptr[v + 1] = e
+    return indptr, indices[:e].copy(), data[:e].copy()
 
 
 # --------------------------------------------------------------------------------------------
