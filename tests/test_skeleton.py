@@ -704,3 +704,15 @@ def test_voxel_adjacency_is_the_coo_construction():
         for name in ("indptr", "indices", "data"):
             np.testing.assert_array_equal(getattr(got, name), getattr(ref, name))
             assert getattr(got, name).dtype == getattr(ref, name).dtype
+
+
+def test_arc_lengths_are_numpys_to_the_bit():
+    from forcerig.skeleton import _arc_lengths
+
+    rng = np.random.default_rng(0)
+    positions = rng.random((2000, 3)) * rng.choice([1e-3, 1.0, 1e3], (2000, 1))
+    for length in list(range(1, 30)) + [500]:
+        path = rng.integers(0, 2000, length)
+        reference = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(positions[path], axis=0),
+                                                        axis=1))]
+        np.testing.assert_array_equal(_arc_lengths(positions, path), reference)

@@ -1310,8 +1310,7 @@ def place_chain_joints(graph: ThinnedGraph, chains: list, grid, *, bend_toleranc
             pair_count[key] = pair_count.get(key, 0) + 1
 
     def arc(path):
-        steps = np.linalg.norm(np.diff(positions[path], axis=0), axis=1)
-        return np.concatenate(([0.0], np.cumsum(steps)))
+        return _arc_lengths(positions, path)
 
     def cut_at_fractions(path, fractions):
         s = arc(path)
@@ -1423,6 +1422,22 @@ def place_chain_joints(graph: ThinnedGraph, chains: list, grid, *, bend_toleranc
     slot = {n: i for i, n in enumerate(joint_list)}
     edge_list = np.array(sorted((slot[a], slot[b]) for a, b in edges), dtype=np.int64)
     return JointGraph(joints=joint_list, edges=edge_list.reshape(-1, 2))
+
+
+@numba.njit(cache=True)
+def _arc_lengths(positions, path):
+    """Length along ``path`` (indices into ``positions``) up to each of its points, 0 first:
+    ``np.r_[0, np.cumsum(np.linalg.norm(np.diff(positions[path], axis=0), axis=1))]`` to the
+    bit (squares summed in axis order, running sum), without five numpy calls per piece."""
+    s = np.empty(len(path))
+    s[0] = 0.0
+    for i in range(len(path) - 1):
+        a, b = path[i], path[i + 1]
+        dx = positions[b, 0] - positions[a, 0]
+        dy = positions[b, 1] - positions[a, 1]
+        dz = positions[b, 2] - positions[a, 2]
+        s[i + 1] = s[i] + np.sqrt(dx * dx + dy * dy + dz * dz)
+    return s
 
 
 def merge_close_joints(positions: np.ndarray, force: np.ndarray, edges: np.ndarray,
