@@ -424,3 +424,17 @@ def test_volume_search_is_the_same_with_either_table_width():
     for got, ref in zip(_k_nearest_sources(*args, table), _k_nearest_sources(*args, wide)):
         np.testing.assert_array_equal(got, ref)
     assert _tentative_dtype(2**25, seed_units) == np.int64  # 2**25 steps of 111 units
+
+
+def test_rerank_is_lexsort_row_by_row():
+    from forcerig.skinning import _rerank
+
+    rng = np.random.default_rng(0)
+    dist = np.round(rng.random((2000, 5)) * 4) / 4  # many ties
+    dist[rng.random((2000, 5)) < 0.1] = np.inf
+    key = rng.integers(0, 4, (2000, 5))  # ties on the key too: then position decides
+    index = rng.integers(-1, 9, (2000, 5))
+    order = np.lexsort((key, dist))
+    got_index, got_dist = _rerank(index, dist, key, 3)
+    np.testing.assert_array_equal(got_index, np.take_along_axis(index, order, axis=1)[:, :3])
+    np.testing.assert_array_equal(got_dist, np.take_along_axis(dist, order, axis=1)[:, :3])

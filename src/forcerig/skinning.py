@@ -518,9 +518,7 @@ def _volume_nearest(points, a, b, owner, n_joints, k, grid):
     dist = np.where(index < 0, np.inf, np.where(visible, straight, path))
     key = np.where(index < 0, n_joints, index)
     # Re-rank by the new distance, ties to the lower (deeper) joint number.
-    order = np.lexsort((key, dist))
-    index = np.take_along_axis(index, order, axis=1)[:, :k]
-    dist = np.take_along_axis(dist, order, axis=1)[:, :k]
+    index, dist = _rerank(index, dist, key, k)
     lost = index[:, 0] < 0
     if lost.any():
         e_index, e_dist = _euclidean_nearest(points[lost], a, b, owner, n_joints, k)
@@ -528,6 +526,30 @@ def _volume_nearest(points, a, b, owner, n_joints, k, grid):
         dist[lost] = e_dist
     index = np.where(index >= 0, index, 0)
     return index, dist
+
+
+@numba.njit(cache=True)
+def _rerank(index, dist, key, k):
+    """The first ``k`` of each row of ``index`` and ``dist`` ``(m, c)`` reordered by ``dist``,
+    then ``key``, then position: ``np.lexsort((key, dist))`` row by row (a stable insertion
+    sort of the few candidates), without the sort's and gathers' temporaries."""
+    m, c = index.shape
+    out_index = np.empty((m, k), dtype=index.dtype)
+    out_dist = np.empty((m, k))
+    order = np.empty(c, dtype=np.int64)
+    for i in range(m):
+        for j in range(c):
+            slot = j
+            while slot > 0 and (dist[i, j] < dist[i, order[slot - 1]]
+                                or (dist[i, j] == dist[i, order[slot - 1]]
+                                    and key[i, j] < key[i, order[slot - 1]])):
+                order[slot] = order[slot - 1]
+                slot -= 1
+            order[slot] = j
+        for j in range(k):
+            out_index[i, j] = index[i, order[j]]
+            out_dist[i, j] = dist[i, order[j]]
+    return out_index, out_dist
 
 
 def _seeds(a, b, owner, n_joints, grid, node_of, centers, tree):
