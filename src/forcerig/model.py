@@ -331,10 +331,7 @@ def _build_model(vertices, faces, uv, visual, source) -> Model:
             f"{int(bad.sum())} of {len(vertices)} vertices have NaN or infinite coordinates",
             source,
         )
-    used = np.zeros(len(vertices), dtype=np.bool_)
-    used[faces.ravel()] = True
-    lo = vertices[used].min(axis=0)
-    hi = vertices[used].max(axis=0)
+    lo, hi = _used_bounds(np.ascontiguousarray(vertices), np.ascontiguousarray(faces))
     extent = hi - lo
     longest = float(extent.max())
     if longest <= 0 or not np.isfinite(longest):
@@ -374,6 +371,23 @@ def _build_model(vertices, faces, uv, visual, source) -> Model:
         uv=None if uv is None else _frozen(uv.copy()),
         visual=visual,
     )
+
+
+@numba.njit(cache=True)
+def _used_bounds(vertices, faces):
+    """Lowest and highest corner ``(3,), (3,)`` of the vertices the faces use."""
+    lo = np.full(3, np.inf)
+    hi = np.full(3, -np.inf)
+    for f in range(faces.shape[0]):
+        for corner in range(3):
+            v = faces[f, corner]
+            for axis in range(3):
+                x = vertices[v, axis]
+                if x < lo[axis]:
+                    lo[axis] = x
+                if x > hi[axis]:
+                    hi[axis] = x
+    return lo, hi
 
 
 def _edge_pairs(faces: np.ndarray, n_vertices: int):

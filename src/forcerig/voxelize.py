@@ -22,7 +22,7 @@ import numpy as np
 from scipy import ndimage
 
 from .errors import OptionError
-from .model import Model, _frozen
+from .model import Model, _frozen, _used_bounds
 from .winding import winding_numbers
 
 #: Default *Voxel-Size* (paper §3.1) as a fraction of the unit cube: 1/64 gives a 64-cell grid
@@ -544,23 +544,6 @@ def _closed_parts(faces: np.ndarray, part: np.ndarray, n_vertices: int) -> np.nd
     closed = np.ones(n_parts, dtype=np.bool_)
     closed[np.unique(owner[open_edge])] = False
     return closed
-
-
-@numba.njit(cache=True)
-def _used_bounds(vertices, faces):
-    """Lowest and highest corner ``(3,), (3,)`` of the vertices the faces use."""
-    lo = np.full(3, np.inf)
-    hi = np.full(3, -np.inf)
-    for f in range(faces.shape[0]):
-        for corner in range(3):
-            v = faces[f, corner]
-            for axis in range(3):
-                x = vertices[v, axis]
-                if x < lo[axis]:
-                    lo[axis] = x
-                if x > hi[axis]:
-                    hi[axis] = x
-    return lo, hi
 
 
 def _part_box(model, p):
