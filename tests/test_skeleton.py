@@ -776,3 +776,82 @@ def test_a_blade_too_thin_for_the_voxels_keeps_one_chain(thickness, blade_leaves
     skeleton = skeletonize(field)
     assert blade_leaves_of(skeleton) == blade_leaves
     assert_valid_tree(skeleton)
+
+
+def test_segment_inside_samples_as_numpy_does():
+    # The kernel behind _segment_inside against the numpy sampling it replaced.
+    from forcerig.skeleton import _samples_inside
+
+    rng = np.random.default_rng(0)
+    interior = rng.random((12, 10, 8)) < 0.8
+    origin, h = np.array([0.1, -0.2, 0.05]), 0.07
+    for _ in range(500):
+        a = origin + rng.random(3) * np.array([12, 10, 8]) * h
+        b = a + rng.normal(size=3) * 2 * h
+        n = max(2, int(np.ceil(np.linalg.norm(b - a) / (0.25 * h))) + 1)
+        t = np.linspace(0.0, 1.0, n)[:, None]
+        index = np.floor((a + t * (b - a) - origin) / h)
+        index = np.clip(index, 0, np.asarray(interior.shape) - 1).astype(np.int64)
+        assert _samples_inside(interior, origin, h, a, b, n) == interior[tuple(index.T)].all()
+
+
+def test_mirror_overlaps_count_as_the_reflected_slices_do():
+    from forcerig.skeleton import _mirror_overlaps
+
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        interior = rng.random(tuple(int(n) for n in rng.integers(2, 15, 3))) < 0.4
+        voxels = np.argwhere(interior)
+        for axis in range(3):
+            a = np.moveaxis(interior, axis, 0)
+            n = a.shape[0]
+            planes = np.arange(-2, 2 * n + 2)
+            got = _mirror_overlaps(interior, voxels, axis, planes)
+            for m, both in zip(planes, got):
+                lo, hi = max(0, m - n + 1), min(n - 1, m)
+                if hi < lo:
+                    assert both == 0
+                    continue
+                ref = np.count_nonzero(a[lo:hi + 1] & a[m - lo:m - hi - 1 if m - hi > 0
+                                                       else None:-1])
+                assert both == ref
+
+
+def test_voxel_adjacency_is_the_coo_construction():
+    from scipy.sparse import coo_matrix
+
+    from forcerig.skeleton import voxel_adjacency
+
+    rng = np.random.default_rng(0)
+    for order in ("c", "shuffled"):
+        voxels = np.argwhere(rng.random((9, 7, 8)) < 0.3)
+        if order == "shuffled":
+            voxels = voxels[rng.permutation(len(voxels))]
+        got = voxel_adjacency(voxels, 0.1)
+        lo = voxels.min(axis=0) - 1
+        lookup = np.full(tuple(voxels.max(axis=0) - lo + 2), -1)
+        lookup[tuple((voxels - lo).T)] = np.arange(len(voxels))
+        rows, cols, weights = [], [], []
+        for offset in np.argwhere(np.ones((3, 3, 3), bool)) - 1:
+            if offset.any():
+                other = lookup[tuple((voxels - lo + offset).T)]
+                rows.append(np.flatnonzero(other >= 0))
+                cols.append(other[other >= 0])
+                weights.append(np.full(len(cols[-1]), 0.1 * float(np.linalg.norm(offset))))
+        ref = coo_matrix((np.concatenate(weights), (np.concatenate(rows), np.concatenate(cols))),
+                         shape=got.shape).tocsr()
+        for name in ("indptr", "indices", "data"):
+            np.testing.assert_array_equal(getattr(got, name), getattr(ref, name))
+            assert getattr(got, name).dtype == getattr(ref, name).dtype
+
+
+def test_arc_lengths_are_numpys_to_the_bit():
+    from forcerig.skeleton import _arc_lengths
+
+    rng = np.random.default_rng(0)
+    positions = rng.random((2000, 3)) * rng.choice([1e-3, 1.0, 1e3], (2000, 1))
+    for length in list(range(1, 30)) + [500]:
+        path = rng.integers(0, 2000, length)
+        reference = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(positions[path], axis=0),
+                                                        axis=1))]
+        np.testing.assert_array_equal(_arc_lengths(positions, path), reference)

@@ -137,3 +137,55 @@ def test_thinning_is_deterministic_and_leaves_inputs_alone():
 def test_shapes_must_agree():
     with pytest.raises(InputError):
         thin(np.ones((3, 3, 3), bool), np.ones((3, 3, 3)), np.ones((3, 3, 2), bool))
+
+
+def test_shift_growth_matches_the_adjacency_tables():
+    # The connectivity tests grow by bit shifts; the tables of _cube_tables are the reference.
+    from forcerig.thinning import _ADJ6, _ADJ26, _N18, _grow6, _grow26
+
+    def grow(seed, allowed, adjacency):
+        seen = frontier = seed
+        while frontier:
+            grown = 0
+            for i in range(27):
+                if (frontier >> i) & 1:
+                    grown |= int(adjacency[i])
+            frontier = grown & allowed & ~seen
+            seen |= frontier
+        return seen
+
+    rng = np.random.default_rng(0)
+    full = (1 << 27) - 1 - (1 << 13)
+    for _ in range(3000):
+        allowed = int(rng.integers(0, 1 << 27)) & full & int(rng.integers(0, 1 << 27))
+        if not allowed:
+            continue
+        bits = [i for i in range(27) if (allowed >> i) & 1]
+        seed = 1 << int(rng.choice(bits))
+        assert _grow26(np.int64(seed), np.int64(allowed)) == grow(seed, allowed, _ADJ26)
+        empty = allowed & int(_N18)
+        if empty:
+            seed6 = 1 << int(rng.choice([i for i in range(27) if (empty >> i) & 1]))
+            assert _grow6(np.int64(seed6), np.int64(empty)) == grow(seed6, empty, _ADJ6)
+
+
+@pytest.mark.parametrize("connectivity", [26, 6])
+def test_labels_are_ndimages(connectivity):
+    from scipy import ndimage
+
+    from forcerig.thinning import _flood_labels, label
+
+    structure = (np.ones((3, 3, 3)) if connectivity == 26
+                 else ndimage.generate_binary_structure(3, 1))
+    rng = np.random.default_rng(0)
+    for _ in range(100):
+        shape = tuple(int(n) for n in rng.integers(1, 25, 3))
+        mask = rng.random(shape) < rng.uniform(0.05, 0.8)
+        ref, n_ref = ndimage.label(mask, structure=structure)
+        got, n = label(mask, connectivity)
+        assert n == n_ref and got.dtype == ref.dtype
+        np.testing.assert_array_equal(got, ref)
+        # The flood fill itself, whatever the density.
+        flood = np.zeros(shape, dtype=np.int32)
+        assert _flood_labels(mask, flood, connectivity == 26) == n_ref
+        np.testing.assert_array_equal(flood, ref)

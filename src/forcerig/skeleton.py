@@ -58,6 +58,7 @@ from scipy.spatial import cKDTree
 
 from .candidates import force_minima
 from .errors import InputError, OptionError
+from .thinning import label as label_parts
 from .thinning import thin
 
 __all__ = [
@@ -487,19 +488,41 @@ def voxel_adjacency(voxels: np.ndarray, voxel_size: float) -> csr_matrix:
     lookup = np.full(tuple(shape), -1, dtype=np.int64)
     local = voxels - lo
     lookup[tuple(local.T)] = np.arange(n)
-    rows, cols, weights = [], [], []
-    for offset in np.argwhere(np.ones((3, 3, 3), bool)) - 1:
-        if not offset.any():
-            continue
-        other = lookup[tuple((local + offset).T)]
-        has = other >= 0
-        rows.append(np.flatnonzero(has))
-        cols.append(other[has])
-        weights.append(np.full(int(has.sum()), voxel_size * float(np.linalg.norm(offset))))
-    rows = np.concatenate(rows)
-    cols = np.concatenate(cols)
-    weights = np.concatenate(weights)
-    return coo_matrix((weights, (rows, cols)), shape=(n, n)).tocsr()
+    offsets = np.argwhere(np.ones((3, 3, 3), bool)) - 1
+    step = np.array([voxel_size * float(np.linalg.norm(offset)) for offset in offsets])
+    # One pass in numba straight to the canonical CSR arrays (what coo_matrix.tocsr gives).
+    indptr, indices, data = _adjacency_csr(lookup, local, offsets, step)
+    index_dtype = np.int32 if max(n, len(indices)) < np.iinfo(np.int32).max else np.int64
+    return csr_matrix((data, indices.astype(index_dtype), indptr.astype(index_dtype)),
+                      shape=(n, n))
+
+
+@numba.njit(cache=True)
+def _adjacency_csr(lookup, local, offsets, step):
+    """CSR arrays of the 26-adjacency, each row's columns sorted (they come out sorted when
+    the voxels are in C order, as thinned points are)."""
+    n = local.shape[0]
+    indptr = np.zeros(n + 1, dtype=np.int64)
+    indices = np.empty(26 * n, dtype=np.int64)
+    data = np.empty(26 * n)
+    e = 0
+    for v in range(n):
+        for o in range(27):
+            if offsets[o, 0] == 0 and offsets[o, 1] == 0 and offsets[o, 2] == 0:
+                continue
+            u = lookup[local[v, 0] + offsets[o, 0], local[v, 1] + offsets[o, 1],
+                       local[v, 2] + offsets[o, 2]]
+            if u >= 0:
+                slot = e
+                while slot > indptr[v] and indices[slot - 1] > u:
+                    indices[slot] = indices[slot - 1]
+                    data[slot] = data[slot - 1]
+                    slot -= 1
+                indices[slot] = u
+                data[slot] = step[o]
+                e += 1
+        indptr[v + 1] = e
+    return indptr, indices[:e].copy(), data[:e].copy()
 
 
 # --------------------------------------------------------------------------------------------
@@ -620,12 +643,14 @@ def connect_candidates(graph: ThinnedGraph, candidates: np.ndarray,
         # Candidates next to one run: split the (run, candidate) rows by run, join all pairs.
         if len(run_touch):
             starts = np.flatnonzero(np.r_[True, np.diff(run_touch[:, 0]) != 0])
-            bounds = list(starts) + [len(run_touch)]
-            for s, e in zip(bounds[:-1], bounds[1:]):
-                members = run_touch[s:e, 1]
-                if len(members) > 1:
-                    i, j = np.triu_indices(len(members), 1)
-                    pairs.append(np.stack([members[i], members[j]], axis=1))
+            sizes = np.diff(np.r_[starts, len(run_touch)])
+            # Most runs join two candidates: their pairs at once (the pairs are sorted below).
+            two = starts[sizes == 2]
+            pairs.append(np.stack([run_touch[two, 1], run_touch[two + 1, 1]], axis=1))
+            for s, size in zip(starts[sizes > 2], sizes[sizes > 2]):
+                members = run_touch[s:s + size, 1]
+                i, j = np.triu_indices(len(members), 1)
+                pairs.append(np.stack([members[i], members[j]], axis=1))
     pairs = np.sort(np.concatenate(pairs).reshape(-1, 2), axis=1)
     pairs = pairs[pairs[:, 0] != pairs[:, 1]]
     return np.unique(pairs, axis=0).astype(np.int64).reshape(-1, 2)
@@ -1205,8 +1230,9 @@ def euler_loops(points: np.ndarray) -> int:
     points = np.asarray(points, dtype=bool)
     if not points.any():
         return 0
-    lo = np.argwhere(points).min(axis=0)
-    hi = np.argwhere(points).max(axis=0) + 1
+    where = np.argwhere(points)
+    lo = where.min(axis=0)
+    hi = where.max(axis=0) + 1
     x = np.pad(points[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]], 1).astype(np.int8)
     cubes = int(x.sum())
 
@@ -1222,8 +1248,8 @@ def euler_loops(points: np.ndarray) -> int:
     edges = any_shift((0, 1)) + any_shift((0, 2)) + any_shift((1, 2))
     vertices = any_shift((0, 1, 2))
     chi = vertices - edges + faces - cubes
-    _, b0 = ndimage.label(x, structure=np.ones((3, 3, 3)))
-    _, n_empty = ndimage.label(x == 0, structure=ndimage.generate_binary_structure(3, 1))
+    _, b0 = label_parts(x.astype(bool), 26)
+    _, n_empty = label_parts(x == 0, 6)
     b2 = n_empty - 1
     return int(b0 + b2 - chi)
 
@@ -1385,9 +1411,27 @@ def open_thin_loops(graph: ThinnedGraph, chains: list, min_thickness: float, *,
 def _segment_inside(interior: np.ndarray, grid, a: np.ndarray, b: np.ndarray) -> bool:
     """Whether the straight segment a-b (unit) stays in interior voxels, sampled at h/4."""
     n = max(2, int(np.ceil(np.linalg.norm(b - a) / (0.25 * grid.voxel_size))) + 1)
-    t = np.linspace(0.0, 1.0, n)[:, None]
-    index = grid.voxel_of(a + t * (b - a))
-    return bool(interior[tuple(index.T)].all())
+    return bool(_samples_inside(interior, grid.origin, float(grid.voxel_size),
+                                np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64),
+                                n))
+
+
+@numba.njit(cache=True)
+def _samples_inside(interior, origin, h, a, b, n):
+    """Whether the n points ``a + t (b - a)``, ``t = np.linspace(0, 1, n)``, all lie in
+    interior voxels (``Grid.voxel_of``), computed as numpy computes them, stopping at the
+    first outside; one call instead of a handful of numpy calls per bone tested."""
+    step = 1.0 / (n - 1)
+    for i in range(n):
+        t = 1.0 if i == n - 1 else i * step
+        inside = True
+        index = np.empty(3, dtype=np.int64)
+        for c in range(3):
+            k = np.floor((a[c] + t * (b[c] - a[c]) - origin[c]) / h)
+            index[c] = int(min(max(k, 0.0), interior.shape[c] - 1))
+        if not interior[index[0], index[1], index[2]]:
+            return False
+    return True
 
 
 def place_chain_joints(graph: ThinnedGraph, chains: list, grid, *, bend_tolerance: float = 0.15,
@@ -1454,8 +1498,7 @@ def place_chain_joints(graph: ThinnedGraph, chains: list, grid, *, bend_toleranc
             pair_count[key] = pair_count.get(key, 0) + 1
 
     def arc(path):
-        steps = np.linalg.norm(np.diff(positions[path], axis=0), axis=1)
-        return np.r_[0.0, np.cumsum(steps)]
+        return _arc_lengths(positions, path)
 
     def cut_at_fractions(path, fractions):
         s = arc(path)
@@ -1570,6 +1613,22 @@ def place_chain_joints(graph: ThinnedGraph, chains: list, grid, *, bend_toleranc
     slot = {n: i for i, n in enumerate(joint_list)}
     edge_list = np.array(sorted((slot[a], slot[b]) for a, b in edges), dtype=np.int64)
     return JointGraph(joints=joint_list, edges=edge_list.reshape(-1, 2))
+
+
+@numba.njit(cache=True)
+def _arc_lengths(positions, path):
+    """Length along ``path`` (indices into ``positions``) up to each of its points, 0 first:
+    ``np.r_[0, np.cumsum(np.linalg.norm(np.diff(positions[path], axis=0), axis=1))]`` to the
+    bit (squares summed in axis order, running sum), without five numpy calls per piece."""
+    s = np.empty(len(path))
+    s[0] = 0.0
+    for i in range(len(path) - 1):
+        a, b = path[i], path[i + 1]
+        dx = positions[b, 0] - positions[a, 0]
+        dy = positions[b, 1] - positions[a, 1]
+        dz = positions[b, 2] - positions[a, 2]
+        s[i + 1] = s[i] + np.sqrt(dx * dx + dy * dy + dz * dz)
+    return s
 
 
 def merge_close_joints(positions: np.ndarray, force: np.ndarray, edges: np.ndarray,
@@ -1741,7 +1800,8 @@ def build_hierarchy(positions: np.ndarray, shortest: np.ndarray, edges: np.ndarr
 # The whole stage
 
 
-def _check_field(field) -> None:
+def _check_field(field):
+    """Refuse fields too small for a skeleton; return :func:`_parts` of the interior."""
     grid = field.grid
     hint = "use a smaller voxel size"
     if grid.n_interior == 0:
@@ -1751,11 +1811,12 @@ def _check_field(field) -> None:
         raise InputError(f"the force field has a single interior voxel at voxel size "
                          f"{grid.voxel_size:.4g}, too few for a skeleton; {hint}",
                          field.model.source)
-    _, sizes = _parts(grid.interior)
+    label, sizes = _parts(grid.interior)
     if sizes.max() < 2:
         raise InputError(f"no two interior voxels touch at voxel size {grid.voxel_size:.4g}: "
                          f"the model is thinner than a voxel everywhere; {hint}",
                          field.model.source)
+    return label, sizes
 
 
 def _minima_on(graph: ThinnedGraph, slot: np.ndarray, minima: np.ndarray, field) -> np.ndarray:
@@ -1776,7 +1837,7 @@ def _minima_on(graph: ThinnedGraph, slot: np.ndarray, minima: np.ndarray, field)
 
 
 def _parts(interior):
-    label, n = ndimage.label(interior, structure=np.ones((3, 3, 3)))
+    label, n = label_parts(interior, 26)
     sizes = np.bincount(label.ravel(), minlength=n + 1)
     sizes[0] = 0
     return label, sizes
@@ -1831,7 +1892,7 @@ def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton
     """
     if not isinstance(options, SkeletonOptions):
         raise OptionError(f"options must be a SkeletonOptions, got {type(options).__name__}")
-    _check_field(field)
+    parts = _check_field(field)
     opts = options.effective()
     grid = field.grid
     h = grid.voxel_size
@@ -1921,7 +1982,7 @@ def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton
             rows = symmetrize_joints(field, rows, *plane)
 
     # 6. Hierarchy.
-    part_label, part_sizes = _parts(grid.interior)
+    part_label, part_sizes = parts
     size = part_sizes[part_label[tuple(grid.voxels[rows].T)]].astype(np.float64)
     if opts.method == "forcerig" and opts.min_part_extent > 1:
         extent = np.zeros(len(part_sizes))
@@ -2067,23 +2128,56 @@ def mirror_plane(interior: np.ndarray, *, min_iou: float = 0.9, search: int = 8)
     if total == 0:
         return None
     best = None
+    # A sparse set (a slender model in its box) is counted voxel by voxel, a dense one slice
+    # by slice; the counts are the same.
+    voxels = np.argwhere(interior) if 10 * total < interior.size else None
     for axis in range(3):
         a = np.moveaxis(interior, axis, 0)
         n = a.shape[0]
         profile = a.reshape(n, -1).sum(axis=1)
         centre = int(np.round(2.0 * (profile @ np.arange(n)) / total))
-        for m in range(centre - search, centre + search + 1):
+        planes = np.arange(centre - search, centre + search + 1)
+        if voxels is not None:
+            overlaps = _mirror_overlaps(interior, voxels, axis, planes).tolist()
+        for p, m in enumerate(planes.tolist()):
             # Voxel i meets its mirror m - i; both in the grid for max(0, m - n + 1) <= i
             # <= min(n - 1, m).
             lo, hi = max(0, m - n + 1), min(n - 1, m)
             if hi < lo:
                 continue
-            both = int(np.count_nonzero(a[lo:hi + 1] & a[m - lo:m - hi - 1 if m - hi > 0
-                                                       else None:-1]))
+            if voxels is not None:
+                both = overlaps[p]
+            else:
+                both = int(np.count_nonzero(a[lo:hi + 1] & a[m - lo:m - hi - 1 if m - hi > 0
+                                                           else None:-1]))
             iou = both / (2 * total - both)
             if best is None or iou > best[2]:
                 best = (axis, m, iou)
     return best if best[2] >= min_iou else None
+
+
+@numba.njit(cache=True)
+def _mirror_overlaps(interior, voxels, axis, planes):
+    """For each plane ``m``, the voxels whose mirror ``i -> m - i`` along ``axis`` is in the
+    grid and interior too (:func:`mirror_plane`'s overlap of the set and its reflection)."""
+    n = interior.shape[axis]
+    out = np.zeros(planes.shape[0], dtype=np.int64)
+    for v in range(voxels.shape[0]):
+        i, j, k = voxels[v, 0], voxels[v, 1], voxels[v, 2]
+        for p in range(planes.shape[0]):
+            if axis == 0:
+                mirror = planes[p] - i
+                if 0 <= mirror < n and interior[mirror, j, k]:
+                    out[p] += 1
+            elif axis == 1:
+                mirror = planes[p] - j
+                if 0 <= mirror < n and interior[i, mirror, k]:
+                    out[p] += 1
+            else:
+                mirror = planes[p] - k
+                if 0 <= mirror < n and interior[i, j, mirror]:
+                    out[p] += 1
+    return out
 
 
 def symmetrize_joints(field, rows: np.ndarray, axis: int, m: int, iou: float = 1.0):

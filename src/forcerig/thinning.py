@@ -46,7 +46,7 @@ import numpy as np
 from .candidates import neighbour_offsets
 from .errors import InputError
 
-__all__ = ["thin", "neighbour_counts"]
+__all__ = ["thin", "neighbour_counts", "label"]
 
 
 def _cube_tables():
@@ -136,7 +136,7 @@ def thin(interior: np.ndarray, magnitude: np.ndarray, keep: np.ndarray, *,
     # Highest force first; a stable sort keeps C order among equal forces (determinism).
     order = flat[np.argsort(-force, kind="stable")]
     _thin(present, protected.ravel(), order, border_only, keep_holes, keep_ends,
-          int(end_isolation), _ADJ26, _ADJ6, _FACES)
+          int(end_isolation), _FACES)
     return present[2:-2, 2:-2, 2:-2].astype(np.bool_)
 
 
@@ -172,23 +172,59 @@ def _crowd(present, p, sx, sy):
     return count - present[p]
 
 
+def _layer_masks():
+    """Bit masks of the 3x3x3 cube's positions (numbered as in :func:`_cube_tables`) with
+    offset -1 or +1 along z, y and x: what may not shift further that way."""
+    index = np.arange(27)
+    masks = []
+    for coordinate in (index % 3, (index // 3) % 3, index // 9):
+        for value in (0, 2):
+            masks.append(int(sum(1 << int(i) for i in np.flatnonzero(coordinate == value))))
+    return tuple(np.int64(m) for m in masks)
+
+
+_Z_LOW, _Z_HIGH, _Y_LOW, _Y_HIGH, _X_LOW, _X_HIGH = _layer_masks()
+
+
+@numba.njit(cache=True, inline="always")
+def _spread(bits, step, low, high):
+    """``bits`` and their neighbours one step along an axis (``step`` 1, 3 or 9 positions)."""
+    return bits | ((bits & ~high) << step) | ((bits & ~low) >> step)
+
+
 @numba.njit(cache=True)
-def _grow(seed, allowed, adjacency):
-    """Bits of ``allowed`` connected to ``seed`` (bit masks of the 3x3x3 cube)."""
+def _grow26(seed, allowed):
+    """Bits of ``allowed`` 26-connected to ``seed`` (bit masks of the 3x3x3 cube).
+
+    The 26-neighbourhood is the product of one step along each axis, so each round dilates
+    the frontier by bit shifts along z, y and x in turn instead of OR-ing a table row per bit.
+    """
     seen = seed
     frontier = seed
     while frontier:
-        grown = np.int64(0)
-        for i in range(27):
-            if (frontier >> i) & 1:
-                grown |= adjacency[i]
+        grown = _spread(frontier, 1, _Z_LOW, _Z_HIGH)
+        grown = _spread(grown, 3, _Y_LOW, _Y_HIGH)
+        grown = _spread(grown, 9, _X_LOW, _X_HIGH)
         frontier = grown & allowed & ~seen
         seen |= frontier
     return seen
 
 
 @numba.njit(cache=True)
-def _removable(present, p, sx, sy, keep_holes, keep_ends, end_isolation, adj26, adj6, faces):
+def _grow6(seed, allowed):
+    """Bits of ``allowed`` 6-connected to ``seed`` (one step along one axis at a time)."""
+    seen = seed
+    frontier = seed
+    while frontier:
+        grown = (_spread(frontier, 1, _Z_LOW, _Z_HIGH) | _spread(frontier, 3, _Y_LOW, _Y_HIGH)
+                 | _spread(frontier, 9, _X_LOW, _X_HIGH))
+        frontier = grown & allowed & ~seen
+        seen |= frontier
+    return seen
+
+
+@numba.njit(cache=True)
+def _removable(present, p, sx, sy, keep_holes, keep_ends, end_isolation, faces):
     """Rule 2 (and the hole and end rules) for the point at flat index p."""
     points = np.int64(0)
     n_points = 0
@@ -207,7 +243,7 @@ def _removable(present, p, sx, sy, keep_holes, keep_ends, end_isolation, adj26, 
             return False
     # Rule 2: the remaining 26-neighbours must form exactly one 26-connected part.
     lowest = points & -points
-    if _grow(lowest, points, adj26) != points:
+    if _grow26(lowest, points) != points:
         return False
     if not keep_holes:
         return True
@@ -221,13 +257,12 @@ def _removable(present, p, sx, sy, keep_holes, keep_ends, end_isolation, adj26, 
             parts += 1
             if parts > 1:
                 return False
-            seen |= _grow(bit, empty, adj6)
+            seen |= _grow6(bit, empty)
     return parts == 1
 
 
 @numba.njit(cache=True)
-def _thin(present, protected, order, border_only, keep_holes, keep_ends, end_isolation,
-          adj26, adj6, faces):
+def _thin(present, protected, order, border_only, keep_holes, keep_ends, end_isolation, faces):
     """Passes over the points in force order until a pass removes nothing; edits ``present``.
 
     A pass tests, in force order, the border points (at its start) among the points whose
@@ -266,8 +301,7 @@ def _thin(present, protected, order, border_only, keep_holes, keep_ends, end_iso
         n_removed = 0
         for i in range(n_tests):
             p = tests[i]
-            if _removable(flat, p, sx, sy, keep_holes, keep_ends, end_isolation,
-                          adj26, adj6, faces):
+            if _removable(flat, p, sx, sy, keep_holes, keep_ends, end_isolation, faces):
                 flat[p] = 0
                 removed[n_removed] = p
                 n_removed += 1
@@ -289,3 +323,88 @@ def _thin(present, protected, order, border_only, keep_holes, keep_ends, end_iso
         by_rank = np.argsort(keys)
         reordered = current[:n_current][by_rank]
         current[:n_current] = reordered
+
+
+def label(mask: np.ndarray, connectivity: int = 26) -> tuple[np.ndarray, int]:
+    """Label the 26- or 6-connected parts of a voxel set, as ``scipy.ndimage.label`` does.
+
+    Parts are numbered 1, 2, ... by their first voxel in C order, which is ndimage's numbering
+    too, so the labels are the same array either way. A flood fill visits only the set's
+    voxels, where ndimage scans the whole grid: on sparse sets (a skeleton's thinned points,
+    a slender model's interior) it costs a fraction of ndimage's time, on dense ones more, so
+    dense sets go to ndimage.
+
+    Parameters
+    ----------
+    mask : (nx, ny, nz) bool
+    connectivity : {26, 6}
+
+    Returns
+    -------
+    labels : (nx, ny, nz) int32
+        0 outside the set.
+    n : int
+        Number of parts.
+    """
+    if connectivity not in (6, 26):
+        raise ValueError(f"connectivity must be 6 or 26, got {connectivity!r}")
+    mask = np.ascontiguousarray(mask, dtype=np.bool_)
+    # Measured per voxel of the set, the fill costs about 10 (26-connected) or 3 (6-connected)
+    # times what ndimage costs per voxel of the grid.
+    if np.count_nonzero(mask) * (10 if connectivity == 26 else 3) > mask.size:
+        from scipy import ndimage
+
+        structure = ndimage.generate_binary_structure(3, 3 if connectivity == 26 else 1)
+        labels, n = ndimage.label(mask, structure=structure)
+        return labels, int(n)
+    labels = np.zeros(mask.shape, dtype=np.int32)
+    n = _flood_labels(mask, labels, connectivity == 26)
+    return labels, int(n)
+
+
+@numba.njit(cache=True)
+def _flood_labels(mask, labels, full):
+    """Number the parts of ``mask`` into ``labels`` (zeros) by first voxel in C order."""
+    nx, ny, nz = mask.shape
+    stack = np.empty((mask.size, 3), dtype=np.int64)
+    # The 6 face steps, then (when ``full``) the 20 edge and corner steps.
+    steps = np.empty((26, 3), dtype=np.int64)
+    m = 0
+    for pass_ in range(2):
+        for di in range(-1, 2):
+            for dj in range(-1, 2):
+                for dk in range(-1, 2):
+                    manhattan = abs(di) + abs(dj) + abs(dk)
+                    if (pass_ == 0 and manhattan == 1) or (pass_ == 1 and manhattan > 1):
+                        steps[m, 0] = di
+                        steps[m, 1] = dj
+                        steps[m, 2] = dk
+                        m += 1
+    n_steps = 26 if full else 6
+    n = 0
+    for i0 in range(nx):
+        for j0 in range(ny):
+            for k0 in range(nz):
+                if not mask[i0, j0, k0] or labels[i0, j0, k0]:
+                    continue
+                n += 1
+                labels[i0, j0, k0] = n
+                stack[0, 0] = i0
+                stack[0, 1] = j0
+                stack[0, 2] = k0
+                top = 1
+                while top:
+                    top -= 1
+                    i, j, k = stack[top, 0], stack[top, 1], stack[top, 2]
+                    for s in range(n_steps):
+                        ii = i + steps[s, 0]
+                        jj = j + steps[s, 1]
+                        kk = k + steps[s, 2]
+                        if 0 <= ii < nx and 0 <= jj < ny and 0 <= kk < nz:
+                            if mask[ii, jj, kk] and not labels[ii, jj, kk]:
+                                labels[ii, jj, kk] = n
+                                stack[top, 0] = ii
+                                stack[top, 1] = jj
+                                stack[top, 2] = kk
+                                top += 1
+    return n
