@@ -15,6 +15,7 @@ import numba
 import numpy as np
 
 from .errors import InputError
+from .kernels import stable_order
 
 SUPPORTED_SUFFIXES = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")
 
@@ -442,7 +443,7 @@ def _edge_pairs_kernel(faces, n_vertices):
         # Group the bucket by the upper vertex (stable, so a pair keeps its face order): an
         # insertion sort for the few edges of a usual vertex, a merge sort for a fan's hub.
         if hi - lo > 32:
-            order = np.argsort(high[lo:hi], kind="mergesort") + lo
+            order = stable_order(high[lo:hi]) + lo
         else:
             order = scratch[:hi - lo]
             for e in range(hi - lo):

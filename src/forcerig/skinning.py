@@ -695,6 +695,11 @@ def _closest_on_segment(p, a, b):
 #: grid steps of 1, sqrt(2) and sqrt(3) voxels are then exact to 0.4%.
 UNITS_PER_VOXEL = 64
 
+#: A grid step's length in units, by its squared length in voxels (1, 2, 3), rounded as
+#: ``np.round`` does; a table, so the search kernel compiles no rounding (seconds on a first
+#: run).
+_STEP_UNITS = np.round(UNITS_PER_VOXEL * np.sqrt(np.arange(4.0))).astype(np.int64)
+
 
 def _tentative_table(n_sources, n_nodes, seed_units):
     """The table of tentative lengths for :func:`_k_nearest_sources`, of
@@ -716,7 +721,10 @@ def _queue(bucket, fill, cap, slot, key):
     """Append ``key`` to ring bucket ``slot``, doubling every bucket's capacity when full."""
     if fill[slot] == cap:
         grown = np.empty((bucket.shape[0], 2 * cap), dtype=np.int64)
-        grown[:, :cap] = bucket
+        # Element by element: numba's 2-D slice assignment costs seconds to compile.
+        for row in range(bucket.shape[0]):
+            for column in range(cap):
+                grown[row, column] = bucket[row, column]
         bucket = grown
         cap *= 2
     bucket[slot, fill[slot]] = key
@@ -757,7 +765,7 @@ def _k_nearest_sources(node_of, voxels, seed_node, seed_source, seed_units, n_so
                 offsets[m, 0] = di
                 offsets[m, 1] = dj
                 offsets[m, 2] = dk
-                steps[m] = int(np.round(UNITS_PER_VOXEL * np.sqrt(di * di + dj * dj + dk * dk)))
+                steps[m] = _STEP_UNITS[di * di + dj * dj + dk * dk]
                 m += 1
     neighbours = np.full((n, 26), -1, dtype=np.int32)
     for v in range(n):
@@ -775,7 +783,7 @@ def _k_nearest_sources(node_of, voxels, seed_node, seed_source, seed_units, n_so
         longest_seed = max(longest_seed, seed_units[t])
     # Entries pending in the ring all lie within [current, current + ring), so each bucket
     # holds entries of a single length: only their (source, node) key is stored.
-    ring = longest_seed + steps.max() + 1
+    ring = longest_seed + _STEP_UNITS[3] + 1
     cap = 64
     bucket = np.empty((ring, cap), dtype=np.int64)
     fill = np.zeros(ring, dtype=np.int64)

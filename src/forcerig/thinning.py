@@ -45,6 +45,7 @@ import numpy as np
 
 from .candidates import neighbour_offsets
 from .errors import InputError
+from .kernels import stable_order
 
 __all__ = ["thin", "neighbour_counts", "label"]
 
@@ -320,9 +321,12 @@ def _thin(present, protected, order, border_only, keep_holes, keep_ends, end_iso
         for i in range(n_current):
             listed[current[i]] = False
             keys[i] = rank[current[i]]
-        by_rank = np.argsort(keys)
-        reordered = current[:n_current][by_rank]
-        current[:n_current] = reordered
+        # Ranks are distinct, so any sort gives np.argsort's order.
+        by_rank = stable_order(keys)
+        for i in range(n_current):
+            tests[i] = current[by_rank[i]]
+        for i in range(n_current):
+            current[i] = tests[i]
 
 
 def label(mask: np.ndarray, connectivity: int = 26) -> tuple[np.ndarray, int]:
