@@ -27,9 +27,10 @@ def write(tmp_path, text, name="m.obj", newline="\n"):
     return str(path)
 
 
+@pytest.mark.parametrize("text", [PLAIN, PLAIN.rstrip("\n"), PLAIN.replace("\n\n", "\n\n\n")])
 @pytest.mark.parametrize("newline", ["\n", "\r\n"])
-def test_plain_matches_trimesh(tmp_path, newline):
-    path = write(tmp_path, PLAIN, newline=newline)
+def test_plain_matches_trimesh(tmp_path, newline, text):
+    path = write(tmp_path, text, newline=newline)
     got = _read_plain_obj(path)
     assert got is not None
     mesh = trimesh.load(path, process=False, maintain_order=True)
@@ -48,6 +49,11 @@ def test_plain_matches_trimesh(tmp_path, newline):
     "mtllib m.mtl\n" + PLAIN,
     PLAIN.replace("f 1 3 2", "f 1 3 9"),                   # index out of range
     PLAIN.replace("v 1.0 0 0", "v 1.0 0 x"),
+    PLAIN.replace("v 1.0 0 0", "v 1.0 0"),                 # a vertex of two coordinates
+    PLAIN.replace("\n\n", "\n   \n"),                   # a line of blanks
+    PLAIN.replace("v 0 0 0", "vn 0 0 1\nv 0 0 0"),        # a two-letter marker
+    PLAIN.replace("f 1 2 4", "g part\nf 1 2 4"),           # a group
+    PLAIN.replace("v 0 0 0", "v0 0 0 0"),                  # a marker run into its number
 ])
 def test_anything_else_is_left_to_trimesh(tmp_path, text):
     assert _read_plain_obj(write(tmp_path, text)) is None

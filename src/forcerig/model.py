@@ -221,24 +221,9 @@ def _read_plain_obj(path: str):
         data = handle.read()
     if b"#" in data:
         data = re.sub(rb"#[^\n]*", b"", data)
-    tokens = data.split()
-    if not tokens or len(tokens) % 4:
-        return None
-    markers = tokens[0::4]
-    n_v = markers.count(b"v")
-    n_f = len(markers) - n_v
-    if not n_v or not n_f or markers[n_v:].count(b"f") != n_f:
+    n_v, n_f, split = _plain_obj_layout(np.frombuffer(data, dtype=np.uint8))
+    if n_v <= 0 or n_f <= 0:
         return None  # other kinds of line, or vertices after faces: trimesh's job
-    # Every line with content must start with its marker at the first byte, one per line:
-    # then the four tokens of each marker are its line (a line of 3 or 5 would shift them).
-    raw = np.frombuffer(data, dtype=np.uint8)
-    starts = np.r_[0, np.flatnonzero(raw[:-1] == ord("\n")) + 1]
-    first = raw[starts]
-    if np.count_nonzero((first == ord("v")) | (first == ord("f"))) != len(markers):
-        return None
-    if np.count_nonzero(~np.isin(first, np.frombuffer(b"vf\r\n", dtype=np.uint8))):
-        return None  # a line starting with blanks
-    split = int(starts[np.flatnonzero(first == ord("f"))[0]])
     vertex_text, face_text = data[:split], data[split:]
     if not face_text.translate(None, b"f \r\n").isdigit():
         return None  # "a/b/c" corners, signs: trimesh's job
@@ -258,6 +243,55 @@ def _read_plain_obj(path: str):
     if faces.min() < 0 or faces.max() >= len(vertices):
         return None  # let trimesh decide what a file with bad indices means
     return vertices, faces
+
+
+@numba.njit(cache=True)
+def _plain_obj_layout(text):
+    """``(n_v, n_f, split)`` of OBJ text made of ``v x y z`` lines, then ``f a b c`` lines:
+    their counts and the offset of the first ``f`` line; ``n_v = -1`` for anything else.
+
+    Every line with content must start with its one-letter marker at its first byte and hold
+    four whitespace-separated tokens (a line of 3 or 5 is another kind of file); blank lines
+    may only be empty, ``\\r`` ended. One pass over the bytes, where splitting the text into
+    tokens first made a Python object of every number.
+    """
+    n = text.shape[0]
+    n_v = 0
+    n_f = 0
+    split = -1
+    i = 0
+    while i < n:
+        j = i
+        while j < n and text[j] != 10:
+            j += 1
+        tokens = 0
+        in_token = False
+        for at in range(i, j):
+            c = text[at]
+            if c == 32 or c == 9 or c == 11 or c == 12 or c == 13:
+                in_token = False
+            elif not in_token:
+                tokens += 1
+                in_token = True
+        first = text[i] if i < j else 10
+        if tokens == 0:
+            if first != 10 and first != 13:
+                return -1, 0, 0  # a line of blanks
+        else:
+            second = text[i + 1] if i + 1 < j else 10
+            marker_alone = second == 32 or second == 9 or second == 11 or second == 12
+            if tokens != 4 or not marker_alone:
+                return -1, 0, 0
+            if first == 118 and n_f == 0:
+                n_v += 1
+            elif first == 102:
+                if n_f == 0:
+                    split = i
+                n_f += 1
+            else:
+                return -1, 0, 0  # another marker, or a vertex after the faces
+        i = j + 1
+    return n_v, n_f, split
 
 
 @numba.njit(cache=True)
