@@ -148,7 +148,8 @@ def main(argv=None) -> int:
     print("warming up numba ...", flush=True)
     warm_up()
     print(f"{os.cpu_count()} cores, octree level {DEFAULT_OCTREE_LEVEL}, median of "
-          f"{args.repeat} rounds; Mrays/s (% of one raw embreex call)")
+          f"{args.repeat} rounds; million point-direction pairs resolved a second (% of one "
+          "raw embreex call); the field shares rays along grid lines, so it can pass 100%")
     head = (f"{'model':10s} {'tris':>7s} {'voxels':>7s} {'rays':>10s} | {'raw embree':>10s} "
             f"{'raw emb thr':>14s} | {'field embree':>14s} {'field octree':>14s} "
             f"{'raw octree':>14s} {'/core':>5s} | {'nodes':>7s} {'build s':>7s} {'agree':>7s}")
