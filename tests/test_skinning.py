@@ -438,3 +438,74 @@ def test_rerank_is_lexsort_row_by_row():
     got_index, got_dist = _rerank(index, dist, key, 3)
     np.testing.assert_array_equal(got_index, np.take_along_axis(index, order, axis=1)[:, :3])
     np.testing.assert_array_equal(got_dist, np.take_along_axis(dist, order, axis=1)[:, :3])
+
+
+def _k_nearest_sources_reference(node_of, voxels, seed_node, seed_source, seed_units, k):
+    """The volume search in plain Python, as first written (each bucket a list, first in,
+    first out). Returns the kernel's two arrays and the most entries any bucket held."""
+    from forcerig.skinning import _STEP_UNITS
+
+    n = len(voxels)
+    shape = node_of.shape
+    steps = [(di, dj, dk, int(_STEP_UNITS[di * di + dj * dj + dk * dk]))
+             for di in (-1, 0, 1) for dj in (-1, 0, 1) for dk in (-1, 0, 1)
+             if (di, dj, dk) != (0, 0, 0)]
+    best = {}
+    for v, s, length in zip(seed_node.tolist(), seed_source.tolist(), seed_units.tolist()):
+        best[s, v] = min(best.get((s, v), length), length)
+    buckets = {}
+    for v, s, length in zip(seed_node.tolist(), seed_source.tolist(), seed_units.tolist()):
+        if best[s, v] == length and (s, v, length) not in buckets.setdefault(length, []):
+            buckets[length].append((s, v, length))
+    near_src = np.full((n, k), -1, dtype=np.int64)
+    near_len = np.full((n, k), -1, dtype=np.int64)
+    count = np.zeros(n, dtype=np.int64)
+    settled = set()
+    most = 0
+    d = 0
+    while any(buckets.values()) and (count < k).any():
+        entries = buckets.pop(d, [])
+        most = max(most, len(entries))
+        for s, v, length in entries:
+            if (s, v) in settled or best[s, v] != length or count[v] >= k:
+                continue
+            near_src[v, count[v]] = s
+            near_len[v, count[v]] = d
+            count[v] += 1
+            settled.add((s, v))
+            i, j, l = voxels[v]
+            for di, dj, dk, step in steps:
+                ii, jj, ll = i + di, j + dj, l + dk
+                if not (0 <= ii < shape[0] and 0 <= jj < shape[1] and 0 <= ll < shape[2]):
+                    continue
+                u = int(node_of[ii, jj, ll])
+                if u < 0 or count[u] >= k or (s, u) in settled:
+                    continue
+                if d + step < best.get((s, u), np.inf):
+                    best[s, u] = d + step
+                    buckets.setdefault(d + step, []).append((s, u, d + step))
+            if (count >= k).all():
+                break
+        d += 1
+    return near_src, near_len, most
+
+
+def test_volume_search_matches_a_plain_reference_through_bucket_regrowth():
+    from forcerig.skinning import _k_nearest_sources, _tentative_table
+
+    rng = np.random.default_rng(0)
+    inside = rng.random((16, 15, 14)) < 0.85
+    voxels = np.argwhere(inside).astype(np.int64)
+    n = len(voxels)
+    node_of = np.full(inside.shape, -1, dtype=np.int64)
+    node_of[tuple(voxels.T)] = np.arange(n)
+    seed_node = rng.integers(0, n, 80)
+    seed_source = rng.integers(0, 12, 80)
+    seed_units = rng.integers(0, 100, 80)
+    ref_src, ref_len, most = _k_nearest_sources_reference(
+        node_of, voxels, seed_node, seed_source, seed_units, 4)
+    assert most > 64  # some bucket outgrew the kernel's first capacity: it was regrown
+    got_src, got_len = _k_nearest_sources(node_of, voxels, seed_node, seed_source, seed_units,
+                                          12, 4, _tentative_table(12, n, seed_units))
+    np.testing.assert_array_equal(got_src, ref_src)
+    np.testing.assert_array_equal(got_len, ref_len)

@@ -733,6 +733,17 @@ def _queue(bucket, fill, cap, slot, key):
 
 
 @numba.njit(cache=True)
+def _grown(bucket, cap):
+    """``bucket`` ``(ring, cap)`` copied into one of twice the capacity."""
+    grown = np.empty((bucket.shape[0], 2 * cap), dtype=np.int64)
+    # Element by element: numba's 2-D slice assignment costs seconds to compile.
+    for row in range(bucket.shape[0]):
+        for column in range(cap):
+            grown[row, column] = bucket[row, column]
+    return grown
+
+
+@numba.njit(cache=True)
 def _k_nearest_sources(node_of, voxels, seed_node, seed_source, seed_units, n_sources, k,
                        best):
     """Dijkstra from all sources at once, settling each node for at most k sources.
@@ -800,7 +811,7 @@ def _k_nearest_sources(node_of, voxels, seed_node, seed_source, seed_units, n_so
         if best[s, v] != length:
             continue
         best[s, v] = -2 - length  # queued once
-        bucket, cap = _queue(bucket, fill, cap, length % ring, s * n + v)
+        bucket, cap = _queue(bucket, fill, cap, length % ring, (s << 32) | v)
         pending += 1
     for t in range(seed_node.shape[0]):
         v = seed_node[t]
@@ -808,16 +819,32 @@ def _k_nearest_sources(node_of, voxels, seed_node, seed_source, seed_units, n_so
         if best[s, v] < -1:
             best[s, v] = -2 - best[s, v]
     current = 0
+    here = 0  # current % ring, kept without a division
     full = 0
+    e = 0  # the next entry of bucket ``here`` (kept across a regrowth)
     while pending > 0 and full < n:
-        here = current % ring
         d = current
-        e = 0
-        while e < fill[here] and full < n:
+        size = fill[here]  # no push lands in this bucket while it is taken (steps < ring)
+        # The buckets are grown here, between settles, never inside the settling loop: with
+        # the array rebound in that loop, numba's code for the loop ran 2.5 times slower (nut,
+        # 0.21 s against 0.085 s). A settle pushes at most 26 entries, all into the buckets
+        # one step length ahead, so ``room`` more pushes are safe before the next check.
+        room = cap - 26
+        for length in range(1, 4):
+            slot = here + _STEP_UNITS[length]
+            if slot >= ring:
+                slot -= ring
+            room = min(room, cap - 26 - fill[slot])
+        pushed = 0
+        grow = False
+        while e < size and full < n:
+            if pushed > room:
+                grow = True
+                break
             key = bucket[here, e]
             e += 1
-            s = key // n
-            v = key - s * n
+            s = key >> 32
+            v = key & 0xFFFFFFFF
             if d != best[s, v] or count[v] >= k:
                 continue
             near_src[v, count[v]] = s
@@ -833,11 +860,24 @@ def _k_nearest_sources(node_of, voxels, seed_node, seed_source, seed_units, n_so
                 nd = d + steps[o]
                 if nd < best[s, u]:
                     best[s, u] = nd
-                    bucket, cap = _queue(bucket, fill, cap, nd % ring, s * n + u)
-                    pending += 1
-        pending -= fill[here]
+                    slot = here + steps[o]
+                    if slot >= ring:
+                        slot -= ring
+                    bucket[slot, fill[slot]] = (s << 32) | u
+                    fill[slot] += 1
+                    pushed += 1
+        pending += pushed
+        if grow:
+            bucket = _grown(bucket, cap)
+            cap *= 2
+            continue  # the same bucket, from entry e on
+        pending -= size
         fill[here] = 0
+        e = 0
         current += 1
+        here += 1
+        if here == ring:
+            here = 0
     return near_src, near_len
 
 
