@@ -41,6 +41,9 @@ from dataclasses import dataclass
 
 import numba
 import numpy as np
+from llvmlite import ir
+from numba.core import cgutils, types
+from numba.extending import intrinsic
 
 from .errors import InputError, OptionError
 
@@ -716,6 +719,41 @@ def _tentative_dtype(n_nodes, seed_units):
     return np.int32 if longest < np.iinfo(np.int32).max - 2 else np.int64
 
 
+@intrinsic
+def _prefetch(typingctx, array, i, j):
+    """Ask the CPU to fetch ``array[i, j]`` (``array[i]`` if 1-D; ``j`` then unused) into its
+    caches, and go on without waiting.
+
+    LLVM's ``llvm.prefetch`` (for a read, into every cache level): a hint only, which changes
+    no value and cannot fault.
+    """
+
+    def codegen(context, builder, signature, args):
+        aryty = signature.args[0]
+        ary = context.make_array(aryty)(context, builder, args[0])
+        inds = [context.cast(builder, args[1 + axis], signature.args[1 + axis], types.intp)
+                for axis in range(aryty.ndim)]
+        ptr = cgutils.get_item_pointer2(
+            context, builder, data=ary.data, shape=cgutils.unpack_tuple(builder, ary.shape),
+            strides=cgutils.unpack_tuple(builder, ary.strides), layout=aryty.layout,
+            inds=inds, wraparound=False, boundscheck=False,
+        )
+        byte_ptr = ir.IntType(8).as_pointer()
+        int32 = ir.IntType(32)
+        fnty = ir.FunctionType(ir.VoidType(), [byte_ptr, int32, int32, int32])
+        # Named by llvmlite for its pointer kind: llvm.prefetch.p0 (opaque) or .p0i8 (typed).
+        fn = builder.module.declare_intrinsic("llvm.prefetch", [byte_ptr], fnty)
+        builder.call(fn, [builder.bitcast(ptr, byte_ptr), int32(0), int32(3), int32(1)])
+        return context.get_dummy_value()
+
+    return types.void(array, i, j), codegen
+
+
+#: How many entries of a bucket ahead of the one it settles the volume search asks for that
+#: entry's node data (nut's search: 0.085 s without, 0.075 s with; 4 to 16 all do as well).
+PREFETCH_AHEAD = 8
+
+
 @numba.njit(cache=True)
 def _queue(bucket, fill, cap, slot, key):
     """Append ``key`` to ring bucket ``slot``, doubling every bucket's capacity when full."""
@@ -841,6 +879,16 @@ def _k_nearest_sources(node_of, voxels, seed_node, seed_source, seed_units, n_so
             if pushed > room:
                 grow = True
                 break
+            if e + PREFETCH_AHEAD < size:
+                # The node data of an entry soon to come (a handful of cache lines, anywhere
+                # in memory), fetched while this one settles rather than when it is reached.
+                ahead = bucket[here, e + PREFETCH_AHEAD]
+                _prefetch(best, ahead >> 32, ahead & 0xFFFFFFFF)
+                _prefetch(count, ahead & 0xFFFFFFFF, 0)
+                _prefetch(neighbours, ahead & 0xFFFFFFFF, 0)
+                _prefetch(neighbours, ahead & 0xFFFFFFFF, 25)
+                _prefetch(near_src, ahead & 0xFFFFFFFF, 0)
+                _prefetch(near_len, ahead & 0xFFFFFFFF, 0)
             key = bucket[here, e]
             e += 1
             s = key >> 32
