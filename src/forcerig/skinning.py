@@ -41,6 +41,9 @@ from dataclasses import dataclass
 
 import numba
 import numpy as np
+from llvmlite import ir
+from numba.core import cgutils, types
+from numba.extending import intrinsic
 
 from .errors import InputError, OptionError
 
@@ -716,6 +719,41 @@ def _tentative_dtype(n_nodes, seed_units):
     return np.int32 if longest < np.iinfo(np.int32).max - 2 else np.int64
 
 
+@intrinsic
+def _prefetch(typingctx, array, i, j):
+    """Ask the CPU to fetch ``array[i, j]`` (``array[i]`` if 1-D; ``j`` then unused) into its
+    caches, and go on without waiting.
+
+    LLVM's ``llvm.prefetch`` (for a read, into every cache level): a hint only, which changes
+    no value and cannot fault.
+    """
+
+    def codegen(context, builder, signature, args):
+        aryty = signature.args[0]
+        ary = context.make_array(aryty)(context, builder, args[0])
+        inds = [context.cast(builder, args[1 + axis], signature.args[1 + axis], types.intp)
+                for axis in range(aryty.ndim)]
+        ptr = cgutils.get_item_pointer2(
+            context, builder, data=ary.data, shape=cgutils.unpack_tuple(builder, ary.shape),
+            strides=cgutils.unpack_tuple(builder, ary.strides), layout=aryty.layout,
+            inds=inds, wraparound=False, boundscheck=False,
+        )
+        byte_ptr = ir.IntType(8).as_pointer()
+        int32 = ir.IntType(32)
+        fnty = ir.FunctionType(ir.VoidType(), [byte_ptr, int32, int32, int32])
+        # Named by llvmlite for its pointer kind: llvm.prefetch.p0 (opaque) or .p0i8 (typed).
+        fn = builder.module.declare_intrinsic("llvm.prefetch", [byte_ptr], fnty)
+        builder.call(fn, [builder.bitcast(ptr, byte_ptr), int32(0), int32(3), int32(1)])
+        return context.get_dummy_value()
+
+    return types.void(array, i, j), codegen
+
+
+#: How many entries of a bucket ahead of the one it settles the volume search asks for that
+#: entry's node data (nut's search: 0.085 s without, 0.075 s with; 4 to 16 all do as well).
+PREFETCH_AHEAD = 8
+
+
 @numba.njit(cache=True)
 def _queue(bucket, fill, cap, slot, key):
     """Append ``key`` to ring bucket ``slot``, doubling every bucket's capacity when full."""
@@ -730,6 +768,17 @@ def _queue(bucket, fill, cap, slot, key):
     bucket[slot, fill[slot]] = key
     fill[slot] += 1
     return bucket, cap
+
+
+@numba.njit(cache=True)
+def _grown(bucket, cap):
+    """``bucket`` ``(ring, cap)`` copied into one of twice the capacity."""
+    grown = np.empty((bucket.shape[0], 2 * cap), dtype=np.int64)
+    # Element by element: numba's 2-D slice assignment costs seconds to compile.
+    for row in range(bucket.shape[0]):
+        for column in range(cap):
+            grown[row, column] = bucket[row, column]
+    return grown
 
 
 @numba.njit(cache=True)
@@ -800,7 +849,7 @@ def _k_nearest_sources(node_of, voxels, seed_node, seed_source, seed_units, n_so
         if best[s, v] != length:
             continue
         best[s, v] = -2 - length  # queued once
-        bucket, cap = _queue(bucket, fill, cap, length % ring, s * n + v)
+        bucket, cap = _queue(bucket, fill, cap, length % ring, (s << 32) | v)
         pending += 1
     for t in range(seed_node.shape[0]):
         v = seed_node[t]
@@ -808,16 +857,42 @@ def _k_nearest_sources(node_of, voxels, seed_node, seed_source, seed_units, n_so
         if best[s, v] < -1:
             best[s, v] = -2 - best[s, v]
     current = 0
+    here = 0  # current % ring, kept without a division
     full = 0
+    e = 0  # the next entry of bucket ``here`` (kept across a regrowth)
     while pending > 0 and full < n:
-        here = current % ring
         d = current
-        e = 0
-        while e < fill[here] and full < n:
+        size = fill[here]  # no push lands in this bucket while it is taken (steps < ring)
+        # The buckets are grown here, between settles, never inside the settling loop: with
+        # the array rebound in that loop, numba's code for the loop ran 2.5 times slower (nut,
+        # 0.21 s against 0.085 s). A settle pushes at most 26 entries, all into the buckets
+        # one step length ahead, so ``room`` more pushes are safe before the next check.
+        room = cap - 26
+        for length in range(1, 4):
+            slot = here + _STEP_UNITS[length]
+            if slot >= ring:
+                slot -= ring
+            room = min(room, cap - 26 - fill[slot])
+        pushed = 0
+        grow = False
+        while e < size and full < n:
+            if pushed > room:
+                grow = True
+                break
+            if e + PREFETCH_AHEAD < size:
+                # The node data of an entry soon to come (a handful of cache lines, anywhere
+                # in memory), fetched while this one settles rather than when it is reached.
+                ahead = bucket[here, e + PREFETCH_AHEAD]
+                _prefetch(best, ahead >> 32, ahead & 0xFFFFFFFF)
+                _prefetch(count, ahead & 0xFFFFFFFF, 0)
+                _prefetch(neighbours, ahead & 0xFFFFFFFF, 0)
+                _prefetch(neighbours, ahead & 0xFFFFFFFF, 25)
+                _prefetch(near_src, ahead & 0xFFFFFFFF, 0)
+                _prefetch(near_len, ahead & 0xFFFFFFFF, 0)
             key = bucket[here, e]
             e += 1
-            s = key // n
-            v = key - s * n
+            s = key >> 32
+            v = key & 0xFFFFFFFF
             if d != best[s, v] or count[v] >= k:
                 continue
             near_src[v, count[v]] = s
@@ -833,11 +908,24 @@ def _k_nearest_sources(node_of, voxels, seed_node, seed_source, seed_units, n_so
                 nd = d + steps[o]
                 if nd < best[s, u]:
                     best[s, u] = nd
-                    bucket, cap = _queue(bucket, fill, cap, nd % ring, s * n + u)
-                    pending += 1
-        pending -= fill[here]
+                    slot = here + steps[o]
+                    if slot >= ring:
+                        slot -= ring
+                    bucket[slot, fill[slot]] = (s << 32) | u
+                    fill[slot] += 1
+                    pushed += 1
+        pending += pushed
+        if grow:
+            bucket = _grown(bucket, cap)
+            cap *= 2
+            continue  # the same bucket, from entry e on
+        pending -= size
         fill[here] = 0
+        e = 0
         current += 1
+        here += 1
+        if here == ring:
+            here = 0
     return near_src, near_len
 
 
