@@ -47,6 +47,7 @@ What the literal method gets wrong, and what fixes it here (each an option):
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 
 import numba
@@ -1233,25 +1234,57 @@ def euler_loops(points: np.ndarray) -> int:
     where = np.argwhere(points)
     lo = where.min(axis=0)
     hi = where.max(axis=0) + 1
-    x = np.pad(points[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]], 1).astype(np.int8)
-    cubes = int(x.sum())
+    x = np.pad(points[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]], 1)
+    cubes = len(where)
 
-    def any_shift(axes):
-        # A cell of the lattice of dimension 3 - len(axes) exists where any voxel touching it
-        # (shifted back by 0 or 1 along each of `axes`) is present.
-        out = x.copy()
+    # A cell of the lattice of dimension 3 - len(axes) exists where a voxel touches it: at
+    # a voxel, or a voxel shifted by 1 along some of `axes`. Counted as distinct keys over
+    # the set's voxels, not over the whole box (a skeleton is a few hundred voxels).
+    ny, nz = x.shape[1], x.shape[2]
+    key = ((where[:, 0] - lo[0] + 1) * ny + (where[:, 1] - lo[1] + 1)) * nz \
+        + (where[:, 2] - lo[2] + 1)
+    step = (ny * nz, nz, 1)
+
+    def cells(axes):
+        keys = [key]
         for axis in axes:
-            out = np.maximum(out, np.roll(out, 1, axis=axis))
-        return int(out.sum())
+            keys = keys + [k + step[axis] for k in keys]
+        return len(np.unique(np.concatenate(keys)))
 
-    faces = any_shift((0,)) + any_shift((1,)) + any_shift((2,))
-    edges = any_shift((0, 1)) + any_shift((0, 2)) + any_shift((1, 2))
-    vertices = any_shift((0, 1, 2))
+    faces = cells((0,)) + cells((1,)) + cells((2,))
+    edges = cells((0, 1)) + cells((0, 2)) + cells((1, 2))
+    vertices = cells((0, 1, 2))
     chi = vertices - edges + faces - cubes
-    _, b0 = label_parts(x.astype(bool), 26)
-    _, n_empty = label_parts(x == 0, 6)
-    b2 = n_empty - 1
-    return int(b0 + b2 - chi)
+    _, b0 = label_parts(x, 26)
+    return int(b0 + _cavities(x) - chi)
+
+
+def _cavities(x: np.ndarray) -> int:
+    """Number of 6-connected parts of the empty voxels of ``x`` (False on its border) that do
+    not reach the border: the 6-connected parts of ``x == 0`` less one, counted without
+    labelling the whole (dense) empty space.
+
+    An empty voxel with no set voxel between it and the border along some grid axis is
+    outside; the rest (usually none) are labelled, and a part of them is a cavity when none
+    of its voxels is next to an outside one.
+    """
+    outside = np.zeros(x.shape, dtype=bool)
+    for axis in range(3):
+        seen = np.logical_or.accumulate(x, axis=axis)
+        outside |= ~seen
+        outside |= ~np.flip(np.logical_or.accumulate(np.flip(x, axis), axis=axis), axis)
+    unknown = ~x & ~outside
+    if not unknown.any():
+        return 0
+    labels, n = label_parts(unknown, 6)
+    near = np.zeros(x.shape, dtype=bool)
+    for axis in range(3):
+        near[(slice(None),) * axis + (slice(1, None),)] |= \
+            outside[(slice(None),) * axis + (slice(None, -1),)]
+        near[(slice(None),) * axis + (slice(None, -1),)] |= \
+            outside[(slice(None),) * axis + (slice(1, None),)]
+    reached = np.unique(labels[near & unknown])
+    return int(n - np.count_nonzero(reached))
 
 
 def select_loops(graph: ThinnedGraph, chains: list, n_loops: int, *, join: bool = True) -> list:
@@ -1410,10 +1443,15 @@ def open_thin_loops(graph: ThinnedGraph, chains: list, min_thickness: float, *,
 
 def _segment_inside(interior: np.ndarray, grid, a: np.ndarray, b: np.ndarray) -> bool:
     """Whether the straight segment a-b (unit) stays in interior voxels, sampled at h/4."""
-    n = max(2, int(np.ceil(np.linalg.norm(b - a) / (0.25 * grid.voxel_size))) + 1)
-    return bool(_samples_inside(interior, grid.origin, float(grid.voxel_size),
-                                np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64),
-                                n))
+    a = np.asarray(a, dtype=np.float64)
+    b = np.asarray(b, dtype=np.float64)
+    n = _segment_samples(float(np.linalg.norm(b - a)), float(grid.voxel_size))
+    return bool(_samples_inside(interior, grid.origin, float(grid.voxel_size), a, b, n))
+
+
+def _segment_samples(length: float, h: float) -> int:
+    """How many samples :func:`_segment_inside` takes on a segment of ``length``."""
+    return max(2, math.ceil(length / (0.25 * h)) + 1)
 
 
 @numba.njit(cache=True)
@@ -1489,7 +1527,8 @@ def place_chain_joints(graph: ThinnedGraph, chains: list, grid, *, bend_toleranc
        joints are this project's, for an animator's elbows, knees and spine.
     """
     interior = grid.interior
-    h = grid.voxel_size
+    h = float(grid.voxel_size)
+    origin = np.asarray(grid.origin, dtype=np.float64)
     positions = graph.positions
     pair_count: dict = {}
     for chain in chains:
@@ -1510,18 +1549,21 @@ def place_chain_joints(graph: ThinnedGraph, chains: list, grid, *, bend_toleranc
     def bends(path):
         if bend_tolerance <= 0 or len(path) < 3:
             return [path]
+        # np.linalg.norm and np.outer spelled out (the same arithmetic, to the bit): this
+        # runs on every piece of every chain, where numpy's call overhead is the cost.
         a, b = positions[path[0]], positions[path[-1]]
         chord = b - a
-        length = float(np.linalg.norm(chord))
+        length = math.sqrt(chord.dot(chord))
         p = positions[path[1:-1]] - a
         if length > 0:
-            across = p - np.outer(p @ chord / length ** 2, chord)
+            across = p - (p @ chord / length ** 2)[:, None] * chord
         else:
             across = p
-        deviation = np.linalg.norm(across, axis=1)
-        k = int(np.argmax(deviation))
+        deviation = np.sqrt(np.add.reduce(across * across, axis=1))
+        k = int(deviation.argmax())
         bent = deviation[k] > max(bend_tolerance * length, h)
-        if not bent and not _segment_inside(interior, grid, a, b):
+        if not bent and not _samples_inside(interior, origin, h, a, b,
+                                            _segment_samples(length, h)):
             bent = True
         if not bent:
             return [path]
