@@ -1235,14 +1235,14 @@ def euler_loops(points: np.ndarray) -> int:
     lo = where.min(axis=0)
     hi = where.max(axis=0) + 1
     x = np.pad(points[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]], 1)
+    where = where - (lo - 1)  # indices into x
     cubes = len(where)
 
     # A cell of the lattice of dimension 3 - len(axes) exists where a voxel touches it: at
     # a voxel, or a voxel shifted by 1 along some of `axes`. Counted as distinct keys over
     # the set's voxels, not over the whole box (a skeleton is a few hundred voxels).
     ny, nz = x.shape[1], x.shape[2]
-    key = ((where[:, 0] - lo[0] + 1) * ny + (where[:, 1] - lo[1] + 1)) * nz \
-        + (where[:, 2] - lo[2] + 1)
+    key = (where[:, 0] * ny + where[:, 1]) * nz + where[:, 2]
     step = (ny * nz, nz, 1)
 
     def cells(axes):
@@ -1256,26 +1256,43 @@ def euler_loops(points: np.ndarray) -> int:
     vertices = cells((0, 1, 2))
     chi = vertices - edges + faces - cubes
     _, b0 = label_parts(x, 26)
-    return int(b0 + _cavities(x) - chi)
+    return int(b0 + _cavities(x, where) - chi)
 
 
-def _cavities(x: np.ndarray) -> int:
+def _cavities(x: np.ndarray, voxels: np.ndarray) -> int:
     """Number of 6-connected parts of the empty voxels of ``x`` (False on its border) that do
     not reach the border: the 6-connected parts of ``x == 0`` less one, counted without
-    labelling the whole (dense) empty space.
+    labelling the whole (dense) empty space. ``voxels`` are the set's indices (``argwhere``).
 
     An empty voxel with no set voxel between it and the border along some grid axis is
     outside; the rest (usually none) are labelled, and a part of them is a cavity when none
     of its voxels is next to an outside one.
     """
-    outside = np.zeros(x.shape, dtype=bool)
+    # Along each grid line, the first and last set voxel (n and -1 on a line without one).
+    first, last = [], []
     for axis in range(3):
-        seen = np.logical_or.accumulate(x, axis=axis)
-        outside |= ~seen
-        outside |= ~np.flip(np.logical_or.accumulate(np.flip(x, axis), axis=axis), axis)
-    unknown = ~x & ~outside
-    if not unknown.any():
+        across = [a for a in range(3) if a != axis]
+        line = (voxels[:, across[0]], voxels[:, across[1]])
+        lo = np.full([x.shape[a] for a in across], x.shape[axis], dtype=np.int64)
+        hi = np.full_like(lo, -1)
+        np.minimum.at(lo, line, voxels[:, axis])
+        np.maximum.at(hi, line, voxels[:, axis])
+        first.append(lo)
+        last.append(hi)
+    # The voxels strictly between the two along axis 0, then kept when they are empty and
+    # between the two along axes 1 and 2 too.
+    j, k = np.nonzero(last[0] - first[0] > 1)
+    gaps = last[0][j, k] - first[0][j, k] - 1
+    start = np.repeat(first[0][j, k] + 1 - np.cumsum(gaps) + gaps, gaps)
+    i = start + np.arange(len(start))
+    j, k = np.repeat(j, gaps), np.repeat(k, gaps)
+    keep = ~x[i, j, k] & (first[1][i, k] < j) & (j < last[1][i, k]) \
+        & (first[2][i, j] < k) & (k < last[2][i, j])
+    if not keep.any():
         return 0
+    unknown = np.zeros(x.shape, dtype=bool)
+    unknown[i[keep], j[keep], k[keep]] = True
+    outside = ~(x | unknown)
     labels, n = label_parts(unknown, 6)
     near = np.zeros(x.shape, dtype=bool)
     for axis in range(3):
@@ -1546,15 +1563,18 @@ def place_chain_joints(graph: ThinnedGraph, chains: list, grid, *, bend_toleranc
         bounds = [0] + cuts + [len(path) - 1]
         return [path[a:b + 1] for a, b in zip(bounds[:-1], bounds[1:])]
 
-    def bends(path):
+    def bends(path, points=None):
+        # points: positions[path], passed down to the halves as views.
         if bend_tolerance <= 0 or len(path) < 3:
             return [path]
+        if points is None:
+            points = positions[path]
         # np.linalg.norm and np.outer spelled out (the same arithmetic, to the bit): this
         # runs on every piece of every chain, where numpy's call overhead is the cost.
-        a, b = positions[path[0]], positions[path[-1]]
+        a, b = points[0], points[-1]
         chord = b - a
         length = math.sqrt(chord.dot(chord))
-        p = positions[path[1:-1]] - a
+        p = points[1:-1] - a
         if length > 0:
             across = p - (p @ chord / length ** 2)[:, None] * chord
         else:
@@ -1568,7 +1588,7 @@ def place_chain_joints(graph: ThinnedGraph, chains: list, grid, *, bend_toleranc
         if not bent:
             return [path]
         k += 1
-        return bends(path[:k + 1]) + bends(path[k:])
+        return bends(path[:k + 1], points[:k + 1]) + bends(path[k:], points[k:])
 
     def narrowings(path):
         # The most pronounced narrowing of the piece (a wrist, an ankle, a neck): a dip of the
@@ -2108,12 +2128,13 @@ def extend_leaves(field, rows: np.ndarray, edges: np.ndarray, *, ratio: float = 
             direction /= norm
             limit = shortest[rows[leaf]]
             best = rows[leaf]
-            for t in np.arange(0.5 * h, 2.0 * limit + h, 0.5 * h):
-                index = tuple(grid.voxel_of((start + t * direction)[None])[0])
-                row = lookup[index]
-                if row < 0 or shortest[row] < ratio * limit:
-                    break
-                best = row
+            # Every step's voxel at once; the walk stops before the first one that fails.
+            t = np.arange(0.5 * h, 2.0 * limit + h, 0.5 * h)
+            walk = lookup[tuple(grid.voxel_of(start + t[:, None] * direction).T)]
+            stop = (walk < 0) | (shortest[walk] < ratio * limit)
+            reached = int(stop.argmax()) if stop.any() else len(walk)
+            if reached:
+                best = walk[reached - 1]
             if best not in taken:
                 taken.discard(int(rows[leaf]))
                 rows[leaf] = best
