@@ -452,7 +452,7 @@ def thinned_graph(field, thinned: np.ndarray) -> ThinnedGraph:
     .. [1] Liu et al. 2003, §3.3 ("based on the connectivity among the rest points").
     """
     grid = field.grid
-    voxels = np.argwhere(thinned).astype(np.int64)
+    voxels = _argwhere(thinned).astype(np.int64)
     lookup = np.full(grid.shape, -1, dtype=np.int64)
     lookup[tuple(grid.voxels.T)] = np.arange(grid.n_interior)
     rows = lookup[tuple(voxels.T)]
@@ -834,13 +834,15 @@ def _paths_between(graph: ThinnedGraph, joints: np.ndarray, edges: np.ndarray) -
     _, predecessors = dijkstra(graph.adjacency, directed=False, indices=joints[sources],
                                return_predecessors=True)
     row_of = {int(s): r for r, s in enumerate(sources)}
+    predecessors = predecessors.tolist()  # walked one step at a time: Python ints
+    joints = np.asarray(joints).tolist()
     paths = []
-    for a, b in edges:
-        pred = predecessors[row_of[int(a)]]
-        node = int(joints[b])
+    for a, b in np.asarray(edges).tolist():
+        pred = predecessors[row_of[a]]
+        node, target = joints[b], joints[a]
         path = [node]
-        while node != joints[a] and node >= 0:
-            node = int(pred[node])
+        while node != target and node >= 0:
+            node = pred[node]
             path.append(node)
         paths.append(np.array(path[::-1], dtype=np.int64) if node >= 0 else None)
     return paths
@@ -1231,7 +1233,7 @@ def euler_loops(points: np.ndarray) -> int:
     points = np.asarray(points, dtype=bool)
     if not points.any():
         return 0
-    where = np.argwhere(points)
+    where = _argwhere(points)
     lo = where.min(axis=0)
     hi = where.max(axis=0) + 1
     x = np.pad(points[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]], 1)
@@ -2116,13 +2118,16 @@ def extend_leaves(field, rows: np.ndarray, edges: np.ndarray, *, ratio: float = 
     shortest = np.asarray(field.shortest, dtype=np.float64)
     taken = set(rows.tolist())
     h = grid.voxel_size
-    for a, b in edges:
+    centers = grid.centers
+    degree = degree.tolist()
+    edge_list = edges.tolist()
+    for a, b in edge_list:
         for leaf, other in ((a, b), (b, a)):
             if degree[leaf] != 1:
                 continue
-            start = grid.centers[rows[leaf]]
-            direction = start - grid.centers[rows[other]]
-            norm = np.linalg.norm(direction)
+            start = centers[rows[leaf]]
+            direction = start - centers[rows[other]]
+            norm = math.sqrt(direction.dot(direction))  # np.linalg.norm, to the bit
             if norm == 0:
                 continue
             direction /= norm
@@ -2141,19 +2146,20 @@ def extend_leaves(field, rows: np.ndarray, edges: np.ndarray, *, ratio: float = 
                 taken.add(int(best))
     if max_bone_length <= 0:
         return rows, edges
-    new_rows, new_edges = list(rows), []
-    for a, b in edges:
-        pa, pb = grid.centers[rows[a]], grid.centers[rows[b]]
-        pieces = _bone_pieces(float(np.linalg.norm(pb - pa)), max_bone_length, 0.0)
-        chain = [int(a)]
+    new_rows, new_edges = rows.tolist(), []
+    for a, b in edge_list:
+        pa, pb = centers[new_rows[a]], centers[new_rows[b]]
+        bone = pb - pa
+        pieces = _bone_pieces(math.sqrt(bone.dot(bone)), max_bone_length, 0.0)
+        chain = [a]
         for i in range(1, pieces):
-            index = tuple(grid.voxel_of((pa + (i / pieces) * (pb - pa))[None])[0])
+            index = tuple(grid.voxel_of((pa + (i / pieces) * bone)[None])[0])
             row = int(lookup[index])
             if row >= 0 and row not in taken:
                 taken.add(row)
                 new_rows.append(row)
                 chain.append(len(new_rows) - 1)
-        chain.append(int(b))
+        chain.append(b)
         new_edges.extend(zip(chain[:-1], chain[1:]))
     edges = np.sort(np.array(new_edges, dtype=np.int64).reshape(-1, 2), axis=1)
     return np.array(new_rows, dtype=np.int64), edges
@@ -2193,7 +2199,7 @@ def mirror_plane(interior: np.ndarray, *, min_iou: float = 0.9, search: int = 8)
     best = None
     # A sparse set (a slender model in its box) is counted voxel by voxel, a dense one slice
     # by slice; the counts are the same.
-    voxels = np.argwhere(interior) if 10 * total < interior.size else None
+    voxels = _argwhere(interior) if 10 * total < interior.size else None
     for axis in range(3):
         a = np.moveaxis(interior, axis, 0)
         n = a.shape[0]
@@ -2376,6 +2382,13 @@ def drop_small_parts(rows: np.ndarray, edges: np.ndarray, part_extent: np.ndarra
     edges = slot[edges]
     edges = edges[(edges >= 0).all(axis=1)]
     return rows[keep], edges.reshape(-1, 2)
+
+
+def _argwhere(mask: np.ndarray) -> np.ndarray:
+    """``np.argwhere(mask)`` of a 3-D mask, the same array, from the flat indices (numpy's
+    multi-dimensional nonzero costs about four times as much)."""
+    flat = np.flatnonzero(mask)
+    return np.stack(np.unravel_index(flat, mask.shape), axis=1)
 
 
 def _frozen(array: np.ndarray) -> np.ndarray:
