@@ -468,6 +468,11 @@ def thinned_graph(field, thinned: np.ndarray) -> ThinnedGraph:
     )
 
 
+# The 27 steps to a voxel's neighbours (and itself), C order, and their lengths in voxels.
+_OFFSETS = np.argwhere(np.ones((3, 3, 3), bool)) - 1
+_OFFSET_LENGTHS = [float(np.linalg.norm(offset)) for offset in _OFFSETS]
+
+
 def voxel_adjacency(voxels: np.ndarray, voxel_size: float) -> csr_matrix:
     """26-adjacency of a voxel set as a sparse matrix of centre distances.
 
@@ -489,8 +494,8 @@ def voxel_adjacency(voxels: np.ndarray, voxel_size: float) -> csr_matrix:
     lookup = np.full(tuple(shape), -1, dtype=np.int64)
     local = voxels - lo
     lookup[tuple(local.T)] = np.arange(n)
-    offsets = np.argwhere(np.ones((3, 3, 3), bool)) - 1
-    step = np.array([voxel_size * float(np.linalg.norm(offset)) for offset in offsets])
+    offsets = _OFFSETS
+    step = np.array([voxel_size * length for length in _OFFSET_LENGTHS])
     # One pass in numba straight to the canonical CSR arrays (what coo_matrix.tocsr gives).
     indptr, indices, data = _adjacency_csr(lookup, local, offsets, step)
     index_dtype = np.int32 if max(n, len(indices)) < np.iinfo(np.int32).max else np.int64
@@ -727,26 +732,31 @@ def group_candidates(positions: np.ndarray, shortest: np.ndarray, force: np.ndar
     if method != "ball":
         raise OptionError(f"grouping must be one of {', '.join(GROUPINGS)}, got {method!r}")
     neighbours = [[] for _ in range(c)]
-    for a, b in np.asarray(edges, dtype=np.int64).reshape(-1, 2):
+    for a, b in np.asarray(edges, dtype=np.int64).reshape(-1, 2).tolist():
         neighbours[a].append(b)
         neighbours[b].append(a)
+    label = label.tolist()  # Python ints and floats in the loop; np.linalg.norm spelled out
+    shortest = shortest.tolist()
     n_groups = 0
-    for seed in order:
+    for seed in order.tolist():
         if label[seed] >= 0:
             continue
-        radius = max(factor * (shortest[seed] if np.isfinite(shortest[seed]) else 0.0), min_radius)
+        radius = max(factor * (shortest[seed] if math.isfinite(shortest[seed]) else 0.0),
+                     min_radius)
         label[seed] = n_groups
         frontier = [seed]
         while frontier:
             nxt = []
             for a in frontier:
                 for b in neighbours[a]:
-                    if label[b] < 0 and np.linalg.norm(positions[b] - positions[seed]) <= radius:
-                        label[b] = n_groups
-                        nxt.append(b)
+                    if label[b] < 0:
+                        gap = positions[b] - positions[seed]
+                        if math.sqrt(gap.dot(gap)) <= radius:
+                            label[b] = n_groups
+                            nxt.append(b)
             frontier = nxt
         n_groups += 1
-    return label
+    return np.array(label, dtype=np.int64)
 
 
 def merge_groups(label: np.ndarray, force: np.ndarray, edges: np.ndarray):
@@ -1571,19 +1581,16 @@ def place_chain_joints(graph: ThinnedGraph, chains: list, grid, *, bend_toleranc
             return [path]
         if points is None:
             points = positions[path]
-        # np.linalg.norm and np.outer spelled out (the same arithmetic, to the bit): this
-        # runs on every piece of every chain, where numpy's call overhead is the cost.
+        # This runs on every piece of every chain, where numpy's call overhead is the cost:
+        # np.linalg.norm(chord) spelled out, and the distances from the chord in one kernel
+        # (the same arithmetic, to the bit; the projections stay numpy's).
         a, b = points[0], points[-1]
         chord = b - a
         length = math.sqrt(chord.dot(chord))
         p = points[1:-1] - a
-        if length > 0:
-            across = p - (p @ chord / length ** 2)[:, None] * chord
-        else:
-            across = p
-        deviation = np.sqrt(np.add.reduce(across * across, axis=1))
-        k = int(deviation.argmax())
-        bent = deviation[k] > max(bend_tolerance * length, h)
+        along = p @ chord if length > 0 else np.zeros(len(p))
+        k, deviation = _farthest_from_chord(p, along, chord, length ** 2)
+        bent = deviation > max(bend_tolerance * length, h)
         if not bent and not _samples_inside(interior, origin, h, a, b,
                                             _segment_samples(length, h)):
             bent = True
@@ -1677,6 +1684,26 @@ def place_chain_joints(graph: ThinnedGraph, chains: list, grid, *, bend_toleranc
     slot = {n: i for i, n in enumerate(joint_list)}
     edge_list = np.array(sorted((slot[a], slot[b]) for a, b in edges), dtype=np.int64)
     return JointGraph(joints=joint_list, edges=edge_list.reshape(-1, 2))
+
+
+@numba.njit(cache=True)
+def _farthest_from_chord(p, along, chord, length2):
+    """The point of ``p`` farthest from the line along ``chord`` through 0, and its distance,
+    given ``along = p @ chord``: ``across = p - np.outer(along / length2, chord)`` (``p`` when
+    ``length2`` is 0), then ``np.linalg.norm(across, axis=1)`` and its first maximum, to the
+    bit (squares summed in axis order)."""
+    k, best = 0, -1.0
+    for i in range(p.shape[0]):
+        total = 0.0
+        for c in range(3):
+            x = p[i, c] - (along[i] / length2) * chord[c] if length2 > 0 else p[i, c]
+            total = x * x if c == 0 else total + x * x
+        distance = np.sqrt(total)
+        if np.isnan(distance):
+            return i, distance
+        if distance > best:
+            k, best = i, distance
+    return k, best
 
 
 @numba.njit(cache=True)
