@@ -640,10 +640,7 @@ def connect_candidates(graph: ThinnedGraph, candidates: np.ndarray,
     pairs.append(np.stack([slot[a[direct]], slot[b[direct]]], axis=1))
     free_index = np.flatnonzero(slot < 0)
     if len(free_index):
-        sub = graph.adjacency[free_index][:, free_index]
-        _, run_label = connected_components(sub, directed=False)
-        run_of = np.full(n, -1, dtype=np.int64)
-        run_of[free_index] = run_label
+        run_of = np.array(_runs(graph.adjacency, slot < 0), dtype=np.int64)
         touch = (run_of[a] >= 0) & (slot[b] >= 0)
         run_touch = np.unique(np.stack([run_of[a[touch]], slot[b[touch]]], axis=1), axis=0)
         # Candidates next to one run: split the (run, candidate) rows by run, join all pairs.
@@ -660,6 +657,29 @@ def connect_candidates(graph: ThinnedGraph, candidates: np.ndarray,
     pairs = np.sort(np.concatenate(pairs).reshape(-1, 2), axis=1)
     pairs = pairs[pairs[:, 0] != pairs[:, 1]]
     return np.unique(pairs, axis=0).astype(np.int64).reshape(-1, 2)
+
+
+def _runs(adjacency: csr_matrix, free: np.ndarray) -> list:
+    """The connected parts of the ``free`` points of a graph, numbered 0, 1, ... by their
+    lowest point (as ``connected_components`` numbers them on the free points' submatrix);
+    -1 elsewhere. A few hundred points: a walk in Python beats slicing the matrix."""
+    indptr, indices = adjacency.indptr.tolist(), adjacency.indices.tolist()
+    free = free.tolist()
+    run_of = [-1] * len(free)
+    runs = 0
+    for start, is_free in enumerate(free):
+        if not is_free or run_of[start] >= 0:
+            continue
+        run_of[start] = runs
+        stack = [start]
+        while stack:
+            a = stack.pop()
+            for b in indices[indptr[a]:indptr[a + 1]]:
+                if free[b] and run_of[b] < 0:
+                    run_of[b] = runs
+                    stack.append(b)
+        runs += 1
+    return run_of
 
 
 # --------------------------------------------------------------------------------------------
@@ -1864,9 +1884,9 @@ def build_hierarchy(positions: np.ndarray, shortest: np.ndarray, edges: np.ndarr
     all_edges = np.unique(np.sort(np.concatenate(
         [edges, np.array(links, dtype=np.int64).reshape(-1, 2)]), axis=1), axis=0).reshape(-1, 2)
     neighbours = [[] for _ in range(j)]
-    for a, b in all_edges:
-        neighbours[a].append(int(b))
-        neighbours[b].append(int(a))
+    for a, b in all_edges.tolist():
+        neighbours[a].append(b)
+        neighbours[b].append(a)
     order = [root]
     parent_old = {root: -1}
     head = 0
@@ -1879,7 +1899,8 @@ def build_hierarchy(positions: np.ndarray, shortest: np.ndarray, edges: np.ndarr
                 order.append(b)
     new = np.empty(j, dtype=np.int64)
     new[np.array(order)] = np.arange(j)
-    parents = np.array([new[parent_old[o]] if parent_old[o] >= 0 else -1 for o in order],
+    new_of = new.tolist()
+    parents = np.array([new_of[parent_old[o]] if parent_old[o] >= 0 else -1 for o in order],
                        dtype=np.int64)
     renumbered = np.sort(new[all_edges], axis=1) if len(all_edges) else all_edges
     renumbered = renumbered[np.lexsort((renumbered[:, 1], renumbered[:, 0]))] \
