@@ -1278,10 +1278,13 @@ def euler_loops(points: np.ndarray) -> int:
     step = (ny * nz, nz, 1)
 
     def cells(axes):
+        seen = np.zeros(x.size, dtype=bool)
         keys = [key]
         for axis in axes:
             keys = keys + [k + step[axis] for k in keys]
-        return len(np.unique(np.concatenate(keys)))
+        for k in keys:
+            seen[k] = True
+        return int(np.count_nonzero(seen))
 
     faces = cells((0,)) + cells((1,)) + cells((2,))
     edges = cells((0, 1)) + cells((0, 2)) + cells((1, 2))

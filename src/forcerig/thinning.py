@@ -130,15 +130,25 @@ def thin(interior: np.ndarray, magnitude: np.ndarray, keep: np.ndarray, *,
             f"interior {interior.shape}, magnitude {magnitude.shape} and keep {keep.shape} must "
             "be the same 3-D shape")
     # Two layers of padding: the end test looks two voxels out.
-    present = np.pad(interior, 2).astype(np.uint8)
-    protected = np.pad(keep & interior, 2)
-    flat = np.flatnonzero(present.ravel())
-    force = np.pad(np.where(interior, magnitude, 0.0), 2).ravel()[flat]
+    # (Padding by slice assignment, and the points and their forces in C order of either
+    # grid: the same arrays as np.pad and indexing the padded force, for less.)
+    padded = _padded(interior, 2)
+    present = padded.astype(np.uint8)
+    protected = _padded(keep & interior, 2)
+    flat = np.flatnonzero(padded)
+    force = magnitude[interior]
     # Highest force first; a stable sort keeps C order among equal forces (determinism).
     order = flat[np.argsort(-force, kind="stable")]
     _thin(present, protected.ravel(), order, border_only, keep_holes, keep_ends,
           int(end_isolation), _FACES)
     return present[2:-2, 2:-2, 2:-2].astype(np.bool_)
+
+
+def _padded(a: np.ndarray, width: int) -> np.ndarray:
+    """``np.pad(a, width)`` (zeros all round) of a 3-D array."""
+    out = np.zeros(tuple(n + 2 * width for n in a.shape), dtype=a.dtype)
+    out[width:-width, width:-width, width:-width] = a
+    return out
 
 
 def neighbour_counts(points: np.ndarray) -> np.ndarray:
