@@ -55,8 +55,11 @@ def force_minima(interior: np.ndarray, magnitude: np.ndarray) -> np.ndarray:
             f"interior {interior.shape} and magnitude {magnitude.shape} must be the same 3-D shape")
     if np.isnan(magnitude[interior]).any():
         raise InputError("the force magnitude is NaN at an interior voxel")
-    padded_inside = np.pad(interior, 1)
-    padded_force = np.pad(np.where(interior, magnitude, np.inf), 1, constant_values=np.inf)
+    # np.pad by slice assignment (the same arrays, for less).
+    padded_inside = np.zeros(tuple(n + 2 for n in interior.shape), dtype=np.bool_)
+    padded_inside[1:-1, 1:-1, 1:-1] = interior
+    padded_force = np.full(padded_inside.shape, np.inf)
+    padded_force[1:-1, 1:-1, 1:-1] = np.where(interior, magnitude, np.inf)
     flat = _minima(padded_inside, padded_force)
     index = np.stack(np.unravel_index(flat, padded_inside.shape), axis=1) - 1
     return index.astype(np.int64)

@@ -1783,10 +1783,12 @@ def merge_close_joints(positions: np.ndarray, force: np.ndarray, edges: np.ndarr
     pairs = edges[gap < min_distance]
     link = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(j, j))
     _, part = connected_components(link, directed=False)
-    representative = np.full(part.max() + 1, -1, dtype=np.int64)
-    for i in np.lexsort((np.arange(j), force)):
-        if representative[part[i]] < 0:
-            representative[part[i]] = i
+    representative = [-1] * (int(part.max()) + 1)
+    part_of = part.tolist()
+    for i in np.lexsort((np.arange(j), force)).tolist():
+        if representative[part_of[i]] < 0:
+            representative[part_of[i]] = i
+    representative = np.array(representative, dtype=np.int64)
     keep = np.sort(representative)
     slot = np.full(j, -1, dtype=np.int64)
     slot[keep] = np.arange(len(keep))
@@ -2244,7 +2246,7 @@ def mirror_plane(interior: np.ndarray, *, min_iou: float = 0.9, search: int = 8)
        a symmetric model to get a symmetric skeleton).
     """
     interior = np.asarray(interior, dtype=bool)
-    total = int(interior.sum())
+    total = int(np.count_nonzero(interior))
     if total == 0:
         return None
     best = None
@@ -2254,7 +2256,9 @@ def mirror_plane(interior: np.ndarray, *, min_iou: float = 0.9, search: int = 8)
     for axis in range(3):
         a = np.moveaxis(interior, axis, 0)
         n = a.shape[0]
-        profile = a.reshape(n, -1).sum(axis=1)
+        # Voxels per slice (exact counts either way).
+        profile = np.bincount(voxels[:, axis], minlength=n) if voxels is not None \
+            else a.reshape(n, -1).sum(axis=1)
         centre = int(np.round(2.0 * (profile @ np.arange(n)) / total))
         planes = np.arange(centre - search, centre + search + 1)
         if voxels is not None:
