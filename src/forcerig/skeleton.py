@@ -1524,6 +1524,9 @@ def _samples_inside(interior, origin, h, a, b, n):
     return True
 
 
+_MEAN3 = np.ones(3) / 3  # the running mean of three, for place_chain_joints' narrowings
+
+
 def place_chain_joints(graph: ThinnedGraph, chains: list, grid, *, bend_tolerance: float = 0.15,
                        max_bone_length: float = 0.3, limb_root: float = 1.0,
                        constriction: float = 0.3, bone_length: float = 0.2,
@@ -1628,14 +1631,14 @@ def place_chain_joints(graph: ThinnedGraph, chains: list, grid, *, bend_toleranc
         # two voxels or more from the piece's ends; then the same on both halves.
         if constriction <= 0 or len(path) < 5:
             return [path]
-        r = np.convolve(graph.shortest[path], np.ones(3) / 3, mode="same")
+        r = np.convolve(graph.shortest[path], _MEAN3, mode="same")
         r[0], r[-1] = graph.shortest[path[0]], graph.shortest[path[-1]]
         s = arc(path)
-        before = np.maximum.accumulate(r)
-        after = np.maximum.accumulate(r[::-1])[::-1]
-        depth = np.minimum(before, after) - r
+        # The lower of the widest points on either side.
+        wall = np.minimum(np.maximum.accumulate(r), np.maximum.accumulate(r[::-1])[::-1])
+        depth = wall - r
         inner = (s >= 2 * h) & (s <= s[-1] - 2 * h)
-        relative = np.where(inner, depth / np.maximum(np.minimum(before, after), 1e-12), 0.0)
+        relative = np.where(inner, depth / np.maximum(wall, 1e-12), 0.0)
         k = int(np.argmax(relative))
         if relative[k] < constriction:
             return [path]
@@ -2386,9 +2389,9 @@ def _bone_pieces(length: float, max_bone_length: float, bone_length: float) -> i
     or more to keep each at most ``max_bone_length`` (a zero turns either rule off)."""
     pieces = 1
     if max_bone_length > 0:
-        pieces = int(np.ceil(length / max_bone_length - 1e-9))
+        pieces = math.ceil(length / max_bone_length - 1e-9)
     if bone_length > 0:
-        pieces = max(pieces, int(np.floor(length / bone_length + 0.5)))
+        pieces = max(pieces, math.floor(length / bone_length + 0.5))
     return pieces
 
 
