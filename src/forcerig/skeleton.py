@@ -909,20 +909,22 @@ def chains_of(graph: ThinnedGraph, joint_graph: JointGraph, force: np.ndarray,
     paths = _paths_between(graph, joints, edges)
     j = len(joints)
     degree = np.bincount(edges.ravel(), minlength=j) if len(edges) else np.zeros(j, np.int64)
+    degree = degree.tolist()  # the walks below go over Python ints
+    edge_list = edges.tolist()
     incident = [[] for _ in range(j)]
-    for e, (a, b) in enumerate(edges):
+    for e, (a, b) in enumerate(edge_list):
         incident[a].append(e)
         incident[b].append(e)
 
     def oriented(e, frm):
-        a, b = edges[e]
+        a, b = edge_list[e]
         path = paths[e]
         if path is None:  # no thinned path (should not happen): a straight bone
             path = np.array([joints[a], joints[b]], dtype=np.int64)
         return (path, int(b)) if frm == a else (path[::-1], int(a))
 
     chains = []
-    used = np.zeros(len(edges), dtype=bool)
+    used = [False] * len(edges)
     anchors = [i for i in range(j) if not simplify or degree[i] != 2]
     for i in range(j):
         if degree[i] == 0:
@@ -950,8 +952,8 @@ def chains_of(graph: ThinnedGraph, joint_graph: JointGraph, force: np.ndarray,
             if not used[e]:
                 chains.append(walk(i, e))
     # Closed rings of chain links: anchor each at its lowest-force joint.
-    while not used.all():
-        ring_edges = np.flatnonzero(~used)
+    while not all(used):
+        ring_edges = np.flatnonzero(~np.array(used, dtype=bool))
         ring_joints = np.unique(edges[ring_edges].ravel())
         start = int(ring_joints[np.lexsort((ring_joints, force[joints[ring_joints]]))[0]])
         anchor_set.add(start)
