@@ -52,7 +52,6 @@ from dataclasses import dataclass
 
 import numba
 import numpy as np
-from scipy import ndimage
 from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import connected_components, dijkstra
 from scipy.spatial import cKDTree
@@ -660,9 +659,10 @@ def connect_candidates(graph: ThinnedGraph, candidates: np.ndarray,
 
 
 def _runs(adjacency: csr_matrix, free: np.ndarray) -> list:
-    """The connected parts of the ``free`` points of a graph, numbered 0, 1, ... by their
-    lowest point (as ``connected_components`` numbers them on the free points' submatrix);
-    -1 elsewhere. A few hundred points: a walk in Python beats slicing the matrix."""
+    """The connected parts of the ``free`` points of a symmetric graph (the thinned points'
+    adjacency), numbered 0, 1, ... by their lowest point (as ``connected_components`` numbers
+    them on the free points' submatrix); -1 elsewhere. A few hundred points: a walk in Python
+    beats slicing the matrix."""
     indptr, indices = adjacency.indptr.tolist(), adjacency.indices.tolist()
     free = free.tolist()
     run_of = [-1] * len(free)
@@ -2107,13 +2107,18 @@ def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton
     part_label, part_sizes = parts
     size = part_sizes[part_label[tuple(grid.voxels[rows].T)]].astype(np.float64)
     if opts.method == "forcerig" and opts.min_part_extent > 1:
-        extent = np.zeros(len(part_sizes))
-        for p, box in enumerate(ndimage.find_objects(part_label), start=1):
-            if box is not None:
-                extent[p] = max(b.stop - b.start for b in box)
+        # The longest side of each joint's part, in voxels (its ndimage.find_objects box).
+        # Joints of the largest part stay whatever it is, so it is measured, from the
+        # interior voxels, only for the other parts' joints (usually none).
         joint_part = part_label[tuple(grid.voxels[rows].T)]
-        rows, edges = drop_small_parts(rows, edges, extent[joint_part], size,
-                                       opts.min_part_extent)
+        extent = np.zeros(len(rows))
+        smaller = np.unique(joint_part[size < size.max()]) if len(rows) else []
+        if len(smaller):
+            voxel_part = part_label[tuple(grid.voxels.T)]
+            for p in smaller.tolist():
+                members = grid.voxels[voxel_part == p]
+                extent[joint_part == p] = (members.max(axis=0) - members.min(axis=0) + 1).max()
+        rows, edges = drop_small_parts(rows, edges, extent, size, opts.min_part_extent)
         size = part_sizes[part_label[tuple(grid.voxels[rows].T)]].astype(np.float64)
     shortest = np.asarray(field.shortest, dtype=np.float64)
     order, parents, final_edges = build_hierarchy(grid.centers[rows], shortest[rows], edges,
