@@ -2210,7 +2210,13 @@ def extend_leaves(field, rows: np.ndarray, edges: np.ndarray, *, ratio: float = 
     if max_bone_length <= 0:
         return rows, edges
     new_rows, new_edges = rows.tolist(), []
-    for a, b in edge_list:
+    # Bones well under max_bone_length stay one bone; only the others are measured exactly.
+    vectors = centers[rows[edges[:, 1]]] - centers[rows[edges[:, 0]]]
+    short = (np.sqrt((vectors * vectors).sum(axis=1)) < 0.9 * max_bone_length).tolist()
+    for (a, b), is_short in zip(edge_list, short):
+        if is_short:
+            new_edges.append((a, b))
+            continue
         pa, pb = centers[new_rows[a]], centers[new_rows[b]]
         bone = pb - pa
         pieces = _bone_pieces(math.sqrt(bone.dot(bone)), max_bone_length, 0.0)
