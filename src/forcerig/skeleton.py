@@ -47,11 +47,11 @@ What the literal method gets wrong, and what fixes it here (each an option):
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 
 import numba
 import numpy as np
-from scipy import ndimage
 from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import connected_components, dijkstra
 from scipy.spatial import cKDTree
@@ -451,7 +451,7 @@ def thinned_graph(field, thinned: np.ndarray) -> ThinnedGraph:
     .. [1] Liu et al. 2003, §3.3 ("based on the connectivity among the rest points").
     """
     grid = field.grid
-    voxels = np.argwhere(thinned).astype(np.int64)
+    voxels = _argwhere(thinned).astype(np.int64)
     lookup = np.full(grid.shape, -1, dtype=np.int64)
     lookup[tuple(grid.voxels.T)] = np.arange(grid.n_interior)
     rows = lookup[tuple(voxels.T)]
@@ -465,6 +465,11 @@ def thinned_graph(field, thinned: np.ndarray) -> ThinnedGraph:
         adjacency=voxel_adjacency(voxels, grid.voxel_size),
         voxel_size=float(grid.voxel_size),
     )
+
+
+# The 27 steps to a voxel's neighbours (and itself), C order, and their lengths in voxels.
+_OFFSETS = np.argwhere(np.ones((3, 3, 3), bool)) - 1
+_OFFSET_LENGTHS = [float(np.linalg.norm(offset)) for offset in _OFFSETS]
 
 
 def voxel_adjacency(voxels: np.ndarray, voxel_size: float) -> csr_matrix:
@@ -488,8 +493,8 @@ def voxel_adjacency(voxels: np.ndarray, voxel_size: float) -> csr_matrix:
     lookup = np.full(tuple(shape), -1, dtype=np.int64)
     local = voxels - lo
     lookup[tuple(local.T)] = np.arange(n)
-    offsets = np.argwhere(np.ones((3, 3, 3), bool)) - 1
-    step = np.array([voxel_size * float(np.linalg.norm(offset)) for offset in offsets])
+    offsets = _OFFSETS
+    step = np.array([voxel_size * length for length in _OFFSET_LENGTHS])
     # One pass in numba straight to the canonical CSR arrays (what coo_matrix.tocsr gives).
     indptr, indices, data = _adjacency_csr(lookup, local, offsets, step)
     index_dtype = np.int32 if max(n, len(indices)) < np.iinfo(np.int32).max else np.int64
@@ -634,10 +639,7 @@ def connect_candidates(graph: ThinnedGraph, candidates: np.ndarray,
     pairs.append(np.stack([slot[a[direct]], slot[b[direct]]], axis=1))
     free_index = np.flatnonzero(slot < 0)
     if len(free_index):
-        sub = graph.adjacency[free_index][:, free_index]
-        _, run_label = connected_components(sub, directed=False)
-        run_of = np.full(n, -1, dtype=np.int64)
-        run_of[free_index] = run_label
+        run_of = np.array(_runs(graph.adjacency, slot < 0), dtype=np.int64)
         touch = (run_of[a] >= 0) & (slot[b] >= 0)
         run_touch = np.unique(np.stack([run_of[a[touch]], slot[b[touch]]], axis=1), axis=0)
         # Candidates next to one run: split the (run, candidate) rows by run, join all pairs.
@@ -654,6 +656,30 @@ def connect_candidates(graph: ThinnedGraph, candidates: np.ndarray,
     pairs = np.sort(np.concatenate(pairs).reshape(-1, 2), axis=1)
     pairs = pairs[pairs[:, 0] != pairs[:, 1]]
     return np.unique(pairs, axis=0).astype(np.int64).reshape(-1, 2)
+
+
+def _runs(adjacency: csr_matrix, free: np.ndarray) -> list:
+    """The connected parts of the ``free`` points of a symmetric graph (the thinned points'
+    adjacency), numbered 0, 1, ... by their lowest point (as ``connected_components`` numbers
+    them on the free points' submatrix); -1 elsewhere. A few hundred points: a walk in Python
+    beats slicing the matrix."""
+    indptr, indices = adjacency.indptr.tolist(), adjacency.indices.tolist()
+    free = free.tolist()
+    run_of = [-1] * len(free)
+    runs = 0
+    for start, is_free in enumerate(free):
+        if not is_free or run_of[start] >= 0:
+            continue
+        run_of[start] = runs
+        stack = [start]
+        while stack:
+            a = stack.pop()
+            for b in indices[indptr[a]:indptr[a + 1]]:
+                if free[b] and run_of[b] < 0:
+                    run_of[b] = runs
+                    stack.append(b)
+        runs += 1
+    return run_of
 
 
 # --------------------------------------------------------------------------------------------
@@ -726,26 +752,31 @@ def group_candidates(positions: np.ndarray, shortest: np.ndarray, force: np.ndar
     if method != "ball":
         raise OptionError(f"grouping must be one of {', '.join(GROUPINGS)}, got {method!r}")
     neighbours = [[] for _ in range(c)]
-    for a, b in np.asarray(edges, dtype=np.int64).reshape(-1, 2):
+    for a, b in np.asarray(edges, dtype=np.int64).reshape(-1, 2).tolist():
         neighbours[a].append(b)
         neighbours[b].append(a)
+    label = label.tolist()  # Python ints and floats in the loop; np.linalg.norm spelled out
+    shortest = shortest.tolist()
     n_groups = 0
-    for seed in order:
+    for seed in order.tolist():
         if label[seed] >= 0:
             continue
-        radius = max(factor * (shortest[seed] if np.isfinite(shortest[seed]) else 0.0), min_radius)
+        radius = max(factor * (shortest[seed] if math.isfinite(shortest[seed]) else 0.0),
+                     min_radius)
         label[seed] = n_groups
         frontier = [seed]
         while frontier:
             nxt = []
             for a in frontier:
                 for b in neighbours[a]:
-                    if label[b] < 0 and np.linalg.norm(positions[b] - positions[seed]) <= radius:
-                        label[b] = n_groups
-                        nxt.append(b)
+                    if label[b] < 0:
+                        gap = positions[b] - positions[seed]
+                        if math.sqrt(gap.dot(gap)) <= radius:
+                            label[b] = n_groups
+                            nxt.append(b)
             frontier = nxt
         n_groups += 1
-    return label
+    return np.array(label, dtype=np.int64)
 
 
 def merge_groups(label: np.ndarray, force: np.ndarray, edges: np.ndarray):
@@ -833,13 +864,15 @@ def _paths_between(graph: ThinnedGraph, joints: np.ndarray, edges: np.ndarray) -
     _, predecessors = dijkstra(graph.adjacency, directed=False, indices=joints[sources],
                                return_predecessors=True)
     row_of = {int(s): r for r, s in enumerate(sources)}
+    predecessors = predecessors.tolist()  # walked one step at a time: Python ints
+    joints = np.asarray(joints).tolist()
     paths = []
-    for a, b in edges:
-        pred = predecessors[row_of[int(a)]]
-        node = int(joints[b])
+    for a, b in np.asarray(edges).tolist():
+        pred = predecessors[row_of[a]]
+        node, target = joints[b], joints[a]
         path = [node]
-        while node != joints[a] and node >= 0:
-            node = int(pred[node])
+        while node != target and node >= 0:
+            node = pred[node]
             path.append(node)
         paths.append(np.array(path[::-1], dtype=np.int64) if node >= 0 else None)
     return paths
@@ -876,20 +909,22 @@ def chains_of(graph: ThinnedGraph, joint_graph: JointGraph, force: np.ndarray,
     paths = _paths_between(graph, joints, edges)
     j = len(joints)
     degree = np.bincount(edges.ravel(), minlength=j) if len(edges) else np.zeros(j, np.int64)
+    degree = degree.tolist()  # the walks below go over Python ints
+    edge_list = edges.tolist()
     incident = [[] for _ in range(j)]
-    for e, (a, b) in enumerate(edges):
+    for e, (a, b) in enumerate(edge_list):
         incident[a].append(e)
         incident[b].append(e)
 
     def oriented(e, frm):
-        a, b = edges[e]
+        a, b = edge_list[e]
         path = paths[e]
         if path is None:  # no thinned path (should not happen): a straight bone
             path = np.array([joints[a], joints[b]], dtype=np.int64)
         return (path, int(b)) if frm == a else (path[::-1], int(a))
 
     chains = []
-    used = np.zeros(len(edges), dtype=bool)
+    used = [False] * len(edges)
     anchors = [i for i in range(j) if not simplify or degree[i] != 2]
     for i in range(j):
         if degree[i] == 0:
@@ -917,8 +952,8 @@ def chains_of(graph: ThinnedGraph, joint_graph: JointGraph, force: np.ndarray,
             if not used[e]:
                 chains.append(walk(i, e))
     # Closed rings of chain links: anchor each at its lowest-force joint.
-    while not used.all():
-        ring_edges = np.flatnonzero(~used)
+    while not all(used):
+        ring_edges = np.flatnonzero(~np.array(used, dtype=bool))
         ring_joints = np.unique(edges[ring_edges].ravel())
         start = int(ring_joints[np.lexsort((ring_joints, force[joints[ring_joints]]))[0]])
         anchor_set.add(start)
@@ -1230,28 +1265,80 @@ def euler_loops(points: np.ndarray) -> int:
     points = np.asarray(points, dtype=bool)
     if not points.any():
         return 0
-    where = np.argwhere(points)
+    where = _argwhere(points)
     lo = where.min(axis=0)
     hi = where.max(axis=0) + 1
-    x = np.pad(points[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]], 1).astype(np.int8)
-    cubes = int(x.sum())
+    x = np.pad(points[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]], 1)
+    where = where - (lo - 1)  # indices into x
+    cubes = len(where)
 
-    def any_shift(axes):
-        # A cell of the lattice of dimension 3 - len(axes) exists where any voxel touching it
-        # (shifted back by 0 or 1 along each of `axes`) is present.
-        out = x.copy()
+    # A cell of the lattice of dimension 3 - len(axes) exists where a voxel touches it: at
+    # a voxel, or a voxel shifted by 1 along some of `axes`. Counted as distinct keys over
+    # the set's voxels, not over the whole box (a skeleton is a few hundred voxels).
+    ny, nz = x.shape[1], x.shape[2]
+    key = (where[:, 0] * ny + where[:, 1]) * nz + where[:, 2]
+    step = (ny * nz, nz, 1)
+
+    def cells(axes):
+        seen = np.zeros(x.size, dtype=bool)
+        keys = [key]
         for axis in axes:
-            out = np.maximum(out, np.roll(out, 1, axis=axis))
-        return int(out.sum())
+            keys = keys + [k + step[axis] for k in keys]
+        for k in keys:
+            seen[k] = True
+        return int(np.count_nonzero(seen))
 
-    faces = any_shift((0,)) + any_shift((1,)) + any_shift((2,))
-    edges = any_shift((0, 1)) + any_shift((0, 2)) + any_shift((1, 2))
-    vertices = any_shift((0, 1, 2))
+    faces = cells((0,)) + cells((1,)) + cells((2,))
+    edges = cells((0, 1)) + cells((0, 2)) + cells((1, 2))
+    vertices = cells((0, 1, 2))
     chi = vertices - edges + faces - cubes
-    _, b0 = label_parts(x.astype(bool), 26)
-    _, n_empty = label_parts(x == 0, 6)
-    b2 = n_empty - 1
-    return int(b0 + b2 - chi)
+    _, b0 = label_parts(x, 26)
+    return int(b0 + _cavities(x, where) - chi)
+
+
+def _cavities(x: np.ndarray, voxels: np.ndarray) -> int:
+    """Number of 6-connected parts of the empty voxels of ``x`` (False on its border) that do
+    not reach the border: the 6-connected parts of ``x == 0`` less one, counted without
+    labelling the whole (dense) empty space. ``voxels`` are the set's indices (``argwhere``).
+
+    An empty voxel with no set voxel between it and the border along some grid axis is
+    outside; the rest (usually none) are labelled, and a part of them is a cavity when none
+    of its voxels is next to an outside one.
+    """
+    # Along each grid line, the first and last set voxel (n and -1 on a line without one).
+    first, last = [], []
+    for axis in range(3):
+        across = [a for a in range(3) if a != axis]
+        line = (voxels[:, across[0]], voxels[:, across[1]])
+        lo = np.full([x.shape[a] for a in across], x.shape[axis], dtype=np.int64)
+        hi = np.full_like(lo, -1)
+        np.minimum.at(lo, line, voxels[:, axis])
+        np.maximum.at(hi, line, voxels[:, axis])
+        first.append(lo)
+        last.append(hi)
+    # The voxels strictly between the two along axis 0, then kept when they are empty and
+    # between the two along axes 1 and 2 too.
+    j, k = np.nonzero(last[0] - first[0] > 1)
+    gaps = last[0][j, k] - first[0][j, k] - 1
+    start = np.repeat(first[0][j, k] + 1 - np.cumsum(gaps) + gaps, gaps)
+    i = start + np.arange(len(start))
+    j, k = np.repeat(j, gaps), np.repeat(k, gaps)
+    keep = ~x[i, j, k] & (first[1][i, k] < j) & (j < last[1][i, k]) \
+        & (first[2][i, j] < k) & (k < last[2][i, j])
+    if not keep.any():
+        return 0
+    unknown = np.zeros(x.shape, dtype=bool)
+    unknown[i[keep], j[keep], k[keep]] = True
+    outside = ~(x | unknown)
+    labels, n = label_parts(unknown, 6)
+    near = np.zeros(x.shape, dtype=bool)
+    for axis in range(3):
+        near[(slice(None),) * axis + (slice(1, None),)] |= \
+            outside[(slice(None),) * axis + (slice(None, -1),)]
+        near[(slice(None),) * axis + (slice(None, -1),)] |= \
+            outside[(slice(None),) * axis + (slice(1, None),)]
+    reached = np.unique(labels[near & unknown])
+    return int(n - np.count_nonzero(reached))
 
 
 def select_loops(graph: ThinnedGraph, chains: list, n_loops: int, *, join: bool = True) -> list:
@@ -1410,10 +1497,15 @@ def open_thin_loops(graph: ThinnedGraph, chains: list, min_thickness: float, *,
 
 def _segment_inside(interior: np.ndarray, grid, a: np.ndarray, b: np.ndarray) -> bool:
     """Whether the straight segment a-b (unit) stays in interior voxels, sampled at h/4."""
-    n = max(2, int(np.ceil(np.linalg.norm(b - a) / (0.25 * grid.voxel_size))) + 1)
-    return bool(_samples_inside(interior, grid.origin, float(grid.voxel_size),
-                                np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64),
-                                n))
+    a = np.asarray(a, dtype=np.float64)
+    b = np.asarray(b, dtype=np.float64)
+    n = _segment_samples(float(np.linalg.norm(b - a)), float(grid.voxel_size))
+    return bool(_samples_inside(interior, grid.origin, float(grid.voxel_size), a, b, n))
+
+
+def _segment_samples(length: float, h: float) -> int:
+    """How many samples :func:`_segment_inside` takes on a segment of ``length``."""
+    return max(2, math.ceil(length / (0.25 * h)) + 1)
 
 
 @numba.njit(cache=True)
@@ -1432,6 +1524,9 @@ def _samples_inside(interior, origin, h, a, b, n):
         if not interior[index[0], index[1], index[2]]:
             return False
     return True
+
+
+_MEAN3 = np.ones(3) / 3  # the running mean of three, for place_chain_joints' narrowings
 
 
 def place_chain_joints(graph: ThinnedGraph, chains: list, grid, *, bend_tolerance: float = 0.15,
@@ -1489,7 +1584,8 @@ def place_chain_joints(graph: ThinnedGraph, chains: list, grid, *, bend_toleranc
        joints are this project's, for an animator's elbows, knees and spine.
     """
     interior = grid.interior
-    h = grid.voxel_size
+    h = float(grid.voxel_size)
+    origin = np.asarray(grid.origin, dtype=np.float64)
     positions = graph.positions
     pair_count: dict = {}
     for chain in chains:
@@ -1507,26 +1603,29 @@ def place_chain_joints(graph: ThinnedGraph, chains: list, grid, *, bend_toleranc
         bounds = [0] + cuts + [len(path) - 1]
         return [path[a:b + 1] for a, b in zip(bounds[:-1], bounds[1:])]
 
-    def bends(path):
+    def bends(path, points=None):
+        # points: positions[path], passed down to the halves as views.
         if bend_tolerance <= 0 or len(path) < 3:
             return [path]
-        a, b = positions[path[0]], positions[path[-1]]
+        if points is None:
+            points = positions[path]
+        # This runs on every piece of every chain, where numpy's call overhead is the cost:
+        # np.linalg.norm(chord) spelled out, and the distances from the chord in one kernel
+        # (the same arithmetic, to the bit; the projections stay numpy's).
+        a, b = points[0], points[-1]
         chord = b - a
-        length = float(np.linalg.norm(chord))
-        p = positions[path[1:-1]] - a
-        if length > 0:
-            across = p - np.outer(p @ chord / length ** 2, chord)
-        else:
-            across = p
-        deviation = np.linalg.norm(across, axis=1)
-        k = int(np.argmax(deviation))
-        bent = deviation[k] > max(bend_tolerance * length, h)
-        if not bent and not _segment_inside(interior, grid, a, b):
+        length = math.sqrt(chord.dot(chord))
+        p = points[1:-1] - a
+        along = p @ chord if length > 0 else np.zeros(len(p))
+        k, deviation = _farthest_from_chord(p, along, chord, length ** 2)
+        bent = deviation > max(bend_tolerance * length, h)
+        if not bent and not _samples_inside(interior, origin, h, a, b,
+                                            _segment_samples(length, h)):
             bent = True
         if not bent:
             return [path]
         k += 1
-        return bends(path[:k + 1]) + bends(path[k:])
+        return bends(path[:k + 1], points[:k + 1]) + bends(path[k:], points[k:])
 
     def narrowings(path):
         # The most pronounced narrowing of the piece (a wrist, an ankle, a neck): a dip of the
@@ -1534,14 +1633,14 @@ def place_chain_joints(graph: ThinnedGraph, chains: list, grid, *, bend_toleranc
         # two voxels or more from the piece's ends; then the same on both halves.
         if constriction <= 0 or len(path) < 5:
             return [path]
-        r = np.convolve(graph.shortest[path], np.ones(3) / 3, mode="same")
+        r = np.convolve(graph.shortest[path], _MEAN3, mode="same")
         r[0], r[-1] = graph.shortest[path[0]], graph.shortest[path[-1]]
         s = arc(path)
-        before = np.maximum.accumulate(r)
-        after = np.maximum.accumulate(r[::-1])[::-1]
-        depth = np.minimum(before, after) - r
+        # The lower of the widest points on either side.
+        wall = np.minimum(np.maximum.accumulate(r), np.maximum.accumulate(r[::-1])[::-1])
+        depth = wall - r
         inner = (s >= 2 * h) & (s <= s[-1] - 2 * h)
-        relative = np.where(inner, depth / np.maximum(np.minimum(before, after), 1e-12), 0.0)
+        relative = np.where(inner, depth / np.maximum(wall, 1e-12), 0.0)
         k = int(np.argmax(relative))
         if relative[k] < constriction:
             return [path]
@@ -1616,6 +1715,26 @@ def place_chain_joints(graph: ThinnedGraph, chains: list, grid, *, bend_toleranc
 
 
 @numba.njit(cache=True)
+def _farthest_from_chord(p, along, chord, length2):
+    """The point of ``p`` farthest from the line along ``chord`` through 0, and its distance,
+    given ``along = p @ chord``: ``across = p - np.outer(along / length2, chord)`` (``p`` when
+    ``length2`` is 0), then ``np.linalg.norm(across, axis=1)`` and its first maximum, to the
+    bit (squares summed in axis order)."""
+    k, best = 0, -1.0
+    for i in range(p.shape[0]):
+        total = 0.0
+        for c in range(3):
+            x = p[i, c] - (along[i] / length2) * chord[c] if length2 > 0 else p[i, c]
+            total = x * x if c == 0 else total + x * x
+        distance = np.sqrt(total)
+        if np.isnan(distance):
+            return i, distance
+        if distance > best:
+            k, best = i, distance
+    return k, best
+
+
+@numba.njit(cache=True)
 def _arc_lengths(positions, path):
     """Length along ``path`` (indices into ``positions``) up to each of its points, 0 first:
     ``np.r_[0, np.cumsum(np.linalg.norm(np.diff(positions[path], axis=0), axis=1))]`` to the
@@ -1669,10 +1788,12 @@ def merge_close_joints(positions: np.ndarray, force: np.ndarray, edges: np.ndarr
     pairs = edges[gap < min_distance]
     link = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(j, j))
     _, part = connected_components(link, directed=False)
-    representative = np.full(part.max() + 1, -1, dtype=np.int64)
-    for i in np.lexsort((np.arange(j), force)):
-        if representative[part[i]] < 0:
-            representative[part[i]] = i
+    representative = [-1] * (int(part.max()) + 1)
+    part_of = part.tolist()
+    for i in np.lexsort((np.arange(j), force)).tolist():
+        if representative[part_of[i]] < 0:
+            representative[part_of[i]] = i
+    representative = np.array(representative, dtype=np.int64)
     keep = np.sort(representative)
     slot = np.full(j, -1, dtype=np.int64)
     slot[keep] = np.arange(len(keep))
@@ -1773,9 +1894,9 @@ def build_hierarchy(positions: np.ndarray, shortest: np.ndarray, edges: np.ndarr
     all_edges = np.unique(np.sort(np.concatenate(
         [edges, np.array(links, dtype=np.int64).reshape(-1, 2)]), axis=1), axis=0).reshape(-1, 2)
     neighbours = [[] for _ in range(j)]
-    for a, b in all_edges:
-        neighbours[a].append(int(b))
-        neighbours[b].append(int(a))
+    for a, b in all_edges.tolist():
+        neighbours[a].append(b)
+        neighbours[b].append(a)
     order = [root]
     parent_old = {root: -1}
     head = 0
@@ -1788,7 +1909,8 @@ def build_hierarchy(positions: np.ndarray, shortest: np.ndarray, edges: np.ndarr
                 order.append(b)
     new = np.empty(j, dtype=np.int64)
     new[np.array(order)] = np.arange(j)
-    parents = np.array([new[parent_old[o]] if parent_old[o] >= 0 else -1 for o in order],
+    new_of = new.tolist()
+    parents = np.array([new_of[parent_old[o]] if parent_old[o] >= 0 else -1 for o in order],
                        dtype=np.int64)
     renumbered = np.sort(new[all_edges], axis=1) if len(all_edges) else all_edges
     renumbered = renumbered[np.lexsort((renumbered[:, 1], renumbered[:, 0]))] \
@@ -1985,13 +2107,18 @@ def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton
     part_label, part_sizes = parts
     size = part_sizes[part_label[tuple(grid.voxels[rows].T)]].astype(np.float64)
     if opts.method == "forcerig" and opts.min_part_extent > 1:
-        extent = np.zeros(len(part_sizes))
-        for p, box in enumerate(ndimage.find_objects(part_label), start=1):
-            if box is not None:
-                extent[p] = max(b.stop - b.start for b in box)
+        # The longest side of each joint's part, in voxels (its ndimage.find_objects box).
+        # Joints of the largest part stay whatever it is, so it is measured, from the
+        # interior voxels, only for the other parts' joints (usually none).
         joint_part = part_label[tuple(grid.voxels[rows].T)]
-        rows, edges = drop_small_parts(rows, edges, extent[joint_part], size,
-                                       opts.min_part_extent)
+        extent = np.zeros(len(rows))
+        smaller = np.unique(joint_part[size < size.max()]) if len(rows) else []
+        if len(smaller):
+            voxel_part = part_label[tuple(grid.voxels.T)]
+            for p in smaller.tolist():
+                members = grid.voxels[voxel_part == p]
+                extent[joint_part == p] = (members.max(axis=0) - members.min(axis=0) + 1).max()
+        rows, edges = drop_small_parts(rows, edges, extent, size, opts.min_part_extent)
         size = part_sizes[part_label[tuple(grid.voxels[rows].T)]].astype(np.float64)
     shortest = np.asarray(field.shortest, dtype=np.float64)
     order, parents, final_edges = build_hierarchy(grid.centers[rows], shortest[rows], edges,
@@ -2054,43 +2181,54 @@ def extend_leaves(field, rows: np.ndarray, edges: np.ndarray, *, ratio: float = 
     shortest = np.asarray(field.shortest, dtype=np.float64)
     taken = set(rows.tolist())
     h = grid.voxel_size
-    for a, b in edges:
+    centers = grid.centers
+    degree = degree.tolist()
+    edge_list = edges.tolist()
+    for a, b in edge_list:
         for leaf, other in ((a, b), (b, a)):
             if degree[leaf] != 1:
                 continue
-            start = grid.centers[rows[leaf]]
-            direction = start - grid.centers[rows[other]]
-            norm = np.linalg.norm(direction)
+            start = centers[rows[leaf]]
+            direction = start - centers[rows[other]]
+            norm = math.sqrt(direction.dot(direction))  # np.linalg.norm, to the bit
             if norm == 0:
                 continue
             direction /= norm
             limit = shortest[rows[leaf]]
             best = rows[leaf]
-            for t in np.arange(0.5 * h, 2.0 * limit + h, 0.5 * h):
-                index = tuple(grid.voxel_of((start + t * direction)[None])[0])
-                row = lookup[index]
-                if row < 0 or shortest[row] < ratio * limit:
-                    break
-                best = row
+            # Every step's voxel at once; the walk stops before the first one that fails.
+            t = np.arange(0.5 * h, 2.0 * limit + h, 0.5 * h)
+            walk = lookup[tuple(grid.voxel_of(start + t[:, None] * direction).T)]
+            stop = (walk < 0) | (shortest[walk] < ratio * limit)
+            reached = int(stop.argmax()) if stop.any() else len(walk)
+            if reached:
+                best = walk[reached - 1]
             if best not in taken:
                 taken.discard(int(rows[leaf]))
                 rows[leaf] = best
                 taken.add(int(best))
     if max_bone_length <= 0:
         return rows, edges
-    new_rows, new_edges = list(rows), []
-    for a, b in edges:
-        pa, pb = grid.centers[rows[a]], grid.centers[rows[b]]
-        pieces = _bone_pieces(float(np.linalg.norm(pb - pa)), max_bone_length, 0.0)
-        chain = [int(a)]
+    new_rows, new_edges = rows.tolist(), []
+    # Bones well under max_bone_length stay one bone; only the others are measured exactly.
+    vectors = centers[rows[edges[:, 1]]] - centers[rows[edges[:, 0]]]
+    short = (np.sqrt((vectors * vectors).sum(axis=1)) < 0.9 * max_bone_length).tolist()
+    for (a, b), is_short in zip(edge_list, short):
+        if is_short:
+            new_edges.append((a, b))
+            continue
+        pa, pb = centers[new_rows[a]], centers[new_rows[b]]
+        bone = pb - pa
+        pieces = _bone_pieces(math.sqrt(bone.dot(bone)), max_bone_length, 0.0)
+        chain = [a]
         for i in range(1, pieces):
-            index = tuple(grid.voxel_of((pa + (i / pieces) * (pb - pa))[None])[0])
+            index = tuple(grid.voxel_of((pa + (i / pieces) * bone)[None])[0])
             row = int(lookup[index])
             if row >= 0 and row not in taken:
                 taken.add(row)
                 new_rows.append(row)
                 chain.append(len(new_rows) - 1)
-        chain.append(int(b))
+        chain.append(b)
         new_edges.extend(zip(chain[:-1], chain[1:]))
     edges = np.sort(np.array(new_edges, dtype=np.int64).reshape(-1, 2), axis=1)
     return np.array(new_rows, dtype=np.int64), edges
@@ -2124,17 +2262,19 @@ def mirror_plane(interior: np.ndarray, *, min_iou: float = 0.9, search: int = 8)
        a symmetric model to get a symmetric skeleton).
     """
     interior = np.asarray(interior, dtype=bool)
-    total = int(interior.sum())
+    total = int(np.count_nonzero(interior))
     if total == 0:
         return None
     best = None
     # A sparse set (a slender model in its box) is counted voxel by voxel, a dense one slice
     # by slice; the counts are the same.
-    voxels = np.argwhere(interior) if 10 * total < interior.size else None
+    voxels = _argwhere(interior) if 10 * total < interior.size else None
     for axis in range(3):
         a = np.moveaxis(interior, axis, 0)
         n = a.shape[0]
-        profile = a.reshape(n, -1).sum(axis=1)
+        # Voxels per slice (exact counts either way).
+        profile = np.bincount(voxels[:, axis], minlength=n) if voxels is not None \
+            else a.reshape(n, -1).sum(axis=1)
         centre = int(np.round(2.0 * (profile @ np.arange(n)) / total))
         planes = np.arange(centre - search, centre + search + 1)
         if voxels is not None:
@@ -2262,9 +2402,9 @@ def _bone_pieces(length: float, max_bone_length: float, bone_length: float) -> i
     or more to keep each at most ``max_bone_length`` (a zero turns either rule off)."""
     pieces = 1
     if max_bone_length > 0:
-        pieces = int(np.ceil(length / max_bone_length - 1e-9))
+        pieces = math.ceil(length / max_bone_length - 1e-9)
     if bone_length > 0:
-        pieces = max(pieces, int(np.floor(length / bone_length + 0.5)))
+        pieces = max(pieces, math.floor(length / bone_length + 0.5))
     return pieces
 
 
@@ -2313,6 +2453,13 @@ def drop_small_parts(rows: np.ndarray, edges: np.ndarray, part_extent: np.ndarra
     edges = slot[edges]
     edges = edges[(edges >= 0).all(axis=1)]
     return rows[keep], edges.reshape(-1, 2)
+
+
+def _argwhere(mask: np.ndarray) -> np.ndarray:
+    """``np.argwhere(mask)`` of a 3-D mask, the same array, from the flat indices (numpy's
+    multi-dimensional nonzero costs about four times as much)."""
+    flat = np.flatnonzero(mask)
+    return np.stack(np.unravel_index(flat, mask.shape), axis=1)
 
 
 def _frozen(array: np.ndarray) -> np.ndarray:
