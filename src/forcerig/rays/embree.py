@@ -168,6 +168,14 @@ class EmbreeScene:
             lib.rtcReleaseDevice(self._device)
             self._handle = self._device = None
 
+    def _order(self, directions, start, stop):
+        """Rays ``start..stop-1`` in the order to trace them: grouped by direction on large
+        scenes (:func:`_by_direction`), else as given. Chosen here rather than in the tracing
+        kernels, so that a first run on a small scene does not compile the grouping."""
+        if self._grouped:
+            return _by_direction(directions, start, stop)
+        return np.arange(start, stop)
+
     def _parallel(self, n, work):
         """Run ``work(start, stop)`` over ``[0, n)`` in chunks, on every core."""
         starts = range(0, n, CHUNK)
@@ -192,7 +200,7 @@ class EmbreeScene:
             fn, scene = self._intersect1, self._handle
 
             def work(s, e):
-                trace_distances(fn, scene, o, d, s, e, self._grouped, out)
+                trace_distances(fn, scene, o, d, self._order(d, s, e), out)
         self._parallel(n, work)
         return out
 
@@ -217,7 +225,7 @@ class EmbreeScene:
             fn, scene = self._intersect1, self._handle
 
             def work(s, e):
-                trace_first_hit(fn, scene, o, d, s, e, self._grouped, out_t, out_f)
+                trace_first_hit(fn, scene, o, d, self._order(d, s, e), out_t, out_f)
         self._parallel(n, work)
         return out_t, out_f
 
@@ -310,31 +318,24 @@ def _by_direction(directions, start, stop):
 
 
 @numba.njit(cache=True, nogil=True)
-def _ray_order(directions, start, stop, grouped):
-    if grouped:
-        return _by_direction(directions, start, stop)
-    return np.arange(start, stop)
-
-
-@numba.njit(cache=True, nogil=True)
-def trace_distances(function, scene, origins, directions, start, stop, grouped, out):
-    """``out[i]`` = distance to the first hit of ray ``i`` (``inf`` on a miss), start <= i < stop;
-    rays grouped by direction first if ``grouped`` (see :func:`_by_direction`)."""
+def trace_distances(function, scene, origins, directions, order, out):
+    """``out[i]`` = distance to the first hit of ray ``i`` (``inf`` on a miss), for the rays
+    ``order`` in that order."""
     ray = _ray_buffer()
     words = ray.view(np.uint32)
-    for i in _ray_order(directions, start, stop, grouped):
+    for i in order:
         _trace(function, scene, ray, words, origins, directions, i)
         t = ray[8]
         out[i] = np.float32(np.inf) if t > _MISS else t
 
 
 @numba.njit(cache=True, nogil=True)
-def trace_first_hit(function, scene, origins, directions, start, stop, grouped, out_t,
-                    out_face):
-    """Distance (float64, ``inf`` on a miss) and face (-1 on a miss) of each ray's first hit."""
+def trace_first_hit(function, scene, origins, directions, order, out_t, out_face):
+    """Distance (float64, ``inf`` on a miss) and face (-1 on a miss) of the first hit of each
+    ray of ``order``."""
     ray = _ray_buffer()
     words = ray.view(np.uint32)
-    for i in _ray_order(directions, start, stop, grouped):
+    for i in order:
         _trace(function, scene, ray, words, origins, directions, i)
         t = ray[8]
         face = words[17]
