@@ -84,3 +84,62 @@ def test_face_indices_read_as_fromstring_reads_them():
     assert len(_parse_indices(raw, len(reference) + 1)) == 0
     assert len(_parse_indices(raw, len(reference) - 1)) == 0
     assert len(_parse_indices(np.frombuffer(b"f 1 2 99999999999999999999", np.uint8), 3)) == 0
+
+
+def _bits(values):
+    return np.asarray(values, dtype=np.float64).view(np.uint64)
+
+
+@pytest.mark.parametrize("style", ["%.6f", "%.9g", "%.15g", "%.16g", "%.17g", "%.18g", "%.17e",
+                                   "repr"])
+def test_coordinates_read_as_strtod_reads_them(style):
+    from forcerig.model import _parse_decimals
+
+    rng = np.random.default_rng(0)
+    values = rng.normal(size=20000) * 10.0 ** rng.integers(-8, 5, 20000)
+    values[:5000] = np.round(values[:5000], 6)  # the doubles of short decimals, as repr prints
+    tokens = [repr(float(v)) if style == "repr" else style % v for v in values]
+    text = "".join(f"v {' '.join(tokens[i:i + 3])}\n" for i in range(0, len(tokens) - 2, 3))
+    count = 3 * (len(tokens) // 3)
+    got, exact = _parse_decimals(np.frombuffer(text.encode(), dtype=np.uint8), count)
+    reference = [float(t) for t in tokens[:count]]  # Python's float() is correctly rounded
+    if exact:
+        np.testing.assert_array_equal(_bits(got), _bits(reference))
+    for token, value in zip(tokens[:300], reference):  # each on its own, fast or not
+        one, fast = _parse_decimals(np.frombuffer(token.encode(), dtype=np.uint8), 1)
+        if fast:
+            assert _bits(one)[0] == _bits([value])[0], token
+    if style in ("%.6f", "%.9g", "%.15g", "%.16g", "%.17g", "repr"):
+        assert exact  # these stay on the fast path: none needs more than 18 digits
+
+
+@pytest.mark.parametrize("token", [
+    "4503599627370496.5", "4503599627370497.5",            # exact ties: to the even neighbour
+    "2251799813685248.25", "2251799813685248.75", "4503599627370495.75",  # ... below 2**52
+    "-4503599627370496.5", "-0", "-0.0", "0", ".5", "1.", "+2", "1e5", "1E-5",
+    "9.9999999999999995e-07", "5.0000000000000004e-06", "0.99999999999999999",
+    "2.2250738585072014e-12", "123456789012345678e-30", "1e-30",
+])
+def test_hard_coordinates_are_correctly_rounded(token):
+    from forcerig.model import _parse_decimals
+
+    got, exact = _parse_decimals(np.frombuffer(token.encode(), dtype=np.uint8), 1)
+    assert exact
+    assert _bits(got)[0] == _bits([float(token)])[0]
+
+
+@pytest.mark.parametrize("token", ["nan", "inf", "-", "1e", "1.5.2", "1e-31", "1e23",
+                                   "12345678901234567890", "0.1234567890123456789",
+                                   "12345678901234567"])
+def test_coordinates_off_the_fast_path_are_declined(token):
+    from forcerig.model import _parse_decimals
+
+    assert not _parse_decimals(np.frombuffer(token.encode(), dtype=np.uint8), 1)[1]
+
+
+def test_long_coordinates_fall_back_to_the_same_arrays(tmp_path):
+    text = PLAIN.replace("v 0 1e0 0.0", "v 0 1e0 0.12345678901234567890123 1e-40"[:-6])
+    path = write(tmp_path, text)
+    got = _read_plain_obj(path)
+    mesh = trimesh.load(path, process=False, maintain_order=True)
+    assert got is not None and np.array_equal(got[0], mesh.vertices)

@@ -855,3 +855,125 @@ def test_arc_lengths_are_numpys_to_the_bit():
         reference = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(positions[path], axis=0),
                                                         axis=1))]
         np.testing.assert_array_equal(_arc_lengths(positions, path), reference)
+
+
+# ------------------------------------------------------------------------------------------
+# The bend and narrowing kernels of place_chain_joints, against plain-Python versions
+# ------------------------------------------------------------------------------------------
+
+def _python_bend_cuts(points, interior, origin, h, tolerance):
+    """Ramer-Douglas-Peucker as a recursion over halves, the chord tested on samples."""
+    def inside(a, b):
+        n = max(2, int(np.ceil(np.linalg.norm(b - a) / (0.25 * h))) + 1)
+        samples = a + np.linspace(0, 1, n)[:, None] * (b - a)
+        index = np.clip(np.floor((samples - origin) / h).astype(int), 0,
+                        np.array(interior.shape) - 1)
+        return bool(interior[tuple(index.T)].all())
+
+    def cuts(lo, hi):
+        if hi - lo < 2:
+            return []
+        a, b = points[lo], points[hi]
+        chord = b - a
+        length = np.linalg.norm(chord)
+        p = points[lo + 1:hi] - a
+        across = p - np.outer(p @ chord / length ** 2, chord) if length > 0 else p
+        distance = np.linalg.norm(across, axis=1)
+        k = int(np.argmax(distance))
+        if distance[k] > max(tolerance * length, h) or not inside(a, b):
+            k += lo + 1
+            return cuts(lo, k) + [k] + cuts(k, hi)
+        return []
+
+    return cuts(0, len(points) - 1)
+
+
+def test_bend_cuts_match_a_recursion_over_halves():
+    from forcerig.skeleton import _bend_cuts
+
+    rng = np.random.default_rng(0)
+    h = 0.1
+    interior = np.ones((40, 40, 40), dtype=bool)
+    interior[20:, 20:, :] = False  # a notch that straight bones must not cross
+    origin = np.zeros(3)
+    # An L with its corner at (1, 1, 1): one cut there.
+    leg = np.linspace(0, 1, 11)
+    ell = np.concatenate([np.c_[leg, np.ones(11), np.ones(11)][:-1],
+                          np.c_[np.ones(11), 1 + leg, np.ones(11)]])
+    assert _bend_cuts(ell, np.ones((40, 40, 40), bool), origin, h, 0.15).tolist() == [10]
+    for _ in range(50):
+        steps = rng.normal(size=(int(rng.integers(3, 80)), 3)) * 0.05
+        points = 1.0 + np.cumsum(steps, axis=0)
+        got = _bend_cuts(points, interior, origin, h, 0.15).tolist()
+        assert got == sorted(_python_bend_cuts(points, interior, origin, h, 0.15))
+
+
+def _python_narrowing_cuts(positions, radius, h, constriction):
+    smooth = np.convolve(radius, np.ones(3) / 3, mode="same")
+
+    def cuts(lo, hi):
+        if hi - lo + 1 < 5:
+            return []
+        r = smooth[lo:hi + 1].copy()
+        r[0], r[-1] = radius[lo], radius[hi]
+        s = np.r_[0, np.cumsum(np.linalg.norm(np.diff(positions[lo:hi + 1], axis=0), axis=1))]
+        wall = np.minimum(np.maximum.accumulate(r), np.maximum.accumulate(r[::-1])[::-1])
+        inner = (s >= 2 * h) & (s <= s[-1] - 2 * h)
+        relative = np.where(inner, (wall - r) / np.maximum(wall, 1e-12), 0.0)
+        k = int(np.argmax(relative))
+        if relative[k] < constriction:
+            return []
+        near = relative >= 0.9 * relative[k]
+        a = b = k
+        while a > 0 and near[a - 1]:
+            a -= 1
+        while b < len(r) - 1 and near[b + 1]:
+            b += 1
+        k = int(np.argmin(np.abs(s - 0.5 * (s[a] + s[b]))))
+        if not 0 < k < len(r) - 1:
+            return []
+        return cuts(lo, lo + k) + [lo + k] + cuts(lo + k, hi)
+
+    return cuts(0, len(radius) - 1)
+
+
+def test_narrowing_cuts_match_a_recursion_over_halves():
+    from forcerig.skeleton import _MEAN3, _narrowing_cuts
+
+    rng = np.random.default_rng(0)
+    h = 0.05
+    # A waist: the radius dips to a third of the ends' at the middle point, 20 of 41.
+    t = np.linspace(-1, 1, 41)
+    positions = np.c_[t, np.zeros(41), np.zeros(41)]
+    radius = 0.3 - 0.2 * np.exp(-(t / 0.1) ** 2)
+    path = np.arange(41)
+    cuts = _narrowing_cuts(positions, path, radius, np.convolve(radius, _MEAN3, mode="same"),
+                           h, 0.3)
+    assert cuts.tolist() == [20]
+    for _ in range(50):
+        n = int(rng.integers(3, 90))
+        positions = np.cumsum(rng.normal(size=(n, 3)) * 0.03, axis=0)
+        radius = np.abs(0.2 + np.cumsum(rng.normal(size=n) * 0.02))
+        path = rng.permutation(n)  # cuts are positions along the path, whatever its points
+        got = _narrowing_cuts(positions, path, radius[path],
+                              np.convolve(radius[path], _MEAN3, mode="same"), h, 0.3).tolist()
+        assert got == sorted(_python_narrowing_cuts(positions[path], radius[path], h, 0.3))
+
+
+def test_interior_parts_are_the_labelled_parts():
+    from forcerig.skeleton import _interior_parts, label_parts, thinned_graph
+    from forcerig.thinning import thin
+
+    spheres = trimesh.util.concatenate([
+        trimesh.creation.icosphere(subdivisions=2, radius=0.3).apply_translation([x, 0, 0])
+        for x in (0.0, 0.8)])
+    for mesh in (spheres, trimesh.creation.icosphere(subdivisions=2, radius=0.3)):
+        field = forcerig.force_field((mesh.vertices, mesh.faces), voxel_size=VOXEL)
+        grid = field.grid
+        magnitude = field.to_grid(np.asarray(field.magnitude, dtype=np.float64), fill=np.inf)
+        graph = thinned_graph(field, thin(grid.interior, magnitude,
+                                          np.zeros(grid.shape, dtype=bool)))
+        voxel_part, sizes = _interior_parts(field, graph)
+        label, n = label_parts(grid.interior, 26)
+        assert np.array_equal(voxel_part, label[tuple(grid.voxels.T)])
+        assert np.array_equal(sizes, np.r_[0, np.bincount(label[grid.interior])[1:]])

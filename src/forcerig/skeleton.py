@@ -1043,6 +1043,18 @@ def spread_radius(interior: np.ndarray, voxels: np.ndarray, voxel_size: float,
     return np.quantile(exits, quantile, axis=1) * voxel_size
 
 
+def _spread_at_ends(interior: np.ndarray, graph: ThinnedGraph, chains: list) -> np.ndarray:
+    """:func:`spread_radius` at the chains' end points, NaN at the other thinned points.
+
+    The spur test reads the spread at leaves and branch joints only, and joining chains
+    never makes a new end, so the points in between need no measuring."""
+    ends = np.unique(np.array([end for chain in chains for end in (chain.start, chain.end)],
+                              dtype=np.int64))
+    spread = np.full(len(graph.voxels), np.nan)
+    spread[ends] = spread_radius(interior, graph.voxels[ends], graph.voxel_size)
+    return spread
+
+
 @numba.njit(cache=True)
 def _exit_steps(interior, voxels, directions):
     """Distance (in voxels, steps of half a voxel) from each voxel centre out of the interior."""
@@ -1526,6 +1538,118 @@ def _samples_inside(interior, origin, h, a, b, n):
     return True
 
 
+@numba.njit(cache=True)
+def _bend_cuts(points, interior, origin, h, tolerance):
+    """Where :func:`place_chain_joints` cuts a piece at its bends (step 4), ascending.
+
+    Ramer-Douglas-Peucker on ``points`` (m, 3): a piece is cut at the point farthest from its
+    chord when that point is more than ``tolerance`` times the chord's length and more than
+    ``h`` from it, or when the chord leaves the ``interior`` (sampled as
+    :func:`_samples_inside` does); then both halves are tested the same way. One call per
+    piece, where a recursion in Python paid numpy's call overhead on every half."""
+    n = points.shape[0]
+    cut = np.zeros(n, dtype=np.bool_)
+    ranges = np.empty((n, 2), dtype=np.int64)
+    p = np.empty((n, 3))
+    along = np.empty(n)
+    ranges[0, 0] = 0
+    ranges[0, 1] = n - 1
+    top = 1
+    while top:
+        top -= 1
+        lo, hi = ranges[top, 0], ranges[top, 1]
+        inner = hi - lo - 1
+        if inner < 1:
+            continue
+        c0 = points[hi, 0] - points[lo, 0]
+        c1 = points[hi, 1] - points[lo, 1]
+        c2 = points[hi, 2] - points[lo, 2]
+        length2 = c0 * c0 + c1 * c1 + c2 * c2
+        length = np.sqrt(length2)
+        for i in range(inner):
+            for c in range(3):
+                p[i, c] = points[lo + 1 + i, c] - points[lo, c]
+            along[i] = p[i, 0] * c0 + p[i, 1] * c1 + p[i, 2] * c2 if length > 0 else 0.0
+        chord = np.array([c0, c1, c2])
+        k, deviation = _farthest_from_chord(p[:inner], along[:inner], chord, length2)
+        bent = deviation > max(tolerance * length, h)
+        if not bent:
+            samples = max(2, int(np.ceil(length / (0.25 * h))) + 1)
+            bent = not _samples_inside(interior, origin, h, points[lo], points[hi], samples)
+        if bent:
+            k += lo + 1
+            cut[k] = True
+            ranges[top, 0], ranges[top, 1] = lo, k
+            ranges[top + 1, 0], ranges[top + 1, 1] = k, hi
+            top += 2
+    return np.flatnonzero(cut)
+
+
+@numba.njit(cache=True)
+def _narrowing_cuts(positions, path, radius, smooth, h, constriction):
+    """Where :func:`place_chain_joints` cuts a piece at its narrowings (step 3), ascending.
+
+    ``radius`` is the surface distance along ``path`` and ``smooth`` its running mean of
+    three (``np.convolve``, which the whole piece shares: a half keeps its inner values and
+    takes the raw ``radius`` at its two ends). A piece is cut at its most pronounced dip, at
+    least ``constriction`` below the lower of the widest points on either side and two
+    voxels or more from the ends, at the middle of a plateau within 90% of that dip (a
+    forearm); then both halves are tested the same way."""
+    n = len(path)
+    cut = np.zeros(n, dtype=np.bool_)
+    ranges = np.empty((n, 2), dtype=np.int64)
+    r = np.empty(n)
+    wall = np.empty(n)
+    relative = np.empty(n)
+    ranges[0, 0] = 0
+    ranges[0, 1] = n - 1
+    top = 1
+    while top:
+        top -= 1
+        lo, hi = ranges[top, 0], ranges[top, 1]
+        m = hi - lo + 1
+        if m < 5:
+            continue
+        for i in range(m):
+            r[i] = smooth[lo + i]
+        r[0], r[m - 1] = radius[lo], radius[hi]
+        s = _arc_lengths(positions, path[lo:hi + 1])
+        # The lower of the widest points on either side.
+        for i in range(m):
+            wall[i] = r[i] if i == 0 else max(wall[i - 1], r[i])
+        widest = r[m - 1]
+        for i in range(m - 1, -1, -1):
+            widest = max(widest, r[i])
+            wall[i] = min(wall[i], widest)
+        k, best = 0, -np.inf
+        for i in range(m):
+            if s[i] >= 2 * h and s[i] <= s[m - 1] - 2 * h:
+                relative[i] = (wall[i] - r[i]) / max(wall[i], 1e-12)
+            else:
+                relative[i] = 0.0
+            if relative[i] > best:
+                k, best = i, relative[i]
+        if best < constriction:
+            continue
+        a, b = k, k
+        while a > 0 and relative[a - 1] >= 0.9 * best:
+            a -= 1
+        while b < m - 1 and relative[b + 1] >= 0.9 * best:
+            b += 1
+        middle = 0.5 * (s[a] + s[b])
+        k, nearest = 0, np.inf
+        for i in range(m):
+            if abs(s[i] - middle) < nearest:
+                k, nearest = i, abs(s[i] - middle)
+        if not 0 < k < m - 1:
+            continue
+        cut[lo + k] = True
+        ranges[top, 0], ranges[top, 1] = lo, lo + k
+        ranges[top + 1, 0], ranges[top + 1, 1] = lo + k, hi
+        top += 2
+    return np.flatnonzero(cut)
+
+
 _MEAN3 = np.ones(3) / 3  # the running mean of three, for place_chain_joints' narrowings
 
 
@@ -1603,58 +1727,25 @@ def place_chain_joints(graph: ThinnedGraph, chains: list, grid, *, bend_toleranc
         bounds = [0] + cuts + [len(path) - 1]
         return [path[a:b + 1] for a, b in zip(bounds[:-1], bounds[1:])]
 
-    def bends(path, points=None):
-        # points: positions[path], passed down to the halves as views.
+    def bends(path):
         if bend_tolerance <= 0 or len(path) < 3:
             return [path]
-        if points is None:
-            points = positions[path]
-        # This runs on every piece of every chain, where numpy's call overhead is the cost:
-        # np.linalg.norm(chord) spelled out, and the distances from the chord in one kernel
-        # (the same arithmetic, to the bit; the projections stay numpy's).
-        a, b = points[0], points[-1]
-        chord = b - a
-        length = math.sqrt(chord.dot(chord))
-        p = points[1:-1] - a
-        along = p @ chord if length > 0 else np.zeros(len(p))
-        k, deviation = _farthest_from_chord(p, along, chord, length ** 2)
-        bent = deviation > max(bend_tolerance * length, h)
-        if not bent and not _samples_inside(interior, origin, h, a, b,
-                                            _segment_samples(length, h)):
-            bent = True
-        if not bent:
+        cuts = _bend_cuts(positions[path], interior, origin, h, bend_tolerance)
+        if len(cuts) == 0:
             return [path]
-        k += 1
-        return bends(path[:k + 1], points[:k + 1]) + bends(path[k:], points[k:])
+        bounds = [0] + cuts.tolist() + [len(path) - 1]
+        return [path[lo:hi + 1] for lo, hi in zip(bounds[:-1], bounds[1:])]
 
     def narrowings(path):
-        # The most pronounced narrowing of the piece (a wrist, an ankle, a neck): a dip of the
-        # surface distance at least `constriction` below the widest point on each side of it,
-        # two voxels or more from the piece's ends; then the same on both halves.
         if constriction <= 0 or len(path) < 5:
             return [path]
-        r = np.convolve(graph.shortest[path], _MEAN3, mode="same")
-        r[0], r[-1] = graph.shortest[path[0]], graph.shortest[path[-1]]
-        s = arc(path)
-        # The lower of the widest points on either side.
-        wall = np.minimum(np.maximum.accumulate(r), np.maximum.accumulate(r[::-1])[::-1])
-        depth = wall - r
-        inner = (s >= 2 * h) & (s <= s[-1] - 2 * h)
-        relative = np.where(inner, depth / np.maximum(wall, 1e-12), 0.0)
-        k = int(np.argmax(relative))
-        if relative[k] < constriction:
+        radius = graph.shortest[path]
+        cuts = _narrowing_cuts(positions, path, radius,
+                               np.convolve(radius, _MEAN3, mode="same"), h, constriction)
+        if len(cuts) == 0:
             return [path]
-        # A narrowing as long as a forearm is a plateau of the profile: take its middle.
-        near = relative >= 0.9 * relative[k]
-        lo, hi = k, k
-        while lo > 0 and near[lo - 1]:
-            lo -= 1
-        while hi < len(path) - 1 and near[hi + 1]:
-            hi += 1
-        k = int(np.argmin(np.abs(s - 0.5 * (s[lo] + s[hi]))))
-        if not 0 < k < len(path) - 1:
-            return [path]
-        return narrowings(path[:k + 1]) + narrowings(path[k:])
+        bounds = [0] + cuts.tolist() + [len(path) - 1]
+        return [path[lo:hi + 1] for lo, hi in zip(bounds[:-1], bounds[1:])]
 
     def spaced(path):
         if max_bone_length <= 0 and bone_length <= 0:
@@ -1923,7 +2014,7 @@ def build_hierarchy(positions: np.ndarray, shortest: np.ndarray, edges: np.ndarr
 
 
 def _check_field(field):
-    """Refuse fields too small for a skeleton; return :func:`_parts` of the interior."""
+    """Refuse fields too small for a skeleton."""
     grid = field.grid
     hint = "use a smaller voxel size"
     if grid.n_interior == 0:
@@ -1933,12 +2024,6 @@ def _check_field(field):
         raise InputError(f"the force field has a single interior voxel at voxel size "
                          f"{grid.voxel_size:.4g}, too few for a skeleton; {hint}",
                          field.model.source)
-    label, sizes = _parts(grid.interior)
-    if sizes.max() < 2:
-        raise InputError(f"no two interior voxels touch at voxel size {grid.voxel_size:.4g}: "
-                         f"the model is thinner than a voxel everywhere; {hint}",
-                         field.model.source)
-    return label, sizes
 
 
 def _minima_on(graph: ThinnedGraph, slot: np.ndarray, minima: np.ndarray, field) -> np.ndarray:
@@ -1958,11 +2043,25 @@ def _minima_on(graph: ThinnedGraph, slot: np.ndarray, minima: np.ndarray, field)
     return np.unique(mapped[mapped >= 0])
 
 
-def _parts(interior):
-    label, n = label_parts(interior, 26)
-    sizes = np.bincount(label.ravel(), minlength=n + 1)
-    sizes[0] = 0
-    return label, sizes
+def _interior_parts(field, graph: ThinnedGraph) -> tuple[np.ndarray, np.ndarray]:
+    """The 26-connected part of each interior voxel (1, 2, ...) and each part's size (0 first).
+
+    Thinning removes only simple points, which never splits, joins or empties a part, so
+    the thinned points tell whether the interior is one part; only when it is not is the grid
+    labelled. Refuses an interior where no two voxels touch.
+    """
+    grid = field.grid
+    n_graph_parts, _ = connected_components(graph.adjacency, directed=False)
+    if n_graph_parts == 1:
+        return np.ones(grid.n_interior, dtype=np.int32), np.array([0, grid.n_interior])
+    label, n = label_parts(grid.interior, 26)
+    voxel_part = label[tuple(grid.voxels.T)]
+    sizes = np.bincount(voxel_part, minlength=n + 1)
+    if sizes.max() < 2:
+        raise InputError(f"no two interior voxels touch at voxel size {grid.voxel_size:.4g}: "
+                         f"the model is thinner than a voxel everywhere; use a smaller voxel "
+                         f"size", field.model.source)
+    return voxel_part, sizes
 
 
 def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton:
@@ -2014,7 +2113,7 @@ def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton
     """
     if not isinstance(options, SkeletonOptions):
         raise OptionError(f"options must be a SkeletonOptions, got {type(options).__name__}")
-    parts = _check_field(field)
+    _check_field(field)
     opts = options.effective()
     grid = field.grid
     h = grid.voxel_size
@@ -2031,6 +2130,7 @@ def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton
                    keep_holes=opts.keep_holes, keep_ends=opts.keep_ends,
                    end_isolation=opts.end_isolation)
     graph = thinned_graph(field, thinned)
+    voxel_part, part_sizes = _interior_parts(field, graph)
 
     # 3. Branch points (and curve ends) join the candidates; connect them.
     slot = np.full(grid.shape, -1, dtype=np.int64)
@@ -2067,7 +2167,7 @@ def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton
         if opts.remove_extra_loops:
             chains = select_loops(graph, chains, euler_loops(thinned),
                                   join=opts.simplify_chains)
-        spread = spread_radius(grid.interior, graph.voxels, h) if opts.sheet_aware_spurs \
+        spread = _spread_at_ends(grid.interior, graph, chains) if opts.sheet_aware_spurs \
             else None
         chains = remove_spurs(graph, chains, ratio=opts.spur_ratio,
                               min_length=opts.min_limb_length, spread=spread,
@@ -2104,22 +2204,20 @@ def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton
             rows = symmetrize_joints(field, rows, *plane)
 
     # 6. Hierarchy.
-    part_label, part_sizes = parts
-    size = part_sizes[part_label[tuple(grid.voxels[rows].T)]].astype(np.float64)
+    size = part_sizes[voxel_part[rows]].astype(np.float64)
     if opts.method == "forcerig" and opts.min_part_extent > 1:
         # The longest side of each joint's part, in voxels (its ndimage.find_objects box).
         # Joints of the largest part stay whatever it is, so it is measured, from the
         # interior voxels, only for the other parts' joints (usually none).
-        joint_part = part_label[tuple(grid.voxels[rows].T)]
+        joint_part = voxel_part[rows]
         extent = np.zeros(len(rows))
         smaller = np.unique(joint_part[size < size.max()]) if len(rows) else []
         if len(smaller):
-            voxel_part = part_label[tuple(grid.voxels.T)]
             for p in smaller.tolist():
                 members = grid.voxels[voxel_part == p]
                 extent[joint_part == p] = (members.max(axis=0) - members.min(axis=0) + 1).max()
         rows, edges = drop_small_parts(rows, edges, extent, size, opts.min_part_extent)
-        size = part_sizes[part_label[tuple(grid.voxels[rows].T)]].astype(np.float64)
+        size = part_sizes[voxel_part[rows]].astype(np.float64)
     shortest = np.asarray(field.shortest, dtype=np.float64)
     order, parents, final_edges = build_hierarchy(grid.centers[rows], shortest[rows], edges,
                                                   size, attach=opts.part_attachment)
