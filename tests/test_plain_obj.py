@@ -27,9 +27,17 @@ def write(tmp_path, text, name="m.obj", newline="\n"):
     return str(path)
 
 
+@pytest.fixture(params=["np.fromstring", "kernels"])
+def coordinate_reader(request, monkeypatch):
+    """Small files' coordinates go to np.fromstring, large ones' to the kernels: test both."""
+    if request.param == "kernels":
+        monkeypatch.setattr("forcerig.model._KERNEL_COORDINATES_MIN_BYTES", 0)
+    return request.param
+
+
 @pytest.mark.parametrize("text", [PLAIN, PLAIN.rstrip("\n"), PLAIN.replace("\n\n", "\n\n\n")])
 @pytest.mark.parametrize("newline", ["\n", "\r\n"])
-def test_plain_matches_trimesh(tmp_path, newline, text):
+def test_plain_matches_trimesh(tmp_path, newline, text, coordinate_reader):
     path = write(tmp_path, text, newline=newline)
     got = _read_plain_obj(path)
     assert got is not None
@@ -55,7 +63,7 @@ def test_plain_matches_trimesh(tmp_path, newline, text):
     PLAIN.replace("f 1 2 4", "g part\nf 1 2 4"),           # a group
     PLAIN.replace("v 0 0 0", "v0 0 0 0"),                  # a marker run into its number
 ])
-def test_anything_else_is_left_to_trimesh(tmp_path, text):
+def test_anything_else_is_left_to_trimesh(tmp_path, text, coordinate_reader):
     assert _read_plain_obj(write(tmp_path, text)) is None
 
 
@@ -93,7 +101,7 @@ def _bits(values):
 @pytest.mark.parametrize("style", ["%.6f", "%.9g", "%.15g", "%.16g", "%.17g", "%.18g", "%.17e",
                                    "repr"])
 def test_coordinates_read_as_strtod_reads_them(style):
-    from forcerig.model import _parse_decimals
+    from forcerig.model import _parse_coordinates
 
     rng = np.random.default_rng(0)
     values = rng.normal(size=20000) * 10.0 ** rng.integers(-8, 5, 20000)
@@ -101,16 +109,16 @@ def test_coordinates_read_as_strtod_reads_them(style):
     tokens = [repr(float(v)) if style == "repr" else style % v for v in values]
     text = "".join(f"v {' '.join(tokens[i:i + 3])}\n" for i in range(0, len(tokens) - 2, 3))
     count = 3 * (len(tokens) // 3)
-    got, exact = _parse_decimals(np.frombuffer(text.encode(), dtype=np.uint8), count)
+    got = _parse_coordinates(text.encode(), count)
     reference = [float(t) for t in tokens[:count]]  # Python's float() is correctly rounded
-    if exact:
+    if got is not None:
         np.testing.assert_array_equal(_bits(got), _bits(reference))
     for token, value in zip(tokens[:300], reference):  # each on its own, fast or not
-        one, fast = _parse_decimals(np.frombuffer(token.encode(), dtype=np.uint8), 1)
-        if fast:
+        one = _parse_coordinates(token.encode(), 1)
+        if one is not None:
             assert _bits(one)[0] == _bits([value])[0], token
     if style in ("%.6f", "%.9g", "%.15g", "%.16g", "%.17g", "repr"):
-        assert exact  # these stay on the fast path: none needs more than 18 digits
+        assert got is not None  # these stay on the kernels' paths: none has 19 digits
 
 
 @pytest.mark.parametrize("token", [
@@ -121,10 +129,10 @@ def test_coordinates_read_as_strtod_reads_them(style):
     "2.2250738585072014e-12", "123456789012345678e-30", "1e-30",
 ])
 def test_hard_coordinates_are_correctly_rounded(token):
-    from forcerig.model import _parse_decimals
+    from forcerig.model import _parse_coordinates
 
-    got, exact = _parse_decimals(np.frombuffer(token.encode(), dtype=np.uint8), 1)
-    assert exact
+    got = _parse_coordinates(token.encode(), 1)
+    assert got is not None
     assert _bits(got)[0] == _bits([float(token)])[0]
 
 
@@ -132,13 +140,14 @@ def test_hard_coordinates_are_correctly_rounded(token):
                                    "12345678901234567890", "0.1234567890123456789",
                                    "12345678901234567"])
 def test_coordinates_off_the_fast_path_are_declined(token):
-    from forcerig.model import _parse_decimals
+    from forcerig.model import _parse_coordinates
 
-    assert not _parse_decimals(np.frombuffer(token.encode(), dtype=np.uint8), 1)[1]
+    assert _parse_coordinates(token.encode(), 1) is None
+    assert _parse_coordinates(b"1 2", 1) is None and _parse_coordinates(b"1", 2) is None
 
 
-def test_long_coordinates_fall_back_to_the_same_arrays(tmp_path):
-    text = PLAIN.replace("v 0 1e0 0.0", "v 0 1e0 0.12345678901234567890123 1e-40"[:-6])
+def test_long_coordinates_fall_back_to_the_same_arrays(tmp_path, coordinate_reader):
+    text = PLAIN.replace("v 0 1e0 0.0", "v 0 1e0 1e-40")  # beyond the kernels: fromstring
     path = write(tmp_path, text)
     got = _read_plain_obj(path)
     mesh = trimesh.load(path, process=False, maintain_order=True)

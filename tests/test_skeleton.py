@@ -858,7 +858,7 @@ def test_arc_lengths_are_numpys_to_the_bit():
 
 
 # ------------------------------------------------------------------------------------------
-# The bend and narrowing kernels of place_chain_joints, against plain-Python versions
+# The bend kernel of place_chain_joints, against a plain-Python version
 # ------------------------------------------------------------------------------------------
 
 def _python_bend_cuts(points, interior, origin, h, tolerance):
@@ -906,58 +906,6 @@ def test_bend_cuts_match_a_recursion_over_halves():
         points = 1.0 + np.cumsum(steps, axis=0)
         got = _bend_cuts(points, interior, origin, h, 0.15).tolist()
         assert got == sorted(_python_bend_cuts(points, interior, origin, h, 0.15))
-
-
-def _python_narrowing_cuts(positions, radius, h, constriction):
-    smooth = np.convolve(radius, np.ones(3) / 3, mode="same")
-
-    def cuts(lo, hi):
-        if hi - lo + 1 < 5:
-            return []
-        r = smooth[lo:hi + 1].copy()
-        r[0], r[-1] = radius[lo], radius[hi]
-        s = np.r_[0, np.cumsum(np.linalg.norm(np.diff(positions[lo:hi + 1], axis=0), axis=1))]
-        wall = np.minimum(np.maximum.accumulate(r), np.maximum.accumulate(r[::-1])[::-1])
-        inner = (s >= 2 * h) & (s <= s[-1] - 2 * h)
-        relative = np.where(inner, (wall - r) / np.maximum(wall, 1e-12), 0.0)
-        k = int(np.argmax(relative))
-        if relative[k] < constriction:
-            return []
-        near = relative >= 0.9 * relative[k]
-        a = b = k
-        while a > 0 and near[a - 1]:
-            a -= 1
-        while b < len(r) - 1 and near[b + 1]:
-            b += 1
-        k = int(np.argmin(np.abs(s - 0.5 * (s[a] + s[b]))))
-        if not 0 < k < len(r) - 1:
-            return []
-        return cuts(lo, lo + k) + [lo + k] + cuts(lo + k, hi)
-
-    return cuts(0, len(radius) - 1)
-
-
-def test_narrowing_cuts_match_a_recursion_over_halves():
-    from forcerig.skeleton import _MEAN3, _narrowing_cuts
-
-    rng = np.random.default_rng(0)
-    h = 0.05
-    # A waist: the radius dips to a third of the ends' at the middle point, 20 of 41.
-    t = np.linspace(-1, 1, 41)
-    positions = np.c_[t, np.zeros(41), np.zeros(41)]
-    radius = 0.3 - 0.2 * np.exp(-(t / 0.1) ** 2)
-    path = np.arange(41)
-    cuts = _narrowing_cuts(positions, path, radius, np.convolve(radius, _MEAN3, mode="same"),
-                           h, 0.3)
-    assert cuts.tolist() == [20]
-    for _ in range(50):
-        n = int(rng.integers(3, 90))
-        positions = np.cumsum(rng.normal(size=(n, 3)) * 0.03, axis=0)
-        radius = np.abs(0.2 + np.cumsum(rng.normal(size=n) * 0.02))
-        path = rng.permutation(n)  # cuts are positions along the path, whatever its points
-        got = _narrowing_cuts(positions, path, radius[path],
-                              np.convolve(radius[path], _MEAN3, mode="same"), h, 0.3).tolist()
-        assert got == sorted(_python_narrowing_cuts(positions[path], radius[path], h, 0.3))
 
 
 def test_interior_parts_are_the_labelled_parts():

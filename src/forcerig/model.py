@@ -201,6 +201,9 @@ def _read(mesh, source):
 
 #: Plain OBJ files bigger than this go to trimesh (the fast reader holds all lines at once).
 _PLAIN_OBJ_MAX_BYTES = 1 << 30
+# np.fromstring reads the coordinates of a smaller file in under 10 ms, which the kernels would
+# save less of than compiling them costs a first run (about a second): they read larger ones.
+_KERNEL_COORDINATES_MIN_BYTES = 1 << 20
 
 
 def _read_plain_obj(path: str):
@@ -228,8 +231,10 @@ def _read_plain_obj(path: str):
     vertex_text, face_text = data[:split], data[split:]
     if not face_text.translate(None, b"f \r\n").isdigit():
         return None  # "a/b/c" corners, signs: trimesh's job
-    vertices, exact = _parse_decimals(np.frombuffer(vertex_text, dtype=np.uint8), 3 * n_v)
-    if not exact:  # a number off the fast path (17 digits, a large exponent, "nan")
+    vertices = None
+    if len(vertex_text) >= _KERNEL_COORDINATES_MIN_BYTES:
+        vertices = _parse_coordinates(vertex_text, 3 * n_v)
+    if vertices is None:  # a small file, or a number off the kernels' paths ("nan")
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")  # older numpy warns and stops short: counted
@@ -298,160 +303,89 @@ def _plain_obj_layout(text):
     return n_v, n_f, split
 
 
-# Powers of ten that float64 holds exactly: 10**22 is the largest; and the same as 128-bit
-# integers, high and low 64 bits.
+# Powers of ten that float64 holds exactly (10**22 is the largest), and 10**k and 5**k as
+# 128-bit integers (high and low 64 bits) for the exact comparisons of _nearest_quotients.
 _EXACT_POWERS_OF_TEN = np.array([10.0 ** k for k in range(23)])
+_MAX_QUOTIENT_POWER = 30
 _POWERS_OF_TEN_HIGH = np.array([10 ** k >> 64 for k in range(23)], dtype=np.uint64)
 _POWERS_OF_TEN_LOW = np.array([10 ** k & (2 ** 64 - 1) for k in range(23)], dtype=np.uint64)
-# 10**k = 5**k 2**k: beyond 10**22 the comparisons drop the 2**k to stay within 128 bits.
-_MAX_QUOTIENT_POWER = 30
 _POWERS_OF_FIVE_HIGH = np.array([5 ** k >> 64 for k in range(_MAX_QUOTIENT_POWER + 1)],
                                 dtype=np.uint64)
 _POWERS_OF_FIVE_LOW = np.array([5 ** k & (2 ** 64 - 1) for k in range(_MAX_QUOTIENT_POWER + 1)],
                                dtype=np.uint64)
 
 
-@numba.njit(cache=True, inline="always")
-def _multiply_64(a, b):
-    """The 128-bit product of two uint64, as (high, low)."""
-    mask = np.uint64(0xFFFFFFFF)
-    thirty_two = np.uint64(32)
-    a_lo, a_hi = a & mask, a >> thirty_two
-    b_lo, b_hi = b & mask, b >> thirty_two
-    lo_lo = a_lo * b_lo
-    hi_lo = a_hi * b_lo
-    lo_hi = a_lo * b_hi
-    middle = (lo_lo >> thirty_two) + (hi_lo & mask) + lo_hi
-    low = (middle << thirty_two) | (lo_lo & mask)
-    high = a_hi * b_hi + (hi_lo >> thirty_two) + (middle >> thirty_two)
-    return high, low
-
-
-@numba.njit(cache=True, inline="always")
-def _compare_to_scaled_power(m_high, m_low, factor, power_high, power_low):
-    """The sign of ``m - factor * power`` for 128-bit ``m`` and ``power`` (the product must
-    fit in 128 bits)."""
-    high, low = _multiply_64(factor, power_low)
-    high += factor * power_high
-    if m_high != high:
-        return 1 if m_high > high else -1
-    if m_low != low:
-        return 1 if m_low > low else -1
-    return 0
-
-
-@numba.njit(cache=True, inline="always")
-def _shifted_128(m, shift):
-    """``m << shift`` for uint64 ``m`` as 128 bits (high, low); the caller keeps it within."""
-    if shift >= 64:
-        return m << np.uint64(shift - 64), np.uint64(0)
-    if shift == 0:
-        return np.uint64(0), m
-    return m >> np.uint64(64 - shift), m << np.uint64(shift)
-
-
-@numba.njit(cache=True)
-def _nearest_quotient(m, power):
-    """``m / 10**power`` correctly rounded (ties to even), for ``0 < m < 2**60`` and
-    ``0 < power <= 30``, and whether the exact comparisons fit in 128 bits.
-
-    A first guess, a few units in the last place away at most, is moved one place at a time
-    until the exact quotient lies between the midpoints to its neighbours; ``m / 10**p``
-    against a midpoint ``(2M + 1) 2**(E - 1)`` is ``m 2**(1 - E)`` against ``(2M + 1) 10**p``,
-    two integers below ``10**22 2**54 < 2**128`` (beyond ``p = 22``, ``m 2**(1 - E - p)``
-    against ``(2M + 1) 5**p``).
-    """
-    if power <= 22:
-        guess = float(m) / _EXACT_POWERS_OF_TEN[power]
-        power_high, power_low, scale = _POWERS_OF_TEN_HIGH[power], _POWERS_OF_TEN_LOW[power], 0
-    else:
-        guess = float(m) / 10.0 ** power
-        power_high, power_low = _POWERS_OF_FIVE_HIGH[power], _POWERS_OF_FIVE_LOW[power]
-        scale = power
-    bits = 0
-    while (m >> np.uint64(bits)) != 0:
-        bits += 1
-    for _ in range(8):
-        fraction, exponent = math.frexp(guess)
-        mantissa = np.uint64(fraction * 9007199254740992.0)  # M, guess = M 2**E, E = exp - 53
-        shift = 54 - exponent - scale  # 1 - E (- p)
-        if shift < 1 or bits + shift > 128:
-            return guess, False
-        m_high, m_low = _shifted_128(m, shift)
-        odd = (mantissa & np.uint64(1)) == np.uint64(1)
-        above = _compare_to_scaled_power(m_high, m_low, np.uint64(2) * mantissa + np.uint64(1),
-                                         power_high, power_low)
-        if above > 0 or (above == 0 and odd):
-            guess = np.nextafter(guess, np.inf)
-            continue
-        # Below a power of two the spacing halves: the lower midpoint is (4M - 1) 2**(E - 2).
-        if mantissa == np.uint64(4503599627370496):
-            if bits + shift + 1 > 128:
-                return guess, False
-            m_high, m_low = _shifted_128(m, shift + 1)
-            below = _compare_to_scaled_power(m_high, m_low,
-                                             np.uint64(4) * mantissa - np.uint64(1),
-                                             power_high, power_low)
-        else:
-            below = _compare_to_scaled_power(m_high, m_low,
-                                             np.uint64(2) * mantissa - np.uint64(1),
-                                             power_high, power_low)
-        if below < 0 or (below == 0 and odd):
-            guess = np.nextafter(guess, -np.inf)
-            continue
-        return guess, True
-    return guess, False
+def _parse_coordinates(text: bytes, count: int):
+    """The ``count`` numbers of OBJ ``v`` lines as float64, each as C's ``strtod`` rounds it,
+    or None when one is off both kernels' paths (the caller then uses ``np.fromstring``)."""
+    values, slow, mantissas, powers, exact = _parse_decimals(
+        np.frombuffer(text, dtype=np.uint8), count)
+    if not exact:
+        return None
+    if len(slow):  # 16 to 18 digits, as repr prints them: a kernel compiled only when needed
+        quotients, exact = _nearest_quotients(mantissas, powers)
+        if not exact:
+            return None
+        values[slow] = np.copysign(quotients, values[slow])
+    return values
 
 
 @numba.njit(cache=True)
 def _parse_decimals(text, count):
-    """The ``count`` decimal numbers of ``v`` lines, correctly rounded, and whether every one
-    took the fast path.
+    """Decimal numbers separated by ``v`` and whitespace, each correctly rounded or left to
+    :func:`_nearest_quotients`.
 
     A number ``[-+]digits[.digits][(e|E)[-+]digits]`` whose digits make an integer ``m`` below
     2**53 and whose decimal exponent ``k`` is within 22 of zero is ``m * 10**k`` or
     ``m / 10**-k`` of two exact float64 values, which one IEEE operation rounds correctly,
-    so it equals C's ``strtod`` (Clinger's fast path). Numbers of 16 to 18 digits with a
-    negative exponent (what ``repr`` prints) go to :func:`_nearest_quotient`. Any other token
-    (more digits, larger exponents, ``nan``, a stray letter) gives ``False``, and the caller
-    parses the text another way. ``v`` and whitespace separate the numbers.
+    so it equals C's ``strtod`` (Clinger's fast path). One of 16 to 18 digits, or with ``k``
+    down to -30, is returned as ``(m, -k)`` with its position (its value there is 1 or -1,
+    for the sign). Any other token (more digits, larger exponents, ``nan``, a stray letter),
+    or a count other than ``count``, gives ``exact = False``.
+
+    Returns
+    -------
+    values : (count,) float64
+    slow : (s,) int64
+        Positions of the numbers left to :func:`_nearest_quotients`,
+    mantissas : (s,) uint64
+    powers : (s,) int64
+        and their ``m`` and ``-k``.
+    exact : bool
     """
     out = np.empty(count, dtype=np.float64)
-    powers = _EXACT_POWERS_OF_TEN
+    slow = np.empty(count, dtype=np.int64)
+    mantissas = np.empty(count, dtype=np.uint64)
+    powers = np.empty(count, dtype=np.int64)
     n = 0
+    n_slow = 0
     i = 0
     size = text.shape[0]
+    exact = True
     while i < size:
         c = text[i]
         if c == 118 or c == 32 or c == 9 or c == 10 or c == 13:  # v, space, tab, \n, \r
             i += 1
             continue
-        negative = False
+        negative = c == 45
         if c == 45 or c == 43:  # - +
-            negative = c == 45
             i += 1
         mantissa = 0
-        digits = 0
+        digits = 0  # significant digits
         exponent = 0
         seen = False
-        while i < size and 48 <= text[i] <= 57:
-            if mantissa or text[i] != 48:
-                digits += 1
-            mantissa = mantissa * 10 + (text[i] - 48) if digits <= 18 else mantissa
-            seen = True
-            i += 1
-        if i < size and text[i] == 46:  # .
-            i += 1
+        for fraction in range(2):
             while i < size and 48 <= text[i] <= 57:
                 if mantissa or text[i] != 48:
                     digits += 1
                 if digits <= 18:
                     mantissa = mantissa * 10 + (text[i] - 48)
-                    exponent -= 1
+                    exponent -= fraction
                 seen = True
                 i += 1
-        if not seen or digits > 18:
-            return out[:0], False
+            if fraction == 1 or i >= size or text[i] != 46:  # .
+                break
+            i += 1
         if i < size and (text[i] == 101 or text[i] == 69):  # e E
             i += 1
             sign = 1
@@ -463,26 +397,113 @@ def _parse_decimals(text, count):
             while i < size and 48 <= text[i] <= 57 and i - start < 6:
                 power = power * 10 + (text[i] - 48)
                 i += 1
-            if i == start:
-                return out[:0], False
+            seen = seen and i > start
             exponent += sign * power
-        if i < size and not (text[i] == 32 or text[i] == 9 or text[i] == 10
-                             or text[i] == 13):
-            return out[:0], False
-        if exponent < -_MAX_QUOTIENT_POWER or exponent > 22 or n >= count:
-            return out[:0], False
-        if (digits <= 15 or mantissa == 0) and exponent >= -22:
+        if (not seen or digits > 18 or n >= count
+                or (i < size and not (text[i] == 32 or text[i] == 9 or text[i] == 10
+                                      or text[i] == 13))):
+            exact = False
+            break
+        if (digits <= 15 or mantissa == 0) and -22 <= exponent <= 22:
             value = float(mantissa)
-            value = value * powers[exponent] if exponent >= 0 else value / powers[-exponent]
-        elif exponent < 0:  # 16 to 18 digits (as repr prints), or below 1e-22: exactly
-            value, exact = _nearest_quotient(np.uint64(mantissa), -exponent)
-            if not exact:
-                return out[:0], False
+            if exponent >= 0:
+                value = value * _EXACT_POWERS_OF_TEN[exponent]
+            else:
+                value = value / _EXACT_POWERS_OF_TEN[-exponent]
+        elif -_MAX_QUOTIENT_POWER <= exponent < 0:
+            value = 1.0
+            slow[n_slow] = n
+            mantissas[n_slow] = mantissa
+            powers[n_slow] = -exponent
+            n_slow += 1
         else:
-            return out[:0], False
+            exact = False
+            break
         out[n] = -value if negative else value
         n += 1
-    return out[:n], n == count
+    return out, slow[:n_slow], mantissas[:n_slow], powers[:n_slow], exact and n == count
+
+
+@numba.njit(cache=True)
+def _nearest_quotients(mantissas, powers):
+    """``m / 10**p`` correctly rounded (ties to even) for each ``0 < m < 2**60`` and
+    ``0 < p <= 30``, and whether every exact comparison fitted in 128 bits.
+
+    A first guess, a few units in the last place away at most, is moved one place at a time
+    until the exact quotient lies between the midpoints to its neighbours. ``m / 10**p``
+    against a midpoint ``(2M + 1) 2**(E - 1)`` is ``m 2**(1 - E)`` against ``(2M + 1) 10**p``,
+    two integers below ``10**22 2**54 < 2**128``; beyond ``p = 22``, ``m 2**(1 - E - p)``
+    against ``(2M + 1) 5**p``. The integers are (high, low) pairs of uint64, multiplied in
+    32-bit halves.
+    """
+    out = np.empty(len(mantissas))
+    mask = np.uint64(0xFFFFFFFF)
+    thirty_two = np.uint64(32)
+    for t in range(len(mantissas)):
+        m = mantissas[t]
+        p = powers[t]
+        if p <= 22:
+            guess = float(m) / _EXACT_POWERS_OF_TEN[p]
+            ten_high, ten_low, scale = _POWERS_OF_TEN_HIGH[p], _POWERS_OF_TEN_LOW[p], 0
+        else:
+            guess = float(m) / 10.0 ** p
+            ten_high, ten_low, scale = _POWERS_OF_FIVE_HIGH[p], _POWERS_OF_FIVE_LOW[p], p
+        bits = 0
+        while (m >> np.uint64(bits)) != 0:
+            bits += 1
+        settled = False
+        for _ in range(8):
+            fraction, exponent = math.frexp(guess)
+            mantissa = np.uint64(fraction * 9007199254740992.0)  # guess = M 2**(exponent - 53)
+            ulp = math.ldexp(1.0, exponent - 53)
+            power_of_two = mantissa == np.uint64(4503599627370496)
+            shift = 54 - exponent - scale  # 1 - E (- p); one more for (4M - 1) below 2**k
+            if shift < 1 or bits + shift + (1 if power_of_two else 0) > 128:
+                return out, False
+            # The sign of m 2**shift - factor 10**p, for the upper midpoint (factor 2M + 1,
+            # side 0) and the lower one (2M - 1, or 4M - 1 with one more shift, side 1).
+            above, below = 0, 0
+            for side in range(2):
+                if side == 0:
+                    factor, s = np.uint64(2) * mantissa + np.uint64(1), shift
+                elif power_of_two:
+                    factor, s = np.uint64(4) * mantissa - np.uint64(1), shift + 1
+                else:
+                    factor, s = np.uint64(2) * mantissa - np.uint64(1), shift
+                if s >= 64:
+                    m_high, m_low = m << np.uint64(s - 64), np.uint64(0)
+                else:
+                    m_high, m_low = m >> np.uint64(64 - s), m << np.uint64(s)
+                # factor * (ten_high 2**64 + ten_low): the low product in 32-bit halves.
+                a_lo, a_hi = factor & mask, factor >> thirty_two
+                b_lo, b_hi = ten_low & mask, ten_low >> thirty_two
+                lo_lo = a_lo * b_lo
+                hi_lo = a_hi * b_lo
+                middle = (lo_lo >> thirty_two) + (hi_lo & mask) + a_lo * b_hi
+                low = (middle << thirty_two) | (lo_lo & mask)
+                high = a_hi * b_hi + (hi_lo >> thirty_two) + (middle >> thirty_two) \
+                    + factor * ten_high
+                sign = 0
+                if m_high != high:
+                    sign = 1 if m_high > high else -1
+                elif m_low != low:
+                    sign = 1 if m_low > low else -1
+                if side == 0:
+                    above = sign
+                else:
+                    below = sign
+            odd = (mantissa & np.uint64(1)) == np.uint64(1)
+            if above > 0 or (above == 0 and odd):
+                guess += ulp
+            elif below < 0 or (below == 0 and odd):
+                guess -= 0.5 * ulp if power_of_two else ulp
+            else:
+                settled = True
+                break
+        if not settled:
+            return out, False
+        out[t] = guess
+    return out, True
 
 
 @numba.njit(cache=True)

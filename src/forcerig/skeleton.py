@@ -1546,108 +1546,57 @@ def _bend_cuts(points, interior, origin, h, tolerance):
     chord when that point is more than ``tolerance`` times the chord's length and more than
     ``h`` from it, or when the chord leaves the ``interior`` (sampled as
     :func:`_samples_inside` does); then both halves are tested the same way. One call per
-    piece, where a recursion in Python paid numpy's call overhead on every half."""
+    piece, where a recursion in Python paid numpy's call overhead on every half; scalar
+    loops only, which numba compiles in a fraction of the time numpy calls take."""
     n = points.shape[0]
     cut = np.zeros(n, dtype=np.bool_)
     ranges = np.empty((n, 2), dtype=np.int64)
-    p = np.empty((n, 3))
-    along = np.empty(n)
     ranges[0, 0] = 0
     ranges[0, 1] = n - 1
     top = 1
+    n_cuts = 0
     while top:
         top -= 1
         lo, hi = ranges[top, 0], ranges[top, 1]
-        inner = hi - lo - 1
-        if inner < 1:
+        if hi - lo < 2:
             continue
         c0 = points[hi, 0] - points[lo, 0]
         c1 = points[hi, 1] - points[lo, 1]
         c2 = points[hi, 2] - points[lo, 2]
         length2 = c0 * c0 + c1 * c1 + c2 * c2
         length = np.sqrt(length2)
-        for i in range(inner):
-            for c in range(3):
-                p[i, c] = points[lo + 1 + i, c] - points[lo, c]
-            along[i] = p[i, 0] * c0 + p[i, 1] * c1 + p[i, 2] * c2 if length > 0 else 0.0
-        chord = np.array([c0, c1, c2])
-        k, deviation = _farthest_from_chord(p[:inner], along[:inner], chord, length2)
+        # The point farthest from the chord's line (the first of equals; a NaN stops it).
+        k, deviation = lo + 1, -1.0
+        for i in range(lo + 1, hi):
+            p0 = points[i, 0] - points[lo, 0]
+            p1 = points[i, 1] - points[lo, 1]
+            p2 = points[i, 2] - points[lo, 2]
+            if length2 > 0:
+                t = (p0 * c0 + p1 * c1 + p2 * c2) / length2
+                p0, p1, p2 = p0 - t * c0, p1 - t * c1, p2 - t * c2
+            distance = np.sqrt(p0 * p0 + p1 * p1 + p2 * p2)
+            if np.isnan(distance):
+                k, deviation = i, distance
+                break
+            if distance > deviation:
+                k, deviation = i, distance
         bent = deviation > max(tolerance * length, h)
         if not bent:
             samples = max(2, int(np.ceil(length / (0.25 * h))) + 1)
             bent = not _samples_inside(interior, origin, h, points[lo], points[hi], samples)
         if bent:
-            k += lo + 1
             cut[k] = True
+            n_cuts += 1
             ranges[top, 0], ranges[top, 1] = lo, k
             ranges[top + 1, 0], ranges[top + 1, 1] = k, hi
             top += 2
-    return np.flatnonzero(cut)
-
-
-@numba.njit(cache=True)
-def _narrowing_cuts(positions, path, radius, smooth, h, constriction):
-    """Where :func:`place_chain_joints` cuts a piece at its narrowings (step 3), ascending.
-
-    ``radius`` is the surface distance along ``path`` and ``smooth`` its running mean of
-    three (``np.convolve``, which the whole piece shares: a half keeps its inner values and
-    takes the raw ``radius`` at its two ends). A piece is cut at its most pronounced dip, at
-    least ``constriction`` below the lower of the widest points on either side and two
-    voxels or more from the ends, at the middle of a plateau within 90% of that dip (a
-    forearm); then both halves are tested the same way."""
-    n = len(path)
-    cut = np.zeros(n, dtype=np.bool_)
-    ranges = np.empty((n, 2), dtype=np.int64)
-    r = np.empty(n)
-    wall = np.empty(n)
-    relative = np.empty(n)
-    ranges[0, 0] = 0
-    ranges[0, 1] = n - 1
-    top = 1
-    while top:
-        top -= 1
-        lo, hi = ranges[top, 0], ranges[top, 1]
-        m = hi - lo + 1
-        if m < 5:
-            continue
-        for i in range(m):
-            r[i] = smooth[lo + i]
-        r[0], r[m - 1] = radius[lo], radius[hi]
-        s = _arc_lengths(positions, path[lo:hi + 1])
-        # The lower of the widest points on either side.
-        for i in range(m):
-            wall[i] = r[i] if i == 0 else max(wall[i - 1], r[i])
-        widest = r[m - 1]
-        for i in range(m - 1, -1, -1):
-            widest = max(widest, r[i])
-            wall[i] = min(wall[i], widest)
-        k, best = 0, -np.inf
-        for i in range(m):
-            if s[i] >= 2 * h and s[i] <= s[m - 1] - 2 * h:
-                relative[i] = (wall[i] - r[i]) / max(wall[i], 1e-12)
-            else:
-                relative[i] = 0.0
-            if relative[i] > best:
-                k, best = i, relative[i]
-        if best < constriction:
-            continue
-        a, b = k, k
-        while a > 0 and relative[a - 1] >= 0.9 * best:
-            a -= 1
-        while b < m - 1 and relative[b + 1] >= 0.9 * best:
-            b += 1
-        middle = 0.5 * (s[a] + s[b])
-        k, nearest = 0, np.inf
-        for i in range(m):
-            if abs(s[i] - middle) < nearest:
-                k, nearest = i, abs(s[i] - middle)
-        if not 0 < k < m - 1:
-            continue
-        cut[lo + k] = True
-        ranges[top, 0], ranges[top, 1] = lo, lo + k
-        ranges[top + 1, 0], ranges[top + 1, 1] = lo + k, hi
-        top += 2
-    return np.flatnonzero(cut)
+    cuts = np.empty(n_cuts, dtype=np.int64)
+    n_cuts = 0
+    for i in range(n):
+        if cut[i]:
+            cuts[n_cuts] = i
+            n_cuts += 1
+    return cuts
 
 
 _MEAN3 = np.ones(3) / 3  # the running mean of three, for place_chain_joints' narrowings
@@ -1737,15 +1686,33 @@ def place_chain_joints(graph: ThinnedGraph, chains: list, grid, *, bend_toleranc
         return [path[lo:hi + 1] for lo, hi in zip(bounds[:-1], bounds[1:])]
 
     def narrowings(path):
+        # The most pronounced narrowing of the piece (a wrist, an ankle, a neck): a dip of the
+        # surface distance at least `constriction` below the widest point on each side of it,
+        # two voxels or more from the piece's ends; then the same on both halves.
         if constriction <= 0 or len(path) < 5:
             return [path]
-        radius = graph.shortest[path]
-        cuts = _narrowing_cuts(positions, path, radius,
-                               np.convolve(radius, _MEAN3, mode="same"), h, constriction)
-        if len(cuts) == 0:
+        r = np.convolve(graph.shortest[path], _MEAN3, mode="same")
+        r[0], r[-1] = graph.shortest[path[0]], graph.shortest[path[-1]]
+        s = arc(path)
+        # The lower of the widest points on either side.
+        wall = np.minimum(np.maximum.accumulate(r), np.maximum.accumulate(r[::-1])[::-1])
+        depth = wall - r
+        inner = (s >= 2 * h) & (s <= s[-1] - 2 * h)
+        relative = np.where(inner, depth / np.maximum(wall, 1e-12), 0.0)
+        k = int(np.argmax(relative))
+        if relative[k] < constriction:
             return [path]
-        bounds = [0] + cuts.tolist() + [len(path) - 1]
-        return [path[lo:hi + 1] for lo, hi in zip(bounds[:-1], bounds[1:])]
+        # A narrowing as long as a forearm is a plateau of the profile: take its middle.
+        near = relative >= 0.9 * relative[k]
+        lo, hi = k, k
+        while lo > 0 and near[lo - 1]:
+            lo -= 1
+        while hi < len(path) - 1 and near[hi + 1]:
+            hi += 1
+        k = int(np.argmin(np.abs(s - 0.5 * (s[lo] + s[hi]))))
+        if not 0 < k < len(path) - 1:
+            return [path]
+        return narrowings(path[:k + 1]) + narrowings(path[k:])
 
     def spaced(path):
         if max_bone_length <= 0 and bone_length <= 0:
@@ -1803,26 +1770,6 @@ def place_chain_joints(graph: ThinnedGraph, chains: list, grid, *, bend_toleranc
     slot = {n: i for i, n in enumerate(joint_list)}
     edge_list = np.array(sorted((slot[a], slot[b]) for a, b in edges), dtype=np.int64)
     return JointGraph(joints=joint_list, edges=edge_list.reshape(-1, 2))
-
-
-@numba.njit(cache=True)
-def _farthest_from_chord(p, along, chord, length2):
-    """The point of ``p`` farthest from the line along ``chord`` through 0, and its distance,
-    given ``along = p @ chord``: ``across = p - np.outer(along / length2, chord)`` (``p`` when
-    ``length2`` is 0), then ``np.linalg.norm(across, axis=1)`` and its first maximum, to the
-    bit (squares summed in axis order)."""
-    k, best = 0, -1.0
-    for i in range(p.shape[0]):
-        total = 0.0
-        for c in range(3):
-            x = p[i, c] - (along[i] / length2) * chord[c] if length2 > 0 else p[i, c]
-            total = x * x if c == 0 else total + x * x
-        distance = np.sqrt(total)
-        if np.isnan(distance):
-            return i, distance
-        if distance > best:
-            k, best = i, distance
-    return k, best
 
 
 @numba.njit(cache=True)
