@@ -855,3 +855,72 @@ def test_arc_lengths_are_numpys_to_the_bit():
         reference = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(positions[path], axis=0),
                                                         axis=1))]
         np.testing.assert_array_equal(_arc_lengths(positions, path), reference)
+
+
+
+
+def fluked_tail(thickness, span=0.8, chord=0.25):
+    """A capsule along z (radius 0.12, ends at z = +-0.62) ending at +z in a flat crossbar
+    ``thickness`` thick (along y), ``span`` long along x and ``chord`` along z: a tail's
+    two equal flukes."""
+    body = trimesh.creation.capsule(height=1.0, radius=0.12)
+    fin = trimesh.creation.box((span, thickness, chord))
+    fin.apply_translation((0, 0, 0.57 + chord / 2))
+    return trimesh.util.concatenate([body, fin])
+
+
+@pytest.mark.parametrize("thickness", [0.02, 0.03])
+def test_a_tail_ending_in_two_flat_lobes_ends_at_the_fork(thickness):
+    # The flukes (about a voxel thick once scaled into the unit cube) thin to two twigs of
+    # equal length leaving the tail's end. Without the sheet-fork rule one is pruned and the
+    # other joins the tail, which runs on into one lobe (an asymmetric chain out to
+    # |x| ~ 0.34); with it the tail's chain ends at the fork, on its axis.
+    field = forcerig.force_field(fluked_tail(thickness), voxel_size=VOXEL)
+    before = skeletonize(field, SkeletonOptions(sheet_fork_ratio=0.0))
+    assert (np.abs(before.positions[:, 0]) > 0.15).any()
+    skeleton = skeletonize(field)
+    assert_valid_tree(skeleton)
+    assert np.abs(skeleton.positions[:, :2]).max() < VOXEL       # one chain along the axis
+    assert skeleton.positions[:, 2].max() > 0.6                  # to the tail's end
+
+
+def test_sheet_forks_keep_the_longest_twig_of_a_sheet():
+    # A stem along x (thick: not a sheet) into a fork at x = 10 inside a sheet, whose two
+    # twigs (lengths 3 and 6 voxels) lie in the sheet: the shorter goes, and the stem and
+    # the longer twig join into one chain; with the stem in a sheet too, still one chain.
+    from scipy.sparse import csr_matrix
+
+    from forcerig.skeleton import Chain, ThinnedGraph, prune_sheet_forks
+
+    stem = [(x, 0, 0) for x in range(11)]
+    long_twig = [(10 + i, i, 0) for i in range(1, 7)]
+    short_twig = [(10 - i, i, 0) for i in range(1, 4)]
+    voxels = np.array(stem + long_twig + short_twig)
+    n = len(voxels)
+    shortest = np.where(np.arange(n) < 10, 3.0, 0.5)             # sheet half a voxel thick
+    graph = ThinnedGraph(voxels=voxels, positions=voxels.astype(float), shortest=shortest,
+                         force=np.ones(n), adjacency=csr_matrix((n, n)), voxel_size=1.0)
+    spread = np.where(np.arange(n) < 10, 6.0, 8.0)              # ratios 2 (tube), 8 (sheet)
+    chains = [Chain(0, 10, np.arange(11)), Chain(10, 16, np.r_[10, 11:17]),
+              Chain(10, 19, np.r_[10, 17:20])]
+    kept = prune_sheet_forks(graph, chains, spread, 4.0)
+    assert len(kept) == 1 and {kept[0].start, kept[0].end} == {0, 16}
+    assert prune_sheet_forks(graph, chains, spread, 0.0) == chains    # 0 disables
+    # Two about equal twigs off a stem out of sheets (flukes): the stem ends at the fork.
+    equal = [chains[0], chains[1], Chain(10, 19, np.r_[10, 17:20])]
+    equal_twigs = prune_sheet_forks(graph, equal, spread, 4.0, balance=0.4)
+    assert len(equal_twigs) == 1 and {equal_twigs[0].start, equal_twigs[0].end} == {0, 10}
+
+
+def test_a_flat_plate_off_a_body_keeps_its_one_chain():
+    # A plate 0.7 long (x) and 0.3 wide (z), 2 voxels thick, off a capsule's side: one sheet
+    # chain, no fork, which the sheet-fork rule leaves alone (as long as without it).
+    body = trimesh.creation.capsule(height=1.0, radius=0.12)
+    plate = trimesh.creation.box((0.7, 0.05, 0.3))
+    plate.apply_translation((0.45, 0, 0))
+    field = forcerig.force_field(trimesh.util.concatenate([body, plate]), voxel_size=VOXEL)
+    skeleton = skeletonize(field)
+    without = skeletonize(field, SkeletonOptions(sheet_fork_ratio=0.0))
+    assert np.array_equal(skeleton.positions, without.positions)
+    in_plate = skeleton.positions[:, 0] > 0.15
+    assert in_plate.sum() >= 2 and skeleton.positions[in_plate, 0].max() > 0.6

@@ -232,6 +232,28 @@ class SkeletonOptions:
         (forcerig) A chain between two branch joints shorter than this times their larger
         surface distance is contracted, so limbs that meet in a clump of branch points meet in
         one joint (:func:`merge_junctions`). 0 disables.
+    sheet_fork_ratio : float, default 4.0
+        (forcerig, with ``sheet_aware_spurs``) Where two or more leaf chains lying in a sheet
+        (nine tenths of their points with a :func:`spread_radius` more than this many times
+        their surface distance, or a voxel if less; or, in a part thinner than
+        ``min_limb_thickness`` all along, half of them with voxels spreading in two
+        dimensions) leave one branch joint in the sheet, only the longest is kept, repeated
+        up the sheet's tree, so a wing or a fin keeps one chain along its long direction
+        instead of twigs towards its rim (:func:`prune_sheet_forks`); run before
+        :func:`remove_spurs` and again after :func:`merge_junctions`. A tube gives 2.2 to
+        3.6 along its chain, a sheet ten half-thicknesses up to its half-width. 0 disables.
+        On the shared rigs (``benchmarks/quality_report.py``), with ``sheet_fork_balance``,
+        against 0: median CD-J2J 0.0403 -> 0.0398, CD-B2B, precision, recall, joint ratio
+        and skin L1 unchanged; quaternius_bat 54 -> 49 joints (CD-J2J 0.0721 -> 0.0715: the
+        twigs of its wings), quaternius_dolphin 23 -> 20 (0.0419 -> 0.0386: its flukes).
+        Counting every point thinner than ``min_limb_thickness`` as in a sheet cut the thin
+        legs of ``spider_assimp`` off its flat body.
+    sheet_fork_balance : float, default 0.8
+        (forcerig, with ``sheet_fork_ratio``) Where a chain not in a sheet (a tail) ends in a
+        fork of sheet twigs only, the two longest within this ratio of each other's length
+        (a whale's flukes, a fish's tail fin: two equal flat lobes, no long direction to
+        follow), every twig is removed and the chain ends at the fork, instead of running on
+        into one lobe. 0 disables.
     remove_extra_loops : bool, default True
         (forcerig) Keep only as many loops as the thinned shape has tunnels (its first Betti
         number, from its Euler characteristic); cycles made by merging connections are cut.
@@ -334,6 +356,8 @@ class SkeletonOptions:
     limb_protrusion: float = 1.4
     min_limb_thickness: float = 1.0
     junction_ratio: float = 1.5
+    sheet_fork_ratio: float = 4.0
+    sheet_fork_balance: float = 0.8
     remove_extra_loops: bool = True
     loop_min_thickness: float = 0.0
     bend_tolerance: float = 0.15
@@ -369,7 +393,8 @@ class SkeletonOptions:
                      "junction_ratio", "tip_ratio", "sheet_ratio", "limb_root",
                      "bend_tolerance", "max_bone_length", "min_joint_spacing",
                      "constriction", "symmetry", "bone_length", "loop_min_thickness",
-                     "min_limb_thickness"):
+                     "min_limb_thickness", "sheet_fork_ratio",
+                     "sheet_fork_balance"):
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or not np.isfinite(value) or value < 0:
                 raise OptionError(f"{name} must be a finite number >= 0, got {value!r}")
@@ -392,7 +417,7 @@ class SkeletonOptions:
             grouping="transitive", min_group_radius=0.0, simplify_chains=False, spur_ratio=0.0,
             sheet_aware_spurs=False, sheet_ratio=0.0, min_limb_length=0.0, limb_protrusion=0.0,
             min_limb_thickness=0.0, remove_extra_loops=False, loop_min_thickness=0.0,
-            junction_ratio=0.0, tip_ratio=0.0, bend_tolerance=0.0,
+            junction_ratio=0.0, sheet_fork_ratio=0.0, tip_ratio=0.0, bend_tolerance=0.0,
             max_bone_length=0.0, limb_root=0.0, constriction=0.0, symmetry=0.0,
             bone_length=0.0, min_part_extent=1)
 
@@ -1218,6 +1243,138 @@ def remove_spurs(graph: ThinnedGraph, chains: list, *, ratio: float = 1.0,
         chains = _join_links([c for i, c in enumerate(chains) if i != k], join)
 
 
+def prune_sheet_forks(graph: ThinnedGraph, chains: list, spread: np.ndarray, ratio: float, *,
+                      fraction: float = 0.9, balance: float = 0.0, min_lobe: float = 0.0,
+                      min_thickness: float = 0.0, interior: np.ndarray | None = None,
+                      join: bool = True) -> list:
+    """Keep one chain of a flat part: of the leaf chains in a sheet that fork from one joint,
+    the longest.
+
+    A part thinner than its width (a wing, a fin, a plate) thins to a surface, which the end
+    rule of thinning cuts down to a tree of curves wandering in it: a long one along the part
+    and twigs off it towards its rim, each ending where its curve became isolated rather
+    than at a limb's tip. Each twig is as long as the sheet is wide, so :func:`remove_spurs`
+    (which measures the body by its width, :func:`spread_radius`) keeps the longer ones. An
+    animator puts one chain along such a part's long direction. A leaf chain lies in a sheet
+    when at least ``fraction`` of its points do (their :func:`spread_radius` more than
+    ``ratio`` times their surface distance, or a voxel if less; a tube gives 2.2 to 3.6, a
+    sheet ten half-thicknesses up to its half-width); where two or more such chains leave
+    one branch joint, all but the longest are removed, shortest first, and a branch joint
+    left with two chains joins them, so the pruning climbs the sheet's tree (a chain joined
+    through the sheet competes at the next fork) until one chain leaves each fork: the
+    sheet's longest path from where it meets the body. A limb of tube-like section (a leg, a
+    finger, a tail) never counts as a sheet, however flat its neighbours. Where a chain out of
+    sheets ends in a fork of about equally long sheet twigs (``balance``), no twig is the
+    part's long direction, and all go.
+
+    Parameters
+    ----------
+    graph : ThinnedGraph
+    chains : list of Chain
+    spread : (n,) float
+        :func:`spread_radius` at every thinned point.
+    ratio : float
+        0 turns the pruning off.
+    fraction : float
+        In (0, 1]; the share of a chain's points that must lie in a sheet.
+    balance : float
+        Where every chain at a fork but one is a sheet twig, that one is not in a sheet, and
+        the two longest twigs are within this ratio of each other's length, all the twigs
+        are removed at once: the part ends in two equal flat lobes (a tail's flukes), and the
+        chain ends at the fork. 0 disables.
+    min_lobe : float
+        Unit; ``balance`` asks the two longest twigs to be at least this long (shorter twigs
+        are left to :func:`remove_spurs`' length test).
+    min_thickness : float
+        Unit; a chain (or a branch joint) whose surface distance stays below this all along
+        lies in a sheet too when at least half of its points have 15 or more interior voxels
+        in the 5 x 5 x 5 block around them (a voxel sheet through the block holds 25, a voxel
+        line 5 to 10): in a part a voxel or two thick the spread of the stair-stepped voxel
+        sheet stays small. 0 (or no ``interior``): only the spread counts.
+    interior : (nx, ny, nz) bool, optional
+        The grid's interior, for ``min_thickness``.
+    join : bool
+        Join the two chains at a joint left with two (as ``simplify_chains`` does).
+
+    Returns
+    -------
+    list of Chain
+
+    References
+    ----------
+    .. [1] Liu et al. 2003, §3.3 (refining the initial skeleton); the thinning of §3.3 keeps
+       a surface where the shape is thinner than wide, which the paper's rules do not turn
+       into one curve.
+    """
+    chains = list(chains)
+    if ratio <= 0 or len(chains) < 2:
+        return chains
+    flat = np.asarray(spread, dtype=np.float64) > ratio * np.maximum(graph.shortest,
+                                                                     graph.voxel_size)
+    planar: dict = {}
+
+    def thin_sheet(points):
+        # Thinner than min_thickness all along (where the spread of a stair-stepped voxel
+        # sheet stays small), and at least half of the points with voxels spreading in two
+        # dimensions around them (a tapered lobe, not a thin leg).
+        if min_thickness <= 0 or interior is None \
+                or graph.shortest[points].max() >= min_thickness:
+            return False
+        unknown = [int(p) for p in points if int(p) not in planar]
+        if unknown:
+            planar.update(zip(unknown, _planar(interior, graph.voxels[unknown]).tolist()))
+        return 2 * sum(planar[int(p)] for p in points) >= len(points)
+
+    def in_sheet(path):
+        return np.count_nonzero(flat[path]) >= fraction * len(path) or thin_sheet(path)
+
+    while True:
+        degree = _chain_degrees(chains)
+        forks: dict = {}
+        for k, chain in enumerate(chains):
+            if len(chain.path) < 2 or chain.start == chain.end:
+                continue
+            ends = (chain.start, chain.end)
+            for leaf, branch in (ends, ends[::-1]):
+                # Twigs fork within the sheet, not from a thicker body (thin legs).
+                if degree[leaf] == 1 and degree[branch] >= 3 \
+                        and (flat[branch] or thin_sheet([branch])) and in_sheet(chain.path):
+                    forks.setdefault(branch, []).append((chain.length(graph), k))
+        drop = None
+        for branch, leaves in sorted(forks.items()):
+            if len(leaves) < 2:
+                continue
+            leaves.sort()
+            if balance > 0 and degree[branch] == len(leaves) + 1 \
+                    and leaves[-2][0] >= max(balance * leaves[-1][0], min_lobe):
+                twigs = {k for _, k in leaves}
+                stem = [c for i, c in enumerate(chains) if i not in twigs
+                        and branch in (c.start, c.end) and len(c.path) > 1]
+                if stem and not in_sheet(stem[0].path):
+                    drop = (0.0, sorted(twigs))
+                    break
+            if drop is None or leaves[0][0] < drop[0]:
+                drop = (leaves[0][0], [leaves[0][1]])
+        if drop is None:
+            return chains
+        gone = set(drop[1])
+        chains = _join_links([c for i, c in enumerate(chains) if i not in gone], join)
+
+
+_BLOCK = np.stack(np.meshgrid(*[np.arange(-2, 3)] * 3, indexing="ij"), -1).reshape(-1, 3)
+
+
+def _planar(interior: np.ndarray, voxels: np.ndarray, min_count: int = 15) -> np.ndarray:
+    """Whether the 5 x 5 x 5 block of voxels around each voxel holds at least ``min_count``
+    interior voxels: a one-voxel sheet through it holds 25, a one-voxel line 5 to 10
+    (:func:`prune_sheet_forks`)."""
+    cells = np.asarray(voxels, dtype=np.int64).reshape(-1, 1, 3) + _BLOCK[None]
+    inside = np.all((cells >= 0) & (cells < np.array(interior.shape)), axis=2)
+    cells = np.where(inside[..., None], cells, 0)
+    hits = interior[cells[..., 0], cells[..., 1], cells[..., 2]] & inside
+    return np.count_nonzero(hits, axis=1) >= min_count
+
+
 def _flat(graph: ThinnedGraph, path: np.ndarray, thickness: float) -> bool:
     """Whether every point of a chain, its ends included, has a surface distance below
     ``thickness`` (:func:`remove_spurs`)."""
@@ -1983,6 +2140,8 @@ def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton
        loops through slivers opened under ``loop_min_thickness`` (:func:`open_thin_loops`)
        and cut down to the shape's own tunnels (:func:`select_loops`), spurs and the twigs
        of parts thinner than ``min_limb_thickness`` removed (:func:`remove_spurs`), clumps of branch joints contracted (:func:`merge_junctions`),
+       the twigs of sheets pruned to one chain (:func:`prune_sheet_forks`, before and after
+       these two),
        joints placed at limb roots, narrowings, bends and regular spacing
        (:func:`place_chain_joints`);
        then, for both methods, joints closer than ``min_joint_spacing`` voxels merged
@@ -2069,6 +2228,12 @@ def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton
                                   join=opts.simplify_chains)
         spread = spread_radius(grid.interior, graph.voxels, h) if opts.sheet_aware_spurs \
             else None
+        sheet_forks = dict(balance=opts.sheet_fork_balance, min_lobe=opts.min_limb_length,
+                           min_thickness=opts.min_limb_thickness * h, interior=grid.interior,
+                           join=opts.simplify_chains)
+        if spread is not None:
+            chains = prune_sheet_forks(graph, chains, spread, opts.sheet_fork_ratio,
+                                       **sheet_forks)
         chains = remove_spurs(graph, chains, ratio=opts.spur_ratio,
                               min_length=opts.min_limb_length, spread=spread,
                               sheet_ratio=opts.sheet_ratio, protrusion=opts.limb_protrusion,
@@ -2077,6 +2242,9 @@ def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton
                               min_thickness=opts.min_limb_thickness * h)
         chains = merge_junctions(graph, chains, ratio=opts.junction_ratio,
                                  join=opts.simplify_chains)
+        if spread is not None:  # again, at the forks the contracted clumps hid
+            chains = prune_sheet_forks(graph, chains, spread, opts.sheet_fork_ratio,
+                                       **sheet_forks)
         joint_graph = place_chain_joints(graph, chains, grid, bend_tolerance=opts.bend_tolerance,
                                          max_bone_length=opts.max_bone_length,
                                          limb_root=opts.limb_root,
