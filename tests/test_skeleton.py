@@ -924,3 +924,28 @@ def test_a_flat_plate_off_a_body_keeps_its_one_chain():
     assert np.array_equal(skeleton.positions, without.positions)
     in_plate = skeleton.positions[:, 0] > 0.15
     assert in_plate.sum() >= 2 and skeleton.positions[in_plate, 0].max() > 0.6
+
+
+def test_a_loop_out_and_back_beside_itself_is_folded_and_a_ring_is_kept():
+    # A closed chain from joint 0 out along x to x = 8 and back one voxel beside itself
+    # encloses no hole: it becomes the leaf chain from 0 to its farthest point. A square
+    # ring 8 voxels across (its far side 8 voxels away) stays a loop.
+    from scipy.sparse import csr_matrix
+
+    from forcerig.skeleton import Chain, ThinnedGraph, fold_flat_loops
+
+    def graph_of(voxels):
+        n = len(voxels)
+        return ThinnedGraph(voxels=np.array(voxels), positions=np.array(voxels, float),
+                            shortest=np.ones(n), force=np.ones(n),
+                            adjacency=csr_matrix((n, n)), voxel_size=1.0)
+
+    out_and_back = [(x, 0, 0) for x in range(9)] + [(x, 1, 0) for x in range(8, 0, -1)]
+    path = np.r_[np.arange(len(out_and_back)), 0]
+    folded = fold_flat_loops(graph_of(out_and_back), [Chain(0, 0, path)], 1.8)
+    assert len(folded) == 1 and folded[0].start == 0 and folded[0].end in (8, 9)
+    assert fold_flat_loops(graph_of(out_and_back), [Chain(0, 0, path)], 0.0)[0].end == 0
+    ring = ([(x, 0, 0) for x in range(8)] + [(8, y, 0) for y in range(8)]
+            + [(x, 8, 0) for x in range(8, 0, -1)] + [(0, y, 0) for y in range(8, 0, -1)])
+    loop = Chain(0, 0, np.r_[np.arange(len(ring)), 0])
+    assert fold_flat_loops(graph_of(ring), [loop], 1.8) == [loop]

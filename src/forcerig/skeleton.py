@@ -254,6 +254,16 @@ class SkeletonOptions:
         (a whale's flukes, a fish's tail fin: two equal flat lobes, no long direction to
         follow), every twig is removed and the chain ends at the fork, instead of running on
         into one lobe. 0 disables.
+    fold_loops : float, default 1.8
+        (forcerig) Voxels; after :func:`merge_junctions`, a closed chain from a joint to
+        itself that runs out and back beside itself (half its points within this distance
+        of a point more than three voxels away along it) encloses no hole: the thinned image
+        of a thin part touching the body through a sliver. It becomes the leaf chain out to
+        its farthest point (:func:`fold_flat_loops`), not a ring cut at thirds. 0 disables.
+        On the shared rigs (``benchmarks/quality_report.py``), against 0: robot_expressive
+        (an eyebrow, a foot) 50 -> 47 joints, CD-J2J 0.0787 -> 0.0760 (the worst model),
+        CD-B2B 0.0506 -> 0.0466; no other model changes (the dwarf's loop, a quarter of its
+        points beside itself, stays).
     remove_extra_loops : bool, default True
         (forcerig) Keep only as many loops as the thinned shape has tunnels (its first Betti
         number, from its Euler characteristic); cycles made by merging connections are cut.
@@ -358,6 +368,7 @@ class SkeletonOptions:
     junction_ratio: float = 1.5
     sheet_fork_ratio: float = 4.0
     sheet_fork_balance: float = 0.8
+    fold_loops: float = 1.8
     remove_extra_loops: bool = True
     loop_min_thickness: float = 0.0
     bend_tolerance: float = 0.15
@@ -394,7 +405,7 @@ class SkeletonOptions:
                      "bend_tolerance", "max_bone_length", "min_joint_spacing",
                      "constriction", "symmetry", "bone_length", "loop_min_thickness",
                      "min_limb_thickness", "sheet_fork_ratio",
-                     "sheet_fork_balance"):
+                     "sheet_fork_balance", "fold_loops"):
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or not np.isfinite(value) or value < 0:
                 raise OptionError(f"{name} must be a finite number >= 0, got {value!r}")
@@ -417,7 +428,8 @@ class SkeletonOptions:
             grouping="transitive", min_group_radius=0.0, simplify_chains=False, spur_ratio=0.0,
             sheet_aware_spurs=False, sheet_ratio=0.0, min_limb_length=0.0, limb_protrusion=0.0,
             min_limb_thickness=0.0, remove_extra_loops=False, loop_min_thickness=0.0,
-            junction_ratio=0.0, sheet_fork_ratio=0.0, tip_ratio=0.0, bend_tolerance=0.0,
+            junction_ratio=0.0, tip_ratio=0.0, bend_tolerance=0.0,
+            sheet_fork_ratio=0.0, fold_loops=0.0,
             max_bone_length=0.0, limb_root=0.0, constriction=0.0, symmetry=0.0,
             bone_length=0.0, min_part_extent=1)
 
@@ -1652,6 +1664,64 @@ def open_thin_loops(graph: ThinnedGraph, chains: list, min_thickness: float, *,
         chains = _join_links([c for j, c in enumerate(chains) if j != k] + pieces, join)
 
 
+def fold_flat_loops(graph: ThinnedGraph, chains: list, max_opening: float, *,
+                    min_arc: float = 3.0) -> list:
+    """Turn a loop that encloses no hole, a chain out and back along itself, into a leaf chain.
+
+    Where a thin part touches the body through a sliver of voxels (an eyebrow on a robot's
+    head, a foot's sole against its rim) the thinned curve can run out to the part and
+    back beside itself, a voxel or two apart; merging junctions then makes it a closed
+    chain from one joint to itself, which :func:`place_chain_joints` cuts at thirds as a
+    ring. A loop around a tunnel of the shape runs around the hole, its far side at least
+    the hole's width away. A closed chain of which at least half the points have another
+    point of the chain within ``max_opening`` voxels in space but more than ``min_arc``
+    voxels along it (cyclically) is folded: it becomes the leaf chain from its joint to its
+    point farthest from it (the outgoing half), so the part keeps one chain out to its end.
+
+    Parameters
+    ----------
+    graph : ThinnedGraph
+    chains : list of Chain
+    max_opening : float
+        Voxels; 0 keeps every loop. 1.8 reaches the 26 neighbours of a voxel.
+    min_arc : float
+        Voxels; how far along the chain a point must be to count as its other side.
+
+    Returns
+    -------
+    list of Chain
+
+    References
+    ----------
+    .. [1] Liu et al. 2003, §3.3 (the skeleton conforms to the model's topology, Figure 5);
+       the voxel grid of §3.1 adds tunnels the model does not have where parts touch.
+    """
+    h = graph.voxel_size
+    if max_opening <= 0:
+        return list(chains)
+    out = []
+    for chain in chains:
+        path = chain.path
+        if chain.start != chain.end or len(path) < 4:
+            out.append(chain)
+            continue
+        points = graph.positions[path]
+        arc = _arc_lengths(graph.positions, path)
+        length = arc[-1]
+        along = np.abs(arc[:, None] - arc[None])
+        along = np.minimum(along, length - along)
+        gap = np.linalg.norm(points[:, None] - points[None], axis=2)
+        beside = ((along > min_arc * h) & (gap <= max_opening * h)).any(axis=1)
+        if 2 * np.count_nonzero(beside) < len(path):
+            out.append(chain)
+            continue
+        k = int(np.argmax(np.linalg.norm(points - points[0], axis=1)))
+        if k == 0:
+            continue
+        out.append(Chain(int(path[0]), int(path[k]), path[:k + 1]))
+    return out
+
+
 def _segment_inside(interior: np.ndarray, grid, a: np.ndarray, b: np.ndarray) -> bool:
     """Whether the straight segment a-b (unit) stays in interior voxels, sampled at h/4."""
     a = np.asarray(a, dtype=np.float64)
@@ -2141,7 +2211,7 @@ def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton
        and cut down to the shape's own tunnels (:func:`select_loops`), spurs and the twigs
        of parts thinner than ``min_limb_thickness`` removed (:func:`remove_spurs`), clumps of branch joints contracted (:func:`merge_junctions`),
        the twigs of sheets pruned to one chain (:func:`prune_sheet_forks`, before and after
-       these two),
+       these two), loops out and back beside themselves folded (:func:`fold_flat_loops`),
        joints placed at limb roots, narrowings, bends and regular spacing
        (:func:`place_chain_joints`);
        then, for both methods, joints closer than ``min_joint_spacing`` voxels merged
@@ -2242,6 +2312,7 @@ def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton
                               min_thickness=opts.min_limb_thickness * h)
         chains = merge_junctions(graph, chains, ratio=opts.junction_ratio,
                                  join=opts.simplify_chains)
+        chains = fold_flat_loops(graph, chains, opts.fold_loops)
         if spread is not None:  # again, at the forks the contracted clumps hid
             chains = prune_sheet_forks(graph, chains, spread, opts.sheet_fork_ratio,
                                        **sheet_forks)
