@@ -232,6 +232,38 @@ class SkeletonOptions:
         (forcerig) A chain between two branch joints shorter than this times their larger
         surface distance is contracted, so limbs that meet in a clump of branch points meet in
         one joint (:func:`merge_junctions`). 0 disables.
+    sheet_fork_ratio : float, default 4.0
+        (forcerig, with ``sheet_aware_spurs``) Where two or more leaf chains lying in a sheet
+        (nine tenths of their points with a :func:`spread_radius` more than this many times
+        their surface distance, or a voxel if less; or, in a part thinner than
+        ``min_limb_thickness`` all along, half of them with voxels spreading in two
+        dimensions) leave one branch joint in the sheet, only the longest is kept, repeated
+        up the sheet's tree, so a wing or a fin keeps one chain along its long direction
+        instead of twigs towards its rim (:func:`prune_sheet_forks`); run before
+        :func:`remove_spurs` and again after :func:`merge_junctions`. A tube gives 2.2 to
+        3.6 along its chain, a sheet ten half-thicknesses up to its half-width. 0 disables.
+        On the shared rigs (``benchmarks/quality_report.py``), with ``sheet_fork_balance``,
+        against 0: median CD-J2J 0.0403 -> 0.0398, CD-B2B, precision, recall, joint ratio
+        and skin L1 unchanged; quaternius_bat 54 -> 49 joints (CD-J2J 0.0721 -> 0.0715: the
+        twigs of its wings), quaternius_dolphin 23 -> 20 (0.0419 -> 0.0386: its flukes).
+        Counting every point thinner than ``min_limb_thickness`` as in a sheet cut the thin
+        legs of ``spider_assimp`` off its flat body.
+    sheet_fork_balance : float, default 0.8
+        (forcerig, with ``sheet_fork_ratio``) Where a chain not in a sheet (a tail) ends in a
+        fork of sheet twigs only, the two longest within this ratio of each other's length
+        (a whale's flukes, a fish's tail fin: two equal flat lobes, no long direction to
+        follow), every twig is removed and the chain ends at the fork, instead of running on
+        into one lobe. 0 disables.
+    fold_loops : float, default 1.8
+        (forcerig) Voxels; after :func:`merge_junctions`, a closed chain from a joint to
+        itself that runs out and back beside itself (half its points within this distance
+        of a point more than three voxels away along it) encloses no hole: the thinned image
+        of a thin part touching the body through a sliver. It becomes the leaf chain out to
+        its farthest point (:func:`fold_flat_loops`), not a ring cut at thirds. 0 disables.
+        On the shared rigs (``benchmarks/quality_report.py``), against 0: robot_expressive
+        (an eyebrow, a foot) 50 -> 47 joints, CD-J2J 0.0787 -> 0.0760 (the worst model),
+        CD-B2B 0.0506 -> 0.0466; no other model changes (the dwarf's loop, a quarter of its
+        points beside itself, stays).
     remove_extra_loops : bool, default True
         (forcerig) Keep only as many loops as the thinned shape has tunnels (its first Betti
         number, from its Euler characteristic); cycles made by merging connections are cut.
@@ -334,6 +366,9 @@ class SkeletonOptions:
     limb_protrusion: float = 1.4
     min_limb_thickness: float = 1.0
     junction_ratio: float = 1.5
+    sheet_fork_ratio: float = 4.0
+    sheet_fork_balance: float = 0.8
+    fold_loops: float = 1.8
     remove_extra_loops: bool = True
     loop_min_thickness: float = 0.0
     bend_tolerance: float = 0.15
@@ -369,7 +404,8 @@ class SkeletonOptions:
                      "junction_ratio", "tip_ratio", "sheet_ratio", "limb_root",
                      "bend_tolerance", "max_bone_length", "min_joint_spacing",
                      "constriction", "symmetry", "bone_length", "loop_min_thickness",
-                     "min_limb_thickness"):
+                     "min_limb_thickness", "sheet_fork_ratio",
+                     "sheet_fork_balance", "fold_loops"):
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or not np.isfinite(value) or value < 0:
                 raise OptionError(f"{name} must be a finite number >= 0, got {value!r}")
@@ -393,6 +429,7 @@ class SkeletonOptions:
             sheet_aware_spurs=False, sheet_ratio=0.0, min_limb_length=0.0, limb_protrusion=0.0,
             min_limb_thickness=0.0, remove_extra_loops=False, loop_min_thickness=0.0,
             junction_ratio=0.0, tip_ratio=0.0, bend_tolerance=0.0,
+            sheet_fork_ratio=0.0, fold_loops=0.0,
             max_bone_length=0.0, limb_root=0.0, constriction=0.0, symmetry=0.0,
             bone_length=0.0, min_part_extent=1)
 
@@ -836,8 +873,14 @@ class Chain:
     path: np.ndarray
 
     def length(self, graph: ThinnedGraph) -> float:
+        """Length along the path; kept, since the clean-up passes ask again on every round."""
+        known = self.__dict__.get("_length")
+        if known is not None and known[0] is graph:
+            return known[1]
         steps = np.diff(graph.positions[self.path], axis=0)
-        return float(np.linalg.norm(steps, axis=1).sum())
+        value = float(np.linalg.norm(steps, axis=1).sum())
+        object.__setattr__(self, "_length", (graph, value))  # a cache, not a field
+        return value
 
 
 @dataclass(frozen=True, eq=False)
@@ -1040,19 +1083,37 @@ def spread_radius(interior: np.ndarray, voxels: np.ndarray, voxel_size: float,
     exits = _exit_steps(interior, voxels, sphere_directions(n_directions))
     if len(voxels) == 0:
         return np.zeros(0)
-    return np.quantile(exits, quantile, axis=1) * voxel_size
+    # np.quantile's linear method, whose index and weight these are, per row in one kernel.
+    index = (n_directions - 1) * quantile
+    lower = min(int(np.floor(index)), n_directions - 2)
+    return _row_quantiles(exits, lower, index - lower) * voxel_size
 
 
-def _spread_at_ends(interior: np.ndarray, graph: ThinnedGraph, chains: list) -> np.ndarray:
-    """:func:`spread_radius` at the chains' end points, NaN at the other thinned points.
-
-    The spur test reads the spread at leaves and branch joints only, and joining chains
-    never makes a new end, so the points in between need no measuring."""
-    ends = np.unique(np.array([end for chain in chains for end in (chain.start, chain.end)],
-                              dtype=np.int64))
-    spread = np.full(len(graph.voxels), np.nan)
-    spread[ends] = spread_radius(interior, graph.voxels[ends], graph.voxel_size)
-    return spread
+@numba.njit(cache=True)
+def _row_quantiles(values, lower, weight):
+    """``np.quantile(values, q, axis=1)`` (linear method) given its ``lower`` index and
+    ``weight``, from the ``n - lower`` largest values of each row kept in order, not a sort
+    of the row."""
+    rows, n = values.shape
+    keep = n - lower
+    top = np.empty(keep)  # the largest so far, descending
+    out = np.empty(rows)
+    for r in range(rows):
+        size = 0
+        for i in range(n):
+            x = values[r, i]
+            if size == keep and x <= top[keep - 1]:
+                continue
+            slot = size if size < keep else keep - 1
+            while slot > 0 and top[slot - 1] < x:
+                top[slot] = top[slot - 1]
+                slot -= 1
+            top[slot] = x
+            size = min(size + 1, keep)
+        a, b = top[keep - 1], top[keep - 2]  # sorted[lower], sorted[lower + 1]
+        difference = b - a
+        out[r] = a + difference * weight if weight < 0.5 else b - difference * (1 - weight)
+    return out
 
 
 @numba.njit(cache=True)
@@ -1228,6 +1289,138 @@ def remove_spurs(graph: ThinnedGraph, chains: list, *, ratio: float = 1.0,
             return chains
         _, k = min(spurs)
         chains = _join_links([c for i, c in enumerate(chains) if i != k], join)
+
+
+def prune_sheet_forks(graph: ThinnedGraph, chains: list, spread: np.ndarray, ratio: float, *,
+                      fraction: float = 0.9, balance: float = 0.0, min_lobe: float = 0.0,
+                      min_thickness: float = 0.0, interior: np.ndarray | None = None,
+                      join: bool = True) -> list:
+    """Keep one chain of a flat part: of the leaf chains in a sheet that fork from one joint,
+    the longest.
+
+    A part thinner than its width (a wing, a fin, a plate) thins to a surface, which the end
+    rule of thinning cuts down to a tree of curves wandering in it: a long one along the part
+    and twigs off it towards its rim, each ending where its curve became isolated rather
+    than at a limb's tip. Each twig is as long as the sheet is wide, so :func:`remove_spurs`
+    (which measures the body by its width, :func:`spread_radius`) keeps the longer ones. An
+    animator puts one chain along such a part's long direction. A leaf chain lies in a sheet
+    when at least ``fraction`` of its points do (their :func:`spread_radius` more than
+    ``ratio`` times their surface distance, or a voxel if less; a tube gives 2.2 to 3.6, a
+    sheet ten half-thicknesses up to its half-width); where two or more such chains leave
+    one branch joint, all but the longest are removed, shortest first, and a branch joint
+    left with two chains joins them, so the pruning climbs the sheet's tree (a chain joined
+    through the sheet competes at the next fork) until one chain leaves each fork: the
+    sheet's longest path from where it meets the body. A limb of tube-like section (a leg, a
+    finger, a tail) never counts as a sheet, however flat its neighbours. Where a chain out of
+    sheets ends in a fork of about equally long sheet twigs (``balance``), no twig is the
+    part's long direction, and all go.
+
+    Parameters
+    ----------
+    graph : ThinnedGraph
+    chains : list of Chain
+    spread : (n,) float
+        :func:`spread_radius` at every thinned point.
+    ratio : float
+        0 turns the pruning off.
+    fraction : float
+        In (0, 1]; the share of a chain's points that must lie in a sheet.
+    balance : float
+        Where every chain at a fork but one is a sheet twig, that one is not in a sheet, and
+        the two longest twigs are within this ratio of each other's length, all the twigs
+        are removed at once: the part ends in two equal flat lobes (a tail's flukes), and the
+        chain ends at the fork. 0 disables.
+    min_lobe : float
+        Unit; ``balance`` asks the two longest twigs to be at least this long (shorter twigs
+        are left to :func:`remove_spurs`' length test).
+    min_thickness : float
+        Unit; a chain (or a branch joint) whose surface distance stays below this all along
+        lies in a sheet too when at least half of its points have 15 or more interior voxels
+        in the 5 x 5 x 5 block around them (a voxel sheet through the block holds 25, a voxel
+        line 5 to 10): in a part a voxel or two thick the spread of the stair-stepped voxel
+        sheet stays small. 0 (or no ``interior``): only the spread counts.
+    interior : (nx, ny, nz) bool, optional
+        The grid's interior, for ``min_thickness``.
+    join : bool
+        Join the two chains at a joint left with two (as ``simplify_chains`` does).
+
+    Returns
+    -------
+    list of Chain
+
+    References
+    ----------
+    .. [1] Liu et al. 2003, §3.3 (refining the initial skeleton); the thinning of §3.3 keeps
+       a surface where the shape is thinner than wide, which the paper's rules do not turn
+       into one curve.
+    """
+    chains = list(chains)
+    if ratio <= 0 or len(chains) < 2:
+        return chains
+    flat = np.asarray(spread, dtype=np.float64) > ratio * np.maximum(graph.shortest,
+                                                                     graph.voxel_size)
+    planar: dict = {}
+
+    def thin_sheet(points):
+        # Thinner than min_thickness all along (where the spread of a stair-stepped voxel
+        # sheet stays small), and at least half of the points with voxels spreading in two
+        # dimensions around them (a tapered lobe, not a thin leg).
+        if min_thickness <= 0 or interior is None \
+                or graph.shortest[points].max() >= min_thickness:
+            return False
+        unknown = [int(p) for p in points if int(p) not in planar]
+        if unknown:
+            planar.update(zip(unknown, _planar(interior, graph.voxels[unknown]).tolist()))
+        return 2 * sum(planar[int(p)] for p in points) >= len(points)
+
+    def in_sheet(path):
+        return np.count_nonzero(flat[path]) >= fraction * len(path) or thin_sheet(path)
+
+    while True:
+        degree = _chain_degrees(chains)
+        forks: dict = {}
+        for k, chain in enumerate(chains):
+            if len(chain.path) < 2 or chain.start == chain.end:
+                continue
+            ends = (chain.start, chain.end)
+            for leaf, branch in (ends, ends[::-1]):
+                # Twigs fork within the sheet, not from a thicker body (thin legs).
+                if degree[leaf] == 1 and degree[branch] >= 3 \
+                        and (flat[branch] or thin_sheet([branch])) and in_sheet(chain.path):
+                    forks.setdefault(branch, []).append((chain.length(graph), k))
+        drop = None
+        for branch, leaves in sorted(forks.items()):
+            if len(leaves) < 2:
+                continue
+            leaves.sort()
+            if balance > 0 and degree[branch] == len(leaves) + 1 \
+                    and leaves[-2][0] >= max(balance * leaves[-1][0], min_lobe):
+                twigs = {k for _, k in leaves}
+                stem = [c for i, c in enumerate(chains) if i not in twigs
+                        and branch in (c.start, c.end) and len(c.path) > 1]
+                if stem and not in_sheet(stem[0].path):
+                    drop = (0.0, sorted(twigs))
+                    break
+            if drop is None or leaves[0][0] < drop[0]:
+                drop = (leaves[0][0], [leaves[0][1]])
+        if drop is None:
+            return chains
+        gone = set(drop[1])
+        chains = _join_links([c for i, c in enumerate(chains) if i not in gone], join)
+
+
+_BLOCK = np.stack(np.meshgrid(*[np.arange(-2, 3)] * 3, indexing="ij"), -1).reshape(-1, 3)
+
+
+def _planar(interior: np.ndarray, voxels: np.ndarray, min_count: int = 15) -> np.ndarray:
+    """Whether the 5 x 5 x 5 block of voxels around each voxel holds at least ``min_count``
+    interior voxels: a one-voxel sheet through it holds 25, a one-voxel line 5 to 10
+    (:func:`prune_sheet_forks`)."""
+    cells = np.asarray(voxels, dtype=np.int64).reshape(-1, 1, 3) + _BLOCK[None]
+    inside = np.all((cells >= 0) & (cells < np.array(interior.shape)), axis=2)
+    cells = np.where(inside[..., None], cells, 0)
+    hits = interior[cells[..., 0], cells[..., 1], cells[..., 2]] & inside
+    return np.count_nonzero(hits, axis=1) >= min_count
 
 
 def _flat(graph: ThinnedGraph, path: np.ndarray, thickness: float) -> bool:
@@ -1505,6 +1698,64 @@ def open_thin_loops(graph: ThinnedGraph, chains: list, min_thickness: float, *,
                   Chain(int(path[i + 1]), int(path[-1]), path[i + 1:])]
         pieces = [p for p in pieces if len(p.path) > 1]
         chains = _join_links([c for j, c in enumerate(chains) if j != k] + pieces, join)
+
+
+def fold_flat_loops(graph: ThinnedGraph, chains: list, max_opening: float, *,
+                    min_arc: float = 3.0) -> list:
+    """Turn a loop that encloses no hole, a chain out and back along itself, into a leaf chain.
+
+    Where a thin part touches the body through a sliver of voxels (an eyebrow on a robot's
+    head, a foot's sole against its rim) the thinned curve can run out to the part and
+    back beside itself, a voxel or two apart; merging junctions then makes it a closed
+    chain from one joint to itself, which :func:`place_chain_joints` cuts at thirds as a
+    ring. A loop around a tunnel of the shape runs around the hole, its far side at least
+    the hole's width away. A closed chain of which at least half the points have another
+    point of the chain within ``max_opening`` voxels in space but more than ``min_arc``
+    voxels along it (cyclically) is folded: it becomes the leaf chain from its joint to its
+    point farthest from it (the outgoing half), so the part keeps one chain out to its end.
+
+    Parameters
+    ----------
+    graph : ThinnedGraph
+    chains : list of Chain
+    max_opening : float
+        Voxels; 0 keeps every loop. 1.8 reaches the 26 neighbours of a voxel.
+    min_arc : float
+        Voxels; how far along the chain a point must be to count as its other side.
+
+    Returns
+    -------
+    list of Chain
+
+    References
+    ----------
+    .. [1] Liu et al. 2003, §3.3 (the skeleton conforms to the model's topology, Figure 5);
+       the voxel grid of §3.1 adds tunnels the model does not have where parts touch.
+    """
+    h = graph.voxel_size
+    if max_opening <= 0:
+        return list(chains)
+    out = []
+    for chain in chains:
+        path = chain.path
+        if chain.start != chain.end or len(path) < 4:
+            out.append(chain)
+            continue
+        points = graph.positions[path]
+        arc = _arc_lengths(graph.positions, path)
+        length = arc[-1]
+        along = np.abs(arc[:, None] - arc[None])
+        along = np.minimum(along, length - along)
+        gap = np.linalg.norm(points[:, None] - points[None], axis=2)
+        beside = ((along > min_arc * h) & (gap <= max_opening * h)).any(axis=1)
+        if 2 * np.count_nonzero(beside) < len(path):
+            out.append(chain)
+            continue
+        k = int(np.argmax(np.linalg.norm(points - points[0], axis=1)))
+        if k == 0:
+            continue
+        out.append(Chain(int(path[0]), int(path[k]), path[:k + 1]))
+    return out
 
 
 def _segment_inside(interior: np.ndarray, grid, a: np.ndarray, b: np.ndarray) -> bool:
@@ -2029,6 +2280,8 @@ def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton
        loops through slivers opened under ``loop_min_thickness`` (:func:`open_thin_loops`)
        and cut down to the shape's own tunnels (:func:`select_loops`), spurs and the twigs
        of parts thinner than ``min_limb_thickness`` removed (:func:`remove_spurs`), clumps of branch joints contracted (:func:`merge_junctions`),
+       the twigs of sheets pruned to one chain (:func:`prune_sheet_forks`, before and after
+       these two), loops out and back beside themselves folded (:func:`fold_flat_loops`),
        joints placed at limb roots, narrowings, bends and regular spacing
        (:func:`place_chain_joints`);
        then, for both methods, joints closer than ``min_joint_spacing`` voxels merged
@@ -2114,8 +2367,14 @@ def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton
         if opts.remove_extra_loops:
             chains = select_loops(graph, chains, euler_loops(thinned),
                                   join=opts.simplify_chains)
-        spread = _spread_at_ends(grid.interior, graph, chains) if opts.sheet_aware_spurs \
+        spread = spread_radius(grid.interior, graph.voxels, h) if opts.sheet_aware_spurs \
             else None
+        sheet_forks = dict(balance=opts.sheet_fork_balance, min_lobe=opts.min_limb_length,
+                           min_thickness=opts.min_limb_thickness * h, interior=grid.interior,
+                           join=opts.simplify_chains)
+        if spread is not None:
+            chains = prune_sheet_forks(graph, chains, spread, opts.sheet_fork_ratio,
+                                       **sheet_forks)
         chains = remove_spurs(graph, chains, ratio=opts.spur_ratio,
                               min_length=opts.min_limb_length, spread=spread,
                               sheet_ratio=opts.sheet_ratio, protrusion=opts.limb_protrusion,
@@ -2124,6 +2383,10 @@ def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton
                               min_thickness=opts.min_limb_thickness * h)
         chains = merge_junctions(graph, chains, ratio=opts.junction_ratio,
                                  join=opts.simplify_chains)
+        chains = fold_flat_loops(graph, chains, opts.fold_loops)
+        if spread is not None:  # again, at the forks the contracted clumps hid
+            chains = prune_sheet_forks(graph, chains, spread, opts.sheet_fork_ratio,
+                                       **sheet_forks)
         joint_graph = place_chain_joints(graph, chains, grid, bend_tolerance=opts.bend_tolerance,
                                          max_bone_length=opts.max_bone_length,
                                          limb_root=opts.limb_root,
