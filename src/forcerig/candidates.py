@@ -98,9 +98,7 @@ def point_index(grid, voxels: np.ndarray) -> np.ndarray:
     -------
     (c,) int64
     """
-    lookup = np.full(grid.shape, -1, dtype=np.int64)
-    lookup[tuple(grid.voxels.T)] = np.arange(grid.n_interior)
-    rows = lookup[tuple(np.asarray(voxels, dtype=np.int64).T)]
+    rows = grid.row_index[tuple(np.asarray(voxels, dtype=np.int64).T)].astype(np.int64)
     if (rows < 0).any():
         raise InputError("a voxel given is not interior")
     return rows

@@ -489,8 +489,7 @@ def thinned_graph(field, thinned: np.ndarray) -> ThinnedGraph:
     """
     grid = field.grid
     voxels = _argwhere(thinned).astype(np.int64)
-    lookup = np.full(grid.shape, -1, dtype=np.int64)
-    lookup[tuple(grid.voxels.T)] = np.arange(grid.n_interior)
+    lookup = grid.row_index
     rows = lookup[tuple(voxels.T)]
     if (rows < 0).any():
         raise InputError("thinned points must be interior voxels")
@@ -1920,10 +1919,13 @@ def place_chain_joints(graph: ThinnedGraph, chains: list, grid, *, bend_toleranc
     def arc(path):
         return _arc_lengths(positions, path)
 
-    def cut_at_fractions(path, fractions):
-        s = arc(path)
-        cuts = sorted({int(np.argmin(np.abs(s - f * s[-1]))) for f in fractions})
-        cuts = [c for c in cuts if 0 < c < len(path) - 1]
+    def cut_at_fractions(path, fractions, s=None):
+        # s: arc(path), when the caller has it.
+        if s is None:
+            s = arc(path)
+        targets = np.asarray(fractions, dtype=np.float64) * s[-1]
+        nearest = np.abs(s[None, :] - targets[:, None]).argmin(axis=1)
+        cuts = [c for c in sorted(set(nearest.tolist())) if 0 < c < len(path) - 1]
         bounds = [0] + cuts + [len(path) - 1]
         return [path[a:b + 1] for a, b in zip(bounds[:-1], bounds[1:])]
 
@@ -1972,26 +1974,27 @@ def place_chain_joints(graph: ThinnedGraph, chains: list, grid, *, bend_toleranc
         pieces = _bone_pieces(float(s[-1]), max_bone_length, bone_length)
         if pieces <= 1:
             return [path]
-        return cut_at_fractions(path, [i / pieces for i in range(1, pieces)])
+        return cut_at_fractions(path, [i / pieces for i in range(1, pieces)], s)
 
     degree = _chain_degrees(chains)
 
     def limb_roots(path):
         # Where a chain leaves a branch joint's ball: a hip, a shoulder, the base of a neck.
+        branching = [degree.get(int(path[0]), 0) >= 3, degree.get(int(path[-1]), 0) >= 3]
+        if not any(branching) or (not link_roots and all(branching)):
+            return [path]  # no branch joint, or a link of the torso (hips to shoulders)
         s = arc(path)
         cuts = []
-        if not link_roots and min(degree.get(int(path[0]), 0),
-                                  degree.get(int(path[-1]), 0)) >= 3:
-            return [path]  # a link of the torso (a spine between hips and shoulders)
-        for end, along in ((path[0], path), (path[-1], path[::-1])):
-            if degree.get(int(end), 0) >= 3:
+        for end, along, branch in ((path[0], path, branching[0]),
+                                   (path[-1], path[::-1], branching[1])):
+            if branch:
                 d = limb_root * graph.shortest[end]
                 away = np.linalg.norm(positions[along] - positions[end], axis=1)
                 out = np.flatnonzero(away >= d)
                 if s[-1] > 2 * d and len(out):
                     k = int(out[0]) if along is path else len(path) - 1 - int(out[0])
                     cuts.append(s[k] / s[-1])
-        return cut_at_fractions(path, cuts) if cuts else [path]
+        return cut_at_fractions(path, cuts, s) if cuts else [path]
 
     joints: set = set()
     edges: set = set()
@@ -2234,8 +2237,7 @@ def _minima_on(graph: ThinnedGraph, slot: np.ndarray, minima: np.ndarray, field)
     on = slot[tuple(minima.T)]
     centres = grid.centers_of(minima)
     distance, nearest = cKDTree(graph.positions).query(centres)
-    lookup = np.full(grid.shape, -1, dtype=np.int64)
-    lookup[tuple(grid.voxels.T)] = np.arange(grid.n_interior)
+    lookup = grid.row_index
     reach = np.maximum(np.asarray(field.shortest)[lookup[tuple(minima.T)]], grid.voxel_size)
     mapped = np.where(on >= 0, on, np.where(distance <= reach, nearest, -1))
     return np.unique(mapped[mapped >= 0])
@@ -2397,9 +2399,8 @@ def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton
                                      graph.force[joint_graph.joints], joint_graph.edges,
                                      opts.min_joint_spacing * h)
     points = joint_graph.joints[kept]
-    lookup = np.full(grid.shape, -1, dtype=np.int64)
-    lookup[tuple(grid.voxels.T)] = np.arange(grid.n_interior)
-    rows = lookup[tuple(graph.voxels[points].T)]
+    lookup = grid.row_index
+    rows = lookup[tuple(graph.voxels[points].T)].astype(np.int64)
     if (rows < 0).any():
         raise AssertionError("a joint left the interior voxels")  # thinned points are interior
     if opts.method == "forcerig" and opts.tip_ratio > 0:
@@ -2484,8 +2485,7 @@ def extend_leaves(field, rows: np.ndarray, edges: np.ndarray, *, ratio: float = 
     rows = np.array(rows, dtype=np.int64)
     edges = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
     degree = np.bincount(edges.ravel(), minlength=len(rows))
-    lookup = np.full(grid.shape, -1, dtype=np.int64)
-    lookup[tuple(grid.voxels.T)] = np.arange(grid.n_interior)
+    lookup = grid.row_index
     shortest = np.asarray(field.shortest, dtype=np.float64)
     taken = set(rows.tolist())
     h = grid.voxel_size
@@ -2659,8 +2659,7 @@ def symmetrize_joints(field, rows: np.ndarray, axis: int, m: int, iou: float = 1
     rows = np.array(rows, dtype=np.int64)
     if len(rows) == 0:
         return rows
-    lookup = np.full(grid.shape, -1, dtype=np.int64)
-    lookup[tuple(grid.voxels.T)] = np.arange(grid.n_interior)
+    lookup = grid.row_index
     voxels = np.asarray(grid.voxels, dtype=np.int64)[rows]
     mirrored = voxels.copy()
     mirrored[:, axis] = m - mirrored[:, axis]

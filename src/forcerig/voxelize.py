@@ -14,6 +14,8 @@ gives it at every voxel centre at once.
 
 from __future__ import annotations
 
+import functools
+
 import warnings
 from dataclasses import dataclass
 
@@ -79,6 +81,17 @@ class Grid:
     @property
     def n_interior(self) -> int:
         return len(self.voxels)
+
+    @functools.cached_property
+    def row_index(self) -> np.ndarray:
+        """(nx, ny, nz) int32, read-only: each interior voxel's row in ``voxels``, -1 elsewhere.
+
+        Made once per grid: the skeleton stage looks voxels up in it from five places.
+        """
+        index = np.full(self.shape, -1, dtype=np.int32)
+        index[tuple(self.voxels.T)] = np.arange(self.n_interior, dtype=np.int32)
+        index.flags.writeable = False
+        return index
 
     def centers_of(self, voxels: np.ndarray) -> np.ndarray:
         """Unit-cube centres of ``(k, 3)`` integer voxel indices."""
