@@ -1033,3 +1033,14 @@ def test_row_quantiles_are_numpys(n, quantile):
     lower = min(int(np.floor(index)), n - 2)
     np.testing.assert_array_equal(_row_quantiles(values, lower, index - lower),
                                   np.quantile(values, quantile, axis=1))
+
+
+def test_unique_rows_are_numpys():
+    from forcerig.skeleton import _unique_rows
+
+    rng = np.random.default_rng(0)
+    for n, high in [(0, 5), (1, 5), (50, 4), (500, 1000), (2000, 30)]:
+        pairs = rng.integers(0, high, (n, 2))
+        got = _unique_rows(pairs)
+        expected = np.unique(pairs, axis=0).reshape(-1, 2)
+        assert got.dtype == expected.dtype and np.array_equal(got, expected)

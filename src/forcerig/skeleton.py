@@ -677,7 +677,7 @@ def connect_candidates(graph: ThinnedGraph, candidates: np.ndarray,
     if len(free_index):
         run_of = np.array(_runs(graph.adjacency, slot < 0), dtype=np.int64)
         touch = (run_of[a] >= 0) & (slot[b] >= 0)
-        run_touch = np.unique(np.stack([run_of[a[touch]], slot[b[touch]]], axis=1), axis=0)
+        run_touch = _unique_rows(np.stack([run_of[a[touch]], slot[b[touch]]], axis=1))
         # Candidates next to one run: split the (run, candidate) rows by run, join all pairs.
         if len(run_touch):
             starts = np.flatnonzero(np.r_[True, np.diff(run_touch[:, 0]) != 0])
@@ -691,7 +691,7 @@ def connect_candidates(graph: ThinnedGraph, candidates: np.ndarray,
                 pairs.append(np.stack([members[i], members[j]], axis=1))
     pairs = np.sort(np.concatenate(pairs).reshape(-1, 2), axis=1)
     pairs = pairs[pairs[:, 0] != pairs[:, 1]]
-    return np.unique(pairs, axis=0).astype(np.int64).reshape(-1, 2)
+    return _unique_rows(pairs.astype(np.int64))
 
 
 def _runs(adjacency: csr_matrix, free: np.ndarray) -> list:
@@ -848,7 +848,7 @@ def merge_groups(label: np.ndarray, force: np.ndarray, edges: np.ndarray):
     edges = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
     grouped = np.sort(label[edges], axis=1)
     grouped = grouped[grouped[:, 0] != grouped[:, 1]]
-    return joints, np.unique(grouped, axis=0).reshape(-1, 2)
+    return joints, _unique_rows(grouped)
 
 
 # --------------------------------------------------------------------------------------------
@@ -2091,7 +2091,7 @@ def merge_close_joints(positions: np.ndarray, force: np.ndarray, edges: np.ndarr
     slot[keep] = np.arange(len(keep))
     mapped = np.sort(slot[representative[part[edges]]], axis=1) if len(edges) else edges
     mapped = mapped[mapped[:, 0] != mapped[:, 1]]
-    return keep, np.unique(mapped, axis=0).reshape(-1, 2)
+    return keep, _unique_rows(mapped)
 
 
 # --------------------------------------------------------------------------------------------
@@ -2183,8 +2183,8 @@ def build_hierarchy(positions: np.ndarray, shortest: np.ndarray, edges: np.ndarr
                        np.round(eccentricity, 12)))[0]
     root = int(members[best])
     links = _attach_parts(positions, part, main, root, attach)
-    all_edges = np.unique(np.sort(np.concatenate(
-        [edges, np.array(links, dtype=np.int64).reshape(-1, 2)]), axis=1), axis=0).reshape(-1, 2)
+    all_edges = _unique_rows(np.sort(np.concatenate(
+        [edges, np.array(links, dtype=np.int64).reshape(-1, 2)]), axis=1))
     neighbours = [[] for _ in range(j)]
     for a, b in all_edges.tolist():
         neighbours[a].append(b)
@@ -2760,6 +2760,17 @@ def drop_small_parts(rows: np.ndarray, edges: np.ndarray, part_extent: np.ndarra
     edges = slot[edges]
     edges = edges[(edges >= 0).all(axis=1)]
     return rows[keep], edges.reshape(-1, 2)
+
+
+def _unique_rows(pairs: np.ndarray) -> np.ndarray:
+    """``np.unique(pairs, axis=0)`` of ``(k, 2)`` non-negative integers, (k', 2): one key per
+    row sorts and compares as the rows do (lexicographically), for a fraction of the time."""
+    pairs = np.asarray(pairs).reshape(-1, 2)
+    if len(pairs) == 0:
+        return pairs
+    width = int(pairs[:, 1].max()) + 1
+    keys = np.unique(pairs[:, 0].astype(np.int64) * width + pairs[:, 1])
+    return np.stack([keys // width, keys % width], axis=1).astype(pairs.dtype)
 
 
 def _argwhere(mask: np.ndarray) -> np.ndarray:
