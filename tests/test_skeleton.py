@@ -1044,3 +1044,18 @@ def test_unique_rows_are_numpys():
         got = _unique_rows(pairs)
         expected = np.unique(pairs, axis=0).reshape(-1, 2)
         assert got.dtype == expected.dtype and np.array_equal(got, expected)
+
+
+def test_link_parts_are_scipys_components():
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    from forcerig.skeleton import _link_parts
+
+    rng = np.random.default_rng(0)
+    for n, m in [(1, 0), (5, 0), (30, 10), (200, 150), (200, 400)]:
+        rows, cols = rng.integers(0, n, m), rng.integers(0, n, m)
+        expected = connected_components(coo_matrix((np.ones(m), (rows, cols)), shape=(n, n)),
+                                        directed=False)
+        got = _link_parts(n, rows, cols)
+        assert got[0] == expected[0] and np.array_equal(got[1], expected[1])

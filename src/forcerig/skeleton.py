@@ -53,7 +53,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 from scipy.sparse import coo_matrix, csr_matrix
-from scipy.sparse.csgraph import connected_components, dijkstra
+from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
 from .candidates import force_minima
@@ -600,8 +600,12 @@ def branch_points(graph: ThinnedGraph, *, merge_clusters: bool = False):
     if not merge_clusters or len(branch) == 0:
         owner[branch] = branch
         return branch, owner
-    sub = graph.adjacency[branch][:, branch]
-    n_clusters, label = connected_components(sub, directed=False)
+    # The links among the branch points alone.
+    slot = np.full(len(graph.voxels), -1, dtype=np.int64)
+    slot[branch] = np.arange(len(branch))
+    rows, cols = _links(graph.adjacency)
+    inside = (slot[rows] >= 0) & (slot[cols] >= 0)
+    n_clusters, label = _link_parts(len(branch), slot[rows[inside]], slot[cols[inside]])
     order = np.lexsort((branch, graph.force[branch]))
     chosen = np.full(n_clusters, -1, dtype=np.int64)
     for i in order:
@@ -778,8 +782,8 @@ def group_candidates(positions: np.ndarray, shortest: np.ndarray, force: np.ndar
         if len(pairs):
             gap = np.linalg.norm(positions[pairs[:, 0]] - positions[pairs[:, 1]], axis=1)
             pairs = pairs[gap <= np.maximum(radius[pairs[:, 0]], radius[pairs[:, 1]])]
-        link = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(c, c))
-        _, part = connected_components(link, directed=False)
+        pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+        _, part = _link_parts(c, pairs[:, 0], pairs[:, 1])
         # Renumber by each group's lowest-force member.
         for i in order:
             if label[i] < 0:
@@ -2078,8 +2082,7 @@ def merge_close_joints(positions: np.ndarray, force: np.ndarray, edges: np.ndarr
         return np.zeros(0, np.int64), edges
     gap = np.linalg.norm(positions[edges[:, 0]] - positions[edges[:, 1]], axis=1)
     pairs = edges[gap < min_distance]
-    link = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(j, j))
-    _, part = connected_components(link, directed=False)
+    _, part = _link_parts(j, pairs[:, 0], pairs[:, 1])
     representative = [-1] * (int(part.max()) + 1)
     part_of = part.tolist()
     for i in np.lexsort((np.arange(j), force)).tolist():
@@ -2173,7 +2176,7 @@ def build_hierarchy(positions: np.ndarray, shortest: np.ndarray, edges: np.ndarr
     lengths = np.linalg.norm(positions[edges[:, 0]] - positions[edges[:, 1]], axis=1)
     graph = coo_matrix((np.maximum(lengths, 1e-12), (edges[:, 0], edges[:, 1])),
                        shape=(j, j)).tocsr()
-    n_parts, part = connected_components(graph, directed=False)
+    n_parts, part = _link_parts(j, edges[:, 0], edges[:, 1])
     distance = dijkstra(graph, directed=False)
     sizes = [float(part_size[np.flatnonzero(part == p)].max()) for p in range(n_parts)]
     main = max(range(n_parts), key=lambda p: (sizes[p], -p))
@@ -2251,7 +2254,7 @@ def _interior_parts(field, graph: ThinnedGraph) -> tuple[np.ndarray, np.ndarray]
     labelled. Refuses an interior where no two voxels touch.
     """
     grid = field.grid
-    n_graph_parts, _ = connected_components(graph.adjacency, directed=False)
+    n_graph_parts, _ = _link_parts(len(graph.voxels), *_links(graph.adjacency))
     if n_graph_parts == 1:
         return np.ones(grid.n_interior, dtype=np.int32), np.array([0, grid.n_interior])
     label, n = label_parts(grid.interior, 26)
@@ -2760,6 +2763,24 @@ def drop_small_parts(rows: np.ndarray, edges: np.ndarray, part_extent: np.ndarra
     edges = slot[edges]
     edges = edges[(edges >= 0).all(axis=1)]
     return rows[keep], edges.reshape(-1, 2)
+
+
+def _links(adjacency: csr_matrix) -> tuple[np.ndarray, np.ndarray]:
+    """The (row, column) pairs of a csr matrix's stored entries, int64, in its order."""
+    rows = np.repeat(np.arange(adjacency.shape[0], dtype=np.int64), np.diff(adjacency.indptr))
+    return rows, adjacency.indices.astype(np.int64)
+
+
+def _link_parts(n: int, rows: np.ndarray, cols: np.ndarray) -> tuple[int, np.ndarray]:
+    """``connected_components`` of the undirected graph of ``n`` nodes and links
+    ``rows[i]``-``cols[i]``: the same count and labels (numbered by lowest node), without
+    scipy's checks and conversions, which cost more than the search on a skeleton's few
+    hundred nodes."""
+    from .model import _components
+
+    label = _components(int(n), np.ascontiguousarray(rows, dtype=np.int64),
+                        np.ascontiguousarray(cols, dtype=np.int64))
+    return (int(label.max()) + 1 if n else 0), label
 
 
 def _unique_rows(pairs: np.ndarray) -> np.ndarray:
