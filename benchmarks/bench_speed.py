@@ -96,6 +96,23 @@ def part_models(runs: int) -> None:
         if os.path.exists(path):
             rows.append((name, in_subprocess(["--one", path, "--runs", str(runs)])))
     print_table(rows)
+    print_largest_shares(rows)
+
+
+def print_largest_shares(rows: list[tuple[str, dict]]) -> None:
+    """The issue's rule: no stage but the rays over a quarter of the total, on every model."""
+    shares = sorted(((stage, seconds / row["stages"]["total"], name, seconds,
+                      row["stages"]["total"])
+                     for name, row in rows for stage, seconds in row["stages"].items()
+                     if stage not in ("rays", "total")), key=lambda item: -item[1])
+    if not shares:
+        return
+    over = [item for item in shares if item[1] > 0.25]
+    listed = ", ".join(f"{name} {stage} {share:.1%} ({seconds:.3f} of {total:.3f} s)"
+                       for stage, share, name, seconds, total in shares[:4])
+    over_text = ", ".join(f"{name} {stage}" for stage, _, name, _, _ in over) or "none"
+    print(f"\nLargest shares of a stage other than the rays: {listed}. "
+          f"Over a quarter: {over_text}.")
 
 
 def part_scaling(runs: int) -> None:
