@@ -1836,7 +1836,7 @@ def _bend_cuts(points, interior, origin, h, tolerance):
                 k, deviation = i, distance
         bent = deviation > max(tolerance * length, h)
         if not bent:
-            samples = max(2, int(np.ceil(length / (0.25 * h))) + 1)
+            samples = max(2, int(np.ceil(length / (0.25 * h))) + 1)  # _segment_samples
             bent = not _samples_inside(interior, origin, h, points[lo], points[hi], samples)
         if bent:
             cut[k] = True
