@@ -33,7 +33,7 @@ import numpy as np
 from forcerig import force_field
 from forcerig.rays import DEFAULT_OCTREE_LEVEL, build_scene
 
-MESHES = Path("/work/shared/data/meshes")
+MESHES = Path(__file__).resolve().parent.parent.parent / "shared" / "data" / "meshes"
 MODELS = {"homer": "homer.obj", "spot": "spot.obj", "armadillo": "armadillo.obj",
           "nut": "nut.ply"}
 CHUNK = 1 << 17

@@ -2,7 +2,7 @@
 
     python benchmarks/quality_report.py              # defaults, then --method paper, compared
     python benchmarks/quality_report.py --no-paper   # defaults only
-    python benchmarks/quality_report.py --models fox quaternius_cow -o /tmp/q
+    python benchmarks/quality_report.py --models fox quaternius_cow -o out/q
 
 Writes into ``benchmarks/quality/``: ``report.md`` (one row per model, then mean and median,
 then the targets of issue 5), ``report.json`` and one picture per model (ours in red, the

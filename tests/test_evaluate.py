@@ -12,7 +12,7 @@ from forcerig import evaluate as E
 from forcerig.skeleton import Skeleton
 from forcerig.skinning import Binding
 
-RIGGED = "/work/shared/data/rigged"
+RIGGED = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data", "rigged")
 
 
 def skeleton(positions, parents):

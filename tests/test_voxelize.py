@@ -287,7 +287,7 @@ def test_grid_too_big_is_refused_with_a_size_that_fits():
         check_voxel_size(model, suggested * 0.995)
 
 
-HOMER = "/work/shared/data/meshes/homer.obj"
+HOMER = __import__("os").path.join(__import__("os").path.dirname(__file__), "..", "..", "shared", "data", "meshes", "homer.obj")
 
 
 @pytest.mark.skipif(not __import__("os").path.exists(HOMER), reason="shared data not here")
