@@ -21,7 +21,8 @@ from __future__ import annotations
 
 import importlib
 
-from .errors import ForcerigError, InputError, MissingDependencyError, OptionError
+from .errors import (ForcerigError, InputError, MissingDependencyError, OptionError, OutputError,
+                     UnusableRigError)
 
 __version__ = "0.1.0"
 
@@ -48,7 +49,8 @@ _SUBMODULES = {"export", "evaluate", "render", "rays", "posing", "skinning", "sk
                "thinning", "candidates", "voxelize", "force", "model", "directions", "reference"}
 
 __all__ = sorted(
-    ["ForcerigError", "InputError", "MissingDependencyError", "OptionError", "__version__"]
+    ["ForcerigError", "InputError", "MissingDependencyError", "OptionError", "OutputError",
+     "UnusableRigError", "__version__"]
     + list(_LAZY)
 )
 

@@ -8,38 +8,82 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 import time
 import warnings
 
 EXIT_USAGE = 2
+EXIT_TERMINATED = 128 + signal.SIGTERM
+
+#: The flag the user typed for each option's Python name, so that errors speak the user's words.
+FLAGS = {
+    "voxel_size": "--voxel-size",
+    "octree_level": "--octree-level",
+    "n_rays": "--rays",
+    "directions": "--directions",
+    "backend": "--backend",
+    "method": "--method",
+    "binding": "--binding",
+    "joints_per_vertex": "--joints-per-vertex",
+    "allow_single_joint=True": "--allow-single-joint",
+}
 
 
 class TerminalProgress:
-    """One status line per stage on stderr, redrawn in place when stderr is a terminal."""
+    """Progress on stderr: a bar redrawn in place on a terminal, else one line per stage.
 
-    def __init__(self, enabled: bool):
+    Stages are reported as ``(stage, done, total)``; a stage starts at ``done == 0`` (or at
+    its first report) and ends at ``done >= total``. Off a terminal (a log, a pipe, a batch
+    job) each stage gets one line when it starts, so a log shows what is running even while
+    one stage takes long.
+    """
+
+    WIDTH = 24
+
+    def __init__(self, enabled: bool, stream=None):
         self.enabled = enabled
-        self.tty = sys.stderr.isatty()
-        self._last = ""
+        self.stream = stream or sys.stderr
+        self.tty = self.stream.isatty()
+        self._stage = None
+        self._started = 0.0
         self._shown = 0.0
 
     def __call__(self, stage: str, done: int, total: int):
         if not self.enabled:
             return
-        if self.tty:
-            now = time.perf_counter()
-            if done < total and now - self._shown < 0.1:
-                return
-            self._shown = now
-            percent = 100.0 * done / total if total else 100.0
-            sys.stderr.write(f"\r  {stage:<10} {percent:5.1f}%")
-            if done >= total:
-                sys.stderr.write("\n")
-            sys.stderr.flush()
-        elif done >= total and stage != self._last:
-            sys.stderr.write(f"  {stage} done\n")
-        self._last = stage
+        now = time.perf_counter()
+        if stage != self._stage:
+            self._stage, self._started = stage, now
+            if not self.tty:
+                self.stream.write(f"  {stage} ...\n")
+                self.stream.flush()
+        if not self.tty:
+            return
+        finished = done >= total
+        if not finished and now - self._shown < 0.1:
+            return
+        self._shown = now
+        share = min(done / total, 1.0) if total else 1.0
+        filled = int(round(share * self.WIDTH))
+        bar = "#" * filled + "-" * (self.WIDTH - filled)
+        self.stream.write(f"\r  {stage:<14} [{bar}] {100 * share:5.1f}% {now - self._started:6.1f}s")
+        if finished:
+            self.stream.write("\n")
+            self._stage = None
+        self.stream.flush()
+
+    def stage(self, name: str):
+        """A block of work reported as one stage (the CLI's own: ``write``, ``picture``)."""
+        import contextlib
+
+        @contextlib.contextmanager
+        def block():
+            self(name, 0, 1)
+            yield
+            self(name, 1, 1)
+
+        return block()
 
 
 def _add_pipeline_options(parser: argparse.ArgumentParser, *, skeleton: bool = True,
@@ -70,7 +114,14 @@ def _add_pipeline_options(parser: argparse.ArgumentParser, *, skeleton: bool = T
     parser.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
 
 
-def _add_binding_options(parser: argparse.ArgumentParser) -> None:
+def _add_single_joint_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--allow-single-joint", action="store_true",
+                        help="write the rig even when its skeleton has a single joint (no bone "
+                             "to pose); without it such a run fails with exit status 2, names a "
+                             "voxel size measured to work, and writes nothing")
+
+
+def _add_binding_options(parser: argparse.ArgumentParser, *, method_note: bool = True) -> None:
     from .defaults import (BINDINGS, DEFAULT_BINDING, DEFAULT_JOINTS_PER_VERTEX, DISTANCES,
                            TARGETS, WEIGHTINGS)
 
@@ -78,8 +129,8 @@ def _add_binding_options(parser: argparse.ArgumentParser) -> None:
                         help="how skin vertices are bound to joints: rigid or smooth (the "
                              "paper's), or WEIGHTING-DISTANCE-TARGET with WEIGHTING one of "
                              f"{'|'.join(WEIGHTINGS)}, DISTANCE {'|'.join(DISTANCES)}, TARGET "
-                             f"{'|'.join(TARGETS)} (default: {DEFAULT_BINDING}; smooth with "
-                             "--method paper)")
+                             f"{'|'.join(TARGETS)} (default: {DEFAULT_BINDING}"
+                             + ("; smooth with --method paper)" if method_note else ")"))
     parser.add_argument("--joints-per-vertex", type=int, default=DEFAULT_JOINTS_PER_VERTEX,
                         help="S, joints each vertex is bound to; 1 is rigid (default: %(default)s)")
 
@@ -99,47 +150,75 @@ def build_parser() -> argparse.ArgumentParser:
 
     rig = commands.add_parser("rig", help="rig a mesh: skeleton + skin weights, written as glTF",
                               description="Rig MODEL and write a skinned, animated .glb (or the "
-                                          "skeleton as JSON, or RigNet rig text).")
+                                          "skeleton as JSON, or RigNet rig text). Every output "
+                                          "location is checked before the work starts; an "
+                                          "input file is never overwritten.")
     rig.add_argument("model", help="mesh file: OBJ, PLY, STL, OFF, GLB or glTF")
-    rig.add_argument("-o", "--output", help="output file (default: MODEL's name with .glb, .json or .txt)")
+    rig.add_argument("-o", "--output", metavar="OUT",
+                     help="output file; its suffix gives the format: .glb, .json or .txt "
+                          "(default: in the current folder, MODEL's name with .glb, "
+                          ".skeleton.json for --format json, .txt for --format rignet; "
+                          "NAME.rig.glb if that would be MODEL itself)")
     rig.add_argument("--format", choices=("glb", "json", "rignet"), default=None,
-                     help="output format (default: from the output's suffix, else glb)")
-    rig.add_argument("--picture", metavar="PNG", help="also draw the mesh and skeleton from three sides")
+                     help="glb: skinned, animated glTF binary; json: the skeleton as JSON; "
+                          "rignet: RigNet rig text (default: from -o's suffix, else glb; with -o "
+                          "the suffix must match)")
+    rig.add_argument("--picture", metavar="PNG",
+                     help="also draw the mesh and skeleton from three sides into this .png file")
     _add_pipeline_options(rig, binding=True)
+    _add_single_joint_option(rig)
 
     field = commands.add_parser("field", help="compute the repulsive force field and summarise it",
                                 description="Compute the repulsive force field inside MODEL "
                                             "(paper §3.1-3.2) and print a summary.")
-    field.add_argument("model")
-    field.add_argument("-o", "--output", metavar="FIELD.npz", help="save the field as .npz")
+    field.add_argument("model", help="mesh file: OBJ, PLY, STL, OFF, GLB or glTF")
+    field.add_argument("-o", "--output", metavar="FIELD.npz",
+                       help="also save the field as a .npz file (default: save nothing)")
     _add_pipeline_options(field, skeleton=False)
 
     skeleton = commands.add_parser("skeleton", help="build the animation skeleton, write JSON",
                                    description="Build the skeleton of MODEL (paper §3.3) and write it as JSON.")
-    skeleton.add_argument("model")
-    skeleton.add_argument("-o", "--output", metavar="SKEL.json", help="output JSON (default: MODEL.skeleton.json)")
+    skeleton.add_argument("model", help="mesh file: OBJ, PLY, STL, OFF, GLB or glTF")
+    skeleton.add_argument("-o", "--output", metavar="SKEL.json",
+                          help="output .json file (default: in the current folder, MODEL's name "
+                               "with .skeleton.json)")
     _add_pipeline_options(skeleton)
+    _add_single_joint_option(skeleton)
 
     bind = commands.add_parser("bind", help="bind a mesh to a skeleton you already have",
                                description="Bind MODEL's skin to the skeleton in SKEL (our JSON, "
                                            "RigNet text or a skinned .glb) and write a rig.")
-    bind.add_argument("model")
-    bind.add_argument("--skeleton", required=True, help="skeleton file (.json, .txt RigNet, or .glb)")
-    bind.add_argument("-o", "--output", help="output file (default: MODEL's name with .glb)")
-    bind.add_argument("--format", choices=("glb", "json", "rignet"), default=None)
+    bind.add_argument("model", help="mesh file: OBJ, PLY, STL, OFF, GLB or glTF")
+    bind.add_argument("--skeleton", required=True, metavar="SKEL",
+                      help="skeleton file (.json, .txt RigNet, or .glb)")
+    bind.add_argument("-o", "--output", metavar="OUT",
+                      help="output file; its suffix gives the format: .glb, .json or .txt "
+                           "(default: in the current folder, MODEL's name with .glb, "
+                           ".skeleton.json for --format json, .txt for --format rignet; "
+                           "NAME.rig.glb if that would be an input)")
+    bind.add_argument("--format", choices=("glb", "json", "rignet"), default=None,
+                      help="glb: skinned, animated glTF binary; json: the skeleton as JSON; "
+                           "rignet: RigNet rig text (default: from -o's suffix, else glb; with "
+                           "-o the suffix must match)")
     bind.add_argument("--voxel-size", type=float, default=None,
-                      help="voxel size for volume-aware binding (default: the pipeline's)")
-    _add_binding_options(bind)
-    bind.add_argument("-q", "--quiet", action="store_true")
+                      help="voxel size of the volume-aware bindings, a fraction of the unit "
+                           "cube (default: the pipeline's)")
+    _add_binding_options(bind, method_note=False)
+    bind.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
 
     pose = commands.add_parser("pose", help="pose a rig by rotating joints, write the posed mesh",
                                description="Rotate joints of a rig written by forcerig and write "
                                            "the deformed mesh (OBJ or GLB).")
     pose.add_argument("rig", help="a .glb written by forcerig rig")
     pose.add_argument("--rotate", action="append", default=[], metavar="JOINT=AXIS:DEGREES",
-                      help="rotate JOINT (name or index) about AXIS (x, y, z or ax,ay,az); repeatable")
-    pose.add_argument("-o", "--output", required=True, help="posed mesh, .obj or .glb")
-    pose.add_argument("-q", "--quiet", action="store_true")
+                      help="rotate JOINT (name or index) by DEGREES, right-handed, about AXIS "
+                           "(x, y, z, -x, ... or ax,ay,az) through the joint's rest position; "
+                           "the axis is in the mesh's own coordinates in the rest (bind) pose, "
+                           "and the rotation is carried along by the joint's parents' "
+                           "rotations; repeatable")
+    pose.add_argument("-o", "--output", required=True, metavar="OUT",
+                      help="posed mesh, .obj or .glb")
+    pose.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
 
     evaluate = commands.add_parser("eval", help="compare rigs with artists' rigs",
                                    description="Compare a predicted rig with a reference rig, or "
@@ -149,14 +228,26 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--mesh", help="the mesh both rigs belong to (default: from the rigs)")
     evaluate.add_argument("--dataset", metavar="DIR",
                           help="folder laid out like NAME.bind.obj + NAME.joints.json + NAME.skin.npz")
-    evaluate.add_argument("-o", "--output", default="eval-report", help="report folder")
+    evaluate.add_argument("-o", "--output", default="eval-report", metavar="DIR",
+                          help="report folder of --dataset, created if missing "
+                               "(default: %(default)s)")
     _add_pipeline_options(evaluate, binding=True)
 
     demo = commands.add_parser("demo", help="rig a bundled model and draw it",
                                description="Rig the bundled example model, write the .glb and a PNG.")
-    demo.add_argument("-o", "--output", default="out/demo", help="output folder")
-    demo.add_argument("-q", "--quiet", action="store_true")
+    demo.add_argument("-o", "--output", default=os.path.join("out", "demo"), metavar="DIR",
+                      help="output folder, created if missing (default: %(default)s)")
+    demo.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
     return parser
+
+
+class Terminated(BaseException):
+    """SIGTERM arrived (``timeout``, a batch scheduler): unwinds like Ctrl-C, so that a file
+    being written is removed rather than left behind as a temporary file."""
+
+
+def _on_sigterm(signum, frame):
+    raise Terminated()
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -164,25 +255,59 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     from .errors import ForcerigError
 
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        try:
-            status = COMMANDS[args.command](args)
-        except ForcerigError as exc:
+    previous = None
+    try:
+        previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    except ValueError:  # not the main thread: leave signals alone
+        pass
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            try:
+                status = COMMANDS[args.command](args)
+            except ForcerigError as exc:
+                _flush_warnings(caught)
+                print(f"forcerig: error: {error_text(exc)}", file=sys.stderr)
+                return EXIT_USAGE
+            except KeyboardInterrupt:
+                print("forcerig: interrupted", file=sys.stderr)
+                return 130
+            except Terminated:
+                print("forcerig: terminated", file=sys.stderr)
+                return EXIT_TERMINATED
             _flush_warnings(caught)
-            print(f"forcerig: error: {exc}", file=sys.stderr)
-            return EXIT_USAGE
-        except KeyboardInterrupt:
-            print("forcerig: interrupted", file=sys.stderr)
-            return 130
-        _flush_warnings(caught)
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
     return status or 0
 
 
+def error_text(exc) -> str:
+    """The one line the CLI prints for a ForcerigError: options named by their flags, control
+    characters escaped."""
+    import re
+
+    from .errors import OptionError, one_line, quote_name
+
+    message = str(exc)
+    if isinstance(exc, OptionError):
+        if exc.option in FLAGS and exc.problem:
+            message = f"{FLAGS[exc.option]} {exc.problem}"
+            if exc.source:
+                message = f"{quote_name(exc.source)}: {message}"
+        else:
+            body = re.sub(r"(?<![\w-])(" + "|".join(re.escape(k) for k in FLAGS) + r")(?![\w-])",
+                          lambda m: FLAGS[m.group(1)], exc.message)
+            message = f"{quote_name(exc.source)}: {body}" if exc.source else body
+    return one_line(message)
+
+
 def _flush_warnings(caught) -> None:
+    from .errors import one_line
+
     seen = set()
     for w in caught:
-        text = str(w.message)
+        text = one_line(str(w.message))
         if text not in seen and not issubclass(w.category, DeprecationWarning):
             seen.add(text)
             print(f"forcerig: warning: {text}", file=sys.stderr)
@@ -224,38 +349,100 @@ def _pipeline_kwargs(args) -> dict:
     return kwargs
 
 
+def _options(args, kwargs=None):
+    """Every option checked at once, before any file is read or any work done."""
+    from .pipeline import make_options
+
+    options = make_options(**(_pipeline_kwargs(args) if kwargs is None else kwargs))
+    if hasattr(args, "backend"):
+        from .rays import resolve_backend
+
+        resolve_backend(options.backend)  # a backend that is not installed, before the work
+    return options
+
+
 def _timing_line(timings: dict) -> str:
     parts = [f"{name} {seconds:.3f}s" for name, seconds in timings.items()]
     return f"time:      {sum(timings.values()):.3f}s ({', '.join(parts)})"
 
 
-def _check_writable(path: str) -> None:
-    """Refuse an output in a missing folder before the work, not after it."""
-    from .errors import OptionError
+def _check_output(path, *, inputs=(), suffixes=None, what="output", flag="-o"):
+    from .export._atomic import check_output
 
-    folder = os.path.dirname(os.path.abspath(path))
-    if os.path.isdir(path):
-        raise OptionError(f"cannot write {path!r}: it is a folder")
-    if not os.path.isdir(folder):
-        raise OptionError(f"cannot write {path!r}: folder {folder!r} does not exist")
+    return check_output(path, inputs=[p for p in inputs if p], suffixes=suffixes, what=what,
+                        flag=flag)
 
 
-def _output_path(model: str, output: str | None, fmt: str | None) -> tuple[str, str]:
-    suffixes = {"glb": ".glb", "json": ".json", "rignet": ".txt"}
+_SUFFIXES = {"glb": ".glb", "json": ".json", "rignet": ".txt"}
+_FORMAT_NAMES = {"glb": "a glTF binary", "json": "skeleton JSON", "rignet": "RigNet text"}
+
+
+def _output_path(model: str, output: str | None, fmt: str | None, *,
+                 inputs=()) -> tuple[str, str]:
+    """The rig's output file and format, checked before the work.
+
+    With no ``-o`` the output goes to the current folder under MODEL's name; if that is one
+    of the inputs (``forcerig rig fox.glb`` beside fox.glb) it becomes ``NAME.rig.glb`` and the
+    user is told. An explicit ``-o`` must have the suffix of ``--format`` and may not be an
+    input.
+    """
+    from .errors import OutputError, quote_name
+
+    inputs = [model, *inputs]
     if output is None:
         fmt = fmt or "glb"
         stem = os.path.splitext(os.path.basename(model))[0]
-        return stem + (".skeleton.json" if fmt == "json" else suffixes[fmt]), fmt
-    _check_writable(output)
-    if fmt is None:
-        by_suffix = {v: k for k, v in suffixes.items()}
-        fmt = by_suffix.get(os.path.splitext(output)[1].lower())
-        if fmt is None:
-            from .errors import OptionError
+        suffix = ".skeleton.json" if fmt == "json" else _SUFFIXES[fmt]
+        output = stem + suffix
+        from .export._atomic import _same_file
 
-            raise OptionError(f"cannot tell the format of {output!r} from its suffix; "
-                              "use .glb, .json or .txt, or give --format")
-    return output, fmt
+        clash = next((p for p in inputs if p and _same_file(output, p)), None)
+        if clash is not None:
+            chosen = stem + ".rig" + suffix
+            print(f"forcerig: writing {quote_name(chosen)}: the default name "
+                  f"{quote_name(output)} is the input {quote_name(clash)}, which forcerig "
+                  "never overwrites", file=sys.stderr)
+            output = chosen
+        return _check_output(output, inputs=inputs, suffixes=(_SUFFIXES[fmt],)), fmt
+    suffix = os.path.splitext(output)[1].lower()
+    by_suffix = {v: k for k, v in _SUFFIXES.items()}
+    if fmt is None:
+        fmt = by_suffix.get(suffix)
+        if fmt is None:
+            hint = " (forcerig writes glTF as a binary: .glb)" if suffix == ".gltf" else ""
+            raise OutputError(f"cannot tell the format of {quote_name(output)} (-o) from its "
+                              f"suffix {suffix or '(none)'}{hint}; use .glb, .json or .txt, "
+                              "or give --format")
+    elif by_suffix.get(suffix) != fmt:
+        raise OutputError(f"--format {fmt} writes {_FORMAT_NAMES[fmt]}, but -o "
+                          f"{quote_name(output)} ends in {suffix or 'no suffix'}; name it "
+                          f"{_SUFFIXES[fmt]} or leave out --format")
+    return _check_output(output, inputs=inputs), fmt
+
+
+def _check_picture(path, inputs, output) -> str:
+    from .errors import OutputError, quote_name
+    from .export._atomic import _same_file
+
+    picture = _check_output(path, inputs=inputs, suffixes=(".png",), what="picture",
+                            flag="--picture")
+    if output is not None and _same_file(picture, output):
+        raise OutputError(f"cannot write the picture {quote_name(picture)} (--picture): it is "
+                          "also the rig's output (-o); give it its own name")
+    return picture
+
+
+def _unusable_check(args, result, progress) -> None:
+    """Refuse a one-joint rig unless --allow-single-joint (then say what it is)."""
+    from .pipeline import check_usable, is_usable
+
+    if getattr(args, "allow_single_joint", False):
+        if not is_usable(result.skeleton):
+            warnings.warn(f"the skeleton has {result.skeleton.n_joints} joint(s) and no bone; "
+                          "written because of --allow-single-joint", stacklevel=2)
+        return
+    check_usable(result, progress=progress, flag="--allow-single-joint",
+                 voxel_flag="--voxel-size")
 
 
 def cmd_field(args) -> int:
@@ -263,10 +450,14 @@ def cmd_field(args) -> int:
 
     from .force import force_field
 
+    options = _options(args)
+    if args.output:
+        _check_output(args.output, inputs=[args.model], suffixes=(".npz",))
     _first_run_notice(args)
     progress = TerminalProgress(not args.quiet)
-    field = force_field(args.model, voxel_size=args.voxel_size, octree_level=args.octree_level,
-                        n_rays=args.n_rays, directions=args.directions, backend=args.backend,
+    field = force_field(args.model, voxel_size=options.voxel_size,
+                        octree_level=options.octree_level, n_rays=options.n_rays,
+                        directions=options.directions, backend=options.backend,
                         progress=progress)
     grid, model = field.grid, field.model
     if args.output:
@@ -274,13 +465,15 @@ def cmd_field(args) -> int:
 
         from .export._atomic import atomic_write
 
-        buffer = io.BytesIO()
-        np.savez_compressed(
-            buffer, shape=np.array(grid.shape), origin=grid.origin, voxel_size=grid.voxel_size,
-            voxels=grid.voxels, points=model.to_input(grid.centers), vectors=field.vectors,
-            magnitude=field.magnitude, shortest=model.length_to_input(field.shortest),
-            escaped=field.escaped, scale=model.scale, offset=model.offset)
-        atomic_write(args.output, [buffer.getvalue()])
+        with progress.stage("write"):
+            buffer = io.BytesIO()
+            np.savez_compressed(
+                buffer, shape=np.array(grid.shape), origin=grid.origin,
+                voxel_size=grid.voxel_size, voxels=grid.voxels,
+                points=model.to_input(grid.centers), vectors=field.vectors,
+                magnitude=field.magnitude, shortest=model.length_to_input(field.shortest),
+                escaped=field.escaped, scale=model.scale, offset=model.offset)
+            atomic_write(args.output, [buffer.getvalue()])
     shown = field.magnitude
     _say(args,
          f"model:     {model.source}",
@@ -302,22 +495,29 @@ def cmd_field(args) -> int:
 def cmd_skeleton(args) -> int:
     from .export.skeleton_json import write_skeleton_json
     from .force import force_field
-    from .pipeline import make_options
+    from .pipeline import Rig
     from .skeleton import skeletonize
 
+    options = _options(args)
+    if args.output:
+        output = _check_output(args.output, inputs=[args.model], suffixes=(".json",))
+    else:
+        output, _ = _output_path(args.model, None, "json")
     _first_run_notice(args)
-    options = make_options(**{k: v for k, v in _pipeline_kwargs(args).items()})
-    output = args.output or os.path.splitext(os.path.basename(args.model))[0] + ".skeleton.json"
-    _check_writable(output)
     progress = TerminalProgress(not args.quiet)
     field = force_field(args.model, voxel_size=options.voxel_size,
                         octree_level=options.octree_level, n_rays=options.n_rays,
                         directions=options.directions, backend=options.backend,
                         progress=progress)
+    progress("skeleton", 0, 1)
     clock = time.perf_counter()
     skeleton = skeletonize(field, options.skeleton)
     timings = dict(field.timings, skeleton=time.perf_counter() - clock)
-    write_skeleton_json(skeleton, output, options=options)
+    progress("skeleton", 1, 1)
+    _unusable_check(args, Rig(model=field.model, skeleton=skeleton, binding=None,
+                              options=options, field=field), progress)
+    with progress.stage("write"):
+        write_skeleton_json(skeleton, output, options=options)
     _say(args, f"model:     {field.model.source}",
          f"skeleton:  {skeleton.n_joints} joints, {len(skeleton.bones)} bones, "
          f"{_count_leaves(skeleton)} limb ends",
@@ -333,15 +533,27 @@ def cmd_rig(args) -> int:
     from .export import write
     from .pipeline import rig
 
+    options = _options(args)
     output, fmt = _output_path(args.model, args.output, args.format)
+    picture = _check_picture(args.picture, [args.model], output) if args.picture else None
     _first_run_notice(args)
-    result = rig(args.model, progress=TerminalProgress(not args.quiet), **_pipeline_kwargs(args))
-    write(result, output, format=fmt)
-    if args.picture:
-        _draw(result, args.picture)
+    progress = TerminalProgress(not args.quiet)
+    result = rig(args.model, options=options, progress=progress, allow_single_joint=True)
+    _unusable_check(args, result, progress)
+    drawn = None
+    if picture:
+        # Drawn before the rig is written: a picture that fails leaves no rig behind either.
+        with progress.stage("picture"):
+            drawn = _draw(result)
+    with progress.stage("write"):
+        write(result, output, format=fmt)
+        if drawn is not None:
+            from .export._atomic import atomic_write
+
+            atomic_write(picture, [drawn])
     _summarise_rig(args, result, output)
-    if args.picture:
-        _say(args, f"picture:   {args.picture}")
+    if picture:
+        _say(args, f"picture:   {picture}")
     return 0
 
 
@@ -355,35 +567,67 @@ def _summarise_rig(args, result, output):
          _timing_line(result.timings), f"wrote:     {output}")
 
 
-def _draw(result, path):
+def _draw(result) -> bytes:
+    """The PNG of the mesh and its skeleton from three sides."""
+    import io
+
     from .render import render_rig
 
-    render_rig(path, result.model.input_vertices, result.model.input_faces,
+    buffer = io.BytesIO()
+    render_rig(buffer, result.model.input_vertices, result.model.input_faces,
                skeletons=[(result.skeleton, "tab:red", "forcerig")],
                views=("front", "side", "top"), title=os.path.basename(result.model.source))
+    return buffer.getvalue()
+
+
+def _check_folder(folder: str, what: str) -> None:
+    """A folder the command creates if missing: it may not be a file, and the nearest folder
+    that exists must be writable."""
+    from .errors import OutputError, quote_name
+    from .export import _atomic
+
+    if os.path.exists(folder) and not os.path.isdir(folder):
+        raise OutputError(f"cannot write the {what} {quote_name(folder)} (-o): it is a file, "
+                          "not a folder")
+    existing = os.path.abspath(folder)
+    while not os.path.exists(existing):
+        existing = os.path.dirname(existing)
+    if not os.path.isdir(existing):
+        raise OutputError(f"cannot write the {what} {quote_name(folder)} (-o): "
+                          f"{quote_name(_atomic._relative(existing, folder))} is a file, not a "
+                          "folder")
+    if not _atomic._folder_writable(existing):
+        raise OutputError(f"cannot write the {what} {quote_name(folder)} (-o): no permission "
+                          f"to create files in folder {quote_name(_atomic._relative(existing, folder))}")
 
 
 def cmd_bind(args) -> int:
     from .export import read_skeleton, write
     from .model import load
-    from .pipeline import Rig, make_options
+    from .pipeline import Rig
     from .skinning import bind
 
-    output, fmt = _output_path(args.model, args.output, args.format)
-    model = load(args.model)
-    skeleton = read_skeleton(args.skeleton, model=model)
     kwargs = {"joints_per_vertex": args.joints_per_vertex}
     if args.binding is not None:
         kwargs["binding"] = args.binding
     if args.voxel_size is not None:
         kwargs["voxel_size"] = args.voxel_size
-    options = make_options(**kwargs)
+    options = _options(args, kwargs)
+    output, fmt = _output_path(args.model, args.output, args.format, inputs=[args.skeleton])
+    progress = TerminalProgress(not args.quiet)
+    progress("load", 0, 1)
+    model = load(args.model)
+    skeleton = read_skeleton(args.skeleton, model=model)
+    progress("load", 1, 1)
+    progress("bind", 0, 1)
     clock = time.perf_counter()
     binding = bind(model, skeleton, method=options.binding,
                    joints_per_vertex=options.joints_per_vertex, voxel_size=options.voxel_size)
     result = Rig(model=model, skeleton=skeleton, binding=binding, options=options,
                  timings={"bind": time.perf_counter() - clock})
-    write(result, output, format=fmt)
+    progress("bind", 1, 1)
+    with progress.stage("write"):
+        write(result, output, format=fmt)
     _summarise_rig(args, result, output)
     return 0
 
@@ -393,7 +637,7 @@ def cmd_pose(args) -> int:
     from .export.gltf import read_glb
     from .posing import parse_rotation, pose
 
-    _check_writable(args.output)
+    _check_output(args.output, inputs=[args.rig], suffixes=(".obj", ".glb"))
     rotations = {}
     for text in args.rotate:
         joint, matrix = parse_rotation(text)
@@ -412,6 +656,12 @@ def cmd_eval(args) -> int:
     from .errors import OptionError
 
     if args.dataset:
+        _options(args)
+        if not os.path.isdir(args.dataset):
+            from .errors import InputError
+
+            raise InputError("no such folder (--dataset)", args.dataset)
+        _check_folder(args.output, "report folder")
         _first_run_notice(args)
         report = evaluate.evaluate_dataset(args.dataset, args.output,
                                            progress=TerminalProgress(not args.quiet),
@@ -422,8 +672,7 @@ def cmd_eval(args) -> int:
     if not (args.predicted and args.reference):
         raise OptionError("give PREDICTED and REFERENCE rigs, or --dataset DIR")
     metrics = evaluate.evaluate_files(args.predicted, args.reference, mesh=args.mesh)
-    for name, value in metrics.items():
-        _say(args, f"{name:<22} {value:.4f}" if isinstance(value, float) else f"{name:<22} {value}")
+    _say(args, *evaluate.metric_lines(metrics))
     return 0
 
 
@@ -432,12 +681,22 @@ def cmd_demo(args) -> int:
     from .export import write
     from .pipeline import rig
 
-    _first_run_notice(args)
-    os.makedirs(args.output, exist_ok=True)
-    result = rig(DEMO_MODEL, progress=TerminalProgress(not args.quiet))
+    from .export._atomic import atomic_write
+
+    _check_folder(args.output, "output folder")
     stem = os.path.join(args.output, os.path.splitext(os.path.basename(DEMO_MODEL))[0])
-    write(result, stem + ".glb")
-    _draw(result, stem + ".png")
+    if os.path.isdir(args.output):
+        _check_output(stem + ".glb")
+        _check_output(stem + ".png", what="picture")
+    _first_run_notice(args)
+    progress = TerminalProgress(not args.quiet)
+    result = rig(DEMO_MODEL, progress=progress)
+    with progress.stage("picture"):
+        drawn = _draw(result)
+    with progress.stage("write"):
+        os.makedirs(args.output, exist_ok=True)
+        write(result, stem + ".glb")
+        atomic_write(stem + ".png", [drawn])
     _summarise_rig(args, result, stem + ".glb")
     _say(args, f"picture:   {stem}.png",
          "open the .glb in any glTF viewer (or Blender: File > Import > glTF) to see it move")

@@ -31,3 +31,18 @@ DEFAULT_BINDING = "shepard-volume-bones"
 #: ``JOINTS_0`` holds 4).
 DEFAULT_JOINTS_PER_VERTEX = 4
 
+
+#: The ray backends: ``auto`` picks Embree when embreex is installed, else the octree.
+RAY_BACKENDS = ("auto", "embree", "octree")
+
+#: The direction sets of :func:`forcerig.directions.ray_directions`.
+DIRECTION_SETS = ("lattice", "fibonacci")
+
+#: Valid ray counts (about how many directions per interior point, paper §3.1), inclusive.
+N_RAYS_RANGE = (6, 10000)
+
+#: Valid *Octree-Level* values (paper §3.2), inclusive.
+OCTREE_LEVEL_RANGE = (1, 12)
+
+#: A skeleton with fewer joints has no bone: nothing of the model can be posed.
+MIN_USABLE_JOINTS = 2

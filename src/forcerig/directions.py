@@ -49,7 +49,7 @@ def sphere_directions(n: int = DEFAULT_N_RAYS) -> np.ndarray:
 
 
 #: The direction sets :func:`ray_directions` offers.
-DIRECTION_SETS = ("lattice", "fibonacci")
+from .defaults import DIRECTION_SETS  # noqa: E402  (one list, shared with the CLI)
 
 #: Lattice directions: rays along a grid line reuse each other's hits (see ``force.py``).
 DEFAULT_DIRECTIONS = "lattice"

@@ -141,7 +141,8 @@ def force_field(mesh, *, voxel_size: float = DEFAULT_VOXEL_SIZE,
         equal area, every point casting all of them.
     backend : {"auto", "embree", "octree"}
     progress : callable, optional
-        Called as ``progress(stage, done, total)`` while the rays are cast.
+        Called as ``progress(stage, done, total)`` as the stages ``load``, ``voxelize``,
+        ``scene`` and ``rays`` start and end (and while the rays are cast).
 
     Returns
     -------
@@ -158,18 +159,29 @@ def force_field(mesh, *, voxel_size: float = DEFAULT_VOXEL_SIZE,
     ----------
     .. [1] Liu et al. 2003, §3.1 (force field), §3.2 (octree).
     """
-    if not isinstance(n_rays, (int, np.integer)) or not 6 <= n_rays <= 10000:
-        raise OptionError(f"n_rays must be an integer in [6, 10000], got {n_rays!r}")
-    if not isinstance(octree_level, (int, np.integer)) or not 1 <= octree_level <= 12:
-        raise OptionError(f"octree_level must be an integer in [1, 12], got {octree_level!r}")
+    from .defaults import N_RAYS_RANGE, OCTREE_LEVEL_RANGE
+
+    low, high = N_RAYS_RANGE
+    if not isinstance(n_rays, (int, np.integer)) or not low <= n_rays <= high:
+        problem = f"must be an integer in [{low}, {high}], got {n_rays!r}"
+        raise OptionError(f"n_rays {problem}", option="n_rays", problem=problem)
+    low, high = OCTREE_LEVEL_RANGE
+    if not isinstance(octree_level, (int, np.integer)) or not low <= octree_level <= high:
+        problem = f"must be an integer in [{low}, {high}], got {octree_level!r}"
+        raise OptionError(f"octree_level {problem}", option="octree_level", problem=problem)
     timings: dict[str, float] = {}
+    report = progress or (lambda stage, done, total: None)
+    report("load", 0, 1)
     clock = time.perf_counter()
     model = load(mesh)
     timings["load"] = time.perf_counter() - clock
+    report("load", 1, 1)
 
+    report("voxelize", 0, 1)
     clock = time.perf_counter()
     grid = voxelize(model, voxel_size)
     timings["voxelize"] = time.perf_counter() - clock
+    report("voxelize", 1, 1)
     if grid.n_interior == 0:
         raise InputError(
             f"no voxel centre lies inside the mesh at voxel size {voxel_size:.4g}: the model is "
@@ -178,6 +190,7 @@ def force_field(mesh, *, voxel_size: float = DEFAULT_VOXEL_SIZE,
         )
 
     units, weights, steps = ray_directions(directions, n_rays)
+    report("scene", 0, 1)
     clock = time.perf_counter()
     # The scene holds every face but those certainly buried (Grid.skin_faces); rays whose
     # first hit is on a face that may be buried are followed on until they leave the solid.
@@ -186,6 +199,7 @@ def force_field(mesh, *, voxel_size: float = DEFAULT_VOXEL_SIZE,
                         octree_level=octree_level)
     maybe = _maybe_buried(model, grid)
     timings["scene"] = time.perf_counter() - clock
+    report("scene", 1, 1)
 
     clock = time.perf_counter()
     buried = {"maybe_buried": None if maybe is None else maybe[kept],

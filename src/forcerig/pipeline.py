@@ -6,6 +6,8 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
+from .defaults import (BINDINGS, DIRECTION_SETS, MIN_USABLE_JOINTS, N_RAYS_RANGE,
+                       OCTREE_LEVEL_RANGE, RAY_BACKENDS)
 from .directions import DEFAULT_DIRECTIONS, DEFAULT_N_RAYS
 from .force import ForceField
 from .model import Model
@@ -47,6 +49,12 @@ class RigOptions:
         S, the number of joints each vertex is bound to (§3.4).
     skeleton : SkeletonOptions
         Options of the skeleton stages (§3.3).
+
+    Raises
+    ------
+    OptionError
+        At construction, for any field outside its range (the one the stage that uses it
+        accepts), naming the field (``OptionError.option``) and what was received.
     """
 
     voxel_size: float = DEFAULT_VOXEL_SIZE
@@ -58,6 +66,59 @@ class RigOptions:
     binding: str = DEFAULT_BINDING
     joints_per_vertex: int = DEFAULT_JOINTS_PER_VERTEX
     skeleton: SkeletonOptions = dataclasses.field(default_factory=SkeletonOptions)
+
+    def __post_init__(self):
+        # Every option is checked here, once, before any work: a bad value found by the stage
+        # that uses it would cost the user the stages before it.
+        _check_number("voxel_size", self.voxel_size, low=0.0, high=1.0, open_low=True,
+                      open_high=True, meaning="a fraction of the unit cube")
+        _check_integer("octree_level", self.octree_level, *OCTREE_LEVEL_RANGE)
+        _check_integer("n_rays", self.n_rays, *N_RAYS_RANGE)
+        _check_choice("directions", self.directions, DIRECTION_SETS)
+        _check_choice("backend", self.backend, RAY_BACKENDS)
+        _check_choice("method", self.method, METHODS)
+        _check_choice("binding", self.binding, BINDINGS)
+        _check_integer("joints_per_vertex", self.joints_per_vertex, 1, None)
+        if not isinstance(self.skeleton, SkeletonOptions):
+            _refuse("skeleton", f"must be a SkeletonOptions, got {type(self.skeleton).__name__}")
+
+
+def _refuse(option: str, problem: str):
+    from .errors import OptionError
+
+    raise OptionError(f"{option} {problem}", option=option, problem=problem)
+
+
+def _is_integer(value) -> bool:
+    import numpy as np
+
+    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
+
+
+def _check_integer(option: str, value, low: int, high: int | None) -> None:
+    if not _is_integer(value) or value < low or (high is not None and value > high):
+        span = f"in [{low}, {high}]" if high is not None else f">= {low}"
+        _refuse(option, f"must be an integer {span}, got {value!r}")
+
+
+def _check_number(option: str, value, *, low: float, high: float, open_low: bool,
+                  open_high: bool, meaning: str) -> None:
+    import math
+
+    import numpy as np
+
+    number = (isinstance(value, (int, float, np.integer, np.floating))
+              and not isinstance(value, (bool, np.bool_)))
+    inside = number and math.isfinite(value) and (
+        (value > low if open_low else value >= low) and (value < high if open_high else value <= high))
+    if not inside:
+        span = f"{'(' if open_low else '['}{low:g}, {high:g}{')' if open_high else ']'}"
+        _refuse(option, f"must be a number in {span} ({meaning}), got {value!r}")
+
+
+def _check_choice(option: str, value, choices) -> None:
+    if not isinstance(value, str) or value not in choices:
+        _refuse(option, f"must be one of {', '.join(choices)}, got {value!r}")
 
 
 @dataclass(frozen=True, eq=False)
@@ -110,8 +171,7 @@ def make_options(options: RigOptions | None = None, **overrides) -> RigOptions:
     skeleton = options.skeleton
     if "method" in rig_overrides:
         method = rig_overrides["method"]
-        if method not in METHODS:
-            raise OptionError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+        _check_choice("method", method, METHODS)
         skeleton_overrides.setdefault("method", method)
         if method == "paper":
             # The paper's binding: S nearest joints by straight-line distance (§3.4).
@@ -121,7 +181,8 @@ def make_options(options: RigOptions | None = None, **overrides) -> RigOptions:
     return dataclasses.replace(options, skeleton=skeleton, **rig_overrides)
 
 
-def rig(mesh, *, options: RigOptions | None = None, progress=None, **overrides) -> Rig:
+def rig(mesh, *, options: RigOptions | None = None, progress=None,
+        allow_single_joint: bool = False, **overrides) -> Rig:
     """Rig a mesh: skeleton, skin weights, ready to pose and export.
 
     The stages, in the paper's order:
@@ -144,13 +205,27 @@ def rig(mesh, *, options: RigOptions | None = None, progress=None, **overrides) 
     options : RigOptions, optional
         All options at once; keywords override single fields.
     progress : callable, optional
-        ``progress(stage, done, total)`` is called as stages advance.
+        ``progress(stage, done, total)`` is called as stages advance: ``load``, ``voxelize``,
+        ``scene``, ``rays``, ``skeleton``, ``bind``.
+    allow_single_joint : bool
+        Return a rig whose skeleton has a single joint (nothing to pose) instead of raising
+        :class:`~forcerig.errors.UnusableRigError`.
     **overrides
         Any field of :class:`RigOptions` or :class:`SkeletonOptions`, e.g. ``voxel_size=0.01``.
 
     Returns
     -------
     Rig
+
+    Raises
+    ------
+    OptionError
+        An option out of range (before any work).
+    InputError
+        The mesh cannot be read or has no interior at this voxel size.
+    UnusableRigError
+        The skeleton has fewer than two joints (see :func:`check_usable`); the error carries
+        the rig and the voxel size measured to give a usable one.
 
     References
     ----------
@@ -182,5 +257,132 @@ def rig(mesh, *, options: RigOptions | None = None, progress=None, **overrides) 
                    joints_per_vertex=options.joints_per_vertex, grid=field.grid)
     timings["bind"] = time.perf_counter() - clock
     report("bind", 1, 1)
-    return Rig(model=field.model, skeleton=skeleton, binding=binding, options=options,
-               field=field, timings=timings)
+    result = Rig(model=field.model, skeleton=skeleton, binding=binding, options=options,
+                 field=field, timings=timings)
+    if not allow_single_joint:
+        check_usable(result, progress=progress, flag="allow_single_joint=True")
+    return result
+
+
+def is_usable(skeleton) -> bool:
+    """Whether a skeleton can animate anything: at least :data:`MIN_USABLE_JOINTS` joints (a
+    single joint has no bone to pose, and every vertex follows it rigidly)."""
+    return skeleton.n_joints >= MIN_USABLE_JOINTS
+
+
+def check_usable(result, *, progress=None, flag: str = "allow_single_joint=True",
+                 voxel_flag: str = "voxel_size") -> None:
+    """Raise :class:`~forcerig.errors.UnusableRigError` when a rig's skeleton is not usable.
+
+    The error measures what would work: :func:`suggest_voxel_size` runs the force field and
+    the skeleton again at finer voxel sizes and names the coarsest that gives a usable
+    skeleton, or says that none in the budget does.
+
+    Parameters
+    ----------
+    result : Rig
+        A rig made by :func:`rig` (``result.field`` is needed for the search; a skeleton alone
+        can be wrapped as ``Rig(model, skeleton, None, options, field)``).
+    progress : callable, optional
+        Told about the search as stage ``finer voxels``.
+    flag, voxel_flag : str
+        How the message names the opt-out and the voxel size (the command line gives its flags).
+
+    Raises
+    ------
+    UnusableRigError
+    """
+    from .errors import UnusableRigError
+
+    skeleton = result.skeleton
+    if is_usable(skeleton):
+        return
+    field = result.field
+    voxel_size = result.options.voxel_size
+    suggested, tried = (None, ())
+    if field is not None:
+        suggested, tried = suggest_voxel_size(field.model, result.options, progress=progress)
+    joints = f"{skeleton.n_joints} joint" + ("s" if skeleton.n_joints != 1 else "")
+    head = (f"not a usable rig: the skeleton has {joints} and no bone at voxel size "
+            f"{voxel_size:.6g}")
+    measured = ", ".join(f"{size:.6g}: {joints}" for size, joints in tried)
+    if suggested is not None:
+        step = (f"joints measured at finer voxel sizes: {measured}; rerun with {voxel_flag} "
+                f"{suggested:.6g} (the coarsest usable one whose limb ends a finer size does "
+                "not add to)")
+    elif tried:
+        step = (f"joints measured at finer voxel sizes: {measured}; none down to "
+                f"{tried[-1][0]:.6g} gives a bone, so the shape may have no parts or limbs to "
+                f"bend (a smaller {voxel_flag} costs about 8 times the time per halving)")
+    else:
+        step = f"try a smaller {voxel_flag}"
+    raise UnusableRigError(f"{head}; {step}, or give {flag} to write it anyway",
+                           getattr(result.model, "source", None), rig=result,
+                           suggested_voxel_size=suggested, tried=tried)
+
+
+def suggest_voxel_size(model, options: RigOptions | None = None, *,
+                       progress=None) -> tuple[float | None, tuple]:
+    """The coarsest voxel size, finer than ``options.voxel_size``, measured to give a usable
+    skeleton of ``model``.
+
+    The voxel size is halved, and the force field and skeleton built again (§3.1-3.3), until
+    the skeleton is usable (:func:`is_usable`) and halving once more finds no more limb ends;
+    the coarsest usable size seen is the answer when the ladder ends first. Bounded, so that
+    the answer is the same on every machine: the ladder stops one halving below both the
+    given voxel size and the default (:data:`~forcerig.defaults.DEFAULT_VOXEL_SIZE`), so it
+    costs at most about nine times the run at the finer of the two; it stops earlier at the
+    first size whose grid does not fit in memory (the voxel-size check refuses it).
+
+    Parameters
+    ----------
+    model : Model or mesh
+    options : RigOptions, optional
+    progress : callable, optional
+        ``progress("finer voxels", done, total)`` after each size tried.
+
+    Returns
+    -------
+    suggested : float or None
+        None if no size in the ladder gives a usable skeleton.
+    tried : tuple of (float, int)
+        Each voxel size tried and the number of joints its skeleton has, coarse to fine.
+    """
+    from .errors import ForcerigError, InputError
+    from .force import force_field
+    from .skeleton import skeletonize
+
+    options = options or RigOptions()
+    finest = min(options.voxel_size, DEFAULT_VOXEL_SIZE) / 2
+    ladder = []
+    size = options.voxel_size / 2
+    while size >= finest * (1 - 1e-9):
+        ladder.append(size)
+        size /= 2
+    report = progress or (lambda stage, done, total: None)
+    tried, leaves, usable = [], [], []
+    for k, size in enumerate(ladder):
+        try:
+            field = force_field(model, voxel_size=size, octree_level=options.octree_level,
+                                n_rays=options.n_rays, directions=options.directions,
+                                backend=options.backend)
+            skeleton = skeletonize(field, options.skeleton)
+        except InputError:
+            report("finer voxels", k + 1, len(ladder))
+            continue  # no interior yet at this size: finer ones may have one
+        except ForcerigError:
+            break  # the grid no longer fits in memory
+        tried.append((size, skeleton.n_joints))
+        leaves.append(sum(1 for kids in skeleton.children if not kids))
+        report("finer voxels", k + 1, len(ladder))
+        if is_usable(skeleton):
+            usable.append(len(tried) - 1)
+            # Two usable sizes in a row and the finer finds no more limb ends: the coarser
+            # one already has every limb the model shows at these sizes.
+            if len(usable) >= 2 and usable[-2] == usable[-1] - 1 and leaves[-2] >= leaves[-1]:
+                report("finer voxels", len(ladder), len(ladder))
+                return tried[-2][0], tuple(tried)
+    report("finer voxels", len(ladder), len(ladder))
+    if usable:
+        return tried[usable[0]][0], tuple(tried)
+    return None, tuple(tried)

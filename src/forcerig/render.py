@@ -146,8 +146,8 @@ def render_rig(path, vertices: np.ndarray, faces: np.ndarray, skeletons=(), *,
 
     Parameters
     ----------
-    path : str or os.PathLike
-        The PNG to write.
+    path : str, os.PathLike or file object
+        The PNG to write (atomically), or a binary file object to write it into.
     vertices : (n, 3) float
     faces : (m, 3) int
     skeletons : sequence of (skeleton, colour, label)
@@ -275,6 +275,16 @@ def render_rig(path, vertices: np.ndarray, faces: np.ndarray, skeletons=(), *,
                    for c, _ in labelled]
         fig.legend(handles, [l for _, l in labelled], loc="lower center", ncol=len(labelled),
                    frameon=False, fontsize=9)
+    if hasattr(path, "write"):  # a file object, e.g. io.BytesIO
+        fig.savefig(path, format="png", dpi=dpi, facecolor="white", metadata={"Software": None})
+        return path
+    import io
+
+    from .export._atomic import atomic_write
+
+    # Drawn in memory, then written atomically: a failed write leaves no partial PNG.
     path = os.fspath(path)
-    fig.savefig(path, format="png", dpi=dpi, facecolor="white", metadata={"Software": None})
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=dpi, facecolor="white", metadata={"Software": None})
+    atomic_write(path, [buffer.getvalue()])
     return path

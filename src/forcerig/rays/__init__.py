@@ -18,7 +18,7 @@ import numpy as np
 
 from ..errors import MissingDependencyError, OptionError
 
-BACKENDS = ("auto", "embree", "octree")
+from ..defaults import RAY_BACKENDS as BACKENDS  # noqa: E402
 
 #: Default *Octree-Level* (paper §3.2): the depth of the octree over the bounding cube of the
 #: model, which fills the unit cube, so the smallest leaves are 1/128 of it (half the default
