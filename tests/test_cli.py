@@ -99,9 +99,9 @@ def test_voxel_size_without_interior_and_too_big_grid(sphere_file, tmp_path, cap
     status, _, err = run(["field", plate, "--voxel-size", 0.2], capsys)
     assert status == 2 and "smaller voxel size" in err and "plate.stl" in err
     status, _, err = run(["field", sphere_file, "--voxel-size", 0.0005], capsys)
-    assert status == 2 and "voxel_size >=" in err
+    assert status == 2 and "use --voxel-size >= " in err
     status, _, err = run(["field", sphere_file, "--voxel-size", -1], capsys)
-    assert status == 2 and "voxel_size" in err
+    assert status == 2 and "--voxel-size must be a number in (0, 1)" in err
 
 
 def test_help_shows_defaults(capsys):
@@ -138,10 +138,13 @@ def test_rig_writes_each_format(capsule_file, tmp_path, capsys):
 
 
 def test_rig_picture_and_paper_method(capsule_file, tmp_path, capsys):
+    # The paper's plain pipeline finds a single joint in this capsule: written only on request.
     status, out, err = run(["rig", capsule_file, "-o", tmp_path / "a.glb", "--method", "paper",
-                            "--picture", tmp_path / "a.png"], capsys)
+                            "--picture", tmp_path / "a.png", "--allow-single-joint"], capsys)
     assert status == 0, err
     assert "binding:   smooth," in out
+    assert ("forcerig: warning: the skeleton has 1 joint(s) and no bone; written because of "
+            "--allow-single-joint") in err.splitlines()
     assert (tmp_path / "a.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
@@ -191,8 +194,12 @@ def test_eval_a_rig_against_its_own_reference(capsule_file, tmp_path, capsys):
     assert run(["rig", capsule_file, "-o", rig], capsys)[0] == 0
     status, out, err = run(["eval", rig, rig, "--mesh", capsule_file], capsys)
     assert status == 0, err
-    values = dict(line.split()[:2] for line in out.splitlines() if len(line.split()) >= 2)
-    assert float(values["cd_j2j"]) == 0.0 and float(values["joint_precision"]) == 1.0
+    lines = {line[:17].strip(): line[17:] for line in out.splitlines()}
+    assert lines["CD-J2J"].split()[0] == "0.0000"
+    assert lines["CD-J2J"].endswith("x the longest side of the mesh's box; joint to nearest "
+                                    "joint, mean of both ways (lower is better)")
+    assert lines["joint precision"].split()[0] == "1.0000"
+    assert "cd_j2j" not in out and "joint_iou" not in out
 
 
 def test_eval_needs_two_rigs_or_a_dataset(capsys):

@@ -798,6 +798,56 @@ METRICS = {
 }
 
 
+#: What each metric means, for people: (name shown, unit, meaning). Distances are divided by
+#: the longest side of the mesh's bounding box, so they compare across models.
+METRIC_WORDS = {
+    "n_joints": ("joints", "", "joints of the predicted rig"),
+    "n_joints_reference": ("reference joints", "", "deforming joints of the reference rig"),
+    "joint_ratio": ("joint ratio", "", "predicted joints / reference joints (1 = as many)"),
+    "cd_j2j": ("CD-J2J", "box", "joint to nearest joint, mean of both ways (lower is better)"),
+    "cd_j2b": ("CD-J2B", "box", "joint to nearest bone of the other rig, both ways"),
+    "cd_b2b": ("CD-B2B", "box", "bone to nearest bone, mean along the bones, both ways"),
+    "joint_precision": ("joint precision", "share", "predicted joints near a reference joint"),
+    "joint_recall": ("joint recall", "share", "reference joints near a predicted joint"),
+    "joint_iou": ("joint IoU", "share", "matched pairs / all joints of both (one-to-one)"),
+    "joint_precision_1to1": ("precision 1:1", "share",
+                             "predicted joints in a one-to-one match"),
+    "joint_recall_1to1": ("recall 1:1", "share", "reference joints in a one-to-one match"),
+    "skin_l1": ("skin L1", "0-2", "mean L1 distance of the weights per vertex (0 = equal)"),
+    "skin_precision": ("skin precision", "share",
+                       "predicted influences that the reference has too"),
+    "skin_recall": ("skin recall", "share", "reference influences that we have too"),
+    "deform_mean": ("deform mean", "box", "mean vertex distance between the two rigs' poses"),
+    "deform_max": ("deform max", "box", "largest vertex distance between the two rigs' poses"),
+}
+
+_UNITS = {"box": "x the longest side of the mesh's box", "share": "of 1 (higher is better)",
+          "0-2": "in [0, 2]", "": ""}
+
+
+def metric_lines(metrics: dict) -> list:
+    """One line per metric, for a terminal: its name, value, unit and meaning.
+
+    Parameters
+    ----------
+    metrics : dict
+        As returned by :func:`evaluate_rig` or :func:`evaluate_files`.
+
+    Returns
+    -------
+    list of str
+        ``"CD-J2J            0.0123  x the longest side of the mesh's box: joint to ..."``;
+        metrics without words keep their key.
+    """
+    lines = []
+    for key, value in metrics.items():
+        name, unit, meaning = METRIC_WORDS.get(key, (key, "", ""))
+        shown = f"{value:.4f}" if isinstance(value, float) else str(value)
+        words = "; ".join(w for w in (_UNITS.get(unit, unit), meaning) if w)
+        lines.append(f"{name:<17} {shown:>8}" + (f"  {words}" if words else ""))
+    return lines
+
+
 @dataclass(frozen=True)
 class _Mesh:
     vertices: np.ndarray
@@ -1227,7 +1277,7 @@ def evaluate_files(predicted_path, reference_path, *, mesh=None, **options) -> d
 # A whole data set
 # --------------------------------------------------------------------------------------------
 
-#: The targets of issue 5 on the shared rigged data: (description, statistic, metric, test).
+#: Quality goals on artists' rigs: (description, statistic, metric, test).
 TARGETS = (
     ("median CD-J2J <= 0.035", "median", "cd_j2j", lambda v: v <= 0.035),
     ("median CD-B2B <= 0.018", "median", "cd_b2b", lambda v: v <= 0.018),
@@ -1343,7 +1393,8 @@ def format_report(report: dict) -> str:
         values = report["statistics"].get(statistic, {})
         cells = [_cell(values.get(k), ".2f" if f == "d" else f) for k, _, f in columns]
         lines.append(f"| **{statistic}** | " + " | ".join(cells) + " |")
-    lines += ["", "## Targets (issue 5)", ""]
+    lines += ["", "## Quality goals", "",
+              "What forcerig aims for on artists' rigs (distances as above):", ""]
     for target in report.get("targets", []):
         value = target["value"]
         shown = f"{value:.4g}" if isinstance(value, float) else str(value)
@@ -1356,6 +1407,16 @@ def format_report(report: dict) -> str:
         lines += [f"- [{name}]({row['picture']})" for name, row in rows.items()
                   if row.get("picture")]
     return "\n".join(lines) + "\n"
+
+
+def _as_given(directory: str) -> str:
+    """The data folder as the report names it: relative to the current folder when inside it,
+    so that a report never holds an absolute folder of the machine that made it."""
+    if os.path.isabs(directory):
+        relative = os.path.relpath(directory)
+        if not relative.startswith(os.pardir):
+            return relative
+    return directory
 
 
 def _json_default(value):
@@ -1388,7 +1449,7 @@ def evaluate_dataset(directory, output_dir, *, names=None, progress=None, rig_fu
     comparison. Writes to ``output_dir``:
 
     ``report.md``
-        One row per model, then the mean and the median, and the issue's targets.
+        One row per model, then the mean and the median, and the quality goals.
     ``report.json``
         The same numbers, with the options.
     ``NAME.png``
@@ -1434,7 +1495,13 @@ def evaluate_dataset(directory, output_dir, *, names=None, progress=None, rig_fu
     from .skinning import bind
 
     if rig_function is None:
-        from .pipeline import rig as rig_function
+        import functools
+
+        from .pipeline import rig
+
+        # A one-joint rig is measured like any other (it scores what it is worth), not left
+        # out of the statistics as a failure.
+        rig_function = functools.partial(rig, allow_single_joint=True)
     directory = os.fspath(directory)
     output_dir = os.fspath(output_dir)
     os.makedirs(output_dir, exist_ok=True)
@@ -1485,7 +1552,7 @@ def evaluate_dataset(directory, output_dir, *, names=None, progress=None, rig_fu
 
     statistics = _statistics(rows)
     report = {
-        "dataset": directory,
+        "dataset": _as_given(directory),
         "options": {k: v for k, v in sorted(rig_options.items())},
         "rig_options": effective,
         "tolerance_factor": tolerance_factor,
@@ -1505,7 +1572,7 @@ def evaluate_dataset(directory, output_dir, *, names=None, progress=None, rig_fu
 
 
 def summary_text(report: dict) -> str:
-    """A few lines for a terminal: medians and the targets met, from a dataset report."""
+    """A few lines for a terminal: medians and the quality goals met, from a dataset report."""
     median = report["statistics"].get("median", {})
     shown = ", ".join(f"{METRICS.get(k, k)} {median[k]:.3f}" for k in
                       ("cd_j2j", "cd_b2b", "joint_precision", "joint_recall", "joint_ratio",
@@ -1515,7 +1582,8 @@ def summary_text(report: dict) -> str:
     lines = [f"models:    {len(report['models'])}" + (f" ({len(failed)} failed: "
                                                       f"{', '.join(failed)})" if failed else ""),
              f"median:    {shown}",
-             f"targets:   {sum(t['met'] for t in met)} of {len(met)} met"]
+             f"goals:     {sum(t['met'] for t in met)} of {len(met)} quality goals met "
+             "(listed under 'Quality goals' in report.md)"]
     return "\n".join(lines)
 
 
