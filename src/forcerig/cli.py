@@ -320,8 +320,14 @@ def _say(args, *lines):
             print(line)
 
 
-def _first_run_notice(args) -> None:
-    """numba compiles forcerig's kernels once; say so rather than look stuck."""
+def _first_run_notice(args, progress=None, options=None, until: str = "bind") -> None:
+    """numba compiles forcerig's kernels once; say so, and compile them as a stage of its own.
+
+    With ``progress`` and ``options``, the kernels are compiled by running the stages up to
+    ``until`` (``field``, ``skeleton`` or ``bind``) on a small capsule, each reported as
+    ``compile: STAGE``, so that the half minute of compiling shows progress instead of
+    silence. The rig itself is not affected.
+    """
     from . import compiled
     from .rays import resolve_backend
 
@@ -332,9 +338,43 @@ def _first_run_notice(args) -> None:
         skip += ("embree",)
     if not getattr(args, "picture", None) and args.command != "demo":
         skip += ("render",)
-    if not getattr(args, "quiet", False) and not compiled.cache_is_warm(skip):
-        print("forcerig: first run: compiling forcerig's numba kernels once (up to half a minute); "
-              "later runs load them from the cache", file=sys.stderr)
+    if getattr(args, "quiet", False) or compiled.cache_is_warm(skip):
+        return
+    print("forcerig: first run: compiling forcerig's numba kernels once (up to half a minute); "
+          "later runs load them from the cache", file=sys.stderr)
+    if progress is not None and options is not None:
+        _compile_kernels(options, progress, until)
+
+
+def _compile_kernels(options, progress, until: str) -> None:
+    import dataclasses
+
+    import trimesh
+
+    from .errors import ForcerigError
+    from .force import force_field
+    from .pipeline import rig
+    from .skeleton import skeletonize
+
+    def report(stage, done, total):
+        progress(f"compile: {stage}", done, total)
+
+    capsule = trimesh.creation.capsule(height=1.0, radius=0.3, count=[8, 8])
+    small = dataclasses.replace(options, voxel_size=1.0 / 16.0)
+    try:
+        if until == "bind":
+            rig(capsule, options=small, progress=report, allow_single_joint=True)
+        else:
+            field = force_field(capsule, voxel_size=small.voxel_size,
+                                octree_level=small.octree_level, n_rays=small.n_rays,
+                                directions=small.directions, backend=small.backend,
+                                progress=report)
+            if until == "skeleton":
+                report("skeleton", 0, 1)
+                skeletonize(field, small.skeleton)
+                report("skeleton", 1, 1)
+    except ForcerigError:
+        pass  # the real run reports its own errors; this one only compiles
 
 
 def _pipeline_kwargs(args) -> dict:
@@ -404,6 +444,7 @@ def _output_path(model: str, output: str | None, fmt: str | None, *,
                   "never overwrites", file=sys.stderr)
             output = chosen
         return _check_output(output, inputs=inputs, suffixes=(_SUFFIXES[fmt],)), fmt
+    _check_output(output, inputs=inputs)  # where it goes first, then what it is called
     suffix = os.path.splitext(output)[1].lower()
     by_suffix = {v: k for k, v in _SUFFIXES.items()}
     if fmt is None:
@@ -417,7 +458,7 @@ def _output_path(model: str, output: str | None, fmt: str | None, *,
         raise OutputError(f"--format {fmt} writes {_FORMAT_NAMES[fmt]}, but -o "
                           f"{quote_name(output)} ends in {suffix or 'no suffix'}; name it "
                           f"{_SUFFIXES[fmt]} or leave out --format")
-    return _check_output(output, inputs=inputs), fmt
+    return output, fmt
 
 
 def _check_picture(path, inputs, output) -> str:
@@ -453,8 +494,8 @@ def cmd_field(args) -> int:
     options = _options(args)
     if args.output:
         _check_output(args.output, inputs=[args.model], suffixes=(".npz",))
-    _first_run_notice(args)
     progress = TerminalProgress(not args.quiet)
+    _first_run_notice(args, progress, options, until="field")
     field = force_field(args.model, voxel_size=options.voxel_size,
                         octree_level=options.octree_level, n_rays=options.n_rays,
                         directions=options.directions, backend=options.backend,
@@ -503,8 +544,8 @@ def cmd_skeleton(args) -> int:
         output = _check_output(args.output, inputs=[args.model], suffixes=(".json",))
     else:
         output, _ = _output_path(args.model, None, "json")
-    _first_run_notice(args)
     progress = TerminalProgress(not args.quiet)
+    _first_run_notice(args, progress, options, until="skeleton")
     field = force_field(args.model, voxel_size=options.voxel_size,
                         octree_level=options.octree_level, n_rays=options.n_rays,
                         directions=options.directions, backend=options.backend,
@@ -536,8 +577,8 @@ def cmd_rig(args) -> int:
     options = _options(args)
     output, fmt = _output_path(args.model, args.output, args.format)
     picture = _check_picture(args.picture, [args.model], output) if args.picture else None
-    _first_run_notice(args)
     progress = TerminalProgress(not args.quiet)
+    _first_run_notice(args, progress, options)
     result = rig(args.model, options=options, progress=progress, allow_single_joint=True)
     _unusable_check(args, result, progress)
     drawn = None
@@ -688,8 +729,10 @@ def cmd_demo(args) -> int:
     if os.path.isdir(args.output):
         _check_output(stem + ".glb")
         _check_output(stem + ".png", what="picture")
-    _first_run_notice(args)
     progress = TerminalProgress(not args.quiet)
+    from .pipeline import RigOptions
+
+    _first_run_notice(args, progress, RigOptions())
     result = rig(DEMO_MODEL, progress=progress)
     with progress.stage("picture"):
         drawn = _draw(result)
