@@ -35,12 +35,13 @@ def measure_one(source, runs: int, **options) -> dict:
     """Rig ``source`` ``runs`` times (plus one warm-up) and return medians and sizes."""
     import forcerig
 
-    forcerig.rig(source, **options)  # warm-up: numba cache load, first-touch allocations
+    # warm-up: numba cache load, first-touch allocations; one-joint rigs (igea) are timed too
+    forcerig.rig(source, allow_single_joint=True, **options)
     per_run = []
     cpu = []
     for _ in range(runs):
         clock, cpu_clock = time.perf_counter(), time.process_time()
-        result = forcerig.rig(source, **options)
+        result = forcerig.rig(source, allow_single_joint=True, **options)
         total = time.perf_counter() - clock
         cpu.append(time.process_time() - cpu_clock)
         per_run.append(dict(result.timings, total=total))
