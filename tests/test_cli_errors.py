@@ -272,6 +272,46 @@ def test_bad_options_of_every_command(work, capsys, monkeypatch, command):
     refused(command, capsys, work, f"forcerig: error: {flag} must be")
 
 
+@pytest.mark.parametrize("argv, line", [
+    (["rig", "capsule.obj", "--rays", "10.5"],
+     "forcerig: error: argument --rays: invalid int value: '10.5' (see forcerig rig --help)"),
+    (["rig", "capsule.obj", "--voxel-size", "fine"],
+     "forcerig: error: argument --voxel-size: invalid float value: 'fine' "
+     "(see forcerig rig --help)"),
+    (["rig", "capsule.obj", "--directions", "a\nb"],
+     "forcerig: error: argument --directions: invalid choice: 'a\\nb' (choose from "
+     "'lattice', 'fibonacci') (see forcerig rig --help)"),
+    (["bind", "capsule.obj", "-o", "b.glb"],
+     "forcerig: error: the following arguments are required: --skeleton "
+     "(see forcerig bind --help)"),
+    (["rig", "capsule.obj", "--method", "quick"],
+     "forcerig: error: argument --method: invalid choice: 'quick' (choose from 'forcerig', "
+     "'paper') (see forcerig rig --help)"),
+])
+def test_usage_mistakes_are_one_line_too(work, capsys, argv, line):
+    before = _hashes(work)
+    with pytest.raises(SystemExit) as stop:
+        main(argv)
+    assert stop.value.code == 2
+    out, err = capsys.readouterr()
+    assert err.splitlines() == [line] and out == ""
+    assert _hashes(work) == before
+
+
+def test_bind_default_output_is_not_its_skeleton_input(work, capsys):
+    import shutil
+
+    shutil.copy("rig.glb", "capsule.glb")  # bind capsule.obj to capsule.glb's skeleton
+    before = _hashes(work)
+    assert main(["bind", "capsule.obj", "--skeleton", "capsule.glb", "-q"]) == 0
+    err = capsys.readouterr().err
+    assert err.splitlines() == ["forcerig: writing capsule.rig.glb: the default name "
+                                "capsule.glb is the input capsule.glb, which forcerig never "
+                                "overwrites"]
+    after = _hashes(work)
+    assert after.pop("capsule.rig.glb") and after == before
+
+
 def test_rig_options_validate_themselves():
     from forcerig.pipeline import RigOptions, make_options
 
@@ -479,6 +519,30 @@ def test_progress_off_a_terminal_is_one_line_per_stage(work, capsys, monkeypatch
     assert err.splitlines() == [f"  {stage} ..." for stage in
                                 ("load", "voxelize", "scene", "rays", "skeleton", "bind",
                                  "picture", "write")]
+
+
+def test_progress_on_a_terminal_is_a_bar_redrawn_in_place(monkeypatch):
+    import io
+
+    from forcerig.cli import TerminalProgress
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    clock = iter([0.0, 0.5, 1.0, 1.0])
+    monkeypatch.setattr("forcerig.cli.time.perf_counter", lambda: next(clock))
+    screen = Terminal()
+    progress = TerminalProgress(True, stream=screen)
+    progress("rays", 0, 4)
+    progress("rays", 2, 4)
+    progress("rays", 4, 4)
+    progress("bind", 1, 1)
+    assert screen.getvalue() == (
+        "\r  rays           [------------------------]   0.0%    0.0s"
+        "\r  rays           [############------------]  50.0%    0.5s"
+        "\r  rays           [########################] 100.0%    1.0s\n"
+        "\r  bind           [########################] 100.0%    0.0s\n")
 
 
 def test_first_run_compiles_as_its_own_stages(work, capsys, monkeypatch):

@@ -27,6 +27,7 @@ FLAGS = {
     "binding": "--binding",
     "joints_per_vertex": "--joints-per-vertex",
     "allow_single_joint=True": "--allow-single-joint",
+    "memory_limit": "--memory-limit",
 }
 
 
@@ -135,10 +136,20 @@ def _add_binding_options(parser: argparse.ArgumentParser, *, method_note: bool =
                         help="S, joints each vertex is bound to; 1 is rigid (default: %(default)s)")
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """argparse's parser, but a usage mistake is one line, ``forcerig: error: ...``, status 2,
+    like every other error (argparse prints the whole usage first)."""
+
+    def error(self, message):
+        from .errors import one_line
+
+        self.exit(EXIT_USAGE, f"forcerig: error: {one_line(message)} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from . import __version__
 
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="forcerig",
         description="Animation skeletons and skinned glTF rigs from triangle meshes, by the "
                     "repulsive force field method (Liu et al., Pacific Graphics 2003).",
