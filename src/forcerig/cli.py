@@ -54,7 +54,8 @@ class TerminalProgress:
         if not self.enabled:
             return
         now = time.perf_counter()
-        if stage != self._stage:
+        new = stage != self._stage
+        if new:
             self._stage, self._started = stage, now
             if not self.tty:
                 self.stream.write(f"  {stage} ...\n")
@@ -62,8 +63,8 @@ class TerminalProgress:
         if not self.tty:
             return
         finished = done >= total
-        if not finished and now - self._shown < 0.1:
-            return
+        if not (new or finished) and now - self._shown < 0.1:
+            return  # redraw at most ten times a second
         self._shown = now
         share = min(done / total, 1.0) if total else 1.0
         filled = int(round(share * self.WIDTH))
