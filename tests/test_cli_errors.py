@@ -196,6 +196,7 @@ def test_bad_output_locations_of_rig(work, capsys, monkeypatch, extra, words):
     ["demo", "-o", "a_file"],
     ["demo", "-o", "a_file/inner"],
     ["eval", "--dataset", ".", "-o", "a_file"],
+    ["eval", "--dataset", "a_folder", "-o", "a_folder"],
 ])
 def test_bad_output_locations_of_every_command(work, capsys, monkeypatch, command):
     _no_work(monkeypatch)

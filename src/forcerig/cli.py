@@ -715,6 +715,14 @@ def cmd_eval(args) -> int:
 
             raise InputError("no such folder (--dataset)", args.dataset)
         _check_folder(args.output, "report folder")
+        from .export._atomic import _same_file
+
+        if _same_file(args.output, args.dataset):
+            from .errors import OutputError, quote_name
+
+            raise OutputError(f"cannot write the report folder {quote_name(args.output)} (-o): "
+                              f"it is the --dataset folder {quote_name(args.dataset)}; give "
+                              "the report a folder of its own")
         _first_run_notice(args)
         report = evaluate.evaluate_dataset(args.dataset, args.output,
                                            progress=TerminalProgress(not args.quiet),
