@@ -352,6 +352,13 @@ def test_a_newline_in_a_file_name_stays_on_one_line(work, capsys, monkeypatch):
     assert "'tab\\there.fbx'" in line
 
 
+def test_a_newline_in_a_written_name_keeps_the_summary_lines_whole(work, capsys):
+    assert main(["skeleton", "capsule.obj", "-o", "two\nlines.json"]) == 0
+    out = capsys.readouterr().out
+    assert "wrote:     'two\\nlines.json'" in out.splitlines()
+    assert os.path.exists("two\nlines.json")
+
+
 def test_a_missing_input_with_a_control_character_is_one_line(work, capsys):
     line = refused(["field", "gone\r\n\x1b[2J.obj"], capsys, work)
     assert "gone\\r\\n\\x1b[2J.obj" in line

@@ -332,6 +332,13 @@ def _say(args, *lines):
             print(line)
 
 
+def _name(path) -> str:
+    """A file name for a summary line: as given, quoted if it holds a control character."""
+    from .errors import quote_name
+
+    return quote_name(path)
+
+
 def _first_run_notice(args, progress=None, options=None, until: str = "bind") -> None:
     """numba compiles forcerig's kernels once; say so, and compile them as a stage of its own.
 
@@ -529,7 +536,7 @@ def cmd_field(args) -> int:
             atomic_write(args.output, [buffer.getvalue()])
     shown = field.magnitude
     _say(args,
-         f"model:     {model.source}",
+         f"model:     {_name(model.source)}",
          f"triangles: {len(model.faces)} in {model.n_parts} part(s)"
          f" ({int((~grid.skin_faces).sum())} buried inside other parts)",
          f"grid:      {grid.shape[0]} x {grid.shape[1]} x {grid.shape[2]} at voxel size "
@@ -541,7 +548,7 @@ def cmd_field(args) -> int:
          f"force:     |F| min {shown.min():.4g}, median {np.median(shown):.4g}, max {shown.max():.4g}",
          _timing_line(field.timings))
     if args.output:
-        _say(args, f"wrote:     {args.output}")
+        _say(args, f"wrote:     {_name(args.output)}")
     return 0
 
 
@@ -571,10 +578,10 @@ def cmd_skeleton(args) -> int:
                               options=options, field=field), progress)
     with progress.stage("write"):
         write_skeleton_json(skeleton, output, options=options)
-    _say(args, f"model:     {field.model.source}",
+    _say(args, f"model:     {_name(field.model.source)}",
          f"skeleton:  {skeleton.n_joints} joints, {len(skeleton.bones)} bones, "
          f"{_count_leaves(skeleton)} limb ends",
-         _timing_line(timings), f"wrote:     {output}")
+         _timing_line(timings), f"wrote:     {_name(output)}")
     return 0
 
 
@@ -606,18 +613,18 @@ def cmd_rig(args) -> int:
             atomic_write(picture, [drawn])
     _summarise_rig(args, result, output)
     if picture:
-        _say(args, f"picture:   {picture}")
+        _say(args, f"picture:   {_name(picture)}")
     return 0
 
 
 def _summarise_rig(args, result, output):
     skeleton = result.skeleton
-    _say(args, f"model:     {result.model.source} ({len(result.model.input_faces)} triangles, "
+    _say(args, f"model:     {_name(result.model.source)} ({len(result.model.input_faces)} triangles, "
                f"{result.model.n_parts} part(s))",
          f"skeleton:  {skeleton.n_joints} joints, {len(skeleton.bones)} bones, "
          f"{_count_leaves(skeleton)} limb ends",
          f"binding:   {result.binding.method}, {result.binding.joints.shape[1]} joints per vertex",
-         _timing_line(result.timings), f"wrote:     {output}")
+         _timing_line(result.timings), f"wrote:     {_name(output)}")
 
 
 def _draw(result) -> bytes:
@@ -700,7 +707,7 @@ def cmd_pose(args) -> int:
     vertices = pose(rig, rotations)
     write_posed(args.output, vertices, rig.model.input_faces, model=rig.model)
     _say(args, f"posed:     {len(rotations)} joint(s) of {rig.skeleton.n_joints}",
-         f"wrote:     {args.output}")
+         f"wrote:     {_name(args.output)}")
     return 0
 
 
@@ -728,7 +735,7 @@ def cmd_eval(args) -> int:
                                            progress=TerminalProgress(not args.quiet),
                                            **_pipeline_kwargs(args))
         _say(args, evaluate.summary_text(report),
-             f"wrote:     {os.path.join(args.output, 'report.md')} (+ report.json, pictures)")
+             f"wrote:     {_name(os.path.join(args.output, 'report.md'))} (+ report.json, pictures)")
         return 0
     if not (args.predicted and args.reference):
         raise OptionError("give PREDICTED and REFERENCE rigs, or --dataset DIR")
@@ -761,7 +768,7 @@ def cmd_demo(args) -> int:
         write(result, stem + ".glb")
         atomic_write(stem + ".png", [drawn])
     _summarise_rig(args, result, stem + ".glb")
-    _say(args, f"picture:   {stem}.png",
+    _say(args, f"picture:   {_name(stem + '.png')}",
          "open the .glb in any glTF viewer (or Blender: File > Import > glTF) to see it move")
     return 0
 
