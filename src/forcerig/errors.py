@@ -3,6 +3,20 @@
 Every error raised for bad input or bad options is a :class:`ForcerigError`; the CLI prints
 ``forcerig: error: <message>`` and exits with status 2, with no traceback. Anything else that
 escapes is a bug in forcerig and keeps its traceback.
+
+``InputError``
+    a mesh, skeleton or rig that cannot be used;
+``OptionError``
+    an option out of range (``option`` names it, so the CLI can show its flag);
+``OutputError`` (an ``OptionError``)
+    an output that cannot be written where asked, or that would overwrite an input;
+``UnusableRigError``
+    the pipeline ran but the skeleton has a single joint; carries the rig and a voxel size
+    measured to work;
+``MissingDependencyError``
+    an optional package is not installed.
+
+File names in messages go through :func:`quote_name`, so a message is always one line.
 """
 
 from __future__ import annotations
