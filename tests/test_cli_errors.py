@@ -379,13 +379,6 @@ def test_error_names_are_quoted_only_when_needed():
 # --------------------------------------------------------------------------------------------
 # A rig that is not a rig
 
-@pytest.fixture(scope="module")
-def ball(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("ball")
-    trimesh.creation.icosphere(2).export(folder / "ball.obj")
-    return folder
-
-
 def test_a_one_joint_rig_is_refused_with_a_measured_voxel_size(work, capsys, inputs):
     line = refused(["rig", "capsule.obj", "--voxel-size", "0.25", "-o", "x.glb"], capsys, work,
                    "forcerig: error: capsule.obj: not a usable rig: the skeleton has 1 joint "
