@@ -88,6 +88,10 @@ __all__ = [
     "mirror_plane",
     "symmetrize_joints",
     "drop_small_parts",
+    "CleanedChains",
+    "clean_chains",
+    "place_joints",
+    "finish_skeleton",
 ]
 
 METHODS = ("forcerig", "paper")
@@ -345,6 +349,14 @@ class SkeletonOptions:
         Voxels; bones shorter than this are contracted into their lower-force joint
         (:func:`merge_close_joints`); joints are distinct voxel centres, so no two are closer
         than a voxel.
+    placement : str, default "rules"
+        (forcerig) How joints are placed along the cleaned chains (:func:`place_joints`):
+        ``rules`` (``limb_root``, ``constriction``, ``bend_tolerance``, ``max_bone_length``
+        and ``bone_length``, :func:`place_chain_joints`), ``even`` (a joint every four voxels
+        along each chain, no learning), ``learned`` (the placement model shipped with
+        forcerig, trained on 62 artists' rigs: which leaf chains an artist rigs, how many
+        joints each chain gets and where; :mod:`forcerig.placement`), or the path of a
+        placement file written by ``forcerig train``.
     """
 
     method: str = "forcerig"
@@ -382,8 +394,12 @@ class SkeletonOptions:
     min_part_extent: int = 3
     part_attachment: str = "nearest"
     min_joint_spacing: float = 1.5
+    placement: str = "rules"
 
     def __post_init__(self):
+        if not isinstance(self.placement, str) or not self.placement:
+            raise OptionError(f"placement must be rules, even, learned or the path of a "
+                              f"placement file, got {self.placement!r}")
         if self.method not in METHODS:
             raise OptionError(f"method must be one of {', '.join(METHODS)}, got {self.method!r}")
         if self.part_attachment not in ("nearest", "root"):
@@ -2318,6 +2334,54 @@ def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton
     """
     if not isinstance(options, SkeletonOptions):
         raise OptionError(f"options must be a SkeletonOptions, got {type(options).__name__}")
+    stage = clean_chains(field, options)
+    return finish_skeleton(field, stage, place_joints(field, stage, options), options)
+
+
+@dataclass(frozen=True, eq=False)
+class CleanedChains:
+    """What the skeleton stages hold just before joints are placed along the chains.
+
+    Attributes
+    ----------
+    graph : ThinnedGraph
+    chains : list of Chain or None
+        The cleaned chains (``method="forcerig"``); None for the paper's method.
+    joint_graph : JointGraph
+        The grouped joints of step 4 (the paper's final joints).
+    spread : (n,) float or None
+        :func:`spread_radius` at every thinned point, when ``sheet_aware_spurs``.
+    voxel_part : (n_interior,) int
+        The 26-connected part of each interior voxel.
+    part_sizes : (parts + 1,) int
+        Voxels per part, 0 first.
+    """
+
+    graph: ThinnedGraph
+    chains: list | None
+    joint_graph: JointGraph
+    spread: np.ndarray | None
+    voxel_part: np.ndarray
+    part_sizes: np.ndarray
+
+
+def clean_chains(field, options: SkeletonOptions = SkeletonOptions()) -> CleanedChains:
+    """Steps 1-5 of :func:`skeletonize` up to the joint placement: candidates, thinning,
+    connection, grouping and (forcerig) the chain clean-up passes.
+
+    Parameters
+    ----------
+    field : ForceField
+    options : SkeletonOptions
+
+    Returns
+    -------
+    CleanedChains
+
+    References
+    ----------
+    .. [1] Liu et al. 2003, §3.3.
+    """
     _check_field(field)
     opts = options.effective()
     grid = field.grid
@@ -2392,12 +2456,72 @@ def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton
         if spread is not None:  # again, at the forks the contracted clumps hid
             chains = prune_sheet_forks(graph, chains, spread, opts.sheet_fork_ratio,
                                        **sheet_forks)
-        joint_graph = place_chain_joints(graph, chains, grid, bend_tolerance=opts.bend_tolerance,
-                                         max_bone_length=opts.max_bone_length,
-                                         limb_root=opts.limb_root,
-                                         constriction=opts.constriction,
-                                         bone_length=opts.bone_length,
-                                         link_roots=opts.link_roots)
+    else:
+        chains, spread = None, None
+    return CleanedChains(graph=graph, chains=chains, joint_graph=joint_graph, spread=spread,
+                         voxel_part=voxel_part, part_sizes=part_sizes)
+
+
+def place_joints(field, stage: CleanedChains, options: SkeletonOptions = SkeletonOptions()
+                 ) -> JointGraph:
+    """The joint-placement step of :func:`skeletonize`: joints along the cleaned chains, by
+    the rules of :func:`place_chain_joints` (``placement="rules"``), by even spacing
+    (``"even"``) or by a placement model trained on artists' rigs (``"learned"`` or a model
+    file; :mod:`forcerig.placement`). The paper's method keeps its grouped joints.
+
+    Parameters
+    ----------
+    field : ForceField
+    stage : CleanedChains
+    options : SkeletonOptions
+
+    Returns
+    -------
+    JointGraph
+
+    References
+    ----------
+    .. [1] Liu et al. 2003, §3.3.
+    """
+    opts = options.effective()
+    if opts.method != "forcerig":
+        return stage.joint_graph
+    grid = field.grid
+    graph, chains = stage.graph, stage.chains
+    if opts.placement != "rules":
+        from .placement import place_learned
+
+        return place_learned(field, stage, opts)
+    return place_chain_joints(graph, chains, grid, bend_tolerance=opts.bend_tolerance,
+                              max_bone_length=opts.max_bone_length, limb_root=opts.limb_root,
+                              constriction=opts.constriction, bone_length=opts.bone_length,
+                              link_roots=opts.link_roots)
+
+
+def finish_skeleton(field, stage: CleanedChains, joint_graph: JointGraph,
+                    options: SkeletonOptions = SkeletonOptions()) -> Skeleton:
+    """The steps of :func:`skeletonize` after the joint placement: close joints merged, limb
+    ends extended, symmetry, small parts dropped, and the hierarchy.
+
+    Parameters
+    ----------
+    field : ForceField
+    stage : CleanedChains
+    joint_graph : JointGraph
+    options : SkeletonOptions
+
+    Returns
+    -------
+    Skeleton
+
+    References
+    ----------
+    .. [1] Liu et al. 2003, §3.3.
+    """
+    opts = options.effective()
+    grid = field.grid
+    h = grid.voxel_size
+    graph, voxel_part, part_sizes = stage.graph, stage.voxel_part, stage.part_sizes
     kept, edges = merge_close_joints(graph.positions[joint_graph.joints],
                                      graph.force[joint_graph.joints], joint_graph.edges,
                                      opts.min_joint_spacing * h)
@@ -2446,6 +2570,8 @@ def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton
         force=_frozen(np.asarray(field.magnitude, dtype=np.float64)[rows]),
         edges=_frozen(final_edges.astype(np.int64)),
     )
+
+
 
 
 def extend_leaves(field, rows: np.ndarray, edges: np.ndarray, *, ratio: float = 0.7,
