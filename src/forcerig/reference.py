@@ -114,7 +114,7 @@ def list_references(directory) -> list[str]:
     )
 
 
-def read_reference(directory, name: str) -> Reference:
+def read_reference(directory, name: str, *, allow_unweighted: bool = False) -> Reference:
     """Read the artist rig ``name`` from ``directory``, keeping its deforming joints.
 
     Parameters
@@ -124,6 +124,10 @@ def read_reference(directory, name: str) -> Reference:
     name : str
         The model's name; the files read are ``NAME.bind.obj``, ``NAME.joints.json`` and
         ``NAME.skin.npz``.
+    allow_unweighted : bool
+        Keep vertices with no weight on any deforming joint (their rows stay 0) instead of
+        refusing the file: for measuring skeletons only (two of the shared rigs, bird and wasp,
+        have one such point each).
 
     Returns
     -------
@@ -167,13 +171,13 @@ def read_reference(directory, name: str) -> Reference:
     w = weights[:, keep]
     total = w.sum(axis=1)
     empty = np.flatnonzero(total < MIN_ROW_WEIGHT)
-    if len(empty):
+    if len(empty) and not allow_unweighted:
         raise InputError(
             f"{len(empty)} of {len(w)} vertices (first: {int(empty[0])}) have no weight on any "
             "deforming joint",
             paths[SKIN_SUFFIX],
         )
-    w = w / total[:, None]
+    w = w / np.where(total < MIN_ROW_WEIGHT, 1.0, total)[:, None]
 
     joint_positions = positions[keep]
     surface = np.sqrt(_squared_distance_to_mesh(joint_positions, vertices, faces))
