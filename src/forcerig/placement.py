@@ -16,7 +16,7 @@ points of the chains become joints. Here that is learned from artists' rigs, in 
    suppressing its neighbours along the chain (non-maximum suppression).
 
 Both are gradient-boosted trees (scikit-learn's ``GradientBoostingRegressor`` and
-``GradientBoostingClassifier``, only at training time), exported to plain arrays in a JSON
+``GradientBoostingRegressor`` twice, only at training time), exported to plain arrays in a JSON
 file and evaluated here with numpy (:class:`Placement`), so rigging never needs scikit-learn
 or pickle. ``forcerig train`` (:func:`train_placement`) fits them on any folder of artist rigs
 laid out like the shared data; the model shipped in ``forcerig/data/placement.json`` is
@@ -48,6 +48,12 @@ __all__ = ["Placement", "ChainTable", "chain_table", "chain_features", "point_fe
 
 #: The format tag of a placement file.
 FORMAT = "forcerig-placement-1"
+
+#: Voxels; the width of the bump each snapped artist joint puts on its chain's point targets.
+LABEL_WIDTH = 1.5
+
+#: An artist joint labels the chains when within this many times its surface distance of them.
+SNAP_REACH = 3.0
 
 #: Voxels between joints of the ``even`` placement.
 EVEN_SPACING = 4.0
@@ -100,13 +106,14 @@ CHAIN_FEATURES = (
     "start_radius", "end_radius", "taper", "leaf_ends", "is_loop", "start_degree",
     "end_degree", "straightness", "length_share", "length_rank", "n_chains", "flatness",
     "height", "lateral", "has_partner", "leaves_at_start", "length_over_longest",
-    "turning", "symmetric_model", "depth",
+    "turning", "symmetric_model", "depth", "rules_count", "even_count",
 )
 
 POINT_FEATURES = (
     "fraction", "from_start_voxels", "to_end_voxels", "from_start_radii", "to_end_radii",
     "radius", "radius_over_chain", "narrowing", "bend2", "bend4", "is_start", "is_end",
-    "force", "flatness", "radius_slope", "to_end_fraction",
+    "force", "flatness", "radius_slope", "to_end_fraction", "to_rule_voxels",
+    "to_rule_radii", "is_rule",
 )
 
 
@@ -216,6 +223,13 @@ def chain_table(field, stage) -> ChainTable:
 
     # Depth of each chain's attachment from the body: hops from the thickest chain.
     depth = _chain_depths(paths, shortest)
+    # Where today's rules put joints (place_chain_joints at its defaults): a prior the trees
+    # may follow or not.
+    from .skeleton import place_chain_joints
+
+    ruled = np.zeros(len(positions), dtype=bool)
+    if chains:
+        ruled[place_chain_joints(graph, chains, grid).joints] = True
 
     rows, points = [], []
     rank = np.argsort(np.argsort(lengths, kind="stable"), kind="stable") / max(len(paths), 1)
@@ -242,6 +256,7 @@ def chain_table(field, stage) -> ChainTable:
             (mid[1] - lo[1]) / extent[1], lateral, float(partner[i] >= 0),
             leaf_count.get(int(path[0]), 0), L / longest, float(bend2.sum()) / math.pi,
             float(plane is not None), depth[i],
+            float(ruled[path[1:-1]].sum()) if len(path) > 2 else 0.0, L / (EVEN_SPACING * h),
         ])
         # Per point.
         rmax = max(float(r.max()), 1e-12)
@@ -252,11 +267,16 @@ def chain_table(field, stage) -> ChainTable:
         idx = np.arange(n)
         slope = (r[np.clip(idx + 2, 0, n - 1)] - r[np.clip(idx - 2, 0, n - 1)]) / (4 * h)
         bend4 = _bend(pts, 4) if n > 2 else np.zeros(n)
+        rule_at = s[ruled[path]]
+        to_rule = (np.abs(s[:, None] - rule_at[None, :]).min(axis=1) if len(rule_at)
+                   else np.full(n, 100 * h))
+        to_rule = np.minimum(to_rule, 100 * h)
         points.append(np.column_stack([
             s / L if L > 0 else np.zeros(n), s / h, (L - s) / h, s / max(r0, h),
             (L - s) / np.maximum(r, h), r / body, r / rmax, narrowing, bend2, bend4,
             (idx == 0).astype(float), (idx == n - 1).astype(float),
             graph.force[path] / force_scale, flat, slope, (L - s) / L if L > 0 else np.zeros(n),
+            to_rule / h, to_rule / np.maximum(r, h), ruled[path].astype(float),
         ]).astype(np.float64))
     chain = np.array(rows, dtype=np.float64).reshape(-1, len(CHAIN_FEATURES))
     return ChainTable(paths=paths, kinds=np.array(kinds, dtype=np.int64), chain=chain,
@@ -380,7 +400,7 @@ class Placement:
     count : _Forest
         Chain features to the expected number of artist joints on the chain.
     score : _Forest
-        Point features to a log-odds that an artist's joint lies at the point.
+        Point features to how near an artist's joint lies (1 at one, falling off over 1.5 voxels).
     meta : dict
         What it was trained on (models, folders) and how.
     """
@@ -602,17 +622,17 @@ def training_rows(field, stage, reference_positions: np.ndarray,
     chain_x : (c, fc) float64
     counts : (c,) float64
     point_x : (p, fc + fp) float64
-    point_y : (p,) int64
+    point_y : (p,) float64
     """
     table = table if table is not None else chain_table(field, stage)
     model = field.model
     h = float(field.grid.voxel_size)
     graph = stage.graph
     unit = model.to_unit(np.asarray(reference_positions, dtype=np.float64).reshape(-1, 3))
-    reach = np.maximum(2.0 * np.asarray(reference_surface, dtype=np.float64)
+    reach = np.maximum(SNAP_REACH * np.asarray(reference_surface, dtype=np.float64)
                        * model.scale, 2.0 * h)
     counts = np.zeros(len(table.paths))
-    labels = [np.zeros(len(p), dtype=np.int64) for p in table.paths]
+    labels = [np.zeros(len(p)) for p in table.paths]
     if table.paths:
         where = {}
         for c, path in enumerate(table.paths):
@@ -637,10 +657,10 @@ def training_rows(field, stage, reference_positions: np.ndarray,
             free = [i for i in idx if not (kind in (0, 1, 3) and s[i] < 1.5 * h)
                     and not (kind in (0, 3) and s[i] > s[-1] - 1.5 * h)]
             counts[c] = len(free)
-            for i in idx:
-                labels[c][np.abs(s - s[i]) <= 1.5 * h] = 1
+            near = np.abs(s[:, None] - s[sorted(idx)][None, :]).min(axis=1)
+            labels[c] = np.exp(-0.5 * (near / (LABEL_WIDTH * h)) ** 2)
     return table.chain, counts, point_features(table), np.concatenate(labels) if labels \
-        else np.zeros(0, np.int64)
+        else np.zeros(0)
 
 
 def fit_placement(chain_x, counts, point_x, point_y, meta: dict | None = None,
@@ -653,18 +673,18 @@ def fit_placement(chain_x, counts, point_x, point_y, meta: dict | None = None,
         scikit-learn is not installed (``pip install forcerig[train]``).
     """
     try:
-        from sklearn.ensemble import GradientBoostingClassifier, GradientBoostingRegressor
+        from sklearn.ensemble import GradientBoostingRegressor
     except ImportError:
         raise MissingDependencyError(
             "training a placement needs scikit-learn: pip install 'forcerig[train]'") from None
     chain_x = np.asarray(chain_x, dtype=np.float64)
     point_x = np.asarray(point_x, dtype=np.float64)
-    point_y = np.asarray(point_y, dtype=np.int64)
-    if len(chain_x) < 2 or len(np.unique(point_y)) < 2:
+    point_y = np.asarray(point_y, dtype=np.float64)
+    if len(chain_x) < 2 or not (point_y > 0.5).any():
         raise InputError("too few chains or joints to train a placement on", "training data")
     counter = GradientBoostingRegressor(random_state=seed, init="zero", **COUNT_TREES)
     counter.fit(chain_x, np.asarray(counts, dtype=np.float64))
-    scorer = GradientBoostingClassifier(random_state=seed, init="zero", **POINT_TREES)
+    scorer = GradientBoostingRegressor(random_state=seed, init="zero", **POINT_TREES)
     scorer.fit(point_x, point_y)
     import sklearn
 
