@@ -6,7 +6,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test bench quality clean
+.PHONY: demo test bench quality clean viewer-assets chromium
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -29,11 +29,24 @@ tools/node_modules/gltf-validator: tools/package.json
 demo: $(STAMP)
 	$(BIN)/forcerig demo -o out/demo
 
-test: $(STAMP) $(BLENDER_VENV)/.installed tools/node_modules/gltf-validator
+# The viewer's browser tests drive Debian's chromium (headless, by Playwright, never a browser
+# build of Playwright's own); they skip where it cannot be installed.
+chromium:
+	@if [ ! -x /usr/bin/chromium ] && command -v apt-get >/dev/null 2>&1; then \
+		apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium \
+		|| echo "chromium could not be installed: the browser tests will skip"; fi
+
+test: $(STAMP) $(BLENDER_VENV)/.installed tools/node_modules/gltf-validator chromium
 	$(BIN)/python -m pytest -q
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_speed.py
 
+# three.js for the viewer page, bundled from the npm package `three` (version pinned in
+# tools/viewer/package.json) into src/forcerig/viewer/three.bundle.min.js, which is committed:
+# installing forcerig needs no node.
+viewer-assets:
+	cd tools/viewer && npm install --no-audit --no-fund --silent && npm run build
+
 clean:
-	rm -rf $(VENV) $(BLENDER_VENV) tools/node_modules out
+	rm -rf $(VENV) $(BLENDER_VENV) tools/node_modules tools/viewer/node_modules out

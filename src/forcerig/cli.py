@@ -105,6 +105,7 @@ def build_parser() -> argparse.ArgumentParser:
     rig.add_argument("--format", choices=("glb", "json", "rignet"), default=None,
                      help="output format (default: from the output's suffix, else glb)")
     rig.add_argument("--picture", metavar="PNG", help="also draw the mesh and skeleton from three sides")
+    _add_view_options(rig)
     _add_pipeline_options(rig, binding=True)
 
     field = commands.add_parser("field", help="compute the repulsive force field and summarise it",
@@ -139,6 +140,7 @@ def build_parser() -> argparse.ArgumentParser:
     pose.add_argument("--rotate", action="append", default=[], metavar="JOINT=AXIS:DEGREES",
                       help="rotate JOINT (name or index) about AXIS (x, y, z or ax,ay,az); repeatable")
     pose.add_argument("-o", "--output", required=True, help="posed mesh, .obj or .glb")
+    pose.add_argument("--picture", metavar="PNG", help="also draw the posed mesh and skeleton")
     pose.add_argument("-q", "--quiet", action="store_true")
 
     evaluate = commands.add_parser("eval", help="compare rigs with artists' rigs",
@@ -151,6 +153,8 @@ def build_parser() -> argparse.ArgumentParser:
                           help="folder laid out like NAME.bind.obj + NAME.joints.json + NAME.skin.npz")
     evaluate.add_argument("-o", "--output", default="eval-report", help="report folder")
     _add_pipeline_options(evaluate, binding=True)
+
+    _add_view_command(commands)
 
     demo = commands.add_parser("demo", help="rig a bundled model and draw it",
                                description="Rig the bundled example model, write the .glb and a PNG.")
@@ -334,14 +338,18 @@ def cmd_rig(args) -> int:
     from .pipeline import rig
 
     output, fmt = _output_path(args.model, args.output, args.format)
+    page = _check_view_options(args, output, fmt)
     _first_run_notice(args)
     result = rig(args.model, progress=TerminalProgress(not args.quiet), **_pipeline_kwargs(args))
+    weights = _weights_of(result, args.weights)
     write(result, output, format=fmt)
     if args.picture:
-        _draw(result, args.picture)
+        _draw(result, args.picture, weights=weights)
     _summarise_rig(args, result, output)
     if args.picture:
         _say(args, f"picture:   {args.picture}")
+    if page:
+        _write_view(args, output, page)
     return 0
 
 
@@ -355,12 +363,20 @@ def _summarise_rig(args, result, output):
          _timing_line(result.timings), f"wrote:     {output}")
 
 
-def _draw(result, path):
-    from .render import render_rig
+def _draw(result, path, *, weights=None, vertices=None, skeleton=None, title=None):
+    from .render import facing, render_rig
 
-    render_rig(path, result.model.input_vertices, result.model.input_faces,
-               skeletons=[(result.skeleton, "tab:red", "forcerig")],
-               views=("front", "side", "top"), title=os.path.basename(result.model.source))
+    model = result.model
+    title = title or os.path.basename(model.source)
+    values = None
+    if weights is not None:
+        joint, values = weights
+        title += f" - skin weights of {result.skeleton.names[joint]}"
+    render_rig(path, model.input_vertices if vertices is None else vertices, model.input_faces,
+               skeletons=[(skeleton or result.skeleton, "tab:red", "forcerig")],
+               views=("front", "side", "top"), title=title, joint_labels=True,
+               vertex_weights=values,
+               front=facing(model.input_vertices, model.input_faces))
 
 
 def cmd_bind(args) -> int:
@@ -394,6 +410,8 @@ def cmd_pose(args) -> int:
     from .posing import parse_rotation, pose
 
     _check_writable(args.output)
+    if args.picture:
+        _check_picture(args.picture)
     rotations = {}
     for text in args.rotate:
         joint, matrix = parse_rotation(text)
@@ -404,6 +422,9 @@ def cmd_pose(args) -> int:
     write_posed(args.output, vertices, rig.model.input_faces, model=rig.model)
     _say(args, f"posed:     {len(rotations)} joint(s) of {rig.skeleton.n_joints}",
          f"wrote:     {args.output}")
+    if args.picture:
+        _draw_posed(rig, rotations, vertices, args.picture)
+        _say(args, f"picture:   {args.picture}")
     return 0
 
 
@@ -444,7 +465,98 @@ def cmd_demo(args) -> int:
     return 0
 
 
+# ---- the viewer page and the pictures that help judge a rig (issue 15) -----------------------
+
+
+def _add_view_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--weights", metavar="JOINT",
+                        help="with --picture: colour the mesh by JOINT's skin weights (name or index)")
+    parser.add_argument("--view", nargs="?", const="", default=None, metavar="HTML",
+                        help="also write the viewer page (default: the output's name with .html) "
+                             "and open it in the browser")
+    parser.add_argument("--no-open", action="store_true",
+                        help="with --view: write the page but do not open it")
+
+
+def _add_view_command(commands) -> None:
+    view = commands.add_parser("view", help="see a rig in the browser: one self-contained page",
+                               description="Write a self-contained HTML page (no network needed) "
+                                           "that shows RIG's mesh, skeleton, skin weights and "
+                                           "animation, and open it in the default browser.")
+    view.add_argument("rig", help="a skinned .glb (as forcerig rig writes)")
+    view.add_argument("-o", "--output", metavar="HTML", help="the page (default: RIG with .html)")
+    view.add_argument("--no-open", action="store_true", help="write the page but do not open it")
+    view.add_argument("-q", "--quiet", action="store_true")
+
+
+def _check_picture(path: str) -> None:
+    from .errors import OptionError
+
+    _check_writable(path)
+    if os.path.splitext(path)[1].lower() != ".png":
+        raise OptionError(f"cannot draw {path!r}: pictures are PNG files (.png)")
+
+
+def _check_view_options(args, output: str, fmt: str) -> str | None:
+    """Refuse --weights/--view misuse before the work; return the viewer page's path, if any."""
+    from .errors import OptionError
+
+    if args.picture:
+        _check_picture(args.picture)
+    if args.weights is not None and not args.picture:
+        raise OptionError("--weights colours the picture: give --picture PNG too")
+    if args.view is None:
+        return None
+    if fmt != "glb":
+        raise OptionError(f"--view shows a .glb rig; the output {output!r} is {fmt}")
+    page = args.view or os.path.splitext(output)[0] + ".html"
+    _check_writable(page)
+    if os.path.splitext(page)[1].lower() not in (".html", ".htm"):
+        raise OptionError(f"cannot write the viewer to {page!r}: give an .html file")
+    return page
+
+
+def _weights_of(result, joint):
+    """``(joint index, (n,) weights)`` of the joint named by --weights, or None."""
+    if joint is None:
+        return None
+    from .posing import _joint_index
+
+    index = _joint_index(result.skeleton, joint)
+    return index, result.binding.dense(result.skeleton.n_joints)[:, index]
+
+
+def _draw_posed(rig, rotations, vertices, path) -> None:
+    import types
+
+    from .posing import posed_joints
+
+    skeleton = rig.skeleton
+    posed = types.SimpleNamespace(positions=posed_joints(skeleton, rotations),
+                                  bones=skeleton.bones, names=skeleton.names)
+    from .posing import _joint_index
+
+    turned = ", ".join(skeleton.names[_joint_index(skeleton, j)] for j in rotations)
+    _draw(rig, path, vertices=vertices, skeleton=posed,
+          title=f"{os.path.basename(rig.model.source)} posed" + (f" ({turned})" if turned else ""))
+
+
+def _write_view(args, rig_path: str, page: str | None) -> None:
+    from .viewer import open_in_browser, write_viewer
+
+    page = write_viewer(rig_path, page)
+    _say(args, f"viewer:    {page}")
+    if not args.no_open and not open_in_browser(page):
+        _say(args, f"           (no browser to open it from here: open {page} in one)")
+
+
+def cmd_view(args) -> int:
+    _write_view(args, args.rig, args.output)
+    return 0
+
+
 COMMANDS = {
+    "view": cmd_view,
     "rig": cmd_rig,
     "field": cmd_field,
     "skeleton": cmd_skeleton,

@@ -1,0 +1,224 @@
+"""A rig in the browser: one self-contained HTML page that shows a skinned ``.glb``.
+
+The page holds everything it needs, so it opens from ``file://`` with no network: the rig (the
+``.glb`` as base64), three.js (:data:`THREE_VERSION`, MIT licence; its renderer, glTF loader and
+orbit controls bundled into ``three.bundle.min.js`` from the npm package by ``make
+viewer-assets``), the viewer's own script (``viewer.js``) and a summary of the rig. It shows the
+mesh with the skeleton drawn over it (joint names on hover), the skin weights of the clicked
+joint as a heat map (the colours of :data:`forcerig.render.WEIGHT_COLOURS`), the demo animation
+with play/pause, a slider per selected joint that bends it (three.js skins the mesh by linear
+blend skinning from the file's joints, weights and inverse bind matrices, as glTF defines it;
+paper §3.4), and the rig's joints, bones, vertices and the options that made it.
+
+The page exposes ``window.forcerigViewer`` (``ready``, ``selectJoint(j)``, ``setBend(j,
+degrees)``, ``jointScreenPosition(j)``, ``meshColours()``, ``skinnedPositions()``, ...) for
+scripts and tests.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import os
+import struct
+import sys
+
+from ..errors import InputError, OptionError
+
+__all__ = ["THREE_VERSION", "open_in_browser", "summary", "viewer_html", "write_viewer"]
+
+#: The three.js release bundled (npm package ``three``; pinned in tools/viewer/package.json).
+THREE_VERSION = "0.187.0"
+
+_HERE = os.path.dirname(os.path.abspath(__file__))
+_PAGE_SUFFIXES = (".html", ".htm")
+
+
+def _read_asset(name: str) -> str:
+    with open(os.path.join(_HERE, name), encoding="utf-8") as handle:
+        return handle.read()
+
+
+def _gltf_json(data: bytes) -> dict:
+    """The JSON chunk of a glTF binary (already checked by :func:`read_glb`)."""
+    length, kind = struct.unpack_from("<II", data, 12)
+    return json.loads(data[20:20 + length].decode("utf-8")) if kind == 0x4E4F534A else {}
+
+
+def summary(rig, gltf: dict | None = None, *, source: str = "") -> dict:
+    """What the page's summary panel shows, and what the page needs to place its camera.
+
+    Parameters
+    ----------
+    rig : Rig
+        As read by :func:`forcerig.export.read_glb`.
+    gltf : dict, optional
+        The file's glTF JSON: its generator and forcerig's ``extras`` (the options as written).
+    source : str
+        The rig file's name, the title when the file does not name its model.
+
+    Returns
+    -------
+    dict
+        JSON-ready: ``title``, ``joints``, ``bones``, ``limb_ends``, ``vertices``,
+        ``triangles``, ``binding``, ``joints_per_vertex``, ``generator``, ``options``,
+        ``joint_names``, ``front`` (the model's facing, :func:`forcerig.render.facing`),
+        ``up_vector``, ``ramp`` (weight colours), ``note``.
+    """
+    import numpy as np
+
+    from ..render import WEIGHT_COLOURS, facing
+
+    gltf = gltf or {}
+    skins = gltf.get("skins") or [{}]
+    extras = ((skins[0].get("extras") or {}).get("forcerig") or {}) if skins else {}
+    skeleton, model, binding = rig.skeleton, rig.model, rig.binding
+    vertices = np.asarray(model.input_vertices, dtype=np.float64)
+    faces = np.asarray(model.input_faces, dtype=np.int64)
+    per_vertex = int(np.asarray(binding.joints).shape[1]) if np.asarray(binding.joints).ndim == 2 else 0
+    note = None
+    if per_vertex > 4:
+        note = (f"This rig binds each vertex to {per_vertex} joints; three.js skins with the "
+                "first four (JOINTS_0), which hold the largest weights.")
+    front = facing(vertices, faces, "y") if len(faces) else np.array([0.0, 0.0, 1.0])
+    return {
+        "title": extras.get("source") or source or "rig",
+        "joints": int(skeleton.n_joints),
+        "bones": int(len(skeleton.bones)),
+        "limb_ends": int(sum(1 for kids in skeleton.children if not kids)),
+        "vertices": int(len(vertices)),
+        "triangles": int(len(faces)),
+        "binding": extras.get("binding") or getattr(binding, "method", None),
+        "joints_per_vertex": per_vertex,
+        "generator": (gltf.get("asset") or {}).get("generator"),
+        "options": extras.get("options"),
+        "joint_names": [str(n) for n in skeleton.names],
+        "front": [float(v) for v in front],
+        "up_vector": [0.0, 1.0, 0.0],
+        "ramp": [list(c) for c in WEIGHT_COLOURS],
+        "note": note,
+    }
+
+
+def _script_safe(text: str) -> str:
+    """Script text that cannot end its ``<script>`` element early.
+
+    Only ``</script`` (any case) and ``<!--`` do; in JavaScript source they can stand only in
+    strings, regular expressions and comments, where ``<\\/`` and ``<\\!--`` mean the same.
+    """
+    import re
+
+    text = re.sub(r"</(script)", r"<\\/\1", text, flags=re.IGNORECASE)
+    return text.replace("<!--", "<\\!--")
+
+
+def viewer_html(rig_path) -> str:
+    """The viewer page of a skinned ``.glb``, as text.
+
+    Parameters
+    ----------
+    rig_path : str or os.PathLike
+        A skinned glTF binary, such as ``forcerig rig`` writes.
+
+    Returns
+    -------
+    str
+        A complete HTML document that needs no other file and no network.
+
+    Raises
+    ------
+    InputError
+        The file is missing, not a glTF binary, or has no skinned mesh.
+    """
+    from .. import __version__
+    from ..export.gltf import read_glb
+
+    source = os.fspath(rig_path)
+    rig = read_glb(source)
+    with open(source, "rb") as handle:
+        data = handle.read()
+    try:
+        gltf = _gltf_json(data)
+    except (ValueError, struct.error) as exc:  # read_glb parsed it: should not happen
+        raise InputError(f"malformed glTF JSON ({exc})", source) from None
+    info = summary(rig, gltf, source=os.path.basename(source))
+    fields = {
+        "title": _html_text(info["title"]),
+        "generator": _html_text(f"forcerig {__version__}"),
+        "summary": json.dumps(info, ensure_ascii=True, allow_nan=False).replace("<", "\\u003c"),
+        "glb": base64.b64encode(data).decode("ascii"),
+        "three_version": THREE_VERSION,
+        "three": _script_safe(_read_asset("three.bundle.min.js")),
+        "viewer": _script_safe(_read_asset("viewer.js")),
+    }
+    page = _read_asset("page.html")
+    # One pass over the template, so that no field's text is read as another placeholder.
+    import re
+
+    return re.sub(r"\{\{(\w+)\}\}", lambda m: fields[m.group(1)], page)
+
+
+def _html_text(text: str) -> str:
+    import html
+
+    return html.escape(str(text), quote=True)
+
+
+def write_viewer(rig_path, output=None) -> str:
+    """Write the viewer page of a rig, atomically.
+
+    Parameters
+    ----------
+    rig_path : str or os.PathLike
+        A skinned ``.glb``.
+    output : str or os.PathLike, optional
+        The page, ``.html`` or ``.htm``; by default ``rig_path`` with ``.html``.
+
+    Returns
+    -------
+    str
+        The page's path.
+
+    Raises
+    ------
+    InputError
+        The rig cannot be read.
+    OptionError
+        The output is not an ``.html`` file, is the rig itself, or its folder does not exist.
+    """
+    from ..export._atomic import atomic_write
+
+    source = os.fspath(rig_path)
+    if output is None:
+        output = os.path.splitext(source)[0] + ".html"
+    output = os.fspath(output)
+    if os.path.splitext(output)[1].lower() not in _PAGE_SUFFIXES:
+        raise OptionError(f"cannot write the viewer to {output!r}: give an .html file")
+    if os.path.exists(source) and os.path.exists(output) and os.path.samefile(source, output):
+        raise OptionError(f"the viewer page {output!r} would overwrite the rig")
+    folder = os.path.dirname(os.path.abspath(output))
+    if os.path.isdir(output):
+        raise OptionError(f"cannot write {output!r}: it is a folder")
+    if not os.path.isdir(folder):
+        raise OptionError(f"cannot write {output!r}: folder {folder!r} does not exist")
+    page = viewer_html(source)
+    atomic_write(output, [page.encode("utf-8")])
+    return output
+
+
+def open_in_browser(path) -> bool:
+    """Open a page in the default browser; False where there is none to open it in.
+
+    On Linux without a display (``DISPLAY`` / ``WAYLAND_DISPLAY``) nothing is tried: Python's
+    :mod:`webbrowser` would fall back to a text browser in the terminal.
+    """
+    import pathlib
+    import webbrowser
+
+    if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY")
+                                                 or os.environ.get("WAYLAND_DISPLAY")):
+        return False
+    try:
+        return bool(webbrowser.open(pathlib.Path(path).resolve().as_uri()))
+    except webbrowser.Error:
+        return False

@@ -1,0 +1,227 @@
+"""The rig viewer page: self-contained HTML, and in a real browser (Debian's chromium, driven
+headless by Playwright) it loads cleanly, draws, shows a joint's weights when it is clicked and
+bends the skin when a slider moves. The browser tests skip where no chromium is installed."""
+
+from __future__ import annotations
+
+import base64
+import io
+import os
+import re
+import shutil
+
+import numpy as np
+import pytest
+
+from forcerig.errors import InputError, OptionError
+from forcerig.export.gltf import read_glb, write_glb
+from forcerig.posing import axis_angle_matrix, pose
+from forcerig.render import WEIGHT_COLOURS
+from forcerig.viewer import THREE_VERSION, viewer_html, write_viewer
+from test_posing import branch_rig
+
+#: Where Debian installs chromium; CHROMIUM overrides.
+CHROMIUM = os.environ.get("CHROMIUM") or shutil.which("chromium") or "/usr/bin/chromium"
+#: Headless chromium without a GPU: WebGL by ANGLE on SwiftShader (software Vulkan).
+CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
+                 "--disable-component-update", "--disable-sync", "--no-first-run",
+                 "--disable-quic", "--use-gl=angle", "--use-angle=swiftshader",
+                 "--enable-unsafe-swiftshader"]
+VIEWPORT = {"width": 900, "height": 600}
+
+
+@pytest.fixture(scope="module")
+def rig_file(tmp_path_factory):
+    path = tmp_path_factory.mktemp("viewer") / "branch.glb"
+    write_glb(branch_rig(), path)
+    return path
+
+
+@pytest.fixture(scope="module")
+def page_file(rig_file):
+    return write_viewer(rig_file, rig_file.with_suffix(".html"))
+
+
+# ---------------------------------------------------------------------------------------------
+# The page as a file
+
+
+def test_page_holds_the_rig_and_three_and_loads_nothing_from_outside(rig_file, page_file):
+    text = open(page_file, encoding="utf-8").read()
+    blob = re.search(r'<script type="application/octet-stream" id="forcerig-glb">([^<]*)</script>',
+                     text).group(1)
+    assert base64.b64decode(blob) == rig_file.read_bytes()
+    assert f"three.js {THREE_VERSION}" in text
+    # No element names another file or address: every script is inline.
+    assert not re.search(r"<script[^>]*\bsrc=", text)
+    assert not re.search(r"<link[^>]*href=\"(?!data:)", text)
+    assert "FORCERIG_THREE" in text and "forcerigViewer" in text
+    # The same rig gives the same page.
+    assert viewer_html(rig_file) == text
+
+
+def test_write_viewer_refuses_bad_outputs_and_inputs(rig_file, tmp_path):
+    with pytest.raises(OptionError, match="html"):
+        write_viewer(rig_file, tmp_path / "page.png")
+    with pytest.raises(OptionError, match="does not exist"):
+        write_viewer(rig_file, tmp_path / "missing" / "page.html")
+    with pytest.raises(InputError, match="no such file"):
+        write_viewer(tmp_path / "nothing.glb", tmp_path / "page.html")
+    not_a_rig = tmp_path / "text.glb"
+    not_a_rig.write_bytes(b"this is not a glTF file at all")
+    with pytest.raises(InputError):
+        write_viewer(not_a_rig, tmp_path / "page.html")
+    assert not (tmp_path / "page.html").exists()
+    # By default the page goes beside the rig.
+    copy = tmp_path / "copy.glb"
+    copy.write_bytes(rig_file.read_bytes())
+    assert write_viewer(copy) == str(tmp_path / "copy.html")
+
+
+def test_cli_view_writes_the_page_without_opening_it(rig_file, tmp_path, capsys):
+    from forcerig.cli import main
+
+    out = tmp_path / "view.html"
+    assert main(["view", str(rig_file), "-o", str(out), "--no-open"]) == 0
+    assert out.read_text(encoding="utf-8") == viewer_html(rig_file)
+    assert str(out) in capsys.readouterr().out
+    assert main(["view", str(tmp_path / "none.glb"), "--no-open"]) == 2
+    assert "none.glb" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------------------------------------
+# In the browser
+
+
+@pytest.fixture(scope="module")
+def browser():
+    if not os.path.exists(CHROMIUM):
+        pytest.skip(f"no chromium at {CHROMIUM} (Debian: apt-get install chromium)")
+    sync_api = pytest.importorskip("playwright.sync_api")
+    with sync_api.sync_playwright() as playwright:
+        browser = playwright.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        yield browser
+        browser.close()
+
+
+@pytest.fixture()
+def viewer(browser, page_file):
+    page = browser.new_page(viewport=VIEWPORT)
+    problems, requests = [], []
+    page.on("console", lambda m: problems.append(m.text) if m.type == "error" else None)
+    page.on("pageerror", lambda e: problems.append(str(e)))
+    page.on("request", lambda r: requests.append(r.url))
+    url = "file://" + os.path.abspath(page_file)
+    page.goto(url)
+    page.wait_for_function("window.forcerigViewer && (forcerigViewer.ready || forcerigViewer.error)",
+                           timeout=30000)
+    assert page.evaluate("forcerigViewer.error") is None
+    yield page, problems, [r for r in requests if r != url]
+    page.close()
+
+
+def _canvas_pixels(page):
+    from PIL import Image
+
+    png = page.locator("canvas").screenshot()
+    return np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=np.int16)
+
+
+def _srgb_to_linear(c):
+    c = np.asarray(c, dtype=np.float64)
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
+def test_page_loads_without_errors_or_requests_and_draws_the_rig(viewer):
+    page, problems, requests = viewer
+    page.wait_for_timeout(300)
+    pixels = _canvas_pixels(page)
+    assert problems == []
+    assert requests == []                                  # nothing fetched, not even a favicon
+    background = pixels[5, 5]
+    differs = np.abs(pixels - background).sum(axis=2) > 30
+    assert differs.mean() > 0.01                           # the mesh covers part of the canvas
+    red = (pixels[:, :, 0] > 150) & (pixels[:, :, 1] < 90) & (pixels[:, :, 2] < 90)
+    assert red.sum() > 20                                  # the skeleton's red joints and bones
+    assert page.evaluate("forcerigViewer.jointCount") == 5
+    summary = page.locator("#summary").inner_text()
+    assert "joints\t5" in summary and "bones\t4" in summary
+    assert f"vertices\t{page.evaluate('forcerigViewer.vertexCount')}" in summary
+
+
+def test_clicking_a_joint_colours_the_mesh_by_its_weights(viewer, rig_file):
+    page, problems, _ = viewer
+    page.evaluate("forcerigViewer.setPlaying(false); forcerigViewer.setAnimationTime(0)")
+    assert page.evaluate("forcerigViewer.meshColours()") is None
+    before = _canvas_pixels(page)
+    joint = 4                                              # up_2, the top of the cylinder
+    where = page.evaluate(f"forcerigViewer.jointScreenPosition({joint})")
+    page.mouse.move(where["x"], where["y"])
+    assert page.locator("#tip").inner_text() == "up_2"     # its name on hover
+    page.mouse.click(where["x"], where["y"])
+    assert page.evaluate("forcerigViewer.selected()") == [joint]
+    colours = np.array(page.evaluate("forcerigViewer.meshColours()")).reshape(-1, 3)
+    weights = np.array(page.evaluate(f"forcerigViewer.jointWeights({joint})"))
+    # The weights the page reads are the file's, and the colours are the ramp's ends at 0 and 1.
+    rig = read_glb(rig_file)
+    dense = rig.binding.dense(rig.skeleton.n_joints)[:, joint]
+    np.testing.assert_allclose(weights, dense, atol=1e-6)
+    assert (weights == 0).any() and (weights == 1).any()
+    np.testing.assert_allclose(colours[weights == 0], np.broadcast_to(
+        _srgb_to_linear(WEIGHT_COLOURS[0]), colours[weights == 0].shape), atol=1e-5)
+    np.testing.assert_allclose(colours[weights == 1], np.broadcast_to(
+        _srgb_to_linear(WEIGHT_COLOURS[-1]), colours[weights == 1].shape), atol=1e-5)
+    page.wait_for_timeout(100)
+    after = _canvas_pixels(page)
+    assert (np.abs(after - before).sum(axis=2) > 30).sum() > 200    # the picture changed
+    # Another joint, other colours; the background clears them.
+    page.evaluate("forcerigViewer.selectJoint(1)")
+    other = np.array(page.evaluate("forcerigViewer.meshColours()")).reshape(-1, 3)
+    assert np.abs(other - colours).max() > 0.5
+    page.evaluate("forcerigViewer.selectJoint(-1)")
+    assert page.evaluate("forcerigViewer.meshColours()") is None
+    assert problems == []
+
+
+def test_a_slider_bends_the_skin_as_linear_blend_skinning_does(viewer, rig_file):
+    page, problems, _ = viewer
+    page.evaluate("forcerigViewer.setPlaying(false); forcerigViewer.setAnimationTime(0)")
+    n = page.evaluate("forcerigViewer.vertexCount")
+    rest = np.array(page.evaluate("forcerigViewer.skinnedPositions()")).reshape(n, 3)
+    rig = read_glb(rig_file)
+    np.testing.assert_allclose(rest, rig.model.input_vertices, atol=1e-5)   # the bind pose
+    joint = 2                                              # up_1: bends the upper half
+    page.evaluate(f"forcerigViewer.selectJoint({joint})")
+    slider = page.locator("#sliders input[type=range]")
+    assert slider.count() == 1
+    before = _canvas_pixels(page)
+    slider.fill("40")
+    assert page.locator("#sliders .joint").inner_text().count("40") == 1
+    bent = np.array(page.evaluate("forcerigViewer.skinnedPositions()")).reshape(n, 3)
+    moved = np.linalg.norm(bent - rest, axis=1)
+    assert moved.max() > 0.2
+    # The same bend by forcerig's own skinning (posing.pose) puts every vertex in the same place.
+    axis = page.evaluate(f"forcerigViewer.bendAxis({joint})")
+    expected = pose(rig, {joint: axis_angle_matrix(axis, 40.0)})
+    np.testing.assert_allclose(bent, expected, atol=1e-4)
+    # Below the bent joint nothing moves.
+    below = rig.model.input_vertices[:, 2] < -0.01
+    assert moved[below].max() < 1e-5
+    page.wait_for_timeout(100)
+    after = _canvas_pixels(page)
+    assert (np.abs(after - before).sum(axis=2) > 30).sum() > 200
+    assert problems == []
+
+
+def test_play_and_pause(viewer):
+    page, problems, _ = viewer
+    first = page.evaluate("forcerigViewer.animationTime()")
+    page.wait_for_timeout(400)
+    second = page.evaluate("forcerigViewer.animationTime()")
+    assert second > first                                  # playing from the start
+    page.locator("#play").click()
+    assert page.locator("#play").inner_text() == "Play"
+    paused = page.evaluate("forcerigViewer.animationTime()")
+    page.wait_for_timeout(300)
+    assert page.evaluate("forcerigViewer.animationTime()") == paused
+    assert problems == []
