@@ -422,7 +422,7 @@ def render_rig(path, vertices: np.ndarray, faces: np.ndarray, skeletons=(), *,
             ax.scatter(p[:, 0], p[:, 1], s=marker * widen ** 2, c=[colour], edgecolors="white",
                        linewidths=0.6, zorder=4 + 2 * index)
             if joint_labels and index == 0:
-                _label_joints(ax, p, getattr(skeleton, "names", None), view_size, half)
+                _label_joints(ax, p, getattr(skeleton, "names", None), view_size, xmin, xmax)
 
         ax.set_xlim(xmin, xmax)
         ax.set_ylim(ymin, ymax)
@@ -466,18 +466,20 @@ def _interpolated_colours(corners, face_at, faces, colours) -> np.ndarray:
     return out
 
 
-def _label_joints(ax, projected, names, view_size, half) -> None:
-    """Each joint's name in small type beside it, outlined in white to read over the mesh."""
+def _label_joints(ax, projected, names, view_size, xmin, xmax) -> None:
+    """Each joint's name in small type beside it, outlined in white to read over the mesh;
+    left of the joint in the right-hand fifth of the panel, so that it stays inside."""
     import matplotlib.patheffects as effects
 
     if names is None:
         return
-    offset = 0.012 * 2 * half
-    size = max(4.0, 5.0 * view_size / 480.0)
+    offset = 0.012 * (xmax - xmin)
+    size = max(4.5, 5.5 * view_size / 480.0)
     for (x, y, _), name in zip(projected, names):
-        ax.text(x + offset, y + offset, str(name), fontsize=size, color="0.1", zorder=20,
-                ha="left", va="bottom", clip_on=True,
-                path_effects=[effects.withStroke(linewidth=1.6, foreground="white")])
+        flip = x > xmin + 0.8 * (xmax - xmin)
+        ax.text(x - offset if flip else x + offset, y + offset, str(name), fontsize=size,
+                color="0.1", zorder=20, ha="right" if flip else "left", va="bottom",
+                clip_on=True, path_effects=[effects.withStroke(linewidth=1.6, foreground="white")])
 
 
 def _weight_bar(fig, bottom_margin) -> None:
