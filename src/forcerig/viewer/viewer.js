@@ -367,7 +367,7 @@
     const up = new T.Vector3().fromArray(summary.up_vector || [0, 1, 0]).normalize();
     const front = new T.Vector3().fromArray(summary.front || [0, 0, 1]).normalize();
     const left = new T.Vector3().crossVectors(up, front).normalize();
-    const distance = radius / Math.tan(T.MathUtils.degToRad(camera.fov / 2)) * 0.85;
+    const distance = radius / Math.tan(T.MathUtils.degToRad(camera.fov / 2)) * 0.95;
     // Three quarters from the front, a little from above.
     const where = front.clone().multiplyScalar(0.82).addScaledVector(left, 0.45)
       .addScaledVector(up, 0.3).normalize().multiplyScalar(distance);
