@@ -116,8 +116,13 @@ def viewer(browser, page_file):
     page.wait_for_function("window.forcerigViewer && (forcerigViewer.ready || forcerigViewer.error)",
                            timeout=30000)
     assert page.evaluate("forcerigViewer.error") is None
-    yield page, problems, [r for r in requests if r != url]
+    yield page, problems, _outside(requests, url)
     page.close()
+
+
+def _outside(requests, url):
+    """Requests for anything but the page itself and what the page made in memory."""
+    return [r for r in requests if r != url and not r.startswith(("blob:", "data:"))]
 
 
 def _canvas_pixels(page):
@@ -225,3 +230,32 @@ def test_play_and_pause(viewer):
     page.wait_for_timeout(300)
     assert page.evaluate("forcerigViewer.animationTime()") == paused
     assert problems == []
+
+
+@pytest.mark.parametrize("make", ["textured_rig", "coloured_rig"])
+def test_textured_and_coloured_rigs_load_and_keep_their_looks(browser, tmp_path, make):
+    import test_export
+
+    path = tmp_path / f"{make}.glb"
+    write_glb(getattr(test_export, make)(), path)
+    page = browser.new_page(viewport=VIEWPORT)
+    problems, requests = [], []
+    page.on("console", lambda m: problems.append(m.text) if m.type == "error" else None)
+    page.on("pageerror", lambda e: problems.append(str(e)))
+    page.on("request", lambda r: requests.append(r.url))
+    url = "file://" + os.path.abspath(write_viewer(path))
+    page.goto(url)
+    page.wait_for_function("window.forcerigViewer && (forcerigViewer.ready || forcerigViewer.error)",
+                           timeout=30000)
+    assert page.evaluate("forcerigViewer.error") is None
+    page.evaluate("forcerigViewer.setPlaying(false); forcerigViewer.setAnimationTime(0)")
+    page.wait_for_timeout(100)
+    first = _canvas_pixels(page)
+    page.evaluate("forcerigViewer.selectJoint(1)")
+    assert page.evaluate("forcerigViewer.meshColours()") is not None
+    page.evaluate("forcerigViewer.selectJoint(-1)")
+    page.wait_for_timeout(100)
+    # Back to the texture or the vertex colours, exactly as before.
+    assert np.array_equal(_canvas_pixels(page), first)
+    assert problems == [] and _outside(requests, url) == []
+    page.close()
