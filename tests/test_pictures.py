@@ -179,7 +179,7 @@ def test_rig_with_weights_picture_and_view(tmp_path, capsys):
     assert "joint_18" in rig.skeleton.names
     # A joint that is not there, or --weights without a picture: one line, status 2.
     for argv in (["--picture", str(tmp_path / "p.png"), "--weights", "nope"],
-                 ["--weights", "joint_18"], ["--view", str(tmp_path / "page.txt")]):
+                 ["--weights", "joint_18"], ["--view", "--format", "json"]):
         assert main(["rig", WOLF, "-o", str(tmp_path / "w2.glb"), "-q", *argv]) == 2
         assert "forcerig: error:" in capsys.readouterr().err
     assert not (tmp_path / "w2.glb").exists() and not (tmp_path / "p.png").exists()

@@ -471,9 +471,9 @@ def cmd_demo(args) -> int:
 def _add_view_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--weights", metavar="JOINT",
                         help="with --picture: colour the mesh by JOINT's skin weights (name or index)")
-    parser.add_argument("--view", nargs="?", const="", default=None, metavar="HTML",
-                        help="also write the viewer page (default: the output's name with .html) "
-                             "and open it in the browser")
+    parser.add_argument("--view", action="store_true",
+                        help="also write the viewer page (the output's name with .html) and open "
+                             "it in the browser")
     parser.add_argument("--no-open", action="store_true",
                         help="with --view: write the page but do not open it")
 
@@ -505,14 +505,12 @@ def _check_view_options(args, output: str, fmt: str) -> str | None:
         _check_picture(args.picture)
     if args.weights is not None and not args.picture:
         raise OptionError("--weights colours the picture: give --picture PNG too")
-    if args.view is None:
+    if not args.view:
         return None
     if fmt != "glb":
         raise OptionError(f"--view shows a .glb rig; the output {output!r} is {fmt}")
-    page = args.view or os.path.splitext(output)[0] + ".html"
+    page = os.path.splitext(output)[0] + ".html"
     _check_writable(page)
-    if os.path.splitext(page)[1].lower() not in (".html", ".htm"):
-        raise OptionError(f"cannot write the viewer to {page!r}: give an .html file")
     return page
 
 
