@@ -24,16 +24,18 @@ def _rotation_about_y(degrees):
     return np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
 
 
-def animal(heading_degrees=0.0):
-    """A four-legged box animal along +X (head raised at +X, a low tail at -X), turned about
-    the vertical by ``heading_degrees`` (counter-clockwise seen from above)."""
+def animal(heading_degrees=0.0, raised_tail=False):
+    """A four-legged box animal along +X (head raised at +X, a low tail at -X, or a thin one
+    raised higher than the head), turned about the vertical by ``heading_degrees``
+    (counter-clockwise seen from above)."""
     def box(extents, centre):
         return trimesh.creation.box(extents=extents, transform=trimesh.transformations
                                     .translation_matrix(centre))
 
     parts = [box((4.0, 1.0, 1.2), (0, 1.5, 0)),             # body
              box((1.0, 1.0, 0.9), (2.3, 2.5, 0)),           # head, above the body's front
-             box((1.5, 0.3, 0.3), (-2.6, 1.3, 0))]          # tail, low at the back
+             box((0.2, 2.4, 0.2), (-2.1, 3.1, 0)) if raised_tail else
+             box((1.5, 0.3, 0.3), (-2.6, 1.3, 0))]          # tail, at the back
     parts += [box((0.4, 1.0, 0.4), (x, 0.5, z)) for x in (-1.6, 1.6) for z in (-0.4, 0.4)]
     mesh = trimesh.util.concatenate(parts)
     # Turning by +h about +Y takes +X to (cos h, 0, -sin h).
@@ -42,8 +44,9 @@ def animal(heading_degrees=0.0):
 
 
 @pytest.mark.parametrize("heading", [0.0, 180.0, 30.0, -60.0, 90.0, 135.0])
-def test_the_front_of_an_animal_is_its_head_end_along_its_body(heading):
-    vertices, faces = animal(heading)
+@pytest.mark.parametrize("raised_tail", [False, True])
+def test_the_front_of_an_animal_is_its_head_end_along_its_body(heading, raised_tail):
+    vertices, faces = animal(heading, raised_tail)
     a = np.radians(heading)
     expected = np.array([np.cos(a), 0.0, -np.sin(a)])
     if abs(expected[2]) >= np.sqrt(0.5) + 1e-9:

@@ -35,10 +35,12 @@ _UP = {
 #: (Blender) face -Y.
 CONVENTIONAL_FRONT = {"y": (0.0, 0.0, 1.0), "z": (0.0, -1.0, 0.0), "x": (0.0, 0.0, 1.0)}
 
-#: Surface samples and angular steps (degrees) of the search for the mirror plane in
-#: :func:`facing`.
+#: Surface samples of the search for the mirror plane in :func:`facing`: the first
+#: ``_FACING_COARSE_SAMPLES`` of them every ``_FACING_COARSE_STEP`` degrees, then all of them
+#: to the degree around the best.
 _FACING_SAMPLES = 3000
-_FACING_COARSE_STEP = 5.0
+_FACING_COARSE_SAMPLES = 1000
+_FACING_COARSE_STEP = 6.0
 
 #: Pixels of one view, square.
 DEFAULT_VIEW_SIZE = 480
@@ -94,12 +96,13 @@ def facing(vertices, faces, up: str = "y") -> np.ndarray:
 
     Animals and people are mirror-symmetric about a vertical plane that holds their facing
     (a wolf's spine, a person's nose). That plane is found by reflecting samples of the
-    surface across vertical planes through their centroid, every few degrees and then to a
-    degree, and keeping the plane whose mirror image lies nearest the surface (mean
+    surface across vertical planes through their centroid, every six degrees and then to a
+    degree around the best, and keeping the plane whose mirror image lies nearest the surface (mean
     nearest-neighbour distance). The facing lies in it, across the up axis. Its sign follows
     the file's convention (:data:`CONVENTIONAL_FRONT`: glTF faces +Z) when the plane holds the
     conventional front; otherwise the model does not follow the convention, and the front is
-    the end whose top is higher (the head of an animal, whose neck rises, against its tail).
+    the end that carries more of the upper half of the surface (an animal's head and neck,
+    against a tail that is thin even when it is raised).
 
     Parameters
     ----------
@@ -131,16 +134,17 @@ def facing(vertices, faces, up: str = "y") -> np.ndarray:
         return conventional
     tree = cKDTree(centred)
 
-    def mirror_error(degrees):
+    def mirror_error(degrees, points):
         theta = np.radians(degrees)
         normal = np.array([np.cos(theta), 0.0, np.sin(theta)])
-        mirrored = centred - 2.0 * np.outer(centred @ normal, normal)
+        mirrored = points - 2.0 * np.outer(points @ normal, normal)
         return float(tree.query(mirrored)[0].mean())
 
+    few = centred[:_FACING_COARSE_SAMPLES]
     coarse = np.arange(0.0, 180.0, _FACING_COARSE_STEP)
-    best = float(coarse[int(np.argmin([mirror_error(a) for a in coarse]))])
+    best = float(coarse[int(np.argmin([mirror_error(a, few) for a in coarse]))])
     fine = best + np.arange(-_FACING_COARSE_STEP + 1.0, _FACING_COARSE_STEP, 1.0)
-    best = float(fine[int(np.argmin([mirror_error(a) for a in fine]))])
+    best = float(fine[int(np.argmin([mirror_error(a, centred) for a in fine]))])
     theta = np.radians(best)
     # The facing: in the mirror plane, across up (the plane's normal turned by 90 degrees).
     front = np.array([np.sin(theta), 0.0, -np.cos(theta)])
@@ -148,8 +152,8 @@ def facing(vertices, faces, up: str = "y") -> np.ndarray:
         front *= np.sign(front[2])
     else:
         height = centred[:, 1]
-        top = height > height.max() - 0.25 * (height.max() - height.min())
-        if float((centred[top] @ front).mean()) < 0.0:
+        upper = height > (height.max() + height.min()) / 2.0
+        if float((centred[upper] @ front).mean()) < 0.0:
             front = -front
     front[np.abs(front) < 1e-12] = 0.0
     return frame.T @ front
