@@ -232,8 +232,11 @@ def test_play_and_pause(viewer):
     assert problems == []
 
 
-@pytest.mark.parametrize("make", ["textured_rig", "coloured_rig"])
-def test_textured_and_coloured_rigs_load_and_keep_their_looks(browser, tmp_path, make):
+@pytest.mark.parametrize("make", ["textured_rig", "coloured_rig", "wide_rig", "single_joint_rig",
+                                  "long_chain_rig"])
+def test_other_rigs_load_and_keep_their_looks(browser, tmp_path, make):
+    """A texture, vertex colours, six joints per vertex, one joint (no bone, no animation),
+    300 joints."""
     import test_export
 
     path = tmp_path / f"{make}.glb"
@@ -251,11 +254,41 @@ def test_textured_and_coloured_rigs_load_and_keep_their_looks(browser, tmp_path,
     page.evaluate("forcerigViewer.setPlaying(false); forcerigViewer.setAnimationTime(0)")
     page.wait_for_timeout(100)
     first = _canvas_pixels(page)
-    page.evaluate("forcerigViewer.selectJoint(1)")
+    joint = min(1, page.evaluate("forcerigViewer.jointCount") - 1)
+    page.evaluate(f"forcerigViewer.selectJoint({joint})")
     assert page.evaluate("forcerigViewer.meshColours()") is not None
     page.evaluate("forcerigViewer.selectJoint(-1)")
     page.wait_for_timeout(100)
-    # Back to the texture or the vertex colours, exactly as before.
+    # Back to the texture, the vertex colours or the plain material, exactly as before.
     assert np.array_equal(_canvas_pixels(page), first)
     assert problems == [] and _outside(requests, url) == []
     page.close()
+
+
+def test_the_summary_says_when_three_skins_with_fewer_joints_than_the_file(tmp_path):
+    from forcerig.viewer import summary
+    from test_export import wide_rig
+
+    path = tmp_path / "wide.glb"
+    write_glb(wide_rig(), path)
+    info = summary(read_glb(path))
+    assert info["joints_per_vertex"] == 6 and "first four" in info["note"]
+    assert summary(read_glb(path)) == info                  # the same file, the same summary
+    assert summary(read_glb(write_glb(branch_rig(), tmp_path / "b.glb") or tmp_path / "b.glb"))[
+        "note"] is None
+
+
+def test_no_browser_is_tried_without_a_display(monkeypatch, tmp_path):
+    import webbrowser
+
+    from forcerig import viewer
+
+    tried = []
+    monkeypatch.setattr(webbrowser, "open", lambda url: tried.append(url) or True)
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    monkeypatch.setattr(viewer.sys, "platform", "linux")
+    assert viewer.open_in_browser(tmp_path / "page.html") is False and tried == []
+    monkeypatch.setenv("DISPLAY", ":0")
+    assert viewer.open_in_browser(tmp_path / "page.html") is True
+    assert tried == [(tmp_path / "page.html").resolve().as_uri()]
