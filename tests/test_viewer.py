@@ -292,3 +292,80 @@ def test_no_browser_is_tried_without_a_display(monkeypatch, tmp_path):
     monkeypatch.setenv("DISPLAY", ":0")
     assert viewer.open_in_browser(tmp_path / "page.html") is True
     assert tried == [(tmp_path / "page.html").resolve().as_uri()]
+
+
+def _repack(glb: bytes, edit) -> bytes:
+    """The glTF binary with its JSON changed by ``edit(gltf)``."""
+    import json
+    import struct
+
+    length, kind = struct.unpack_from("<II", glb, 12)
+    gltf = json.loads(glb[20:20 + length])
+    edit(gltf)
+    text = json.dumps(gltf).encode()
+    text += b" " * (-len(text) % 4)
+    rest = glb[20 + length:]
+    return (struct.pack("<4sII", b"glTF", 2, 20 + len(text) + len(rest))
+            + struct.pack("<II", len(text), kind) + text + rest)
+
+
+def _page_glb(text):
+    return base64.b64decode(re.search(
+        r'<script type="application/octet-stream" id="forcerig-glb">([^<]*)</script>', text).group(1))
+
+
+def _page_summary(text):
+    import json
+
+    return json.loads(re.search(r'<script type="application/json" id="forcerig-summary">([^<]*)'
+                                r'</script>', text).group(1))
+
+
+def test_files_beside_the_rig_go_inside_the_page_and_missing_textures_turn_grey(rig_file, tmp_path):
+    import json
+    import struct
+
+    from PIL import Image
+
+    Image.new("RGB", (2, 2), (255, 0, 0)).save(tmp_path / "skin tex.png")
+    glb = _repack(rig_file.read_bytes(), lambda g: g.update(
+        images=[{"uri": "skin%20tex.png"}, {"uri": "gone.jpg"}]))
+    path = tmp_path / "external.glb"
+    path.write_bytes(glb)
+    text = viewer_html(path)
+    inside = _page_glb(text)
+    length, _ = struct.unpack_from("<II", inside, 12)
+    images = json.loads(inside[20:20 + length])["images"]
+    assert images[0]["uri"] == "data:image/png;base64," + base64.b64encode(
+        (tmp_path / "skin tex.png").read_bytes()).decode()
+    assert images[1]["uri"].startswith("data:image/png;base64,")
+    assert inside[20 + length:] == glb[20 + struct.unpack_from("<I", glb, 12)[0]:]   # same BIN
+    assert "gone.jpg" in _page_summary(text)["note"]
+    # A buffer that is not there cannot be drawn: one clear error.
+    lost = tmp_path / "lost.glb"
+    lost.write_bytes(_repack(rig_file.read_bytes(), lambda g: g["buffers"].append(
+        {"uri": "more.bin", "byteLength": 4})))
+    with pytest.raises(InputError, match="more.bin"):
+        write_viewer(lost, tmp_path / "lost.html")
+    assert not (tmp_path / "lost.html").exists()
+
+
+def test_a_skin_forcerig_cannot_read_still_gets_a_page(rig_file, tmp_path):
+    def two_trees(gltf):
+        gltf["nodes"][0]["children"] = [1]        # joint 2 (up_1) and its child: a second tree
+        gltf["scenes"][0]["nodes"].append(2)
+
+    path = tmp_path / "two.glb"
+    path.write_bytes(_repack(rig_file.read_bytes(), two_trees))
+    with pytest.raises(InputError, match="2 trees"):
+        read_glb(path)
+    info = _page_summary(viewer_html(path))
+    assert "cannot read this file as one rig" in info["note"] and "2 trees" in info["note"]
+    assert (info["joints"], info["bones"]) == (5, 3)
+    assert info["vertices"] == len(read_glb(rig_file).model.input_vertices)
+    # Not a skinned glTF at all: the reader's error stands.
+    plain = tmp_path / "plain.glb"
+    plain.write_bytes(_repack(rig_file.read_bytes(), lambda g: [n.pop("skin", None)
+                                                                 for n in g["nodes"]]))
+    with pytest.raises(InputError):
+        viewer_html(plain)

@@ -1,7 +1,7 @@
 // The parts of three.js the viewer page uses (src/forcerig/viewer/viewer.js), bundled by
 // esbuild into one minified script that sets the global FORCERIG_THREE.
 export {
-  AnimationMixer, BufferAttribute, BufferGeometry, Color, DirectionalLight, DoubleSide,
+  AnimationMixer, Box3, BufferAttribute, BufferGeometry, Color, DirectionalLight, DoubleSide,
   HemisphereLight, InstancedMesh, LineBasicMaterial, LineSegments, MathUtils, Matrix4,
   MeshBasicMaterial, MeshLambertMaterial, PerspectiveCamera, Quaternion, REVISION, Scene,
   SphereGeometry, SRGBColorSpace, Vector3, WebGLRenderer,

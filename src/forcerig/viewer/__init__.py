@@ -100,6 +100,105 @@ def summary(rig, gltf: dict | None = None, *, source: str = "") -> dict:
     }
 
 
+#: A 1 x 1 grey PNG, in place of a texture the rig names but that is not there.
+_GREY_PNG = "iVBORw0KGgoAAAANSUhEUgAAAAEAAAABCAIAAACQd1PeAAAADElEQVR42mM4c+YMAATMAmUHZ7aAAAAAAElFTkSuQmCC"
+_MIME = {".png": "image/png", ".jpg": "image/jpeg", ".jpeg": "image/jpeg", ".webp": "image/webp",
+         ".ktx2": "image/ktx2"}
+
+
+def _self_contained(data: bytes, source: str) -> tuple[bytes, list[str]]:
+    """The glTF binary with every file it refers to (textures, buffers) inside it as data URIs.
+
+    A ``.glb`` may name images or buffers by a path beside it; the page must not fetch them
+    (nor can it, from ``file://``). Those present are read in; a missing image becomes a grey
+    pixel (its name returned), a missing buffer is an error. A file that names none comes back
+    unchanged.
+
+    Raises
+    ------
+    InputError
+        A buffer the file needs is not there.
+    """
+    from urllib.parse import unquote
+
+    length, kind = struct.unpack_from("<II", data, 12)
+    gltf = json.loads(data[20:20 + length].decode("utf-8"))
+    folder = os.path.dirname(os.path.abspath(source))
+    changed, missing = False, []
+    for key in ("images", "buffers"):
+        for item in gltf.get(key) or []:
+            uri = item.get("uri") if isinstance(item, dict) else None
+            if not isinstance(uri, str) or uri.startswith("data:"):
+                continue
+            path = os.path.join(folder, unquote(uri))
+            if os.path.isfile(path):
+                with open(path, "rb") as handle:
+                    payload = base64.b64encode(handle.read()).decode("ascii")
+                mime = (_MIME.get(os.path.splitext(path)[1].lower(), "application/octet-stream")
+                        if key == "images" else "application/octet-stream")
+                item["uri"] = f"data:{mime};base64,{payload}"
+            elif key == "images":
+                item["uri"] = f"data:image/png;base64,{_GREY_PNG}"
+                missing.append(uri)
+            else:
+                raise InputError(f"its buffer {uri!r} is not in {folder!r}", source)
+            changed = True
+    if not changed:
+        return data, missing
+    text = json.dumps(gltf, separators=(",", ":")).encode("utf-8")
+    text += b" " * (-len(text) % 4)
+    rest = data[20 + length:]
+    total = 12 + 8 + len(text) + len(rest)
+    return (struct.pack("<4sII", b"glTF", 2, total) + struct.pack("<II", len(text), kind)
+            + text + rest), missing
+
+
+def _plain_summary(source: str, error: InputError) -> dict:
+    """The summary of a skinned ``.glb`` that :func:`read_glb` refused, from its JSON alone.
+
+    Re-raises ``error`` unless the file is a glTF binary with a node that has a mesh and a skin.
+    """
+    from ..render import WEIGHT_COLOURS
+
+    try:
+        with open(source, "rb") as handle:
+            data = handle.read()
+        magic, _, _ = struct.unpack_from("<4sII", data, 0)
+        gltf = _gltf_json(data) if magic == b"glTF" else {}
+    except (OSError, ValueError, struct.error):
+        raise error from None
+    nodes = gltf.get("nodes") or []
+    skinned = [n for n in nodes if isinstance(n, dict) and "mesh" in n and "skin" in n]
+    if not skinned:
+        raise error
+    try:
+        skin = gltf["skins"][skinned[0]["skin"]]
+        joints = list(skin.get("joints") or [])
+        joint_set = set(joints)
+        bones = sum(1 for j in joints for c in (nodes[j].get("children") or []) if c in joint_set)
+        primitives = gltf["meshes"][skinned[0]["mesh"]].get("primitives") or []
+        accessors = gltf.get("accessors") or []
+        vertices = sum(accessors[p["attributes"]["POSITION"]]["count"] for p in primitives)
+        triangles = sum(accessors[p["indices"]]["count"] // 3 if "indices" in p
+                        else accessors[p["attributes"]["POSITION"]]["count"] // 3
+                        for p in primitives)
+        names = [str(nodes[j].get("name") or f"joint {k}") for k, j in enumerate(joints)]
+        per_vertex = 4 * sum(1 for key in (primitives[0].get("attributes") or {})
+                             if key.startswith("JOINTS_")) if primitives else 0
+    except (KeyError, IndexError, TypeError, AttributeError):
+        raise error from None
+    return {
+        "title": os.path.basename(source), "joints": len(joints), "bones": bones,
+        "limb_ends": None, "vertices": int(vertices), "triangles": int(triangles),
+        "binding": None, "joints_per_vertex": per_vertex or None,
+        "generator": (gltf.get("asset") or {}).get("generator"), "options": None,
+        "joint_names": names, "front": [0.0, 0.0, 1.0], "up_vector": [0.0, 1.0, 0.0],
+        "ramp": [list(c) for c in WEIGHT_COLOURS],
+        "note": f"forcerig cannot read this file as one rig ({error.message}); it is shown as "
+                "three.js reads it.",
+    }
+
+
 def _script_safe(text: str) -> str:
     """Script text that cannot end its ``<script>`` element early.
 
@@ -134,14 +233,26 @@ def viewer_html(rig_path) -> str:
     from ..export.gltf import read_glb
 
     source = os.fspath(rig_path)
-    rig = read_glb(source)
-    with open(source, "rb") as handle:
-        data = handle.read()
     try:
-        gltf = _gltf_json(data)
-    except (ValueError, struct.error) as exc:  # read_glb parsed it: should not happen
-        raise InputError(f"malformed glTF JSON ({exc})", source) from None
-    info = summary(rig, gltf, source=os.path.basename(source))
+        rig = read_glb(source)
+    except InputError as error:
+        # A skinned glTF that forcerig cannot take as one rig (a skin of several joint trees,
+        # say) still shows as three.js reads it, with what its JSON says.
+        info = _plain_summary(source, error)
+        with open(source, "rb") as handle:
+            data = handle.read()
+    else:
+        with open(source, "rb") as handle:
+            data = handle.read()
+        try:
+            gltf = _gltf_json(data)
+        except (ValueError, struct.error) as exc:  # read_glb parsed it: should not happen
+            raise InputError(f"malformed glTF JSON ({exc})", source) from None
+        info = summary(rig, gltf, source=os.path.basename(source))
+    data, missing = _self_contained(data, source)
+    if missing:
+        info["note"] = " ".join(filter(None, [
+            info.get("note"), f"Not found beside the rig, so drawn plain grey: {', '.join(missing)}."]))
     fields = {
         "title": _html_text(info["title"]),
         "generator": _html_text(f"forcerig {__version__}"),

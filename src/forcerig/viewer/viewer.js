@@ -95,7 +95,8 @@
       ['joints', summary.joints], ['bones', summary.bones], ['limb ends', summary.limb_ends],
       ['vertices', summary.vertices], ['triangles', summary.triangles],
       ['binding', summary.binding], ['joints per vertex', summary.joints_per_vertex],
-      ['animation', clip ? `${clip.name || 'animation'} (${clip.duration.toFixed(1)} s)` : 'none'],
+      ['animation', clip ? `${clip.name || 'animation'}` +
+        (Number.isFinite(clip.duration) ? ` (${clip.duration.toFixed(1)} s)` : '') : 'none'],
       ['made by', summary.generator],
     ];
     rows.forEach(([label, value]) => {
@@ -360,8 +361,16 @@
   }
 
   function placeCamera() {
-    skinned.geometry.computeBoundingBox();
-    const box = skinned.geometry.boundingBox.clone().applyMatrix4(skinned.matrixWorld);
+    // Every mesh of the file in its bind pose (a character may carry a sword as another mesh).
+    const box = new T.Box3();
+    model.traverse((o) => {
+      if (!o.isMesh) return;
+      o.geometry.computeBoundingBox();
+      const part = o.geometry.boundingBox.clone().applyMatrix4(o.matrixWorld);
+      const corners = [part.min.x, part.min.y, part.min.z, part.max.x, part.max.y, part.max.z];
+      if (corners.every(Number.isFinite)) box.union(part);
+    });
+    if (box.isEmpty()) box.setFromCenterAndSize(new T.Vector3(), new T.Vector3(1, 1, 1));
     const centre = box.getCenter(new T.Vector3());
     const radius = Math.max(box.getSize(new T.Vector3()).length() / 2, 1e-9);
     const up = new T.Vector3().fromArray(summary.up_vector || [0, 1, 0]).normalize();
