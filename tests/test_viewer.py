@@ -229,6 +229,8 @@ def test_play_and_pause(viewer):
     paused = page.evaluate("forcerigViewer.animationTime()")
     page.wait_for_timeout(300)
     assert page.evaluate("forcerigViewer.animationTime()") == paused
+    page.keyboard.press(" ")                               # the space bar plays again
+    assert page.evaluate("forcerigViewer.playing()") is True
     assert problems == []
 
 

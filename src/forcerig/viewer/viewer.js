@@ -255,6 +255,12 @@
     document.getElementById('play').textContent = playing ? 'Pause' : 'Play';
   }
   document.getElementById('play').addEventListener('click', () => setPlaying(!playing));
+  window.addEventListener('keydown', (e) => {
+    if (e.key === ' ' && e.target === document.body && action) {
+      e.preventDefault();
+      setPlaying(!playing);
+    }
+  });
 
   // ---- posing: rest pose, the demo animation, then the sliders' bends ------------------------
   const turn = new T.Quaternion();
