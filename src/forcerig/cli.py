@@ -177,6 +177,7 @@ def build_parser() -> argparse.ArgumentParser:
                           "the suffix must match)")
     rig.add_argument("--picture", metavar="PNG",
                      help="also draw the mesh and skeleton from three sides into this .png file")
+    _add_view_options(rig)
     _add_pipeline_options(rig, binding=True)
     _add_single_joint_option(rig)
 
@@ -230,6 +231,8 @@ def build_parser() -> argparse.ArgumentParser:
                            "rotations; repeatable")
     pose.add_argument("-o", "--output", required=True, metavar="OUT",
                       help="posed mesh, .obj or .glb")
+    pose.add_argument("--picture", metavar="PNG",
+                      help="also draw the posed mesh and skeleton into this .png file")
     pose.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
 
     evaluate = commands.add_parser("eval", help="compare rigs with artists' rigs",
@@ -244,6 +247,8 @@ def build_parser() -> argparse.ArgumentParser:
                           help="report folder of --dataset, created if missing "
                                "(default: %(default)s)")
     _add_pipeline_options(evaluate, binding=True)
+
+    _add_view_command(commands)
 
     demo = commands.add_parser("demo", help="rig a bundled model and draw it",
                                description="Rig the bundled example model, write the .glb and a PNG.")
@@ -596,15 +601,17 @@ def cmd_rig(args) -> int:
     options = _options(args)
     output, fmt = _output_path(args.model, args.output, args.format)
     picture = _check_picture(args.picture, [args.model], output) if args.picture else None
+    page = _check_view_options(args, output, fmt)
     progress = TerminalProgress(not args.quiet)
     _first_run_notice(args, progress, options)
     result = rig(args.model, options=options, progress=progress, allow_single_joint=True)
     _unusable_check(args, result, progress)
+    weights = _weights_of(result, args.weights)
     drawn = None
     if picture:
         # Drawn before the rig is written: a picture that fails leaves no rig behind either.
         with progress.stage("picture"):
-            drawn = _draw(result)
+            drawn = _draw(result, weights=weights)
     with progress.stage("write"):
         write(result, output, format=fmt)
         if drawn is not None:
@@ -614,6 +621,8 @@ def cmd_rig(args) -> int:
     _summarise_rig(args, result, output)
     if picture:
         _say(args, f"picture:   {_name(picture)}")
+    if page:
+        _write_view(args, output, page)
     return 0
 
 
@@ -627,16 +636,24 @@ def _summarise_rig(args, result, output):
          _timing_line(result.timings), f"wrote:     {_name(output)}")
 
 
-def _draw(result) -> bytes:
-    """The PNG of the mesh and its skeleton from three sides."""
+def _draw(result, *, weights=None, vertices=None, skeleton=None, title=None) -> bytes:
+    """The PNG of the mesh and its skeleton from three sides, following the model's facing."""
     import io
 
-    from .render import render_rig
+    from .render import facing, render_rig
 
+    model = result.model
+    title = title or os.path.basename(model.source)
+    values = None
+    if weights is not None:
+        joint, values = weights
+        title += f" - skin weights of {result.skeleton.names[joint]}"
     buffer = io.BytesIO()
-    render_rig(buffer, result.model.input_vertices, result.model.input_faces,
-               skeletons=[(result.skeleton, "tab:red", "forcerig")],
-               views=("front", "side", "top"), title=os.path.basename(result.model.source))
+    render_rig(buffer, model.input_vertices if vertices is None else vertices, model.input_faces,
+               skeletons=[(skeleton or result.skeleton, "tab:red", "forcerig")],
+               views=("front", "side", "top"), title=title, joint_labels=True,
+               vertex_weights=values,
+               front=facing(model.input_vertices, model.input_faces))
     return buffer.getvalue()
 
 
@@ -698,6 +715,7 @@ def cmd_pose(args) -> int:
     from .posing import parse_rotation, pose
 
     _check_output(args.output, inputs=[args.rig], suffixes=(".obj", ".glb"))
+    picture = _check_picture(args.picture, [args.rig], args.output) if args.picture else None
     rotations = {}
     for text in args.rotate:
         joint, matrix = parse_rotation(text)
@@ -708,6 +726,11 @@ def cmd_pose(args) -> int:
     write_posed(args.output, vertices, rig.model.input_faces, model=rig.model)
     _say(args, f"posed:     {len(rotations)} joint(s) of {rig.skeleton.n_joints}",
          f"wrote:     {_name(args.output)}")
+    if picture:
+        from .export._atomic import atomic_write
+
+        atomic_write(picture, [_draw_posed(rig, rotations, vertices)])
+        _say(args, f"picture:   {_name(picture)}")
     return 0
 
 
@@ -773,7 +796,85 @@ def cmd_demo(args) -> int:
     return 0
 
 
+# ---- the viewer page and the pictures that help judge a rig (issue 15) -----------------------
+
+
+def _add_view_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--weights", metavar="JOINT",
+                        help="with --picture: colour the mesh by JOINT's skin weights (name or index)")
+    parser.add_argument("--view", action="store_true",
+                        help="also write the viewer page (the output's name with .html) and open "
+                             "it in the browser")
+    parser.add_argument("--no-open", action="store_true",
+                        help="with --view: write the page but do not open it")
+
+
+def _add_view_command(commands) -> None:
+    view = commands.add_parser("view", help="see a rig in the browser: one self-contained page",
+                               description="Write a self-contained HTML page (no network needed) "
+                                           "that shows RIG's mesh, skeleton, skin weights and "
+                                           "animation, and open it in the default browser.")
+    view.add_argument("rig", help="a skinned .glb (as forcerig rig writes)")
+    view.add_argument("-o", "--output", metavar="HTML", help="the page (default: RIG with .html)")
+    view.add_argument("--no-open", action="store_true", help="write the page but do not open it")
+    view.add_argument("-q", "--quiet", action="store_true")
+
+
+def _check_view_options(args, output: str, fmt: str) -> str | None:
+    """Refuse --weights/--view misuse before the work; return the viewer page's path, if any."""
+    from .errors import OptionError
+
+    if args.weights is not None and not args.picture:
+        raise OptionError("--weights colours the picture: give --picture PNG too")
+    if not args.view:
+        return None
+    if fmt != "glb":
+        raise OptionError(f"--view shows a .glb rig; the output {_name(output)} is {fmt}")
+    return _check_output(os.path.splitext(output)[0] + ".html", inputs=[args.model],
+                         suffixes=(".html",), what="viewer page", flag="--view")
+
+
+def _weights_of(result, joint):
+    """``(joint index, (n,) weights)`` of the joint named by --weights, or None."""
+    if joint is None:
+        return None
+    from .posing import _joint_index
+
+    index = _joint_index(result.skeleton, joint)
+    return index, result.binding.dense(result.skeleton.n_joints)[:, index]
+
+
+def _draw_posed(rig, rotations, vertices) -> bytes:
+    import types
+
+    from .posing import posed_joints
+
+    skeleton = rig.skeleton
+    posed = types.SimpleNamespace(positions=posed_joints(skeleton, rotations),
+                                  bones=skeleton.bones, names=skeleton.names)
+    from .posing import _joint_index
+
+    turned = ", ".join(skeleton.names[_joint_index(skeleton, j)] for j in rotations)
+    return _draw(rig, vertices=vertices, skeleton=posed,
+          title=f"{os.path.basename(rig.model.source)} posed" + (f" ({turned})" if turned else ""))
+
+
+def _write_view(args, rig_path: str, page: str | None) -> None:
+    from .viewer import open_in_browser, write_viewer
+
+    page = write_viewer(rig_path, page)
+    _say(args, f"viewer:    {_name(page)}")
+    if not args.no_open and not open_in_browser(page):
+        _say(args, f"           (no browser to open it from here: open {_name(page)} in one)")
+
+
+def cmd_view(args) -> int:
+    _write_view(args, args.rig, args.output)
+    return 0
+
+
 COMMANDS = {
+    "view": cmd_view,
     "rig": cmd_rig,
     "field": cmd_field,
     "skeleton": cmd_skeleton,
