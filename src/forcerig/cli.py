@@ -28,6 +28,7 @@ FLAGS = {
     "joints_per_vertex": "--joints-per-vertex",
     "allow_single_joint=True": "--allow-single-joint",
     "memory_limit": "--memory-limit",
+    "placement": "--placement",
 }
 
 
@@ -111,6 +112,11 @@ def _add_pipeline_options(parser: argparse.ArgumentParser, *, skeleton: bool = T
         parser.add_argument("--method", choices=("forcerig", "paper"), default="forcerig",
                             help="forcerig (the paper plus fixes for real meshes) or the paper's "
                                  "plain pipeline (default: %(default)s)")
+        parser.add_argument("--placement", default="rules", metavar="PLACEMENT",
+                            help="how joints are placed along the skeleton's curves: rules, "
+                                 "even (every 4 voxels), learned (the model shipped, trained on "
+                                 "62 artists' rigs) or a file written by forcerig train "
+                                 "(default: %(default)s)")
     if binding:
         _add_binding_options(parser)
     parser.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
@@ -249,6 +255,19 @@ def build_parser() -> argparse.ArgumentParser:
     _add_pipeline_options(evaluate, binding=True)
 
     _add_view_command(commands)
+
+    train = commands.add_parser("train", help="train a joint placement on artists' rigs",
+                                description="Learn from the artist rigs in DIR (laid out like "
+                                            "NAME.bind.obj + NAME.joints.json + NAME.skin.npz) "
+                                            "which chains of the skeleton get joints, how many "
+                                            "and where, and write a placement file for "
+                                            "forcerig rig --placement. Needs scikit-learn "
+                                            "(pip install 'forcerig[train]').")
+    train.add_argument("dataset", nargs="+", metavar="DIR", help="folder(s) of artist rigs")
+    train.add_argument("-o", "--output", required=True, metavar="PLACEMENT",
+                       help="placement file to write (.json)")
+    train.add_argument("--seed", type=int, default=0, help="random seed (default: %(default)s)")
+    _add_pipeline_options(train, skeleton=False)
 
     demo = commands.add_parser("demo", help="rig a bundled model and draw it",
                                description="Rig the bundled example model, write the .glb and a PNG.")
@@ -406,6 +425,8 @@ def _pipeline_kwargs(args) -> dict:
               "n_rays": args.n_rays, "directions": args.directions, "backend": args.backend}
     if hasattr(args, "method"):
         kwargs["method"] = args.method
+    if getattr(args, "placement", None) is not None:
+        kwargs["placement"] = args.placement
     if getattr(args, "binding", None) is not None:
         kwargs["binding"] = args.binding
     if hasattr(args, "joints_per_vertex"):
@@ -422,6 +443,10 @@ def _options(args, kwargs=None):
         from .rays import resolve_backend
 
         resolve_backend(options.backend)  # a backend that is not installed, before the work
+    if options.skeleton.placement not in ("rules", "even", "learned"):
+        from .placement import load_placement
+
+        load_placement(options.skeleton.placement)  # a missing or bad file, before the work
     return options
 
 
@@ -873,7 +898,34 @@ def cmd_view(args) -> int:
     return 0
 
 
+def cmd_train(args) -> int:
+    from .errors import InputError, OutputError, quote_name
+    from .placement import train_placement
+
+    out = args.output
+    if not out.lower().endswith(".json"):
+        raise OutputError(f"a placement file ends in .json, got -o {quote_name(out)}")
+    if os.path.isdir(out):
+        raise OutputError(f"cannot write {quote_name(out)} (-o): it is a folder")
+    parent = os.path.dirname(os.path.abspath(out))
+    if not os.path.isdir(parent):
+        raise OutputError(f"cannot write {quote_name(out)} (-o): no folder {quote_name(parent)}")
+    for folder in args.dataset:
+        if not os.path.isdir(folder):
+            raise InputError("no such folder", folder)
+    options = _options(args)
+    progress = TerminalProgress(not args.quiet)
+    placement = train_placement(args.dataset, seed=args.seed, options=options,
+                                progress=lambda name, done, total: progress("train", done,
+                                                                             total))
+    placement.save(out)
+    _say(args, f"wrote {out} ({placement.meta['n_chains']} chains of "
+               f"{len(placement.meta['models'])} models)")
+    return 0
+
+
 COMMANDS = {
+    "train": cmd_train,
     "view": cmd_view,
     "rig": cmd_rig,
     "field": cmd_field,

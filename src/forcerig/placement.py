@@ -36,6 +36,7 @@ import functools
 import json
 import math
 import os
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -727,6 +728,7 @@ def train_placement(directories, *, progress=None, seed: int = 0, options=None) 
     from .pipeline import make_options
     from .reference import list_references, read_reference
     from .skeleton import clean_chains
+    from .voxelize import ThinPartWarning
 
     if isinstance(directories, (str, os.PathLike)):
         directories = [directories]
@@ -744,9 +746,12 @@ def train_placement(directories, *, progress=None, seed: int = 0, options=None) 
         report(name, done, len(jobs))
         reference = read_reference(directory, name, allow_unweighted=True)
         model = load(reference.model_path)
-        field = force_field(model, voxel_size=options.voxel_size,
-                            octree_level=options.octree_level, n_rays=options.n_rays,
-                            directions=options.directions, backend=options.backend)
+        with warnings.catch_warnings():
+            # Parts too thin for a voxel only lack curves; they teach nothing either way.
+            warnings.simplefilter("ignore", ThinPartWarning)
+            field = force_field(model, voxel_size=options.voxel_size,
+                                octree_level=options.octree_level, n_rays=options.n_rays,
+                                directions=options.directions, backend=options.backend)
         stage = clean_chains(field, options.skeleton)
         a, b, c, d = training_rows(field, stage, reference.skeleton.positions,
                                    reference.skeleton.surface_distance)
