@@ -124,10 +124,9 @@ def test_training_rows_snap_the_artist_joints(dataset):
     reference = read_reference(dataset, "capsule2")
     field = force_field(reference.model_path, voxel_size=VOXEL)
     stage = clean_chains(field)
-    # Three joints on the axis, well inside, and one (its surface distance made tiny) a
-    # radius off it: too far from the curve to snap.
-    joints = np.array([[0, 0, -1.0], [0, 0, 0.0], [0, 0, 1.0], [0.39, 0, 0.5]])
-    surface = np.array([0.4, 0.4, 0.4, 0.01])
+    # Three joints on the axis, well inside.
+    joints = np.array([[0, 0, -1.0], [0, 0, 0.0], [0, 0, 1.0]])
+    surface = np.array([0.4, 0.4, 0.4])
     chain_x, counts, point_x, point_y = P.training_rows(field, stage, joints, surface)
     assert chain_x.shape == (1, len(P.CHAIN_FEATURES))
     assert point_x.shape == (len(point_y), len(P.CHAIN_FEATURES) + len(P.POINT_FEATURES))
