@@ -205,7 +205,10 @@ def table(results: dict, models: list) -> str:
 
 
 def run(folds: int = 5, data: str = DATA, placements=("rules", "even", "learned", "paper"),
-        options=None, verbose: bool = True) -> tuple:
+        options=None, verbose: bool = True, return_skeletons: bool = False) -> tuple:
+    """Measure the placements on every model; ``(models, results)``, each result a list of
+    metric dicts in model order (and the skeletons and cache entries with
+    ``return_skeletons``)."""
     models = model_list(data)
     entries = []
     clock = time.perf_counter()
@@ -217,17 +220,21 @@ def run(folds: int = 5, data: str = DATA, placements=("rules", "even", "learned"
     if verbose:
         print(file=sys.stderr)
     results: dict = {}
+    skeletons: dict = {}
     for label in placements:
         clock = time.perf_counter()
         if label == "paper":
             results[label] = [e["paper"] for e in entries]
-        elif label == "learned":
-            skeletons = crossvalidate(entries, [m[2] for m in models], folds, options)
-            results[label] = [measure(s, e) for s, e in zip(skeletons, entries)]
+            continue
+        if label == "learned":
+            skeletons[label] = crossvalidate(entries, [m[2] for m in models], folds, options)
         else:
-            results[label] = [measure(skeleton_with(e, label, options), e) for e in entries]
+            skeletons[label] = [skeleton_with(e, label, options) for e in entries]
+        results[label] = [measure(s, e) for s, e in zip(skeletons[label], entries)]
         if verbose:
             print(f"  {label}: {time.perf_counter() - clock:.1f}s", file=sys.stderr)
+    if return_skeletons:
+        return models, results, skeletons, entries
     return models, results
 
 

@@ -3,6 +3,13 @@
     python benchmarks/quality_report.py              # defaults, then --method paper, compared
     python benchmarks/quality_report.py --no-paper   # defaults only
     python benchmarks/quality_report.py --models fox quaternius_cow -o out/q
+    python benchmarks/quality_report.py --cv         # cross-validated, all 62 models
+
+``--cv`` prints (and writes to ``benchmarks/quality/crossval.md``) the quality of every joint
+placement over the 62 artist-rigged models of ``../shared/data/rigged*``, per folder and
+overall: today's rules (the default), even spacing, the learned placement under grouped k-fold
+cross-validation by source pack (:mod:`crossval`), and the paper's pipeline; and draws the ten
+worst models at the defaults into ``benchmarks/quality/crossval/``.
 
 Writes into ``benchmarks/quality/``: ``report.md`` (one row per model, then mean and median,
 then the targets of issue 5), ``report.json`` and one picture per model (ours in red, the
@@ -39,7 +46,12 @@ def main(argv=None) -> int:
     parser.add_argument("--no-paper", action="store_true",
                         help="skip the paper's pipeline and the comparison")
     parser.add_argument("--no-pictures", action="store_true", help="skip the pictures")
+    parser.add_argument("--cv", action="store_true",
+                        help="the cross-validated report over all 62 rigged models instead")
+    parser.add_argument("--folds", type=int, default=5, help="folds of --cv (default: 5)")
     args = parser.parse_args(argv)
+    if args.cv:
+        return crossvalidated_report(args.output, args.folds, pictures=not args.no_pictures)
 
     from forcerig.evaluate import evaluate_dataset, format_comparison, summary_text
 
@@ -71,6 +83,51 @@ def main(argv=None) -> int:
                          "`report.md` and `paper/report.md` for every model.\n\n" + table)
         print(table)
         print(f"wrote:     {path}")
+    return 0
+
+
+def crossvalidated_report(output: str, folds: int, pictures: bool = True) -> int:
+    sys.path.insert(0, HERE)
+    import crossval
+
+    models, results, skeletons, entries = crossval.run(folds, return_skeletons=True)
+    n_packs = len({m[2] for m in models})
+    text = crossval.table(results, models)
+    head = (f"{len(models)} models, {n_packs} source packs; learned: {folds}-fold grouped "
+            f"cross-validation by source pack; medians (max CD-J2J, max joint ratio, models "
+            f"above twice the artist's joints). prec/rec: within the local shape diameter; "
+            f"prec*/rec*: within twice the artist joint's distance to the surface.")
+    print(head)
+    print(text)
+    os.makedirs(output, exist_ok=True)
+    lines = ["# Cross-validated quality of the joint placements", "",
+             "`python benchmarks/quality_report.py --cv`", "", head, "", text, ""]
+    worst = sorted(range(len(models)), key=lambda i: -results["rules"][i]["cd_j2j"])[:10]
+    if pictures:
+        from forcerig.render import render_rig
+
+        folder = os.path.join(output, "crossval")
+        os.makedirs(folder, exist_ok=True)
+        lines += ["## The ten worst models at the defaults", "",
+                  "Artist blue, today's rules (default) red, learned (cross-validated) green.", "",
+                  "| model | folder | CD-J2J rules | CD-J2J learned | joints rules / learned / "
+                  "artist |", "|---|---|---:|---:|---:|"]
+        for i in worst:
+            folder_name, name, _ = models[i]
+            e = entries[i]
+            render_rig(os.path.join(folder, f"{name}.png"), e["vertices"], e["faces"],
+                       skeletons=[(e["reference"], "tab:blue", "artist"),
+                                  (skeletons["rules"][i], "tab:red", "rules"),
+                                  (skeletons["learned"][i], "tab:green", "learned")],
+                       views=("front", "side"), title=name)
+            r, l = results["rules"][i], results["learned"][i]
+            lines.append(f"| [{name}](crossval/{name}.png) | {folder_name} | {r['cd_j2j']:.3f} | "
+                         f"{l['cd_j2j']:.3f} | {r['n_joints']} / {l['n_joints']} / "
+                         f"{r['n_joints_reference']} |")
+    path = os.path.join(output, "crossval.md")
+    with open(path, "w", encoding="utf-8") as handle:
+        handle.write("\n".join(lines) + "\n")
+    print(f"wrote:     {path}")
     return 0
 
 

@@ -147,7 +147,7 @@ def chain_table(field, stage) -> ChainTable:
     ----------
     .. [1] Liu et al. 2003, §3.3.
     """
-    from .skeleton import _arc_lengths, _chain_degrees, mirror_plane
+    from .skeleton import _arc_lengths, _chain_degrees, grid_mirror_plane
 
     graph = stage.graph
     grid = field.grid
@@ -165,7 +165,7 @@ def chain_table(field, stage) -> ChainTable:
     lo = positions[everything].min(axis=0) if len(everything) else np.zeros(3)
     hi = positions[everything].max(axis=0) if len(everything) else np.ones(3)
     extent = np.maximum(hi - lo, h)
-    plane = mirror_plane(grid.interior, min_iou=0.9)
+    plane = grid_mirror_plane(grid, min_iou=0.9)
     centre = 0.5 * (lo + hi)
     if plane is not None:
         axis, m, _ = plane
@@ -492,9 +492,16 @@ def _joint_graph(pieces: list):
     return JointGraph(joints=joint_list, edges=edge_list.reshape(-1, 2))
 
 
+def _length_voxels(chain_x: np.ndarray) -> np.ndarray:
+    """Each chain's length in voxels, at least 1: the count model predicts joints per voxel,
+    so that a chain longer than any seen in training still gets joints in proportion."""
+    return np.maximum(chain_x[:, CHAIN_FEATURES.index("length_voxels")], 1.0)
+
+
 def predict_counts(placement: Placement, table: ChainTable) -> np.ndarray:
     """Joints per chain (not counting its attachment joints), mirror partners averaged."""
-    raw = np.maximum(placement.count(table.chain), 0.0)
+    per_voxel = placement.count(table.chain)
+    raw = np.maximum(per_voxel * _length_voxels(table.chain), 0.0)
     both = np.where(table.partner >= 0, 0.5 * (raw + raw[np.maximum(table.partner, 0)]), raw)
     return np.floor(both + 0.5).astype(np.int64)
 
@@ -684,7 +691,8 @@ def fit_placement(chain_x, counts, point_x, point_y, meta: dict | None = None,
     if len(chain_x) < 2 or not (point_y > 0.5).any():
         raise InputError("too few chains or joints to train a placement on", "training data")
     counter = GradientBoostingRegressor(random_state=seed, init="zero", **COUNT_TREES)
-    counter.fit(chain_x, np.asarray(counts, dtype=np.float64))
+    voxels = _length_voxels(chain_x)
+    counter.fit(chain_x, np.asarray(counts, dtype=np.float64) / voxels, sample_weight=voxels)
     scorer = GradientBoostingRegressor(random_state=seed, init="zero", **POINT_TREES)
     scorer.fit(point_x, point_y)
     import sklearn

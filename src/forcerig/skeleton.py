@@ -2537,7 +2537,7 @@ def finish_skeleton(field, stage: CleanedChains, joint_graph: JointGraph,
         rows, edges = extend_leaves(field, rows, edges, ratio=opts.tip_ratio,
                                     max_bone_length=min(lengths) if lengths else 0.0)
     if opts.method == "forcerig" and opts.symmetry > 0:
-        plane = mirror_plane(grid.interior, min_iou=opts.symmetry)
+        plane = grid_mirror_plane(grid, min_iou=opts.symmetry)
         if plane is not None:
             rows = symmetrize_joints(field, rows, *plane)
 
@@ -2731,6 +2731,21 @@ def mirror_plane(interior: np.ndarray, *, min_iou: float = 0.9, search: int = 8)
             if best is None or iou > best[2]:
                 best = (axis, m, iou)
     return best if best[2] >= min_iou else None
+
+
+def grid_mirror_plane(grid, *, min_iou: float = 0.9):
+    """:func:`mirror_plane` of a grid's interior, computed once per grid (the placement's
+    features and the symmetry rule both ask for it).
+
+    Returns
+    -------
+    (axis, m, iou) or None
+    """
+    known = grid.__dict__.get("_mirror_plane")
+    if known is None:
+        known = mirror_plane(grid.interior, min_iou=0.0)
+        object.__setattr__(grid, "_mirror_plane", known)  # a cache, not a field
+    return known if known is not None and known[2] >= min_iou else None
 
 
 @numba.njit(cache=True)
