@@ -70,7 +70,7 @@ def test_anything_else_is_left_to_trimesh(tmp_path, text, coordinate_reader):
 def test_load_is_the_same_either_way(tmp_path, monkeypatch):
     path = write(tmp_path, PLAIN)
     fast = load(path)
-    monkeypatch.setattr("forcerig.model._read_plain_obj", lambda path: None)
+    monkeypatch.setattr("forcerig.model._plain_obj_arrays", lambda data: None)
     slow = load(path)
     for name in ("vertices", "faces", "part", "input_vertices", "input_faces"):
         if hasattr(fast, name):

@@ -139,21 +139,14 @@ def _read(mesh, source):
                 f"unsupported file type {suffix!r}; use one of {', '.join(SUPPORTED_SUFFIXES)}",
                 source,
             )
-        if os.path.getsize(path) == 0:
-            raise InputError("the file is empty", source)
-        if suffix == ".obj":
-            plain = _read_plain_obj(path)
-            if plain is not None:
-                return plain[0], plain[1], None, None, source
-        import trimesh
+        from . import formats
 
-        kwargs = {"process": False}
-        if suffix == ".obj":
-            kwargs["maintain_order"] = True
-        try:
-            loaded = trimesh.load(path, **kwargs)
-        except Exception as exc:  # trimesh raises many kinds; all mean "cannot read"
-            raise InputError(f"cannot read mesh ({type(exc).__name__}: {exc})", source) from None
+        data = formats.read_bytes(path, source)
+        if not data:
+            raise InputError("the file is empty", source)
+        loaded = _read_file(path, suffix, data, source)
+        if isinstance(loaded, tuple):
+            return loaded[0], loaded[1], None, None, source
     else:
         loaded = mesh
         source = source or f"<{type(mesh).__name__}>"
@@ -199,6 +192,48 @@ def _read(mesh, source):
     return vertices, faces, uv, visual, source
 
 
+def _read_file(path: str, suffix: str, data: bytes, source: str):
+    """The mesh in the bytes of ``path``: ``(vertices, faces)`` for a plain OBJ, else what
+    trimesh reads, once :mod:`forcerig.formats` has checked the bytes against the format."""
+    from . import formats
+
+    kwargs = {"process": False}
+    if suffix == ".obj":
+        data = formats.strip_bom(data)
+        if len(data) <= _PLAIN_OBJ_MAX_BYTES:
+            plain = _plain_obj_arrays(data)
+            if plain is not None:
+                return plain
+        text = formats.decode_text(data, "OBJ", source)
+        formats.check_obj(text, source)
+        try:
+            return formats.trimesh_load(text.encode("utf-8"), "obj", path, source,
+                                        maintain_order=True, **kwargs)
+        except InputError:
+            formats.check_obj_numbers(text, source)  # name the line, where one is to blame
+            raise
+    if suffix == ".off":
+        text = formats.decode_text(data, "OFF", source)
+        formats.check_off(text, source)
+        return formats.trimesh_load(text.encode("utf-8"), "off", path, source, **kwargs)
+    if suffix == ".ply":
+        counts = formats.check_ply(data, source)
+        loaded = formats.trimesh_load(data, "ply", path, source, **kwargs)
+        n_vertices = len(getattr(loaded, "vertices", ()))
+        if "vertex" in counts and hasattr(loaded, "vertices") and n_vertices != counts["vertex"]:
+            raise InputError(f"the header declares {counts['vertex']} vertices but the data "
+                             f"holds {n_vertices}: the file disagrees with its header", source)
+        return loaded
+    if suffix == ".stl":
+        return formats.trimesh_load(formats.check_stl(data, source), "stl", path, source,
+                                    **kwargs)
+    if suffix == ".gltf":
+        return formats.trimesh_load(formats.check_gltf(data, path, source), "gltf", path,
+                                    source, **kwargs)
+    return formats.trimesh_load(formats.check_glb(data, path, source), "glb", path, source,
+                                **kwargs)
+
+
 #: Plain OBJ files bigger than this go to trimesh (the fast reader holds all lines at once).
 _PLAIN_OBJ_MAX_BYTES = 1 << 30
 # np.fromstring reads the coordinates of a smaller file in under 10 ms, which the kernels would
@@ -216,13 +251,17 @@ def _read_plain_obj(path: str):
     with C's correctly rounded ``strtod``), without importing trimesh, which is a good part of
     a command-line run's start-up. Anything else is left to trimesh.
     """
-    import re
-    import warnings
-
     if os.path.getsize(path) > _PLAIN_OBJ_MAX_BYTES:
         return None
     with open(path, "rb") as handle:
-        data = handle.read()
+        return _plain_obj_arrays(handle.read())
+
+
+def _plain_obj_arrays(data: bytes):
+    """:func:`_read_plain_obj` of the file's bytes."""
+    import re
+    import warnings
+
     if b"#" in data:
         data = re.sub(rb"#[^\n]*", b"", data)
     n_v, n_f, split = _plain_obj_layout(np.frombuffer(data, dtype=np.uint8))
@@ -578,12 +617,23 @@ def _build_model(vertices, faces, uv, visual, source) -> Model:
             f"{int(bad.sum())} of {len(vertices)} vertices have NaN or infinite coordinates",
             source,
         )
+    biggest = float(np.abs(vertices).max())
+    if biggest > _FLOAT32_MAX:
+        raise InputError(
+            f"coordinates reach {biggest:.3g}, beyond the largest 32-bit float "
+            f"({_FLOAT32_MAX:.3g}), which is what glTF stores: scale the model down "
+            f"(e.g. by 1e-{int(math.floor(math.log10(biggest)))}) before rigging", source)
     lo, hi = _used_bounds(np.ascontiguousarray(vertices), np.ascontiguousarray(faces))
     extent = hi - lo
     longest = float(extent.max())
     if longest <= 0 or not np.isfinite(longest):
         raise InputError("all vertices are at one point", source)
-    if extent.min() <= 1e-9 * longest:
+    if longest < _SMALLEST_EXTENT:
+        raise InputError(
+            f"the model is only {longest:.3g} across: the 32-bit floats glTF stores cannot "
+            f"hold its shape below {_SMALLEST_EXTENT:g}; scale the model up (e.g. by "
+            f"1e{-int(math.floor(math.log10(longest)))}) before rigging", source)
+    if extent.min() <= _FLAT * longest:
         axis = "xyz"[int(np.argmin(extent))]
         raise InputError(
             f"the mesh is flat (zero thickness along {axis}): it has no interior to rig",
@@ -594,6 +644,7 @@ def _build_model(vertices, faces, uv, visual, source) -> Model:
     scale = 1.0 / longest
     offset = (lo + hi) / 2.0 - 0.5 / scale
     unit = (vertices - offset) * scale
+    _refuse_planar(unit, faces, source)
 
     # Exact duplicates (seams split by UVs or normals) are one point of the surface.
     quantised = np.round(unit * 2.0**30).astype(np.int64)
@@ -618,6 +669,35 @@ def _build_model(vertices, faces, uv, visual, source) -> Model:
         uv=None if uv is None else _frozen(uv.copy()),
         visual=visual,
     )
+
+
+#: The largest finite 32-bit float: glTF stores positions (and joints, matrices) as float32.
+_FLOAT32_MAX = float(np.finfo(np.float32).max)
+#: The smallest model size whose shape float32 keeps: below this, details of a thousandth of
+#: the size fall under float32's smallest normal numbers (1.2e-38) and round away.
+_SMALLEST_EXTENT = 1e-30
+#: Thickness (as a fraction of the longest side) at or below which a mesh counts as flat.
+_FLAT = 1e-9
+
+
+def _refuse_planar(unit: np.ndarray, faces: np.ndarray, source: str) -> None:
+    """Refuse a mesh whose used vertices all lie in one plane (or on one line), whatever its
+    orientation: it encloses no volume, and its winding numbers (inflated where faces are
+    repeated) would make interior voxels up out of nothing (paper §3.1 needs a solid).
+
+    The thickness is measured along the direction of least spread of the used vertices
+    (``unit`` is in the unit cube, so it is a fraction of the longest side).
+    """
+    used = np.zeros(len(unit), dtype=bool)
+    used[faces.ravel()] = True
+    points = unit[used]
+    centred = points - points.mean(axis=0)
+    _, axes = np.linalg.eigh(centred.T @ centred)
+    thickness = float(np.ptp(centred @ axes[:, 0]))
+    if thickness <= _FLAT:
+        raise InputError(
+            "the mesh is flat: all its faces lie in one plane, so it encloses no volume to "
+            "rig (a single sheet, or one triangle repeated)", source)
 
 
 @numba.njit(cache=True)
