@@ -266,7 +266,7 @@ def test_empty_file(tmp_path, suffix):
 def test_garbage_file(tmp_path, suffix):
     path = tmp_path / f"garbage{suffix}"
     path.write_bytes(np.random.default_rng(0).integers(0, 256, 4000, dtype=np.uint8).tobytes())
-    _error(path, "cannot read|no triangle mesh|no faces|empty")
+    _error(path, "binary data|does not start with|not a binary glTF|header declares")
 
 
 def test_obj_with_only_vertices_has_no_faces(tmp_path):

@@ -50,6 +50,10 @@ def _add_pipeline_options(parser: argparse.ArgumentParser, *, skeleton: bool = T
 
     parser.add_argument("--voxel-size", type=float, default=DEFAULT_VOXEL_SIZE,
                         help="the paper's Voxel-Size, a fraction of the unit cube (default: %(default).5g)")
+    parser.add_argument("--memory-limit", default="2GiB", metavar="SIZE",
+                        help="memory budget, in bytes or as 500MB, 4GiB...: a voxel size whose "
+                             "estimated peak memory exceeds it is refused before the work, "
+                             "naming the smallest that fits (default: %(default)s)")
     parser.add_argument("--octree-level", type=int, default=DEFAULT_OCTREE_LEVEL,
                         help="the paper's Octree-Level, used by the octree backend (default: %(default)s)")
     parser.add_argument("--rays", type=int, default=DEFAULT_N_RAYS, dest="n_rays",
@@ -214,7 +218,8 @@ def _first_run_notice(args) -> None:
 
 def _pipeline_kwargs(args) -> dict:
     kwargs = {"voxel_size": args.voxel_size, "octree_level": args.octree_level,
-              "n_rays": args.n_rays, "directions": args.directions, "backend": args.backend}
+              "n_rays": args.n_rays, "directions": args.directions, "backend": args.backend,
+              "memory_limit": args.memory_limit}
     if hasattr(args, "method"):
         kwargs["method"] = args.method
     if getattr(args, "binding", None) is not None:
@@ -267,7 +272,7 @@ def cmd_field(args) -> int:
     progress = TerminalProgress(not args.quiet)
     field = force_field(args.model, voxel_size=args.voxel_size, octree_level=args.octree_level,
                         n_rays=args.n_rays, directions=args.directions, backend=args.backend,
-                        progress=progress)
+                        progress=progress, memory_limit=args.memory_limit)
     grid, model = field.grid, field.model
     if args.output:
         import io
@@ -313,7 +318,7 @@ def cmd_skeleton(args) -> int:
     field = force_field(args.model, voxel_size=options.voxel_size,
                         octree_level=options.octree_level, n_rays=options.n_rays,
                         directions=options.directions, backend=options.backend,
-                        progress=progress)
+                        progress=progress, memory_limit=options.memory_limit)
     clock = time.perf_counter()
     skeleton = skeletonize(field, options.skeleton)
     timings = dict(field.timings, skeleton=time.perf_counter() - clock)

@@ -14,7 +14,7 @@ from .directions import DEFAULT_DIRECTIONS, DEFAULT_N_RAYS, ray_directions
 from .errors import InputError, OptionError
 from .model import Model, _frozen, load
 from .rays import DEFAULT_OCTREE_LEVEL, build_scene
-from .voxelize import DEFAULT_VOXEL_SIZE, Grid, voxelize
+from .voxelize import DEFAULT_MEMORY_LIMIT, DEFAULT_VOXEL_SIZE, Grid, check_memory, voxelize
 from .winding import winding_numbers
 
 #: Rays cast per batch: the per-batch arrays (origins, distances, inverse squares) stay near
@@ -107,7 +107,7 @@ class ForceField:
 def force_field(mesh, *, voxel_size: float = DEFAULT_VOXEL_SIZE,
                 octree_level: int = DEFAULT_OCTREE_LEVEL, n_rays: int = DEFAULT_N_RAYS,
                 directions: str = DEFAULT_DIRECTIONS, backend: str = "auto",
-                progress=None) -> ForceField:
+                progress=None, memory_limit=DEFAULT_MEMORY_LIMIT) -> ForceField:
     """Compute the repulsive force field inside a mesh (paper §3.1-3.2).
 
     Steps:
@@ -142,6 +142,10 @@ def force_field(mesh, *, voxel_size: float = DEFAULT_VOXEL_SIZE,
     backend : {"auto", "embree", "octree"}
     progress : callable, optional
         Called as ``progress(stage, done, total)`` while the rays are cast.
+    memory_limit : int or str
+        Memory budget in bytes, or a size such as ``"4GiB"`` (default 2 GiB). The estimated
+        peak of the run (:func:`forcerig.voxelize.estimate_memory`) is checked against it
+        before voxelising and again, with the interior's real size, before the rays.
 
     Returns
     -------
@@ -152,7 +156,7 @@ def force_field(mesh, *, voxel_size: float = DEFAULT_VOXEL_SIZE,
     InputError
         The mesh cannot be read or has no interior at this voxel size.
     OptionError
-        An option is out of range.
+        An option is out of range, or the run would not fit in ``memory_limit``.
 
     References
     ----------
@@ -168,7 +172,7 @@ def force_field(mesh, *, voxel_size: float = DEFAULT_VOXEL_SIZE,
     timings["load"] = time.perf_counter() - clock
 
     clock = time.perf_counter()
-    grid = voxelize(model, voxel_size)
+    grid = voxelize(model, voxel_size, memory_limit)
     timings["voxelize"] = time.perf_counter() - clock
     if grid.n_interior == 0:
         raise InputError(
@@ -176,6 +180,9 @@ def force_field(mesh, *, voxel_size: float = DEFAULT_VOXEL_SIZE,
             "thinner than a voxel everywhere, or not closed; use a smaller voxel size",
             model.source,
         )
+    # Now that the interior is known, the stages after voxelising are checked too (the
+    # binding's with an assumed joint count; pipeline.rig checks it again with the real one).
+    check_memory(model, voxel_size, memory_limit, interior=grid.n_interior)
 
     units, weights, steps = ray_directions(directions, n_rays)
     clock = time.perf_counter()

@@ -12,7 +12,7 @@ from .model import Model
 from .rays import DEFAULT_OCTREE_LEVEL
 from .skeleton import Skeleton, SkeletonOptions
 from .skinning import DEFAULT_BINDING, DEFAULT_JOINTS_PER_VERTEX, Binding
-from .voxelize import DEFAULT_VOXEL_SIZE
+from .voxelize import DEFAULT_MEMORY_LIMIT, DEFAULT_VOXEL_SIZE, check_memory
 
 
 #: ``forcerig``: the paper's pipeline with the fixes real meshes need; ``paper``: the literal one.
@@ -47,6 +47,10 @@ class RigOptions:
         S, the number of joints each vertex is bound to (§3.4).
     skeleton : SkeletonOptions
         Options of the skeleton stages (§3.3).
+    memory_limit : int or str
+        Memory budget of the run in bytes, or a size such as ``"4GiB"`` (default 2 GiB): a
+        voxel size whose estimated peak (:func:`forcerig.voxelize.estimate_memory`) exceeds
+        it is refused before the work, naming the smallest voxel size that fits.
     """
 
     voxel_size: float = DEFAULT_VOXEL_SIZE
@@ -58,6 +62,7 @@ class RigOptions:
     binding: str = DEFAULT_BINDING
     joints_per_vertex: int = DEFAULT_JOINTS_PER_VERTEX
     skeleton: SkeletonOptions = dataclasses.field(default_factory=SkeletonOptions)
+    memory_limit: int | str = DEFAULT_MEMORY_LIMIT
 
 
 @dataclass(frozen=True, eq=False)
@@ -105,6 +110,10 @@ def make_options(options: RigOptions | None = None, **overrides) -> RigOptions:
             f"unknown option {unknown[0]!r}; valid options are "
             f"{', '.join(sorted(rig_fields | skeleton_fields))}"
         )
+    if "memory_limit" in overrides:
+        from .voxelize import parse_memory_limit
+
+        overrides = dict(overrides, memory_limit=parse_memory_limit(overrides["memory_limit"]))
     skeleton_overrides = {k: v for k, v in overrides.items() if k in skeleton_fields}
     rig_overrides = {k: v for k, v in overrides.items() if k in rig_fields}
     skeleton = options.skeleton
@@ -168,7 +177,8 @@ def rig(mesh, *, options: RigOptions | None = None, progress=None, **overrides) 
 
     field = force_field(mesh, voxel_size=options.voxel_size, octree_level=options.octree_level,
                         n_rays=options.n_rays, directions=options.directions,
-                        backend=options.backend, progress=progress)
+                        backend=options.backend, progress=progress,
+                        memory_limit=options.memory_limit)
     timings = dict(field.timings)
     report("skeleton", 0, 1)
     clock = time.perf_counter()
@@ -176,6 +186,9 @@ def rig(mesh, *, options: RigOptions | None = None, progress=None, **overrides) 
     timings["skeleton"] = time.perf_counter() - clock
     report("skeleton", 1, 1)
 
+    # The binding's tables grow with the joints, known now.
+    check_memory(field.model, field.grid.voxel_size, options.memory_limit,
+                 interior=field.grid.n_interior, joints=skeleton.n_joints)
     report("bind", 0, 1)
     clock = time.perf_counter()
     binding = bind(field.model, skeleton, method=options.binding,
