@@ -90,8 +90,9 @@ def estimate_memory(cells, interior=None, joints=ASSUMED_JOINTS, faces=0, vertic
     if interior is not None:
         candidates = min(joints, _CANDIDATES)
         peaks.append(mesh + _FIELD_CELL * cells + _FIELD_INTERIOR * n)
-        peaks.append(mesh + _BIND_CELL * cells + n * (
-            _BIND_INTERIOR + _BIND_PER_CANDIDATE * candidates + _BIND_PER_JOINT * joints))
+        if joints > 1:  # one joint takes every vertex whole: no distance tables
+            peaks.append(mesh + _BIND_CELL * cells + n * (
+                _BIND_INTERIOR + _BIND_PER_CANDIDATE * candidates + _BIND_PER_JOINT * joints))
     return max(peaks)
 
 

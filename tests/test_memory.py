@@ -1,0 +1,153 @@
+"""The voxel-size and memory checks: no overflow at any voxel size, a budget that can be raised,
+and refusals that say which voxel size fits and how to raise the budget. (Whether the estimate
+bounds real peaks is measured by benchmarks/bench_memory.py, not here.)"""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+
+import forcerig
+from bad_inputs import CUBE_FACES, CUBE_VERTICES
+from forcerig.cli import main
+from forcerig.errors import OptionError
+from forcerig.voxelize import (ASSUMED_JOINTS, DEFAULT_MEMORY_LIMIT, MAX_GRID_CELLS,
+                               _grid_counts, check_memory, check_voxel_size, estimate_memory,
+                               parse_memory_limit, voxelize)
+
+
+@pytest.fixture(scope="module")
+def cube():
+    return forcerig.load((CUBE_VERTICES, CUBE_FACES), source="cube.obj")
+
+
+def _suggested(message: str) -> float:
+    return float(re.search(r"use voxel_size >= ([0-9.e+-]+)", message).group(1).rstrip(","))
+
+
+@pytest.mark.parametrize("voxel_size", [2.32e-7, 1e-300, 5e-324, 1e-8])
+def test_tiny_voxel_sizes_are_refused_not_overflowed(cube, voxel_size):
+    with pytest.raises(OptionError) as info:
+        voxelize(cube, voxel_size)
+    message = str(info.value)
+    assert message.startswith("cube.obj: voxel_size ")
+    suggested = _suggested(message)
+    check_voxel_size(cube, suggested)  # the size offered fits
+    with pytest.raises(OptionError):
+        forcerig.rig((CUBE_VERTICES, CUBE_FACES), voxel_size=voxel_size)
+
+
+def test_sizes_whose_int64_cell_count_wraps_negative_are_refused(cube):
+    sizes = np.geomspace(1e-8, 1e-5, 3000)
+    wrapping = []
+    for h in sizes:
+        cells = 1
+        for n in _grid_counts(cube, float(h))[1]:
+            cells *= int(n)
+        if ((cells + 2**63) % 2**64) - 2**63 < 0:  # what np.prod(..., dtype=int64) gives
+            wrapping.append(float(h))
+    assert len(wrapping) > 100
+    for h in wrapping[::50]:
+        with pytest.raises(OptionError, match="cells a grid may hold"):
+            check_voxel_size(cube, h)
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("4GiB", 4 * 2**30), ("4 GiB", 4 * 2**30), ("500MB", 500_000_000), ("8G", 8 * 2**30),
+    ("1.5GiB", 3 * 2**29), ("512MiB", 2**29), ("1048576", 2**20), (2**31, 2**31),
+    (3.0e9, 3_000_000_000), ("2TiB", 2 * 2**40), ("64k", 65536)])
+def test_memory_limit_sizes(text, expected):
+    assert parse_memory_limit(text) == expected
+
+
+@pytest.mark.parametrize("bad", ["lots", "", "-1GiB", "4 GB B", 0, -5, float("nan"), True, None,
+                                 "0.1"])
+def test_bad_memory_limits_are_option_errors(bad):
+    with pytest.raises(OptionError, match="memory_limit must be"):
+        parse_memory_limit(bad)
+    with pytest.raises(OptionError, match="memory_limit must be"):
+        forcerig.make_options(memory_limit=bad)
+
+
+def test_the_default_budget_is_2_gib():
+    assert DEFAULT_MEMORY_LIMIT == 2 * 2**30
+    assert forcerig.RigOptions().memory_limit == 2 * 2**30
+    assert forcerig.make_options(memory_limit="3GiB").memory_limit == 3 * 2**30
+
+
+def test_the_size_offered_is_the_smallest_that_fits(cube):
+    limit = 700 * 2**20
+    with pytest.raises(OptionError) as info:
+        check_voxel_size(cube, 0.002, limit)
+    message = str(info.value)
+    assert "more than the memory limit of 700 MiB" in message
+    assert "raise the limit with memory_limit (--memory-limit)" in message
+    suggested = _suggested(message)
+    check_voxel_size(cube, suggested, limit)
+    with pytest.raises(OptionError):
+        check_voxel_size(cube, suggested * 0.995, limit)
+    # Raising the budget to what the message says lets the size through.
+    raise_to = int(re.search(r"e\.g\. to (\d+)GiB", message).group(1))
+    check_voxel_size(cube, 0.002, f"{raise_to}GiB")
+
+
+def test_the_issue_s_cube_at_0_0025_is_refused_before_any_work(cube):
+    """It ran 212 s and peaked at 10.2 GB under the old cell-count check."""
+    with pytest.raises(OptionError) as info:
+        voxelize(cube, 0.0025)
+    assert _suggested(str(info.value)) > 0.0025
+
+
+def test_a_budget_below_the_interpreter_s_own_needs_says_so(cube):
+    with pytest.raises(OptionError, match="no voxel size fits in 1 MiB for this mesh; raise"):
+        forcerig.rig((CUBE_VERTICES, CUBE_FACES), memory_limit="1MiB")
+
+
+def test_the_later_stages_are_checked_with_the_real_interior_and_joints(cube):
+    h = 1 / 64
+    n = int(np.prod(_grid_counts(cube, h)[1]))
+    cells = n
+    field_peak = estimate_memory(cells, n, 1, 12, 8)
+    check_memory(cube, h, int(field_peak) + 1, interior=n, joints=1)
+    with pytest.raises(OptionError, match=r"interior voxels\), which needs about"):
+        check_memory(cube, h, int(field_peak) - 1, interior=n, joints=1)
+    # More joints, larger binding tables.
+    assert estimate_memory(cells, n, 200) > estimate_memory(cells, n, ASSUMED_JOINTS) \
+        > estimate_memory(cells, n, 2)
+
+
+def test_estimates_grow_with_the_grid_and_stay_finite_as_floats():
+    assert estimate_memory(1e6, 5e5) < estimate_memory(2e6, 5e5) < estimate_memory(2e6, 1e6)
+    assert estimate_memory(float("inf")) == float("inf")
+    assert MAX_GRID_CELLS == 2**31 - 1
+
+
+def _ball_file(tmp_path):
+    import trimesh
+
+    path = tmp_path / "ball.obj"
+    trimesh.creation.icosphere(2).export(path)
+    return str(path)
+
+
+def test_cli_memory_limit_is_passed_through(tmp_path, capsys):
+    path = _ball_file(tmp_path)
+    status = main(["field", path, "-q", "--voxel-size", "0.004", "--memory-limit", "500MB"])
+    err = capsys.readouterr().err
+    assert status == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("forcerig: error: ")
+    assert "ball.obj" in lines[0] and "memory limit of 477 MiB" in lines[0]
+    assert "use voxel_size >= " in lines[0] and "--memory-limit" in lines[0]
+    status = main(["rig", path, "-q", "--memory-limit", "plenty", "-o", str(tmp_path / "r.glb")])
+    assert status == 2 and "memory_limit must be" in capsys.readouterr().err
+    assert not (tmp_path / "r.glb").exists()
+
+
+def test_cli_help_documents_the_memory_limit(capsys):
+    with pytest.raises(SystemExit):
+        main(["rig", "--help"])
+    out = " ".join(capsys.readouterr().out.split())
+    assert "--memory-limit SIZE" in out and "(default: 2GiB)" in out
