@@ -67,6 +67,16 @@ def _binary_stl(declared: int, triangles: int) -> bytes:
     return b"binary stl".ljust(80, b" ") + struct.pack("<I", declared) + records
 
 
+def _ascii_stl() -> str:
+    """The cube as ASCII STL."""
+    lines = ["solid cube"]
+    for face in CUBE_FACES:
+        lines += ["  facet normal 0 0 0", "    outer loop"]
+        lines += [f"      vertex {x:g} {y:g} {z:g}" for x, y, z in CUBE_VERTICES[face]]
+        lines += ["    endloop", "  endfacet"]
+    return "\n".join(lines + ["endsolid cube"]) + "\n"
+
+
 def _ply_ascii(vertices_declared: int, faces_declared: int, vertices=CUBE_VERTICES,
                faces=CUBE_FACES) -> str:
     header = ["ply", "format ascii 1.0", f"element vertex {vertices_declared}",
@@ -169,6 +179,8 @@ BAD_CASES = {
     "obj_negative_out_of_range": (
         _text("negative.obj", cube_obj_text().replace("f 1 3 2", "f -1 -20 -2")),
         r"index -20 .*line 9.*only 8 vertices"),
+    "obj_two_corner_face": (_text("two.obj", cube_obj_text().replace("f 1 3 2", "f 1 3")),
+                            r"face on line 9 has 2 corners"),
     "obj_bad_number": (_text("word.obj", cube_obj_text().replace("v 1.0 0.0 0.0", "v 1.0 zero 0")),
                        r"'zero' on line 2 is not a number"),
     "obj_only_comments": (_text("comments.obj", "# nothing\n# here\n"), r"no vertex lines"),
@@ -181,6 +193,8 @@ BAD_CASES = {
                        r"declares 1000 triangles.*684 bytes"),
     "stl_truncated": (_bytes("truncated.stl", _binary_stl(12, 12)[:-70]),
                       r"declares 12 triangles.*614 bytes"),
+    "stl_ascii_truncated": (_text("half.stl", _ascii_stl()[:400]),
+                            r"ASCII STL is truncated.*no 'endsolid'"),
     "stl_tiny": (_bytes("tiny.stl", b"sol"), r"too short|not an STL"),
     "ply_header_lies": (_text("lies.ply", _ply_ascii(8, 20)),
                         r"header declares 8 vertices and 20 faces.*20 lines"),
@@ -240,5 +254,9 @@ GOOD_CASES = {
     "ply_binary": _bytes("cube_binary.ply", _ply_binary()),
     "off": _text("cube.off", _off(8, 12)),
     "stl_binary": _bytes("cube.stl", _binary_stl(12, 12)),
+    "stl_ascii": _text("cube_ascii.stl", _ascii_stl()),
+    "stl_ascii_latin1_name": _text("cube_latin1.stl", _ascii_stl().replace("solid cube",
+                                                                           "solid caf\xe9", 1),
+                                   "latin-1"),
     "glb": _bytes("cube.glb", cube_glb()),
 }

@@ -366,7 +366,7 @@ def cast_lattice_force_rays(scene, grid: Grid, steps: np.ndarray, weights: np.nd
     lengths = lengths * grid.voxel_size
     voxels = np.ascontiguousarray(grid.voxels, dtype=np.int64)
     k, n = len(voxels), len(steps)
-    # int32: a grid is capped at 2**26 cells (voxelize.MAX_GRID_CELLS).
+    # int32: a grid is capped at 2**31 - 1 cells (voxelize.MAX_GRID_CELLS).
     index = np.full(grid.shape, -1, dtype=np.int32)
     index[tuple(voxels.T)] = np.arange(k, dtype=np.int32)
     points32 = np.ascontiguousarray(grid.centers, dtype=np.float32)

@@ -107,7 +107,12 @@ def check_obj(text: str, source: str) -> None:
         if not (head[:1] == "f" and len(line) > 1 and line[1] in " \t"):
             continue
         body = line[2:].split("#", 1)[0]
-        for corner in body.split():
+        corners = body.split()
+        if len(corners) < 3:
+            raise InputError(f"face on line {number} has {len(corners)} corner"
+                             f"{'' if len(corners) == 1 else 's'}; a face needs at least 3",
+                             source)
+        for corner in corners:
             for slot, text_index in enumerate(corner.split("/")[:3]):
                 if not text_index:
                     if slot == 0:
@@ -327,6 +332,7 @@ def check_stl(data: bytes, source: str) -> bytes:
     if data.lstrip()[:5].lower() == b"solid":
         text = decode_text(data, "ASCII STL", source)
         if "facet" in text or count is None:
+            _check_ascii_stl(text, source)
             return text.encode("utf-8")
     if count is None:
         raise InputError(f"is too short for a binary STL ({len(data)} bytes, less than its "
@@ -335,6 +341,18 @@ def check_stl(data: bytes, source: str) -> bytes:
     raise InputError(f"the binary STL header declares {count} triangles, which take "
                      f"{84 + 50 * count} bytes, but the file has {len(data)} bytes: it is "
                      "truncated, damaged, or not an STL file", source)
+
+
+def _check_ascii_stl(text: str, source: str) -> None:
+    """Refuse ASCII STL text that stops short: every ``facet`` needs its ``endfacet`` and three
+    ``vertex`` lines, and the solid its ``endsolid``."""
+    words = re.findall(r"^\s*(facet|endfacet|vertex|endsolid)\b", text.lower(), re.MULTILINE)
+    facets, ends = words.count("facet"), words.count("endfacet")
+    vertices = words.count("vertex")
+    if facets != ends or vertices != 3 * facets or "endsolid" not in words:
+        raise InputError(f"the ASCII STL is truncated or damaged: {facets} 'facet' lines, "
+                         f"{ends} 'endfacet', {vertices} 'vertex' (3 a facet) and "
+                         f"{'an' if 'endsolid' in words else 'no'} 'endsolid'", source)
 
 
 # --------------------------------------------------------------------------------------------

@@ -265,14 +265,11 @@ def _read_weights(path, names):
 
 
 def _read_mesh(path):
-    import trimesh
+    """The mesh's vertices and faces in the file's order, read as :func:`forcerig.load` reads
+    (strictly: headers checked, text decoded explicitly), without its normalisation."""
+    from .model import _read
 
-    try:
-        mesh = trimesh.load(path, process=False, maintain_order=True, force="mesh")
-    except Exception as exc:  # trimesh raises many kinds; all mean "cannot read"
-        raise InputError(f"cannot read mesh ({type(exc).__name__}: {exc})", path) from None
-    vertices = np.asarray(getattr(mesh, "vertices", np.zeros((0, 3))), dtype=np.float64)
-    faces = np.asarray(getattr(mesh, "faces", np.zeros((0, 3))), dtype=np.int64)
+    vertices, faces, *_ = _read(path, None)
     if len(vertices) == 0 or len(faces) == 0:
         raise InputError("has no triangles", path)
     return vertices, faces

@@ -737,11 +737,12 @@ def read_glb(path):
     from ..skeleton import Skeleton
     from ..skinning import Binding
 
+    from ..formats import read_bytes
+
     source = os.fspath(path)
     if not os.path.exists(source):
         raise InputError("no such file", source)
-    with open(source, "rb") as handle:
-        data = handle.read()
+    data = read_bytes(source, source)  # a folder, no permission: an InputError saying so
     gltf, blob = _parse_glb(data, source)
     try:
         return _rig_from_gltf(gltf, blob, source, load, Rig, Skeleton, Binding)
