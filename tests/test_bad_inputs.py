@@ -181,3 +181,28 @@ def test_a_tilted_flat_mesh_is_refused_but_a_thin_one_is_not():
     # A box a thousandth as thick as it is wide, tilted the same way, is a mesh.
     thin = (CUBE_VERTICES * [1, 1, 1e-3]) @ rotation.T
     assert len(forcerig.load((thin, CUBE_FACES)).faces) == 12
+
+
+_FACE_VARIANTS = [("f 1//1", "f -8//-1"), ("f 1//1", "f 0//1"), ("f 1//1", "f 1//0"),
+                  ("f 1//1", "f 1//2"), ("f 1//1 3//1 2//1", "f 1//1 3//1"), ("f 1//1", "f 1/1"),
+                  ("f 1//1", "f -9//1"), ("f 1//1", "f 1//1 # c"), ("f 1//1", "f 1/x"),
+                  ("vn 0 0 1\n", ""), ("f 1//1", "f +1//1"), ("f 1//1", "f 1//1/1"),
+                  ("f 1//1", "f 99999999999999999999//1"), ("f 1//1", "f 1//-2")]
+
+
+@pytest.mark.parametrize("old, new", [("", "")] + _FACE_VARIANTS)
+def test_the_face_kernel_never_passes_what_the_line_check_refuses(old, new):
+    from forcerig.formats import check_obj
+    from forcerig.model import _obj_faces_clean
+
+    text = cube_obj_text(normals=True).replace(old, new, 1) if old else cube_obj_text(
+        normals=True)
+    clean = _obj_faces_clean(np.frombuffer(text.encode(), dtype=np.uint8))
+    try:
+        check_obj(text, "x.obj")
+        accepted = True
+    except InputError:
+        accepted = False
+    assert accepted or not clean
+    # Only the untouched cube and the relative index reaching the first vertex are sound.
+    assert clean == (new in ("", "f -8//-1"))

@@ -83,7 +83,9 @@ def strip_bom(data: bytes) -> bytes:
 def check_obj(text: str, source: str) -> None:
     """Refuse OBJ text whose face corners name vertices (or texture coordinates, normals) that
     do not exist: index 0 (OBJ counts from 1), a positive index past the count, a negative
-    (relative) index reaching before the first; and corners that are not integers."""
+    (relative) index reaching before the first; faces of fewer than 3 corners; corners that are
+    not integers; and text without vertex lines. Line by line, naming the line at fault (the
+    reader runs it only where :func:`forcerig.model._obj_faces_clean` finds something)."""
     counts = {"v": 0, "vt": 0, "vn": 0}
     totals = {"v": 0, "vt": 0, "vn": 0}
     lines = text.split("\n")  # as trimesh splits them (splitlines also breaks at \x85, \x0c)

@@ -205,10 +205,12 @@ def _read_file(path: str, suffix: str, data: bytes, source: str):
             if plain is not None:
                 return plain
         text = formats.decode_text(data, "OBJ", source)
-        formats.check_obj(text, source)
+        encoded = text.encode("utf-8")
+        if not _obj_faces_clean(np.frombuffer(encoded, dtype=np.uint8)):
+            formats.check_obj(text, source)  # finds the line at fault and says what it is
         try:
-            return formats.trimesh_load(text.encode("utf-8"), "obj", path, source,
-                                        maintain_order=True, **kwargs)
+            return formats.trimesh_load(encoded, "obj", path, source, maintain_order=True,
+                                        **kwargs)
         except InputError:
             formats.check_obj_numbers(text, source)  # name the line, where one is to blame
             raise
@@ -232,6 +234,89 @@ def _read_file(path: str, suffix: str, data: bytes, source: str):
                                     source, **kwargs)
     return formats.trimesh_load(formats.check_glb(data, path, source), "glb", path, source,
                                 **kwargs)
+
+
+@numba.njit(cache=True)
+def _obj_faces_clean(text):
+    """Whether every face of OBJ text (bytes) is sound, in one pass: three or more corners,
+    each ``v``, ``v/vt``, ``v//vn`` or ``v/vt/vn`` of ASCII integers, none 0, a negative
+    (relative) index within the lines before it, a positive one within the file's count, and
+    at least one vertex line. False for anything else or unusual (then
+    :func:`forcerig.formats.check_obj` reads the lines in Python, to name the fault), where
+    the Python check took seconds on a file of 268k faces.
+    """
+    n = text.shape[0]
+    counts = np.zeros(3, dtype=np.int64)  # v, vt, vn lines so far
+    largest = np.zeros(3, dtype=np.int64)
+    i = 0
+    while i < n:
+        j = i
+        while j < n and text[j] != 10:
+            j += 1
+        if j - i >= 2 and text[i] == 118:  # v
+            c = text[i + 1]
+            if c == 32 or c == 9:
+                counts[0] += 1
+            elif j - i >= 3 and (text[i + 2] == 32 or text[i + 2] == 9):
+                if c == 116:
+                    counts[1] += 1
+                elif c == 110:
+                    counts[2] += 1
+        elif j - i >= 2 and text[i] == 102 and (text[i + 1] == 32 or text[i + 1] == 9):
+            corners = 0
+            at = i + 2
+            while at < j:
+                c = text[at]
+                if c == 35:  # a comment ends the face
+                    break
+                if c == 32 or c == 9 or c == 13 or c == 11 or c == 12:
+                    at += 1
+                    continue
+                slot = 0
+                while True:  # one corner: up to three slots split by '/'
+                    negative = False
+                    if at < j and text[at] == 45:
+                        negative = True
+                        at += 1
+                    digits = 0
+                    value = 0
+                    while at < j and 48 <= text[at] <= 57:
+                        if digits > 15:
+                            return False
+                        value = value * 10 + (text[at] - 48)
+                        digits += 1
+                        at += 1
+                    if digits == 0:
+                        if negative or slot == 0:
+                            return False
+                    elif value == 0:
+                        return False
+                    elif negative:
+                        if value > counts[slot]:
+                            return False
+                    elif value > largest[slot]:
+                        largest[slot] = value
+                    if at < j and text[at] == 47:
+                        slot += 1
+                        if slot > 2:
+                            return False
+                        at += 1
+                        continue
+                    break
+                if at < j:
+                    c = text[at]
+                    if not (c == 32 or c == 9 or c == 13 or c == 11 or c == 12 or c == 35):
+                        return False
+                corners += 1
+            if corners < 3:
+                return False
+        i = j + 1
+    if counts[0] == 0:
+        return False
+    for k in range(3):
+        if largest[k] > counts[k]:
+            return False
+    return True
 
 
 #: Plain OBJ files bigger than this go to trimesh (the fast reader holds all lines at once).
