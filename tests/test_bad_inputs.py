@@ -205,4 +205,4 @@ def test_the_face_kernel_never_passes_what_the_line_check_refuses(old, new):
         accepted = False
     assert accepted or not clean
     # Only the untouched cube and the relative index reaching the first vertex are sound.
-    assert clean == (new in ("", "f -8//-1"))
+    assert clean == (old == "" or new == "f -8//-1")
