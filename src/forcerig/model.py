@@ -698,8 +698,11 @@ def _build_model(vertices, faces, uv, visual, source) -> Model:
         )
     bad = ~np.isfinite(vertices).all(axis=1)
     if bad.any():
+        first = int(np.argmax(bad))
+        shown = ", ".join(repr(float(x)) for x in vertices[first])
         raise InputError(
-            f"{int(bad.sum())} of {len(vertices)} vertices have NaN or infinite coordinates",
+            f"{int(bad.sum())} of {len(vertices)} vertices have NaN or infinite coordinates "
+            f"(the first, number {first + 1} counting from 1: ({shown}))",
             source,
         )
     biggest = float(np.abs(vertices).max())
