@@ -380,8 +380,11 @@ def _parse_json(text: str, source: str, chunk: bool) -> dict:
 
 
 def _check_uris(document: dict, folder: str, source: str) -> None:
-    for key, what in (("buffers", "buffer"), ("images", "image")):
-        for entry in document.get(key, []) or []:
+    """Refuse a glTF whose buffer files (the geometry) are missing; a missing image only
+    loses a texture, which trimesh reads past."""
+    for key, what in (("buffers", "buffer"),):
+        entries = document.get(key, [])
+        for entry in entries if isinstance(entries, list) else []:
             uri = entry.get("uri") if isinstance(entry, dict) else None
             if not isinstance(uri, str) or uri.startswith("data:"):
                 continue

@@ -111,8 +111,12 @@ def load(mesh, *, source: str | None = None) -> Model:
     Raises
     ------
     InputError
-        The file is missing or unreadable, or the mesh is empty, has no faces, has NaN or
-        infinite coordinates, or is flat.
+        The file is missing or unreadable; is binary where its format is text (or UTF-16);
+        disagrees with its own header (counts, sizes), is truncated, or has face indices that
+        point to no vertex; the mesh is empty, has no faces, has NaN or infinite coordinates or
+        coordinates beyond 32-bit floats (what glTF stores), or is flat (all its faces in one
+        plane, whatever its orientation). Text files are read as UTF-8 (a byte-order mark is
+        dropped), else as Latin-1, so a comment in another encoding does not stop a mesh.
 
     References
     ----------
