@@ -45,13 +45,13 @@ DEFAULT_MEMORY_LIMIT = _DEFAULT_MEMORY_LIMIT
 # at voxel sizes 1/50 to 1/400, 0.06M to 16M cells): the interpreter with numpy, scipy, numba's
 # compiled kernels, trimesh and the ray scene take 250-350 MB before any voxel; voxelising adds
 # 12 bytes a cell (masks, labels) and 36 an interior voxel (indices, centres); the force field and
-# skeleton 24 a cell and 140 an interior voxel (field vectors, magnitudes, thinning order,
+# skeleton 24 a cell and 150 an interior voxel (field vectors, magnitudes, thinning order,
 # candidate tables); binding by volume distance keeps the field and grid and adds a node table
 # (8 a cell), a 26-neighbour table (104 an interior voxel), the nearest-source lists (16 a
 # candidate joint) and a tentative-length table (4 a joint): 256 + 16 c + 4 J an interior voxel.
 _BASE_BYTES = 400e6
 _VOXELIZE_CELL, _VOXELIZE_INTERIOR = 12.0, 36.0
-_FIELD_CELL, _FIELD_INTERIOR = 24.0, 140.0
+_FIELD_CELL, _FIELD_INTERIOR = 24.0, 150.0
 _BIND_CELL, _BIND_INTERIOR, _BIND_PER_CANDIDATE, _BIND_PER_JOINT = 32.0, 256.0, 16.0, 4.0
 #: Bytes per face and per vertex of the mesh (its arrays, trimesh's, the ray scene's, skin).
 _FACE_BYTES, _VERTEX_BYTES = 800.0, 400.0
