@@ -65,7 +65,7 @@ def bad_inputs(tmp_path):
     cases["empty"] = (str(empty), "empty")
     garbage = tmp_path / "garbage.ply"
     garbage.write_bytes(b"ply\nformat nonsense\n\x00\x01\x02")
-    cases["garbage"] = (str(garbage), "cannot read")
+    cases["garbage"] = (str(garbage), "end_header")
     points = tmp_path / "points.obj"
     points.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\n")
     cases["no faces"] = (str(points), "no")
