@@ -223,6 +223,9 @@ BAD_CASES = {
     # Geometry no rig can come from.
     "obj_repeated_triangle": (_text("repeated.obj", _TRIANGLE + "f 1 2 3\n" * 500),
                               r"flat|no volume"),
+    "obj_two_triangles_repeated": (
+        _text("crease.obj", _TRIANGLE + "v 0.5 0.5 -0.6\n" + "f 1 2 3\nf 1 2 4\n" * 250),
+        r"only 2 distinct triangles \(500 faces.*no volume"),
     "obj_collinear": (_text("line.obj", "v 0 0 0\nv 1 1 1\nv 2 2 2\nv 3 3 3\nf 1 2 3\nf 2 3 4\n"),
                       r"flat|no volume|one line"),
     "obj_nan": (_text("nan.obj", cube_obj_text().replace("v 1.0 1.0 0.0", "v 1.0 nan 0.0")),

@@ -744,6 +744,7 @@ def _build_model(vertices, faces, uv, visual, source) -> Model:
     first, merged_index = _merge_rows(quantised)
     merged_vertices = unit[first]
     merged_faces = merged_index[faces]
+    _refuse_too_few_triangles(merged_faces, source)
 
     edges = _edge_pairs(merged_faces, len(merged_vertices))
     part = _parts(merged_faces, len(merged_vertices), edges)
@@ -790,6 +791,26 @@ def _refuse_planar(unit: np.ndarray, faces: np.ndarray, source: str) -> None:
         raise InputError(
             "the mesh is flat: all its faces lie in one plane, so it encloses no volume to "
             "rig (a single sheet, or one triangle repeated)", source)
+
+
+def _refuse_too_few_triangles(faces: np.ndarray, source: str) -> None:
+    """Refuse a mesh of fewer than 4 distinct proper triangles (after duplicate vertices are
+    merged): no closed surface is smaller than a tetrahedron, and repeated copies of a few
+    triangles multiply their winding numbers into interior voxels of nothing (paper §3.1
+    needs a solid). The first faces settle it for any real mesh; only a mesh whose first 64
+    faces hold fewer than 4 distinct triangles is counted in full."""
+    def distinct(block):
+        proper = block[(block[:, 0] != block[:, 1]) & (block[:, 1] != block[:, 2])
+                       & (block[:, 2] != block[:, 0])]
+        return len(_merge_rows(np.sort(proper, axis=1))[0]) if len(proper) else 0
+
+    if distinct(faces[:64]) >= 4 or distinct(faces) >= 4:
+        return
+    count = distinct(faces)
+    raise InputError(
+        f"has only {count} distinct triangle{'' if count == 1 else 's'} ({len(faces)} faces, "
+        "the rest repeat them or have no area): it encloses no volume to rig (a closed "
+        "surface needs at least 4)", source)
 
 
 @numba.njit(cache=True)
