@@ -142,6 +142,22 @@ def cube_glb() -> bytes:
             + struct.pack("<I", len(blob)) + b"BIN\0" + blob)
 
 
+def _glb_of(document: dict, blob: bytes) -> bytes:
+    text = json.dumps(document).encode()
+    text += b" " * (-len(text) % 4)
+    blob += b"\0" * (-len(blob) % 4)
+    total = 12 + 8 + len(text) + 8 + len(blob)
+    return (b"glTF" + struct.pack("<II", 2, total)
+            + struct.pack("<I", len(text)) + b"JSON" + text
+            + struct.pack("<I", len(blob)) + b"BIN\0" + blob)
+
+
+def _glb_accessor_past_view() -> bytes:
+    document, blob = _gltf_document(None, CUBE_VERTICES, CUBE_FACES)
+    document["accessors"][0]["count"] = 100
+    return _glb_of(document, blob)
+
+
 def _gltf_missing_buffer(folder: Path) -> Path:
     document, _ = _gltf_document("cube.bin", CUBE_VERTICES, CUBE_FACES)
     path = Path(folder) / "missing_buffer.gltf"
@@ -205,6 +221,8 @@ BAD_CASES = {
     "ply_face_past_count": (
         _text("past.ply", _ply_ascii(8, 12, faces=np.where(CUBE_FACES == 6, 8, CUBE_FACES))),
         r"vertex 8 .*only 8 vertices|refer to vertex 8"),
+    "ply_ascii_word": (_text("word.ply", _ply_ascii(8, 12).replace("\n1 0 0\n", "\n1 zero 0\n")),
+                       r"'zero' on line 11 is not a number"),
     "ply_no_header_end": (_text("open.ply", "ply\nformat ascii 1.0\nelement vertex 3\n"),
                           r"end_header"),
     "off_header_lies": (_text("lies.off", _off(8, 6, vertices=CUBE_VERTICES[:4],
@@ -219,6 +237,9 @@ BAD_CASES = {
     "gltf_not_gltf": (_text("other.gltf", '{"hello": "world"}'), r"not a glTF"),
     "gltf_missing_buffer": (_gltf_missing_buffer, r"cube\.bin"),
     "glb_not_gltf": (_bytes("not.glb", b"PK\x03\x04" + _RANDOM[:400]), r"not a binary glTF"),
+    "glb_accessor_past_view": (_bytes("accessor.glb", _glb_accessor_past_view()),
+                               r"accessor 0 \(100 VEC3\) needs 1200 bytes of bufferView 0, "
+                               r"which has 96"),
     "glb_truncated": (_bytes("truncated.glb", cube_glb()[:-40]), r"truncated"),
     # Geometry no rig can come from.
     "obj_repeated_triangle": (_text("repeated.obj", _TRIANGLE + "f 1 2 3\n" * 500),

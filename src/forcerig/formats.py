@@ -239,9 +239,11 @@ def check_ply(data: bytes, source: str) -> dict:
 
     Returns
     -------
-    dict of str to int
+    counts : dict of str to int
         The declared count of each element (``vertex``, ``face``, ...), to check what trimesh
         read against.
+    ascii_body : str or None
+        The data after the header of an ASCII PLY (to name a line trimesh cannot parse).
     """
     if not data.startswith(b"ply") or data[3:4] not in (b"\n", b"\r"):
         raise InputError("does not start with 'ply': not a PLY file", source)
@@ -312,7 +314,21 @@ def check_ply(data: bytes, source: str) -> dict:
             raise InputError(f"is truncated: the header declares {declared}, which need at "
                              f"least {least} bytes of data, but the file has {len(body)}",
                              source)
-    return counts
+        return counts, None
+    return counts, (len(header) + 2, text)  # the header lines, then end_header
+
+
+def check_ply_numbers(ascii_body, source: str) -> None:
+    """Name the first line of an ASCII PLY's data holding a word that is not a number (after
+    trimesh failed on it)."""
+    first_line, text = ascii_body
+    for number, line in enumerate(text.split("\n"), first_line):
+        for token in line.split():
+            try:
+                float(token)
+            except ValueError:
+                raise InputError(f"{token[:30]!r} on line {number} is not a number (in "
+                                 f"{line.strip()[:60]!r})", source) from None
 
 
 def _declared(counts: dict) -> str:
@@ -396,11 +412,74 @@ def _check_uris(document: dict, folder: str, source: str) -> None:
                                  f"for {target!r})", source)
 
 
+_COMPONENT_BYTES = {5120: 1, 5121: 1, 5122: 2, 5123: 2, 5125: 4, 5126: 4}
+_TYPE_COMPONENTS = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9,
+                    "MAT4": 16}
+
+
+def _check_views(document: dict, buffer_bytes: dict, source: str) -> None:
+    """Refuse accessors that read past their bufferView, and bufferViews past their buffer
+    (``buffer_bytes``: the bytes each buffer really holds, where known)."""
+    def entries(key):
+        value = document.get(key, [])
+        return value if isinstance(value, list) else []
+
+    buffers, views = entries("buffers"), entries("bufferViews")
+    try:
+        for b, buffer in enumerate(buffers):
+            declared = int(buffer.get("byteLength", 0))
+            if b in buffer_bytes and declared > buffer_bytes[b]:
+                raise InputError(f"buffer {b} declares {declared} bytes but holds "
+                                 f"{buffer_bytes[b]}: the file is truncated or damaged", source)
+        for v, view in enumerate(views):
+            b = int(view["buffer"])
+            end = int(view.get("byteOffset", 0)) + int(view["byteLength"])
+            size = int(buffers[b].get("byteLength", 0))
+            if end > size:
+                raise InputError(f"bufferView {v} ends at byte {end} of buffer {b}, which has "
+                                 f"{size}: the file disagrees with itself", source)
+        for a, accessor in enumerate(entries("accessors")):
+            if "bufferView" not in accessor:
+                continue
+            view = views[int(accessor["bufferView"])]
+            element = (_COMPONENT_BYTES[int(accessor["componentType"])]
+                       * _TYPE_COMPONENTS[accessor["type"]])
+            count = int(accessor["count"])
+            stride = int(view.get("byteStride", element))
+            need = int(accessor.get("byteOffset", 0)) + (count - 1) * stride + element \
+                if count > 0 else 0
+            if need > int(view["byteLength"]):
+                raise InputError(f"accessor {a} ({count} {accessor['type']}) needs {need} bytes "
+                                 f"of bufferView {accessor['bufferView']}, which has "
+                                 f"{view['byteLength']}: the file disagrees with itself", source)
+    except InputError:
+        raise
+    except (KeyError, IndexError, TypeError, ValueError, AttributeError) as exc:
+        raise InputError(f"has a malformed buffer, bufferView or accessor entry "
+                         f"({type(exc).__name__}: {exc})", source) from None
+
+
+def _external_buffer_sizes(document: dict, folder: str) -> dict:
+    from urllib.parse import unquote
+
+    sizes = {}
+    buffers = document.get("buffers", [])
+    for b, buffer in enumerate(buffers if isinstance(buffers, list) else []):
+        uri = buffer.get("uri") if isinstance(buffer, dict) else None
+        if isinstance(uri, str) and not uri.startswith("data:"):
+            target = os.path.join(folder, unquote(uri))
+            if os.path.isfile(target):
+                sizes[b] = os.path.getsize(target)
+    return sizes
+
+
 def check_gltf(data: bytes, path: str, source: str) -> bytes:
     """The glTF JSON as UTF-8 bytes, once it parses, names glTF 2.0 and its files exist."""
     text = decode_text(data, "glTF", source)
     document = _parse_json(text, source, False)
-    _check_uris(document, os.path.dirname(os.path.abspath(path)), source)
+    folder = os.path.dirname(os.path.abspath(path))
+    _check_uris(document, folder, source)
+    _check_views(document, _external_buffer_sizes(document, folder), source)
     return text.encode("utf-8")
 
 
@@ -428,12 +507,20 @@ def check_glb(data: bytes, path: str, source: str) -> bytes:
     document = _parse_json(text, source, True)
     _check_uris(document, os.path.dirname(os.path.abspath(path)), source)
     at = 20 + length
+    sizes = _external_buffer_sizes(document, os.path.dirname(os.path.abspath(path)))
     while at + 8 <= min(declared, len(data)):
-        chunk, _ = struct.unpack("<I4s", data[at:at + 8])
+        chunk, kind = struct.unpack("<I4s", data[at:at + 8])
         if at + 8 + chunk > len(data):
             raise InputError(f"is truncated: a chunk at byte {at} declares {chunk} bytes but "
                              f"the file ends {len(data) - at - 8} bytes after it", source)
+        if kind == b"BIN\0" and 0 not in sizes:
+            sizes[0] = chunk  # the first buffer, without a uri, is the BIN chunk
         at += 8 + chunk
+    buffers = document.get("buffers")
+    if isinstance(buffers, list) and buffers and isinstance(buffers[0], dict) \
+            and "uri" not in buffers[0]:
+        sizes.setdefault(0, 0)
+    _check_views(document, sizes, source)
     return data
 
 

@@ -223,8 +223,13 @@ def _read_file(path: str, suffix: str, data: bytes, source: str):
         formats.check_off(text, source)
         return formats.trimesh_load(text.encode("utf-8"), "off", path, source, **kwargs)
     if suffix == ".ply":
-        counts = formats.check_ply(data, source)
-        loaded = formats.trimesh_load(data, "ply", path, source, **kwargs)
+        counts, ascii_body = formats.check_ply(data, source)
+        try:
+            loaded = formats.trimesh_load(data, "ply", path, source, **kwargs)
+        except InputError:
+            if ascii_body is not None:
+                formats.check_ply_numbers(ascii_body, source)
+            raise
         n_vertices = len(getattr(loaded, "vertices", ()))
         if "vertex" in counts and hasattr(loaded, "vertices") and n_vertices != counts["vertex"]:
             raise InputError(f"the header declares {counts['vertex']} vertices but the data "
