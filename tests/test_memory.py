@@ -101,8 +101,11 @@ def test_the_issue_s_cube_at_0_0025_is_refused_before_any_work(cube):
 
 
 def test_a_budget_below_the_interpreter_s_own_needs_says_so(cube):
-    with pytest.raises(OptionError, match="no voxel size fits in 1 MiB for this mesh; raise"):
+    with pytest.raises(OptionError) as info:
         forcerig.rig((CUBE_VERTICES, CUBE_FACES), memory_limit="1MiB")
+    message = str(info.value)
+    assert "no voxel size fits in 1 MiB for this mesh (it needs about 381 MiB at any voxel " \
+           "size); raise the limit with memory_limit (--memory-limit), e.g. to 1GiB" in message
 
 
 def test_the_later_stages_are_checked_with_the_real_interior_and_joints(cube):
@@ -151,3 +154,22 @@ def test_cli_help_documents_the_memory_limit(capsys):
         main(["rig", "--help"])
     out = " ".join(capsys.readouterr().out.split())
     assert "--memory-limit SIZE" in out and "(default: 2GiB)" in out
+
+
+def test_rig_checks_the_binding_with_the_skeleton_s_joints(monkeypatch):
+    import trimesh
+
+    import forcerig.pipeline as pipeline
+
+    calls = []
+    real = pipeline.check_memory
+
+    def spy(model, voxel_size, memory_limit, interior=None, joints=ASSUMED_JOINTS):
+        calls.append((voxel_size, memory_limit, interior, joints))
+        return real(model, voxel_size, memory_limit, interior=interior, joints=joints)
+
+    monkeypatch.setattr(pipeline, "check_memory", spy)
+    capsule = trimesh.creation.capsule(height=2.0, radius=0.4, count=[16, 16])
+    result = forcerig.rig(capsule, memory_limit="3GiB")
+    assert calls == [(result.field.grid.voxel_size, 3 * 2**30, result.field.grid.n_interior,
+                      result.skeleton.n_joints)]

@@ -734,15 +734,21 @@ def check_memory(model: Model, voxel_size: float, memory_limit=DEFAULT_MEMORY_LI
                  f"{format_bytes(limit)}"
     smallest = _smallest_fitting(model, limit, h, interior, joints)
     if smallest is None:
-        advice = (f"no voxel size fits in {format_bytes(limit)} for this mesh; raise the limit "
-                  f"with memory_limit (--memory-limit)")
+        least = _needed(model, 0.5, None, joints)[2]
+        advice = (f"no voxel size fits in {format_bytes(limit)} for this mesh (it needs about "
+                  f"{format_bytes(least)} at any voxel size); raise the limit with memory_limit "
+                  f"(--memory-limit), e.g. to {_round_up_gib(max(needed, least))}")
     else:
         advice = f"use voxel_size >= {smallest:.4g}"
         if cells <= MAX_GRID_CELLS:
             advice += (f", or raise the limit with memory_limit (--memory-limit), e.g. to "
-                       f"{int(np.ceil(needed / 2**30))}GiB")
+                       f"{_round_up_gib(needed)}")
     raise OptionError(f"voxel_size {h:.4g} gives a {shown} grid ({count} cells{what}), "
                       f"{reason}: {advice}", model.source)
+
+
+def _round_up_gib(amount: float) -> str:
+    return f"{int(np.ceil(amount / 2**30))}GiB"
 
 
 def _needed(model: Model, h: float, interior, joints, scaled_from=None):
