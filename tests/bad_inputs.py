@@ -250,7 +250,8 @@ BAD_CASES = {
     "obj_collinear": (_text("line.obj", "v 0 0 0\nv 1 1 1\nv 2 2 2\nv 3 3 3\nf 1 2 3\nf 2 3 4\n"),
                       r"flat|no volume|one line"),
     "obj_nan": (_text("nan.obj", cube_obj_text().replace("v 1.0 1.0 0.0", "v 1.0 nan 0.0")),
-                r"NaN or infinite coordinates \(the first, number 3 counting from 1: \(1.0, nan, 0.0\)\)"),
+                r"NaN or infinite coordinates \(the first, number 3 counting from 1: "
+                r"\(1.0, nan, 0.0\)\)"),
     "obj_inf": (_text("inf.obj", cube_obj_text().replace("v 1.0 1.0 0.0", "v 1.0 inf 0.0")),
                 r"infinite"),
     "obj_1e300": (_text("huge.obj", cube_obj_text(1e300)), r"32-bit.*scale"),

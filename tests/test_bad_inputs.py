@@ -148,7 +148,8 @@ def test_a_latin1_comment_reads_the_same_mesh_as_without(tmp_path):
 
 
 def test_a_non_utf8_material_file_does_not_stop_the_mesh(tmp_path):
-    (tmp_path / "cube.mtl").write_bytes("# caf\xe9\nnewmtl skin\nKd 0.8 0.6 0.5\n".encode("latin-1"))
+    material = "# caf\xe9\nnewmtl skin\nKd 0.8 0.6 0.5\n"
+    (tmp_path / "cube.mtl").write_bytes(material.encode("latin-1"))
     path = tmp_path / "cube.obj"
     path.write_text("mtllib cube.mtl\nusemtl skin\n" + cube_obj_text(normals=True))
     model = forcerig.load(path)
