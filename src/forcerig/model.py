@@ -111,8 +111,12 @@ def load(mesh, *, source: str | None = None) -> Model:
     Raises
     ------
     InputError
-        The file is missing or unreadable, or the mesh is empty, has no faces, has NaN or
-        infinite coordinates, or is flat.
+        The file is missing or unreadable; is binary where its format is text (or UTF-16);
+        disagrees with its own header (counts, sizes), is truncated, or has face indices that
+        point to no vertex; the mesh is empty, has no faces, has NaN or infinite coordinates or
+        coordinates beyond 32-bit floats (what glTF stores), or is flat (all its faces in one
+        plane, whatever its orientation). Text files are read as UTF-8 (a byte-order mark is
+        dropped), else as Latin-1, so a comment in another encoding does not stop a mesh.
 
     References
     ----------
@@ -139,21 +143,14 @@ def _read(mesh, source):
                 f"unsupported file type {suffix!r}; use one of {', '.join(SUPPORTED_SUFFIXES)}",
                 source,
             )
-        if os.path.getsize(path) == 0:
-            raise InputError("the file is empty", source)
-        if suffix == ".obj":
-            plain = _read_plain_obj(path)
-            if plain is not None:
-                return plain[0], plain[1], None, None, source
-        import trimesh
+        from . import formats
 
-        kwargs = {"process": False}
-        if suffix == ".obj":
-            kwargs["maintain_order"] = True
-        try:
-            loaded = trimesh.load(path, **kwargs)
-        except Exception as exc:  # trimesh raises many kinds; all mean "cannot read"
-            raise InputError(f"cannot read mesh ({type(exc).__name__}: {exc})", source) from None
+        data = formats.read_bytes(path, source)
+        if not data:
+            raise InputError("the file is empty", source)
+        loaded = _read_file(path, suffix, data, source)
+        if isinstance(loaded, tuple):
+            return loaded[0], loaded[1], None, None, source
     else:
         loaded = mesh
         source = source or f"<{type(mesh).__name__}>"
@@ -199,6 +196,138 @@ def _read(mesh, source):
     return vertices, faces, uv, visual, source
 
 
+def _read_file(path: str, suffix: str, data: bytes, source: str):
+    """The mesh in the bytes of ``path``: ``(vertices, faces)`` for a plain OBJ, else what
+    trimesh reads, once :mod:`forcerig.formats` has checked the bytes against the format."""
+    from . import formats
+
+    kwargs = {"process": False}
+    if suffix == ".obj":
+        data = formats.strip_bom(data)
+        if len(data) <= _PLAIN_OBJ_MAX_BYTES:
+            plain = _plain_obj_arrays(data)
+            if plain is not None:
+                return plain
+        text = formats.decode_text(data, "OBJ", source)
+        encoded = text.encode("utf-8")
+        if not _obj_faces_clean(np.frombuffer(encoded, dtype=np.uint8)):
+            formats.check_obj(text, source)  # finds the line at fault and says what it is
+        try:
+            return formats.trimesh_load(encoded, "obj", path, source, maintain_order=True,
+                                        **kwargs)
+        except InputError:
+            formats.check_obj_numbers(text, source)  # name the line, where one is to blame
+            raise
+    if suffix == ".off":
+        text = formats.decode_text(data, "OFF", source)
+        formats.check_off(text, source)
+        return formats.trimesh_load(text.encode("utf-8"), "off", path, source, **kwargs)
+    if suffix == ".ply":
+        counts, ascii_body = formats.check_ply(data, source)
+        try:
+            loaded = formats.trimesh_load(data, "ply", path, source, **kwargs)
+        except InputError:
+            if ascii_body is not None:
+                formats.check_ply_numbers(ascii_body, source)
+            raise
+        n_vertices = len(getattr(loaded, "vertices", ()))
+        if "vertex" in counts and hasattr(loaded, "vertices") and n_vertices != counts["vertex"]:
+            raise InputError(f"the header declares {counts['vertex']} vertices but the data "
+                             f"holds {n_vertices}: the file disagrees with its header", source)
+        return loaded
+    if suffix == ".stl":
+        return formats.trimesh_load(formats.check_stl(data, source), "stl", path, source,
+                                    **kwargs)
+    if suffix == ".gltf":
+        return formats.trimesh_load(formats.check_gltf(data, path, source), "gltf", path,
+                                    source, **kwargs)
+    return formats.trimesh_load(formats.check_glb(data, path, source), "glb", path, source,
+                                **kwargs)
+
+
+@numba.njit(cache=True)
+def _obj_faces_clean(text):
+    """Whether every face of OBJ text (bytes) is sound, in one pass: three or more corners,
+    each ``v``, ``v/vt``, ``v//vn`` or ``v/vt/vn`` of ASCII integers, none 0, a negative
+    (relative) index within the lines before it, a positive one within the file's count, and
+    at least one vertex line. False for anything else or unusual (then
+    :func:`forcerig.formats.check_obj` reads the lines in Python, to name the fault), where
+    the Python check took seconds on a file of 268k faces.
+    """
+    n = text.shape[0]
+    counts = np.zeros(3, dtype=np.int64)  # v, vt, vn lines so far
+    largest = np.zeros(3, dtype=np.int64)
+    i = 0
+    while i < n:
+        j = i
+        while j < n and text[j] != 10:
+            j += 1
+        if j - i >= 2 and text[i] == 118:  # v
+            c = text[i + 1]
+            if c == 32 or c == 9:
+                counts[0] += 1
+            elif j - i >= 3 and (text[i + 2] == 32 or text[i + 2] == 9):
+                if c == 116:
+                    counts[1] += 1
+                elif c == 110:
+                    counts[2] += 1
+        elif j - i >= 2 and text[i] == 102 and (text[i + 1] == 32 or text[i + 1] == 9):
+            corners = 0
+            at = i + 2
+            while at < j:
+                c = text[at]
+                if c == 35:  # a comment ends the face
+                    break
+                if c == 32 or c == 9 or c == 13 or c == 11 or c == 12:
+                    at += 1
+                    continue
+                slot = 0
+                while True:  # one corner: up to three slots split by '/'
+                    negative = False
+                    if at < j and text[at] == 45:
+                        negative = True
+                        at += 1
+                    digits = 0
+                    value = 0
+                    while at < j and 48 <= text[at] <= 57:
+                        if digits > 15:
+                            return False
+                        value = value * 10 + (text[at] - 48)
+                        digits += 1
+                        at += 1
+                    if digits == 0:
+                        if negative or slot == 0:
+                            return False
+                    elif value == 0:
+                        return False
+                    elif negative:
+                        if value > counts[slot]:
+                            return False
+                    elif value > largest[slot]:
+                        largest[slot] = value
+                    if at < j and text[at] == 47:
+                        slot += 1
+                        if slot > 2:
+                            return False
+                        at += 1
+                        continue
+                    break
+                if at < j:
+                    c = text[at]
+                    if not (c == 32 or c == 9 or c == 13 or c == 11 or c == 12 or c == 35):
+                        return False
+                corners += 1
+            if corners < 3:
+                return False
+        i = j + 1
+    if counts[0] == 0:
+        return False
+    for k in range(3):
+        if largest[k] > counts[k]:
+            return False
+    return True
+
+
 #: Plain OBJ files bigger than this go to trimesh (the fast reader holds all lines at once).
 _PLAIN_OBJ_MAX_BYTES = 1 << 30
 # np.fromstring reads the coordinates of a smaller file in under 10 ms, which the kernels would
@@ -216,13 +345,17 @@ def _read_plain_obj(path: str):
     with C's correctly rounded ``strtod``), without importing trimesh, which is a good part of
     a command-line run's start-up. Anything else is left to trimesh.
     """
-    import re
-    import warnings
-
     if os.path.getsize(path) > _PLAIN_OBJ_MAX_BYTES:
         return None
     with open(path, "rb") as handle:
-        data = handle.read()
+        return _plain_obj_arrays(handle.read())
+
+
+def _plain_obj_arrays(data: bytes):
+    """:func:`_read_plain_obj` of the file's bytes."""
+    import re
+    import warnings
+
     if b"#" in data:
         data = re.sub(rb"#[^\n]*", b"", data)
     n_v, n_f, split = _plain_obj_layout(np.frombuffer(data, dtype=np.uint8))
@@ -574,16 +707,30 @@ def _build_model(vertices, faces, uv, visual, source) -> Model:
         )
     bad = ~np.isfinite(vertices).all(axis=1)
     if bad.any():
+        first = int(np.argmax(bad))
+        shown = ", ".join(repr(float(x)) for x in vertices[first])
         raise InputError(
-            f"{int(bad.sum())} of {len(vertices)} vertices have NaN or infinite coordinates",
+            f"{int(bad.sum())} of {len(vertices)} vertices have NaN or infinite coordinates "
+            f"(the first, number {first + 1} counting from 1: ({shown}))",
             source,
         )
+    biggest = float(np.abs(vertices).max())
+    if biggest > _FLOAT32_MAX:
+        raise InputError(
+            f"coordinates reach {biggest:.3g}, beyond the largest 32-bit float "
+            f"({_FLOAT32_MAX:.3g}), which is what glTF stores: scale the model down "
+            f"(e.g. by 1e-{int(math.floor(math.log10(biggest)))}) before rigging", source)
     lo, hi = _used_bounds(np.ascontiguousarray(vertices), np.ascontiguousarray(faces))
     extent = hi - lo
     longest = float(extent.max())
     if longest <= 0 or not np.isfinite(longest):
         raise InputError("all vertices are at one point", source)
-    if extent.min() <= 1e-9 * longest:
+    if longest < _SMALLEST_EXTENT:
+        raise InputError(
+            f"the model is only {longest:.3g} across: the 32-bit floats glTF stores cannot "
+            f"hold its shape below {_SMALLEST_EXTENT:g}; scale the model up (e.g. by "
+            f"1e{-int(math.floor(math.log10(longest)))}) before rigging", source)
+    if extent.min() <= _FLAT * longest:
         axis = "xyz"[int(np.argmin(extent))]
         raise InputError(
             f"the mesh is flat (zero thickness along {axis}): it has no interior to rig",
@@ -594,6 +741,7 @@ def _build_model(vertices, faces, uv, visual, source) -> Model:
     scale = 1.0 / longest
     offset = (lo + hi) / 2.0 - 0.5 / scale
     unit = (vertices - offset) * scale
+    _refuse_planar(unit, faces, source)
 
     # Exact duplicates (seams split by UVs or normals) are one point of the surface.
     quantised = np.round(unit * 2.0**30).astype(np.int64)
@@ -601,6 +749,7 @@ def _build_model(vertices, faces, uv, visual, source) -> Model:
     first, merged_index = _merge_rows(quantised)
     merged_vertices = unit[first]
     merged_faces = merged_index[faces]
+    _refuse_too_few_triangles(merged_faces, source)
 
     edges = _edge_pairs(merged_faces, len(merged_vertices))
     part = _parts(merged_faces, len(merged_vertices), edges)
@@ -618,6 +767,55 @@ def _build_model(vertices, faces, uv, visual, source) -> Model:
         uv=None if uv is None else _frozen(uv.copy()),
         visual=visual,
     )
+
+
+#: The largest finite 32-bit float: glTF stores positions (and joints, matrices) as float32.
+_FLOAT32_MAX = float(np.finfo(np.float32).max)
+#: The smallest model size whose shape float32 keeps: below this, details of a thousandth of
+#: the size fall under float32's smallest normal numbers (1.2e-38) and round away.
+_SMALLEST_EXTENT = 1e-30
+#: Thickness (as a fraction of the longest side) at or below which a mesh counts as flat.
+_FLAT = 1e-9
+
+
+def _refuse_planar(unit: np.ndarray, faces: np.ndarray, source: str) -> None:
+    """Refuse a mesh whose used vertices all lie in one plane (or on one line), whatever its
+    orientation: it encloses no volume, and its winding numbers (inflated where faces are
+    repeated) would make interior voxels up out of nothing (paper §3.1 needs a solid).
+
+    The thickness is measured along the direction of least spread of the used vertices
+    (``unit`` is in the unit cube, so it is a fraction of the longest side).
+    """
+    used = np.zeros(len(unit), dtype=bool)
+    used[faces.ravel()] = True
+    points = unit[used]
+    centred = points - points.mean(axis=0)
+    _, axes = np.linalg.eigh(centred.T @ centred)
+    thickness = float(np.ptp(centred @ axes[:, 0]))
+    if thickness <= _FLAT:
+        raise InputError(
+            "the mesh is flat: all its faces lie in one plane, so it encloses no volume to "
+            "rig (a single sheet, or one triangle repeated)", source)
+
+
+def _refuse_too_few_triangles(faces: np.ndarray, source: str) -> None:
+    """Refuse a mesh of fewer than 4 distinct proper triangles (after duplicate vertices are
+    merged): no closed surface is smaller than a tetrahedron, and repeated copies of a few
+    triangles multiply their winding numbers into interior voxels of nothing (paper §3.1
+    needs a solid). The first faces settle it for any real mesh; only a mesh whose first 64
+    faces hold fewer than 4 distinct triangles is counted in full."""
+    def distinct(block):
+        proper = block[(block[:, 0] != block[:, 1]) & (block[:, 1] != block[:, 2])
+                       & (block[:, 2] != block[:, 0])]
+        return len(_merge_rows(np.sort(proper, axis=1))[0]) if len(proper) else 0
+
+    if distinct(faces[:64]) >= 4 or distinct(faces) >= 4:
+        return
+    count = distinct(faces)
+    raise InputError(
+        f"has only {count} distinct triangle{'' if count == 1 else 's'} ({len(faces)} faces, "
+        "the rest repeat them or have no area): it encloses no volume to rig (a closed "
+        "surface needs at least 4)", source)
 
 
 @numba.njit(cache=True)
