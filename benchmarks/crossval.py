@@ -37,7 +37,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 DATA = os.path.normpath(os.path.join(HERE, "..", "..", "shared", "data"))
 FOLDERS = ("rigged", "rigged_cc0", "rigged_more")
 CACHE = os.path.normpath(os.path.join(HERE, "..", "out", "cv_cache"))
-CACHE_VERSION = 1
+CACHE_VERSION = 2
 
 
 def source_packs(directory: str) -> dict:
