@@ -31,3 +31,8 @@ DEFAULT_BINDING = "shepard-volume-bones"
 #: ``JOINTS_0`` holds 4).
 DEFAULT_JOINTS_PER_VERTEX = 4
 
+
+#: The finest local refinement of the voxel grid where it misses thin parts, as a factor of
+#: *Voxel-Size* (forcerig.refine, the paper's multi-resolution future work, §5): 1 turns it
+#: off.
+DEFAULT_MAX_REFINEMENT = 8

@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 import numba
 import numpy as np
 
+from .defaults import DEFAULT_MAX_REFINEMENT
 from .directions import DEFAULT_DIRECTIONS, DEFAULT_N_RAYS, ray_directions
 from .errors import InputError, OptionError
 from .model import Model, _frozen, load
@@ -65,7 +66,10 @@ class ForceField:
         Rays actually cast: on the lattice, fewer than the point-direction pairs, since the
         points along one grid line share their hits.
     timings : dict of str to float
-        Seconds spent per stage (``voxelize``, ``scene``, ``rays``).
+        Seconds spent per stage (``voxelize``, ``scene``, ``rays``, ``refine``).
+    refined : tuple of RefinedField
+        Force fields on finer local grids where the base grid misses thin parts
+        (:func:`forcerig.refine.refine_field`, paper §5); empty when none is needed.
     """
 
     model: Model
@@ -79,6 +83,7 @@ class ForceField:
     backend: str
     rays_cast: int
     timings: dict = field(default_factory=dict)
+    refined: tuple = ()
 
     @property
     def n_points(self) -> int:
@@ -107,7 +112,7 @@ class ForceField:
 def force_field(mesh, *, voxel_size: float = DEFAULT_VOXEL_SIZE,
                 octree_level: int = DEFAULT_OCTREE_LEVEL, n_rays: int = DEFAULT_N_RAYS,
                 directions: str = DEFAULT_DIRECTIONS, backend: str = "auto",
-                progress=None) -> ForceField:
+                max_refinement: int = DEFAULT_MAX_REFINEMENT, progress=None) -> ForceField:
     """Compute the repulsive force field inside a mesh (paper §3.1-3.2).
 
     Steps:
@@ -140,6 +145,11 @@ def force_field(mesh, *, voxel_size: float = DEFAULT_VOXEL_SIZE,
         :func:`cast_lattice_force_rays`), or ``fibonacci``, exactly ``n_rays`` directions of
         equal area, every point casting all of them.
     backend : {"auto", "embree", "octree"}
+    max_refinement : int
+        Where the grid misses thin parts (a finger, a separate leg thinner than a voxel),
+        voxelise them again up to this many times finer and compute their force in local
+        grids with the same rays (:func:`forcerig.refine.refine_field`, paper §5): 1, 2, 4,
+        8 or 16; 1 turns it off.
     progress : callable, optional
         Called as ``progress(stage, done, total)`` while the rays are cast.
 
@@ -167,8 +177,11 @@ def force_field(mesh, *, voxel_size: float = DEFAULT_VOXEL_SIZE,
     model = load(mesh)
     timings["load"] = time.perf_counter() - clock
 
+    from .refine import check_max_refinement, refine_field, warn_unrefined
+
+    max_refinement = check_max_refinement(max_refinement)
     clock = time.perf_counter()
-    grid = voxelize(model, voxel_size)
+    grid = voxelize(model, voxel_size, warn=max_refinement == 1)
     timings["voxelize"] = time.perf_counter() - clock
     if grid.n_interior == 0:
         raise InputError(
@@ -190,14 +203,34 @@ def force_field(mesh, *, voxel_size: float = DEFAULT_VOXEL_SIZE,
     clock = time.perf_counter()
     buried = {"maybe_buried": None if maybe is None else maybe[kept],
               "solid": (model.vertices, model.faces, model.part)}
-    if steps is None:
-        vectors, magnitude, shortest, escaped = cast_force_rays(
-            scene, grid.centers, units, weights, progress=progress, **buried)
-        rays_cast = len(grid.centers) * len(units)
-    else:
-        vectors, magnitude, shortest, escaped, rays_cast = cast_lattice_force_rays(
-            scene, grid, steps, weights, progress=progress, **buried)
+    if max_refinement > 1 and maybe is not None and maybe.any():
+        # Made once for the base grid and every fine one (the casts would each make it).
+        buried["solid"] = _Solid(*buried["solid"], scene.backend)
+
+    def cast(on: Grid, report=None):
+        if steps is None:
+            vectors, magnitude, shortest, escaped = cast_force_rays(
+                scene, on.centers, units, weights, progress=report, **buried)
+            return vectors, magnitude, shortest, escaped, len(on.centers) * len(units)
+        return cast_lattice_force_rays(scene, on, steps, weights, progress=report, **buried)
+
+    vectors, magnitude, shortest, escaped, rays_cast = cast(grid, progress)
     timings["rays"] = time.perf_counter() - clock
+
+    def local_field(on: Grid) -> ForceField:
+        # The same rays, scene and formula as the base field: forces in the same units.
+        v, m, s, e, r = cast(on)
+        return ForceField(model=model, grid=on, directions=_frozen(units),
+                          weights=_frozen(weights), vectors=_frozen(v), magnitude=_frozen(m),
+                          shortest=_frozen(s), escaped=_frozen(e), backend=scene.backend,
+                          rays_cast=int(r))
+
+    refined = ()
+    if max_refinement > 1:
+        clock = time.perf_counter()
+        refined = refine_field(model, grid, local_field, max_refinement=max_refinement)
+        timings["refine"] = time.perf_counter() - clock
+        warn_unrefined(model, grid, refined, voxel_size)
     return ForceField(
         model=model,
         grid=grid,
@@ -210,6 +243,7 @@ def force_field(mesh, *, voxel_size: float = DEFAULT_VOXEL_SIZE,
         backend=scene.backend,
         rays_cast=int(rays_cast),
         timings=timings,
+        refined=refined,
     )
 
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
+from .defaults import DEFAULT_MAX_REFINEMENT
 from .directions import DEFAULT_DIRECTIONS, DEFAULT_N_RAYS
 from .force import ForceField
 from .model import Model
@@ -29,6 +30,10 @@ class RigOptions:
         The paper's *Voxel-Size* (§3.1), a fraction of the unit cube.
     octree_level : int
         The paper's *Octree-Level* (§3.2), used by the ``octree`` ray backend.
+    max_refinement : int
+        Where the grid misses thin parts, voxelise them again up to this many times finer in
+        local grids (the paper's multi-resolution future work, §5; :mod:`forcerig.refine`):
+        1 (off), 2, 4, 8 or 16.
     n_rays : int
         About how many ray directions per interior point (§3.1).
     directions : str
@@ -51,6 +56,7 @@ class RigOptions:
 
     voxel_size: float = DEFAULT_VOXEL_SIZE
     octree_level: int = DEFAULT_OCTREE_LEVEL
+    max_refinement: int = DEFAULT_MAX_REFINEMENT
     n_rays: int = DEFAULT_N_RAYS
     directions: str = DEFAULT_DIRECTIONS
     backend: str = "auto"
@@ -168,7 +174,8 @@ def rig(mesh, *, options: RigOptions | None = None, progress=None, **overrides) 
 
     field = force_field(mesh, voxel_size=options.voxel_size, octree_level=options.octree_level,
                         n_rays=options.n_rays, directions=options.directions,
-                        backend=options.backend, progress=progress)
+                        backend=options.backend, max_refinement=options.max_refinement,
+                        progress=progress)
     timings = dict(field.timings)
     report("skeleton", 0, 1)
     clock = time.perf_counter()

@@ -88,6 +88,7 @@ __all__ = [
     "mirror_plane",
     "symmetrize_joints",
     "drop_small_parts",
+    "join_refined",
 ]
 
 METHODS = ("forcerig", "paper")
@@ -2433,19 +2434,101 @@ def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton
         rows, edges = drop_small_parts(rows, edges, extent, size, opts.min_part_extent)
         size = part_sizes[voxel_part[rows]].astype(np.float64)
     shortest = np.asarray(field.shortest, dtype=np.float64)
-    order, parents, final_edges = build_hierarchy(grid.centers[rows], shortest[rows], edges,
+    positions = grid.centers[rows]
+    joint_shortest = shortest[rows]
+    joint_force = np.asarray(field.magnitude, dtype=np.float64)[rows]
+    if getattr(field, "refined", ()):
+        # Curves of the finer local grids (paper §5) join the body's here.
+        from .refine import refined_skeletons
+
+        positions, joint_shortest, joint_force, edges, size = join_refined(
+            positions, joint_shortest, joint_force, edges, size,
+            refined_skeletons(field, options), opts.min_joint_spacing * h)
+    order, parents, final_edges = build_hierarchy(positions, joint_shortest, edges,
                                                   size, attach=opts.part_attachment)
-    rows = rows[order]
     model = field.model
-    names = ("root",) + tuple(f"joint_{i:02d}" for i in range(1, len(rows)))
+    names = ("root",) + tuple(f"joint_{i:02d}" for i in range(1, len(order)))
     return Skeleton(
-        positions=_frozen(model.to_input(grid.centers[rows])),
+        positions=_frozen(model.to_input(positions[order])),
         parents=_frozen(parents),
         names=names,
-        surface_distance=_frozen(model.length_to_input(shortest[rows])),
-        force=_frozen(np.asarray(field.magnitude, dtype=np.float64)[rows]),
+        surface_distance=_frozen(model.length_to_input(joint_shortest[order])),
+        force=_frozen(joint_force[order]),
         edges=_frozen(final_edges.astype(np.int64)),
     )
+
+
+def join_refined(positions: np.ndarray, shortest: np.ndarray, force: np.ndarray,
+                 edges: np.ndarray, part_size: np.ndarray, pieces, merge_distance: float):
+    """Join the skeletons of finer local grids to the body's (paper §5).
+
+    Each piece is the skeleton of one component of a finer grid (:mod:`forcerig.refine`):
+    where the component touches the interior the base grid covers, its joint nearest to that
+    contact is linked to the body's joint nearest to it, or, when those two lie within
+    ``merge_distance``, replaced by it; a piece lying apart (a separate part) is left for
+    :func:`build_hierarchy` to hang from its nearest joint.
+
+    Parameters
+    ----------
+    positions : (j, 3) float
+        The body's joints, unit cube.
+    shortest, force : (j,) float
+    edges : (e, 2) int
+    part_size : (j,) float
+        Size of each joint's voxel part; the pieces' joints get 0, so the body keeps the root.
+    pieces : sequence of (positions (k, 3), shortest (k,), force (k,), edges (f, 2),
+        contact (c, 3))
+    merge_distance : float
+        Unit cube.
+
+    Returns
+    -------
+    positions, shortest, force, edges, part_size
+        Over the body's joints followed by the pieces' (those merged left out).
+
+    References
+    ----------
+    .. [1] Liu et al. 2003, §5 (multi-resolution voxelisation); the joining is this project's.
+    """
+    n_base = len(positions)
+    all_positions = [np.asarray(positions, dtype=np.float64).reshape(-1, 3)]
+    all_shortest, all_force = [np.asarray(shortest)], [np.asarray(force)]
+    all_edges = [np.asarray(edges, dtype=np.int64).reshape(-1, 2)]
+    sizes = [np.asarray(part_size, dtype=np.float64)]
+    keep = [np.ones(n_base, dtype=bool)]
+    base_tree = cKDTree(all_positions[0]) if n_base else None
+    offset = n_base
+    for piece_positions, piece_shortest, piece_force, piece_edges, contact in pieces:
+        k = len(piece_positions)
+        if k == 0:
+            continue
+        piece_edges = np.asarray(piece_edges, dtype=np.int64).reshape(-1, 2) + offset
+        piece_keep = np.ones(k, dtype=bool)
+        if len(contact) and base_tree is not None:
+            gap = cKDTree(contact).query(piece_positions)[0]
+            local = int(np.lexsort((np.arange(k), np.round(gap, 12)))[0])
+            distance, anchor = base_tree.query(piece_positions[local])
+            if distance <= merge_distance:
+                piece_edges[piece_edges == offset + local] = int(anchor)
+                piece_keep[local] = False
+            else:
+                piece_edges = np.concatenate([piece_edges, [[int(anchor), offset + local]]])
+        all_positions.append(np.asarray(piece_positions, dtype=np.float64))
+        all_shortest.append(np.asarray(piece_shortest, dtype=np.float64))
+        all_force.append(np.asarray(piece_force, dtype=np.float64))
+        all_edges.append(piece_edges)
+        sizes.append(np.zeros(k))
+        keep.append(piece_keep)
+        offset += k
+    keep = np.concatenate(keep)
+    slot = np.full(len(keep), -1, dtype=np.int64)
+    slot[keep] = np.arange(int(keep.sum()))
+    edges = slot[np.concatenate(all_edges)]
+    edges = _unique_rows(np.sort(edges[edges[:, 0] != edges[:, 1]], axis=1)) \
+        if len(edges) else edges.reshape(-1, 2)
+    return (np.concatenate(all_positions)[keep], np.concatenate(all_shortest)[keep],
+            np.concatenate(all_force)[keep], edges.reshape(-1, 2),
+            np.concatenate(sizes)[keep])
 
 
 def extend_leaves(field, rows: np.ndarray, edges: np.ndarray, *, ratio: float = 0.7,

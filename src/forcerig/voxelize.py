@@ -120,7 +120,7 @@ def grid_shape(model: Model, voxel_size: float) -> tuple[np.ndarray, tuple]:
     return lo, shape
 
 
-def voxelize(model: Model, voxel_size: float = DEFAULT_VOXEL_SIZE) -> Grid:
+def voxelize(model: Model, voxel_size: float = DEFAULT_VOXEL_SIZE, *, warn: bool = True) -> Grid:
     """Voxelise ``model`` and mark interior voxel centres (paper §3.1, *Voxel-Size*).
 
     A voxel centre is interior when the generalised winding number of the whole surface there
@@ -144,6 +144,9 @@ def voxelize(model: Model, voxel_size: float = DEFAULT_VOXEL_SIZE) -> Grid:
         A loaded model (see :func:`forcerig.model.load`).
     voxel_size : float
         Voxel edge as a fraction of the unit cube, in (0, 1).
+    warn : bool
+        Warn of parts with no interior voxel (the force field, which refines them, warns of
+        those still without one instead: :func:`forcerig.refine.warn_unrefined`).
 
     Returns
     -------
@@ -183,7 +186,7 @@ def voxelize(model: Model, voxel_size: float = DEFAULT_VOXEL_SIZE) -> Grid:
             ThinPartWarning,
             stacklevel=2,
         )
-    elif empty:
+    elif empty and warn:
         shown = ", ".join(str(p) for p in empty[:10]) + (" ..." if len(empty) > 10 else "")
         warnings.warn(
             f"{model.source}: {len(empty)} of {model.n_parts} parts hold no interior voxel at "

@@ -1,0 +1,544 @@
+"""Multi-resolution voxelisation: finer local grids where the base grid misses the model
+(the multi-resolution voxelisation of the paper's future work, §5).
+
+At one *Voxel-Size* (§3.1) a part thinner than about a voxel holds no interior voxel centre:
+it gets no force field, no thinned curve and no joints. Here the surface the base grid misses
+is found (:func:`find_thin_regions`): skin vertices farther than :data:`UNCOVERED_VOXELS` base
+voxels from every interior voxel centre, grouped by the mesh's edges, one region per group
+(merged where their boxes meet). Each region's box is voxelised again, 2, 4, 8 times finer, as
+far as needed for its surface to lie within :data:`UNCOVERED_VOXELS` fine voxels of the fine
+interior, up to ``max_refinement`` (:func:`refine_field`). The fine interior voxels that the
+base interior does not already cover (farther than :data:`COVERED_VOXELS` base voxels from its
+centres) are split into 26-connected components; each gets a force field of its own, cast
+with the same rays against the same scene and summed by the same formula, so its forces are in
+the same (unit-cube) units as the base field's. The skeleton stage thins each component and
+places its joints exactly as it does on the base grid, and joins each fine skeleton to the
+base skeleton where the component touches the covered interior (a separate part: where it lies
+nearest to the body), see :func:`forcerig.skeleton.skeletonize`.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+from scipy import ndimage
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+from .defaults import DEFAULT_MAX_REFINEMENT
+from .errors import OptionError
+from .model import _frozen
+from .voxelize import (Grid, ThinPartWarning, _argwhere32, _centres_of,
+                       _closed_and_consistent, _interior_closed)
+from .winding import winding_numbers
+
+__all__ = ["ThinRegion", "RefinedField", "find_thin_regions", "refine_field",
+           "check_max_refinement", "uncovered_vertices", "DEFAULT_MAX_REFINEMENT"]
+
+#: A skin vertex farther than this many voxels from every interior voxel centre is not
+#: covered by the grid. On a part the grid resolves the surface lies within about a voxel of
+#: the nearest interior centre (at most half a voxel diagonal past the outermost centre, plus
+#: the surface's curvature within a voxel); 2.5 leaves a margin for sharp edges.
+UNCOVERED_VOXELS = 2.5
+
+#: A fine interior voxel centre within this many base voxels of a base interior centre is
+#: covered by the base grid (the base skeleton already runs through there). The band of
+#: solid between the outermost base centres and the surface is at most about a voxel thick
+#: where the base grid resolves the shape, so 1.5 covers it and no sliver of it is thinned.
+COVERED_VOXELS = 1.5
+
+#: A region of uncovered vertices is refined only when one of them lies this many base voxels
+#: farther than :data:`UNCOVERED_VOXELS` from every interior centre: a cone's tip runs a voxel
+#: or two past the last interior centre (a horn, an ear) and needs no curve of its own.
+MIN_REGION_VOXELS = 2.0
+
+#: Padding of a region's box, in base voxels, so the fine grid reaches into the covered
+#: interior where the region attaches.
+REGION_PADDING = 2.0
+
+#: Fewest fine voxels a component needs to get a skeleton of its own.
+MIN_COMPONENT_VOXELS = 8
+
+#: Most cells of one region's fine grid. Voxelising costs about 20 bytes a cell, the force
+#: field about 80 bytes and 98 directions an interior voxel; 2**22 cells keep a region under
+#: about 100 MB. A region needing more is refined as far as the cap allows.
+MAX_REGION_CELLS = 2**22
+
+#: Separate parts smaller than this share of the model's box diagonal (their box's longest
+#: side) are not refined: artists leave such parts (buttons, eyes, buckles) without joints and
+#: bind them rigidly (measured by benchmarks/artist_parts.py on the 62 shared rigged models).
+MIN_PART_SIZE = 0.01
+
+#: Most regions refined in one model, largest first (each costs a voxelisation and a few
+#: thousand rays at least): a model with hundreds of thin loose parts (a tree's leaves) keeps
+#: its budget.
+MAX_REGIONS = 64
+
+
+@dataclass(frozen=True, eq=False)
+class ThinRegion:
+    """Skin the base grid misses: a group of uncovered vertices (see :func:`find_thin_regions`).
+
+    Attributes
+    ----------
+    vertices : (r,) int64
+        Merged vertices of the model in the region.
+    low, high : (3,) float64
+        The region's box in the unit cube, padded by :data:`REGION_PADDING` base voxels.
+    parts : tuple of int
+        The model's parts the region's vertices belong to.
+    """
+
+    vertices: np.ndarray
+    low: np.ndarray
+    high: np.ndarray
+    parts: tuple
+
+
+@dataclass(frozen=True, eq=False)
+class RefinedField:
+    """The force field of one fine component (paper §3.1 on a finer local grid, §5).
+
+    Attributes
+    ----------
+    field : ForceField
+        Over a local grid of voxel size ``base voxel size / factor``; its interior is the
+        component's voxels only. Forces are in the unit cube's units, as the base field's.
+    factor : int
+        How many times finer than the base grid.
+    contact : (c, 3) float64
+        Unit-cube centres of the component's voxels next to the covered interior (where the
+        component attaches to the body); empty for a part lying apart.
+    """
+
+    field: object
+    factor: int
+    contact: np.ndarray
+
+
+def check_max_refinement(value) -> int:
+    """Refuse a refinement cap that is not a power of two in [1, 16]."""
+    if (isinstance(value, bool) or not isinstance(value, (int, np.integer))
+            or value not in (1, 2, 4, 8, 16)):
+        raise OptionError(f"max_refinement must be 1 (off), 2, 4, 8 or 16, got {value!r}")
+    return int(value)
+
+
+def _offsets(radius: int) -> np.ndarray:
+    """Integer offsets within ``radius`` voxels, nearest first (ties in C order)."""
+    r = np.arange(-radius, radius + 1)
+    grid = np.stack(np.meshgrid(r, r, r, indexing="ij"), -1).reshape(-1, 3)
+    length = (grid * grid).sum(axis=1)
+    order = np.argsort(length, kind="stable")
+    return np.ascontiguousarray(grid[order], dtype=np.int64)
+
+
+@numba.njit(cache=True)
+def _uncovered(points, origin, h, interior, offsets, limit):
+    """``(n,) bool``: points farther than ``limit`` from every interior voxel centre."""
+    nx, ny, nz = interior.shape
+    limit2 = limit * limit
+    out = np.ones(len(points), dtype=np.bool_)
+    for p in range(len(points)):
+        px, py, pz = points[p, 0], points[p, 1], points[p, 2]
+        ci = int(np.floor((px - origin[0]) / h))
+        cj = int(np.floor((py - origin[1]) / h))
+        ck = int(np.floor((pz - origin[2]) / h))
+        for o in range(len(offsets)):
+            i = ci + offsets[o, 0]
+            j = cj + offsets[o, 1]
+            k = ck + offsets[o, 2]
+            if 0 <= i < nx and 0 <= j < ny and 0 <= k < nz and interior[i, j, k]:
+                dx = origin[0] + (i + 0.5) * h - px
+                dy = origin[1] + (j + 0.5) * h - py
+                dz = origin[2] + (k + 0.5) * h - pz
+                if dx * dx + dy * dy + dz * dz <= limit2:
+                    out[p] = False
+                    break
+    return out
+
+
+def uncovered_vertices(points: np.ndarray, origin: np.ndarray, h: float,
+                       interior: np.ndarray, voxels: float = UNCOVERED_VOXELS) -> np.ndarray:
+    """Which points lie farther than ``voxels`` voxels from every interior voxel centre.
+
+    Parameters
+    ----------
+    points : (n, 3) float
+        Unit-cube points.
+    origin : (3,) float
+        The grid's lowest corner.
+    h : float
+        Voxel edge.
+    interior : (nx, ny, nz) bool
+    voxels : float
+
+    Returns
+    -------
+    (n,) bool
+    """
+    offsets = _offsets(int(np.ceil(voxels)) + 1)
+    return _uncovered(np.ascontiguousarray(points, dtype=np.float64),
+                      np.ascontiguousarray(origin, dtype=np.float64), float(h),
+                      np.ascontiguousarray(interior), offsets, float(voxels) * h)
+
+
+def find_thin_regions(model, grid: Grid) -> list:
+    """The skin the base grid misses, in regions to voxelise again (paper §5).
+
+    Skin vertices (of faces the grid keeps as skin) farther than :data:`UNCOVERED_VOXELS`
+    voxels from every interior voxel centre are grouped by the mesh's edges; a group whose box
+    is at least :data:`MIN_REGION_VOXELS` voxels long is a region, its box padded by
+    :data:`REGION_PADDING` voxels; regions whose boxes meet are merged (so two close fingers
+    are voxelised once). A separate part holding no interior voxel is one region (or several);
+    so is the thin protrusion of a part, where the surface runs on past the interior.
+
+    Parameters
+    ----------
+    model : Model
+    grid : Grid
+        The base grid.
+
+    Returns
+    -------
+    list of ThinRegion
+        Largest box first, at most :data:`MAX_REGIONS`.
+    """
+    h = grid.voxel_size
+    faces = model.faces[np.asarray(grid.skin_faces, dtype=np.bool_)]
+    used = np.zeros(len(model.vertices), dtype=np.bool_)
+    used[faces.ravel()] = True
+    candidates = np.flatnonzero(used)
+    far = np.zeros(len(model.vertices), dtype=np.bool_)
+    far[candidates] = uncovered_vertices(model.vertices[candidates], grid.origin, h,
+                                         grid.interior)
+    if not far.any():
+        return []
+    # Groups of far vertices along the mesh's edges between far vertices.
+    edges = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+    index = np.flatnonzero(far)
+    slot = np.full(len(model.vertices), -1, dtype=np.int64)
+    slot[index] = np.arange(len(index))
+    both = edges[far[edges].all(axis=1)]
+    adjacency = coo_matrix((np.ones(len(both)), (slot[both[:, 0]], slot[both[:, 1]])),
+                           shape=(len(index), len(index)))
+    n_groups, label = connected_components(adjacency, directed=False)
+    # Each group's covered neighbours along the edges bound it on the body's side (a
+    # low-poly finger has vertices at its tip and its base only).
+    one = edges[far[edges[:, 0]] != far[edges[:, 1]]]
+    one = np.where(far[one[:, :1]], one, one[:, ::-1])  # (far, covered)
+    ring_group = label[slot[one[:, 0]]]
+    ring_vertex = one[:, 1]
+    reach = _reach(model.vertices[index], grid)
+    order = np.argsort(label, kind="stable")
+    bounds = np.searchsorted(label[order], np.arange(n_groups + 1))
+    ring_order = np.argsort(ring_group, kind="stable")
+    ring_bounds = np.searchsorted(ring_group[ring_order], np.arange(n_groups + 1))
+    boxes = []
+    for g in range(n_groups):
+        mine = order[bounds[g]:bounds[g + 1]]
+        if reach[mine].max() < (UNCOVERED_VOXELS + MIN_REGION_VOXELS) * h:
+            continue
+        members = index[mine]
+        ring = ring_vertex[ring_order[ring_bounds[g]:ring_bounds[g + 1]]]
+        points = model.vertices[np.concatenate([members, ring])]
+        low, high = points.min(axis=0), points.max(axis=0)
+        boxes.append([low - REGION_PADDING * h, high + REGION_PADDING * h, [members]])
+    # Merge regions whose padded boxes meet, until none do.
+    merged = True
+    while merged and len(boxes) > 1:
+        merged = False
+        out = []
+        for box in boxes:
+            for other in out:
+                if (box[0] <= other[1]).all() and (box[1] >= other[0]).all():
+                    other[0] = np.minimum(other[0], box[0])
+                    other[1] = np.maximum(other[1], box[1])
+                    other[2].extend(box[2])
+                    merged = True
+                    break
+            else:
+                out.append(box)
+        boxes = out
+    vertex_part = np.full(len(model.vertices), -1, dtype=np.int64)
+    vertex_part[model.faces.ravel()] = np.repeat(model.part, 3)
+    size = part_sizes(model)
+    regions = []
+    for low, high, members in boxes:
+        members = np.sort(np.concatenate(members))
+        parts = tuple(int(p) for p in np.unique(vertex_part[members]) if p >= 0)
+        if parts and all(size[p] < MIN_PART_SIZE for p in parts):
+            continue  # buttons and eyes: artists give them no joints
+        regions.append(ThinRegion(vertices=_frozen(members), low=_frozen(low),
+                                  high=_frozen(high), parts=parts))
+    regions.sort(key=lambda r: (-float(np.prod(r.high - r.low)), int(r.vertices[0])))
+    return regions[:MAX_REGIONS]
+
+
+def _reach(points, grid: Grid) -> np.ndarray:
+    """``(k,) float64``: each point's distance to the nearest base interior voxel centre."""
+    from scipy.spatial import cKDTree
+
+    if grid.n_interior == 0:
+        return np.full(len(points), np.inf)
+    return cKDTree(grid.centers).query(points)[0]
+
+
+def _local_interior(model, closed: bool, origin, h, shape):
+    """Interior (w > 1/2) of the voxel centres of a local grid (as :func:`voxelize` decides)."""
+    if closed:
+        interior, _ = _interior_closed(model.vertices, model.faces, origin, h, shape)
+        return interior
+    # An open or inconsistent surface: the winding number at every centre of the box (the
+    # maximum principle of voxelize needs the grid's outer layer outside the model).
+    idx = np.argwhere(np.ones(shape, dtype=np.bool_))
+    w = winding_numbers(model.vertices, model.faces, origin + (idx + 0.5) * h)
+    return (w > 0.5).reshape(shape)
+
+
+def _covered(centres, grid: Grid) -> np.ndarray:
+    """``(k,) bool``: centres within :data:`COVERED_VOXELS` base voxels of a base interior
+    centre."""
+    return ~uncovered_vertices(centres, grid.origin, grid.voxel_size, grid.interior,
+                               COVERED_VOXELS)
+
+
+def _fine_grid(region: ThinRegion, h: float, factor: int):
+    """Origin and shape of a region's grid at ``h / factor``, aligned with the base grid's
+    voxel corners."""
+    fine = h / factor
+    low = np.floor(region.low / h) * h
+    shape = tuple(int(n) for n in np.maximum(np.ceil((region.high - low) / fine), 1))
+    return low, fine, shape
+
+
+def refine_field(model, grid: Grid, cast, *, max_refinement: int = DEFAULT_MAX_REFINEMENT,
+                 regions=None) -> tuple:
+    """Force fields on finer local grids where the base grid misses the model (paper §5).
+
+    For each region of :func:`find_thin_regions`, the box is voxelised at ``h / 2``, ``h / 4``,
+    ... up to ``h / max_refinement``, stopping at the first level at which the region's
+    vertices all lie within :data:`UNCOVERED_VOXELS` fine voxels of the fine interior (a few
+    interior voxels across the thin part) or the region's grid would exceed
+    :data:`MAX_REGION_CELLS`. The fine interior voxels not covered by the base interior
+    (:data:`COVERED_VOXELS`) are cut into 26-connected components; each component of at
+    least :data:`MIN_COMPONENT_VOXELS` voxels that reaches within two fine voxels of the
+    region's vertices gets a force field, cast by ``cast``.
+
+    Parameters
+    ----------
+    model : Model
+    grid : Grid
+        The base grid.
+    cast : callable
+        ``cast(local_grid) -> ForceField`` (the same rays, scene and formula as the base
+        field; see :func:`forcerig.force.force_field`).
+    max_refinement : int
+        The finest level, as a factor of the base voxel size (1: no refinement).
+    regions : list of ThinRegion, optional
+        Default :func:`find_thin_regions`.
+
+    Returns
+    -------
+    tuple of RefinedField
+        In the order of the regions, components in grid order within each.
+
+    References
+    ----------
+    .. [1] Liu et al. 2003, §5 (multi-resolution voxelisation), §3.1 (the force field).
+    """
+    max_refinement = check_max_refinement(max_refinement)
+    if max_refinement == 1:
+        return ()
+    if regions is None:
+        regions = find_thin_regions(model, grid)
+    if not regions:
+        return ()
+    h = grid.voxel_size
+    closed = _closed_and_consistent(model.faces, len(model.vertices))
+    out = []
+    for region in regions:
+        points = model.vertices[region.vertices]
+        factor = 1
+        best = None
+        while factor < max_refinement:
+            factor *= 2
+            origin, fine, shape = _fine_grid(region, h, factor)
+            if np.prod(shape, dtype=np.int64) > MAX_REGION_CELLS:
+                break
+            level = _level(model, grid, closed, points, origin, fine, shape)
+            best = (factor, origin, fine, shape, level)
+            if level["resolved"]:
+                break
+        if best is None:
+            continue
+        factor, origin, fine, shape, level = best
+        labels, sizes, reaches = level["labels"], level["sizes"], level["reaches"]
+        touching = level["touching"]
+        for c in range(1, len(sizes)):
+            if sizes[c] < MIN_COMPONENT_VOXELS or not reaches[c]:
+                continue
+            mine = labels == c
+            local = _component_grid(grid, origin, fine, mine)
+            contact = _centres_of(np.argwhere(mine & touching), origin, fine)
+            out.append(RefinedField(field=cast(local), factor=factor,
+                                    contact=_frozen(contact)))
+    return tuple(out)
+
+
+def _level(model, grid: Grid, closed: bool, points, origin, fine, shape) -> dict:
+    """One level of a region's refinement: its fine interior cut into the components the base
+    interior does not cover, and whether the level resolves the region (every region vertex
+    within :data:`UNCOVERED_VOXELS` fine voxels of the fine interior, and nine tenths of the
+    free voxels near the region in components of :data:`MIN_COMPONENT_VOXELS` voxels or more,
+    not in crumbs of voxel centres that lie on the surface)."""
+    interior = _local_interior(model, closed, origin, fine, shape)
+    voxels = _argwhere32(interior)
+    centres = _centres_of(voxels, origin, fine)
+    covered = _covered(centres, grid)
+    free = np.zeros(shape, dtype=np.bool_)
+    free[tuple(voxels[~covered].T)] = True
+    near_region = np.zeros(shape, dtype=np.bool_)
+    cells = np.floor((points - origin) / fine).astype(np.int64)
+    cells = cells[((cells >= 0) & (cells < np.asarray(shape))).all(axis=1)]
+    near_region[tuple(cells.T)] = True
+    near_region = ndimage.binary_dilation(near_region, np.ones((3, 3, 3), bool), iterations=3)
+    cube = np.ones((3, 3, 3), bool)
+    labels, n = ndimage.label(free, structure=cube)
+    sizes = np.bincount(labels.ravel(), minlength=n + 1)
+    sizes[0] = 0
+    reaches = np.zeros(n + 1, dtype=np.bool_)
+    reaches[np.unique(labels[near_region & free])] = True
+    reaches[0] = False
+    covered_mask = np.zeros(shape, dtype=np.bool_)
+    covered_mask[tuple(voxels[covered].T)] = True
+    near_sizes = sizes[reaches]
+    big = near_sizes[near_sizes >= MIN_COMPONENT_VOXELS].sum()
+    resolved = (big > 0 and big >= 0.9 * near_sizes.sum()
+                and not uncovered_vertices(points, origin, fine, interior).any())
+    return {"labels": labels, "sizes": sizes, "reaches": reaches, "resolved": bool(resolved),
+            "touching": ndimage.binary_dilation(covered_mask, cube)}
+
+
+def _component_grid(grid: Grid, origin, fine, mask) -> Grid:
+    """A grid over one component's box (plus a voxel), its interior the component."""
+    idx = np.argwhere(mask)
+    lo = idx.min(axis=0) - 1
+    hi = idx.max(axis=0) + 2
+    shape = tuple(int(v) for v in hi - lo)
+    interior = np.zeros(shape, dtype=np.bool_)
+    interior[tuple((idx - lo).T)] = True
+    local_origin = origin + lo * fine
+    voxels = _argwhere32(interior)
+    return Grid(origin=_frozen(np.asarray(local_origin, dtype=np.float64)), voxel_size=fine,
+                shape=shape, interior=_frozen(interior), voxels=_frozen(voxels),
+                centers=_frozen(_centres_of(voxels, local_origin, fine)),
+                skin_faces=grid.skin_faces, empty_parts=())
+
+
+def refined_skeletons(field, options) -> list:
+    """The skeleton of each fine component of ``field``, as pieces for
+    :func:`forcerig.skeleton.join_refined`.
+
+    Each component is skeletonised on its own grid by the same stages and options as the
+    base grid (:func:`forcerig.skeleton.skeletonize`): candidates, thinning, grouping,
+    clean-up and joint placement, in fine voxels.
+
+    Returns
+    -------
+    list of (positions (k, 3), shortest (k,), force (k,), edges (f, 2), contact (c, 3))
+        Unit-cube positions and lengths.
+    """
+    from .errors import InputError
+    from .skeleton import skeletonize
+
+    model = field.model
+    pieces = []
+    for refined in getattr(field, "refined", ()):
+        try:
+            skeleton = skeletonize(refined.field, options)
+        except InputError:
+            continue  # too few voxels touch for a skeleton
+        pieces.append((model.to_unit(skeleton.positions),
+                       np.asarray(skeleton.surface_distance) * model.scale,
+                       np.asarray(skeleton.force), np.asarray(skeleton.edges),
+                       np.asarray(refined.contact)))
+    return pieces
+
+
+def part_sizes(model) -> np.ndarray:
+    """``(n_parts,) float64``: each part's longest box side over the model's box diagonal."""
+    used = np.unique(model.faces)
+    diagonal = float(np.linalg.norm(model.vertices[used].max(0) - model.vertices[used].min(0)))
+    lo = np.full((model.n_parts, 3), np.inf)
+    hi = np.full((model.n_parts, 3), -np.inf)
+    corners = model.vertices[model.faces]
+    np.minimum.at(lo, model.part, corners.min(axis=1))
+    np.maximum.at(hi, model.part, corners.max(axis=1))
+    return (hi - lo).max(axis=1) / max(diagonal, 1e-300)
+
+
+def parts_without_curve(model, grid: Grid, refined) -> list:
+    """Parts with no interior voxel of the base grid that no fine component covers either
+    (none of their vertices within :data:`UNCOVERED_VOXELS` fine voxels of one)."""
+    missing = []
+    for p in grid.empty_parts:
+        points = model.vertices[np.unique(model.faces[model.part == p])]
+        lo, hi = points.min(axis=0), points.max(axis=0)
+        reached = False
+        for piece in refined:
+            g = piece.field.grid
+            g_hi = g.origin + np.asarray(g.shape) * g.voxel_size
+            if (g.origin > hi + g.voxel_size * UNCOVERED_VOXELS).any() or \
+                    (g_hi < lo - g.voxel_size * UNCOVERED_VOXELS).any():
+                continue
+            if not uncovered_vertices(points, g.origin, g.voxel_size, g.interior).all():
+                reached = True
+                break
+        if not reached:
+            missing.append(int(p))
+    return missing
+
+
+def _describe(model, p: int, size: float) -> str:
+    points = model.to_input(model.vertices[np.unique(model.faces[model.part == p])])
+    centre = 0.5 * (points.min(axis=0) + points.max(axis=0))
+    extent = float((points.max(axis=0) - points.min(axis=0)).max())
+    return (f"{extent:.3g} across ({100 * size:.1f}% of the model) at "
+            f"({centre[0]:.3g}, {centre[1]:.3g}, {centre[2]:.3g})")
+
+
+def warn_unrefined(model, grid: Grid, refined, voxel_size: float) -> None:
+    """Warn of the parts left without a curve of their own, by size and position.
+
+    Parts smaller than :data:`MIN_PART_SIZE` of the model (buttons, eyes, buckles: what
+    artists leave without joints) are not refined; the others were refined as far as the
+    cap allowed. Either way they move with the nearest joint.
+    """
+    missing = parts_without_curve(model, grid, refined)
+    if not missing:
+        return
+    size = part_sizes(model)
+    small = [p for p in missing if size[p] < MIN_PART_SIZE]
+    large = sorted((p for p in missing if size[p] >= MIN_PART_SIZE), key=lambda p: -size[p])
+    messages = []
+    if large:
+        shown = "; ".join(_describe(model, p, size[p]) for p in large[:3])
+        more = f" and {len(large) - 3} more" if len(large) > 3 else ""
+        messages.append(
+            f"{len(large)} part{'s' if len(large) > 1 else ''} too thin for voxel size "
+            f"{voxel_size:.4g} even refined locally get no joints of their own and move "
+            f"rigidly with the nearest joint: {shown}{more}. Give a smaller --voxel-size or a "
+            "larger --max-refinement to rig them")
+    if small:
+        largest = max(small, key=lambda p: size[p])
+        messages.append(
+            f"{len(small)} small part{'s' if len(small) > 1 else ''} (each under "
+            f"{100 * MIN_PART_SIZE:.0f}% of the model's size, as buttons, eyes or buckles, "
+            f"which artists leave without joints; the largest {_describe(model, largest, size[largest])}) "
+            "move rigidly with the nearest joint")
+    warnings.warn(f"{model.source}: " + "; ".join(messages) + ".", ThinPartWarning,
+                  stacklevel=3)
