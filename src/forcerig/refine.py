@@ -19,6 +19,7 @@ nearest to the body), see :func:`forcerig.skeleton.skeletonize`.
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 from dataclasses import dataclass
 
@@ -59,6 +60,10 @@ MIN_REGION_VOXELS = 2.0
 #: interior where the region attaches.
 REGION_PADDING = 2.0
 
+#: Interior pieces spanning fewer voxels than this along every axis get no curve of the base
+#: skeleton (the default ``SkeletonOptions.min_part_extent``) and cover nothing.
+MIN_COVERING_EXTENT = 3
+
 #: Fewest fine voxels a component needs to get a skeleton of its own.
 MIN_COMPONENT_VOXELS = 8
 
@@ -84,15 +89,16 @@ class ThinRegion:
 
     Attributes
     ----------
-    vertices : (r,) int64
-        Merged vertices of the model in the region.
+    points : (r, 3) float64
+        The region's uncovered skin points (vertices, and points along the edges every
+        voxel), unit cube.
     low, high : (3,) float64
         The region's box in the unit cube, padded by :data:`REGION_PADDING` base voxels.
     parts : tuple of int
         The model's parts the region's vertices belong to.
     """
 
-    vertices: np.ndarray
+    points: np.ndarray
     low: np.ndarray
     high: np.ndarray
     parts: tuple
@@ -112,11 +118,16 @@ class RefinedField:
     contact : (c, 3) float64
         Unit-cube centres of the component's voxels next to the covered interior (where the
         component attaches to the body); empty for a part lying apart.
+    replaces : (r,) int64
+        Base interior points (rows of the base grid's voxels) in crumbs of the base interior
+        (see :func:`covering_interior`) within the component's box: the component supersedes
+        their joints.
     """
 
     field: object
     factor: int
     contact: np.ndarray
+    replaces: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, np.int64))
 
 
 def check_max_refinement(value) -> int:
@@ -209,30 +220,27 @@ def find_thin_regions(model, grid: Grid) -> list:
     """
     h = grid.voxel_size
     faces = model.faces[np.asarray(grid.skin_faces, dtype=np.bool_)]
-    used = np.zeros(len(model.vertices), dtype=np.bool_)
-    used[faces.ravel()] = True
-    candidates = np.flatnonzero(used)
-    far = np.zeros(len(model.vertices), dtype=np.bool_)
-    far[candidates] = uncovered_vertices(model.vertices[candidates], grid.origin, h,
-                                         grid.interior)
+    nodes, node_part, links = _skin_samples(model.vertices, faces, model.faces, model.part, h)
+    coverage = covering_interior(grid)
+    far = np.zeros(len(nodes), dtype=np.bool_)
+    live = np.flatnonzero(node_part >= 0)
+    far[live] = uncovered_vertices(nodes[live], grid.origin, h, coverage)
     if not far.any():
         return []
-    # Groups of far vertices along the mesh's edges between far vertices.
-    edges = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+    # Groups of far points along the links between far points.
     index = np.flatnonzero(far)
-    slot = np.full(len(model.vertices), -1, dtype=np.int64)
+    slot = np.full(len(nodes), -1, dtype=np.int64)
     slot[index] = np.arange(len(index))
-    both = edges[far[edges].all(axis=1)]
+    both = links[far[links].all(axis=1)]
     adjacency = coo_matrix((np.ones(len(both)), (slot[both[:, 0]], slot[both[:, 1]])),
                            shape=(len(index), len(index)))
     n_groups, label = connected_components(adjacency, directed=False)
-    # Each group's covered neighbours along the edges bound it on the body's side (a
-    # low-poly finger has vertices at its tip and its base only).
-    one = edges[far[edges[:, 0]] != far[edges[:, 1]]]
+    # Each group's covered neighbours bound it on the body's side.
+    one = links[far[links[:, 0]] != far[links[:, 1]]]
     one = np.where(far[one[:, :1]], one, one[:, ::-1])  # (far, covered)
     ring_group = label[slot[one[:, 0]]]
-    ring_vertex = one[:, 1]
-    reach = _reach(model.vertices[index], grid)
+    ring_node = one[:, 1]
+    reach = _reach(nodes[index], grid, coverage)
     order = np.argsort(label, kind="stable")
     bounds = np.searchsorted(label[order], np.arange(n_groups + 1))
     ring_order = np.argsort(ring_group, kind="stable")
@@ -243,8 +251,8 @@ def find_thin_regions(model, grid: Grid) -> list:
         if reach[mine].max() < (UNCOVERED_VOXELS + MIN_REGION_VOXELS) * h:
             continue
         members = index[mine]
-        ring = ring_vertex[ring_order[ring_bounds[g]:ring_bounds[g + 1]]]
-        points = model.vertices[np.concatenate([members, ring])]
+        ring = ring_node[ring_order[ring_bounds[g]:ring_bounds[g + 1]]]
+        points = nodes[np.concatenate([members, ring])]
         low, high = points.min(axis=0), points.max(axis=0)
         boxes.append([low - REGION_PADDING * h, high + REGION_PADDING * h, [members]])
     # Merge regions whose padded boxes meet, until none do.
@@ -263,28 +271,105 @@ def find_thin_regions(model, grid: Grid) -> list:
             else:
                 out.append(box)
         boxes = out
-    vertex_part = np.full(len(model.vertices), -1, dtype=np.int64)
-    vertex_part[model.faces.ravel()] = np.repeat(model.part, 3)
     size = part_sizes(model)
     regions = []
     for low, high, members in boxes:
         members = np.sort(np.concatenate(members))
-        parts = tuple(int(p) for p in np.unique(vertex_part[members]) if p >= 0)
+        parts = tuple(int(p) for p in np.unique(node_part[members]))
         if parts and all(size[p] < MIN_PART_SIZE for p in parts):
             continue  # buttons and eyes: artists give them no joints
-        regions.append(ThinRegion(vertices=_frozen(members), low=_frozen(low),
+        regions.append(ThinRegion(points=_frozen(nodes[members]), low=_frozen(low),
                                   high=_frozen(high), parts=parts))
-    regions.sort(key=lambda r: (-float(np.prod(r.high - r.low)), int(r.vertices[0])))
+    regions.sort(key=lambda r: (-float(np.prod(r.high - r.low)), tuple(r.low)))
     return regions[:MAX_REGIONS]
 
 
-def _reach(points, grid: Grid) -> np.ndarray:
-    """``(k,) float64``: each point's distance to the nearest base interior voxel centre."""
+def _skin_samples(vertices, skin_faces, faces, part, h):
+    """Points of the skin to test for cover: the vertices of the skin faces and points every
+    voxel or less along their longer edges (a low-poly limb has vertices at its ends only).
+
+    Returns
+    -------
+    nodes : (v + s, 3) float64
+        The model's merged vertices, then the edge samples.
+    node_part : (v + s,) int64
+        Each node's part; -1 for vertices no skin face uses.
+    links : (l, 2) int64
+        Consecutive nodes along each edge.
+    """
+    n = len(vertices)
+    vertex_part = np.full(n, -1, dtype=np.int64)
+    vertex_part[faces.ravel()] = np.repeat(part, 3)
+    on_skin = np.zeros(n, dtype=np.bool_)
+    on_skin[skin_faces.ravel()] = True
+    vertex_part[~on_skin] = -1
+    edges = np.sort(skin_faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+    edges = np.unique(edges, axis=0) if len(edges) else edges
+    length = np.linalg.norm(vertices[edges[:, 1]] - vertices[edges[:, 0]], axis=1)
+    count = np.maximum(np.ceil(length / h).astype(np.int64) - 1, 0)
+    total = int(count.sum())
+    edge_of = np.repeat(np.arange(len(edges)), count)
+    first = np.repeat(np.cumsum(count) - count, count)
+    k = np.arange(total) - first  # 0 .. count - 1 along the edge
+    t = (k + 1) / (count[edge_of] + 1)
+    a, b = edges[edge_of, 0], edges[edge_of, 1]
+    samples = vertices[a] + t[:, None] * (vertices[b] - vertices[a])
+    ids = n + np.arange(total)
+    plain = edges[count == 0]
+    starts = np.stack([a[k == 0], ids[k == 0]], axis=1)
+    ends = np.stack([ids[k == count[edge_of] - 1], b[k == count[edge_of] - 1]], axis=1)
+    inner = np.stack([ids[:-1], ids[1:]], axis=1)[(edge_of[:-1] == edge_of[1:])] \
+        if total > 1 else np.zeros((0, 2), dtype=np.int64)
+    links = np.concatenate([plain, starts, ends, inner]).astype(np.int64)
+    nodes = np.concatenate([vertices, samples])
+    node_part = np.concatenate([vertex_part, vertex_part[a]])
+    return nodes, node_part, links
+
+
+def _reach(points, grid: Grid, coverage) -> np.ndarray:
+    """``(k,) float64``: each point's distance to the nearest covering voxel centre."""
     from scipy.spatial import cKDTree
 
-    if grid.n_interior == 0:
+    if not coverage.any():
         return np.full(len(points), np.inf)
-    return cKDTree(grid.centers).query(points)[0]
+    return cKDTree(grid.centers_of(np.argwhere(coverage))).query(points)[0]
+
+
+def covering_interior(grid: Grid) -> np.ndarray:
+    """``(nx, ny, nz) bool``: the interior voxels that stand for the model at the base size.
+
+    A 26-connected piece of the interior other than the largest that has no core voxel (one
+    whose six neighbours are all interior: the piece is at most about two voxels thick), or
+    that spans fewer than :data:`MIN_COVERING_EXTENT` voxels along every axis, is a crumb of
+    a part thinner than the grid resolves (voxel centres it holds here and there along a thin
+    leg): it covers nothing, and the fine grids that cover it supersede its joints.
+    Read-only, cached on the grid's identity for the calls of one refinement.
+    """
+    cached = _COVERAGE.get(id(grid))
+    if cached is not None and cached[0] is grid:
+        return cached[1]
+    interior = np.asarray(grid.interior)
+    labels, n = ndimage.label(interior, structure=np.ones((3, 3, 3), bool))
+    coverage = interior
+    if n > 1:
+        sizes = np.bincount(labels.ravel(), minlength=n + 1)
+        sizes[0] = 0
+        core = ndimage.binary_erosion(interior, ndimage.generate_binary_structure(3, 1))
+        has_core = np.zeros(n + 1, dtype=np.bool_)
+        has_core[np.unique(labels[core])] = True
+        boxes = ndimage.find_objects(labels)
+        crumb = [i + 1 for i, box in enumerate(boxes)
+                 if i + 1 != int(sizes.argmax()) and (
+                     not has_core[i + 1]
+                     or max(b.stop - b.start for b in box) < MIN_COVERING_EXTENT)]
+        if crumb:
+            coverage = interior & ~np.isin(labels, crumb)
+    _COVERAGE.clear()
+    _COVERAGE[id(grid)] = (grid, coverage)
+    return coverage
+
+
+_COVERAGE: dict = {}
 
 
 def _local_interior(model, closed: bool, origin, h, shape):
@@ -302,7 +387,7 @@ def _local_interior(model, closed: bool, origin, h, shape):
 def _covered(centres, grid: Grid) -> np.ndarray:
     """``(k,) bool``: centres within :data:`COVERED_VOXELS` base voxels of a base interior
     centre."""
-    return ~uncovered_vertices(centres, grid.origin, grid.voxel_size, grid.interior,
+    return ~uncovered_vertices(centres, grid.origin, grid.voxel_size, covering_interior(grid),
                                COVERED_VOXELS)
 
 
@@ -359,9 +444,11 @@ def refine_field(model, grid: Grid, cast, *, max_refinement: int = DEFAULT_MAX_R
         return ()
     h = grid.voxel_size
     closed = _closed_and_consistent(model.faces, len(model.vertices))
+    crumbs = np.flatnonzero(~covering_interior(grid)[tuple(grid.voxels.T)])
+    crumb_centres = grid.centers[crumbs]
     out = []
     for region in regions:
-        points = model.vertices[region.vertices]
+        points = region.points
         factor = 1
         best = None
         while factor < max_refinement:
@@ -384,8 +471,11 @@ def refine_field(model, grid: Grid, cast, *, max_refinement: int = DEFAULT_MAX_R
             mine = labels == c
             local = _component_grid(grid, origin, fine, mine)
             contact = _centres_of(np.argwhere(mine & touching), origin, fine)
+            low = local.origin - h
+            high = local.origin + np.asarray(local.shape) * fine + h
+            replaces = crumbs[((crumb_centres >= low) & (crumb_centres <= high)).all(axis=1)]
             out.append(RefinedField(field=cast(local), factor=factor,
-                                    contact=_frozen(contact)))
+                                    contact=_frozen(contact), replaces=_frozen(replaces)))
     return tuple(out)
 
 

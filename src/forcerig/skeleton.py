@@ -2441,6 +2441,16 @@ def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton
         # Curves of the finer local grids (paper §5) join the body's here.
         from .refine import refined_skeletons
 
+        # Joints of base crumbs (voxel centres a thin part holds here and there) give way to
+        # the fine curves that cover them.
+        replaced = np.concatenate([r.replaces for r in field.refined])
+        if len(replaced):
+            kept_joints = ~np.isin(rows, replaced)
+            slot = np.cumsum(kept_joints) - 1
+            edges = edges[kept_joints[edges].all(axis=1)]
+            edges = slot[edges].reshape(-1, 2)
+            positions, joint_shortest = positions[kept_joints], joint_shortest[kept_joints]
+            joint_force, size = joint_force[kept_joints], size[kept_joints]
         positions, joint_shortest, joint_force, edges, size = join_refined(
             positions, joint_shortest, joint_force, edges, size,
             refined_skeletons(field, options), opts.min_joint_spacing * h)
