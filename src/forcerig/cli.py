@@ -44,7 +44,7 @@ class TerminalProgress:
 
 def _add_pipeline_options(parser: argparse.ArgumentParser, *, skeleton: bool = True,
                           binding: bool = False) -> None:
-    from .defaults import DEFAULT_VOXEL_SIZE
+    from .defaults import DEFAULT_MAX_REFINEMENT, DEFAULT_VOXEL_SIZE
     from .directions import DEFAULT_DIRECTIONS, DEFAULT_N_RAYS, DIRECTION_SETS
     from .rays import BACKENDS, DEFAULT_OCTREE_LEVEL
 
@@ -52,6 +52,12 @@ def _add_pipeline_options(parser: argparse.ArgumentParser, *, skeleton: bool = T
                         help="the paper's Voxel-Size, a fraction of the unit cube (default: %(default).5g)")
     parser.add_argument("--octree-level", type=int, default=DEFAULT_OCTREE_LEVEL,
                         help="the paper's Octree-Level, used by the octree backend (default: %(default)s)")
+    parser.add_argument("--max-refinement", type=int, choices=(1, 2, 4, 8, 16),
+                        default=DEFAULT_MAX_REFINEMENT,
+                        help="parts thinner than --voxel-size (fingers, thin legs) are voxelised "
+                             "again up to this many times finer, in local grids, to get joints; "
+                             "1 turns it off (default: %(default)s, chosen from the speed and "
+                             "memory a region costs, not from scores)")
     parser.add_argument("--rays", type=int, default=DEFAULT_N_RAYS, dest="n_rays",
                         help="about how many ray directions per interior point (default: "
                              "%(default)s; 98 on the lattice)")
@@ -214,7 +220,8 @@ def _first_run_notice(args) -> None:
 
 def _pipeline_kwargs(args) -> dict:
     kwargs = {"voxel_size": args.voxel_size, "octree_level": args.octree_level,
-              "n_rays": args.n_rays, "directions": args.directions, "backend": args.backend}
+              "n_rays": args.n_rays, "directions": args.directions, "backend": args.backend,
+              "max_refinement": args.max_refinement}
     if hasattr(args, "method"):
         kwargs["method"] = args.method
     if getattr(args, "binding", None) is not None:
@@ -267,7 +274,7 @@ def cmd_field(args) -> int:
     progress = TerminalProgress(not args.quiet)
     field = force_field(args.model, voxel_size=args.voxel_size, octree_level=args.octree_level,
                         n_rays=args.n_rays, directions=args.directions, backend=args.backend,
-                        progress=progress)
+                        max_refinement=args.max_refinement, progress=progress)
     grid, model = field.grid, field.model
     if args.output:
         import io
@@ -313,7 +320,7 @@ def cmd_skeleton(args) -> int:
     field = force_field(args.model, voxel_size=options.voxel_size,
                         octree_level=options.octree_level, n_rays=options.n_rays,
                         directions=options.directions, backend=options.backend,
-                        progress=progress)
+                        max_refinement=options.max_refinement, progress=progress)
     clock = time.perf_counter()
     skeleton = skeletonize(field, options.skeleton)
     timings = dict(field.timings, skeleton=time.perf_counter() - clock)

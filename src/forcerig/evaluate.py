@@ -385,6 +385,24 @@ def _tolerances(tolerance, n_reference: int) -> np.ndarray:
     return tol
 
 
+def surface_tolerance(reference) -> np.ndarray:
+    """The stricter joint-matching tolerance: twice each reference joint's shortest distance
+    to the surface (the local thickness there, where :func:`local_shape_diameter` takes twice
+    the median distance).
+
+    Parameters
+    ----------
+    reference : Skeleton
+        With ``surface_distance (jr,)`` in the mesh's units (a :class:`forcerig.reference.
+        Reference`'s skeleton has it).
+
+    Returns
+    -------
+    (jr,) float64
+    """
+    return 2.0 * np.asarray(reference.surface_distance, dtype=np.float64)
+
+
 def joint_precision_recall(predicted: np.ndarray, reference: np.ndarray,
                            tolerance) -> tuple[float, float]:
     """Precision and recall of joints.

@@ -67,6 +67,11 @@ MIN_COVERING_EXTENT = 3
 #: Fewest fine voxels a component needs to get a skeleton of its own.
 MIN_COMPONENT_VOXELS = 8
 
+#: Shortest component (its box's longest side, unit cube) that gets a skeleton: the
+#: skeleton's own shortest limb (``SkeletonOptions.min_limb_length``'s default); a shorter
+#: bit (a horn's tip, an ear's rim) would add joints no artist puts there.
+MIN_COMPONENT_LENGTH = 0.06
+
 #: Most cells of one region's fine grid. Voxelising costs about 20 bytes a cell, the force
 #: field about 80 bytes and 98 directions an interior voxel; 2**22 cells keep a region under
 #: about 100 MB. A region needing more is refined as far as the cap allows.
@@ -465,9 +470,12 @@ def refine_field(model, grid: Grid, cast, *, max_refinement: int = DEFAULT_MAX_R
         factor, origin, fine, shape, level = best
         labels, sizes, reaches = level["labels"], level["sizes"], level["reaches"]
         touching = level["touching"]
+        boxes = ndimage.find_objects(labels)
         for c in range(1, len(sizes)):
             if sizes[c] < MIN_COMPONENT_VOXELS or not reaches[c]:
                 continue
+            if max(b.stop - b.start for b in boxes[c - 1]) * fine < MIN_COMPONENT_LENGTH:
+                continue  # shorter than a limb the skeleton keeps (a horn's tip, an ear)
             mine = labels == c
             local = _component_grid(grid, origin, fine, mine)
             contact = _centres_of(np.argwhere(mine & touching), origin, fine)
