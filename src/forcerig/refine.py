@@ -33,7 +33,7 @@ from .defaults import DEFAULT_MAX_REFINEMENT
 from .errors import OptionError
 from .model import _frozen
 from .voxelize import (Grid, ThinPartWarning, _argwhere32, _centres_of,
-                       _closed_and_consistent, _interior_closed)
+                       _closed_and_consistent, _interior_closed, _interior_general)
 from .winding import winding_numbers
 
 __all__ = ["ThinRegion", "RefinedField", "find_thin_regions", "refine_field",
@@ -71,6 +71,11 @@ MIN_COMPONENT_VOXELS = 8
 #: skeleton's own shortest limb (``SkeletonOptions.min_limb_length``'s default); a shorter
 #: bit (a horn's tip, an ear's rim) would add joints no artist puts there.
 MIN_COMPONENT_LENGTH = 0.06
+
+#: A component whose contact with the covered interior spans more than this share of its
+#: own length lies along the body (armour plates, a flap of clothing, a sheet glued to a
+#: side), not out from it as a limb does through its cross-section: it gets no skeleton.
+MAX_CONTACT_SHARE = 0.5
 
 #: Most cells of one region's fine grid. Voxelising costs about 20 bytes a cell, the force
 #: field about 80 bytes and 98 directions an interior voxel; 2**22 cells keep a region under
@@ -382,11 +387,10 @@ def _local_interior(model, closed: bool, origin, h, shape):
     if closed:
         interior, _ = _interior_closed(model.vertices, model.faces, origin, h, shape)
         return interior
-    # An open or inconsistent surface: the winding number at every centre of the box (the
-    # maximum principle of voxelize needs the grid's outer layer outside the model).
-    idx = np.argwhere(np.ones(shape, dtype=np.bool_))
-    w = winding_numbers(model.vertices, model.faces, origin + (idx + 0.5) * h)
-    return (w > 0.5).reshape(shape)
+    # An open or inconsistent surface: the band and maximum principle of voxelize, with the
+    # box's outer layer evaluated rather than taken to be outside.
+    interior, _ = _interior_general(model.vertices, model.faces, origin, h, shape, local=True)
+    return interior
 
 
 def _covered(centres, grid: Grid) -> np.ndarray:
@@ -474,11 +478,16 @@ def refine_field(model, grid: Grid, cast, *, max_refinement: int = DEFAULT_MAX_R
         for c in range(1, len(sizes)):
             if sizes[c] < MIN_COMPONENT_VOXELS or not reaches[c]:
                 continue
-            if max(b.stop - b.start for b in boxes[c - 1]) * fine < MIN_COMPONENT_LENGTH:
+            length = max(b.stop - b.start for b in boxes[c - 1])
+            if length * fine < MIN_COMPONENT_LENGTH:
                 continue  # shorter than a limb the skeleton keeps (a horn's tip, an ear)
             mine = labels == c
+            contact_voxels = np.argwhere(mine & touching)
+            if len(contact_voxels) and np.ptp(contact_voxels, axis=0).max() + 1 > \
+                    MAX_CONTACT_SHARE * length:
+                continue  # lies along the body (a plate, a flap of clothing): no limb
             local = _component_grid(grid, origin, fine, mine)
-            contact = _centres_of(np.argwhere(mine & touching), origin, fine)
+            contact = _centres_of(contact_voxels, origin, fine)
             low = local.origin - h
             high = local.origin + np.asarray(local.shape) * fine + h
             replaces = crumbs[((crumb_centres >= low) & (crumb_centres <= high)).all(axis=1)]
@@ -543,7 +552,8 @@ def refined_skeletons(field, options) -> list:
 
     Each component is skeletonised on its own grid by the same stages and options as the
     base grid (:func:`forcerig.skeleton.skeletonize`): candidates, thinning, grouping,
-    clean-up and joint placement, in fine voxels.
+    clean-up and joint placement, in fine voxels; only the joint spacing and the smallest
+    grouping radius stay in base voxels.
 
     Returns
     -------
@@ -556,8 +566,13 @@ def refined_skeletons(field, options) -> list:
     model = field.model
     pieces = []
     for refined in getattr(field, "refined", ()):
+        # Joints are spaced and grouped as far apart as on the base grid (those two options
+        # are in voxels): a finer grid resolves a thin part, it does not ask for more joints.
+        local = dataclasses.replace(
+            options, min_joint_spacing=options.min_joint_spacing * refined.factor,
+            min_group_radius=options.min_group_radius * refined.factor)
         try:
-            skeleton = skeletonize(refined.field, options)
+            skeleton = skeletonize(refined.field, local)
         except InputError:
             continue  # too few voxels touch for a skeleton
         pieces.append((model.to_unit(skeleton.positions),

@@ -234,10 +234,14 @@ def _interior_closed(vertices, faces, origin, h, shape):
     return interior, doubled
 
 
-def _interior_general(vertices, faces, origin, h, shape):
+def _interior_general(vertices, faces, origin, h, shape, *, local: bool = False):
     """Interior (w > 1/2) and doubly covered (w > 3/2) voxels of any surface (holes, open
     parts, inconsistent windings), by winding numbers in the surface band and the maximum
     principle on the free regions (see :func:`voxelize`).
+
+    With ``local`` the grid covers only part of the model (a box refined by
+    :mod:`forcerig.refine`): its outer layer is not known to be outside, so the winding number
+    is evaluated there too, as part of every region's boundary.
 
     Returns
     -------
@@ -256,6 +260,10 @@ def _interior_general(vertices, faces, origin, h, shape):
     free = ~surface
     labels, n_regions = ndimage.label(free)
     boundary = free & ndimage.binary_dilation(surface)
+    if local:
+        layer = np.zeros(shape, dtype=np.bool_)
+        layer[_outer_layer(labels)] = True
+        boundary |= free & layer
     surface_idx = np.argwhere(surface)
     boundary_idx = np.argwhere(boundary)
     w = winding_numbers(vertices, faces, centres(np.concatenate([surface_idx, boundary_idx])))
@@ -273,7 +281,7 @@ def _interior_general(vertices, faces, origin, h, shape):
         highest = np.full(n_regions + 1, -np.inf)
         np.minimum.at(lowest, region, w_boundary)
         np.maximum.at(highest, region, w_boundary)
-        outer = np.unique(labels[_outer_layer(labels)])
+        outer = np.unique(labels[_outer_layer(labels)]) if not local else np.zeros(0, int)
         outer = outer[outer > 0]
         lowest[outer] = np.minimum(lowest[outer], 0.0)
         highest[outer] = np.maximum(highest[outer], 0.0)
