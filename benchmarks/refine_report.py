@@ -65,8 +65,7 @@ def main(argv=None) -> int:
                     result.skeleton.positions, reference.skeleton.positions, tolerance)
                 missing = parts_without_curve(model, result.field.grid, result.field.refined)
                 size = part_sizes(model)
-                diagonal_share = size * 0 + size  # longest side over the diagonal
-                large = [p for p in missing if diagonal_share[p] > 0.02]
+                large = [p for p in missing if size[p] > 0.02]  # of the box diagonal
                 row = dict(folder=folder, name=name, precision=precision, recall=recall,
                            joints=result.skeleton.n_joints, large_missing=len(large),
                            missing=len(missing), seconds=seconds,

@@ -210,9 +210,13 @@ def uncovered_vertices(points: np.ndarray, origin: np.ndarray, h: float,
 def find_thin_regions(model, grid: Grid) -> list:
     """The skin the base grid misses, in regions to voxelise again (paper §5).
 
-    Skin vertices (of faces the grid keeps as skin) farther than :data:`UNCOVERED_VOXELS`
-    voxels from every interior voxel centre are grouped by the mesh's edges; a group whose box
-    is at least :data:`MIN_REGION_VOXELS` voxels long is a region, its box padded by
+    Skin points (the vertices of faces the grid keeps as skin, and points along their edges
+    every voxel) farther than :data:`UNCOVERED_VOXELS` voxels from every covering voxel
+    centre (:func:`covering_interior`) are grouped along the edges; a group reaching
+    :data:`MIN_REGION_VOXELS` voxels farther still, and leaving the covered skin through a
+    seam no longer than :data:`MAX_CONTACT_SHARE` of its own length (a limb leaves the body
+    through its cross-section; a sheet lying along the body, along its whole edge), is a
+    region, its box padded by
     :data:`REGION_PADDING` voxels; regions whose boxes meet are merged (so two close fingers
     are voxelised once). A separate part holding no interior voxel is one region (or several);
     so is the thin protrusion of a part, where the surface runs on past the interior.
@@ -264,6 +268,9 @@ def find_thin_regions(model, grid: Grid) -> list:
         ring = ring_node[ring_order[ring_bounds[g]:ring_bounds[g + 1]]]
         points = nodes[np.concatenate([members, ring])]
         low, high = points.min(axis=0), points.max(axis=0)
+        if len(ring) and np.ptp(nodes[ring], axis=0).max() > \
+                MAX_CONTACT_SHARE * (high - low).max():
+            continue  # leaves the body along a long seam: lies along it (see refine_field)
         boxes.append([low - REGION_PADDING * h, high + REGION_PADDING * h, [members]])
     # Merge regions whose padded boxes meet, until none do.
     merged = True
@@ -595,11 +602,26 @@ def part_sizes(model) -> np.ndarray:
 
 
 def parts_without_curve(model, grid: Grid, refined) -> list:
-    """Parts with no interior voxel of the base grid that no fine component covers either
-    (none of their vertices within :data:`UNCOVERED_VOXELS` fine voxels of one)."""
+    """Parts left without a curve: they hold no interior voxel of their own at the base size,
+    their skin runs past the body's interior (some point farther than
+    :data:`UNCOVERED_VOXELS` + :data:`MIN_REGION_VOXELS` base voxels from every covering
+    voxel centre, as :func:`find_thin_regions` asks of a region), and no fine component
+    covers them (none of their points within :data:`UNCOVERED_VOXELS` fine voxels of one).
+
+    A part lying on or in the body (an eye in its socket, a shoe over a foot, a garment) is not
+    listed: the body's curve runs within a voxel or two of all of it.
+
+    Returns
+    -------
+    list of int
+    """
     missing = []
+    h = grid.voxel_size
+    coverage = covering_interior(grid)
     for p in grid.empty_parts:
         points = model.vertices[np.unique(model.faces[model.part == p])]
+        if _reach(points, grid, coverage).max() < (UNCOVERED_VOXELS + MIN_REGION_VOXELS) * h:
+            continue  # on the body
         lo, hi = points.min(axis=0), points.max(axis=0)
         reached = False
         for piece in refined:
