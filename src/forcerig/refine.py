@@ -78,9 +78,15 @@ MIN_COMPONENT_LENGTH = 0.06
 MAX_CONTACT_SHARE = 0.5
 
 #: Most cells of one region's fine grid. Voxelising costs about 20 bytes a cell, the force
-#: field about 80 bytes and 98 directions an interior voxel; 2**22 cells keep a region under
-#: about 100 MB. A region needing more is refined as far as the cap allows.
-MAX_REGION_CELLS = 2**22
+#: field about 80 bytes and 98 directions an interior voxel; 2**21 cells keep a region under
+#: about 50 MB (a tenth of the peak of a 268k-triangle rig). A region needing more is refined
+#: as far as the cap allows.
+MAX_REGION_CELLS = 2**21
+
+#: Most fine cells voxelised for one model, all levels and regions together, as a multiple
+#: of the base grid's cells (and at least :data:`MAX_REGION_CELLS`): refinement costs at most
+#: a few times the base voxelisation. Regions are refined largest first until it is spent.
+MAX_REFINED_SHARE = 8
 
 #: Separate parts smaller than this share of the model's box diagonal (their box's longest
 #: side) are not refined: artists leave such parts (buttons, eyes, buckles) without joints and
@@ -234,13 +240,15 @@ def find_thin_regions(model, grid: Grid) -> list:
     """
     h = grid.voxel_size
     faces = model.faces[np.asarray(grid.skin_faces, dtype=np.bool_)]
-    nodes, node_part, links = _skin_samples(model.vertices, faces, model.faces, model.part, h)
+    nodes, node_part, long_edges, count = _skin_samples(model.vertices, faces, model.faces,
+                                                        model.part, h)
     coverage = covering_interior(grid)
     far = np.zeros(len(nodes), dtype=np.bool_)
     live = np.flatnonzero(node_part >= 0)
     far[live] = uncovered_vertices(nodes[live], grid.origin, h, coverage)
     if not far.any():
         return []
+    links = _links(model.vertices, faces, long_edges, count, far, h)
     # Groups of far points along the links between far points.
     index = np.flatnonzero(far)
     slot = np.full(len(nodes), -1, dtype=np.int64)
@@ -303,7 +311,8 @@ def find_thin_regions(model, grid: Grid) -> list:
 
 def _skin_samples(vertices, skin_faces, faces, part, h):
     """Points of the skin to test for cover: the vertices of the skin faces and points every
-    voxel or less along their longer edges (a low-poly limb has vertices at its ends only).
+    voxel or less along their edges longer than a voxel (a low-poly limb has vertices at its
+    ends only).
 
     Returns
     -------
@@ -311,8 +320,10 @@ def _skin_samples(vertices, skin_faces, faces, part, h):
         The model's merged vertices, then the edge samples.
     node_part : (v + s,) int64
         Each node's part; -1 for vertices no skin face uses.
-    links : (l, 2) int64
-        Consecutive nodes along each edge.
+    long_edges : (e, 2) int64
+        The edges sampled, in the order of their samples.
+    count : (e,) int64
+        Samples on each of them.
     """
     n = len(vertices)
     vertex_part = np.full(n, -1, dtype=np.int64)
@@ -320,27 +331,42 @@ def _skin_samples(vertices, skin_faces, faces, part, h):
     on_skin = np.zeros(n, dtype=np.bool_)
     on_skin[skin_faces.ravel()] = True
     vertex_part[~on_skin] = -1
-    edges = np.sort(skin_faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
-    edges = np.unique(edges, axis=0) if len(edges) else edges
+    edges = skin_faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+    length = np.linalg.norm(vertices[edges[:, 1]] - vertices[edges[:, 0]], axis=1)
+    edges = edges[length > h]
+    if len(edges):
+        edges = np.unique(np.sort(edges, axis=1), axis=0)
     length = np.linalg.norm(vertices[edges[:, 1]] - vertices[edges[:, 0]], axis=1)
     count = np.maximum(np.ceil(length / h).astype(np.int64) - 1, 0)
-    total = int(count.sum())
     edge_of = np.repeat(np.arange(len(edges)), count)
     first = np.repeat(np.cumsum(count) - count, count)
-    k = np.arange(total) - first  # 0 .. count - 1 along the edge
-    t = (k + 1) / (count[edge_of] + 1)
+    t = (np.arange(len(edge_of)) - first + 1) / (count[edge_of] + 1)
     a, b = edges[edge_of, 0], edges[edge_of, 1]
     samples = vertices[a] + t[:, None] * (vertices[b] - vertices[a])
-    ids = n + np.arange(total)
-    plain = edges[count == 0]
-    starts = np.stack([a[k == 0], ids[k == 0]], axis=1)
-    ends = np.stack([ids[k == count[edge_of] - 1], b[k == count[edge_of] - 1]], axis=1)
-    inner = np.stack([ids[:-1], ids[1:]], axis=1)[(edge_of[:-1] == edge_of[1:])] \
-        if total > 1 else np.zeros((0, 2), dtype=np.int64)
-    links = np.concatenate([plain, starts, ends, inner]).astype(np.int64)
     nodes = np.concatenate([vertices, samples])
     node_part = np.concatenate([vertex_part, vertex_part[a]])
-    return nodes, node_part, links
+    return nodes, node_part, edges.astype(np.int64), count
+
+
+def _links(vertices, skin_faces, long_edges, count, far, h):
+    """Links between consecutive nodes along the skin's edges that touch a far node: edges
+    of at most a voxel vertex to vertex, longer ones through their samples."""
+    n = len(vertices)
+    edges = skin_faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+    edges = edges[far[edges].any(axis=1)]
+    short = edges[np.linalg.norm(vertices[edges[:, 1]] - vertices[edges[:, 0]], axis=1) <= h]
+    total = int(count.sum())
+    edge_of = np.repeat(np.arange(len(long_edges)), count)
+    k = np.arange(total) - np.repeat(np.cumsum(count) - count, count)
+    ids = n + np.arange(total)
+    a, b = long_edges[edge_of, 0], long_edges[edge_of, 1]
+    starts = np.stack([a[k == 0], ids[k == 0]], axis=1)
+    last = k == count[edge_of] - 1
+    ends = np.stack([ids[last], b[last]], axis=1)
+    inner = np.stack([ids[:-1], ids[1:]], axis=1)[edge_of[:-1] == edge_of[1:]] \
+        if total > 1 else np.zeros((0, 2), dtype=np.int64)
+    links = np.concatenate([short, starts, ends, inner]).astype(np.int64)
+    return links[far[links].any(axis=1)]
 
 
 def _reach(points, grid: Grid, coverage) -> np.ndarray:
@@ -463,6 +489,8 @@ def refine_field(model, grid: Grid, cast, *, max_refinement: int = DEFAULT_MAX_R
     crumbs = np.flatnonzero(~covering_interior(grid)[tuple(grid.voxels.T)])
     crumb_centres = grid.centers[crumbs]
     out = []
+    budget = max(MAX_REFINED_SHARE * int(np.prod(grid.shape, dtype=np.int64)),
+                 MAX_REGION_CELLS)
     for region in regions:
         points = region.points
         factor = 1
@@ -470,8 +498,10 @@ def refine_field(model, grid: Grid, cast, *, max_refinement: int = DEFAULT_MAX_R
         while factor < max_refinement:
             factor *= 2
             origin, fine, shape = _fine_grid(region, h, factor)
-            if np.prod(shape, dtype=np.int64) > MAX_REGION_CELLS:
+            cells = int(np.prod(shape, dtype=np.int64))
+            if cells > min(MAX_REGION_CELLS, budget):
                 break
+            budget -= cells
             level = _level(model, grid, closed, points, origin, fine, shape)
             best = (factor, origin, fine, shape, level)
             if level["resolved"]:
@@ -505,10 +535,11 @@ def refine_field(model, grid: Grid, cast, *, max_refinement: int = DEFAULT_MAX_R
 
 def _level(model, grid: Grid, closed: bool, points, origin, fine, shape) -> dict:
     """One level of a region's refinement: its fine interior cut into the components the base
-    interior does not cover, and whether the level resolves the region (every region vertex
-    within :data:`UNCOVERED_VOXELS` fine voxels of the fine interior, and nine tenths of the
-    free voxels near the region in components of :data:`MIN_COMPONENT_VOXELS` voxels or more,
-    not in crumbs of voxel centres that lie on the surface)."""
+    interior does not cover, and whether the level resolves the region: every region point
+    within :data:`UNCOVERED_VOXELS` fine voxels of the fine interior, nine tenths of the free
+    voxels near the region in components of :data:`MIN_COMPONENT_VOXELS` voxels or more (not
+    in crumbs of voxel centres that lie on the surface), and each of those a few voxels
+    across (a core voxel, see :func:`covering_interior`)."""
     interior = _local_interior(model, closed, origin, fine, shape)
     voxels = _argwhere32(interior)
     centres = _centres_of(voxels, origin, fine)
@@ -531,7 +562,13 @@ def _level(model, grid: Grid, closed: bool, points, origin, fine, shape) -> dict
     covered_mask[tuple(voxels[covered].T)] = True
     near_sizes = sizes[reaches]
     big = near_sizes[near_sizes >= MIN_COMPONENT_VOXELS].sum()
-    resolved = (big > 0 and big >= 0.9 * near_sizes.sum()
+    # A few voxels across: every large component reaching the region has a core voxel (its
+    # six neighbours in it too), as the base interior's pieces must to cover anything.
+    core = ndimage.binary_erosion(free, ndimage.generate_binary_structure(3, 1))
+    has_core = np.zeros(n + 1, dtype=np.bool_)
+    has_core[np.unique(labels[core])] = True
+    cored = bool(has_core[reaches & (sizes >= MIN_COMPONENT_VOXELS)].all())
+    resolved = (big > 0 and big >= 0.9 * near_sizes.sum() and cored
                 and not uncovered_vertices(points, origin, fine, interior).any())
     return {"labels": labels, "sizes": sizes, "reaches": reaches, "resolved": bool(resolved),
             "touching": ndimage.binary_dilation(covered_mask, cube)}
