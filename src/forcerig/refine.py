@@ -331,9 +331,8 @@ def _skin_samples(vertices, skin_faces, faces, part, h):
     on_skin = np.zeros(n, dtype=np.bool_)
     on_skin[skin_faces.ravel()] = True
     vertex_part[~on_skin] = -1
-    edges = skin_faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
-    length = np.linalg.norm(vertices[edges[:, 1]] - vertices[edges[:, 0]], axis=1)
-    edges = edges[length > h]
+    edges = _long_edges(np.ascontiguousarray(vertices, dtype=np.float64),
+                        np.ascontiguousarray(skin_faces, dtype=np.int64), float(h))
     if len(edges):
         edges = np.unique(np.sort(edges, axis=1), axis=0)
     length = np.linalg.norm(vertices[edges[:, 1]] - vertices[edges[:, 0]], axis=1)
@@ -346,6 +345,26 @@ def _skin_samples(vertices, skin_faces, faces, part, h):
     nodes = np.concatenate([vertices, samples])
     node_part = np.concatenate([vertex_part, vertex_part[a]])
     return nodes, node_part, edges.astype(np.int64), count
+
+
+@numba.njit(cache=True)
+def _long_edges(vertices, faces, h):
+    """``(e, 2) int64``: the face edges longer than ``h`` (each once per face using it)."""
+    limit = h * h
+    out = np.empty((3 * faces.shape[0], 2), dtype=np.int64)
+    count = 0
+    for f in range(faces.shape[0]):
+        for e in range(3):
+            a = faces[f, e]
+            b = faces[f, (e + 1) % 3]
+            dx = vertices[b, 0] - vertices[a, 0]
+            dy = vertices[b, 1] - vertices[a, 1]
+            dz = vertices[b, 2] - vertices[a, 2]
+            if dx * dx + dy * dy + dz * dz > limit:
+                out[count, 0] = a
+                out[count, 1] = b
+                count += 1
+    return out[:count]
 
 
 def _links(vertices, skin_faces, long_edges, count, far, h):
