@@ -514,3 +514,12 @@ def test_format_comparison_puts_reports_side_by_side():
     assert "| CD-J2J (worst model) | 0.1000 | 0.0600 |" in lines
     assert lines[-1] == "| targets met | 1 of 2 | 2 of 2 |"
     assert not any("skin L1" in line for line in lines)     # not measured by either
+
+
+def test_surface_tolerance_is_twice_the_distance_to_the_surface():
+    from types import SimpleNamespace
+
+    from forcerig.evaluate import surface_tolerance
+
+    reference = SimpleNamespace(surface_distance=np.array([0.5, 0.0, 2.25]))
+    assert np.array_equal(surface_tolerance(reference), [1.0, 0.0, 4.5])

@@ -567,7 +567,13 @@ def test_every_shared_rigged_model_gives_a_valid_skeleton():
         assert skeleton.n_joints >= 2, name
         assert_valid_tree(skeleton)
         points = field.model.to_unit(skeleton.positions)
-        assert field.grid.interior[tuple(field.grid.voxel_of(points).T)].all(), name
+        inside = field.grid.interior[tuple(field.grid.voxel_of(points).T)]
+        for refined in field.refined:  # joints of thin parts lie in their finer grids
+            grid = refined.field.grid
+            index = np.floor((points - grid.origin) / grid.voxel_size).astype(np.int64)
+            within = ((index >= 0) & (index < np.asarray(grid.shape))).all(axis=1)
+            inside[within] |= grid.interior[tuple(index[within].T)]
+        assert inside.all(), name
 
 
 # -- symmetry ----------------------------------------------------------------------------------
