@@ -31,6 +31,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--levels", type=int, nargs="*", default=[1, DEFAULT_MAX_REFINEMENT])
     parser.add_argument("--models", nargs="*")
+    parser.add_argument("--voxel-size", type=float, help="base Voxel-Size (default: the library's)")
     args = parser.parse_args(argv)
 
     import forcerig
@@ -59,7 +60,8 @@ def main(argv=None) -> int:
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore")
                     clock = time.perf_counter()
-                    result = forcerig.rig(model, max_refinement=level)
+                    extra = {"voxel_size": args.voxel_size} if args.voxel_size else {}
+                    result = forcerig.rig(model, max_refinement=level, **extra)
                     seconds = time.perf_counter() - clock
                 precision, recall = joint_precision_recall(
                     result.skeleton.positions, reference.skeleton.positions, tolerance)

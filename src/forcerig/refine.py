@@ -34,7 +34,6 @@ from .errors import OptionError
 from .model import _frozen
 from .voxelize import (Grid, ThinPartWarning, _argwhere32, _centres_of,
                        _closed_and_consistent, _interior_closed, _interior_general)
-from .winding import winding_numbers
 
 __all__ = ["ThinRegion", "RefinedField", "find_thin_regions", "refine_field",
            "check_max_refinement", "uncovered_vertices", "DEFAULT_MAX_REFINEMENT"]
@@ -213,7 +212,7 @@ def uncovered_vertices(points: np.ndarray, origin: np.ndarray, h: float,
                       np.ascontiguousarray(interior), offsets, float(voxels) * h)
 
 
-def find_thin_regions(model, grid: Grid) -> list:
+def find_thin_regions(model, grid: Grid, coverage: np.ndarray | None = None) -> list:
     """The skin the base grid misses, in regions to voxelise again (paper §5).
 
     Skin points (the vertices of faces the grid keeps as skin, and points along their edges
@@ -232,6 +231,8 @@ def find_thin_regions(model, grid: Grid) -> list:
     model : Model
     grid : Grid
         The base grid.
+    coverage : (nx, ny, nz) bool, optional
+        :func:`covering_interior` of the grid, if already made.
 
     Returns
     -------
@@ -242,7 +243,8 @@ def find_thin_regions(model, grid: Grid) -> list:
     faces = model.faces[np.asarray(grid.skin_faces, dtype=np.bool_)]
     nodes, node_part, long_edges, count = _skin_samples(model.vertices, faces, model.faces,
                                                         model.part, h)
-    coverage = covering_interior(grid)
+    if coverage is None:
+        coverage = covering_interior(grid)
     far = np.zeros(len(nodes), dtype=np.bool_)
     live = np.flatnonzero(node_part >= 0)
     far[live] = uncovered_vertices(nodes[live], grid.origin, h, coverage)
@@ -405,11 +407,7 @@ def covering_interior(grid: Grid) -> np.ndarray:
     that spans fewer than :data:`MIN_COVERING_EXTENT` voxels along every axis, is a crumb of
     a part thinner than the grid resolves (voxel centres it holds here and there along a thin
     leg): it covers nothing, and the fine grids that cover it supersede its joints.
-    Read-only, cached on the grid's identity for the calls of one refinement.
     """
-    cached = _COVERAGE.get(id(grid))
-    if cached is not None and cached[0] is grid:
-        return cached[1]
     interior = np.asarray(grid.interior)
     labels, n = ndimage.label(interior, structure=np.ones((3, 3, 3), bool))
     coverage = interior
@@ -426,12 +424,7 @@ def covering_interior(grid: Grid) -> np.ndarray:
                      or max(b.stop - b.start for b in box) < MIN_COVERING_EXTENT)]
         if crumb:
             coverage = interior & ~np.isin(labels, crumb)
-    _COVERAGE.clear()
-    _COVERAGE[id(grid)] = (grid, coverage)
     return coverage
-
-
-_COVERAGE: dict = {}
 
 
 def _local_interior(model, closed: bool, origin, h, shape):
@@ -445,10 +438,10 @@ def _local_interior(model, closed: bool, origin, h, shape):
     return interior
 
 
-def _covered(centres, grid: Grid) -> np.ndarray:
+def _covered(centres, grid: Grid, coverage) -> np.ndarray:
     """``(k,) bool``: centres within :data:`COVERED_VOXELS` base voxels of a base interior
     centre."""
-    return ~uncovered_vertices(centres, grid.origin, grid.voxel_size, covering_interior(grid),
+    return ~uncovered_vertices(centres, grid.origin, grid.voxel_size, coverage,
                                COVERED_VOXELS)
 
 
@@ -499,13 +492,14 @@ def refine_field(model, grid: Grid, cast, *, max_refinement: int = DEFAULT_MAX_R
     max_refinement = check_max_refinement(max_refinement)
     if max_refinement == 1:
         return ()
+    coverage = covering_interior(grid)
     if regions is None:
-        regions = find_thin_regions(model, grid)
+        regions = find_thin_regions(model, grid, coverage)
     if not regions:
         return ()
     h = grid.voxel_size
     closed = _closed_and_consistent(model.faces, len(model.vertices))
-    crumbs = np.flatnonzero(~covering_interior(grid)[tuple(grid.voxels.T)])
+    crumbs = np.flatnonzero(~coverage[tuple(grid.voxels.T)])
     crumb_centres = grid.centers[crumbs]
     out = []
     budget = max(MAX_REFINED_SHARE * int(np.prod(grid.shape, dtype=np.int64)),
@@ -521,7 +515,7 @@ def refine_field(model, grid: Grid, cast, *, max_refinement: int = DEFAULT_MAX_R
             if cells > min(MAX_REGION_CELLS, budget):
                 break
             budget -= cells
-            level = _level(model, grid, closed, points, origin, fine, shape)
+            level = _level(model, grid, coverage, closed, points, origin, fine, shape)
             best = (factor, origin, fine, shape, level)
             if level["resolved"]:
                 break
@@ -552,7 +546,7 @@ def refine_field(model, grid: Grid, cast, *, max_refinement: int = DEFAULT_MAX_R
     return tuple(out)
 
 
-def _level(model, grid: Grid, closed: bool, points, origin, fine, shape) -> dict:
+def _level(model, grid: Grid, coverage, closed: bool, points, origin, fine, shape) -> dict:
     """One level of a region's refinement: its fine interior cut into the components the base
     interior does not cover, and whether the level resolves the region: every region point
     within :data:`UNCOVERED_VOXELS` fine voxels of the fine interior, nine tenths of the free
@@ -562,7 +556,7 @@ def _level(model, grid: Grid, closed: bool, points, origin, fine, shape) -> dict
     interior = _local_interior(model, closed, origin, fine, shape)
     voxels = _argwhere32(interior)
     centres = _centres_of(voxels, origin, fine)
-    covered = _covered(centres, grid)
+    covered = _covered(centres, grid, coverage)
     free = np.zeros(shape, dtype=np.bool_)
     free[tuple(voxels[~covered].T)] = True
     near_region = np.zeros(shape, dtype=np.bool_)
