@@ -336,7 +336,9 @@ def _skin_samples(vertices, skin_faces, faces, part, h):
     edges = _long_edges(np.ascontiguousarray(vertices, dtype=np.float64),
                         np.ascontiguousarray(skin_faces, dtype=np.int64), float(h))
     if len(edges):
-        edges = np.unique(np.sort(edges, axis=1), axis=0)
+        low, high = np.minimum(edges[:, 0], edges[:, 1]), np.maximum(edges[:, 0], edges[:, 1])
+        keys = np.unique(low * n + high)  # each edge once (np.unique(axis=0) costs more)
+        edges = np.stack([keys // n, keys % n], axis=1)
     length = np.linalg.norm(vertices[edges[:, 1]] - vertices[edges[:, 0]], axis=1)
     count = np.maximum(np.ceil(length / h).astype(np.int64) - 1, 0)
     edge_of = np.repeat(np.arange(len(edges)), count)
