@@ -142,7 +142,7 @@ def test_small_separate_parts_are_named_by_size_and_position_in_the_warning():
     assert result.field.refined == ()
     assert len(caught) == 1
     message = str(caught[0].message)
-    assert "1 small part" in message and "move rigidly with the nearest joint" in message
+    assert "1 small part" in message and "moves with the nearest joint" in message
     assert "(0.202, 0.002, 0.00075)" in message
 
 

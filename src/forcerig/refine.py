@@ -715,17 +715,19 @@ def warn_unrefined(model, grid: Grid, refined, voxel_size: float) -> None:
     if large:
         shown = "; ".join(_describe(model, p, size[p]) for p in large[:3])
         more = f" and {len(large) - 3} more" if len(large) > 3 else ""
+        one = len(large) == 1
         messages.append(
-            f"{len(large)} part{'s' if len(large) > 1 else ''} too thin for voxel size "
-            f"{voxel_size:.4g} even refined locally get no joints of their own and move "
-            f"rigidly with the nearest joint: {shown}{more}. Give a smaller --voxel-size or a "
-            "larger --max-refinement to rig them")
+            f"{len(large)} part{'' if one else 's'} thinner than voxel size {voxel_size:.4g} "
+            f"{'gets' if one else 'get'} no joints of {'its' if one else 'their'} own, even "
+            f"refined locally, and {'moves' if one else 'move'} with the nearest joint: "
+            f"{shown}{more}. A smaller --voxel-size gives {'it' if one else 'them'} joints")
     if small:
         largest = max(small, key=lambda p: size[p])
+        one = len(small) == 1
         messages.append(
-            f"{len(small)} small part{'s' if len(small) > 1 else ''} (each under "
-            f"{100 * MIN_PART_SIZE:.0f}% of the model's size, as buttons, eyes or buckles, "
-            f"which artists leave without joints; the largest {_describe(model, largest, size[largest])}) "
-            "move rigidly with the nearest joint")
+            f"{len(small)} small part{'' if one else 's'} (under {100 * MIN_PART_SIZE:.0f}% "
+            f"of the model's size, as buttons, eyes or buckles, which artists leave without "
+            f"joints; the largest {_describe(model, largest, size[largest])}) "
+            f"{'moves' if one else 'move'} with the nearest joint")
     warnings.warn(f"{model.source}: " + "; ".join(messages) + ".", ThinPartWarning,
                   stacklevel=3)
