@@ -88,8 +88,9 @@ MAX_REGION_CELLS = 2**21
 MAX_REFINED_SHARE = 8
 
 #: Separate parts smaller than this share of the model's box diagonal (their box's longest
-#: side) are not refined: artists leave such parts (buttons, eyes, buckles) without joints and
-#: bind them rigidly (measured by benchmarks/artist_parts.py on the 62 shared rigged models).
+#: side) are not refined: artists leave such parts (buttons, eyes, buckles) without joints
+#: (benchmarks/artist_parts.py on the shared rigged models: none of the 11 parts under 1% holds
+#: an artist's joint, a third of those of 1-5% do).
 MIN_PART_SIZE = 0.01
 
 #: Most regions refined in one model, largest first (each costs a voxelisation and a few
