@@ -52,12 +52,12 @@ def _add_pipeline_options(parser: argparse.ArgumentParser, *, skeleton: bool = T
                         help="the paper's Voxel-Size, a fraction of the unit cube (default: %(default).5g)")
     parser.add_argument("--octree-level", type=int, default=DEFAULT_OCTREE_LEVEL,
                         help="the paper's Octree-Level, used by the octree backend (default: %(default)s)")
-    parser.add_argument("--max-refinement", type=int, choices=(1, 2, 4, 8, 16),
-                        default=DEFAULT_MAX_REFINEMENT,
+    parser.add_argument("--max-refinement", type=int, choices=(1, 2, 4, 8, 16), default=None,
                         help="parts thinner than --voxel-size (fingers, thin legs) are voxelised "
                              "again up to this many times finer, in local grids, to get joints; "
-                             "1 turns it off (default: %(default)s, chosen from the speed and "
-                             "memory a region costs, not from scores)")
+                             f"1 turns it off (default: {DEFAULT_MAX_REFINEMENT}, 1 with --method "
+                             "paper; chosen from the speed and memory a region costs, not from "
+                             "scores)")
     parser.add_argument("--rays", type=int, default=DEFAULT_N_RAYS, dest="n_rays",
                         help="about how many ray directions per interior point (default: "
                              "%(default)s; 98 on the lattice)")
@@ -220,8 +220,9 @@ def _first_run_notice(args) -> None:
 
 def _pipeline_kwargs(args) -> dict:
     kwargs = {"voxel_size": args.voxel_size, "octree_level": args.octree_level,
-              "n_rays": args.n_rays, "directions": args.directions, "backend": args.backend,
-              "max_refinement": args.max_refinement}
+              "n_rays": args.n_rays, "directions": args.directions, "backend": args.backend}
+    if getattr(args, "max_refinement", None) is not None:
+        kwargs["max_refinement"] = args.max_refinement
     if hasattr(args, "method"):
         kwargs["method"] = args.method
     if getattr(args, "binding", None) is not None:
@@ -268,13 +269,15 @@ def _output_path(model: str, output: str | None, fmt: str | None) -> tuple[str, 
 def cmd_field(args) -> int:
     import numpy as np
 
+    from .defaults import DEFAULT_MAX_REFINEMENT
     from .force import force_field
 
     _first_run_notice(args)
     progress = TerminalProgress(not args.quiet)
     field = force_field(args.model, voxel_size=args.voxel_size, octree_level=args.octree_level,
                         n_rays=args.n_rays, directions=args.directions, backend=args.backend,
-                        max_refinement=args.max_refinement, progress=progress)
+                        max_refinement=(DEFAULT_MAX_REFINEMENT if args.max_refinement is None
+                                        else args.max_refinement), progress=progress)
     grid, model = field.grid, field.model
     if args.output:
         import io

@@ -33,7 +33,7 @@ class RigOptions:
     max_refinement : int
         Where the grid misses thin parts, voxelise them again up to this many times finer in
         local grids (the paper's multi-resolution future work, §5; :mod:`forcerig.refine`):
-        1 (off), 2, 4, 8 or 16.
+        1 (off), 2, 4, 8 or 16. With ``method="paper"`` the default is 1.
     n_rays : int
         About how many ray directions per interior point (§3.1).
     directions : str
@@ -120,8 +120,10 @@ def make_options(options: RigOptions | None = None, **overrides) -> RigOptions:
             raise OptionError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
         skeleton_overrides.setdefault("method", method)
         if method == "paper":
-            # The paper's binding: S nearest joints by straight-line distance (§3.4).
+            # The paper's binding: S nearest joints by straight-line distance (§3.4), and its
+            # one fixed voxel size (the refinement is its future work, §5).
             rig_overrides.setdefault("binding", "smooth")
+            rig_overrides.setdefault("max_refinement", 1)
     if skeleton_overrides:
         skeleton = dataclasses.replace(skeleton, **skeleton_overrides)
     return dataclasses.replace(options, skeleton=skeleton, **rig_overrides)
