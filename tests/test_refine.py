@@ -162,3 +162,11 @@ def test_uncovered_vertices_is_the_distance_test():
 def test_max_refinement_must_be_a_power_of_two_up_to_16(value):
     with pytest.raises(OptionError, match="max_refinement"):
         check_max_refinement(value)
+
+
+def test_the_paper_method_keeps_one_voxel_size_unless_asked():
+    from forcerig.pipeline import make_options
+
+    assert make_options().max_refinement == 8
+    assert make_options(method="paper").max_refinement == 1
+    assert make_options(method="paper", max_refinement=4).max_refinement == 4
