@@ -90,7 +90,7 @@ class TerminalProgress:
 
 def _add_pipeline_options(parser: argparse.ArgumentParser, *, skeleton: bool = True,
                           binding: bool = False) -> None:
-    from .defaults import DEFAULT_VOXEL_SIZE
+    from .defaults import DEFAULT_MAX_REFINEMENT, DEFAULT_VOXEL_SIZE, MAX_REFINEMENTS
     from .directions import DEFAULT_DIRECTIONS, DEFAULT_N_RAYS, DIRECTION_SETS
     from .rays import BACKENDS, DEFAULT_OCTREE_LEVEL
 
@@ -102,6 +102,12 @@ def _add_pipeline_options(parser: argparse.ArgumentParser, *, skeleton: bool = T
                              "naming the smallest that fits (default: %(default)s)")
     parser.add_argument("--octree-level", type=int, default=DEFAULT_OCTREE_LEVEL,
                         help="the paper's Octree-Level, used by the octree backend (default: %(default)s)")
+    parser.add_argument("--max-refinement", type=int, choices=MAX_REFINEMENTS, default=None,
+                        help="parts thinner than --voxel-size (fingers, thin legs) are voxelised "
+                             "again up to this many times finer, in local grids, to get joints; "
+                             f"1 turns it off (default: {DEFAULT_MAX_REFINEMENT}, 1 with --method "
+                             "paper; chosen from the speed and memory a region costs, not from "
+                             "scores)")
     parser.add_argument("--rays", type=int, default=DEFAULT_N_RAYS, dest="n_rays",
                         help="about how many ray directions per interior point (default: "
                              "%(default)s; 98 on the lattice)")
@@ -409,6 +415,8 @@ def _pipeline_kwargs(args) -> dict:
     kwargs = {"voxel_size": args.voxel_size, "octree_level": args.octree_level,
               "n_rays": args.n_rays, "directions": args.directions, "backend": args.backend,
               "memory_limit": args.memory_limit}
+    if getattr(args, "max_refinement", None) is not None:
+        kwargs["max_refinement"] = args.max_refinement
     if hasattr(args, "method"):
         kwargs["method"] = args.method
     if getattr(args, "binding", None) is not None:
@@ -528,7 +536,8 @@ def cmd_field(args) -> int:
     field = force_field(args.model, voxel_size=options.voxel_size,
                         octree_level=options.octree_level, n_rays=options.n_rays,
                         directions=options.directions, backend=options.backend,
-                        progress=progress, memory_limit=options.memory_limit)
+                        max_refinement=options.max_refinement, progress=progress,
+                        memory_limit=options.memory_limit)
     grid, model = field.grid, field.model
     if args.output:
         import io
@@ -578,7 +587,8 @@ def cmd_skeleton(args) -> int:
     field = force_field(args.model, voxel_size=options.voxel_size,
                         octree_level=options.octree_level, n_rays=options.n_rays,
                         directions=options.directions, backend=options.backend,
-                        progress=progress, memory_limit=options.memory_limit)
+                        max_refinement=options.max_refinement, progress=progress,
+                        memory_limit=options.memory_limit)
     progress("skeleton", 0, 1)
     clock = time.perf_counter()
     skeleton = skeletonize(field, options.skeleton)

@@ -51,3 +51,11 @@ OCTREE_LEVEL_RANGE = (1, 12)
 
 #: A skeleton with fewer joints has no bone: nothing of the model can be posed.
 MIN_USABLE_JOINTS = 2
+
+#: The finest local refinement of the voxel grid where it misses thin parts, as a factor of
+#: *Voxel-Size* (forcerig.refine, the paper's multi-resolution future work, §5): 1 turns it
+#: off.
+DEFAULT_MAX_REFINEMENT = 8
+
+#: The refinement caps ``max_refinement`` takes.
+MAX_REFINEMENTS = (1, 2, 4, 8, 16)

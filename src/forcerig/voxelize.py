@@ -225,7 +225,7 @@ def _grid_counts(model: Model, voxel_size: float) -> tuple[np.ndarray, np.ndarra
 
 
 def voxelize(model: Model, voxel_size: float = DEFAULT_VOXEL_SIZE,
-             memory_limit=DEFAULT_MEMORY_LIMIT) -> Grid:
+             memory_limit=DEFAULT_MEMORY_LIMIT, *, warn: bool = True) -> Grid:
     """Voxelise ``model`` and mark interior voxel centres (paper §3.1, *Voxel-Size*).
 
     A voxel centre is interior when the generalised winding number of the whole surface there
@@ -252,6 +252,9 @@ def voxelize(model: Model, voxel_size: float = DEFAULT_VOXEL_SIZE,
     memory_limit : int or str
         Memory budget in bytes (or a size such as ``"4GiB"``); voxelising must fit in it,
         every cell counted as interior (:func:`check_voxel_size`). Default 2 GiB.
+    warn : bool
+        Warn of parts with no interior voxel (the force field, which refines them, warns of
+        those still without one instead: :func:`forcerig.refine.warn_unrefined`).
 
     Returns
     -------
@@ -292,7 +295,7 @@ def voxelize(model: Model, voxel_size: float = DEFAULT_VOXEL_SIZE,
             ThinPartWarning,
             stacklevel=2,
         )
-    elif empty:
+    elif empty and warn:
         shown = ", ".join(str(p) for p in empty[:10]) + (" ..." if len(empty) > 10 else "")
         warnings.warn(
             f"{model.source}: {len(empty)} of {model.n_parts} parts hold no interior voxel at "
@@ -340,10 +343,14 @@ def _interior_closed(vertices, faces, origin, h, shape):
     return interior, doubled
 
 
-def _interior_general(vertices, faces, origin, h, shape):
+def _interior_general(vertices, faces, origin, h, shape, *, local: bool = False):
     """Interior (w > 1/2) and doubly covered (w > 3/2) voxels of any surface (holes, open
     parts, inconsistent windings), by winding numbers in the surface band and the maximum
     principle on the free regions (see :func:`voxelize`).
+
+    With ``local`` the grid covers only part of the model (a box refined by
+    :mod:`forcerig.refine`): its outer layer is not known to be outside, so the winding number
+    is evaluated there too, as part of every region's boundary.
 
     Returns
     -------
@@ -362,6 +369,10 @@ def _interior_general(vertices, faces, origin, h, shape):
     free = ~surface
     labels, n_regions = ndimage.label(free)
     boundary = free & ndimage.binary_dilation(surface)
+    if local:
+        layer = np.zeros(shape, dtype=np.bool_)
+        layer[_outer_layer(labels)] = True
+        boundary |= free & layer
     surface_idx = np.argwhere(surface)
     boundary_idx = np.argwhere(boundary)
     w = winding_numbers(vertices, faces, centres(np.concatenate([surface_idx, boundary_idx])))
@@ -379,7 +390,7 @@ def _interior_general(vertices, faces, origin, h, shape):
         highest = np.full(n_regions + 1, -np.inf)
         np.minimum.at(lowest, region, w_boundary)
         np.maximum.at(highest, region, w_boundary)
-        outer = np.unique(labels[_outer_layer(labels)])
+        outer = np.unique(labels[_outer_layer(labels)]) if not local else np.zeros(0, int)
         outer = outer[outer > 0]
         lowest[outer] = np.minimum(lowest[outer], 0.0)
         highest[outer] = np.maximum(highest[outer], 0.0)
