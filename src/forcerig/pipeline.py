@@ -6,8 +6,8 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
-from .defaults import (BINDINGS, DIRECTION_SETS, MIN_USABLE_JOINTS, N_RAYS_RANGE,
-                       OCTREE_LEVEL_RANGE, RAY_BACKENDS)
+from .defaults import (BINDINGS, DEFAULT_MAX_REFINEMENT, DIRECTION_SETS, MAX_REFINEMENTS,
+                       MIN_USABLE_JOINTS, N_RAYS_RANGE, OCTREE_LEVEL_RANGE, RAY_BACKENDS)
 from .directions import DEFAULT_DIRECTIONS, DEFAULT_N_RAYS
 from .force import ForceField
 from .model import Model
@@ -31,6 +31,10 @@ class RigOptions:
         The paper's *Voxel-Size* (§3.1), a fraction of the unit cube.
     octree_level : int
         The paper's *Octree-Level* (§3.2), used by the ``octree`` ray backend.
+    max_refinement : int
+        Where the grid misses thin parts, voxelise them again up to this many times finer in
+        local grids (the paper's multi-resolution future work, §5; :mod:`forcerig.refine`):
+        1 (off), 2, 4, 8 or 16. With ``method="paper"`` the default is 1.
     n_rays : int
         About how many ray directions per interior point (§3.1).
     directions : str
@@ -63,6 +67,7 @@ class RigOptions:
 
     voxel_size: float = DEFAULT_VOXEL_SIZE
     octree_level: int = DEFAULT_OCTREE_LEVEL
+    max_refinement: int = DEFAULT_MAX_REFINEMENT
     n_rays: int = DEFAULT_N_RAYS
     directions: str = DEFAULT_DIRECTIONS
     backend: str = "auto"
@@ -85,6 +90,8 @@ class RigOptions:
         _check_choice("binding", self.binding, BINDINGS)
         _check_integer("joints_per_vertex", self.joints_per_vertex, 1, None)
         parse_memory_limit(self.memory_limit)
+        if not _is_integer(self.max_refinement) or self.max_refinement not in MAX_REFINEMENTS:
+            _refuse("max_refinement", f"must be 1 (off), 2, 4, 8 or 16, got {self.max_refinement!r}")
         if not isinstance(self.skeleton, SkeletonOptions):
             _refuse("skeleton", f"must be a SkeletonOptions, got {type(self.skeleton).__name__}")
 
@@ -184,8 +191,10 @@ def make_options(options: RigOptions | None = None, **overrides) -> RigOptions:
         _check_choice("method", method, METHODS)
         skeleton_overrides.setdefault("method", method)
         if method == "paper":
-            # The paper's binding: S nearest joints by straight-line distance (§3.4).
+            # The paper's binding: S nearest joints by straight-line distance (§3.4), and its
+            # one fixed voxel size (the refinement is its future work, §5).
             rig_overrides.setdefault("binding", "smooth")
+            rig_overrides.setdefault("max_refinement", 1)
     if skeleton_overrides:
         skeleton = dataclasses.replace(skeleton, **skeleton_overrides)
     return dataclasses.replace(options, skeleton=skeleton, **rig_overrides)
@@ -253,8 +262,8 @@ def rig(mesh, *, options: RigOptions | None = None, progress=None,
 
     field = force_field(mesh, voxel_size=options.voxel_size, octree_level=options.octree_level,
                         n_rays=options.n_rays, directions=options.directions,
-                        backend=options.backend, progress=progress,
-                        memory_limit=options.memory_limit)
+                        backend=options.backend, max_refinement=options.max_refinement,
+                        progress=progress, memory_limit=options.memory_limit)
     timings = dict(field.timings)
     report("skeleton", 0, 1)
     clock = time.perf_counter()
