@@ -48,6 +48,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import warnings
 from dataclasses import dataclass
 
 import numba
@@ -88,6 +89,8 @@ __all__ = [
     "mirror_plane",
     "symmetrize_joints",
     "drop_small_parts",
+    "bones_outside",
+    "BonesOutsideWarning",
 ]
 
 METHODS = ("forcerig", "paper")
@@ -1761,6 +1764,87 @@ def fold_flat_loops(graph: ThinnedGraph, chains: list, max_opening: float, *,
     return out
 
 
+class BonesOutsideWarning(UserWarning):
+    """Some bones of a skeleton run outside the mesh for more than a quarter of their length."""
+
+
+#: A bone is *outside* when more than this fraction of its length lies outside the mesh
+#: (:func:`bones_outside`): the rule issue 11 states ("more than a quarter outside").
+OUTSIDE_FRACTION = 0.25
+
+
+def bones_outside(positions: np.ndarray, bones: np.ndarray, vertices: np.ndarray,
+                  faces: np.ndarray, *, step: float, grid=None,
+                  shortest: np.ndarray | None = None) -> np.ndarray:
+    """The fraction of each bone's straight segment that lies outside the mesh.
+
+    Each segment is cut into ``ceil(length / step)`` equal pieces (at least one) and the
+    middle of each piece is tested: it is inside when the generalised winding number of the
+    surface there exceeds 1/2 (:func:`forcerig.winding.winding_numbers`, the voxeliser's own
+    test), so a segment that runs through a part thinner than a voxel counts as inside, and
+    one that crosses air between two limbs as outside. Without ``grid`` every middle is
+    evaluated, and the result is exact up to ``step``. With ``grid`` and ``shortest``, a
+    middle in an interior voxel no farther from the voxel's centre than the centre's
+    shortest distance to the surface is inside (the ball around the centre is), and only the
+    other middles are evaluated, in one call: bones deep inside cost no winding number.
+
+    Parameters
+    ----------
+    positions : (j, 3) float
+        Joint positions, in the frame of ``vertices`` (and of ``grid``, when given: unit).
+    bones : (b, 2) int
+        Pairs of joint indices.
+    vertices : (n, 3) float
+    faces : (m, 3) int
+    step : float
+        Longest piece a segment is cut into, in the units of ``positions`` (a quarter voxel
+        in the skeleton stage).
+    grid : Grid, optional
+        The voxel grid of the same model, in the same frame.
+    shortest : (k,) float, optional
+        With ``grid``: the shortest distance to the surface from each interior voxel's centre
+        (``ForceField.shortest``); a lower bound is safe, an upper bound may count a point
+        within it of the surface as inside.
+
+    Returns
+    -------
+    (b,) float64
+        In [0, 1]; 0 for a bone of zero length whose joint is inside.
+
+    References
+    ----------
+    .. [1] Jacobson, Kavan, Sorkine-Hornung. Robust Inside-Outside Segmentation using
+       Generalized Winding Numbers. SIGGRAPH 2013.
+    """
+    from .winding import winding_numbers
+
+    positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+    bones = np.asarray(bones, dtype=np.int64).reshape(-1, 2)
+    if not step > 0:
+        raise OptionError(f"step must be > 0, got {step!r}")
+    if len(bones) == 0:
+        return np.zeros(0)
+    starts, ends = positions[bones[:, 0]], positions[bones[:, 1]]
+    lengths = np.linalg.norm(ends - starts, axis=1)
+    pieces = np.maximum(np.ceil(lengths / step), 1).astype(np.int64)
+    owner = np.repeat(np.arange(len(bones)), pieces)
+    first = np.cumsum(pieces) - pieces
+    t = (np.arange(len(owner)) - first[owner] + 0.5) / pieces[owner]
+    points = starts[owner] + t[:, None] * (ends - starts)[owner]
+    outside = np.ones(len(points), dtype=bool)
+    if grid is not None and shortest is not None:
+        # voxel_of clips to the grid, whose border voxels are never interior.
+        row = grid.row_index[tuple(grid.voxel_of(points).T)]
+        inner = np.flatnonzero(row >= 0)
+        offset = points[inner] - grid.centers[row[inner]]
+        ball = np.sqrt((offset * offset).sum(axis=1)) <= np.asarray(shortest)[row[inner]]
+        outside[inner[ball]] = False
+    if outside.any():
+        w = winding_numbers(vertices, faces, points[outside])
+        outside[np.flatnonzero(outside)[w > 0.5]] = False
+    return np.bincount(owner, weights=outside, minlength=len(bones)) / pieces
+
+
 def _segment_inside(interior: np.ndarray, grid, a: np.ndarray, b: np.ndarray) -> bool:
     """Whether the straight segment a-b (unit) stays in interior voxels, sampled at h/4."""
     a = np.asarray(a, dtype=np.float64)
@@ -2102,23 +2186,76 @@ def merge_close_joints(positions: np.ndarray, force: np.ndarray, edges: np.ndarr
 
 
 def _attach_parts(positions: np.ndarray, part: np.ndarray, main: int, root: int,
-                  attach: str) -> list:
-    """Links (pairs of joints) that join every part of the joint graph to the main part."""
+                  attach: str, outside=None) -> list:
+    """Links (pairs of joints) that join every part of the joint graph to the main part.
+
+    Parts join one at a time (Prim's order): the link taken is the best between a waiting
+    part and the parts joined, by ``(leaves, outside length, gap)``, where a link *leaves* the
+    mesh when ``outside`` says more than :data:`OUTSIDE_FRACTION` of it is outside. Without
+    ``outside`` every link is taken to stay inside, so the nearest pair joins (ties: the lower
+    joint index). With it, each joint's nearest joints in other parts (:data:`_LINK_CANDIDATES`
+    of them) are measured in one call, so a part hangs from a joint it reaches through the
+    mesh (a detached leg from the hip it overlaps) rather than from a nearer one across air
+    (the other antenna's tip).
+    """
     n_parts = int(part.max()) + 1
     joined = [main]
     waiting = [p for p in range(n_parts) if p != main]
     links = []
+    measured: dict = {}
+
+    def measure(pairs):
+        pairs = [q for q in pairs if q not in measured]
+        if not pairs or outside is None:
+            return
+        array = np.array(pairs, dtype=np.int64).reshape(-1, 2)
+        fractions = np.asarray(outside(array), dtype=np.float64)
+        lengths = np.linalg.norm(positions[array[:, 0]] - positions[array[:, 1]], axis=1)
+        for q, f, length in zip(pairs, fractions.tolist(), lengths.tolist()):
+            leaves = f > OUTSIDE_FRACTION
+            measured[q] = (leaves, round(f * length, 12) if leaves else 0.0)
+
+    candidates: list = []
+    if outside is not None:
+        for p in range(n_parts):
+            mine = np.flatnonzero(part == p)
+            others = np.flatnonzero(part != p)
+            k = min(_LINK_CANDIDATES, len(others))
+            _, near = cKDTree(positions[others]).query(positions[mine], k=k)
+            near = others[np.asarray(near).reshape(len(mine), k)]
+            candidates.extend((min(a, b), max(a, b)) for a, row in zip(mine.tolist(),
+                                                                        near.tolist())
+                              for b in row)
+        candidates = sorted(set(candidates))
+        measure(candidates)
     while waiting:
-        tree = cKDTree(positions[np.isin(part, joined)])
-        anchor_of = np.flatnonzero(np.isin(part, joined))
-        best = None
+        in_joined = np.isin(part, joined)
+        tree = cKDTree(positions[in_joined])
+        anchor_of = np.flatnonzero(in_joined)
+        nearest = {}
         for p in waiting:
             others = np.flatnonzero(part == p)
             gap, near = tree.query(positions[others])
             k = int(np.lexsort((others, np.round(gap, 12)))[0])
-            key = (round(float(gap[k]), 12), int(others[k]))
+            nearest[p] = (int(others[k]), int(anchor_of[near[k]]), round(float(gap[k]), 12))
+        measure([(min(a, b), max(a, b)) for a, b, _ in nearest.values()])
+        options = [(p, a, b, gap) for p, (a, b, gap) in nearest.items()]
+        waiting_set = set(waiting)
+        for a, b in candidates:
+            pa, pb = int(part[a]), int(part[b])
+            if pa in waiting_set and in_joined[b]:
+                options.append((pa, a, b, None))
+            elif pb in waiting_set and in_joined[a]:
+                options.append((pb, b, a, None))
+        best = None
+        for p, part_root, anchor, gap in options:
+            leaves, out = measured.get((min(part_root, anchor), max(part_root, anchor)),
+                                       (False, 0.0))
+            if gap is None:
+                gap = round(float(np.linalg.norm(positions[part_root] - positions[anchor])), 12)
+            key = (leaves, out, gap, part_root, anchor)
             if best is None or key < best[0]:
-                best = (key, p, int(others[k]), int(anchor_of[near[k]]))
+                best = (key, p, part_root, anchor)
         _, p, part_root, anchor = best
         parent = root if attach == "root" else anchor
         links.append((min(parent, part_root), max(parent, part_root)))
@@ -2127,8 +2264,13 @@ def _attach_parts(positions: np.ndarray, part: np.ndarray, main: int, root: int,
     return links
 
 
+#: How many nearest joints of other parts each joint's links to them are measured for
+#: (:func:`_attach_parts`).
+_LINK_CANDIDATES = 8
+
+
 def build_hierarchy(positions: np.ndarray, shortest: np.ndarray, edges: np.ndarray,
-                    part_size: np.ndarray, attach: str = "nearest"):
+                    part_size: np.ndarray, attach: str = "nearest", outside=None):
     """Root, parents and order of the joints (a tree over the joint graph).
 
     Root rule: the skeleton's root is the centre of the joint graph's part with the largest
@@ -2140,7 +2282,10 @@ def build_hierarchy(positions: np.ndarray, shortest: np.ndarray, edges: np.ndarr
     joint nearest to them (so a detached leg hangs from its top, not its middle), and that
     root becomes a child of the nearest joined joint (``attach="nearest"``, so the beads of an
     antenna make one chain) or of the skeleton's root (``attach="root"``). Those links are
-    added to the edges; the model has one skeleton under one root joint either way.
+    added to the edges; the model has one skeleton under one root joint either way. Given
+    ``outside``, a link that stays in the mesh is preferred to a nearer one that leaves it
+    (more than :data:`OUTSIDE_FRACTION` outside), and of links that all leave it the one
+    with the least length outside is taken (:func:`_attach_parts`).
 
     Loop rule: the tree is the breadth-first tree from the root (neighbours in index order),
     so each loop is opened at the bone where the two breadth-first fronts around the loop
@@ -2155,6 +2300,10 @@ def build_hierarchy(positions: np.ndarray, shortest: np.ndarray, edges: np.ndarr
         Size (interior voxels) of the voxel part each joint lies in.
     attach : {"nearest", "root"}
         Where a part's root hangs from (see above).
+    outside : callable, optional
+        ``outside(pairs) -> (k,) float``: the fraction of each segment between the joints of
+        ``pairs`` ((k, 2) int) outside the mesh (:func:`bones_outside`). None: links join the
+        nearest joints.
 
     Returns
     -------
@@ -2185,7 +2334,7 @@ def build_hierarchy(positions: np.ndarray, shortest: np.ndarray, edges: np.ndarr
     best = np.lexsort((members, -np.nan_to_num(shortest[members], posinf=0.0),
                        np.round(eccentricity, 12)))[0]
     root = int(members[best])
-    links = _attach_parts(positions, part, main, root, attach)
+    links = _attach_parts(positions, part, main, root, attach, outside) if n_parts > 1 else []
     all_edges = _unique_rows(np.sort(np.concatenate(
         [edges, np.array(links, dtype=np.int64).reshape(-1, 2)]), axis=1))
     neighbours = [[] for _ in range(j)]
@@ -2433,10 +2582,19 @@ def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton
         rows, edges = drop_small_parts(rows, edges, extent, size, opts.min_part_extent)
         size = part_sizes[voxel_part[rows]].astype(np.float64)
     shortest = np.asarray(field.shortest, dtype=np.float64)
-    order, parents, final_edges = build_hierarchy(grid.centers[rows], shortest[rows], edges,
-                                                  size, attach=opts.part_attachment)
-    rows = rows[order]
     model = field.model
+
+
+    def outside(centers):
+        # Sampled at a quarter voxel, as the bend test samples bones (_segment_samples).
+        return lambda pairs: bones_outside(centers, pairs, model.vertices, model.faces,
+                                           step=0.25 * h, grid=grid, shortest=shortest)
+
+    order, parents, final_edges = build_hierarchy(grid.centers[rows], shortest[rows], edges,
+                                                  size, attach=opts.part_attachment,
+                                                  outside=outside(grid.centers[rows]))
+    rows = rows[order]
+    _warn_bones_outside(parents, outside(grid.centers[rows]), model.source)
     names = ("root",) + tuple(f"joint_{i:02d}" for i in range(1, len(rows)))
     return Skeleton(
         positions=_frozen(model.to_input(grid.centers[rows])),
@@ -2446,6 +2604,23 @@ def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton
         force=_frozen(np.asarray(field.magnitude, dtype=np.float64)[rows]),
         edges=_frozen(final_edges.astype(np.int64)),
     )
+
+
+def _warn_bones_outside(parents: np.ndarray, outside, source) -> None:
+    """Warn (:class:`BonesOutsideWarning`) when bones of the tree run outside the mesh for
+    more than :data:`OUTSIDE_FRACTION` of their length: the rig is still returned, but an
+    animator should know that those bones cross air."""
+    child = np.flatnonzero(parents >= 0)
+    if len(child) == 0:
+        return
+    fractions = outside(np.stack([child, parents[child]], axis=1))
+    leaving = int(np.count_nonzero(fractions > OUTSIDE_FRACTION))
+    if leaving:
+        name = f"{source}: " if source else ""
+        warnings.warn(f"{name}{leaving} of {len(child)} bones run outside the mesh for more than "
+                      f"{OUTSIDE_FRACTION:.0%} of their length (the worst "
+                      f"{float(fractions.max()):.0%}); a smaller voxel size may keep them "
+                      f"inside", BonesOutsideWarning, stacklevel=3)
 
 
 def extend_leaves(field, rows: np.ndarray, edges: np.ndarray, *, ratio: float = 0.7,
