@@ -2131,7 +2131,7 @@ def _arc_lengths(positions, path):
 
 
 def merge_close_joints(positions: np.ndarray, force: np.ndarray, edges: np.ndarray,
-                       min_distance: float):
+                       min_distance: float, outside=None):
     """Contract every bone shorter than ``min_distance`` into its lower-force joint.
 
     Joints are distinct voxel centres, so no two are closer than a voxel; this also merges
@@ -2146,6 +2146,13 @@ def merge_close_joints(positions: np.ndarray, force: np.ndarray, edges: np.ndarr
     edges : (e, 2) int
     min_distance : float
         Same units as ``positions``; 0 merges nothing.
+    outside : callable, optional
+        ``outside(pairs) -> (k,) float``, the fraction of each segment outside the mesh
+        (:func:`bones_outside`). Given, a group's joint is its lowest-force member whose bones
+        to the other groups stay inside the mesh (no more than :data:`OUTSIDE_FRACTION`
+        outside, or no more than the bone it replaces), when one does: in a part a voxel or
+        two thick, the lowest-force joint of a clump can sit off the line its neighbours'
+        bones run along, and moving their ends to it takes them out of the mesh.
 
     Returns
     -------
@@ -2172,6 +2179,8 @@ def merge_close_joints(positions: np.ndarray, force: np.ndarray, edges: np.ndarr
     for i in np.lexsort((np.arange(j), force)).tolist():
         if representative[part_of[i]] < 0:
             representative[part_of[i]] = i
+    if outside is not None and len(pairs):
+        representative = _inside_representatives(part, force, edges, representative, outside)
     representative = np.array(representative, dtype=np.int64)
     keep = np.sort(representative)
     slot = np.full(j, -1, dtype=np.int64)
@@ -2179,6 +2188,41 @@ def merge_close_joints(positions: np.ndarray, force: np.ndarray, edges: np.ndarr
     mapped = np.sort(slot[representative[part[edges]]], axis=1) if len(edges) else edges
     mapped = mapped[mapped[:, 0] != mapped[:, 1]]
     return keep, _unique_rows(mapped)
+
+
+def _inside_representatives(part: np.ndarray, force: np.ndarray, edges: np.ndarray,
+                            representative: list, outside) -> list:
+    """:func:`merge_close_joints`' choice of each group's joint under ``outside``: the first
+    member, in force order, none of whose bones to other groups (ends at those groups'
+    lowest-force joints) leaves the mesh more than the bone it replaces; the lowest-force
+    member when none does. Two calls of ``outside`` in all."""
+    j = len(part)
+    members: dict = {}
+    for i in np.lexsort((np.arange(j), force)).tolist():
+        members.setdefault(int(part[i]), []).append(i)
+    across = edges[part[edges[:, 0]] != part[edges[:, 1]]]
+    if not len(across) or all(len(m) == 1 for m in members.values()):
+        return representative
+    before = np.asarray(outside(across), dtype=np.float64)
+    bones_of: dict = {}   # group -> [(other group, fraction of the bone it replaces)]
+    for (a, b), f in zip(across.tolist(), before.tolist()):
+        for mine, other in ((a, b), (b, a)):
+            if len(members[int(part[mine])]) > 1:
+                bones_of.setdefault(int(part[mine]), []).append((int(part[other]), f))
+    if not bones_of:
+        return representative
+    trials = [(p, c, other, f) for p in sorted(bones_of) for c in members[p]
+              for other, f in bones_of[p]]
+    pairs = np.array([(c, representative[other]) for _, c, other, _ in trials], dtype=np.int64)
+    after = np.asarray(outside(pairs), dtype=np.float64).tolist()
+    fails = {(p, c) for (p, c, _, f), g in zip(trials, after) if g > max(OUTSIDE_FRACTION, f)}
+    chosen = list(representative)
+    for p in sorted(bones_of):
+        for c in members[p]:
+            if (p, c) not in fails:
+                chosen[p] = c
+                break
+    return chosen
 
 
 # --------------------------------------------------------------------------------------------
@@ -2547,9 +2591,19 @@ def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton
                                          constriction=opts.constriction,
                                          bone_length=opts.bone_length,
                                          link_roots=opts.link_roots)
+    model = field.model
+    shortest = np.asarray(field.shortest, dtype=np.float64)
+
+    def outside(centers):
+        # Sampled at a quarter voxel, as the bend test samples bones (_segment_samples).
+        return lambda pairs: bones_outside(centers, pairs, model.vertices, model.faces,
+                                           step=0.25 * h, grid=grid, shortest=shortest)
+
     kept, edges = merge_close_joints(graph.positions[joint_graph.joints],
                                      graph.force[joint_graph.joints], joint_graph.edges,
-                                     opts.min_joint_spacing * h)
+                                     opts.min_joint_spacing * h,
+                                     outside=outside(graph.positions[joint_graph.joints])
+                                     if opts.method == "forcerig" else None)
     points = joint_graph.joints[kept]
     lookup = grid.row_index
     rows = lookup[tuple(graph.voxels[points].T)].astype(np.int64)
@@ -2581,15 +2635,6 @@ def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton
                 extent[joint_part == p] = (members.max(axis=0) - members.min(axis=0) + 1).max()
         rows, edges = drop_small_parts(rows, edges, extent, size, opts.min_part_extent)
         size = part_sizes[voxel_part[rows]].astype(np.float64)
-    shortest = np.asarray(field.shortest, dtype=np.float64)
-    model = field.model
-
-
-    def outside(centers):
-        # Sampled at a quarter voxel, as the bend test samples bones (_segment_samples).
-        return lambda pairs: bones_outside(centers, pairs, model.vertices, model.faces,
-                                           step=0.25 * h, grid=grid, shortest=shortest)
-
     order, parents, final_edges = build_hierarchy(grid.centers[rows], shortest[rows], edges,
                                                   size, attach=opts.part_attachment,
                                                   outside=outside(grid.centers[rows]))
