@@ -2230,7 +2230,7 @@ def _inside_representatives(part: np.ndarray, force: np.ndarray, edges: np.ndarr
 
 
 def _attach_parts(positions: np.ndarray, part: np.ndarray, main: int, root: int,
-                  attach: str, outside=None) -> list:
+                  attach: str, outside=None, degree=None) -> list:
     """Links (pairs of joints) that join every part of the joint graph to the main part.
 
     Parts join one at a time (Prim's order): the link taken is the best between a waiting
@@ -2240,7 +2240,8 @@ def _attach_parts(positions: np.ndarray, part: np.ndarray, main: int, root: int,
     joint index). With it, each joint's nearest joints in other parts (:data:`_LINK_CANDIDATES`
     of them) are measured in one call, so a part hangs from a joint it reaches through the
     mesh (a detached leg from the hip it overlaps) rather than from a nearer one across air
-    (the other antenna's tip).
+    (the other antenna's tip). A part hangs from one of its ends (``degree`` at most 1) or
+    from its joint nearest the parts joined, so that its chain does not fork where it hangs.
     """
     n_parts = int(part.max()) + 1
     joined = [main]
@@ -2287,9 +2288,9 @@ def _attach_parts(positions: np.ndarray, part: np.ndarray, main: int, root: int,
         waiting_set = set(waiting)
         for a, b in candidates:
             pa, pb = int(part[a]), int(part[b])
-            if pa in waiting_set and in_joined[b]:
+            if pa in waiting_set and in_joined[b] and degree[a] <= 1:
                 options.append((pa, a, b, None))
-            elif pb in waiting_set and in_joined[a]:
+            elif pb in waiting_set and in_joined[a] and degree[b] <= 1:
                 options.append((pb, b, a, None))
         best = None
         for p, part_root, anchor, gap in options:
@@ -2378,7 +2379,9 @@ def build_hierarchy(positions: np.ndarray, shortest: np.ndarray, edges: np.ndarr
     best = np.lexsort((members, -np.nan_to_num(shortest[members], posinf=0.0),
                        np.round(eccentricity, 12)))[0]
     root = int(members[best])
-    links = _attach_parts(positions, part, main, root, attach, outside) if n_parts > 1 else []
+    degree = np.bincount(edges.ravel(), minlength=j)
+    links = _attach_parts(positions, part, main, root, attach, outside, degree) \
+        if n_parts > 1 else []
     all_edges = _unique_rows(np.sort(np.concatenate(
         [edges, np.array(links, dtype=np.int64).reshape(-1, 2)]), axis=1))
     neighbours = [[] for _ in range(j)]
