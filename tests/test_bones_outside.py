@@ -17,6 +17,7 @@ from forcerig.skeleton import (
     bones_outside,
     build_hierarchy,
     skeletonize,
+    surface_voxels,
 )
 
 HERE = os.path.dirname(__file__)
@@ -50,8 +51,15 @@ def test_the_voxel_shortcut_gives_the_same_fractions_on_a_box():
     exact = bones_outside(ends, bones, model.vertices, model.faces, step=step)
     quick = bones_outside(ends, bones, model.vertices, model.faces, step=step, grid=grid,
                           shortest=field.shortest)
+    surface = surface_voxels(model.vertices, model.faces, grid)
+    quicker = bones_outside(ends, bones, model.vertices, model.faces, step=step, grid=grid,
+                            shortest=field.shortest, surface=lambda: surface)
     np.testing.assert_array_equal(exact, [0.0, 0.5, 0.0])
     np.testing.assert_array_equal(quick, exact)
+    np.testing.assert_array_equal(quicker, exact)
+    # The surface voxels hold every corner of the box, and not its centre.
+    assert surface[tuple(grid.voxel_of(model.vertices).T)].all()
+    assert not surface[tuple(grid.voxel_of(model.to_unit(np.zeros((1, 3)))).T)].any()
 
 
 def test_a_part_hangs_from_a_joint_it_reaches_through_the_mesh():

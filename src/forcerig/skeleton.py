@@ -1775,7 +1775,7 @@ OUTSIDE_FRACTION = 0.25
 
 def bones_outside(positions: np.ndarray, bones: np.ndarray, vertices: np.ndarray,
                   faces: np.ndarray, *, step: float, grid=None,
-                  shortest: np.ndarray | None = None) -> np.ndarray:
+                  shortest: np.ndarray | None = None, surface=None) -> np.ndarray:
     """The fraction of each bone's straight segment that lies outside the mesh.
 
     Each segment is cut into ``ceil(length / step)`` equal pieces (at least one) and the
@@ -1786,7 +1786,10 @@ def bones_outside(positions: np.ndarray, bones: np.ndarray, vertices: np.ndarray
     evaluated, and the result is exact up to ``step``. With ``grid`` and ``shortest``, a
     middle in an interior voxel no farther from the voxel's centre than the centre's
     shortest distance to the surface is inside (the ball around the centre is), and only the
-    other middles are evaluated, in one call: bones deep inside cost no winding number.
+    other middles are evaluated, in one call: bones deep inside cost no winding number. With
+    ``surface`` too, a middle in a voxel no triangle meets takes its voxel's verdict (interior
+    or not: the surface does not cross the voxel), so only middles in voxels the surface
+    crosses are evaluated.
 
     Parameters
     ----------
@@ -1805,6 +1808,9 @@ def bones_outside(positions: np.ndarray, bones: np.ndarray, vertices: np.ndarray
         With ``grid``: the shortest distance to the surface from each interior voxel's centre
         (``ForceField.shortest``); a lower bound is safe, an upper bound may count a point
         within it of the surface as inside.
+    surface : (nx, ny, nz) bool or callable, optional
+        With ``grid``: the voxels whose closed cube meets a triangle, or a function returning
+        them, called only when a middle needs it (:func:`surface_voxels`).
 
     Returns
     -------
@@ -1839,10 +1845,34 @@ def bones_outside(positions: np.ndarray, bones: np.ndarray, vertices: np.ndarray
         offset = points[inner] - grid.centers[row[inner]]
         ball = np.sqrt((offset * offset).sum(axis=1)) <= np.asarray(shortest)[row[inner]]
         outside[inner[ball]] = False
+        if surface is not None and outside.any():
+            mask = surface() if callable(surface) else surface
+            unsure = np.flatnonzero(outside)
+            free = ~mask[tuple(grid.voxel_of(points[unsure]).T)]
+            outside[unsure[free & (row[unsure] >= 0)]] = False   # an interior voxel, all in
+            decided = np.zeros(len(points), dtype=bool)
+            decided[unsure[free]] = True
+            ask = np.flatnonzero(outside & ~decided)
+            if len(ask):
+                w = winding_numbers(vertices, faces, points[ask])
+                outside[ask[w > 0.5]] = False
+            return np.bincount(owner, weights=outside, minlength=len(bones)) / pieces
     if outside.any():
         w = winding_numbers(vertices, faces, points[outside])
         outside[np.flatnonzero(outside)[w > 0.5]] = False
     return np.bincount(owner, weights=outside, minlength=len(bones)) / pieces
+
+
+def surface_voxels(vertices: np.ndarray, faces: np.ndarray, grid) -> np.ndarray:
+    """``(nx, ny, nz) bool``: the voxels of ``grid`` whose closed cube meets a triangle of
+    ``(vertices, faces)`` (unit), by the voxeliser's exact triangle-box test."""
+    from .voxelize import _mark_surface
+
+    mask = np.zeros(tuple(grid.shape), dtype=bool)
+    _mark_surface(np.ascontiguousarray(vertices, dtype=np.float64),
+                  np.ascontiguousarray(faces, dtype=np.int64),
+                  np.asarray(grid.origin, dtype=np.float64), float(grid.voxel_size), mask)
+    return mask
 
 
 def _segment_inside(interior: np.ndarray, grid, a: np.ndarray, b: np.ndarray) -> bool:
@@ -2200,8 +2230,10 @@ def _inside_representatives(part: np.ndarray, force: np.ndarray, edges: np.ndarr
     members: dict = {}
     for i in np.lexsort((np.arange(j), force)).tolist():
         members.setdefault(int(part[i]), []).append(i)
-    across = edges[part[edges[:, 0]] != part[edges[:, 1]]]
-    if not len(across) or all(len(m) == 1 for m in members.values()):
+    size = np.bincount(part)
+    across = edges[(part[edges[:, 0]] != part[edges[:, 1]])
+                   & ((size[part[edges[:, 0]]] > 1) | (size[part[edges[:, 1]]] > 1))]
+    if not len(across):
         return representative
     before = np.asarray(outside(across), dtype=np.float64)
     bones_of: dict = {}   # group -> [(other group, fraction of the bone it replaces)]
@@ -2237,11 +2269,14 @@ def _attach_parts(positions: np.ndarray, part: np.ndarray, main: int, root: int,
     part and the parts joined, by ``(leaves, outside length, gap)``, where a link *leaves* the
     mesh when ``outside`` says more than :data:`OUTSIDE_FRACTION` of it is outside. Without
     ``outside`` every link is taken to stay inside, so the nearest pair joins (ties: the lower
-    joint index). With it, each joint's nearest joints in other parts (:data:`_LINK_CANDIDATES`
-    of them) are measured in one call, so a part hangs from a joint it reaches through the
-    mesh (a detached leg from the hip it overlaps) rather than from a nearer one across air
-    (the other antenna's tip). A part hangs from one of its ends (``degree`` at most 1) or
-    from its joint nearest the parts joined, so that its chain does not fork where it hangs.
+    joint index). With it, the links from each end of a part (``degree`` at most 1) to its
+    :data:`_LINK_CANDIDATES` nearest joints in other parts are candidates too, besides each
+    part's nearest pair, so a part hangs from a joint it reaches through the mesh (a detached
+    leg from the hip it overlaps) rather than from a nearer one across air (the other
+    antenna's tip); hanging from an end, or from its joint nearest the parts joined, its chain
+    does not fork where it hangs. The links from every joint to its nearest joints of other
+    parts are measured in one call first; a nearest pair not among them only when it could
+    win (no farther than a link known to stay inside).
     """
     n_parts = int(part.max()) + 1
     joined = [main]
@@ -2260,19 +2295,26 @@ def _attach_parts(positions: np.ndarray, part: np.ndarray, main: int, root: int,
             leaves = f > OUTSIDE_FRACTION
             measured[q] = (leaves, round(f * length, 12) if leaves else 0.0)
 
-    candidates: list = []
+    candidates: list = []   # (gap, end of its part, joint of another part)
     if outside is not None:
+        near_pairs = set()
         for p in range(n_parts):
             mine = np.flatnonzero(part == p)
             others = np.flatnonzero(part != p)
             k = min(_LINK_CANDIDATES, len(others))
-            _, near = cKDTree(positions[others]).query(positions[mine], k=k)
+            gaps, near = cKDTree(positions[others]).query(positions[mine], k=k)
             near = others[np.asarray(near).reshape(len(mine), k)]
-            candidates.extend((min(a, b), max(a, b)) for a, row in zip(mine.tolist(),
-                                                                        near.tolist())
-                              for b in row)
+            gaps = np.asarray(gaps).reshape(len(mine), k)
+            for a, row, grow in zip(mine.tolist(), near.tolist(), gaps.tolist()):
+                near_pairs.update((min(a, b), max(a, b)) for b in row)
+                # Only a part's ends may hang it (see above): their links are candidates.
+                if degree[a] <= 1:
+                    candidates.extend((round(float(g), 12), a, b) for b, g in zip(row, grow))
         candidates = sorted(set(candidates))
-        measure(candidates)
+        # Every joint's links to its nearest joints of other parts, in one call: the
+        # candidates and, but for a part whose nearest joined joint is farther, each waiting
+        # part's nearest pair below.
+        measure(sorted(near_pairs))
     while waiting:
         in_joined = np.isin(part, joined)
         tree = cKDTree(positions[in_joined])
@@ -2283,21 +2325,22 @@ def _attach_parts(positions: np.ndarray, part: np.ndarray, main: int, root: int,
             gap, near = tree.query(positions[others])
             k = int(np.lexsort((others, np.round(gap, 12)))[0])
             nearest[p] = (int(others[k]), int(anchor_of[near[k]]), round(float(gap[k]), 12))
-        measure([(min(a, b), max(a, b)) for a, b, _ in nearest.values()])
-        options = [(p, a, b, gap) for p, (a, b, gap) in nearest.items()]
         waiting_set = set(waiting)
-        for a, b in candidates:
-            pa, pb = int(part[a]), int(part[b])
-            if pa in waiting_set and in_joined[b] and degree[a] <= 1:
-                options.append((pa, a, b, None))
-            elif pb in waiting_set and in_joined[a] and degree[b] <= 1:
-                options.append((pb, b, a, None))
+        options = [(p, a, b, gap) for p, (a, b, gap) in nearest.items()]
+        options += [(int(part[a]), a, b, gap) for gap, a, b in candidates
+                    if int(part[a]) in waiting_set and in_joined[b]]
+        options.sort(key=lambda o: o[3])
+        if outside is not None:
+            # A link not measured yet is measured when it could win: when it is no farther
+            # than the nearest one known to stay inside.
+            inside = [o[3] for o in options if _pair(o) in measured
+                      and not measured[_pair(o)][0]]
+            bound = inside[0] if inside else math.inf
+            measure(list(dict.fromkeys(_pair(o) for o in options
+                                       if _pair(o) not in measured and o[3] <= bound)))
         best = None
         for p, part_root, anchor, gap in options:
-            leaves, out = measured.get((min(part_root, anchor), max(part_root, anchor)),
-                                       (False, 0.0))
-            if gap is None:
-                gap = round(float(np.linalg.norm(positions[part_root] - positions[anchor])), 12)
+            leaves, out = measured.get(_pair((p, part_root, anchor, gap)), (False, 0.0))
             key = (leaves, out, gap, part_root, anchor)
             if best is None or key < best[0]:
                 best = (key, p, part_root, anchor)
@@ -2309,9 +2352,15 @@ def _attach_parts(positions: np.ndarray, part: np.ndarray, main: int, root: int,
     return links
 
 
-#: How many nearest joints of other parts each joint's links to them are measured for
+#: How many nearest joints of other parts each end of a part may link to
 #: (:func:`_attach_parts`).
 _LINK_CANDIDATES = 8
+
+
+def _pair(option) -> tuple:
+    """The joint pair of an :func:`_attach_parts` option ``(part, part_root, anchor, gap)``,
+    lower first."""
+    return (min(option[1], option[2]), max(option[1], option[2]))
 
 
 def build_hierarchy(positions: np.ndarray, shortest: np.ndarray, edges: np.ndarray,
@@ -2597,10 +2646,18 @@ def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton
     model = field.model
     shortest = np.asarray(field.shortest, dtype=np.float64)
 
+    surface: list = []
+
+    def crossed():
+        if not surface:
+            surface.append(surface_voxels(model.vertices, model.faces, grid))
+        return surface[0]
+
     def outside(centers):
-        # Sampled at a quarter voxel, as the bend test samples bones (_segment_samples).
+        # Sampled every quarter voxel, as the bend test samples bones (_segment_samples).
         return lambda pairs: bones_outside(centers, pairs, model.vertices, model.faces,
-                                           step=0.25 * h, grid=grid, shortest=shortest)
+                                           step=0.25 * h, grid=grid, shortest=shortest,
+                                           surface=crossed)
 
     kept, edges = merge_close_joints(graph.positions[joint_graph.joints],
                                      graph.force[joint_graph.joints], joint_graph.edges,
