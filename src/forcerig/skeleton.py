@@ -41,7 +41,13 @@ What the literal method gets wrong, and what fixes it here (each an option):
   such as a spine or a tail;
 * a symmetric model should get a symmetric skeleton, but thinning breaks ties in grid order:
   ``symmetry`` finds a mirror plane of the interior (:func:`mirror_plane`) and moves
-  mirror-paired joints to mirror positions (:func:`symmetrize_joints`).
+  mirror-paired joints to mirror positions (:func:`symmetrize_joints`);
+* a bone must run inside the shape it animates: parts the voxels do not connect hang from a
+  joint they reach through the mesh rather than from the nearest across air, a clump of
+  joints merges into one whose bones stay inside (:func:`bones_outside` measures, by winding
+  numbers, the fraction of each bone outside the mesh), and a skeleton that still has bones
+  more than a quarter outside (parts modelled apart and floating, parts thinner than a voxel)
+  comes with a :class:`BonesOutsideWarning` saying how many.
 """
 
 from __future__ import annotations
@@ -90,7 +96,9 @@ __all__ = [
     "symmetrize_joints",
     "drop_small_parts",
     "bones_outside",
+    "surface_voxels",
     "BonesOutsideWarning",
+    "OUTSIDE_FRACTION",
 ]
 
 METHODS = ("forcerig", "paper")
