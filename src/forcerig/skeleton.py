@@ -2565,6 +2565,12 @@ def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton
         The field has no interior point, a single one, or no two that touch (the model is
         thinner than a voxel): the message says to use a smaller voxel size.
 
+    Warns
+    -----
+    BonesOutsideWarning
+        When bones of the result run outside the mesh for more than
+        :data:`OUTSIDE_FRACTION` of their length (:func:`bones_outside`), with their count.
+
     References
     ----------
     .. [1] Liu et al. 2003, §3.3.
