@@ -2282,9 +2282,9 @@ def _attach_parts(positions: np.ndarray, part: np.ndarray, main: int, root: int,
     part's nearest pair, so a part hangs from a joint it reaches through the mesh (a detached
     leg from the hip it overlaps) rather than from a nearer one across air (the other
     antenna's tip); hanging from an end, or from its joint nearest the parts joined, its chain
-    does not fork where it hangs. The links from every joint to its nearest joints of other
-    parts are measured in one call first; a nearest pair not among them only when it could
-    win (no farther than a link known to stay inside).
+    does not fork where it hangs. Links are measured only when they could win: at each step
+    the waiting parts' nearest pairs, then the links no farther than the nearest of them
+    known to stay inside.
     """
     n_parts = int(part.max()) + 1
     joined = [main]
@@ -2305,24 +2305,20 @@ def _attach_parts(positions: np.ndarray, part: np.ndarray, main: int, root: int,
 
     candidates: list = []   # (gap, end of its part, joint of another part)
     if outside is not None:
-        near_pairs = set()
         for p in range(n_parts):
-            mine = np.flatnonzero(part == p)
+            mine = np.flatnonzero((part == p) & (degree <= 1))
             others = np.flatnonzero(part != p)
+            if not len(mine):
+                continue
             k = min(_LINK_CANDIDATES, len(others))
             gaps, near = cKDTree(positions[others]).query(positions[mine], k=k)
             near = others[np.asarray(near).reshape(len(mine), k)]
             gaps = np.asarray(gaps).reshape(len(mine), k)
             for a, row, grow in zip(mine.tolist(), near.tolist(), gaps.tolist()):
-                near_pairs.update((min(a, b), max(a, b)) for b in row)
                 # Only a part's ends may hang it (see above): their links are candidates.
                 if degree[a] <= 1:
                     candidates.extend((round(float(g), 12), a, b) for b, g in zip(row, grow))
         candidates = sorted(set(candidates))
-        # Every joint's links to its nearest joints of other parts, in one call: the
-        # candidates and, but for a part whose nearest joined joint is farther, each waiting
-        # part's nearest pair below.
-        measure(sorted(near_pairs))
     while waiting:
         in_joined = np.isin(part, joined)
         tree = cKDTree(positions[in_joined])
@@ -2339,10 +2335,10 @@ def _attach_parts(positions: np.ndarray, part: np.ndarray, main: int, root: int,
                     if int(part[a]) in waiting_set and in_joined[b]]
         options.sort(key=lambda o: o[3])
         if outside is not None:
-            # A link not measured yet is measured when it could win: when it is no farther
-            # than the nearest one known to stay inside.
-            inside = [o[3] for o in options if _pair(o) in measured
-                      and not measured[_pair(o)][0]]
+            # A link is measured only when it could win: the nearest pairs first, then the
+            # links no farther than the nearest known to stay inside.
+            measure([_pair((p,) + nearest[p]) for p in waiting])
+            inside = [o[3] for o in options if not measured.get(_pair(o), (True,))[0]]
             bound = inside[0] if inside else math.inf
             measure(list(dict.fromkeys(_pair(o) for o in options
                                        if _pair(o) not in measured and o[3] <= bound)))
