@@ -16,6 +16,7 @@ from forcerig.skeleton import (
     SkeletonOptions,
     bones_outside,
     build_hierarchy,
+    merge_close_joints,
     skeletonize,
     surface_voxels,
 )
@@ -82,6 +83,27 @@ def test_a_part_hangs_from_a_joint_it_reaches_through_the_mesh():
     _, _, everywhere = build_hierarchy(positions, np.ones(4), edges, size,
                                        outside=lambda pairs: np.ones(len(pairs)))
     np.testing.assert_array_equal(everywhere, plain)
+
+
+def test_a_clump_merges_into_a_joint_whose_bones_stay_inside():
+    # 0 - {1, 2} - 3: joints 1 and 2 are closer than min_distance; 1 has the lower force but
+    # the bone 1-3 would cross air, the bones 2-0 and 2-3 do not.
+    positions = np.array([[0.0, 0, 0], [1.0, 0.5, 0], [1.0, 0.1, 0], [2.0, 0, 0]])
+    force = np.array([1.0, 0.1, 0.2, 1.0])
+    edges = np.array([[0, 1], [1, 2], [2, 3]])
+
+    def air_from_1_to_3(pairs):
+        return np.array([1.0 if set(p) == {1, 3} else 0.0 for p in pairs.tolist()])
+
+    keep, merged = merge_close_joints(positions, force, edges, 0.6)
+    np.testing.assert_array_equal(keep, [0, 1, 3])                      # lowest force
+    keep, merged = merge_close_joints(positions, force, edges, 0.6, outside=air_from_1_to_3)
+    np.testing.assert_array_equal(keep, [0, 2, 3])
+    np.testing.assert_array_equal(merged, [[0, 1], [1, 2]])
+    # Where the bones left the mesh already, none is worse: the lowest-force joint stays.
+    keep, _ = merge_close_joints(positions, force, edges, 0.6,
+                                 outside=lambda pairs: np.ones(len(pairs)))
+    np.testing.assert_array_equal(keep, [0, 1, 3])
 
 
 def horseshoe(gap_degrees=20.0, major=1.0, minor=0.2, rings=120, sides=24):
