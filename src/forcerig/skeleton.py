@@ -2707,7 +2707,8 @@ def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton
         size = part_sizes[voxel_part[rows]].astype(np.float64)
     order, parents, final_edges = build_hierarchy(grid.centers[rows], shortest[rows], edges,
                                                   size, attach=opts.part_attachment,
-                                                  outside=outside(grid.centers[rows]))
+                                                  outside=outside(grid.centers[rows])
+                                                  if opts.method == "forcerig" else None)
     rows = rows[order]
     _warn_bones_outside(parents, outside(grid.centers[rows]), model.source)
     names = ("root",) + tuple(f"joint_{i:02d}" for i in range(1, len(rows)))
