@@ -2539,11 +2539,13 @@ def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton
        joints placed at limb roots, narrowings, bends and regular spacing
        (:func:`place_chain_joints`);
        then, for both methods, joints closer than ``min_joint_spacing`` voxels merged
-       (:func:`merge_close_joints`) and every joint checked to lie in an interior voxel; and
+       (:func:`merge_close_joints`; forcerig: into a joint whose bones stay inside the mesh
+       when one does) and every joint checked to lie in an interior voxel; and
        (forcerig) limb ends moved out towards the tips (:func:`extend_leaves`) and, on a
        mirror-symmetric interior, joints made mirror-symmetric (:func:`symmetrize_joints`);
     6. hierarchy: a root by :func:`build_hierarchy`'s rule, bones oriented away from it, loops
-       kept in ``edges`` and opened in ``parents``; unconnected parts joined under one root.
+       kept in ``edges`` and opened in ``parents``; unconnected parts joined under one root,
+       (forcerig) each by a link through the mesh where one of its ends has one.
 
     Parameters
     ----------
