@@ -8,6 +8,7 @@ import warnings
 import numpy as np
 import pytest
 import trimesh
+from scipy import ndimage
 
 import forcerig
 from forcerig.skeleton import (
@@ -162,6 +163,11 @@ def test_bones_leaving_the_mesh_are_warned_of_and_counted():
     fraction = bones_outside(model.to_unit(skeleton.positions), skeleton.bones, model.vertices,
                              model.faces, step=grid.voxel_size / 4, grid=grid,
                              shortest=field.shortest)
-    leaving = int((fraction > OUTSIDE_FRACTION).sum())
-    assert leaving > 0 and len(said) == 1
-    assert f" {leaving} of {len(skeleton.bones)} bones run outside the mesh" in str(said[0].message)
+    leaving = fraction > OUTSIDE_FRACTION
+    label, _ = ndimage.label(grid.interior, structure=np.ones((3, 3, 3)))
+    part = label[tuple(grid.voxel_of(model.to_unit(skeleton.positions)).T)]
+    between = leaving & (part[skeleton.bones[:, 0]] != part[skeleton.bones[:, 1]])
+    assert leaving.sum() > between.sum() > 0 and len(said) == 1
+    message = str(said[0].message)
+    assert f" {leaving.sum()} of {len(skeleton.bones)} bones run outside the mesh" in message
+    assert f", {between.sum()} of them between parts the voxels do not connect" in message

@@ -2712,7 +2712,7 @@ def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton
                                                   outside=outside(grid.centers[rows])
                                                   if opts.method == "forcerig" else None)
     rows = rows[order]
-    _warn_bones_outside(parents, outside(grid.centers[rows]), model.source)
+    _warn_bones_outside(parents, outside(grid.centers[rows]), model.source, voxel_part[rows])
     names = ("root",) + tuple(f"joint_{i:02d}" for i in range(1, len(rows)))
     return Skeleton(
         positions=_frozen(model.to_input(grid.centers[rows])),
@@ -2724,21 +2724,26 @@ def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton
     )
 
 
-def _warn_bones_outside(parents: np.ndarray, outside, source) -> None:
+def _warn_bones_outside(parents: np.ndarray, outside, source, part: np.ndarray) -> None:
     """Warn (:class:`BonesOutsideWarning`) when bones of the tree run outside the mesh for
-    more than :data:`OUTSIDE_FRACTION` of their length: the rig is still returned, but an
-    animator should know that those bones cross air."""
+    more than :data:`OUTSIDE_FRACTION` of their length, saying how many, and how many of
+    those join parts the voxels do not connect (``part``, each joint's voxel part): the rig is
+    still returned, but an animator should know that those bones cross air."""
     child = np.flatnonzero(parents >= 0)
     if len(child) == 0:
         return
     fractions = outside(np.stack([child, parents[child]], axis=1))
-    leaving = int(np.count_nonzero(fractions > OUTSIDE_FRACTION))
-    if leaving:
+    leaving = fractions > OUTSIDE_FRACTION
+    n = int(np.count_nonzero(leaving))
+    if n:
+        links = int(np.count_nonzero(leaving & (part[child] != part[parents[child]])))
         name = f"{source}: " if source else ""
-        warnings.warn(f"{name}{leaving} of {len(child)} bones run outside the mesh for more than "
+        between = (f", {links} of them between parts the voxels do not connect (parts modelled "
+                   f"apart, or joined only by something thinner than a voxel)") if links else ""
+        warnings.warn(f"{name}{n} of {len(child)} bones run outside the mesh for more than "
                       f"{OUTSIDE_FRACTION:.0%} of their length (the worst "
-                      f"{float(fractions.max()):.0%}); a smaller voxel size may keep them "
-                      f"inside", BonesOutsideWarning, stacklevel=3)
+                      f"{float(fractions.max()):.0%}){between}; a smaller voxel size may keep "
+                      f"bones in thin parts inside", BonesOutsideWarning, stacklevel=3)
 
 
 def extend_leaves(field, rows: np.ndarray, edges: np.ndarray, *, ratio: float = 0.7,
