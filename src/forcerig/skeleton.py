@@ -2306,6 +2306,7 @@ def _attach_parts(positions: np.ndarray, part: np.ndarray, main: int, root: int,
     candidates: list = []   # (gap, end of its part, joint of another part)
     if outside is not None:
         for p in range(n_parts):
+            # Only a part's ends may hang it (see above): their links are the candidates.
             mine = np.flatnonzero((part == p) & (degree <= 1))
             others = np.flatnonzero(part != p)
             if not len(mine):
@@ -2315,9 +2316,7 @@ def _attach_parts(positions: np.ndarray, part: np.ndarray, main: int, root: int,
             near = others[np.asarray(near).reshape(len(mine), k)]
             gaps = np.asarray(gaps).reshape(len(mine), k)
             for a, row, grow in zip(mine.tolist(), near.tolist(), gaps.tolist()):
-                # Only a part's ends may hang it (see above): their links are candidates.
-                if degree[a] <= 1:
-                    candidates.extend((round(float(g), 12), a, b) for b, g in zip(row, grow))
+                candidates.extend((round(float(g), 12), a, b) for b, g in zip(row, grow))
         candidates = sorted(set(candidates))
     while waiting:
         in_joined = np.isin(part, joined)
