@@ -41,13 +41,20 @@ What the literal method gets wrong, and what fixes it here (each an option):
   such as a spine or a tail;
 * a symmetric model should get a symmetric skeleton, but thinning breaks ties in grid order:
   ``symmetry`` finds a mirror plane of the interior (:func:`mirror_plane`) and moves
-  mirror-paired joints to mirror positions (:func:`symmetrize_joints`).
+  mirror-paired joints to mirror positions (:func:`symmetrize_joints`);
+* a bone must run inside the shape it animates: parts the voxels do not connect hang from a
+  joint they reach through the mesh rather than from the nearest across air, a clump of
+  joints merges into one whose bones stay inside (:func:`bones_outside` measures, by winding
+  numbers, the fraction of each bone outside the mesh), and a skeleton that still has bones
+  more than a quarter outside (parts modelled apart and floating, parts thinner than a voxel)
+  comes with a :class:`BonesOutsideWarning` saying how many.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import warnings
 from dataclasses import dataclass
 
 import numba
@@ -89,6 +96,10 @@ __all__ = [
     "symmetrize_joints",
     "drop_small_parts",
     "join_refined",
+    "bones_outside",
+    "surface_voxels",
+    "BonesOutsideWarning",
+    "OUTSIDE_FRACTION",
 ]
 
 METHODS = ("forcerig", "paper")
@@ -1762,6 +1773,117 @@ def fold_flat_loops(graph: ThinnedGraph, chains: list, max_opening: float, *,
     return out
 
 
+class BonesOutsideWarning(UserWarning):
+    """Some bones of a skeleton run outside the mesh for more than a quarter of their length."""
+
+
+#: A bone is *outside* when more than this fraction of its length lies outside the mesh
+#: (:func:`bones_outside`): the rule issue 11 states ("more than a quarter outside").
+OUTSIDE_FRACTION = 0.25
+
+
+def bones_outside(positions: np.ndarray, bones: np.ndarray, vertices: np.ndarray,
+                  faces: np.ndarray, *, step: float, grid=None,
+                  shortest: np.ndarray | None = None, surface=None) -> np.ndarray:
+    """The fraction of each bone's straight segment that lies outside the mesh.
+
+    Each segment is cut into ``ceil(length / step)`` equal pieces (at least one) and the
+    middle of each piece is tested: it is inside when the generalised winding number of the
+    surface there exceeds 1/2 (:func:`forcerig.winding.winding_numbers`, the voxeliser's own
+    test), so a segment that runs through a part thinner than a voxel counts as inside, and
+    one that crosses air between two limbs as outside. Without ``grid`` every middle is
+    evaluated, and the result is exact up to ``step``. With ``grid`` and ``shortest``, a
+    middle in an interior voxel no farther from the voxel's centre than the centre's
+    shortest distance to the surface is inside (the ball around the centre is), and only the
+    other middles are evaluated, in one call: bones deep inside cost no winding number. With
+    ``surface`` too, a middle in a voxel no triangle meets takes its voxel's verdict (interior
+    or not: the surface does not cross the voxel), so only middles in voxels the surface
+    crosses are evaluated.
+
+    Parameters
+    ----------
+    positions : (j, 3) float
+        Joint positions, in the frame of ``vertices`` (and of ``grid``, when given: unit).
+    bones : (b, 2) int
+        Pairs of joint indices.
+    vertices : (n, 3) float
+    faces : (m, 3) int
+    step : float
+        Longest piece a segment is cut into, in the units of ``positions`` (a quarter voxel
+        in the skeleton stage).
+    grid : Grid, optional
+        The voxel grid of the same model, in the same frame.
+    shortest : (k,) float, optional
+        With ``grid``: the shortest distance to the surface from each interior voxel's centre
+        (``ForceField.shortest``); a lower bound is safe, an upper bound may count a point
+        within it of the surface as inside.
+    surface : (nx, ny, nz) bool or callable, optional
+        With ``grid``: the voxels whose closed cube meets a triangle, or a function returning
+        them, called only when a middle needs it (:func:`surface_voxels`).
+
+    Returns
+    -------
+    (b,) float64
+        In [0, 1]; 0 for a bone of zero length whose joint is inside.
+
+    References
+    ----------
+    .. [1] Jacobson, Kavan, Sorkine-Hornung. Robust Inside-Outside Segmentation using
+       Generalized Winding Numbers. SIGGRAPH 2013.
+    """
+    from .winding import winding_numbers
+
+    positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+    bones = np.asarray(bones, dtype=np.int64).reshape(-1, 2)
+    if not step > 0:
+        raise OptionError(f"step must be > 0, got {step!r}")
+    if len(bones) == 0:
+        return np.zeros(0)
+    starts, ends = positions[bones[:, 0]], positions[bones[:, 1]]
+    lengths = np.linalg.norm(ends - starts, axis=1)
+    pieces = np.maximum(np.ceil(lengths / step), 1).astype(np.int64)
+    owner = np.repeat(np.arange(len(bones)), pieces)
+    first = np.cumsum(pieces) - pieces
+    t = (np.arange(len(owner)) - first[owner] + 0.5) / pieces[owner]
+    points = starts[owner] + t[:, None] * (ends - starts)[owner]
+    outside = np.ones(len(points), dtype=bool)
+    if grid is not None and shortest is not None:
+        # voxel_of clips to the grid, whose border voxels are never interior.
+        row = grid.row_index[tuple(grid.voxel_of(points).T)]
+        inner = np.flatnonzero(row >= 0)
+        offset = points[inner] - grid.centers[row[inner]]
+        ball = np.sqrt((offset * offset).sum(axis=1)) <= np.asarray(shortest)[row[inner]]
+        outside[inner[ball]] = False
+        if surface is not None and outside.any():
+            mask = surface() if callable(surface) else surface
+            unsure = np.flatnonzero(outside)
+            free = ~mask[tuple(grid.voxel_of(points[unsure]).T)]
+            outside[unsure[free & (row[unsure] >= 0)]] = False   # an interior voxel, all in
+            decided = np.zeros(len(points), dtype=bool)
+            decided[unsure[free]] = True
+            ask = np.flatnonzero(outside & ~decided)
+            if len(ask):
+                w = winding_numbers(vertices, faces, points[ask])
+                outside[ask[w > 0.5]] = False
+            return np.bincount(owner, weights=outside, minlength=len(bones)) / pieces
+    if outside.any():
+        w = winding_numbers(vertices, faces, points[outside])
+        outside[np.flatnonzero(outside)[w > 0.5]] = False
+    return np.bincount(owner, weights=outside, minlength=len(bones)) / pieces
+
+
+def surface_voxels(vertices: np.ndarray, faces: np.ndarray, grid) -> np.ndarray:
+    """``(nx, ny, nz) bool``: the voxels of ``grid`` whose closed cube meets a triangle of
+    ``(vertices, faces)`` (unit), by the voxeliser's exact triangle-box test."""
+    from .voxelize import _mark_surface
+
+    mask = np.zeros(tuple(grid.shape), dtype=bool)
+    _mark_surface(np.ascontiguousarray(vertices, dtype=np.float64),
+                  np.ascontiguousarray(faces, dtype=np.int64),
+                  np.asarray(grid.origin, dtype=np.float64), float(grid.voxel_size), mask)
+    return mask
+
+
 def _segment_inside(interior: np.ndarray, grid, a: np.ndarray, b: np.ndarray) -> bool:
     """Whether the straight segment a-b (unit) stays in interior voxels, sampled at h/4."""
     a = np.asarray(a, dtype=np.float64)
@@ -2048,7 +2170,7 @@ def _arc_lengths(positions, path):
 
 
 def merge_close_joints(positions: np.ndarray, force: np.ndarray, edges: np.ndarray,
-                       min_distance: float):
+                       min_distance: float, outside=None):
     """Contract every bone shorter than ``min_distance`` into its lower-force joint.
 
     Joints are distinct voxel centres, so no two are closer than a voxel; this also merges
@@ -2063,6 +2185,13 @@ def merge_close_joints(positions: np.ndarray, force: np.ndarray, edges: np.ndarr
     edges : (e, 2) int
     min_distance : float
         Same units as ``positions``; 0 merges nothing.
+    outside : callable, optional
+        ``outside(pairs) -> (k,) float``, the fraction of each segment outside the mesh
+        (:func:`bones_outside`). Given, a group's joint is its lowest-force member whose bones
+        to the other groups stay inside the mesh (no more than :data:`OUTSIDE_FRACTION`
+        outside, or no more than the bone it replaces), when one does: in a part a voxel or
+        two thick, the lowest-force joint of a clump can sit off the line its neighbours'
+        bones run along, and moving their ends to it takes them out of the mesh.
 
     Returns
     -------
@@ -2089,6 +2218,8 @@ def merge_close_joints(positions: np.ndarray, force: np.ndarray, edges: np.ndarr
     for i in np.lexsort((np.arange(j), force)).tolist():
         if representative[part_of[i]] < 0:
             representative[part_of[i]] = i
+    if outside is not None and len(pairs):
+        representative = _inside_representatives(part, force, edges, representative, outside)
     representative = np.array(representative, dtype=np.int64)
     keep = np.sort(representative)
     slot = np.full(j, -1, dtype=np.int64)
@@ -2098,28 +2229,125 @@ def merge_close_joints(positions: np.ndarray, force: np.ndarray, edges: np.ndarr
     return keep, _unique_rows(mapped)
 
 
+def _inside_representatives(part: np.ndarray, force: np.ndarray, edges: np.ndarray,
+                            representative: list, outside) -> list:
+    """:func:`merge_close_joints`' choice of each group's joint under ``outside``: the first
+    member, in force order, none of whose bones to other groups (ends at those groups'
+    lowest-force joints) leaves the mesh more than the bone it replaces; the lowest-force
+    member when none does. Two calls of ``outside`` in all."""
+    j = len(part)
+    members: dict = {}
+    for i in np.lexsort((np.arange(j), force)).tolist():
+        members.setdefault(int(part[i]), []).append(i)
+    size = np.bincount(part)
+    across = edges[(part[edges[:, 0]] != part[edges[:, 1]])
+                   & ((size[part[edges[:, 0]]] > 1) | (size[part[edges[:, 1]]] > 1))]
+    if not len(across):
+        return representative
+    before = np.asarray(outside(across), dtype=np.float64)
+    bones_of: dict = {}   # group -> [(other group, fraction of the bone it replaces)]
+    for (a, b), f in zip(across.tolist(), before.tolist()):
+        for mine, other in ((a, b), (b, a)):
+            if len(members[int(part[mine])]) > 1:
+                bones_of.setdefault(int(part[mine]), []).append((int(part[other]), f))
+    if not bones_of:
+        return representative
+    trials = [(p, c, other, f) for p in sorted(bones_of) for c in members[p]
+              for other, f in bones_of[p]]
+    pairs = np.array([(c, representative[other]) for _, c, other, _ in trials], dtype=np.int64)
+    after = np.asarray(outside(pairs), dtype=np.float64).tolist()
+    fails = {(p, c) for (p, c, _, f), g in zip(trials, after) if g > max(OUTSIDE_FRACTION, f)}
+    chosen = list(representative)
+    for p in sorted(bones_of):
+        for c in members[p]:
+            if (p, c) not in fails:
+                chosen[p] = c
+                break
+    return chosen
+
+
 # --------------------------------------------------------------------------------------------
 # Step 6: hierarchy
 
 
 def _attach_parts(positions: np.ndarray, part: np.ndarray, main: int, root: int,
-                  attach: str) -> list:
-    """Links (pairs of joints) that join every part of the joint graph to the main part."""
+                  attach: str, outside=None, degree=None) -> list:
+    """Links (pairs of joints) that join every part of the joint graph to the main part.
+
+    Parts join one at a time (Prim's order): the link taken is the best between a waiting
+    part and the parts joined, by ``(leaves, outside length, gap)``, where a link *leaves* the
+    mesh when ``outside`` says more than :data:`OUTSIDE_FRACTION` of it is outside. Without
+    ``outside`` every link is taken to stay inside, so the nearest pair joins (ties: the lower
+    joint index). With it, the links from each end of a part (``degree`` at most 1) to its
+    :data:`_LINK_CANDIDATES` nearest joints in other parts are candidates too, besides each
+    part's nearest pair, so a part hangs from a joint it reaches through the mesh (a detached
+    leg from the hip it overlaps) rather than from a nearer one across air (the other
+    antenna's tip); hanging from an end, or from its joint nearest the parts joined, its chain
+    does not fork where it hangs. Links are measured only when they could win: at each step
+    the waiting parts' nearest pairs, then the links no farther than the nearest of them
+    known to stay inside.
+    """
     n_parts = int(part.max()) + 1
     joined = [main]
     waiting = [p for p in range(n_parts) if p != main]
     links = []
+    measured: dict = {}
+
+    def measure(pairs):
+        pairs = [q for q in pairs if q not in measured]
+        if not pairs or outside is None:
+            return
+        array = np.array(pairs, dtype=np.int64).reshape(-1, 2)
+        fractions = np.asarray(outside(array), dtype=np.float64)
+        lengths = np.linalg.norm(positions[array[:, 0]] - positions[array[:, 1]], axis=1)
+        for q, f, length in zip(pairs, fractions.tolist(), lengths.tolist()):
+            leaves = f > OUTSIDE_FRACTION
+            measured[q] = (leaves, round(f * length, 12) if leaves else 0.0)
+
+    candidates: list = []   # (gap, end of its part, joint of another part)
+    if outside is not None:
+        for p in range(n_parts):
+            # Only a part's ends may hang it (see above): their links are the candidates.
+            mine = np.flatnonzero((part == p) & (degree <= 1))
+            others = np.flatnonzero(part != p)
+            if not len(mine):
+                continue
+            k = min(_LINK_CANDIDATES, len(others))
+            gaps, near = cKDTree(positions[others]).query(positions[mine], k=k)
+            near = others[np.asarray(near).reshape(len(mine), k)]
+            gaps = np.asarray(gaps).reshape(len(mine), k)
+            for a, row, grow in zip(mine.tolist(), near.tolist(), gaps.tolist()):
+                candidates.extend((round(float(g), 12), a, b) for b, g in zip(row, grow))
+        candidates = sorted(set(candidates))
     while waiting:
-        tree = cKDTree(positions[np.isin(part, joined)])
-        anchor_of = np.flatnonzero(np.isin(part, joined))
-        best = None
+        in_joined = np.isin(part, joined)
+        tree = cKDTree(positions[in_joined])
+        anchor_of = np.flatnonzero(in_joined)
+        nearest = {}
         for p in waiting:
             others = np.flatnonzero(part == p)
             gap, near = tree.query(positions[others])
             k = int(np.lexsort((others, np.round(gap, 12)))[0])
-            key = (round(float(gap[k]), 12), int(others[k]))
+            nearest[p] = (int(others[k]), int(anchor_of[near[k]]), round(float(gap[k]), 12))
+        waiting_set = set(waiting)
+        options = [(p, a, b, gap) for p, (a, b, gap) in nearest.items()]
+        options += [(int(part[a]), a, b, gap) for gap, a, b in candidates
+                    if int(part[a]) in waiting_set and in_joined[b]]
+        options.sort(key=lambda o: o[3])
+        if outside is not None:
+            # A link is measured only when it could win: the nearest pairs first, then the
+            # links no farther than the nearest known to stay inside.
+            measure([_pair((p,) + nearest[p]) for p in waiting])
+            inside = [o[3] for o in options if not measured.get(_pair(o), (True,))[0]]
+            bound = inside[0] if inside else math.inf
+            measure(list(dict.fromkeys(_pair(o) for o in options
+                                       if _pair(o) not in measured and o[3] <= bound)))
+        best = None
+        for p, part_root, anchor, gap in options:
+            leaves, out = measured.get(_pair((p, part_root, anchor, gap)), (False, 0.0))
+            key = (leaves, out, gap, part_root, anchor)
             if best is None or key < best[0]:
-                best = (key, p, int(others[k]), int(anchor_of[near[k]]))
+                best = (key, p, part_root, anchor)
         _, p, part_root, anchor = best
         parent = root if attach == "root" else anchor
         links.append((min(parent, part_root), max(parent, part_root)))
@@ -2128,8 +2356,19 @@ def _attach_parts(positions: np.ndarray, part: np.ndarray, main: int, root: int,
     return links
 
 
+#: How many nearest joints of other parts each end of a part may link to
+#: (:func:`_attach_parts`).
+_LINK_CANDIDATES = 8
+
+
+def _pair(option) -> tuple:
+    """The joint pair of an :func:`_attach_parts` option ``(part, part_root, anchor, gap)``,
+    lower first."""
+    return (min(option[1], option[2]), max(option[1], option[2]))
+
+
 def build_hierarchy(positions: np.ndarray, shortest: np.ndarray, edges: np.ndarray,
-                    part_size: np.ndarray, attach: str = "nearest"):
+                    part_size: np.ndarray, attach: str = "nearest", outside=None):
     """Root, parents and order of the joints (a tree over the joint graph).
 
     Root rule: the skeleton's root is the centre of the joint graph's part with the largest
@@ -2141,7 +2380,10 @@ def build_hierarchy(positions: np.ndarray, shortest: np.ndarray, edges: np.ndarr
     joint nearest to them (so a detached leg hangs from its top, not its middle), and that
     root becomes a child of the nearest joined joint (``attach="nearest"``, so the beads of an
     antenna make one chain) or of the skeleton's root (``attach="root"``). Those links are
-    added to the edges; the model has one skeleton under one root joint either way.
+    added to the edges; the model has one skeleton under one root joint either way. Given
+    ``outside``, a link that stays in the mesh is preferred to a nearer one that leaves it
+    (more than :data:`OUTSIDE_FRACTION` outside), and of links that all leave it the one
+    with the least length outside is taken (:func:`_attach_parts`).
 
     Loop rule: the tree is the breadth-first tree from the root (neighbours in index order),
     so each loop is opened at the bone where the two breadth-first fronts around the loop
@@ -2156,6 +2398,10 @@ def build_hierarchy(positions: np.ndarray, shortest: np.ndarray, edges: np.ndarr
         Size (interior voxels) of the voxel part each joint lies in.
     attach : {"nearest", "root"}
         Where a part's root hangs from (see above).
+    outside : callable, optional
+        ``outside(pairs) -> (k,) float``: the fraction of each segment between the joints of
+        ``pairs`` ((k, 2) int) outside the mesh (:func:`bones_outside`). None: links join the
+        nearest joints.
 
     Returns
     -------
@@ -2186,7 +2432,9 @@ def build_hierarchy(positions: np.ndarray, shortest: np.ndarray, edges: np.ndarr
     best = np.lexsort((members, -np.nan_to_num(shortest[members], posinf=0.0),
                        np.round(eccentricity, 12)))[0]
     root = int(members[best])
-    links = _attach_parts(positions, part, main, root, attach)
+    degree = np.bincount(edges.ravel(), minlength=j)
+    links = _attach_parts(positions, part, main, root, attach, outside, degree) \
+        if n_parts > 1 else []
     all_edges = _unique_rows(np.sort(np.concatenate(
         [edges, np.array(links, dtype=np.int64).reshape(-1, 2)]), axis=1))
     neighbours = [[] for _ in range(j)]
@@ -2291,11 +2539,13 @@ def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton
        joints placed at limb roots, narrowings, bends and regular spacing
        (:func:`place_chain_joints`);
        then, for both methods, joints closer than ``min_joint_spacing`` voxels merged
-       (:func:`merge_close_joints`) and every joint checked to lie in an interior voxel; and
+       (:func:`merge_close_joints`; forcerig: into a joint whose bones stay inside the mesh
+       when one does) and every joint checked to lie in an interior voxel; and
        (forcerig) limb ends moved out towards the tips (:func:`extend_leaves`) and, on a
        mirror-symmetric interior, joints made mirror-symmetric (:func:`symmetrize_joints`);
     6. hierarchy: a root by :func:`build_hierarchy`'s rule, bones oriented away from it, loops
-       kept in ``edges`` and opened in ``parents``; unconnected parts joined under one root.
+       kept in ``edges`` and opened in ``parents``; unconnected parts joined under one root,
+       (forcerig) each by a link through the mesh where one of its ends has one.
 
     Parameters
     ----------
@@ -2312,6 +2562,12 @@ def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton
     InputError
         The field has no interior point, a single one, or no two that touch (the model is
         thinner than a voxel): the message says to use a smaller voxel size.
+
+    Warns
+    -----
+    BonesOutsideWarning
+        When bones of the result run outside the mesh for more than
+        :data:`OUTSIDE_FRACTION` of their length (:func:`bones_outside`), with their count.
 
     References
     ----------
@@ -2399,9 +2655,27 @@ def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton
                                          constriction=opts.constriction,
                                          bone_length=opts.bone_length,
                                          link_roots=opts.link_roots)
+    model = field.model
+    shortest = np.asarray(field.shortest, dtype=np.float64)
+
+    surface: list = []
+
+    def crossed():
+        if not surface:
+            surface.append(surface_voxels(model.vertices, model.faces, grid))
+        return surface[0]
+
+    def outside(centers):
+        # Sampled every quarter voxel, as the bend test samples bones (_segment_samples).
+        return lambda pairs: bones_outside(centers, pairs, model.vertices, model.faces,
+                                           step=0.25 * h, grid=grid, shortest=shortest,
+                                           surface=crossed)
+
     kept, edges = merge_close_joints(graph.positions[joint_graph.joints],
                                      graph.force[joint_graph.joints], joint_graph.edges,
-                                     opts.min_joint_spacing * h)
+                                     opts.min_joint_spacing * h,
+                                     outside=outside(graph.positions[joint_graph.joints])
+                                     if opts.method == "forcerig" else None)
     points = joint_graph.joints[kept]
     lookup = grid.row_index
     rows = lookup[tuple(graph.voxels[points].T)].astype(np.int64)
@@ -2433,10 +2707,10 @@ def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton
                 extent[joint_part == p] = (members.max(axis=0) - members.min(axis=0) + 1).max()
         rows, edges = drop_small_parts(rows, edges, extent, size, opts.min_part_extent)
         size = part_sizes[voxel_part[rows]].astype(np.float64)
-    shortest = np.asarray(field.shortest, dtype=np.float64)
     positions = grid.centers[rows]
     joint_shortest = shortest[rows]
     joint_force = np.asarray(field.magnitude, dtype=np.float64)[rows]
+    joint_part = voxel_part[rows]
     if getattr(field, "refined", ()):
         # Curves of the finer local grids (paper §5) join the body's here.
         from .refine import refined_skeletons
@@ -2451,12 +2725,15 @@ def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton
             edges = slot[edges].reshape(-1, 2)
             positions, joint_shortest = positions[kept_joints], joint_shortest[kept_joints]
             joint_force, size = joint_force[kept_joints], size[kept_joints]
-        positions, joint_shortest, joint_force, edges, size = join_refined(
+            joint_part = joint_part[kept_joints]
+        positions, joint_shortest, joint_force, edges, size, joint_part = join_refined(
             positions, joint_shortest, joint_force, edges, size,
-            refined_skeletons(field, options), opts.min_joint_spacing * h)
+            refined_skeletons(field, options), opts.min_joint_spacing * h, part=joint_part)
     order, parents, final_edges = build_hierarchy(positions, joint_shortest, edges,
-                                                  size, attach=opts.part_attachment)
-    model = field.model
+                                                  size, attach=opts.part_attachment,
+                                                  outside=outside(positions)
+                                                  if opts.method == "forcerig" else None)
+    _warn_bones_outside(parents, outside(positions[order]), model.source, joint_part[order])
     names = ("root",) + tuple(f"joint_{i:02d}" for i in range(1, len(order)))
     return Skeleton(
         positions=_frozen(model.to_input(positions[order])),
@@ -2469,7 +2746,8 @@ def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton
 
 
 def join_refined(positions: np.ndarray, shortest: np.ndarray, force: np.ndarray,
-                 edges: np.ndarray, part_size: np.ndarray, pieces, merge_distance: float):
+                 edges: np.ndarray, part_size: np.ndarray, pieces, merge_distance: float, *,
+                 part: np.ndarray):
     """Join the skeletons of finer local grids to the body's (paper §5).
 
     Each piece is the skeleton of one component of a finer grid (:mod:`forcerig.refine`):
@@ -2490,10 +2768,13 @@ def join_refined(positions: np.ndarray, shortest: np.ndarray, force: np.ndarray,
         contact (c, 3))
     merge_distance : float
         Unit cube.
+    part : (j,) int
+        Each body joint's voxel part; piece ``i``'s joints get the label ``-1 - i``, since the
+        base grid's voxels do not connect them to anything.
 
     Returns
     -------
-    positions, shortest, force, edges, part_size
+    positions, shortest, force, edges, part_size, part
         Over the body's joints followed by the pieces' (those merged left out).
 
     References
@@ -2505,10 +2786,12 @@ def join_refined(positions: np.ndarray, shortest: np.ndarray, force: np.ndarray,
     all_shortest, all_force = [np.asarray(shortest)], [np.asarray(force)]
     all_edges = [np.asarray(edges, dtype=np.int64).reshape(-1, 2)]
     sizes = [np.asarray(part_size, dtype=np.float64)]
+    labels = [np.asarray(part, dtype=np.int64)]
     keep = [np.ones(n_base, dtype=bool)]
     base_tree = cKDTree(all_positions[0]) if n_base else None
     offset = n_base
-    for piece_positions, piece_shortest, piece_force, piece_edges, contact in pieces:
+    for index, (piece_positions, piece_shortest, piece_force, piece_edges, contact) in \
+            enumerate(pieces):
         k = len(piece_positions)
         if k == 0:
             continue
@@ -2528,6 +2811,7 @@ def join_refined(positions: np.ndarray, shortest: np.ndarray, force: np.ndarray,
         all_force.append(np.asarray(piece_force, dtype=np.float64))
         all_edges.append(piece_edges)
         sizes.append(np.zeros(k))
+        labels.append(np.full(k, -1 - index, dtype=np.int64))
         keep.append(piece_keep)
         offset += k
     keep = np.concatenate(keep)
@@ -2538,7 +2822,29 @@ def join_refined(positions: np.ndarray, shortest: np.ndarray, force: np.ndarray,
         if len(edges) else edges.reshape(-1, 2)
     return (np.concatenate(all_positions)[keep], np.concatenate(all_shortest)[keep],
             np.concatenate(all_force)[keep], edges.reshape(-1, 2),
-            np.concatenate(sizes)[keep])
+            np.concatenate(sizes)[keep], np.concatenate(labels)[keep])
+
+
+def _warn_bones_outside(parents: np.ndarray, outside, source, part: np.ndarray) -> None:
+    """Warn (:class:`BonesOutsideWarning`) when bones of the tree run outside the mesh for
+    more than :data:`OUTSIDE_FRACTION` of their length, saying how many, and how many of
+    those join parts the voxels do not connect (``part``, each joint's voxel part): the rig is
+    still returned, but an animator should know that those bones cross air."""
+    child = np.flatnonzero(parents >= 0)
+    if len(child) == 0:
+        return
+    fractions = outside(np.stack([child, parents[child]], axis=1))
+    leaving = fractions > OUTSIDE_FRACTION
+    n = int(np.count_nonzero(leaving))
+    if n:
+        links = int(np.count_nonzero(leaving & (part[child] != part[parents[child]])))
+        name = f"{source}: " if source else ""
+        between = (f", {links} of them between parts the voxels do not connect (parts modelled "
+                   f"apart, or joined only by something thinner than a voxel)") if links else ""
+        warnings.warn(f"{name}{n} of {len(child)} bones run outside the mesh for more than "
+                      f"{OUTSIDE_FRACTION:.0%} of their length (the worst "
+                      f"{float(fractions.max()):.0%}){between}; a smaller voxel size may keep "
+                      f"bones in thin parts inside", BonesOutsideWarning, stacklevel=3)
 
 
 def extend_leaves(field, rows: np.ndarray, edges: np.ndarray, *, ratio: float = 0.7,
