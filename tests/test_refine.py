@@ -63,7 +63,7 @@ def hand():
 
 def test_hand_with_fingers_half_a_voxel_thick_gets_five_finger_chains(hand):
     mesh, tips = hand
-    before, _ = _rig(mesh, max_refinement=1)
+    before, _ = _rig(mesh, max_refinement=1, allow_single_joint=True)  # the palm alone
     # The base grid holds no voxel in a finger: nothing reaches a tip.
     assert np.linalg.norm(before.skeleton.positions[:, None] - tips, axis=2).min() > 0.3
     result, caught = _rig(mesh)
