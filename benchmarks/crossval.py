@@ -15,7 +15,11 @@ placement is measured by re-running the placement and the last steps only. Place
   otherwise the source repository), and every model is scored by a placement trained on the
   other folds' packs only; the hyper-parameters are fixed in :mod:`forcerig.placement`, not
   chosen on any fold;
-* ``paper``: ``method="paper"``, the plain pipeline.
+* ``paper``: ``method="paper"``, the plain pipeline (one voxel size, no refinement).
+
+The fields are computed at ``forcerig.rig``'s defaults, so the multi-resolution pieces of thin
+parts (:mod:`forcerig.refine`) join every placement's skeleton as they do in a rig; the
+placements only act on the base grid's chains.
 
 Metrics as in :func:`forcerig.evaluate.evaluate_skeleton`; *strict* precision and recall use
 :func:`forcerig.evaluate.surface_tolerance` (twice the artist joint's distance to the surface).
@@ -37,7 +41,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 DATA = os.path.normpath(os.path.join(HERE, "..", "..", "shared", "data"))
 FOLDERS = ("rigged", "rigged_cc0", "rigged_more")
 CACHE = os.path.normpath(os.path.join(HERE, "..", "out", "cv_cache"))
-CACHE_VERSION = 2
+CACHE_VERSION = 3
 
 
 def source_packs(directory: str) -> dict:
@@ -104,7 +108,8 @@ def cached(data: str, folder: str, name: str) -> dict:
     model = load(reference.model_path)
     o = make_options()
     field = force_field(model, voxel_size=o.voxel_size, octree_level=o.octree_level,
-                        n_rays=o.n_rays, directions=o.directions, backend=o.backend)
+                        n_rays=o.n_rays, directions=o.directions, backend=o.backend,
+                        max_refinement=o.max_refinement)
     stage = clean_chains(field, o.skeleton)
     vertices = np.asarray(model.input_vertices, dtype=np.float64)
     faces = np.asarray(model.input_faces, dtype=np.int64)
@@ -112,7 +117,11 @@ def cached(data: str, folder: str, name: str) -> dict:
     diameter = local_shape_diameter(np.asarray(ref.positions), vertices, faces)
     entry = {"version": CACHE_VERSION, "field": field, "stage": stage, "reference": ref,
              "vertices": vertices, "faces": faces, "diameter": diameter}
-    paper = skeletonize(field, SkeletonOptions(method="paper"))
+    p = make_options(method="paper")  # the paper's one voxel size, no refinement
+    paper_field = field if p.max_refinement == o.max_refinement else force_field(
+        model, voxel_size=p.voxel_size, octree_level=p.octree_level, n_rays=p.n_rays,
+        directions=p.directions, backend=p.backend, max_refinement=p.max_refinement)
+    paper = skeletonize(paper_field, p.skeleton)
     entry["paper"] = measure(paper, entry)
     tmp = path + ".tmp"
     with open(tmp, "wb") as handle:

@@ -757,9 +757,11 @@ def train_placement(directories, *, progress=None, seed: int = 0, options=None) 
         with warnings.catch_warnings():
             # Parts too thin for a voxel only lack curves; they teach nothing either way.
             warnings.simplefilter("ignore", ThinPartWarning)
+            # The base grid's chains only: the refinement's local grids are not needed.
             field = force_field(model, voxel_size=options.voxel_size,
                                 octree_level=options.octree_level, n_rays=options.n_rays,
-                                directions=options.directions, backend=options.backend)
+                                directions=options.directions, backend=options.backend,
+                                max_refinement=1, memory_limit=options.memory_limit)
         stage = clean_chains(field, options.skeleton)
         a, b, c, d = training_rows(field, stage, reference.skeleton.positions,
                                    reference.skeleton.surface_distance)
