@@ -247,13 +247,41 @@ def run(folds: int = 5, data: str = DATA, placements=("rules", "even", "learned"
     return models, results
 
 
+def skin_table(data: str = DATA) -> str:
+    """Median skin L1 (our default binding on the artist's skeleton, against the artist's
+    weights) per folder and overall; no setting of the binding is chosen here."""
+    from forcerig.evaluate import skin_l1
+    from forcerig.reference import read_reference
+    from forcerig.skinning import bind
+
+    models = model_list(data)
+    values = []
+    for folder, name, _ in models:
+        entry = cached(data, folder, name)
+        reference = read_reference(os.path.join(data, folder), name, allow_unweighted=True)
+        field = entry["field"]
+        binding = bind(field.model, reference.skeleton, grid=field.grid)
+        values.append(skin_l1(binding.dense(reference.n_joints), reference.weights))
+    lines = ["| folder | models | median skin L1 | max |", "|---|---:|---:|---:|"]
+    for scope in FOLDERS + ("all",):
+        v = [x for x, m in zip(values, models) if scope in ("all", m[0])]
+        if v:
+            lines.append(f"| {scope} | {len(v)} | {np.median(v):.3f} | {max(v):.3f} |")
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--folds", type=int, default=5)
     parser.add_argument("--data", default=DATA)
     parser.add_argument("--json", help="also write every model's figures here")
     parser.add_argument("--placements", nargs="*", default=["rules", "even", "learned", "paper"])
+    parser.add_argument("--skin", action="store_true",
+                        help="print the skin L1 of the default binding per folder instead")
     args = parser.parse_args(argv)
+    if args.skin:
+        print(skin_table(args.data))
+        return 0
     models, results = run(args.folds, args.data, args.placements)
     print(f"{len(models)} models, {len({m[2] for m in models})} source packs, "
           f"{args.folds}-fold grouped cross-validation (learned); medians")
