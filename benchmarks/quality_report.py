@@ -86,9 +86,22 @@ def main(argv=None) -> int:
     return 0
 
 
+#: (text, metric, statistic, test) of issue 13's targets; "count" counts models above 2.
+CV_TARGETS = (
+    ("median CD-J2J <= 0.035", "cd_j2j", "median", lambda v: v <= 0.035),
+    ("median CD-B2B <= 0.024", "cd_b2b", "median", lambda v: v <= 0.024),
+    ("median joint ratio in [0.8, 1.25]", "joint_ratio", "median", lambda v: 0.8 <= v <= 1.25),
+    ("no model above twice the artist's joints", "joint_ratio", "count", lambda v: v == 0),
+    ("no model above CD-J2J 0.08", "cd_j2j", "max", lambda v: v <= 0.08),
+    ("median precision* >= 0.62", "strict_precision", "median", lambda v: v >= 0.62),
+    ("median recall* >= 0.68", "strict_recall", "median", lambda v: v >= 0.68),
+)
+
+
 def crossvalidated_report(output: str, folds: int, pictures: bool = True) -> int:
     sys.path.insert(0, HERE)
     import crossval
+    import numpy as np
 
     models, results, skeletons, entries = crossval.run(folds, return_skeletons=True)
     n_packs = len({m[2] for m in models})
@@ -102,6 +115,19 @@ def crossvalidated_report(output: str, folds: int, pictures: bool = True) -> int
     os.makedirs(output, exist_ok=True)
     lines = ["# Cross-validated quality of the joint placements", "",
              "`python benchmarks/quality_report.py --cv`", "", head, "", text, ""]
+    lines += ["## Targets of issue 13 (cross-validated, all 62 models)", "",
+              "| target | rules (default) | learned |", "|---|---:|---:|"]
+    for text, key, statistic, test in CV_TARGETS:
+        cells = []
+        for label in ("rules", "learned"):
+            values = [r[key] for r in results[label]]
+            value = float(np.median(values)) if statistic == "median" else (
+                float(np.max(values)) if statistic == "max" else int(sum(v > 2 for v in values)))
+            cells.append(f"{value:.3f} {'met' if test(value) else '**not met**'}"
+                         if not isinstance(value, int) else
+                         f"{value} {'met' if test(value) else '**not met**'}")
+        lines.append(f"| {text} | " + " | ".join(cells) + " |")
+    lines.append("")
     worst = sorted(range(len(models)), key=lambda i: -results["rules"][i]["cd_j2j"])[:10]
     if pictures:
         from forcerig.render import render_rig

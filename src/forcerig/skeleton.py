@@ -368,7 +368,12 @@ class SkeletonOptions:
         along each chain, no learning), ``learned`` (the placement model shipped with
         forcerig, trained on 62 artists' rigs: which leaf chains an artist rigs, how many
         joints each chain gets and where; :mod:`forcerig.placement`), or the path of a
-        placement file written by ``forcerig train``.
+        placement file written by ``forcerig train``. Under grouped 5-fold cross-validation
+        by source pack on the 62 models (``benchmarks/quality_report.py --cv``), medians:
+        rules CD-J2J 0.047, CD-B2B 0.031, joint ratio 1.33 (13 models above 2), stricter
+        precision / recall 0.62 / 0.51; learned 0.050, 0.032, 1.08 (5 above 2), 0.65 /
+        0.50; even 0.042, 0.030, 2.11 (34 above 2), 0.60 / 0.54. The learned placement
+        does not beat the rules on CD-J2J, so the rules stay the default.
     """
 
     method: str = "forcerig"
