@@ -146,9 +146,9 @@ def test_rig_picture_and_paper_method(capsule_file, tmp_path, capsys):
 
 
 def test_unknown_output_suffix_is_refused(capsule_file, tmp_path, capsys):
-    status, _, err = run(["rig", capsule_file, "-o", tmp_path / "rig.fbx"], capsys)
-    assert status == 2 and "rig.fbx" in err
-    assert not (tmp_path / "rig.fbx").exists()
+    status, _, err = run(["rig", capsule_file, "-o", tmp_path / "rig.abc"], capsys)
+    assert status == 2 and "rig.abc" in err
+    assert not (tmp_path / "rig.abc").exists()
 
 
 def test_skeleton_then_bind_then_pose(capsule_file, tmp_path, capsys):

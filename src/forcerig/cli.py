@@ -102,8 +102,9 @@ def build_parser() -> argparse.ArgumentParser:
                                           "skeleton as JSON, or RigNet rig text).")
     rig.add_argument("model", help="mesh file: OBJ, PLY, STL, OFF, GLB or glTF")
     rig.add_argument("-o", "--output", help="output file (default: MODEL's name with .glb, .json or .txt)")
-    rig.add_argument("--format", choices=("glb", "json", "rignet"), default=None,
-                     help="output format (default: from the output's suffix, else glb)")
+    rig.add_argument("--format", choices=("glb", "json", "rignet", "fbx"), default=None,
+                     help="output format; fbx needs Blender (default: from the output's suffix, "
+                          "else glb)")
     rig.add_argument("--picture", metavar="PNG", help="also draw the mesh and skeleton from three sides")
     _add_pipeline_options(rig, binding=True)
 
@@ -241,7 +242,7 @@ def _check_writable(path: str) -> None:
 
 
 def _output_path(model: str, output: str | None, fmt: str | None) -> tuple[str, str]:
-    suffixes = {"glb": ".glb", "json": ".json", "rignet": ".txt"}
+    suffixes = {"glb": ".glb", "json": ".json", "rignet": ".txt", "fbx": ".fbx"}
     if output is None:
         fmt = fmt or "glb"
         stem = os.path.splitext(os.path.basename(model))[0]
@@ -254,7 +255,7 @@ def _output_path(model: str, output: str | None, fmt: str | None) -> tuple[str, 
             from .errors import OptionError
 
             raise OptionError(f"cannot tell the format of {output!r} from its suffix; "
-                              "use .glb, .json or .txt, or give --format")
+                              "use .glb, .json, .txt or .fbx, or give --format")
     return output, fmt
 
 
@@ -334,6 +335,10 @@ def cmd_rig(args) -> int:
     from .pipeline import rig
 
     output, fmt = _output_path(args.model, args.output, args.format)
+    if fmt == "fbx":  # find Blender before the work, not after it
+        from .export.fbx import find_blender
+
+        find_blender()
     _first_run_notice(args)
     result = rig(args.model, progress=TerminalProgress(not args.quiet), **_pipeline_kwargs(args))
     write(result, output, format=fmt)

@@ -35,3 +35,7 @@ class OptionError(ForcerigError):
 
 class MissingDependencyError(ForcerigError):
     """An optional dependency needed for the requested feature is not installed."""
+
+
+class ExternalToolError(ForcerigError):
+    """A program forcerig hands work to (Blender, for FBX) failed or timed out."""

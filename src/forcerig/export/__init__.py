@@ -9,6 +9,8 @@ format         suffix       content
 ``glb``        ``.glb``     skinned, animated glTF 2.0 binary (:mod:`.gltf`)
 ``json``       ``.json``    skeleton JSON: joints, hierarchy, force-field values, options
 ``rignet``     ``.txt``     RigNet rig text: joints, root, skin weights, hierarchy
+``fbx``        ``.fbx``     binary FBX through Blender: armature, vertex groups, animation
+                            (:mod:`.fbx`; needs Blender)
 =============  ===========  ===============================================================
 """
 
@@ -40,8 +42,8 @@ __all__ = [
 ]
 
 #: Output formats and their file suffixes.
-FORMATS = {"glb": ".glb", "json": ".json", "rignet": ".txt"}
-_SUFFIXES = {".glb": "glb", ".json": "json", ".txt": "rignet"}
+FORMATS = {"glb": ".glb", "json": ".json", "rignet": ".txt", "fbx": ".fbx"}
+_SUFFIXES = {".glb": "glb", ".json": "json", ".txt": "rignet", ".fbx": "fbx"}
 
 
 def format_for(path, format: str | None = None) -> str:
@@ -65,7 +67,7 @@ def format_for(path, format: str | None = None) -> str:
     hint = " (write .glb: forcerig writes glTF as a binary)" if suffix == ".gltf" else ""
     raise OptionError(
         f"cannot tell the format of {os.fspath(path)!r} from its suffix {suffix or '(none)'!r}"
-        f"{hint}; use .glb, .json or .txt (RigNet), or give the format"
+        f"{hint}; use .glb, .json, .txt (RigNet) or .fbx, or give the format"
     )
 
 
@@ -76,9 +78,10 @@ def write(rig, path, format: str | None = None) -> str:
     ----------
     rig : Rig
     path : str or os.PathLike
-    format : {"glb", "json", "rignet"}, optional
+    format : {"glb", "json", "rignet", "fbx"}, optional
         Overrides the suffix: ``.glb`` skinned glTF, ``.json`` skeleton JSON (with the options
-        used), ``.txt`` RigNet rig text.
+        used), ``.txt`` RigNet rig text, ``.fbx`` FBX through Blender
+        (:func:`forcerig.export.fbx.write_fbx`).
 
     Returns
     -------
@@ -88,6 +91,10 @@ def write(rig, path, format: str | None = None) -> str:
     key = format_for(path, format)
     if key == "glb":
         write_glb(rig, path)
+    elif key == "fbx":
+        from .fbx import write_fbx
+
+        write_fbx(rig, path)
     elif key == "json":
         write_skeleton_json(rig.skeleton, path, options=getattr(rig, "options", None))
     else:
