@@ -11,7 +11,8 @@ The public API::
     skeletonize(field, options) -> Skeleton     stages 6-10 (§3.3)
     bind(model, skeleton, ...) -> Binding       stage 11 (§3.4)
     pose(rig, rotations) -> vertices            forward kinematics + skinning (§3.4)
-    export.write(rig, path)                     .glb, skeleton .json, RigNet .txt
+    export.write(rig, path)                     .glb, skeleton .json, RigNet .txt, .fbx
+    rig_many(paths, out_dir, ...) -> BatchRun   many models in parallel, with a manifest
 
 Submodules are imported on first use, so ``import forcerig`` (and the command line's start-up)
 stays fast.
@@ -42,9 +43,10 @@ _LAZY = {
     "Rig": ("pipeline", "Rig"),
     "RigOptions": ("pipeline", "RigOptions"),
     "make_options": ("pipeline", "make_options"),
+    "rig_many": ("batch", "rig_many"),
 }
 
-_SUBMODULES = {"export", "evaluate", "render", "rays", "posing", "skinning", "skeleton",
+_SUBMODULES = {"batch", "export", "evaluate", "render", "rays", "posing", "skinning", "skeleton",
                "thinning", "candidates", "voxelize", "force", "model", "directions", "reference"}
 
 __all__ = sorted(

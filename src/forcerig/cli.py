@@ -108,6 +108,28 @@ def build_parser() -> argparse.ArgumentParser:
     rig.add_argument("--picture", metavar="PNG", help="also draw the mesh and skeleton from three sides")
     _add_pipeline_options(rig, binding=True)
 
+    batch = commands.add_parser(
+        "batch", help="rig every mesh under a folder, in parallel, resumably",
+        description="Rig every mesh under DIR into OUTDIR (names mirror DIR's), in worker "
+                    "processes or on a Dask cluster. OUTDIR/manifest.jsonl records each model; "
+                    "a second run skips models done with the same file and options. Exit "
+                    "status 1 when a model failed or timed out.")
+    batch.add_argument("folder", metavar="DIR", help="folder searched recursively for meshes")
+    batch.add_argument("-o", "--output", required=True, metavar="OUTDIR", help="output folder")
+    batch.add_argument("--format", choices=("glb", "json", "rignet", "fbx"), default="glb",
+                       help="output format of every model; fbx needs Blender")
+    batch.add_argument("--jobs", type=int, default=None,
+                       help="worker processes (default: the number of cores)")
+    batch.add_argument("--timeout", type=float, default=None, metavar="SECONDS",
+                       help="stop a model after this long and record it as timed out "
+                            "(default: no limit)")
+    batch.add_argument("--dask", metavar="ADDRESS",
+                       help="run on the Dask scheduler at ADDRESS, or 'local' for a local "
+                            "cluster of --jobs workers (needs forcerig[dask])")
+    batch.add_argument("--redo", action="store_true",
+                       help="rig every model again, even those the manifest has as done")
+    _add_pipeline_options(batch, binding=True)
+
     field = commands.add_parser("field", help="compute the repulsive force field and summarise it",
                                 description="Compute the repulsive force field inside MODEL "
                                             "(paper §3.1-3.2) and print a summary.")
@@ -449,8 +471,25 @@ def cmd_demo(args) -> int:
     return 0
 
 
+def cmd_batch(args) -> int:
+    from . import batch
+
+    paths = batch.find_meshes(args.folder, exclude=args.output)
+    if not paths:
+        from .errors import InputError
+
+        raise InputError("holds no mesh file (OBJ, PLY, STL, OFF, GLB or glTF)", args.folder)
+    run = batch.rig_many(paths, args.output, root=args.folder, format=args.format,
+                         jobs=args.jobs, timeout=args.timeout, dask=args.dask,
+                         resume=not args.redo, **_pipeline_kwargs(args))
+    _first_run_notice(args)
+    counts = batch.report(run, quiet=args.quiet)
+    return 1 if counts["failed"] or counts["timeout"] else 0
+
+
 COMMANDS = {
     "rig": cmd_rig,
+    "batch": cmd_batch,
     "field": cmd_field,
     "skeleton": cmd_skeleton,
     "bind": cmd_bind,
