@@ -6,7 +6,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test bench quality clean
+.PHONY: demo test bench bench-batch quality clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -34,6 +34,9 @@ test: $(STAMP) $(BLENDER_VENV)/.installed tools/node_modules/gltf-validator
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_speed.py
+
+bench-batch: $(STAMP)
+	$(BIN)/python benchmarks/bench_batch.py
 
 clean:
 	rm -rf $(VENV) $(BLENDER_VENV) tools/node_modules out

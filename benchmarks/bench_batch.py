@@ -13,8 +13,9 @@ fresh process so that every way pays its own start-up (imports, numba's cache) o
 - ``batch, N workers``: ``forcerig.rig_many(paths, out, jobs=N)``, N worker processes, with the
   manifest, hashing, and a process per worker that a time limit could kill.
 
-It prints, per way: seconds from process start to finish, models per minute, and the overhead
-against the loop (in all and per model), plus the speed-up of 2 workers over 1. ``--limit N``
+It prints, per way: seconds from process start to finish, models per minute, the overhead
+against the loop (in all and per model), and the CPU seconds of the process and its workers
+(steadier than the clock on a shared machine), plus the speed-up of 2 workers over 1. ``--limit N``
 takes N models spread evenly over the 81; ``--repeat R`` runs the ways R times, interleaved,
 and keeps each way's fastest (the machine is shared: the fastest is the least disturbed). The script says so and stops if the data is absent.
 numba's cache is warmed first by one model.
@@ -26,6 +27,7 @@ import argparse
 import glob
 import json
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -83,15 +85,20 @@ def run_way(way: str, paths: list[str], jobs: int = 1) -> dict:
             json.dump(paths, handle)
         out = os.path.join(work, "out")
         os.makedirs(out)
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
         clock = time.perf_counter()
         done = subprocess.run([sys.executable, os.path.abspath(__file__), "--way",
                                f"{way}:{jobs}", out, listing],
                               capture_output=True, text=True)
         seconds = time.perf_counter() - clock
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        # CPU of the child and every process it waited for (the workers): less disturbed by
+        # other work on the machine than the wall clock.
+        cpu = (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)
         if done.returncode != 0:
             sys.exit(f"bench_batch: the {way} run failed:\n{done.stderr[-3000:]}")
         counts = json.loads(done.stdout.strip().splitlines()[-1])
-    return dict(counts, seconds=seconds)
+    return dict(counts, seconds=seconds, cpu=cpu)
 
 
 def main() -> int:
@@ -128,22 +135,26 @@ def main() -> int:
     for repeat in range(args.repeat):
         for name, way, jobs in ways:
             row = run_way(way, paths, jobs)
-            print(f"  run {repeat + 1}: {name}: {row['seconds']:.1f} s", flush=True)
+            print(f"  run {repeat + 1}: {name}: {row['seconds']:.1f} s, CPU {row['cpu']:.1f} s",
+                  flush=True)
             if name not in best or row["seconds"] < best[name]["seconds"]:
                 best[name] = row
     rows = [(name, best[name]) for name, _, _ in ways]
     base = rows[0][1]["seconds"]
     print()
+    base_cpu = rows[0][1]["cpu"]
     print("| way | models ok / failed | seconds | models per minute | overhead vs loop | "
-          "per model |")
-    print("|---|---:|---:|---:|---:|---:|")
+          "per model | CPU seconds | CPU overhead |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|")
     for name, row in rows:
+        loop = name.startswith("loop")
         extra = row["seconds"] - base
-        overhead = ("" if name.startswith("loop") else
-                    f"{100 * extra / base:+.1f}%")
-        per_model = "" if name.startswith("loop") else f"{extra / len(paths):+.3f} s"
+        overhead = "" if loop else f"{100 * extra / base:+.1f}%"
+        per_model = "" if loop else f"{extra / len(paths):+.3f} s"
+        cpu_overhead = "" if loop else f"{100 * (row['cpu'] - base_cpu) / base_cpu:+.1f}%"
         print(f"| {name} | {row['ok']} / {row['failed']} | {row['seconds']:.1f} | "
-              f"{60 * len(paths) / row['seconds']:.1f} | {overhead} | {per_model} |")
+              f"{60 * len(paths) / row['seconds']:.1f} | {overhead} | {per_model} | "
+              f"{row['cpu']:.1f} | {cpu_overhead} |")
     by_jobs = {jobs: row["seconds"] for (name, row), jobs in zip(rows[1:], args.jobs)}
     if 1 in by_jobs and 2 in by_jobs:
         print(f"\nspeed-up of 2 workers over 1: {by_jobs[1] / by_jobs[2]:.2f}x; "

@@ -236,18 +236,19 @@ def test_bad_arguments(tmp_path, monkeypatch):
 # Dask
 
 
-@pytest.fixture
+@pytest.fixture(scope="module")
 def dask_cluster():
     distributed = pytest.importorskip("distributed")
     import dask
 
+    # Workers that may start processes (for the time limit), also when the nanny restarts one.
     with dask.config.set({"distributed.worker.daemon": False}):
         cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                            dashboard_address=None)
-    client = distributed.Client(cluster)
-    yield client
-    client.close()
-    cluster.close()
+        client = distributed.Client(cluster)
+        yield client
+        client.close()
+        cluster.close()
 
 
 def test_dask_batch_survives_a_worker_dying_mid_batch(dask_cluster, tmp_path):
@@ -288,7 +289,7 @@ def test_dask_time_limit_and_bad_file(dask_cluster, tmp_path):
     paths = batch.find_meshes(folder)
     results = {os.path.basename(r.input): r
                for r in forcerig.rig_many(paths, out, dask=dask_cluster, timeout=0.001)}
-    assert results["capsule.ply"].status == results["sphere.obj"].status == "timeout"
+    assert results["capsule.ply"].status == results["sphere.obj"].status == "timeout", [(r.status, r.error) for r in results.values()]
     assert not (out / "capsule.glb").exists() and not (out / "sub" / "sphere.glb").exists()
     results = {os.path.basename(r.input): r
                for r in forcerig.rig_many(paths, out, dask=dask_cluster, timeout=120)}
@@ -296,3 +297,34 @@ def test_dask_time_limit_and_bad_file(dask_cluster, tmp_path):
         forcerig.load(str(folder / "bad.obj"))
     assert (results["bad.obj"].status, results["bad.obj"].error) == ("failed", str(bad.value))
     assert results["capsule.ply"].status == results["sphere.obj"].status == "ok"
+
+
+def test_a_models_warnings_go_to_the_manifest_and_the_report(tmp_path, capsys):
+    folder = tmp_path / "in"
+    folder.mkdir()
+    body = trimesh.creation.capsule(height=2.0, radius=0.4, count=[12, 12])
+    speck = trimesh.creation.icosphere(1, radius=0.004)
+    speck.apply_translation([0.0, 0.0, 1.3])
+    trimesh.util.concatenate([body, speck]).export(folder / "speck.ply")
+    source = str(folder / "speck.ply")
+    with pytest.warns(Warning) as caught:
+        forcerig.rig(source)
+    expected = sorted({str(w.message) for w in caught})
+    assert any("hold no interior voxel" in text for text in expected)
+    assert main(["batch", str(folder), "-o", str(tmp_path / "out"), "--jobs", "1"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert manifest_records(tmp_path / "out")[0]["warnings"] == expected
+    assert lines[1:1 + len(expected)] == [f"warning  {text}" for text in expected]
+
+
+def test_cli_batch_on_a_local_dask_cluster(tmp_path, capsys):
+    pytest.importorskip("distributed")
+    folder = make_tree(tmp_path)
+    out = tmp_path / "out"
+    status = main(["batch", str(folder), "-o", str(out), "--dask", "local", "--jobs", "1",
+                   "--timeout", "300"])
+    stdout, stderr = capsys.readouterr()
+    assert status == 1, stderr
+    records = {r["input"]: r["status"] for r in manifest_records(out)}
+    assert records == {"bad.obj": "failed", "capsule.ply": "ok", "sub/sphere.obj": "ok"}
+    assert stdout.splitlines()[-1].startswith("batch:    2 rigged, 1 failed, 0 timed out")

@@ -155,3 +155,25 @@ def test_a_failing_blender_is_one_error_and_leaves_the_old_file(no_blender, tmp_
                                  "export FBX: RuntimeError: no")
     assert target.read_bytes() == b"old"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["empty-bin", "python-broken", "rig.fbx"]
+
+
+@pytest.mark.slow
+def test_batch_to_fbx(blender, tmp_path):
+    import forcerig
+
+    folder = tmp_path / "in"
+    folder.mkdir()
+    trimesh.creation.capsule(height=2.0, radius=0.4, count=[16, 16]).export(folder / "cap.ply")
+    (result,) = list(forcerig.rig_many([folder / "cap.ply"], tmp_path / "out", format="fbx",
+                                       jobs=1))
+    assert (result.status, result.output) == ("ok", str(tmp_path / "out" / "cap.fbx"))
+    report = read_back(result.output)
+    assert report["armatures"] == 1 and len(report["bones"]) == result.joints
+
+
+def test_batch_to_fbx_without_blender_is_refused_before_the_work(no_blender, tmp_path):
+    import forcerig
+
+    with pytest.raises(MissingDependencyError, match="writing FBX needs Blender"):
+        forcerig.rig_many([tmp_path / "x.ply"], tmp_path / "out", format="fbx")
+    assert not (tmp_path / "out").exists()

@@ -31,6 +31,7 @@ import json
 import multiprocessing
 import os
 import time
+import uuid
 import warnings
 from collections.abc import Iterable, Iterator
 
@@ -302,6 +303,7 @@ class BatchRun:
         self.out_dir = out_dir
         self.manifest = os.path.join(out_dir, MANIFEST_NAME)
         self._started = False
+        self._real_inputs = None
 
     def __len__(self) -> int:
         return len(self.inputs)
@@ -370,10 +372,11 @@ class BatchRun:
 
     def _blocked(self, i: int) -> str | None:
         """Why model ``i`` may not be written at all (before any work)."""
-        output = os.path.realpath(self.outputs[i])
-        for source in self.inputs:
-            if os.path.realpath(source) == output:
-                return f"{self.outputs[i]}: the output would overwrite an input; choose another output folder"
+        if self._real_inputs is None:
+            self._real_inputs = {os.path.realpath(source) for source in self.inputs}
+        if os.path.realpath(self.outputs[i]) in self._real_inputs:
+            return (f"{self.outputs[i]}: the output would overwrite an input; choose another "
+                    "output folder")
         if self._hashes[i] is None:
             from .model import load
 
@@ -402,7 +405,9 @@ class BatchRun:
         try:
             futures = {}
             for i in order:
-                key = f"forcerig-rig-{self._hashes[i][:16]}-{self._options_hash[:8]}-{i}"
+                # A fresh key per submission: Dask would hand back a cached result for a key it
+                # still holds (an earlier batch's, under other options or a time limit).
+                key = f"forcerig-rig-{i}-{uuid.uuid4().hex}"
                 futures[client.submit(_dask_task, tasks[i], self._timeout, key=key,
                                       pure=False)] = i
             for future in distributed.as_completed(futures):
@@ -441,15 +446,17 @@ def _dask_client(distributed, dask, jobs):
     if dask == "local":
         import dask as dask_module
 
-        # Workers that may start processes: the time limit runs each model in a child.
-        with dask_module.config.set({"distributed.worker.daemon": False}):
-            cluster = distributed.LocalCluster(n_workers=jobs, threads_per_worker=1,
-                                               processes=True, dashboard_address=None)
+        # Workers that may start processes: the time limit runs each model in a child. The
+        # nanny reads the setting whenever it (re)starts a worker, so it stays set throughout.
+        setting = dask_module.config.set({"distributed.worker.daemon": False})
+        cluster = distributed.LocalCluster(n_workers=jobs, threads_per_worker=1,
+                                           processes=True, dashboard_address=None)
         client = distributed.Client(cluster)
 
         def close():
             client.close()
             cluster.close()
+            setting.__exit__(None, None, None)
 
         return client, close
     try:
@@ -583,6 +590,11 @@ def rig_many(paths: Iterable, out_dir, *, format: str = "glb", jobs: int | None 
 # What the command line shows
 
 
+def _about(source: str, text: str) -> str:
+    """``text`` prefixed by ``source:`` unless it already names it so."""
+    return text if text.startswith(source + ":") else f"{source}: {text}"
+
+
 def report(run: BatchRun, *, quiet: bool = False, out=None, err=None) -> dict[str, int]:
     """Run ``run``, showing progress: a bar with an ETA on a terminal, else one line a model.
 
@@ -632,10 +644,11 @@ def report(run: BatchRun, *, quiet: bool = False, out=None, err=None) -> dict[st
                 if bar is None and not quiet:
                     say(f"ok       {result.input} -> {result.output}: {result.joints} joints, "
                         f"{result.seconds:.2f} s")
+                if not quiet:
+                    for text in result.warnings:
+                        say(f"warning  {_about(result.input, text)}")
             else:
-                error = result.error or ""
-                where = "" if error.startswith(result.input + ":") else f"{result.input}: "
-                say(f"{result.status:<8} {where}{error}")
+                say(f"{result.status:<8} {_about(result.input, result.error or '')}")
     finally:
         if bar is not None:
             bar.close()
