@@ -357,18 +357,30 @@ class BatchRun:
         tasks = {i: {"input": self.inputs[i], "output": self.outputs[i],
                      "options": self._options, "format": self._format} for i in todo}
         blocked = {i: self._blocked(i) for i in todo}
-        with open(self.manifest, "a", encoding="utf-8") as handle:
-            for i in [i for i in todo if blocked[i]]:
-                result = self._result(i, {"status": "failed", "error": blocked[i]})
-                self._record(handle, i, result)
-                yield result
-            runnable = [i for i in todo if not blocked[i]]
-            outcomes = (self._run_dask(tasks, runnable) if self._dask is not None
-                        else self._run_local(tasks, runnable))
-            for i, outcome in outcomes:
-                result = self._result(i, outcome)
-                self._record(handle, i, result)
-                yield result
+        runnable = [i for i in todo if not blocked[i]]
+        outcomes, close = iter(()), None
+        if runnable and self._dask is not None:
+            # Connect to the cluster before writing anything: an unreachable scheduler is an
+            # error of the whole batch, not of its models.
+            distributed, client, close = self._connect()
+            outcomes = self._run_dask(distributed, client, tasks, runnable)
+        elif runnable:
+            outcomes = self._run_local(tasks, runnable)
+        try:
+            with open(self.manifest, "a", encoding="utf-8") as handle:
+                for i in [i for i in todo if blocked[i]]:
+                    result = self._result(i, {"status": "failed", "error": blocked[i]})
+                    self._record(handle, i, result)
+                    yield result
+                for i, outcome in outcomes:
+                    result = self._result(i, outcome)
+                    self._record(handle, i, result)
+                    yield result
+        finally:
+            if hasattr(outcomes, "close"):
+                outcomes.close()
+            if close is not None:
+                close()
 
     def _blocked(self, i: int) -> str | None:
         """Why model ``i`` may not be written at all (before any work)."""
@@ -399,11 +411,13 @@ class BatchRun:
             pool.stop()
             pool.join()
 
-    def _run_dask(self, tasks, order):
+    def _connect(self):
         distributed = _import_distributed()
-        client, close = _dask_client(distributed, self._dask, self._jobs)
+        return (distributed,) + _dask_client(distributed, self._dask, self._jobs)
+
+    def _run_dask(self, distributed, client, tasks, order):
+        futures = {}
         try:
-            futures = {}
             for i in order:
                 # A fresh key per submission: Dask would hand back a cached result for a key it
                 # still holds (an earlier batch's, under other options or a time limit).
@@ -425,7 +439,8 @@ class BatchRun:
                 future.release()
                 yield i, outcome
         finally:
-            close()
+            for future in futures:
+                future.release()  # an interrupted batch leaves nothing queued on the cluster
 
 
 def _import_distributed():
@@ -460,7 +475,7 @@ def _dask_client(distributed, dask, jobs):
 
         return client, close
     try:
-        client = distributed.Client(dask, timeout=30)
+        client = distributed.Client(dask, timeout=10)
     except (OSError, TimeoutError, ValueError) as error:
         raise OptionError(f"cannot reach the Dask scheduler at {dask!r}: {error}") from None
     return client, client.close
