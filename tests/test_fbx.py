@@ -14,6 +14,7 @@ import pytest
 import trimesh
 from scipy.spatial import cKDTree
 
+import forcerig
 from forcerig import export
 from forcerig.cli import main
 from forcerig.errors import ExternalToolError, MissingDependencyError
@@ -59,12 +60,15 @@ def read_back(path):
 @pytest.mark.parametrize("make", [branch_rig, wide_rig])
 def test_fbx_read_back_by_blender_has_our_bones_weights_and_animation(make, blender, tmp_path):
     rig = make()
-    names = list(rig.skeleton.names)
     path = tmp_path / "rig.fbx"
     assert export.write(rig, path) == "fbx"
     assert path.read_bytes()[:21] == b"Kaydara FBX Binary  \x00"
-    report = read_back(path)
+    assert_same_rig(read_back(path), rig)
 
+
+def assert_same_rig(report, rig):
+    """Blender's reading of our FBX: one armature, our bones and parents, our weights."""
+    names = list(rig.skeleton.names)
     assert report["armatures"] == 1 and report["meshes"] == 1
     assert report["objects"] == ["ARMATURE", "MESH"]
     expected = {names[j]: (names[p] if p >= 0 else None) for j, p in enumerate(rig.skeleton.parents)}
@@ -104,8 +108,8 @@ def test_cli_rig_to_fbx(blender, tmp_path, capsys):
         out, err = capsys.readouterr()
         assert status == 0, err
         assert (tmp_path / name).read_bytes()[:18] == b"Kaydara FBX Binary"
-    report = read_back(tmp_path / "a.fbx")
-    assert report["armatures"] == 1 and len(report["bones"]) > 1
+    # The very rig forcerig makes of this model (deterministic), as Blender reads it back.
+    assert_same_rig(read_back(tmp_path / "a.fbx"), forcerig.rig(str(model)))
 
 
 def test_without_blender_one_line_says_how_to_get_it(no_blender, tmp_path, capsys):
@@ -159,21 +163,16 @@ def test_a_failing_blender_is_one_error_and_leaves_the_old_file(no_blender, tmp_
 
 @pytest.mark.slow
 def test_batch_to_fbx(blender, tmp_path):
-    import forcerig
-
     folder = tmp_path / "in"
     folder.mkdir()
     trimesh.creation.capsule(height=2.0, radius=0.4, count=[16, 16]).export(folder / "cap.ply")
     (result,) = list(forcerig.rig_many([folder / "cap.ply"], tmp_path / "out", format="fbx",
                                        jobs=1))
     assert (result.status, result.output) == ("ok", str(tmp_path / "out" / "cap.fbx"))
-    report = read_back(result.output)
-    assert report["armatures"] == 1 and len(report["bones"]) == result.joints
+    assert_same_rig(read_back(result.output), forcerig.rig(str(folder / "cap.ply")))
 
 
 def test_batch_to_fbx_without_blender_is_refused_before_the_work(no_blender, tmp_path):
-    import forcerig
-
     with pytest.raises(MissingDependencyError, match="writing FBX needs Blender"):
         forcerig.rig_many([tmp_path / "x.ply"], tmp_path / "out", format="fbx")
     assert not (tmp_path / "out").exists()
