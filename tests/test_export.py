@@ -535,8 +535,8 @@ def test_write_chooses_the_format_by_suffix(tmp_path):
     assert (tmp_path / "r.glb").read_bytes()[:4] == b"glTF"
     assert json.loads((tmp_path / "r.json").read_text())["names"] == list(rig.skeleton.names)
     assert (tmp_path / "other.dat").read_text() == (tmp_path / "r.txt").read_text()
-    with pytest.raises(OptionError, match="'r.fbx'"):
-        export.write(rig, "r.fbx")
+    with pytest.raises(OptionError, match="'r.abc'"):
+        export.write(rig, "r.abc")
     with pytest.raises(OptionError, match="unknown format 'usd'"):
         export.write(rig, tmp_path / "r.glb", format="usd")
     for name in ("r.glb", "r.json", "r.txt"):
