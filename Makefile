@@ -36,7 +36,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_speed.py
 
 bench-batch: $(STAMP)
-	$(BIN)/python benchmarks/bench_batch.py
+	$(BIN)/python benchmarks/bench_batch.py --repeat 2
 
 clean:
 	rm -rf $(VENV) $(BLENDER_VENV) tools/node_modules out
