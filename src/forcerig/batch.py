@@ -537,6 +537,12 @@ def rig_many(paths: Iterable, out_dir, *, format: str = "glb", jobs: int | None 
     MissingDependencyError
         ``format="fbx"`` without Blender, ``dask`` without ``distributed``.
 
+    Notes
+    -----
+    Workers are started by ``multiprocessing``'s *spawn* method, which imports the calling
+    script again in each worker: a script that calls ``rig_many`` at its top level must do so
+    under ``if __name__ == "__main__":``, as for any process pool.
+
     Examples
     --------
     >>> for result in forcerig.rig_many(forcerig.batch.find_meshes("meshes"), "rigs"):
