@@ -328,3 +328,27 @@ def test_cli_batch_on_a_local_dask_cluster(tmp_path, capsys):
     records = {r["input"]: r["status"] for r in manifest_records(out)}
     assert records == {"bad.obj": "failed", "capsule.ply": "ok", "sub/sphere.obj": "ok"}
     assert stdout.splitlines()[-1].startswith("batch:    2 rigged, 1 failed, 0 timed out")
+
+
+def test_an_unwritable_output_fails_that_model_only(tmp_path):
+    folder = make_tree(tmp_path)
+    (folder / "bad.obj").unlink()
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "sub").write_text("a file where the folder sub/ should go")
+    results = {os.path.basename(r.input): r for r in
+               forcerig.rig_many(batch.find_meshes(folder), out, jobs=1)}
+    assert results["capsule.ply"].status == "ok"
+    assert (results["sphere.obj"].status, results["sphere.obj"].error) == (
+        "failed", f"cannot write {out / 'sub'}: File exists")
+
+
+def test_a_killed_workers_temporary_file_is_removed(tmp_path):
+    (tmp_path / "sub").mkdir()
+    left = [tmp_path / "sub" / ".a.glb.k2j4_x.tmp", tmp_path / "sub" / ".a.glb.99.tmp"]
+    kept = [tmp_path / "sub" / "a.glb", tmp_path / "sub" / ".b.glb.k2j4_x.tmp",
+            tmp_path / "sub" / ".a.glb.tmp"]
+    for path in left + kept:
+        path.write_bytes(b"x")
+    batch._remove_partial(str(tmp_path / "sub" / "a.glb"))
+    assert sorted(p.name for p in (tmp_path / "sub").iterdir()) == sorted(p.name for p in kept)

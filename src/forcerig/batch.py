@@ -213,6 +213,9 @@ def _rig_task(task: dict) -> dict:
         outcome = {"status": "ok", "joints": int(result.skeleton.n_joints), "error": None}
     except ForcerigError as error:
         outcome = {"status": "failed", "joints": None, "error": _one_line(str(error))}
+    except OSError as error:  # a full disk, a folder one may not write into
+        outcome = {"status": "failed", "joints": None, "error": _one_line(
+            f"cannot write {error.filename or task['output']}: {error.strerror or error}")}
     except Exception as error:  # a bug in forcerig: recorded, and the batch goes on
         outcome = {"status": "failed", "joints": None,
                    "error": _one_line(f"internal error {type(error).__name__}: {error} "
@@ -243,6 +246,19 @@ def _outcome_of(future, timeout: float | None) -> dict:
     except Exception as error:  # e.g. a result that cannot be sent back
         return {"status": "failed", "joints": None, "seconds": 0.0, "warnings": [],
                 "error": _one_line(f"internal error {type(error).__name__}: {error}")}
+
+
+def _remove_partial(output: str) -> None:
+    """Remove the temporary file of an atomic write that a killed worker left behind."""
+    import glob
+
+    folder, name = os.path.split(output)
+    for temp in glob.glob(os.path.join(glob.escape(folder or "."),
+                                       "." + glob.escape(name) + ".*.tmp")):
+        try:
+            os.unlink(temp)
+        except OSError:
+            pass
 
 
 def _process_pool(jobs: int):
@@ -373,6 +389,8 @@ class BatchRun:
                     self._record(handle, i, result)
                     yield result
                 for i, outcome in outcomes:
+                    if outcome["status"] != "ok":
+                        _remove_partial(self.outputs[i])
                     result = self._result(i, outcome)
                     self._record(handle, i, result)
                     yield result
