@@ -177,19 +177,45 @@ def build_parser() -> argparse.ArgumentParser:
                                           "input file is never overwritten.")
     rig.add_argument("model", help="mesh file: OBJ, PLY, STL, OFF, GLB or glTF")
     rig.add_argument("-o", "--output", metavar="OUT",
-                     help="output file; its suffix gives the format: .glb, .json or .txt "
+                     help="output file; its suffix gives the format: .glb, .json, .txt or .fbx "
                           "(default: in the current folder, MODEL's name with .glb, "
                           ".skeleton.json for --format json, .txt for --format rignet; "
                           "NAME.rig.glb if that would be MODEL itself)")
-    rig.add_argument("--format", choices=("glb", "json", "rignet"), default=None,
+    rig.add_argument("--format", choices=("glb", "json", "rignet", "fbx"), default=None,
                      help="glb: skinned, animated glTF binary; json: the skeleton as JSON; "
-                          "rignet: RigNet rig text (default: from -o's suffix, else glb; with -o "
-                          "the suffix must match)")
+                          "rignet: RigNet rig text; fbx: binary FBX, written through Blender "
+                          "(default: from -o's suffix, else glb; with -o the suffix must match)")
     rig.add_argument("--picture", metavar="PNG",
                      help="also draw the mesh and skeleton from three sides into this .png file")
     _add_view_options(rig)
     _add_pipeline_options(rig, binding=True)
     _add_single_joint_option(rig)
+
+    batch = commands.add_parser(
+        "batch", help="rig every mesh under a folder, in parallel, resumably",
+        description="Rig every mesh under DIR into OUTDIR (names mirror DIR's), in worker "
+                    "processes or on a Dask cluster. OUTDIR/manifest.jsonl records each model; "
+                    "a second run skips models done with the same file and options. Exit "
+                    "status 1 when a model failed or timed out.")
+    batch.add_argument("folder", metavar="DIR", help="folder searched recursively for meshes")
+    batch.add_argument("-o", "--output", required=True, metavar="OUTDIR", help="output folder")
+    batch.add_argument("--format", choices=("glb", "json", "rignet", "fbx"), default="glb",
+                       help="output format of every model; fbx needs Blender")
+    batch.add_argument("--jobs", type=int, default=None,
+                       help="worker processes (default: the number of cores)")
+    batch.add_argument("--timeout", type=float, default=None, metavar="SECONDS",
+                       help="stop a model after this long and record it as timed out "
+                            "(default: no limit)")
+    batch.add_argument("--dask", metavar="ADDRESS",
+                       help="run on the Dask scheduler at ADDRESS, or 'local' for a local "
+                            "cluster of --jobs workers (needs forcerig[dask])")
+    batch.add_argument("--redo", action="store_true",
+                       help="rig every model again, even those the manifest has as done")
+    _add_pipeline_options(batch, binding=True)
+    batch.add_argument("--allow-single-joint", action="store_true",
+                       help="write rigs whose skeleton has a single joint (no bone to pose) "
+                            "too; without it such a model is recorded as failed, with a voxel "
+                            "size measured to work")
 
     field = commands.add_parser("field", help="compute the repulsive force field and summarise it",
                                 description="Compute the repulsive force field inside MODEL "
@@ -450,8 +476,9 @@ def _check_output(path, *, inputs=(), suffixes=None, what="output", flag="-o"):
                         flag=flag)
 
 
-_SUFFIXES = {"glb": ".glb", "json": ".json", "rignet": ".txt"}
-_FORMAT_NAMES = {"glb": "a glTF binary", "json": "skeleton JSON", "rignet": "RigNet text"}
+_SUFFIXES = {"glb": ".glb", "json": ".json", "rignet": ".txt", "fbx": ".fbx"}
+_FORMAT_NAMES = {"glb": "a glTF binary", "json": "skeleton JSON", "rignet": "RigNet text",
+                 "fbx": "binary FBX"}
 
 
 def _output_path(model: str, output: str | None, fmt: str | None, *,
@@ -489,7 +516,7 @@ def _output_path(model: str, output: str | None, fmt: str | None, *,
         if fmt is None:
             hint = " (forcerig writes glTF as a binary: .glb)" if suffix == ".gltf" else ""
             raise OutputError(f"cannot tell the format of {quote_name(output)} (-o) from its "
-                              f"suffix {suffix or '(none)'}{hint}; use .glb, .json or .txt, "
+                              f"suffix {suffix or '(none)'}{hint}; use .glb, .json, .txt or .fbx, "
                               "or give --format")
     elif by_suffix.get(suffix) != fmt:
         raise OutputError(f"--format {fmt} writes {_FORMAT_NAMES[fmt]}, but -o "
@@ -617,6 +644,10 @@ def cmd_rig(args) -> int:
     output, fmt = _output_path(args.model, args.output, args.format)
     picture = _check_picture(args.picture, [args.model], output) if args.picture else None
     page = _check_view_options(args, output, fmt)
+    if fmt == "fbx":  # find Blender before the work, not after it
+        from .export.fbx import find_blender
+
+        find_blender()
     progress = TerminalProgress(not args.quiet)
     _first_run_notice(args, progress, options)
     result = rig(args.model, options=options, progress=progress, allow_single_joint=True)
@@ -888,9 +919,27 @@ def cmd_view(args) -> int:
     return 0
 
 
+def cmd_batch(args) -> int:
+    from . import batch
+
+    paths = batch.find_meshes(args.folder, exclude=args.output)
+    if not paths:
+        from .errors import InputError
+
+        raise InputError("holds no mesh file (OBJ, PLY, STL, OFF, GLB or glTF)", args.folder)
+    run = batch.rig_many(paths, args.output, root=args.folder, format=args.format,
+                         jobs=args.jobs, timeout=args.timeout, dask=args.dask,
+                         resume=not args.redo, allow_single_joint=args.allow_single_joint,
+                         **_pipeline_kwargs(args))
+    _first_run_notice(args)
+    counts = batch.report(run, quiet=args.quiet)
+    return 1 if counts["failed"] or counts["timeout"] else 0
+
+
 COMMANDS = {
     "view": cmd_view,
     "rig": cmd_rig,
+    "batch": cmd_batch,
     "field": cmd_field,
     "skeleton": cmd_skeleton,
     "bind": cmd_bind,

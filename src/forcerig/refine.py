@@ -695,6 +695,9 @@ def _describe(model, p: int, size: float) -> str:
     points = model.to_input(model.vertices[np.unique(model.faces[model.part == p])])
     centre = 0.5 * (points.min(axis=0) + points.max(axis=0))
     extent = float((points.max(axis=0) - points.min(axis=0)).max())
+    # Rounding noise of the unit-cube round trip (1e-16 for 0) would read as a position.
+    span = float(np.ptp(model.to_input(model.vertices), axis=0).max())
+    centre = np.where(np.abs(centre) < 1e-9 * span, 0.0, centre)
     return (f"{extent:.3g} across ({100 * size:.1f}% of the model) at "
             f"({centre[0]:.3g}, {centre[1]:.3g}, {centre[2]:.3g})")
 
