@@ -6,7 +6,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test bench quality clean viewer-assets chromium
+.PHONY: demo test bench bench-batch quality clean viewer-assets chromium
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -41,6 +41,9 @@ test: $(STAMP) $(BLENDER_VENV)/.installed tools/node_modules/gltf-validator chro
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_speed.py
+
+bench-batch: $(STAMP)
+	$(BIN)/python benchmarks/bench_batch.py --repeat 2
 
 # three.js for the viewer page, bundled from the npm package `three` (version pinned in
 # tools/viewer/package.json) into src/forcerig/viewer/three.bundle.min.js, which is committed:

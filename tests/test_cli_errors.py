@@ -158,7 +158,7 @@ OUTPUT_CASES = [
                               "(a_file is a file)"]),
     (["-o", "a_file/deeper/x.glb"], ["(a_file is a file)"]),
     (["-o", "a_folder"], ["output a_folder (-o)", "it is a folder"]),
-    (["-o", "rig.fbx"], ["rig.fbx (-o)", "suffix .fbx", "use .glb, .json or .txt"]),
+    (["-o", "rig.abc"], ["rig.abc (-o)", "suffix .abc", "use .glb, .json, .txt or .fbx"]),
     (["-o", "rig.gltf"], ["rig.gltf (-o)", "forcerig writes glTF as a binary: .glb"]),
     (["-o", "rig"], ["rig (-o)", "suffix (none)"]),
     (["-o", "x.glb", "--format", "json"], ["--format json writes skeleton JSON",
@@ -348,8 +348,8 @@ def test_a_newline_in_a_file_name_stays_on_one_line(work, capsys, monkeypatch):
     assert "'no\\nwhere/x.glb'" in line and "folder 'no\\nwhere' does not exist" in line
     line = refused(["rig", "capsule.obj", "-o", "two\nlines"], capsys, work)
     assert "'two\\nlines'" in line and "it is a folder" in line
-    line = refused(["rig", "capsule.obj", "-o", "tab\there.fbx"], capsys, work)
-    assert "'tab\\there.fbx'" in line
+    line = refused(["rig", "capsule.obj", "-o", "tab\there.abc"], capsys, work)
+    assert "'tab\\there.abc'" in line
 
 
 def test_a_newline_in_a_written_name_keeps_the_summary_lines_whole(work, capsys):
