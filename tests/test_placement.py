@@ -166,3 +166,35 @@ def test_surface_tolerance():
         surface_distance = np.array([0.5, 2.0])
 
     assert surface_tolerance(Skeleton()).tolist() == [1.0, 4.0]
+
+
+SPOT = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data", "meshes", "spot.obj")
+
+
+@pytest.mark.skipif(not os.path.exists(SPOT), reason="needs ../shared/data/meshes/spot.obj")
+def test_mirror_limbs_gives_spot_both_horns():
+    from forcerig.skeleton import _chain_degrees, grid_mirror_plane
+
+    field = force_field(SPOT)
+    axis, m, _ = grid_mirror_plane(field.grid, min_iou=0.9)
+    h = field.grid.voxel_size
+    plane = field.grid.origin[axis] + (0.5 * m + 0.5) * h
+
+    def unpaired(options):
+        stage = clean_chains(field, options)
+        degree = _chain_degrees(stage.chains)
+        leaves = [n for n, d in degree.items() if d == 1]
+        points = stage.graph.positions
+        on = np.unique(np.concatenate([c.path for c in stage.chains]))
+        count = 0
+        for leaf in leaves:
+            if abs(points[leaf, axis] - plane) < 3 * h:
+                continue
+            mirrored = points[leaf].copy()
+            mirrored[axis] = 2 * plane - mirrored[axis]
+            if np.linalg.norm(points[on] - mirrored, axis=1).min() > 3 * h:
+                count += 1
+        return count
+
+    assert unpaired(SkeletonOptions()) == 1  # one horn
+    assert unpaired(SkeletonOptions(mirror_limbs=True)) == 0

@@ -100,6 +100,7 @@ __all__ = [
     "place_joints",
     "finish_skeleton",
     "join_refined",
+    "mirror_limbs",
     "bones_outside",
     "surface_voxels",
     "BonesOutsideWarning",
@@ -361,6 +362,15 @@ class SkeletonOptions:
         Voxels; bones shorter than this are contracted into their lower-force joint
         (:func:`merge_close_joints`); joints are distinct voxel centres, so no two are closer
         than a voxel.
+    mirror_limbs : bool, default False
+        (forcerig, with ``symmetry``) On a mirror-symmetric interior, a limb the clean-up
+        kept on one side gets back its mirror image where that was pruned
+        (:func:`mirror_limbs`): spot's second horn. Off by default: on the 62 rigged models
+        (``benchmarks/quality_report.py`` data, all placements at ``rules``) it changes six
+        models and the medians go CD-J2J 0.0470 -> 0.0476, CD-B2B 0.0306 -> 0.0308, joint
+        ratio 1.33 -> 1.35, stricter precision 0.625 -> 0.615 (quaternius_manta_ray 0.068 ->
+        0.051, kaykit_rogue_hooded 0.059 -> 0.069): artists often leave the restored twig
+        unrigged on both sides.
     placement : str, default "rules"
         (forcerig) How joints are placed along the cleaned chains (:func:`place_joints`):
         ``rules`` (``limb_root``, ``constriction``, ``bend_tolerance``, ``max_bone_length``
@@ -411,9 +421,12 @@ class SkeletonOptions:
     min_part_extent: int = 3
     part_attachment: str = "nearest"
     min_joint_spacing: float = 1.5
+    mirror_limbs: bool = False
     placement: str = "rules"
 
     def __post_init__(self):
+        if not isinstance(self.mirror_limbs, (bool, np.bool_)):
+            raise OptionError(f"mirror_limbs must be True or False, got {self.mirror_limbs!r}")
         if not isinstance(self.placement, str) or not self.placement:
             raise OptionError(f"placement must be rules, even, learned or the path of a "
                               f"placement file, got {self.placement!r}")
@@ -464,7 +477,7 @@ class SkeletonOptions:
             junction_ratio=0.0, tip_ratio=0.0, bend_tolerance=0.0,
             sheet_fork_ratio=0.0, fold_loops=0.0,
             max_bone_length=0.0, limb_root=0.0, constriction=0.0, symmetry=0.0,
-            bone_length=0.0, min_part_extent=1)
+            bone_length=0.0, min_part_extent=1, mirror_limbs=False)
 
 
 # --------------------------------------------------------------------------------------------
@@ -2718,6 +2731,10 @@ def clean_chains(field, options: SkeletonOptions = SkeletonOptions()) -> Cleaned
         if spread is not None:  # again, at the forks the contracted clumps hid
             chains = prune_sheet_forks(graph, chains, spread, opts.sheet_fork_ratio,
                                        **sheet_forks)
+        if opts.mirror_limbs and opts.symmetry > 0:
+            plane = grid_mirror_plane(grid, min_iou=opts.symmetry)
+            if plane is not None:
+                chains = mirror_limbs(graph, chains, grid, *plane[:2])
     else:
         chains, spread = None, None
     return CleanedChains(graph=graph, chains=chains, joint_graph=joint_graph, spread=spread,
@@ -3133,6 +3150,106 @@ def mirror_plane(interior: np.ndarray, *, min_iou: float = 0.9, search: int = 8)
             if best is None or iou > best[2]:
                 best = (axis, m, iou)
     return best if best[2] >= min_iou else None
+
+
+def mirror_limbs(graph: ThinnedGraph, chains: list, grid, axis: int, m: int, *,
+                 reach: float = 3.0) -> list:
+    """Give a limb kept on one side of a mirror plane its mirror image where the clean-up
+    pruned it (a cow's second horn, an ear).
+
+    The clean-up passes decide each twig on its own, and thinning breaks ties in grid order,
+    so on a symmetric body one of two mirrored horns can fall below a spur test the other
+    passes. For every leaf joint off the plane (``i -> m - i`` along ``axis``), when no point
+    of the chains lies within ``reach`` voxels of its reflection but a thinned point does,
+    the thinned path from that point to the nearest point of the chains becomes a new leaf
+    chain, when its length is within half and twice the kept limb's (along its chain from
+    the leaf to the point nearest the reflection of the new limb's attachment); a chain it
+    meets in its middle is split there.
+
+    Parameters
+    ----------
+    graph : ThinnedGraph
+    chains : list of Chain
+    grid : Grid
+    axis, m : int
+        From :func:`mirror_plane`.
+    reach : float
+        Voxels.
+
+    Returns
+    -------
+    list of Chain
+
+    References
+    ----------
+    .. [1] Liu et al. 2003, §3.3; this rule is this project's.
+    """
+    h = float(grid.voxel_size)
+    plane = float(grid.origin[axis]) + (0.5 * m + 0.5) * h
+    positions = graph.positions
+    chains = list(chains)
+    for _ in range(len(chains)):  # each round adds at most one limb
+        degree = _chain_degrees(chains)
+        on_chains = np.unique(np.concatenate([np.asarray(c.path) for c in chains]))
+        tree = cKDTree(positions[on_chains])
+        added = False
+        for chain in sorted(chains, key=lambda c: (int(c.start), int(c.end))):
+            if len(chain.path) < 2 or chain.start == chain.end:
+                continue
+            for leaf in (int(chain.path[0]), int(chain.path[-1])):
+                if degree.get(leaf, 0) != 1 or abs(positions[leaf, axis] - plane) < reach * h:
+                    continue
+                mirrored = positions[leaf].copy()
+                mirrored[axis] = 2.0 * plane - mirrored[axis]
+                if tree.query(mirrored)[0] <= reach * h:
+                    continue
+                gap, start = cKDTree(positions).query(mirrored)
+                if gap > reach * h:
+                    continue
+                distance, predecessor = dijkstra(graph.adjacency, directed=False,
+                                                 indices=int(start), return_predecessors=True)
+                reached = distance[on_chains]
+                if not np.isfinite(reached).any():
+                    continue
+                target = int(on_chains[int(np.argmin(reached))])
+                length = float(distance[target])
+                # The kept limb's own length: along its chain from the leaf to the point
+                # nearest the reflection of where the new limb attaches.
+                path = np.asarray(chain.path) if leaf == int(chain.path[-1]) \
+                    else np.asarray(chain.path)[::-1]
+                anchor = positions[target].copy()
+                anchor[axis] = 2.0 * plane - anchor[axis]
+                k = int(np.argmin(np.linalg.norm(positions[path] - anchor, axis=1)))
+                own = float(_arc_lengths(positions, path[k:])[-1]) if k < len(path) - 1 else 0.0
+                if not 0.5 * own <= length <= 2.0 * own:
+                    continue
+                path = [target]
+                while path[-1] != int(start):
+                    path.append(int(predecessor[path[-1]]))
+                chains = _split_at(chains, target)
+                chains.append(Chain(target, int(start), np.array(path, dtype=np.int64)))
+                added = True
+                break
+            if added:
+                break
+        if not added:
+            break
+    return chains
+
+
+def _split_at(chains: list, node: int) -> list:
+    """Split the chain that passes through ``node`` in its middle into two chains there."""
+    out = []
+    for chain in chains:
+        path = np.asarray(chain.path)
+        inner = np.flatnonzero(path[1:-1] == node) + 1 if len(path) > 2 else []
+        if len(inner) == 0:
+            out.append(chain)
+            continue
+        k = int(inner[0])
+        out.append(Chain(int(path[0]), node, path[:k + 1].copy()))
+        out.append(Chain(node, int(path[-1]), path[k:].copy()))
+    return out
 
 
 def grid_mirror_plane(grid, *, min_iou: float = 0.9):
