@@ -412,8 +412,7 @@ def _compile_kernels(options, progress, until: str) -> None:
     import trimesh
 
     from .errors import ForcerigError
-    from .force import force_field
-    from .pipeline import rig
+    from .pipeline import field_with, rig
     from .skeleton import skeletonize
 
     def report(stage, done, total):
@@ -425,10 +424,7 @@ def _compile_kernels(options, progress, until: str) -> None:
         if until == "bind":
             rig(capsule, options=small, progress=report, allow_single_joint=True)
         else:
-            field = force_field(capsule, voxel_size=small.voxel_size,
-                                octree_level=small.octree_level, n_rays=small.n_rays,
-                                directions=small.directions, backend=small.backend,
-                                progress=report)
+            field = field_with(capsule, small, report)
             if until == "skeleton":
                 report("skeleton", 0, 1)
                 skeletonize(field, small.skeleton)
@@ -553,18 +549,14 @@ def _unusable_check(args, result, progress) -> None:
 def cmd_field(args) -> int:
     import numpy as np
 
-    from .force import force_field
+    from .pipeline import field_with
 
     options = _options(args)
     if args.output:
         _check_output(args.output, inputs=[args.model], suffixes=(".npz",))
     progress = TerminalProgress(not args.quiet)
     _first_run_notice(args, progress, options, until="field")
-    field = force_field(args.model, voxel_size=options.voxel_size,
-                        octree_level=options.octree_level, n_rays=options.n_rays,
-                        directions=options.directions, backend=options.backend,
-                        max_refinement=options.max_refinement, progress=progress,
-                        memory_limit=options.memory_limit)
+    field = field_with(args.model, options, progress)
     grid, model = field.grid, field.model
     if args.output:
         import io
@@ -600,8 +592,7 @@ def cmd_field(args) -> int:
 
 def cmd_skeleton(args) -> int:
     from .export.skeleton_json import write_skeleton_json
-    from .force import force_field
-    from .pipeline import Rig
+    from .pipeline import Rig, field_with
     from .skeleton import skeletonize
 
     options = _options(args)
@@ -611,11 +602,7 @@ def cmd_skeleton(args) -> int:
         output, _ = _output_path(args.model, None, "json")
     progress = TerminalProgress(not args.quiet)
     _first_run_notice(args, progress, options, until="skeleton")
-    field = force_field(args.model, voxel_size=options.voxel_size,
-                        octree_level=options.octree_level, n_rays=options.n_rays,
-                        directions=options.directions, backend=options.backend,
-                        max_refinement=options.max_refinement, progress=progress,
-                        memory_limit=options.memory_limit)
+    field = field_with(args.model, options, progress)
     progress("skeleton", 0, 1)
     clock = time.perf_counter()
     skeleton = skeletonize(field, options.skeleton)

@@ -200,6 +200,17 @@ def make_options(options: RigOptions | None = None, **overrides) -> RigOptions:
     return dataclasses.replace(options, skeleton=skeleton, **rig_overrides)
 
 
+def field_with(mesh, options: RigOptions, progress=None) -> ForceField:
+    """Stages 1-5 of :func:`rig` (paper §3.1-3.2) with the field options of ``options``: the
+    one place those options are handed to :func:`forcerig.force.force_field`."""
+    from .force import force_field
+
+    return force_field(mesh, voxel_size=options.voxel_size, octree_level=options.octree_level,
+                       n_rays=options.n_rays, directions=options.directions,
+                       backend=options.backend, max_refinement=options.max_refinement,
+                       progress=progress, memory_limit=options.memory_limit)
+
+
 def rig(mesh, *, options: RigOptions | None = None, progress=None,
         allow_single_joint: bool = False, **overrides) -> Rig:
     """Rig a mesh: skeleton, skin weights, ready to pose and export.
@@ -253,17 +264,13 @@ def rig(mesh, *, options: RigOptions | None = None, progress=None,
     """
     import time
 
-    from .force import force_field
     from .skeleton import skeletonize
     from .skinning import bind
 
     options = make_options(options, **overrides)
     report = progress or (lambda stage, done, total: None)
 
-    field = force_field(mesh, voxel_size=options.voxel_size, octree_level=options.octree_level,
-                        n_rays=options.n_rays, directions=options.directions,
-                        backend=options.backend, max_refinement=options.max_refinement,
-                        progress=progress, memory_limit=options.memory_limit)
+    field = field_with(mesh, options, progress)
     timings = dict(field.timings)
     report("skeleton", 0, 1)
     clock = time.perf_counter()
@@ -372,7 +379,6 @@ def suggest_voxel_size(model, options: RigOptions | None = None, *,
         Each voxel size tried and the number of joints its skeleton has, coarse to fine.
     """
     from .errors import ForcerigError, InputError
-    from .force import force_field
     from .skeleton import skeletonize
 
     options = options or RigOptions()
@@ -386,9 +392,7 @@ def suggest_voxel_size(model, options: RigOptions | None = None, *,
     tried, leaves, usable = [], [], []
     for k, size in enumerate(ladder):
         try:
-            field = force_field(model, voxel_size=size, octree_level=options.octree_level,
-                                n_rays=options.n_rays, directions=options.directions,
-                                backend=options.backend)
+            field = field_with(model, dataclasses.replace(options, voxel_size=size))
             skeleton = skeletonize(field, options.skeleton)
         except InputError:
             report("finer voxels", k + 1, len(ladder))

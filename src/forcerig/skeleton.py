@@ -1905,7 +1905,6 @@ def _samples_inside(interior, origin, h, a, b, n):
     step = 1.0 / (n - 1)
     for i in range(n):
         t = 1.0 if i == n - 1 else i * step
-        inside = True
         index = np.empty(3, dtype=np.int64)
         for c in range(3):
             k = np.floor((a[c] + t * (b[c] - a[c]) - origin[c]) / h)

@@ -23,7 +23,7 @@ import os
 import struct
 import sys
 
-from ..errors import InputError, OptionError
+from ..errors import InputError
 
 __all__ = ["THREE_VERSION", "open_in_browser", "summary", "viewer_html", "write_viewer"]
 
