@@ -366,3 +366,29 @@ def test_a_one_joint_model_fails_in_the_batch_unless_allowed(tmp_path):
                                        allow_single_joint=True))
     assert allowed.status == "ok" and allowed.joints == 1
     assert (out / "ball.glb").is_file()
+
+
+def test_ray_threads_follow_the_environment(monkeypatch):
+    from forcerig.defaults import THREADS_VARIABLE, ray_threads
+
+    monkeypatch.delenv(THREADS_VARIABLE, raising=False)
+    default = max(1, min(8, os.cpu_count() or 1))
+    assert ray_threads() == default
+    monkeypatch.setenv(THREADS_VARIABLE, "3")
+    assert ray_threads() == 3
+    for bad in ("0", "-2", "two", ""):
+        monkeypatch.setenv(THREADS_VARIABLE, bad)
+        assert ray_threads() == default
+
+
+def test_each_batch_worker_casts_on_its_share_of_the_cores(monkeypatch):
+    from forcerig.defaults import THREADS_VARIABLE
+
+    monkeypatch.delenv(THREADS_VARIABLE, raising=False)
+    pool = batch._process_pool(2)
+    try:
+        seen = pool.schedule(os.getenv, args=(THREADS_VARIABLE,)).result(timeout=120)
+    finally:
+        pool.stop()
+        pool.join()
+    assert seen == str(max(1, (os.cpu_count() or 1) // 2))

@@ -273,7 +273,19 @@ def _process_pool(jobs: int):
 
     # spawn: a clean interpreter per worker (no forked numba, Embree or thread state); each
     # loads forcerig's compiled kernels from numba's cache once.
-    return ProcessPool(max_workers=jobs, context=multiprocessing.get_context("spawn"))
+    # Each worker casts its rays on its share of the cores: jobs workers that each thread over
+    # every core would only take turns.
+    share = max(1, (os.cpu_count() or 1) // jobs)
+    return ProcessPool(max_workers=jobs, context=multiprocessing.get_context("spawn"),
+                       initializer=_share_cores, initargs=(share,))
+
+
+def _share_cores(threads: int) -> None:
+    """Pool initialiser: cap this worker's ray threads (read when forcerig.force is first
+    imported, which a worker does in its first task)."""
+    from .defaults import THREADS_VARIABLE
+
+    os.environ.setdefault(THREADS_VARIABLE, str(threads))
 
 
 _CHILD_POOL = None

@@ -59,3 +59,19 @@ DEFAULT_MAX_REFINEMENT = 8
 
 #: The refinement caps ``max_refinement`` takes.
 MAX_REFINEMENTS = (1, 2, 4, 8, 16)
+
+
+#: Environment variable that caps the threads one rig casts rays with (default: the cores,
+#: at most 8); ``forcerig batch`` gives each of its workers its share of the cores with it.
+THREADS_VARIABLE = "FORCERIG_THREADS"
+
+
+def ray_threads() -> int:
+    """Threads one rig casts rays and sums forces with: ``$FORCERIG_THREADS`` when it is a
+    positive whole number, else the number of cores, at most 8."""
+    import os
+
+    value = os.environ.get(THREADS_VARIABLE, "")
+    if value.strip().isdigit() and int(value) > 0:
+        return int(value)
+    return max(1, min(8, os.cpu_count() or 1))

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
@@ -10,7 +9,7 @@ from dataclasses import dataclass, field
 import numba
 import numpy as np
 
-from .defaults import DEFAULT_MAX_REFINEMENT
+from .defaults import DEFAULT_MAX_REFINEMENT, ray_threads
 from .directions import DEFAULT_DIRECTIONS, DEFAULT_N_RAYS, ray_directions
 from .errors import InputError, OptionError
 from .model import Model, _frozen, load
@@ -29,7 +28,7 @@ PAIRS_PER_BLOCK = 1 << 22
 
 #: Threads for the lattice's bookkeeping kernels (compiled without the GIL), as many as the
 #: Embree backend casts with.
-THREADS = max(1, min(8, os.cpu_count() or 1))
+THREADS = ray_threads()
 
 #: Below this many items a kernel runs on one thread: a pool costs more than it saves.
 ITEMS_PER_THREAD = 1 << 14

@@ -114,7 +114,9 @@ class EmbreeScene:
             raise MissingDependencyError(
                 "the 'embree' ray backend needs the embreex package: pip install embreex"
             ) from None
-        self._threads = max(1, min(8, os.cpu_count() or 1))
+        from ..defaults import ray_threads
+
+        self._threads = ray_threads()
         vertices = np.ascontiguousarray(vertices, dtype=np.float32)
         faces = np.ascontiguousarray(faces, dtype=np.int32)
         self._lib = _library()
