@@ -2267,7 +2267,7 @@ def _inside_representatives(part: np.ndarray, force: np.ndarray, edges: np.ndarr
     """:func:`merge_close_joints`' choice of each group's joint under ``outside``: the first
     member, in force order, none of whose bones to other groups (ends at those groups'
     lowest-force joints) leaves the mesh more than the bone it replaces; the lowest-force
-    member when none does. Two calls of ``outside`` in all."""
+    member when none does. One call of ``outside`` in all."""
     j = len(part)
     members: dict = {}
     for i in np.lexsort((np.arange(j), force)).tolist():
@@ -2277,18 +2277,21 @@ def _inside_representatives(part: np.ndarray, force: np.ndarray, edges: np.ndarr
                    & ((size[part[edges[:, 0]]] > 1) | (size[part[edges[:, 1]]] > 1))]
     if not len(across):
         return representative
-    before = np.asarray(outside(across), dtype=np.float64)
-    bones_of: dict = {}   # group -> [(other group, fraction of the bone it replaces)]
-    for (a, b), f in zip(across.tolist(), before.tolist()):
+    bones_of: dict = {}   # group -> [(other group, index of the bone it replaces in across)]
+    for k, (a, b) in enumerate(across.tolist()):
         for mine, other in ((a, b), (b, a)):
             if len(members[int(part[mine])]) > 1:
-                bones_of.setdefault(int(part[mine]), []).append((int(part[other]), f))
+                bones_of.setdefault(int(part[mine]), []).append((int(part[other]), k))
     if not bones_of:
         return representative
-    trials = [(p, c, other, f) for p in sorted(bones_of) for c in members[p]
-              for other, f in bones_of[p]]
+    trials = [(p, c, other, k) for p in sorted(bones_of) for c in members[p]
+              for other, k in bones_of[p]]
     pairs = np.array([(c, representative[other]) for _, c, other, _ in trials], dtype=np.int64)
-    after = np.asarray(outside(pairs), dtype=np.float64).tolist()
+    # One call for the bones there are and the bones tried: each call of ``outside`` on a
+    # large mesh costs a winding-number tree of its own.
+    fractions = np.asarray(outside(np.concatenate([across, pairs])), dtype=np.float64).tolist()
+    before, after = fractions[:len(across)], fractions[len(across):]
+    trials = [(p, c, other, before[k]) for p, c, other, k in trials]
     fails = {(p, c) for (p, c, _, f), g in zip(trials, after) if g > max(OUTSIDE_FRACTION, f)}
     chosen = list(representative)
     for p in sorted(bones_of):
