@@ -182,10 +182,15 @@ def test_pose_with_a_bad_rotation_is_one_line(capsule_file, tmp_path, capsys):
     assert not (tmp_path / "p.obj").exists()
 
 
-def test_demo_writes_a_rig_and_a_picture(tmp_path, capsys):
+def test_demo_writes_a_rig_a_picture_and_its_viewer_page(tmp_path, capsys):
     status, out, err = run(["demo", "-o", tmp_path], capsys)
     assert status == 0, err
     assert (tmp_path / "wolf.glb").exists() and (tmp_path / "wolf.png").exists()
+    page = (tmp_path / "wolf.html").read_text(encoding="utf-8")
+    # The page carries the very rig the demo wrote.
+    import base64
+
+    assert base64.b64encode((tmp_path / "wolf.glb").read_bytes()).decode("ascii") in page
 
 
 def test_eval_a_rig_against_its_own_reference(capsule_file, tmp_path, capsys):

@@ -306,7 +306,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_pipeline_options(train, skeleton=False)
 
     demo = commands.add_parser("demo", help="rig a bundled model and draw it",
-                               description="Rig the bundled example model, write the .glb and a PNG.")
+                               description="Rig the bundled example model, write the .glb, a PNG "
+                                           "and the viewer page.")
     demo.add_argument("-o", "--output", default=os.path.join("out", "demo"), metavar="DIR",
                       help="output folder, created if missing (default: %(default)s)")
     demo.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
@@ -828,18 +829,17 @@ def cmd_eval(args) -> int:
 def cmd_demo(args) -> int:
     from .examples import DEMO_MODEL
     from .export import write
-    from .pipeline import rig
-
     from .export._atomic import atomic_write
+    from .pipeline import RigOptions, rig
+    from .viewer import write_viewer
 
     _check_folder(args.output, "output folder")
     stem = os.path.join(args.output, os.path.splitext(os.path.basename(DEMO_MODEL))[0])
     if os.path.isdir(args.output):
         _check_output(stem + ".glb")
         _check_output(stem + ".png", what="picture")
+        _check_output(stem + ".html", what="viewer page")
     progress = TerminalProgress(not args.quiet)
-    from .pipeline import RigOptions
-
     _first_run_notice(args, progress, RigOptions())
     result = rig(DEMO_MODEL, progress=progress)
     with progress.stage("picture"):
@@ -848,9 +848,11 @@ def cmd_demo(args) -> int:
         os.makedirs(args.output, exist_ok=True)
         write(result, stem + ".glb")
         atomic_write(stem + ".png", [drawn])
+        write_viewer(stem + ".glb", stem + ".html")
     _summarise_rig(args, result, stem + ".glb")
     _say(args, f"picture:   {_name(stem + '.png')}",
-         "open the .glb in any glTF viewer (or Blender: File > Import > glTF) to see it move")
+         f"viewer:    {_name(stem + '.html')} (open it in a browser: bend joints, see the weights)",
+         "or open the .glb in any glTF viewer (or Blender: File > Import > glTF) to see it move")
     return 0
 
 
