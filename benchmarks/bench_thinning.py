@@ -25,7 +25,7 @@ import numpy as np
 from scipy import ndimage
 
 from forcerig.candidates import force_minima
-from forcerig.thinning import thin
+from forcerig.thinning import KEEP_EVERY_END, thin
 
 N = 128
 SHARED = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data")
@@ -57,11 +57,11 @@ def homer():
 def bench(name: str, interior: np.ndarray, magnitude: np.ndarray, repeats: int = 3) -> None:
     keep = np.zeros(interior.shape, dtype=bool)
     keep[tuple(force_minima(interior, magnitude).T)] = True
-    thin(interior, magnitude, keep)  # compile or load from the cache
+    thin(interior, magnitude, keep, end_isolation=KEEP_EVERY_END)  # compile or load from the cache
     times, cpu = [], []
     for _ in range(repeats):
         clock, cpu_clock = time.perf_counter(), time.process_time()
-        thinned = thin(interior, magnitude, keep)
+        thinned = thin(interior, magnitude, keep, end_isolation=KEEP_EVERY_END)
         times.append(time.perf_counter() - clock)
         cpu.append(time.process_time() - cpu_clock)
     print(f"| {name} | {interior.shape[0]}x{interior.shape[1]}x{interior.shape[2]} | "

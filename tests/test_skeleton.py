@@ -240,9 +240,10 @@ def test_ball_grouping_does_not_chain_along_a_limb():
     shortest = np.ones(20)
     force = np.abs(np.arange(20) - 9.5)          # lowest in the middle
     edges = np.stack([np.arange(19), np.arange(1, 20)], axis=1)
-    transitive = group_candidates(positions, shortest, force, edges, method="transitive")
+    transitive = group_candidates(positions, shortest, force, edges, method="transitive",
+                                  min_radius=0.0)
     assert len(set(transitive)) == 1
-    ball = group_candidates(positions, shortest, force, edges, method="ball")
+    ball = group_candidates(positions, shortest, force, edges, method="ball", min_radius=0.0)
     assert len(set(ball)) == 7
     for g in set(ball):
         members = np.flatnonzero(ball == g)
@@ -254,7 +255,7 @@ def test_ball_grouping_only_follows_connections():
     # Two candidates within a ball but not connected (two fingers side by side) stay apart.
     positions = np.array([[0.0, 0, 0], [0.5, 0, 0], [0.0, 0.6, 0]])
     groups = group_candidates(positions, np.ones(3), np.array([0.0, 1.0, 2.0]),
-                              np.array([[0, 1]]), method="ball")
+                              np.array([[0, 1]]), method="ball", min_radius=0.0)
     assert groups.tolist() == [0, 0, 1]
 
 
@@ -916,7 +917,7 @@ def test_bend_cuts_match_a_recursion_over_halves():
 
 def test_interior_parts_are_the_labelled_parts():
     from forcerig.skeleton import _interior_parts, label_parts, thinned_graph
-    from forcerig.thinning import thin
+    from forcerig.thinning import KEEP_EVERY_END, thin
 
     spheres = trimesh.util.concatenate([
         trimesh.creation.icosphere(subdivisions=2, radius=0.3).apply_translation([x, 0, 0])
@@ -926,7 +927,8 @@ def test_interior_parts_are_the_labelled_parts():
         grid = field.grid
         magnitude = field.to_grid(np.asarray(field.magnitude, dtype=np.float64), fill=np.inf)
         graph = thinned_graph(field, thin(grid.interior, magnitude,
-                                          np.zeros(grid.shape, dtype=bool)))
+                                          np.zeros(grid.shape, dtype=bool),
+                                          end_isolation=KEEP_EVERY_END))
         voxel_part, sizes = _interior_parts(field, graph)
         label, n = label_parts(grid.interior, 26)
         assert np.array_equal(voxel_part, label[tuple(grid.voxels.T)])
@@ -979,12 +981,14 @@ def test_sheet_forks_keep_the_longest_twig_of_a_sheet():
     spread = np.where(np.arange(n) < 10, 6.0, 8.0)              # ratios 2 (tube), 8 (sheet)
     chains = [Chain(0, 10, np.arange(11)), Chain(10, 16, np.r_[10, 11:17]),
               Chain(10, 19, np.r_[10, 17:20])]
-    kept = prune_sheet_forks(graph, chains, spread, 4.0)
+    off = dict(balance=0.0, min_lobe=0.0, min_thickness=0.0)
+    kept = prune_sheet_forks(graph, chains, spread, 4.0, **off)
     assert len(kept) == 1 and {kept[0].start, kept[0].end} == {0, 16}
-    assert prune_sheet_forks(graph, chains, spread, 0.0) == chains    # 0 disables
+    assert prune_sheet_forks(graph, chains, spread, 0.0, **off) == chains    # 0 disables
     # Two about equal twigs off a stem out of sheets (flukes): the stem ends at the fork.
     equal = [chains[0], chains[1], Chain(10, 19, np.r_[10, 17:20])]
-    equal_twigs = prune_sheet_forks(graph, equal, spread, 4.0, balance=0.4)
+    equal_twigs = prune_sheet_forks(graph, equal, spread, 4.0, balance=0.4, min_lobe=0.0,
+                                    min_thickness=0.0)
     assert len(equal_twigs) == 1 and {equal_twigs[0].start, equal_twigs[0].end} == {0, 10}
 
 

@@ -11,7 +11,7 @@ import forcerig
 from forcerig.candidates import force_minima
 from forcerig.errors import InputError
 from forcerig.skeleton import euler_loops
-from forcerig.thinning import neighbour_counts, thin
+from forcerig.thinning import KEEP_EVERY_END, neighbour_counts, thin
 
 VOXEL = 1 / 40
 
@@ -36,7 +36,7 @@ def capsule():
 
 def test_capsule_thins_to_a_curve_along_its_axis_with_ends(capsule):
     field, magnitude, keep = capsule
-    thinned = thin(field.grid.interior, magnitude, keep)
+    thinned = thin(field.grid.interior, magnitude, keep, end_isolation=KEEP_EVERY_END)
     counts = neighbour_counts(thinned)[thinned]
     assert n_parts(thinned) == 1
     assert (counts == 1).sum() == 2 and (counts <= 2).all()    # a simple curve
@@ -53,7 +53,8 @@ def test_without_keeping_ends_a_capsule_shrinks_to_its_candidates(capsule):
     # The literal rules: an end has one neighbour part, so rule 2 lets it go, down to rule 1:
     # what is left is the curve between the candidates, none of the limb beyond them.
     field, magnitude, keep = capsule
-    thinned = thin(field.grid.interior, magnitude, keep, keep_holes=False, keep_ends=False)
+    thinned = thin(field.grid.interior, magnitude, keep, keep_holes=False, keep_ends=False,
+                   end_isolation=KEEP_EVERY_END)
     assert thinned[keep].all()
     z = np.argwhere(thinned)[:, 2]
     kept_z = np.argwhere(keep)[:, 2]
@@ -61,20 +62,21 @@ def test_without_keeping_ends_a_capsule_shrinks_to_its_candidates(capsule):
     counts = neighbour_counts(thinned)[thinned]
     assert (counts == 1).sum() == min(2, int(keep.sum()))
     # With no candidate at all, a capsule (contractible) shrinks to a single point.
-    alone = thin(field.grid.interior, magnitude, np.zeros_like(keep), keep_ends=False)
+    alone = thin(field.grid.interior, magnitude, np.zeros_like(keep), keep_ends=False,
+                 end_isolation=KEEP_EVERY_END)
     assert alone.sum() == 1
 
 
 def test_torus_keeps_one_loop_and_solids_none():
     torus, magnitude, keep = field_of(trimesh.creation.torus(major_radius=1.0, minor_radius=0.3))
-    thinned = thin(torus.grid.interior, magnitude, keep)
+    thinned = thin(torus.grid.interior, magnitude, keep, end_isolation=KEEP_EVERY_END)
     assert euler_loops(torus.grid.interior) == 1
     assert euler_loops(thinned) == 1 and n_parts(thinned) == 1
     # An O, not a C: every point of the ring has two neighbours.
     assert (neighbour_counts(thinned)[thinned] == 2).all()
     for mesh in (trimesh.creation.box((1.0, 0.7, 0.5)), trimesh.creation.icosphere(3)):
         solid, magnitude, keep = field_of(mesh)
-        thinned = thin(solid.grid.interior, magnitude, keep)
+        thinned = thin(solid.grid.interior, magnitude, keep, end_isolation=KEEP_EVERY_END)
         assert euler_loops(thinned) == 0 and n_parts(thinned) == 1
 
 
@@ -87,9 +89,10 @@ def test_removing_inner_points_would_punch_holes():
     magnitude = -((index - 5.5) ** 2).sum(axis=3).astype(float)   # higher force inside first
     keep = np.zeros_like(block)
     literal_anywhere = thin(block, magnitude, keep, border_only=False, keep_holes=False,
-                            keep_ends=False)
+                            keep_ends=False, end_isolation=KEEP_EVERY_END)
     assert ndimage.label(~literal_anywhere)[1] > 1 or euler_loops(literal_anywhere) > 0
-    border = thin(block, magnitude, keep, border_only=True, keep_holes=False, keep_ends=False)
+    border = thin(block, magnitude, keep, border_only=True, keep_holes=False, keep_ends=False,
+                  end_isolation=KEEP_EVERY_END)
     assert ndimage.label(~border)[1] == 1 and euler_loops(border) == 0
     assert n_parts(border) == 1
 
@@ -100,16 +103,17 @@ def test_a_one_voxel_sheet_shrinks_without_holes():
     rng = np.random.default_rng(3)
     magnitude = rng.random(sheet.shape)
     keep = np.zeros_like(sheet)
-    kept = thin(sheet, magnitude, keep)
+    kept = thin(sheet, magnitude, keep, end_isolation=KEEP_EVERY_END)
     assert euler_loops(kept) == 0 and n_parts(kept) == 1
     assert kept.sum() < 0.3 * sheet.sum()
     # With isolated ends only, fewer curves remain; with no ends kept, a single point.
     isolated = thin(sheet, magnitude, keep, end_isolation=3)
     assert euler_loops(isolated) == 0 and n_parts(isolated) == 1
     assert isolated.sum() < kept.sum()
-    assert thin(sheet, magnitude, keep, keep_ends=False).sum() == 1
+    assert thin(sheet, magnitude, keep, keep_ends=False, end_isolation=KEEP_EVERY_END).sum() == 1
     # Rule 2 alone opens holes in the sheet: loops appear in a shape that has none.
-    literal = thin(sheet, magnitude, keep, keep_holes=False, keep_ends=False)
+    literal = thin(sheet, magnitude, keep, keep_holes=False, keep_ends=False,
+                   end_isolation=KEEP_EVERY_END)
     assert euler_loops(literal) > 0
 
 
@@ -118,7 +122,7 @@ def test_candidates_survive_and_result_is_a_subset():
     rng = np.random.default_rng(11)
     interior = field.grid.interior
     keep = interior & (rng.random(interior.shape) < 0.01)
-    thinned = thin(interior, magnitude, keep)
+    thinned = thin(interior, magnitude, keep, end_isolation=KEEP_EVERY_END)
     assert (thinned <= interior).all()
     assert thinned[keep].all()
     assert n_parts(thinned) == 1
@@ -127,8 +131,8 @@ def test_candidates_survive_and_result_is_a_subset():
 def test_thinning_is_deterministic_and_leaves_inputs_alone():
     field, magnitude, keep = field_of(trimesh.creation.torus(1.0, 0.4))
     before = magnitude.copy(), keep.copy(), field.grid.interior.copy()
-    first = thin(field.grid.interior, magnitude, keep)
-    second = thin(field.grid.interior, magnitude, keep)
+    first = thin(field.grid.interior, magnitude, keep, end_isolation=KEEP_EVERY_END)
+    second = thin(field.grid.interior, magnitude, keep, end_isolation=KEEP_EVERY_END)
     assert (first == second).all()
     assert (magnitude == before[0]).all() and (keep == before[1]).all()
     assert (field.grid.interior == before[2]).all()
@@ -136,7 +140,8 @@ def test_thinning_is_deterministic_and_leaves_inputs_alone():
 
 def test_shapes_must_agree():
     with pytest.raises(InputError):
-        thin(np.ones((3, 3, 3), bool), np.ones((3, 3, 3)), np.ones((3, 3, 2), bool))
+        thin(np.ones((3, 3, 3), bool), np.ones((3, 3, 3)), np.ones((3, 3, 2), bool),
+             end_isolation=KEEP_EVERY_END)
 
 
 def test_shift_growth_matches_the_adjacency_tables():

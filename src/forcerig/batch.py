@@ -35,6 +35,7 @@ import uuid
 import warnings
 from collections.abc import Iterable, Iterator
 
+from .defaults import DEFAULT_FORMAT
 from .errors import ForcerigError, InputError, MissingDependencyError, OptionError
 
 __all__ = [
@@ -532,7 +533,7 @@ def _output_names(paths: list[str], root: str, suffix: str) -> list[str]:
             for name, r in zip(plain, relative)]
 
 
-def rig_many(paths: Iterable, out_dir, *, format: str = "glb", jobs: int | None = None,
+def rig_many(paths: Iterable, out_dir, *, format: str = DEFAULT_FORMAT, jobs: int | None = None,
              timeout: float | None = None, dask=None, root=None, resume: bool = True,
              allow_single_joint: bool = False, options=None, **overrides) -> BatchRun:
     """Rig many mesh files into ``out_dir``, in parallel, recording each in a manifest.

@@ -13,6 +13,9 @@ import sys
 import time
 import warnings
 
+from .defaults import DEFAULT_FORMAT
+from .defaults import FORMATS as _SUFFIXES
+
 EXIT_USAGE = 2
 EXIT_TERMINATED = 128 + signal.SIGTERM
 
@@ -91,13 +94,16 @@ class TerminalProgress:
 
 def _add_pipeline_options(parser: argparse.ArgumentParser, *, skeleton: bool = True,
                           binding: bool = False) -> None:
-    from .defaults import DEFAULT_MAX_REFINEMENT, DEFAULT_VOXEL_SIZE, MAX_REFINEMENTS
+    from .defaults import (DEFAULT_BACKEND, DEFAULT_MAX_REFINEMENT, DEFAULT_MEMORY_LIMIT,
+                           DEFAULT_METHOD, DEFAULT_PLACEMENT, DEFAULT_VOXEL_SIZE, MAX_REFINEMENTS,
+                           METHODS)
     from .directions import DEFAULT_DIRECTIONS, DEFAULT_N_RAYS, DIRECTION_SETS
     from .rays import BACKENDS, DEFAULT_OCTREE_LEVEL
 
     parser.add_argument("--voxel-size", type=float, default=DEFAULT_VOXEL_SIZE,
                         help="the paper's Voxel-Size, a fraction of the unit cube (default: %(default).5g)")
-    parser.add_argument("--memory-limit", default="2GiB", metavar="SIZE",
+    parser.add_argument("--memory-limit", default=f"{DEFAULT_MEMORY_LIMIT / 2**30:g}GiB",
+                        metavar="SIZE",
                         help="memory budget, in bytes or as 500MB, 4GiB...: a voxel size whose "
                              "estimated peak memory exceeds it is refused before the work, "
                              "naming the smallest that fits (default: %(default)s)")
@@ -116,13 +122,13 @@ def _add_pipeline_options(parser: argparse.ArgumentParser, *, skeleton: bool = T
                         help="ray directions: lattice (steps of the voxel grid, so that points on "
                              "one grid line share their rays: several times fewer rays) or "
                              "fibonacci (exactly --rays, evenly spread) (default: %(default)s)")
-    parser.add_argument("--backend", choices=BACKENDS, default="auto",
+    parser.add_argument("--backend", choices=BACKENDS, default=DEFAULT_BACKEND,
                         help="ray-casting backend; auto picks embree when installed (default: %(default)s)")
     if skeleton:
-        parser.add_argument("--method", choices=("forcerig", "paper"), default="forcerig",
+        parser.add_argument("--method", choices=METHODS, default=DEFAULT_METHOD,
                             help="forcerig (the paper plus fixes for real meshes) or the paper's "
                                  "plain pipeline (default: %(default)s)")
-        parser.add_argument("--placement", default="rules", metavar="PLACEMENT",
+        parser.add_argument("--placement", default=DEFAULT_PLACEMENT, metavar="PLACEMENT",
                             help="how joints are placed along the skeleton's curves: rules, "
                                  "even (every 4 voxels), learned (the model shipped, trained on "
                                  "62 artists' rigs) or a file written by forcerig train "
@@ -187,7 +193,7 @@ def build_parser() -> argparse.ArgumentParser:
                           "(default: in the current folder, MODEL's name with .glb, "
                           ".skeleton.json for --format json, .txt for --format rignet; "
                           "NAME.rig.glb if that would be MODEL itself)")
-    rig.add_argument("--format", choices=("glb", "json", "rignet", "fbx"), default=None,
+    rig.add_argument("--format", choices=tuple(_SUFFIXES), default=None,
                      help="glb: skinned, animated glTF binary; json: the skeleton as JSON; "
                           "rignet: RigNet rig text; fbx: binary FBX, written through Blender "
                           "(default: from -o's suffix, else glb; with -o the suffix must match)")
@@ -205,7 +211,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "status 1 when a model failed or timed out.")
     batch.add_argument("folder", metavar="DIR", help="folder searched recursively for meshes")
     batch.add_argument("-o", "--output", required=True, metavar="OUTDIR", help="output folder")
-    batch.add_argument("--format", choices=("glb", "json", "rignet", "fbx"), default="glb",
+    batch.add_argument("--format", choices=tuple(_SUFFIXES), default=DEFAULT_FORMAT,
                        help="output format of every model; fbx needs Blender")
     batch.add_argument("--jobs", type=int, default=None,
                        help="worker processes (default: the number of cores)")
@@ -408,10 +414,11 @@ def _first_run_notice(args, progress=None, options=None, until: str = "bind") ->
     silence. The rig itself is not affected.
     """
     from . import compiled
+    from .defaults import DEFAULT_BACKEND
     from .rays import resolve_backend
 
     skip = ()
-    if resolve_backend(getattr(args, "backend", "auto")) != "octree":
+    if resolve_backend(getattr(args, "backend", DEFAULT_BACKEND)) != "octree":
         skip += ("octree",)
     else:
         skip += ("embree",)
@@ -478,7 +485,9 @@ def _options(args, kwargs=None):
         from .rays import resolve_backend
 
         resolve_backend(options.backend)  # a backend that is not installed, before the work
-    if options.skeleton.placement not in ("rules", "even", "learned"):
+    from .defaults import PLACEMENTS
+
+    if options.skeleton.placement not in PLACEMENTS:
         from .placement import load_placement
 
         load_placement(options.skeleton.placement)  # a missing or bad file, before the work
@@ -497,7 +506,6 @@ def _check_output(path, *, inputs=(), suffixes=None, what="output", flag="-o"):
                         flag=flag)
 
 
-_SUFFIXES = {"glb": ".glb", "json": ".json", "rignet": ".txt", "fbx": ".fbx"}
 _FORMAT_NAMES = {"glb": "a glTF binary", "json": "skeleton JSON", "rignet": "RigNet text",
                  "fbx": "binary FBX"}
 
@@ -515,7 +523,7 @@ def _output_path(model: str, output: str | None, fmt: str | None, *,
 
     inputs = [model, *inputs]
     if output is None:
-        fmt = fmt or "glb"
+        fmt = fmt or DEFAULT_FORMAT
         stem = os.path.splitext(os.path.basename(model))[0]
         suffix = ".skeleton.json" if fmt == "json" else _SUFFIXES[fmt]
         output = stem + suffix

@@ -37,8 +37,23 @@ DEFAULT_BINDING = "shepard-volume-bones"
 DEFAULT_JOINTS_PER_VERTEX = 4
 
 
+#: The default ray backend: Embree when embreex is installed, else the octree.
+DEFAULT_BACKEND = "auto"
+
 #: The ray backends: ``auto`` picks Embree when embreex is installed, else the octree.
-RAY_BACKENDS = ("auto", "embree", "octree")
+RAY_BACKENDS = (DEFAULT_BACKEND, "embree", "octree")
+
+#: The default method: the paper's pipeline with the fixes real meshes need.
+DEFAULT_METHOD = "forcerig"
+
+#: ``forcerig``: the paper's pipeline with the fixes real meshes need; ``paper``: the literal one.
+METHODS = (DEFAULT_METHOD, "paper")
+
+#: The default joint placement along the cleaned chains (forcerig.skeleton.place_joints).
+DEFAULT_PLACEMENT = "rules"
+
+#: The joint placements by name; ``placement`` also takes the path of a placement file.
+PLACEMENTS = (DEFAULT_PLACEMENT, "even", "learned")
 
 #: The direction sets of :func:`forcerig.directions.ray_directions`.
 DIRECTION_SETS = ("lattice", "fibonacci")
@@ -48,6 +63,12 @@ N_RAYS_RANGE = (6, 10000)
 
 #: Valid *Octree-Level* values (paper §3.2), inclusive.
 OCTREE_LEVEL_RANGE = (1, 12)
+
+#: Output formats and their file suffixes; the first is the default.
+FORMATS = {"glb": ".glb", "json": ".json", "rignet": ".txt", "fbx": ".fbx"}
+
+#: The default output format: a skinned glTF binary.
+DEFAULT_FORMAT = "glb"
 
 #: A skeleton with fewer joints has no bone: nothing of the model can be posed.
 MIN_USABLE_JOINTS = 2

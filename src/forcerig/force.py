@@ -9,12 +9,13 @@ from dataclasses import dataclass, field
 import numba
 import numpy as np
 
-from .defaults import DEFAULT_MAX_REFINEMENT, ray_threads
+from .defaults import (DEFAULT_BACKEND, DEFAULT_MAX_REFINEMENT, DEFAULT_MEMORY_LIMIT,
+                       DEFAULT_VOXEL_SIZE, ray_threads)
 from .directions import DEFAULT_DIRECTIONS, DEFAULT_N_RAYS, ray_directions
 from .errors import InputError, OptionError
 from .model import Model, _frozen, load
 from .rays import DEFAULT_OCTREE_LEVEL, build_scene
-from .voxelize import DEFAULT_MEMORY_LIMIT, DEFAULT_VOXEL_SIZE, Grid, check_memory, voxelize
+from .voxelize import Grid, check_memory, voxelize
 from .winding import winding_numbers
 
 #: Rays cast per batch: the per-batch arrays (origins, distances, inverse squares) stay near
@@ -110,7 +111,7 @@ class ForceField:
 
 def force_field(mesh, *, voxel_size: float = DEFAULT_VOXEL_SIZE,
                 octree_level: int = DEFAULT_OCTREE_LEVEL, n_rays: int = DEFAULT_N_RAYS,
-                directions: str = DEFAULT_DIRECTIONS, backend: str = "auto",
+                directions: str = DEFAULT_DIRECTIONS, backend: str = DEFAULT_BACKEND,
                 max_refinement: int = DEFAULT_MAX_REFINEMENT, progress=None,
                 memory_limit=DEFAULT_MEMORY_LIMIT) -> ForceField:
     """Compute the repulsive force field inside a mesh (paper §3.1-3.2).

@@ -6,19 +6,16 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
-from .defaults import (BINDINGS, DEFAULT_MAX_REFINEMENT, DIRECTION_SETS, MAX_REFINEMENTS,
-                       MIN_USABLE_JOINTS, N_RAYS_RANGE, OCTREE_LEVEL_RANGE, RAY_BACKENDS)
+from .defaults import (BINDINGS, DEFAULT_BACKEND, DEFAULT_MAX_REFINEMENT, DEFAULT_MEMORY_LIMIT,
+                       DEFAULT_METHOD, DEFAULT_VOXEL_SIZE, DIRECTION_SETS, MAX_REFINEMENTS,
+                       METHODS, MIN_USABLE_JOINTS, N_RAYS_RANGE, OCTREE_LEVEL_RANGE, RAY_BACKENDS)
 from .directions import DEFAULT_DIRECTIONS, DEFAULT_N_RAYS
 from .force import ForceField
 from .model import Model
 from .rays import DEFAULT_OCTREE_LEVEL
 from .skeleton import Skeleton, SkeletonOptions
 from .skinning import DEFAULT_BINDING, DEFAULT_JOINTS_PER_VERTEX, Binding
-from .voxelize import DEFAULT_MEMORY_LIMIT, DEFAULT_VOXEL_SIZE, check_memory, parse_memory_limit
-
-
-#: ``forcerig``: the paper's pipeline with the fixes real meshes need; ``paper``: the literal one.
-METHODS = ("forcerig", "paper")
+from .voxelize import check_memory, parse_memory_limit
 
 
 @dataclass(frozen=True)
@@ -70,8 +67,8 @@ class RigOptions:
     max_refinement: int = DEFAULT_MAX_REFINEMENT
     n_rays: int = DEFAULT_N_RAYS
     directions: str = DEFAULT_DIRECTIONS
-    backend: str = "auto"
-    method: str = "forcerig"
+    backend: str = DEFAULT_BACKEND
+    method: str = DEFAULT_METHOD
     binding: str = DEFAULT_BINDING
     joints_per_vertex: int = DEFAULT_JOINTS_PER_VERTEX
     skeleton: SkeletonOptions = dataclasses.field(default_factory=SkeletonOptions)

@@ -165,7 +165,7 @@ def chain_table(field, stage) -> ChainTable:
     lo = positions[everything].min(axis=0) if len(everything) else np.zeros(3)
     hi = positions[everything].max(axis=0) if len(everything) else np.ones(3)
     extent = np.maximum(hi - lo, h)
-    plane = grid_mirror_plane(grid, min_iou=0.9)
+    plane = grid_mirror_plane(grid)  # at the default symmetry, as the shipped model learnt
     centre = 0.5 * (lo + hi)
     if plane is not None:
         axis, m, _ = plane

@@ -64,9 +64,10 @@ from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
 from .candidates import force_minima
+from .defaults import DEFAULT_METHOD, DEFAULT_PLACEMENT, METHODS
 from .errors import InputError, OptionError
+from .thinning import KEEP_EVERY_END, thin
 from .thinning import label as label_parts
-from .thinning import thin
 
 __all__ = [
     "Skeleton",
@@ -107,7 +108,6 @@ __all__ = [
     "OUTSIDE_FRACTION",
 ]
 
-METHODS = ("forcerig", "paper")
 GROUPINGS = ("ball", "transitive")
 
 
@@ -185,7 +185,8 @@ class SkeletonOptions:
         part in the grouping as the paper's candidates do.
     end_isolation : int, default 3
         (forcerig) A curve end is kept only when at most this many other points remain within
-        two voxels of it (:func:`forcerig.thinning.thin`); 124 keeps every end.
+        two voxels of it (:func:`forcerig.thinning.thin`); 124
+        (:data:`forcerig.thinning.KEEP_EVERY_END`) keeps every end.
     end_candidates : bool, default True
         (forcerig) Curve ends of the thinned set become joint candidates (as branch points do).
     merge_branch_clusters : bool, default True
@@ -386,7 +387,7 @@ class SkeletonOptions:
         does not beat the rules on CD-J2J, so the rules stay the default.
     """
 
-    method: str = "forcerig"
+    method: str = DEFAULT_METHOD
     border_only: bool = True
     keep_holes: bool = True
     keep_ends: bool = True
@@ -422,7 +423,7 @@ class SkeletonOptions:
     part_attachment: str = "nearest"
     min_joint_spacing: float = 1.5
     mirror_limbs: bool = False
-    placement: str = "rules"
+    placement: str = DEFAULT_PLACEMENT
 
     def __post_init__(self):
         if not isinstance(self.mirror_limbs, (bool, np.bool_)):
@@ -442,8 +443,8 @@ class SkeletonOptions:
             raise OptionError(f"min_part_extent must be an integer >= 1, got "
                               f"{self.min_part_extent!r}")
         if (not isinstance(self.end_isolation, (int, np.integer))
-                or not 0 <= self.end_isolation <= 124):
-            raise OptionError(f"end_isolation must be an integer in [0, 124], got "
+                or not 0 <= self.end_isolation <= KEEP_EVERY_END):
+            raise OptionError(f"end_isolation must be an integer in [0, {KEEP_EVERY_END}], got "
                               f"{self.end_isolation!r}")
         for name in ("group_factor", "min_group_radius", "spur_ratio", "min_limb_length",
                      "limb_protrusion",
@@ -469,7 +470,7 @@ class SkeletonOptions:
         if self.method != "paper":
             return self
         return dataclasses.replace(
-            self, keep_holes=False, keep_ends=False, end_isolation=124,
+            self, keep_holes=False, keep_ends=False, end_isolation=KEEP_EVERY_END,
             thinning_keeps_minima=True, end_candidates=False, merge_branch_clusters=False,
             grouping="transitive", min_group_radius=0.0, simplify_chains=False, spur_ratio=0.0,
             sheet_aware_spurs=False, sheet_ratio=0.0, min_limb_length=0.0, limb_protrusion=0.0,
@@ -616,7 +617,7 @@ def _adjacency_csr(lookup, local, offsets, step):
 # Step 3: branch points and connection
 
 
-def branch_points(graph: ThinnedGraph, *, merge_clusters: bool = False):
+def branch_points(graph: ThinnedGraph, *, merge_clusters: bool):
     """Thinned points with more than two thinned neighbours (paper §3.3, third paragraph).
 
     Parameters
@@ -773,8 +774,8 @@ def _runs(adjacency: csr_matrix, free: np.ndarray) -> list:
 
 
 def group_candidates(positions: np.ndarray, shortest: np.ndarray, force: np.ndarray,
-                     edges: np.ndarray, *, factor: float = 1.0, min_radius: float = 0.0,
-                     method: str = "ball") -> np.ndarray:
+                     edges: np.ndarray, *, factor: float = SkeletonOptions.group_factor,
+                     min_radius: float, method: str = SkeletonOptions.grouping) -> np.ndarray:
     """Group candidates by their shortest distance to the surface (paper §3.3).
 
     ``transitive`` is the paper read literally: candidates a and b are linked when
@@ -971,7 +972,7 @@ def _paths_between(graph: ThinnedGraph, joints: np.ndarray, edges: np.ndarray) -
 
 
 def chains_of(graph: ThinnedGraph, joint_graph: JointGraph, force: np.ndarray,
-              *, simplify: bool = True) -> list:
+              *, simplify: bool = SkeletonOptions.simplify_chains) -> list:
     """Turn bones into chains along the thinned points, dropping chain-link joints.
 
     A joint with exactly two bones only marks where the shape is thick (a force minimum), not
@@ -1186,8 +1187,8 @@ def _exit_steps(interior, voxels, directions):
     return out
 
 
-def merge_junctions(graph: ThinnedGraph, chains: list, *, ratio: float = 1.5,
-                    join: bool = True) -> list:
+def merge_junctions(graph: ThinnedGraph, chains: list, *, ratio: float,
+                    join: bool = SkeletonOptions.simplify_chains) -> list:
     """Contract short chains between two branch joints into one junction.
 
     Where several limbs meet, the thinned curves seldom meet in one voxel: five arms of a star
@@ -1249,11 +1250,10 @@ def merge_junctions(graph: ThinnedGraph, chains: list, *, ratio: float = 1.5,
         chains = _join_links(merged, join)
 
 
-def remove_spurs(graph: ThinnedGraph, chains: list, *, ratio: float = 1.0,
-                 min_length: float = 0.0, spread: np.ndarray | None = None,
-                 sheet_ratio: float = 0.0, protrusion: float = 0.0,
-                 interior: np.ndarray | None = None, join: bool = True,
-                 min_thickness: float = 0.0) -> list:
+def remove_spurs(graph: ThinnedGraph, chains: list, *, ratio: float, min_length: float,
+                 sheet_ratio: float, protrusion: float, min_thickness: float,
+                 spread: np.ndarray | None = None, interior: np.ndarray | None = None,
+                 join: bool = SkeletonOptions.simplify_chains) -> list:
     """Remove leaf chains too short to be limbs (spurs of thinning, twigs of thinned sheets).
 
     A leaf chain from a branch joint b to a leaf l is a spur when
@@ -1341,9 +1341,9 @@ def remove_spurs(graph: ThinnedGraph, chains: list, *, ratio: float = 1.0,
 
 
 def prune_sheet_forks(graph: ThinnedGraph, chains: list, spread: np.ndarray, ratio: float, *,
-                      fraction: float = 0.9, balance: float = 0.0, min_lobe: float = 0.0,
-                      min_thickness: float = 0.0, interior: np.ndarray | None = None,
-                      join: bool = True) -> list:
+                      balance: float, min_lobe: float, min_thickness: float,
+                      fraction: float = 0.9, interior: np.ndarray | None = None,
+                      join: bool = SkeletonOptions.simplify_chains) -> list:
     """Keep one chain of a flat part: of the leaf chains in a sheet that fork from one joint,
     the longest.
 
@@ -1595,7 +1595,8 @@ def _cavities(x: np.ndarray, voxels: np.ndarray) -> int:
     return int(n - np.count_nonzero(reached))
 
 
-def select_loops(graph: ThinnedGraph, chains: list, n_loops: int, *, join: bool = True) -> list:
+def select_loops(graph: ThinnedGraph, chains: list, n_loops: int, *,
+                 join: bool = SkeletonOptions.simplify_chains) -> list:
     """Cut the cycles of the chain graph down to the shape's own ``n_loops`` loops.
 
     Merging connections (and a clump of candidates at a junction) can close small cycles that
@@ -1692,7 +1693,7 @@ def _cycle_chains(chains: list) -> list:
 
 
 def open_thin_loops(graph: ThinnedGraph, chains: list, min_thickness: float, *,
-                    join: bool = True) -> list:
+                    join: bool = SkeletonOptions.simplify_chains) -> list:
     """Open every loop of the chain graph that passes through a sliver, where it is thinnest.
 
     A genuine tunnel of the shape (a handle, a donut's hole) is surrounded by a solid ring
@@ -1710,7 +1711,7 @@ def open_thin_loops(graph: ThinnedGraph, chains: list, min_thickness: float, *,
     graph : ThinnedGraph
     chains : list of Chain
     min_thickness : float
-        Voxels; a cycle is opened when a point of it (other than a chain's end joints) has a
+        Unit; a cycle is opened when a point of it (other than a chain's end joints) has a
         surface distance below this. 0 keeps every loop.
     join : bool
         Join the two chains at a joint left with two (as ``simplify_chains`` does).
@@ -1725,7 +1726,7 @@ def open_thin_loops(graph: ThinnedGraph, chains: list, min_thickness: float, *,
        the voxel grid of §3.1 adds tunnels the model does not have where parts touch.
     """
     chains = list(chains)
-    limit = min_thickness * graph.voxel_size
+    limit = min_thickness
     if limit <= 0:
         return chains
     while True:
@@ -2012,10 +2013,13 @@ def _bend_cuts(points, interior, origin, h, tolerance):
 _MEAN3 = np.ones(3) / 3  # the running mean of three, for place_chain_joints' narrowings
 
 
-def place_chain_joints(graph: ThinnedGraph, chains: list, grid, *, bend_tolerance: float = 0.15,
-                       max_bone_length: float = 0.3, limb_root: float = 1.0,
-                       constriction: float = 0.3, bone_length: float = 0.2,
-                       link_roots: bool = False) -> JointGraph:
+def place_chain_joints(graph: ThinnedGraph, chains: list, grid, *,
+                       bend_tolerance: float = SkeletonOptions.bend_tolerance,
+                       max_bone_length: float = SkeletonOptions.max_bone_length,
+                       limb_root: float = SkeletonOptions.limb_root,
+                       constriction: float = SkeletonOptions.constriction,
+                       bone_length: float = SkeletonOptions.bone_length,
+                       link_roots: bool = SkeletonOptions.link_roots) -> JointGraph:
     """Put joints along every chain: its ends, its bends, and even spacing on long runs.
 
     For each chain (a path of thinned points between two joints):
@@ -2401,7 +2405,8 @@ def _pair(option) -> tuple:
 
 
 def build_hierarchy(positions: np.ndarray, shortest: np.ndarray, edges: np.ndarray,
-                    part_size: np.ndarray, attach: str = "nearest", outside=None):
+                    part_size: np.ndarray, attach: str = SkeletonOptions.part_attachment,
+                    outside=None):
     """Root, parents and order of the joints (a tree over the joint graph).
 
     Root rule: the skeleton's root is the centre of the joint graph's part with the largest
@@ -2705,7 +2710,7 @@ def clean_chains(field, options: SkeletonOptions = SkeletonOptions()) -> Cleaned
     # 5. Clean-up.
     if opts.method == "forcerig":
         chains = chains_of(graph, joint_graph, graph.force, simplify=opts.simplify_chains)
-        chains = open_thin_loops(graph, chains, opts.loop_min_thickness,
+        chains = open_thin_loops(graph, chains, opts.loop_min_thickness * h,
                                  join=opts.simplify_chains)
         if opts.remove_extra_loops:
             chains = select_loops(graph, chains, euler_loops(thinned),
@@ -2992,8 +2997,8 @@ def _warn_bones_outside(parents: np.ndarray, outside, source, part: np.ndarray) 
                       f"bones in thin parts inside", BonesOutsideWarning, stacklevel=3)
 
 
-def extend_leaves(field, rows: np.ndarray, edges: np.ndarray, *, ratio: float = 0.7,
-                  max_bone_length: float = 0.0):
+def extend_leaves(field, rows: np.ndarray, edges: np.ndarray, *,
+                  ratio: float = SkeletonOptions.tip_ratio, max_bone_length: float):
     """Move each limb's end joint out towards the limb's tip.
 
     Thinning stops a curve about one limb radius short of the tip (the medial axis of a round
@@ -3089,7 +3094,8 @@ def extend_leaves(field, rows: np.ndarray, edges: np.ndarray, *, ratio: float = 
     return np.array(new_rows, dtype=np.int64), edges
 
 
-def mirror_plane(interior: np.ndarray, *, min_iou: float = 0.9, search: int = 8):
+def mirror_plane(interior: np.ndarray, *, min_iou: float = SkeletonOptions.symmetry,
+                 search: int = 8):
     """The grid-axis mirror plane of a voxel set, when it has one.
 
     For each axis, planes normal to it at multiples of half a voxel (so that the reflection
@@ -3251,7 +3257,7 @@ def _split_at(chains: list, node: int) -> list:
     return out
 
 
-def grid_mirror_plane(grid, *, min_iou: float = 0.9):
+def grid_mirror_plane(grid, *, min_iou: float = SkeletonOptions.symmetry):
     """:func:`mirror_plane` of a grid's interior, computed once per grid (the placement's
     features and the symmetry rule both ask for it).
 

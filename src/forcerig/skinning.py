@@ -148,7 +148,7 @@ def bind(
         distance; made at ``voxel_size`` when not given. Ignored by the ``euclidean`` distance.
     voxel_size : float, optional
         Voxel size for the grid when ``grid`` is not given; default
-        :data:`forcerig.voxelize.DEFAULT_VOXEL_SIZE`. Ignored by the ``euclidean`` distance.
+        :data:`forcerig.defaults.DEFAULT_VOXEL_SIZE`. Ignored by the ``euclidean`` distance.
     power : float
         p of the shepard weighting, > 0 (see :data:`DEFAULT_POWER`). Ignored by the others.
     rigid_parts : float in (0, 1], None or "auto"
@@ -334,7 +334,8 @@ def _check_grid_options(model, grid, voxel_size) -> None:
 
 
 def _grid_for(model, grid, voxel_size):
-    from .voxelize import DEFAULT_VOXEL_SIZE, voxelize
+    from .defaults import DEFAULT_VOXEL_SIZE
+    from .voxelize import voxelize
 
     if grid is not None:
         return grid

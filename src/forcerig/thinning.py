@@ -47,7 +47,11 @@ from .candidates import neighbour_offsets
 from .errors import InputError
 from .kernels import stable_order
 
-__all__ = ["thin", "neighbour_counts", "label"]
+__all__ = ["thin", "neighbour_counts", "label", "KEEP_EVERY_END"]
+
+#: The ``end_isolation`` that keeps every curve end: all the other points of the 5x5x5 box
+#: around an end (the paper's thinning, which has no end rule).
+KEEP_EVERY_END = 124
 
 
 def _cube_tables():
@@ -82,7 +86,7 @@ _N18 = np.int64(_N18_INT)
 
 def thin(interior: np.ndarray, magnitude: np.ndarray, keep: np.ndarray, *,
          border_only: bool = True, keep_holes: bool = True, keep_ends: bool = True,
-         end_isolation: int = 124) -> np.ndarray:
+         end_isolation: int) -> np.ndarray:
     """Thin the interior voxels in order of decreasing force (paper §3.3).
 
     Parameters
@@ -105,7 +109,8 @@ def thin(interior: np.ndarray, magnitude: np.ndarray, keep: np.ndarray, *,
         the 5x5x5 box around it: the end of a curve that sticks out alone (a limb) is kept,
         while the many one-neighbour points on the ragged rim of a thin sheet, which still
         has its other points around them, are not and the sheet shrinks to its few long
-        curves. 124 (the whole box) keeps every end.
+        curves. :data:`KEEP_EVERY_END` (the whole box, 124) keeps every end; the skeleton's
+        value is ``SkeletonOptions.end_isolation``.
 
     Returns
     -------
@@ -250,7 +255,7 @@ def _removable(present, p, sx, sy, keep_holes, keep_ends, end_isolation, faces):
     if n_points == 0:
         return False  # an isolated point is a part of its own: removing it loses the part
     if keep_ends and n_points == 1:
-        if end_isolation >= 124 or _crowd(present, p, sx, sy) <= end_isolation:
+        if end_isolation >= KEEP_EVERY_END or _crowd(present, p, sx, sy) <= end_isolation:
             return False
     # Rule 2: the remaining 26-neighbours must form exactly one 26-connected part.
     lowest = points & -points

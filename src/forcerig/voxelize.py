@@ -23,22 +23,13 @@ import numba
 import numpy as np
 from scipy import ndimage
 
-from .defaults import DEFAULT_MEMORY_LIMIT as _DEFAULT_MEMORY_LIMIT
+from .defaults import DEFAULT_MEMORY_LIMIT, DEFAULT_VOXEL_SIZE
 from .errors import OptionError
 from .model import Model, _frozen, _used_bounds
 from .winding import winding_numbers
 
-#: Default *Voxel-Size* (paper §3.1) as a fraction of the unit cube: 1/64 gives a 64-cell grid
-#: along the model's longest side, fine enough for the legs of the shared quadrupeds and the
-#: fingers of the shared hand to hold interior voxels, coarse enough for well under a second.
-DEFAULT_VOXEL_SIZE = 1.0 / 64.0
-
 #: The most voxels a grid may have whatever the memory: interior voxels are numbered in int32.
 MAX_GRID_CELLS = 2**31 - 1
-
-#: The default memory budget of a run, in bytes (2 GiB): the estimated peak resident memory
-#: (:func:`estimate_memory`) of a voxel size must fit in it. Raise it with ``memory_limit``.
-DEFAULT_MEMORY_LIMIT = _DEFAULT_MEMORY_LIMIT
 
 # Terms of the peak-memory estimate, bytes. Upper bounds of the peaks benchmarks/bench_memory.py
 # measures (ru_maxrss of a fresh process rigging the 12-triangle cube, a 3x1x1 bar, homer and spot

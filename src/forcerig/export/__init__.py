@@ -21,6 +21,7 @@ import os
 
 import numpy as np
 
+from ..defaults import FORMATS
 from ..errors import InputError, OptionError
 from ._atomic import atomic_write
 from .gltf import read_glb, static_glb_bytes, write_glb
@@ -41,9 +42,7 @@ __all__ = [
     "write_skeleton_json",
 ]
 
-#: Output formats and their file suffixes.
-FORMATS = {"glb": ".glb", "json": ".json", "rignet": ".txt", "fbx": ".fbx"}
-_SUFFIXES = {".glb": "glb", ".json": "json", ".txt": "rignet", ".fbx": "fbx"}
+_SUFFIXES = {suffix: name for name, suffix in FORMATS.items()}
 
 
 def format_for(path, format: str | None = None) -> str:

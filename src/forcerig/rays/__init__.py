@@ -18,6 +18,7 @@ import numpy as np
 
 from ..errors import MissingDependencyError, OptionError
 
+from ..defaults import DEFAULT_BACKEND  # noqa: E402
 from ..defaults import RAY_BACKENDS as BACKENDS  # noqa: E402
 
 #: Default *Octree-Level* (paper §3.2): the depth of the octree over the bounding cube of the
@@ -56,7 +57,7 @@ def resolve_backend(backend: str) -> str:
     return backend
 
 
-def build_scene(vertices: np.ndarray, faces: np.ndarray, *, backend: str = "auto",
+def build_scene(vertices: np.ndarray, faces: np.ndarray, *, backend: str = DEFAULT_BACKEND,
                 octree_level: int | None = None):
     """Build a ray-casting scene over the triangles ``vertices[faces]``.
 

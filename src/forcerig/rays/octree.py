@@ -24,6 +24,7 @@ import numba
 import numpy as np
 from numba import prange
 
+from ..defaults import OCTREE_LEVEL_RANGE
 from ..errors import OptionError
 
 #: Widening of every node's squares in the assignment test, relative to the root's half-edge,
@@ -428,14 +429,15 @@ class OctreeScene:
     faces : (m, 3) int
         Triangles, as indices into ``vertices``.
     level : int
-        Depth of the octree (the paper's *Octree-Level*), at least 1: the root is depth 0 and
+        Depth of the octree (the paper's *Octree-Level*), in
+        :data:`forcerig.defaults.OCTREE_LEVEL_RANGE`: the root is depth 0 and
         no node deeper than ``level`` is made. Nodes holding at most two triangles are not
         split further.
 
     Raises
     ------
     OptionError
-        ``level`` is not an integer of at least 1.
+        ``level`` is not an integer in :data:`forcerig.defaults.OCTREE_LEVEL_RANGE`.
 
     Attributes
     ----------
@@ -470,8 +472,9 @@ class OctreeScene:
     backend = "octree"
 
     def __init__(self, vertices: np.ndarray, faces: np.ndarray, level: int):
-        if not isinstance(level, (int, np.integer)) or level < 1:
-            raise OptionError(f"octree level must be an integer of at least 1, got {level!r}")
+        low, high = OCTREE_LEVEL_RANGE
+        if not isinstance(level, (int, np.integer)) or not low <= level <= high:
+            raise OptionError(f"octree level must be an integer in [{low}, {high}], got {level!r}")
         level = int(level)
         vertices = np.ascontiguousarray(vertices, dtype=np.float64).reshape(-1, 3)
         faces = np.ascontiguousarray(faces, dtype=np.int64).reshape(-1, 3)
