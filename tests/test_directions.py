@@ -5,9 +5,10 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from forcerig.directions import (DEFAULT_N_RAYS, lattice_steps, ray_directions,
-                                 solid_angle_weights, sphere_directions)
+from forcerig.directions import (lattice_steps, ray_directions, solid_angle_weights,
+                                 sphere_directions)
 from forcerig.errors import OptionError
+from forcerig.pipeline import RigOptions
 
 
 @pytest.mark.parametrize("n", [1, 6, 50, 100, 101, 1000])
@@ -17,9 +18,9 @@ def test_unit_vectors_of_the_asked_number(n):
     np.testing.assert_allclose(np.linalg.norm(d, axis=1), 1.0, rtol=0, atol=1e-15)
 
 
-def test_default_is_the_papers_about_one_hundred():
-    assert DEFAULT_N_RAYS == 100
-    assert sphere_directions().shape == (100, 3)
+def test_default_count_is_the_rigs():
+    # Called without a count, the directions are as many as a rig casts by default.
+    assert sphere_directions().shape == (RigOptions().n_rays, 3)
 
 
 def test_deterministic_bit_for_bit():

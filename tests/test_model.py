@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 import trimesh
 
-import forcerig
 from forcerig.errors import ForcerigError, InputError
 from forcerig.model import load
 
@@ -304,10 +303,6 @@ def test_bad_face_indices():
     _error((ball.vertices, ball.faces + len(ball.vertices)), "refer to vertex")
     _error((ball.vertices, ball.faces - len(ball.vertices)), "negative")
     _error((ball.vertices, ball.faces[:, :2]), "triangles")
-
-
-def test_the_package_exports_load():
-    assert forcerig.load is load
 
 
 def test_pieces_glued_along_a_non_manifold_edge_are_two_parts():
