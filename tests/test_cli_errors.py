@@ -22,7 +22,7 @@ import trimesh
 import forcerig
 from forcerig.cli import main
 from forcerig.errors import ForcerigError, OptionError, OutputError, UnusableRigError
-from forcerig.export import _atomic
+from forcerig.export import atomic
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -207,7 +207,7 @@ def test_bad_output_locations_of_every_command(work, capsys, monkeypatch, comman
 
 def test_a_folder_that_cannot_be_written_is_refused_before_the_work(work, capsys, monkeypatch):
     _no_work(monkeypatch)
-    monkeypatch.setattr(_atomic, "_folder_writable", lambda folder: False)
+    monkeypatch.setattr(atomic, "folder_writable", lambda folder: False)
     refused(["rig", "capsule.obj", "-o", "a_folder/x.glb"], capsys, work,
             "output a_folder/x.glb (-o)", "no permission to create files in folder a_folder")
     refused(["rig", "capsule.obj"], capsys, work, "output capsule.glb (-o)",
@@ -471,7 +471,7 @@ def test_api_output_errors_are_forcerig_errors(inputs, tmp_path, monkeypatch):
                           (tmp_path / "folder.glb", "it is a folder")]:
         with pytest.raises(OutputError, match=words):
             forcerig.export.write(rig, target)
-    monkeypatch.setattr(_atomic, "_folder_writable", lambda folder: False)
+    monkeypatch.setattr(atomic, "folder_writable", lambda folder: False)
     with pytest.raises(OutputError, match="no permission to create files"):
         forcerig.export.write(rig, tmp_path / "r.glb")
     monkeypatch.undo()
@@ -479,7 +479,7 @@ def test_api_output_errors_are_forcerig_errors(inputs, tmp_path, monkeypatch):
     def denied(*args, **kwargs):
         raise PermissionError(13, "Permission denied")
 
-    monkeypatch.setattr(_atomic.tempfile, "mkstemp", denied)
+    monkeypatch.setattr(atomic.tempfile, "mkstemp", denied)
     with pytest.raises(OutputError, match="permission denied"):
         forcerig.export.write(rig, tmp_path / "r.glb")
     assert sorted(os.listdir(tmp_path)) == ["file", "folder.glb"]
@@ -562,13 +562,13 @@ def test_first_run_compiles_as_its_own_stages(work, capsys, monkeypatch):
 
 _SLOW_WRITER = textwrap.dedent("""
     import os, sys, time
-    from forcerig.export import _atomic
-    real_fsync = _atomic.os.fsync
+    from forcerig.export import atomic
+    real_fsync = atomic.os.fsync
     def slow_fsync(fd):
         real_fsync(fd)
         open(sys.argv[2], "w").close()   # the temporary file is complete: tell the test
         time.sleep(60)
-    _atomic.os.fsync = slow_fsync
+    atomic.os.fsync = slow_fsync
     from forcerig.cli import main
     sys.exit(main(["field", sys.argv[1], "-o", sys.argv[3], "-q", "--voxel-size", "0.0625"]))
 """)
@@ -608,7 +608,7 @@ def test_a_signal_during_the_write_leaves_no_partial_output(inputs, tmp_path, si
 
 _RACER = textwrap.dedent("""
     import sys
-    from forcerig.export._atomic import atomic_write
+    from forcerig.export.atomic import atomic_write
     size = int(sys.argv[2])
     atomic_write(sys.argv[1], (bytes([size % 251]) * 65536 for _ in range(size)))
 """)

@@ -389,7 +389,7 @@ def test_failed_write_leaves_no_file(tmp_path, monkeypatch):
 
     # A failure after the bytes are written (at fsync) leaves no new file either, and an
     # existing file as it was.
-    from forcerig.export import _atomic
+    from forcerig.export import atomic
 
     old = tmp_path / "rig.glb"
     old.write_bytes(b"previous content")
@@ -397,7 +397,7 @@ def test_failed_write_leaves_no_file(tmp_path, monkeypatch):
     def fail(fd):
         raise OSError("disk full")
 
-    monkeypatch.setattr(_atomic.os, "fsync", fail)
+    monkeypatch.setattr(atomic.os, "fsync", fail)
     for target, writer in [
         (old, lambda p: write_glb(rig, p)),
         (tmp_path / "rig.json", lambda p: write_skeleton_json(rig.skeleton, p)),

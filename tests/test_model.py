@@ -365,13 +365,13 @@ def test_parts_match_scipy_connected_components():
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
 
-    from forcerig.model import _components
+    from forcerig.model import link_components
 
     rng = np.random.default_rng(0)
     for m, links in ((1, 0), (50, 10), (500, 400), (2000, 3000)):
         rows = rng.integers(0, m, links)
         cols = rng.integers(0, m, links)
-        label = _components(m, rows, cols)
+        label = link_components(m, rows, cols)
         graph = coo_matrix((np.ones(links), (rows, cols)), (m, m))
         _, ref = connected_components(graph, directed=False)
         _, first = np.unique(ref, return_index=True)

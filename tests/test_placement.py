@@ -173,7 +173,7 @@ SPOT = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data", "me
 
 @pytest.mark.skipif(not os.path.exists(SPOT), reason="needs ../shared/data/meshes/spot.obj")
 def test_mirror_limbs_gives_spot_both_horns():
-    from forcerig.skeleton import _chain_degrees, grid_mirror_plane
+    from forcerig.skeleton import chain_degrees, grid_mirror_plane
 
     field = force_field(SPOT)
     axis, m, _ = grid_mirror_plane(field.grid, min_iou=0.9)
@@ -182,7 +182,7 @@ def test_mirror_limbs_gives_spot_both_horns():
 
     def unpaired(options):
         stage = clean_chains(field, options)
-        degree = _chain_degrees(stage.chains)
+        degree = chain_degrees(stage.chains)
         leaves = [n for n, d in degree.items() if d == 1]
         points = stage.graph.positions
         on = np.unique(np.concatenate([c.path for c in stage.chains]))

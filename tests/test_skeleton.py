@@ -853,7 +853,7 @@ def test_voxel_adjacency_is_the_coo_construction():
 
 
 def test_arc_lengths_are_numpys_to_the_bit():
-    from forcerig.skeleton import _arc_lengths
+    from forcerig.skeleton import arc_lengths
 
     rng = np.random.default_rng(0)
     positions = rng.random((2000, 3)) * rng.choice([1e-3, 1.0, 1e3], (2000, 1))
@@ -861,7 +861,7 @@ def test_arc_lengths_are_numpys_to_the_bit():
         path = rng.integers(0, 2000, length)
         reference = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(positions[path], axis=0),
                                                         axis=1))]
-        np.testing.assert_array_equal(_arc_lengths(positions, path), reference)
+        np.testing.assert_array_equal(arc_lengths(positions, path), reference)
 
 
 # ------------------------------------------------------------------------------------------

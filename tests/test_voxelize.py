@@ -10,8 +10,8 @@ import trimesh
 from forcerig.errors import ForcerigError, OptionError
 from forcerig.model import load
 from forcerig.voxelize import (DEFAULT_VOXEL_SIZE, MAX_GRID_CELLS, ThinPartWarning,
-                               _closed_and_consistent, _interior_closed, _interior_general,
-                               _mark_surface, _used_bounds, check_voxel_size,
+                               closed_and_consistent, interior_closed, interior_general,
+                               mark_surface, used_bounds, check_voxel_size,
                                closed_winding_numbers, grid_shape, voxelize)
 from forcerig.winding import buried_faces, winding_numbers
 
@@ -221,7 +221,7 @@ def test_surface_voxels_are_exactly_those_the_triangles_touch(voxel_size):
     model = load(blob())
     origin, shape = grid_shape(model, voxel_size)
     marked = np.zeros(shape, dtype=bool)
-    _mark_surface(model.vertices, model.faces, origin, voxel_size, marked)
+    mark_surface(model.vertices, model.faces, origin, voxel_size, marked)
     # Every point of every triangle lies in a marked voxel...
     rng = np.random.default_rng(0)
     face = rng.integers(0, len(model.faces), 100_000)
@@ -316,7 +316,7 @@ def _aligned_box(voxel_size):
 
 
 def _reference_closed_and_consistent(faces, n_vertices):
-    """The sort-based test :func:`_closed_and_consistent` replaced."""
+    """The sort-based test :func:`closed_and_consistent` replaced."""
     f = faces[(faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2])
               & (faces[:, 2] != faces[:, 0])]
     if not len(f):
@@ -339,8 +339,8 @@ def test_closed_and_consistent_matches_the_sorting_reference():
     cases["flipped"][3] = cases["flipped"][3, ::-1]
     for name, faces in cases.items():
         n = int(faces.max()) + 1 if len(faces) else 1
-        assert _closed_and_consistent(faces, n) == _reference_closed_and_consistent(faces, n), name
-    assert _closed_and_consistent(closed, int(closed.max()) + 1)
+        assert closed_and_consistent(faces, n) == _reference_closed_and_consistent(faces, n), name
+    assert closed_and_consistent(closed, int(closed.max()) + 1)
 
 
 def test_used_bounds_are_those_of_the_used_vertices():
@@ -348,7 +348,7 @@ def test_used_bounds_are_those_of_the_used_vertices():
     vertices = rng.normal(size=(500, 3))
     faces = rng.integers(0, 400, (300, 3))  # vertices 400.. are unused
     used = np.unique(faces)
-    lo, hi = _used_bounds(vertices, faces)
+    lo, hi = used_bounds(vertices, faces)
     np.testing.assert_array_equal(lo, vertices[used].min(axis=0))
     np.testing.assert_array_equal(hi, vertices[used].max(axis=0))
 
@@ -364,7 +364,7 @@ def grid_centres(origin, voxel_size, shape):
 @pytest.mark.parametrize("voxel_size", [1 / 24, 1 / 61])
 def test_crossing_counts_are_the_winding_numbers_of_a_closed_surface(mesh, deepest, voxel_size):
     model = load(mesh)
-    assert _closed_and_consistent(model.faces, len(model.vertices))
+    assert closed_and_consistent(model.faces, len(model.vertices))
     origin, shape = grid_shape(model, voxel_size)
     w, unsure = closed_winding_numbers(model.vertices, model.faces, origin, voxel_size, shape)
     reference = winding_numbers(model.vertices, model.faces,
@@ -397,7 +397,7 @@ def test_closed_shortcut_equals_the_general_path(make):
     model = load(make())
     h = 1 / 40
     origin, shape = grid_shape(model, h)
-    closed = _interior_closed(model.vertices, model.faces, origin, h, shape)
-    general = _interior_general(model.vertices, model.faces, origin, h, shape)
+    closed = interior_closed(model.vertices, model.faces, origin, h, shape)
+    general = interior_general(model.vertices, model.faces, origin, h, shape)
     np.testing.assert_array_equal(closed[0], general[0])
     np.testing.assert_array_equal(closed[1], general[1])

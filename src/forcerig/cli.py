@@ -500,7 +500,7 @@ def _timing_line(timings: dict) -> str:
 
 
 def _check_output(path, *, inputs=(), suffixes=None, what="output", flag="-o"):
-    from .export._atomic import check_output
+    from .export.atomic import check_output
 
     return check_output(path, inputs=[p for p in inputs if p], suffixes=suffixes, what=what,
                         flag=flag)
@@ -527,9 +527,9 @@ def _output_path(model: str, output: str | None, fmt: str | None, *,
         stem = os.path.splitext(os.path.basename(model))[0]
         suffix = ".skeleton.json" if fmt == "json" else _SUFFIXES[fmt]
         output = stem + suffix
-        from .export._atomic import _same_file
+        from .export.atomic import same_file
 
-        clash = next((p for p in inputs if p and _same_file(output, p)), None)
+        clash = next((p for p in inputs if p and same_file(output, p)), None)
         if clash is not None:
             chosen = stem + ".rig" + suffix
             print(f"forcerig: writing {quote_name(chosen)}: the default name "
@@ -556,11 +556,11 @@ def _output_path(model: str, output: str | None, fmt: str | None, *,
 
 def _check_picture(path, inputs, output) -> str:
     from .errors import OutputError, quote_name
-    from .export._atomic import _same_file
+    from .export.atomic import same_file
 
     picture = _check_output(path, inputs=inputs, suffixes=(".png",), what="picture",
                             flag="--picture")
-    if output is not None and _same_file(picture, output):
+    if output is not None and same_file(picture, output):
         raise OutputError(f"cannot write the picture {quote_name(picture)} (--picture): it is "
                           "also the rig's output (-o); give it its own name")
     return picture
@@ -594,7 +594,7 @@ def cmd_field(args) -> int:
     if args.output:
         import io
 
-        from .export._atomic import atomic_write
+        from .export.atomic import atomic_write
 
         with progress.stage("write"):
             buffer = io.BytesIO()
@@ -681,7 +681,7 @@ def cmd_rig(args) -> int:
     with progress.stage("write"):
         write(result, output, format=fmt)
         if drawn is not None:
-            from .export._atomic import atomic_write
+            from .export.atomic import atomic_write
 
             atomic_write(picture, [drawn])
     _summarise_rig(args, result, output)
@@ -727,7 +727,7 @@ def _check_folder(folder: str, what: str) -> None:
     """A folder the command creates if missing: it may not be a file, and the nearest folder
     that exists must be writable."""
     from .errors import OutputError, quote_name
-    from .export import _atomic
+    from .export import atomic
 
     if os.path.exists(folder) and not os.path.isdir(folder):
         raise OutputError(f"cannot write the {what} {quote_name(folder)} (-o): it is a file, "
@@ -737,11 +737,11 @@ def _check_folder(folder: str, what: str) -> None:
         existing = os.path.dirname(existing)
     if not os.path.isdir(existing):
         raise OutputError(f"cannot write the {what} {quote_name(folder)} (-o): "
-                          f"{quote_name(_atomic._relative(existing, folder))} is a file, not a "
+                          f"{quote_name(atomic.as_given(existing, folder))} is a file, not a "
                           "folder")
-    if not _atomic._folder_writable(existing):
+    if not atomic.folder_writable(existing):
         raise OutputError(f"cannot write the {what} {quote_name(folder)} (-o): no permission "
-                          f"to create files in folder {quote_name(_atomic._relative(existing, folder))}")
+                          f"to create files in folder {quote_name(atomic.as_given(existing, folder))}")
 
 
 def cmd_bind(args) -> int:
@@ -793,7 +793,7 @@ def cmd_pose(args) -> int:
     _say(args, f"posed:     {len(rotations)} joint(s) of {rig.skeleton.n_joints}",
          f"wrote:     {_name(args.output)}")
     if picture:
-        from .export._atomic import atomic_write
+        from .export.atomic import atomic_write
 
         atomic_write(picture, [_draw_posed(rig, rotations, vertices)])
         _say(args, f"picture:   {_name(picture)}")
@@ -811,9 +811,9 @@ def cmd_eval(args) -> int:
 
             raise InputError("no such folder (--dataset)", args.dataset)
         _check_folder(args.output, "report folder")
-        from .export._atomic import _same_file
+        from .export.atomic import same_file
 
-        if _same_file(args.output, args.dataset):
+        if same_file(args.output, args.dataset):
             from .errors import OutputError, quote_name
 
             raise OutputError(f"cannot write the report folder {quote_name(args.output)} (-o): "
@@ -838,7 +838,7 @@ def cmd_demo(args) -> int:
     from .export import write
     from .pipeline import rig
 
-    from .export._atomic import atomic_write
+    from .export.atomic import atomic_write
 
     _check_folder(args.output, "output folder")
     stem = os.path.join(args.output, os.path.splitext(os.path.basename(DEMO_MODEL))[0])
@@ -904,9 +904,9 @@ def _weights_of(result, joint):
     """``(joint index, (n,) weights)`` of the joint named by --weights, or None."""
     if joint is None:
         return None
-    from .posing import _joint_index
+    from .posing import find_joint
 
-    index = _joint_index(result.skeleton, joint)
+    index = find_joint(result.skeleton, joint)
     return index, result.binding.dense(result.skeleton.n_joints)[:, index]
 
 
@@ -918,9 +918,9 @@ def _draw_posed(rig, rotations, vertices) -> bytes:
     skeleton = rig.skeleton
     posed = types.SimpleNamespace(positions=posed_joints(skeleton, rotations),
                                   bones=skeleton.bones, names=skeleton.names)
-    from .posing import _joint_index
+    from .posing import find_joint
 
-    turned = ", ".join(skeleton.names[_joint_index(skeleton, j)] for j in rotations)
+    turned = ", ".join(skeleton.names[find_joint(skeleton, j)] for j in rotations)
     return _draw(rig, vertices=vertices, skeleton=posed,
           title=f"{os.path.basename(rig.model.source)} posed" + (f" ({turned})" if turned else ""))
 

@@ -1120,7 +1120,7 @@ def reference_from_rig(rig, *, name: str | None = None, model_path: str | None =
     -------
     Reference
     """
-    from .model import _frozen
+    from .model import read_only
     from .reference import Reference
     from .skeleton import Skeleton
 
@@ -1148,20 +1148,20 @@ def reference_from_rig(rig, *, name: str | None = None, model_path: str | None =
     w = normalize_weights(weights[:, keep])
     source = getattr(rig.model, "source", "") or ""
     reduced = Skeleton(
-        positions=_frozen(np.asarray(skeleton.positions, dtype=np.float64)[keep]),
-        parents=_frozen(new_parents.astype(np.int64)),
+        positions=read_only(np.asarray(skeleton.positions, dtype=np.float64)[keep]),
+        parents=read_only(new_parents.astype(np.int64)),
         names=names,
-        surface_distance=_frozen(np.asarray(skeleton.surface_distance, dtype=np.float64)[keep]),
-        force=_frozen(np.asarray(skeleton.force, dtype=np.float64)[keep]),
-        edges=_frozen(edges.astype(np.int64)),
+        surface_distance=read_only(np.asarray(skeleton.surface_distance, dtype=np.float64)[keep]),
+        force=read_only(np.asarray(skeleton.force, dtype=np.float64)[keep]),
+        edges=read_only(edges.astype(np.int64)),
     )
     return Reference(
         name=name or os.path.basename(source).split(".")[0],
         model_path=model_path or source,
         skeleton=reduced,
-        weights=_frozen(w),
+        weights=read_only(w),
         names=names,
-        joint_index=_frozen(keep.astype(np.int64)),
+        joint_index=read_only(keep.astype(np.int64)),
     )
 
 
@@ -1581,7 +1581,7 @@ def evaluate_dataset(directory, output_dir, *, names=None, progress=None, rig_fu
         "statistics": statistics,
         "targets": _targets(statistics, rows),
     }
-    from .export._atomic import atomic_write_text
+    from .export.atomic import atomic_write_text
 
     atomic_write_text(os.path.join(output_dir, "report.json"),
                       json.dumps(report, indent=1, default=_json_default) + "\n")

@@ -13,7 +13,7 @@ from .defaults import (DEFAULT_BACKEND, DEFAULT_MAX_REFINEMENT, DEFAULT_MEMORY_L
                        DEFAULT_VOXEL_SIZE, ray_threads)
 from .directions import DEFAULT_DIRECTIONS, DEFAULT_N_RAYS, ray_directions
 from .errors import InputError, OptionError
-from .model import Model, _frozen, load
+from .model import Model, load, read_only
 from .rays import DEFAULT_OCTREE_LEVEL, build_scene
 from .voxelize import Grid, check_memory, voxelize
 from .winding import winding_numbers
@@ -242,9 +242,9 @@ def force_field(mesh, *, voxel_size: float = DEFAULT_VOXEL_SIZE,
     def local_field(on: Grid) -> ForceField:
         # The same rays, scene and formula as the base field: forces in the same units.
         v, m, s, e, r = cast(on)
-        return ForceField(model=model, grid=on, directions=_frozen(units),
-                          weights=_frozen(weights), vectors=_frozen(v), magnitude=_frozen(m),
-                          shortest=_frozen(s), escaped=_frozen(e), backend=scene.backend,
+        return ForceField(model=model, grid=on, directions=read_only(units),
+                          weights=read_only(weights), vectors=read_only(v), magnitude=read_only(m),
+                          shortest=read_only(s), escaped=read_only(e), backend=scene.backend,
                           rays_cast=int(r))
 
     refined = ()
@@ -256,12 +256,12 @@ def force_field(mesh, *, voxel_size: float = DEFAULT_VOXEL_SIZE,
     return ForceField(
         model=model,
         grid=grid,
-        directions=_frozen(units),
-        weights=_frozen(weights),
-        vectors=_frozen(vectors),
-        magnitude=_frozen(magnitude),
-        shortest=_frozen(shortest),
-        escaped=_frozen(escaped),
+        directions=read_only(units),
+        weights=read_only(weights),
+        vectors=read_only(vectors),
+        magnitude=read_only(magnitude),
+        shortest=read_only(shortest),
+        escaped=read_only(escaped),
         backend=scene.backend,
         rays_cast=int(rays_cast),
         timings=timings,

@@ -21,7 +21,9 @@ from .kernels import stable_order
 SUPPORTED_SUFFIXES = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")
 
 
-def _frozen(array: np.ndarray) -> np.ndarray:
+def read_only(array: np.ndarray) -> np.ndarray:
+    """``array`` as a C-contiguous array that cannot be written: the arrays of every frozen
+    result (a copy only when it is not contiguous already)."""
     array = np.ascontiguousarray(array)
     array.setflags(write=False)
     return array
@@ -125,11 +127,15 @@ def load(mesh, *, source: str | None = None) -> Model:
     """
     if isinstance(mesh, Model):
         return mesh
-    vertices, faces, uv, visual, source = _read(mesh, source)
+    vertices, faces, uv, visual, source = read_mesh(mesh, source)
     return _build_model(vertices, faces, uv, visual, source)
 
 
-def _read(mesh, source):
+def read_mesh(mesh, source):
+    """The mesh as read, before merging and normalisation: ``(vertices, faces, uv, visual,
+    source)``, from a path or an object :func:`load` takes (uv and visual None when the file
+    carries none); every read problem an :class:`~forcerig.errors.InputError` naming
+    ``source``."""
     if isinstance(mesh, (str, os.PathLike)):
         path = os.fspath(mesh)
         source = source or path
@@ -720,7 +726,7 @@ def _build_model(vertices, faces, uv, visual, source) -> Model:
             f"coordinates reach {biggest:.3g}, beyond the largest 32-bit float "
             f"({_FLOAT32_MAX:.3g}), which is what glTF stores: scale the model down "
             f"(e.g. by 1e-{int(math.floor(math.log10(biggest)))}) before rigging", source)
-    lo, hi = _used_bounds(np.ascontiguousarray(vertices), np.ascontiguousarray(faces))
+    lo, hi = used_bounds(np.ascontiguousarray(vertices), np.ascontiguousarray(faces))
     extent = hi - lo
     longest = float(extent.max())
     if longest <= 0 or not np.isfinite(longest):
@@ -755,16 +761,16 @@ def _build_model(vertices, faces, uv, visual, source) -> Model:
     part = _parts(merged_faces, len(merged_vertices), edges)
     oriented = _orient(merged_vertices, merged_faces, part, edges)
     return Model(
-        vertices=_frozen(merged_vertices),
-        faces=_frozen(oriented),
-        part=_frozen(part),
-        input_vertices=_frozen(vertices.copy()),
-        input_faces=_frozen(faces.copy()),
-        merged_index=_frozen(merged_index.astype(np.int64)),
+        vertices=read_only(merged_vertices),
+        faces=read_only(oriented),
+        part=read_only(part),
+        input_vertices=read_only(vertices.copy()),
+        input_faces=read_only(faces.copy()),
+        merged_index=read_only(merged_index.astype(np.int64)),
         scale=float(scale),
-        offset=_frozen(offset),
+        offset=read_only(offset),
         source=source,
-        uv=None if uv is None else _frozen(uv.copy()),
+        uv=None if uv is None else read_only(uv.copy()),
         visual=visual,
     )
 
@@ -819,7 +825,7 @@ def _refuse_too_few_triangles(faces: np.ndarray, source: str) -> None:
 
 
 @numba.njit(cache=True)
-def _used_bounds(vertices, faces):
+def used_bounds(vertices, faces):
     """Lowest and highest corner ``(3,), (3,)`` of the vertices the faces use."""
     lo = np.full(3, np.inf)
     hi = np.full(3, -np.inf)
@@ -955,12 +961,12 @@ def _parts(faces: np.ndarray, n_vertices: int, edges=None) -> np.ndarray:
             ok = other >= 0
             rows = np.concatenate([rows, lonely[ok]])
             cols = np.concatenate([cols, other[ok]])
-    return _components(m, np.ascontiguousarray(rows, dtype=np.int64),
+    return link_components(m, np.ascontiguousarray(rows, dtype=np.int64),
                        np.ascontiguousarray(cols, dtype=np.int64))
 
 
 @numba.njit(cache=True)
-def _components(m, rows, cols):
+def link_components(m, rows, cols):
     """Connected components of ``m`` nodes joined by the links ``rows[i]``-``cols[i]``,
     numbered by their first node (union-find with path halving)."""
     root = np.arange(m)

@@ -147,13 +147,13 @@ def chain_table(field, stage) -> ChainTable:
     ----------
     .. [1] Liu et al. 2003, §3.3.
     """
-    from .skeleton import _arc_lengths, _chain_degrees, grid_mirror_plane
+    from .skeleton import arc_lengths, chain_degrees, grid_mirror_plane
 
     graph = stage.graph
     grid = field.grid
     h = float(grid.voxel_size)
     chains = list(stage.chains or [])
-    degree = _chain_degrees(chains)
+    degree = chain_degrees(chains)
     shortest = graph.shortest
     positions = graph.positions
     spread = stage.spread
@@ -196,7 +196,7 @@ def chain_table(field, stage) -> ChainTable:
                     path = path[::-1]
         paths.append(np.ascontiguousarray(path))
         kinds.append(kind)
-        arcs.append(_arc_lengths(positions, paths[-1]) if len(path) > 1 else np.zeros(1))
+        arcs.append(arc_lengths(positions, paths[-1]) if len(path) > 1 else np.zeros(1))
     lengths = np.array([a[-1] for a in arcs], dtype=np.float64)
     total = float(lengths.sum()) or 1.0
     longest = float(lengths.max()) if len(lengths) else 1.0
@@ -419,7 +419,7 @@ class Placement:
                           sort_keys=True, separators=(",", ":")) + "\n"
 
     def save(self, path) -> None:
-        from .export._atomic import atomic_write_text
+        from .export.atomic import atomic_write_text
 
         atomic_write_text(os.fspath(path), self.to_json())
 
@@ -558,7 +558,7 @@ def place_even(field, stage, spacing: float = EVEN_SPACING):
     -------
     JointGraph
     """
-    from .skeleton import _arc_lengths
+    from .skeleton import arc_lengths
 
     h = float(field.grid.voxel_size)
     pieces = []
@@ -567,7 +567,7 @@ def place_even(field, stage, spacing: float = EVEN_SPACING):
         if len(path) == 1:
             pieces.append([int(path[0])])
             continue
-        s = _arc_lengths(stage.graph.positions, path)
+        s = arc_lengths(stage.graph.positions, path)
         k = max(1, int(math.floor(s[-1] / (spacing * h) + 0.5)))
         targets = np.arange(1, k) / k * s[-1]
         idx = sorted(set(np.abs(s[None, :] - targets[:, None]).argmin(axis=1).tolist()))

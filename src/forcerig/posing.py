@@ -62,7 +62,9 @@ def _as_matrix(rotation, key) -> np.ndarray:
     return matrix
 
 
-def _joint_index(skeleton, key) -> int:
+def find_joint(skeleton, key) -> int:
+    """The index of the joint ``key`` names: an index, a name or a number written as text;
+    an :class:`~forcerig.errors.OptionError` when the skeleton has no such joint."""
     names = skeleton.names
     n = skeleton.n_joints
     if isinstance(key, (int, np.integer)) and not isinstance(key, bool):
@@ -92,7 +94,7 @@ def _local_rotations(skeleton, rotations) -> np.ndarray:
         )
     seen: dict[int, object] = {}
     for key, rotation in rotations.items():
-        index = _joint_index(skeleton, key)
+        index = find_joint(skeleton, key)
         if index in seen:
             raise OptionError(
                 f"joint {skeleton.names[index]!r} is given twice (as {seen[index]!r} and {key!r})"

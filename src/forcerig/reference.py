@@ -29,7 +29,7 @@ import numpy as np
 
 from .errors import InputError
 from .tree import parents_first
-from .model import _frozen
+from .model import read_only
 from .skeleton import Skeleton
 
 MESH_SUFFIX = ".bind.obj"
@@ -186,20 +186,20 @@ def read_reference(directory, name: str, *, allow_unweighted: bool = False) -> R
     edges = edges[np.lexsort((edges[:, 1], edges[:, 0]))] if len(edges) else edges.reshape(0, 2)
     kept_names = tuple(names[i] for i in keep)
     skeleton = Skeleton(
-        positions=_frozen(joint_positions),
-        parents=_frozen(new_parents.astype(np.int64)),
+        positions=read_only(joint_positions),
+        parents=read_only(new_parents.astype(np.int64)),
         names=kept_names,
-        surface_distance=_frozen(surface),
-        force=_frozen(np.full(len(keep), np.nan)),
-        edges=_frozen(edges),
+        surface_distance=read_only(surface),
+        force=read_only(np.full(len(keep), np.nan)),
+        edges=read_only(edges),
     )
     return Reference(
         name=name,
         model_path=paths[MESH_SUFFIX],
         skeleton=skeleton,
-        weights=_frozen(w),
+        weights=read_only(w),
         names=kept_names,
-        joint_index=_frozen(keep.astype(np.int64)),
+        joint_index=read_only(keep.astype(np.int64)),
     )
 
 
@@ -271,9 +271,9 @@ def _read_weights(path, names):
 def _read_mesh(path):
     """The mesh's vertices and faces in the file's order, read as :func:`forcerig.load` reads
     (strictly: headers checked, text decoded explicitly), without its normalisation."""
-    from .model import _read
+    from .model import read_mesh
 
-    vertices, faces, *_ = _read(path, None)
+    vertices, faces, *_ = read_mesh(path, None)
     if len(vertices) == 0 or len(faces) == 0:
         raise InputError("has no triangles", path)
     return vertices, faces

@@ -31,9 +31,9 @@ from scipy.sparse.csgraph import connected_components
 
 from .defaults import DEFAULT_MAX_REFINEMENT, MAX_REFINEMENTS
 from .errors import OptionError
-from .model import _frozen
-from .voxelize import (Grid, ThinPartWarning, _argwhere32, _centres_of,
-                       _closed_and_consistent, _interior_closed, _interior_general)
+from .model import read_only
+from .voxelize import (Grid, ThinPartWarning, argwhere32, centres_of,
+                       closed_and_consistent, interior_closed, interior_general)
 
 __all__ = ["ThinRegion", "RefinedField", "find_thin_regions", "refine_field",
            "check_max_refinement", "uncovered_vertices", "DEFAULT_MAX_REFINEMENT"]
@@ -306,8 +306,8 @@ def find_thin_regions(model, grid: Grid, coverage: np.ndarray | None = None) -> 
         parts = tuple(int(p) for p in np.unique(node_part[members]))
         if parts and all(size[p] < MIN_PART_SIZE for p in parts):
             continue  # buttons and eyes: artists give them no joints
-        regions.append(ThinRegion(points=_frozen(nodes[members]), low=_frozen(low),
-                                  high=_frozen(high), parts=parts))
+        regions.append(ThinRegion(points=read_only(nodes[members]), low=read_only(low),
+                                  high=read_only(high), parts=parts))
     regions.sort(key=lambda r: (-float(np.prod(r.high - r.low)), tuple(r.low)))
     return regions[:MAX_REGIONS]
 
@@ -433,11 +433,11 @@ def covering_interior(grid: Grid) -> np.ndarray:
 def _local_interior(model, closed: bool, origin, h, shape):
     """Interior (w > 1/2) of the voxel centres of a local grid (as :func:`voxelize` decides)."""
     if closed:
-        interior, _ = _interior_closed(model.vertices, model.faces, origin, h, shape)
+        interior, _ = interior_closed(model.vertices, model.faces, origin, h, shape)
         return interior
     # An open or inconsistent surface: the band and maximum principle of voxelize, with the
     # box's outer layer evaluated rather than taken to be outside.
-    interior, _ = _interior_general(model.vertices, model.faces, origin, h, shape, local=True)
+    interior, _ = interior_general(model.vertices, model.faces, origin, h, shape, local=True)
     return interior
 
 
@@ -501,7 +501,7 @@ def refine_field(model, grid: Grid, cast, *, max_refinement: int = DEFAULT_MAX_R
     if not regions:
         return ()
     h = grid.voxel_size
-    closed = _closed_and_consistent(model.faces, len(model.vertices))
+    closed = closed_and_consistent(model.faces, len(model.vertices))
     crumbs = np.flatnonzero(~coverage[tuple(grid.voxels.T)])
     crumb_centres = grid.centers[crumbs]
     out = []
@@ -540,12 +540,12 @@ def refine_field(model, grid: Grid, cast, *, max_refinement: int = DEFAULT_MAX_R
                     MAX_CONTACT_SHARE * length:
                 continue  # lies along the body (a plate, a flap of clothing): no limb
             local = _component_grid(grid, origin, fine, mine)
-            contact = _centres_of(contact_voxels, origin, fine)
+            contact = centres_of(contact_voxels, origin, fine)
             low = local.origin - h
             high = local.origin + np.asarray(local.shape) * fine + h
             replaces = crumbs[((crumb_centres >= low) & (crumb_centres <= high)).all(axis=1)]
             out.append(RefinedField(field=cast(local), factor=factor,
-                                    contact=_frozen(contact), replaces=_frozen(replaces)))
+                                    contact=read_only(contact), replaces=read_only(replaces)))
     return tuple(out)
 
 
@@ -557,8 +557,8 @@ def _level(model, grid: Grid, coverage, closed: bool, points, origin, fine, shap
     in crumbs of voxel centres that lie on the surface), and each of those a few voxels
     across (a core voxel, see :func:`covering_interior`)."""
     interior = _local_interior(model, closed, origin, fine, shape)
-    voxels = _argwhere32(interior)
-    centres = _centres_of(voxels, origin, fine)
+    voxels = argwhere32(interior)
+    centres = centres_of(voxels, origin, fine)
     covered = _covered(centres, grid, coverage)
     free = np.zeros(shape, dtype=np.bool_)
     free[tuple(voxels[~covered].T)] = True
@@ -599,10 +599,10 @@ def _component_grid(grid: Grid, origin, fine, mask) -> Grid:
     interior = np.zeros(shape, dtype=np.bool_)
     interior[tuple((idx - lo).T)] = True
     local_origin = origin + lo * fine
-    voxels = _argwhere32(interior)
-    return Grid(origin=_frozen(np.asarray(local_origin, dtype=np.float64)), voxel_size=fine,
-                shape=shape, interior=_frozen(interior), voxels=_frozen(voxels),
-                centers=_frozen(_centres_of(voxels, local_origin, fine)),
+    voxels = argwhere32(interior)
+    return Grid(origin=read_only(np.asarray(local_origin, dtype=np.float64)), voxel_size=fine,
+                shape=shape, interior=read_only(interior), voxels=read_only(voxels),
+                centers=read_only(centres_of(voxels, local_origin, fine)),
                 skin_faces=grid.skin_faces, empty_parts=())
 
 

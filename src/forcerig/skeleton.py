@@ -66,6 +66,7 @@ from scipy.spatial import cKDTree
 from .candidates import force_minima
 from .defaults import DEFAULT_METHOD, DEFAULT_PLACEMENT, METHODS
 from .errors import InputError, OptionError
+from .model import read_only
 from .thinning import KEEP_EVERY_END, thin
 from .thinning import label as label_parts
 
@@ -1056,7 +1057,8 @@ def chains_of(graph: ThinnedGraph, joint_graph: JointGraph, force: np.ndarray,
     return chains
 
 
-def _chain_degrees(chains: list) -> dict:
+def chain_degrees(chains: list) -> dict:
+    """How many chains end at each joint (a closed chain counts twice at its joint)."""
     degree: dict = {}
     for chain in chains:
         if len(chain.path) == 1:
@@ -1074,7 +1076,7 @@ def _join_links(chains: list, join: bool = True) -> list:
     changed = True
     while changed:
         changed = False
-        degree = _chain_degrees(chains)
+        degree = chain_degrees(chains)
         for node, d in sorted(degree.items()):
             if d != 2:
                 continue
@@ -1219,7 +1221,7 @@ def merge_junctions(graph: ThinnedGraph, chains: list, *, ratio: float,
     if ratio <= 0:
         return chains
     while True:
-        degree = _chain_degrees(chains)
+        degree = chain_degrees(chains)
         short = []
         for k, chain in enumerate(chains):
             a, b = chain.start, chain.end
@@ -1312,7 +1314,7 @@ def remove_spurs(graph: ThinnedGraph, chains: list, *, ratio: float, min_length:
     extent = graph.shortest if spread is None else np.asarray(spread, dtype=np.float64)
     voxel = graph.voxel_size
     while True:
-        degree = _chain_degrees(chains)
+        degree = chain_degrees(chains)
         spurs = []
         for k, chain in enumerate(chains):
             if len(chain.path) < 2 or chain.start == chain.end:
@@ -1426,7 +1428,7 @@ def prune_sheet_forks(graph: ThinnedGraph, chains: list, spread: np.ndarray, rat
         return np.count_nonzero(flat[path]) >= fraction * len(path) or thin_sheet(path)
 
     while True:
-        degree = _chain_degrees(chains)
+        degree = chain_degrees(chains)
         forks: dict = {}
         for k, chain in enumerate(chains):
             if len(chain.path) < 2 or chain.start == chain.end:
@@ -1792,7 +1794,7 @@ def fold_flat_loops(graph: ThinnedGraph, chains: list, max_opening: float, *,
             out.append(chain)
             continue
         points = graph.positions[path]
-        arc = _arc_lengths(graph.positions, path)
+        arc = arc_lengths(graph.positions, path)
         length = arc[-1]
         along = np.abs(arc[:, None] - arc[None])
         along = np.minimum(along, length - along)
@@ -1910,10 +1912,10 @@ def bones_outside(positions: np.ndarray, bones: np.ndarray, vertices: np.ndarray
 def surface_voxels(vertices: np.ndarray, faces: np.ndarray, grid) -> np.ndarray:
     """``(nx, ny, nz) bool``: the voxels of ``grid`` whose closed cube meets a triangle of
     ``(vertices, faces)`` (unit), by the voxeliser's exact triangle-box test."""
-    from .voxelize import _mark_surface
+    from .voxelize import mark_surface
 
     mask = np.zeros(tuple(grid.shape), dtype=bool)
-    _mark_surface(np.ascontiguousarray(vertices, dtype=np.float64),
+    mark_surface(np.ascontiguousarray(vertices, dtype=np.float64),
                   np.ascontiguousarray(faces, dtype=np.int64),
                   np.asarray(grid.origin, dtype=np.float64), float(grid.voxel_size), mask)
     return mask
@@ -2081,7 +2083,7 @@ def place_chain_joints(graph: ThinnedGraph, chains: list, grid, *,
             pair_count[key] = pair_count.get(key, 0) + 1
 
     def arc(path):
-        return _arc_lengths(positions, path)
+        return arc_lengths(positions, path)
 
     def cut_at_fractions(path, fractions, s=None):
         # s: arc(path), when the caller has it.
@@ -2140,7 +2142,7 @@ def place_chain_joints(graph: ThinnedGraph, chains: list, grid, *,
             return [path]
         return cut_at_fractions(path, [i / pieces for i in range(1, pieces)], s)
 
-    degree = _chain_degrees(chains)
+    degree = chain_degrees(chains)
 
     def limb_roots(path):
         # Where a chain leaves a branch joint's ball: a hip, a shoulder, the base of a neck.
@@ -2191,7 +2193,7 @@ def place_chain_joints(graph: ThinnedGraph, chains: list, grid, *,
 
 
 @numba.njit(cache=True)
-def _arc_lengths(positions, path):
+def arc_lengths(positions, path):
     """Length along ``path`` (indices into ``positions``) up to each of its points, 0 first:
     ``np.r_[0, np.cumsum(np.linalg.norm(np.diff(positions[path], axis=0), axis=1))]`` to the
     bit (squares summed in axis order, running sum), without five numpy calls per piece."""
@@ -2886,12 +2888,12 @@ def finish_skeleton(field, stage: CleanedChains, joint_graph: JointGraph,
     _warn_bones_outside(parents, outside(positions[order]), model.source, joint_part[order])
     names = ("root",) + tuple(f"joint_{i:02d}" for i in range(1, len(order)))
     return Skeleton(
-        positions=_frozen(model.to_input(positions[order])),
-        parents=_frozen(parents),
+        positions=read_only(model.to_input(positions[order])),
+        parents=read_only(parents),
         names=names,
-        surface_distance=_frozen(model.length_to_input(joint_shortest[order])),
-        force=_frozen(joint_force[order]),
-        edges=_frozen(final_edges.astype(np.int64)),
+        surface_distance=read_only(model.length_to_input(joint_shortest[order])),
+        force=read_only(joint_force[order]),
+        edges=read_only(final_edges.astype(np.int64)),
     )
 
 
@@ -3194,7 +3196,7 @@ def mirror_limbs(graph: ThinnedGraph, chains: list, grid, axis: int, m: int, *,
     positions = graph.positions
     chains = list(chains)
     for _ in range(len(chains)):  # each round adds at most one limb
-        degree = _chain_degrees(chains)
+        degree = chain_degrees(chains)
         on_chains = np.unique(np.concatenate([np.asarray(c.path) for c in chains]))
         tree = cKDTree(positions[on_chains])
         added = False
@@ -3225,7 +3227,7 @@ def mirror_limbs(graph: ThinnedGraph, chains: list, grid, axis: int, m: int, *,
                 anchor = positions[target].copy()
                 anchor[axis] = 2.0 * plane - anchor[axis]
                 k = int(np.argmin(np.linalg.norm(positions[path] - anchor, axis=1)))
-                own = float(_arc_lengths(positions, path[k:])[-1]) if k < len(path) - 1 else 0.0
+                own = float(arc_lengths(positions, path[k:])[-1]) if k < len(path) - 1 else 0.0
                 if not 0.5 * own <= length <= 2.0 * own:
                     continue
                 path = [target]
@@ -3441,9 +3443,9 @@ def _link_parts(n: int, rows: np.ndarray, cols: np.ndarray) -> tuple[int, np.nda
     ``rows[i]``-``cols[i]``: the same count and labels (numbered by lowest node), without
     scipy's checks and conversions, which cost more than the search on a skeleton's few
     hundred nodes."""
-    from .model import _components
+    from .model import link_components
 
-    label = _components(int(n), np.ascontiguousarray(rows, dtype=np.int64),
+    label = link_components(int(n), np.ascontiguousarray(rows, dtype=np.int64),
                         np.ascontiguousarray(cols, dtype=np.int64))
     return (int(label.max()) + 1 if n else 0), label
 
@@ -3464,9 +3466,3 @@ def _argwhere(mask: np.ndarray) -> np.ndarray:
     multi-dimensional nonzero costs about four times as much)."""
     flat = np.flatnonzero(mask)
     return np.stack(np.unravel_index(flat, mask.shape), axis=1)
-
-
-def _frozen(array: np.ndarray) -> np.ndarray:
-    array = np.ascontiguousarray(array)
-    array.setflags(write=False)
-    return array

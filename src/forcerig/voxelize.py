@@ -25,7 +25,7 @@ from scipy import ndimage
 
 from .defaults import DEFAULT_MEMORY_LIMIT, DEFAULT_VOXEL_SIZE
 from .errors import OptionError
-from .model import Model, _frozen, _used_bounds
+from .model import Model, read_only, used_bounds
 from .winding import winding_numbers
 
 #: The most voxels a grid may have whatever the memory: interior voxels are numbered in int32.
@@ -207,7 +207,7 @@ def grid_shape(model: Model, voxel_size: float) -> tuple[np.ndarray, tuple]:
 def _grid_counts(model: Model, voxel_size: float) -> tuple[np.ndarray, np.ndarray]:
     """:func:`grid_shape` with the counts as floats, which stay finite-or-inf for any voxel
     size (an int conversion of the count at 5e-324 overflows; int64 products wrap)."""
-    low, high = _used_bounds(model.vertices, model.faces)
+    low, high = used_bounds(model.vertices, model.faces)
     lo = low - voxel_size
     hi = high + voxel_size
     with np.errstate(over="ignore"):
@@ -222,8 +222,8 @@ def voxelize(model: Model, voxel_size: float = DEFAULT_VOXEL_SIZE,
     A voxel centre is interior when the generalised winding number of the whole surface there
     exceeds 1/2. When the surface is closed and consistently oriented, w is an integer off it,
     the signed number of crossings along a ray: crossings are counted along the grid lines
-    through the voxel centres (:func:`_interior_closed`), and only centres on or within
-    rounding of the surface are evaluated. Otherwise (:func:`_interior_general`) winding
+    through the voxel centres (:func:`interior_closed`), and only centres on or within
+    rounding of the surface are evaluated. Otherwise (:func:`interior_general`) winding
     numbers are evaluated at the centres of the voxels the surface touches and at the centres
     of the free voxels next to them; every other voxel takes the verdict of its connected
     region of free voxels by the maximum principle, and only regions whose boundary values
@@ -271,12 +271,12 @@ def voxelize(model: Model, voxel_size: float = DEFAULT_VOXEL_SIZE,
     vertices = model.vertices
     faces = model.faces
     h = float(voxel_size)
-    if _closed_and_consistent(faces, len(vertices)):
-        interior, doubled = _interior_closed(vertices, faces, origin, h, shape)
+    if closed_and_consistent(faces, len(vertices)):
+        interior, doubled = interior_closed(vertices, faces, origin, h, shape)
     else:
-        interior, doubled = _interior_general(vertices, faces, origin, h, shape)
+        interior, doubled = interior_general(vertices, faces, origin, h, shape)
 
-    voxels = _argwhere32(interior)
+    voxels = argwhere32(interior)
     skin, empty = _skin_and_empty_parts(model, origin, h, doubled, voxels)
     if empty and not len(voxels):
         warnings.warn(
@@ -296,18 +296,18 @@ def voxelize(model: Model, voxel_size: float = DEFAULT_VOXEL_SIZE,
             stacklevel=2,
         )
     return Grid(
-        origin=_frozen(origin),
+        origin=read_only(origin),
         voxel_size=h,
         shape=shape,
-        interior=_frozen(interior),
-        voxels=_frozen(voxels),
-        centers=_frozen(_centres_of(voxels, origin, h)),
-        skin_faces=_frozen(skin),
+        interior=read_only(interior),
+        voxels=read_only(voxels),
+        centers=read_only(centres_of(voxels, origin, h)),
+        skin_faces=read_only(skin),
         empty_parts=tuple(empty),
     )
 
 
-def _interior_closed(vertices, faces, origin, h, shape):
+def interior_closed(vertices, faces, origin, h, shape):
     """Interior (w > 1/2) and doubly covered (w > 3/2) voxels of a closed, consistently
     oriented surface, from crossing counts along the grid lines.
 
@@ -316,7 +316,7 @@ def _interior_closed(vertices, faces, origin, h, shape):
     where the fast winding number would build a tree over them and sum over it per voxel. The
     few centres the count leaves unsure (on or within rounding of the surface) are evaluated
     with :func:`forcerig.winding.winding_numbers`, so that every voxel gets what
-    :func:`_interior_general` gives it.
+    :func:`interior_general` gives it.
 
     Returns
     -------
@@ -334,7 +334,7 @@ def _interior_closed(vertices, faces, origin, h, shape):
     return interior, doubled
 
 
-def _interior_general(vertices, faces, origin, h, shape, *, local: bool = False):
+def interior_general(vertices, faces, origin, h, shape, *, local: bool = False):
     """Interior (w > 1/2) and doubly covered (w > 3/2) voxels of any surface (holes, open
     parts, inconsistent windings), by winding numbers in the surface band and the maximum
     principle on the free regions (see :func:`voxelize`).
@@ -353,7 +353,7 @@ def _interior_general(vertices, faces, origin, h, shape, *, local: bool = False)
 
     # Voxels whose closed cube meets a triangle: the winding number may jump inside them.
     surface = np.zeros(shape, dtype=np.bool_)
-    _mark_surface(vertices, faces, origin, h, surface)
+    mark_surface(vertices, faces, origin, h, surface)
 
     # Free voxels (their cubes miss the surface) in 6-connected regions; the boundary of a
     # region is where it touches surface voxels (and infinity, where w = 0, for the outer one).
@@ -581,7 +581,7 @@ def _skin_and_empty_parts(model, origin, h, doubled, voxels):
     empty: list[int] = []
     if n_parts <= 1:
         return skin, ([] if len(voxels) else [0])
-    centers = _centres_of(voxels, origin, h)
+    centers = centres_of(voxels, origin, h)
     for p in range(n_parts):
         own = faces[part == p]
         lo, hi = _part_box(model, p)
@@ -597,7 +597,7 @@ def _skin_and_empty_parts(model, origin, h, doubled, voxels):
     return skin, empty
 
 
-def _closed_and_consistent(faces: np.ndarray, n_vertices: int) -> bool:
+def closed_and_consistent(faces: np.ndarray, n_vertices: int) -> bool:
     """Whether every edge of the (non-degenerate) faces is crossed once in each direction.
 
     Then the surface is closed and consistently oriented, and its winding number is an
@@ -609,7 +609,7 @@ def _closed_and_consistent(faces: np.ndarray, n_vertices: int) -> bool:
 
 @numba.njit(cache=True)
 def _closed_and_consistent_kernel(faces, n_vertices):
-    """:func:`_closed_and_consistent`: no directed edge twice and each one's reverse present.
+    """:func:`closed_and_consistent`: no directed edge twice and each one's reverse present.
 
     The directed edges are bucketed by their first vertex (a counting sort), so each test
     scans a vertex's few out-edges instead of sorting every edge's key.
@@ -787,7 +787,7 @@ def _volume(model: Model) -> float:
     over its outward-oriented faces; at most the box's."""
     a, b, c = (model.vertices[model.faces[:, k]] for k in range(3))
     volume = abs(float(np.einsum("ij,ij->", a, np.cross(b, c)))) / 6.0
-    low, high = _used_bounds(model.vertices, model.faces)
+    low, high = used_bounds(model.vertices, model.faces)
     return min(volume, float(np.prod(high - low)))
 
 
@@ -820,7 +820,7 @@ def _outer_layer(labels: np.ndarray) -> tuple:
     return np.nonzero(mask)
 
 
-def _centres_of(voxels: np.ndarray, origin: np.ndarray, h: float) -> np.ndarray:
+def centres_of(voxels: np.ndarray, origin: np.ndarray, h: float) -> np.ndarray:
     """``(k, 3) float64`` centres of ``(k, 3)`` voxel indices, without big temporaries."""
     out = voxels.astype(np.float64)
     out += 0.5
@@ -830,7 +830,7 @@ def _centres_of(voxels: np.ndarray, origin: np.ndarray, h: float) -> np.ndarray:
 
 
 @numba.njit(cache=True)
-def _argwhere32(mask):
+def argwhere32(mask):
     """``np.argwhere(mask)`` for a 3-D mask, as ``(k, 3) int32`` without an int64 copy."""
     nx, ny, nz = mask.shape
     count = 0
@@ -900,7 +900,7 @@ def _tri_box(cx, cy, cz, half, a, b, c) -> bool:
 
 
 @numba.njit(cache=True)
-def _mark_surface(vertices, faces, origin, h, out):
+def mark_surface(vertices, faces, origin, h, out):
     """Mark every voxel whose closed cube meets a triangle (conservatively, exact SAT test).
 
     Each triangle is walked column by column along its dominant normal axis, testing only the
@@ -990,7 +990,7 @@ def closed_winding_numbers(vertices: np.ndarray, faces: np.ndarray, origin: np.n
     """Winding numbers of a closed, consistently oriented surface at every voxel centre.
 
     Off such a surface (every edge crossed once each way, see
-    :func:`_closed_and_consistent`) the winding number is an integer: the
+    :func:`closed_and_consistent`) the winding number is an integer: the
     number of times a ray from the point crosses the surface from inside to outside minus the
     number of times it crosses back. Counting the crossings of the grid lines through the
     voxel centres (one line per column, along the third axis) gives it at every centre in

@@ -23,7 +23,7 @@ import numpy as np
 
 from ..defaults import FORMATS
 from ..errors import InputError, OptionError
-from ._atomic import atomic_write
+from .atomic import atomic_write
 from .gltf import read_glb, static_glb_bytes, write_glb
 from .rignet import read_rignet, write_rignet
 from .skeleton_json import read_skeleton_json, write_skeleton_json

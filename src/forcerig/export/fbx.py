@@ -27,7 +27,7 @@ import sys
 import tempfile
 
 from ..errors import ExternalToolError, MissingDependencyError, OptionError
-from ._atomic import atomic_write
+from .atomic import atomic_write
 from .gltf import write_glb
 
 __all__ = ["BLENDER_VARIABLE", "Blender", "find_blender", "write_fbx"]

@@ -31,8 +31,8 @@ import numpy as np
 
 from ..errors import InputError
 from ..tree import parents_first
-from ._atomic import atomic_write
-from .skeleton_json import _safe as _json_safe
+from .atomic import atomic_write
+from .skeleton_json import json_safe
 
 FLOAT = 5126
 UNSIGNED_BYTE = 5121
@@ -533,7 +533,7 @@ def glb_bytes(rig, *, animation: bool = True) -> bytes:
     ibm = np.ascontiguousarray(inverse_bind.transpose(0, 2, 1)).reshape(n_joints, 16)
     ibm_accessor = lib_builder.accessor(ibm.astype(np.float32), "MAT4", FLOAT)
     extras = {
-        "forcerig": _json_safe(
+        "forcerig": json_safe(
             {
                 "version": _generator(),
                 "binding": getattr(binding, "method", None),

@@ -19,7 +19,7 @@ import numpy as np
 
 from ..errors import InputError, OptionError
 from ..tree import parents_first
-from ._atomic import atomic_write_text
+from .atomic import atomic_write_text
 
 
 def rignet_text(skeleton, binding) -> str:

@@ -26,7 +26,7 @@ import os
 import numpy as np
 
 from ..errors import InputError
-from ._atomic import atomic_write_text
+from .atomic import atomic_write_text
 
 FORMAT = "forcerig-skeleton"
 FORMAT_VERSION = 1
@@ -45,16 +45,18 @@ def _options(options):
         data = dict(options)
     else:
         raise TypeError(f"options must be a dataclass or a dict, got {type(options).__name__}")
-    return _safe(data)
+    return json_safe(data)
 
 
-def _safe(value):
+def json_safe(value):
+    """``value`` with numpy arrays and scalars turned into lists and Python numbers, tuples
+    into lists and keys into strings, so that :func:`json.dumps` takes it."""
     if isinstance(value, dict):
-        return {str(k): _safe(v) for k, v in value.items()}
+        return {str(k): json_safe(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_safe(v) for v in value]
+        return [json_safe(v) for v in value]
     if isinstance(value, np.ndarray):
-        return _safe(value.tolist())
+        return json_safe(value.tolist())
     if isinstance(value, (float, np.floating)):
         value = float(value)
         return value if math.isfinite(value) else None

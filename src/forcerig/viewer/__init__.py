@@ -297,7 +297,7 @@ def write_viewer(rig_path, output=None) -> str:
     OptionError
         The output is not an ``.html`` file, is the rig itself, or its folder does not exist.
     """
-    from ..export._atomic import atomic_write, check_output
+    from ..export.atomic import atomic_write, check_output
 
     source = os.fspath(rig_path)
     if output is None:

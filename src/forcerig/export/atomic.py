@@ -20,7 +20,7 @@ def _mode_for_new_file() -> int:
     return 0o666 & ~mask
 
 
-def _folder_writable(folder: str) -> bool:
+def folder_writable(folder: str) -> bool:
     """Whether this process may create files in ``folder`` (always true for root)."""
     return os.access(folder, os.W_OK | os.X_OK)
 
@@ -70,7 +70,7 @@ def check_output(path, *, inputs: Iterable = (), suffixes: Iterable[str] | None 
             missing = os.path.dirname(missing)
         if os.path.exists(missing) and not os.path.isdir(missing):
             raise OutputError(f"cannot write the {named}: {quote_name(_shown_folder(path))} is "
-                              f"not a folder ({quote_name(_relative(missing, path))} is a file)")
+                              f"not a folder ({quote_name(as_given(missing, path))} is a file)")
         raise OutputError(f"cannot write the {named}: folder "
                           f"{quote_name(_shown_folder(path))} does not exist")
     if os.path.isdir(path):
@@ -82,17 +82,17 @@ def check_output(path, *, inputs: Iterable = (), suffixes: Iterable[str] | None 
             raise OutputError(f"cannot write the {named}: it is written as "
                               f"{' or '.join(suffixes)}, not {suffix or 'a name without suffix'}")
     for source in inputs:
-        if source is not None and _same_file(path, os.fspath(source)):
+        if source is not None and same_file(path, os.fspath(source)):
             raise OutputError(f"cannot write the {named}: it is the input file "
                               f"{quote_name(os.fspath(source))}, which forcerig never "
                               "overwrites; give another output name")
-    if not _folder_writable(folder):
+    if not folder_writable(folder):
         raise OutputError(f"cannot write the {named}: no permission to create files in folder "
                           f"{quote_name(_shown_folder(path))}")
     return path
 
 
-def _relative(absolute: str, given: str) -> str:
+def as_given(absolute: str, given: str) -> str:
     """``absolute`` as the user would write it: relative when ``given`` was relative."""
     if os.path.isabs(given):
         return absolute
@@ -102,7 +102,9 @@ def _relative(absolute: str, given: str) -> str:
         return absolute
 
 
-def _same_file(a: str, b: str) -> bool:
+def same_file(a: str, b: str) -> bool:
+    """Whether the paths ``a`` and ``b`` name one file (when one does not exist yet, whether
+    they resolve to one name)."""
     try:
         return os.path.samefile(a, b)
     except OSError:
