@@ -1,4 +1,4 @@
-"""Stage 6: the repulsive force field F(p) = sum_i |r_i - p|^-2 s_i (paper §3.1)."""
+"""Stages 4-5: the repulsive force field F(p) = sum_i |r_i - p|^-2 s_i (paper §3.1)."""
 
 import warnings
 

@@ -1,4 +1,5 @@
-"""Stage 4: the repulsive force field over the model's interior (paper §3.1, §3.2)."""
+"""Stages 4-5: the ray scene and the repulsive force field over the model's interior (paper §3.1,
+§3.2)."""
 
 from __future__ import annotations
 
