@@ -787,7 +787,7 @@ def test_a_blade_too_thin_for_the_voxels_keeps_one_chain(thickness, blade_leaves
 
 def test_segment_inside_samples_as_numpy_does():
     # The kernel behind _segment_inside against the numpy sampling it replaced.
-    from forcerig.skeleton import _samples_inside
+    from forcerig.skeleton.joints import _samples_inside
 
     rng = np.random.default_rng(0)
     interior = rng.random((12, 10, 8)) < 0.8
@@ -803,7 +803,7 @@ def test_segment_inside_samples_as_numpy_does():
 
 
 def test_mirror_overlaps_count_as_the_reflected_slices_do():
-    from forcerig.skeleton import _mirror_overlaps
+    from forcerig.skeleton.symmetry import _mirror_overlaps
 
     rng = np.random.default_rng(0)
     for _ in range(20):
@@ -896,7 +896,7 @@ def _python_bend_cuts(points, interior, origin, h, tolerance):
 
 
 def test_bend_cuts_match_a_recursion_over_halves():
-    from forcerig.skeleton import _bend_cuts
+    from forcerig.skeleton.joints import _bend_cuts
 
     rng = np.random.default_rng(0)
     h = 0.1
@@ -916,7 +916,8 @@ def test_bend_cuts_match_a_recursion_over_halves():
 
 
 def test_interior_parts_are_the_labelled_parts():
-    from forcerig.skeleton import _interior_parts, label_parts, thinned_graph
+    from forcerig.skeleton import label_parts, thinned_graph
+    from forcerig.skeleton.steps import _interior_parts
     from forcerig.thinning import KEEP_EVERY_END, thin
 
     spheres = trimesh.util.concatenate([
@@ -1034,7 +1035,7 @@ def test_a_loop_out_and_back_beside_itself_is_folded_and_a_ring_is_kept():
 @pytest.mark.parametrize("n, quantile", [(100, 0.9), (100, 0.5), (7, 0.9), (50, 0.99), (2, 0.9),
                                          (10, 1.0)])
 def test_row_quantiles_are_numpys(n, quantile):
-    from forcerig.skeleton import _row_quantiles
+    from forcerig.skeleton.pruning import _row_quantiles
 
     rng = np.random.default_rng(0)
     values = rng.integers(1, 40, (300, n)) * 0.5  # exit distances: many ties
@@ -1046,12 +1047,12 @@ def test_row_quantiles_are_numpys(n, quantile):
 
 
 def test_unique_rows_are_numpys():
-    from forcerig.skeleton import _unique_rows
+    from forcerig.skeleton import unique_rows
 
     rng = np.random.default_rng(0)
     for n, high in [(0, 5), (1, 5), (50, 4), (500, 1000), (2000, 30)]:
         pairs = rng.integers(0, high, (n, 2))
-        got = _unique_rows(pairs)
+        got = unique_rows(pairs)
         expected = np.unique(pairs, axis=0).reshape(-1, 2)
         assert got.dtype == expected.dtype and np.array_equal(got, expected)
 
@@ -1060,12 +1061,12 @@ def test_link_parts_are_scipys_components():
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
 
-    from forcerig.skeleton import _link_parts
+    from forcerig.skeleton import link_parts
 
     rng = np.random.default_rng(0)
     for n, m in [(1, 0), (5, 0), (30, 10), (200, 150), (200, 400)]:
         rows, cols = rng.integers(0, n, m), rng.integers(0, n, m)
         expected = connected_components(coo_matrix((np.ones(m), (rows, cols)), shape=(n, n)),
                                         directed=False)
-        got = _link_parts(n, rows, cols)
+        got = link_parts(n, rows, cols)
         assert got[0] == expected[0] and np.array_equal(got[1], expected[1])
