@@ -70,6 +70,10 @@ FORMATS = {"glb": ".glb", "json": ".json", "rignet": ".txt", "fbx": ".fbx"}
 #: The default output format: a skinned glTF binary.
 DEFAULT_FORMAT = "glb"
 
+#: The ``end_isolation`` of the thinning (forcerig.thinning.thin) that keeps every curve end:
+#: all the other points of the 5x5x5 box around an end (the paper's thinning has no end rule).
+KEEP_EVERY_END = 124
+
 #: A skeleton with fewer joints has no bone: nothing of the model can be posed.
 MIN_USABLE_JOINTS = 2
 

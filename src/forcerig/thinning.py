@@ -44,14 +44,11 @@ import numba
 import numpy as np
 
 from .candidates import neighbour_offsets
+from .defaults import KEEP_EVERY_END
 from .errors import InputError
 from .kernels import stable_order
 
 __all__ = ["thin", "neighbour_counts", "label", "KEEP_EVERY_END"]
-
-#: The ``end_isolation`` that keeps every curve end: all the other points of the 5x5x5 box
-#: around an end (the paper's thinning, which has no end rule).
-KEEP_EVERY_END = 124
 
 
 def _cube_tables():
@@ -109,8 +106,8 @@ def thin(interior: np.ndarray, magnitude: np.ndarray, keep: np.ndarray, *,
         the 5x5x5 box around it: the end of a curve that sticks out alone (a limb) is kept,
         while the many one-neighbour points on the ragged rim of a thin sheet, which still
         has its other points around them, are not and the sheet shrinks to its few long
-        curves. :data:`KEEP_EVERY_END` (the whole box, 124) keeps every end; the skeleton's
-        value is ``SkeletonOptions.end_isolation``.
+        curves. :data:`forcerig.defaults.KEEP_EVERY_END` (the whole box, 124) keeps every
+        end; the skeleton's value is ``SkeletonOptions.end_isolation``.
 
     Returns
     -------

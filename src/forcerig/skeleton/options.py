@@ -7,9 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..defaults import DEFAULT_METHOD, DEFAULT_PLACEMENT, METHODS
+from ..defaults import DEFAULT_METHOD, DEFAULT_PLACEMENT, KEEP_EVERY_END, METHODS
 from ..errors import OptionError
-from ..thinning import KEEP_EVERY_END
 
 
 GROUPINGS = ("ball", "transitive")
@@ -43,7 +42,7 @@ class SkeletonOptions:
     end_isolation : int, default 3
         (forcerig) A curve end is kept only when at most this many other points remain within
         two voxels of it (:func:`forcerig.thinning.thin`); 124
-        (:data:`forcerig.thinning.KEEP_EVERY_END`) keeps every end.
+        (:data:`forcerig.defaults.KEEP_EVERY_END`) keeps every end.
     end_candidates : bool, default True
         (forcerig) Curve ends of the thinned set become joint candidates (as branch points do).
     merge_branch_clusters : bool, default True
