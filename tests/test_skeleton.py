@@ -916,7 +916,8 @@ def test_bend_cuts_match_a_recursion_over_halves():
 
 
 def test_interior_parts_are_the_labelled_parts():
-    from forcerig.skeleton import label_parts, thinned_graph
+    from forcerig.skeleton import thinned_graph
+    from forcerig.thinning import label as label_parts
     from forcerig.skeleton.steps import _interior_parts
     from forcerig.thinning import KEEP_EVERY_END, thin
 

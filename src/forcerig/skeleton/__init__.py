@@ -21,7 +21,8 @@ One module a step: :mod:`.graph` (steps 3-4), :mod:`.chains`, :mod:`.loops`, :mo
 :mod:`.joints` (placement along the chains), :mod:`.symmetry`, :mod:`.outside` (bones outside
 the mesh) and :mod:`.hierarchy`; :mod:`.steps` runs them in order (:func:`skeletonize`). The
 result and option types, :class:`Skeleton` and :class:`SkeletonOptions`, live in :mod:`.result`
-and :mod:`.options`, which import no stage. Every name is importable from here.
+and :mod:`.options`, which import no stage. Every name is importable from here, loaded on first
+use, so ``from forcerig.skeleton import Skeleton`` loads no stage.
 
 What the literal method gets wrong, and what fixes it here (each an option):
 
@@ -58,21 +59,57 @@ What the literal method gets wrong, and what fixes it here (each an option):
 
 from __future__ import annotations
 
-from .result import Skeleton
-from .options import SkeletonOptions, GROUPINGS
-from .graph import (
-    ThinnedGraph, thinned_graph, voxel_adjacency, branch_points, end_points, connect_candidates,
-    group_candidates, merge_groups, link_parts, unique_rows,
-)
-from .chains import JointGraph, Chain, chains_of, arc_lengths, chain_degrees
-from .pruning import remove_spurs, spread_radius, merge_junctions, prune_sheet_forks
-from .loops import select_loops, euler_loops, fold_flat_loops, open_thin_loops
-from .outside import bones_outside, surface_voxels, BonesOutsideWarning, OUTSIDE_FRACTION
-from .joints import place_chain_joints, merge_close_joints, extend_leaves
-from .hierarchy import build_hierarchy, drop_small_parts, join_refined
-from .symmetry import mirror_plane, symmetrize_joints, mirror_limbs, grid_mirror_plane
-from .steps import skeletonize, CleanedChains, clean_chains, place_joints, finish_skeleton
-from ..thinning import label as label_parts  # noqa: F401  (tests label parts as the stages do)
+import importlib
+
+#: Where each name lives: loaded on first use, so that importing the result or option
+#: types (``from forcerig.skeleton import Skeleton``) loads no stage.
+_HOMES = {
+    "Skeleton": "result",
+    "SkeletonOptions": "options",
+    "GROUPINGS": "options",
+    "ThinnedGraph": "graph",
+    "thinned_graph": "graph",
+    "voxel_adjacency": "graph",
+    "branch_points": "graph",
+    "end_points": "graph",
+    "connect_candidates": "graph",
+    "group_candidates": "graph",
+    "merge_groups": "graph",
+    "link_parts": "graph",
+    "unique_rows": "graph",
+    "JointGraph": "chains",
+    "Chain": "chains",
+    "chains_of": "chains",
+    "arc_lengths": "chains",
+    "chain_degrees": "chains",
+    "remove_spurs": "pruning",
+    "spread_radius": "pruning",
+    "merge_junctions": "pruning",
+    "prune_sheet_forks": "pruning",
+    "select_loops": "loops",
+    "euler_loops": "loops",
+    "fold_flat_loops": "loops",
+    "open_thin_loops": "loops",
+    "bones_outside": "outside",
+    "surface_voxels": "outside",
+    "BonesOutsideWarning": "outside",
+    "OUTSIDE_FRACTION": "outside",
+    "place_chain_joints": "joints",
+    "merge_close_joints": "joints",
+    "extend_leaves": "joints",
+    "build_hierarchy": "hierarchy",
+    "drop_small_parts": "hierarchy",
+    "join_refined": "hierarchy",
+    "mirror_plane": "symmetry",
+    "symmetrize_joints": "symmetry",
+    "mirror_limbs": "symmetry",
+    "grid_mirror_plane": "symmetry",
+    "skeletonize": "steps",
+    "CleanedChains": "steps",
+    "clean_chains": "steps",
+    "place_joints": "steps",
+    "finish_skeleton": "steps",
+}
 
 __all__ = [
     "Skeleton",
@@ -121,3 +158,16 @@ __all__ = [
     "unique_rows",
     "GROUPINGS",
 ]
+
+
+def __getattr__(name: str):
+    home = _HOMES.get(name)
+    if home is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{home}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list:
+    return sorted(set(globals()) | set(_HOMES))
