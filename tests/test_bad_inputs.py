@@ -195,11 +195,11 @@ _FACE_VARIANTS = [("f 1//1", "f -8//-1"), ("f 1//1", "f 0//1"), ("f 1//1", "f 1/
 @pytest.mark.parametrize("old, new", [("", "")] + _FACE_VARIANTS)
 def test_the_face_kernel_never_passes_what_the_line_check_refuses(old, new):
     from forcerig.formats import check_obj
-    from forcerig.model import _obj_faces_clean
+    from forcerig.objtext import obj_faces_clean
 
     text = cube_obj_text(normals=True).replace(old, new, 1) if old else cube_obj_text(
         normals=True)
-    clean = _obj_faces_clean(np.frombuffer(text.encode(), dtype=np.uint8))
+    clean = obj_faces_clean(np.frombuffer(text.encode(), dtype=np.uint8))
     try:
         check_obj(text, "x.obj")
         accepted = True

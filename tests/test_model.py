@@ -351,10 +351,10 @@ def _random_soups():
 
 
 def test_edge_pairs_match_the_sorted_edge_table():
-    from forcerig.model import _edge_pairs
+    from forcerig.topology import edge_pairs
 
     for name, faces, n in _random_soups():
-        first, second, consistent = _edge_pairs(faces, n)
+        first, second, consistent = edge_pairs(faces, n)
         ref_first, ref_second, ref_consistent = _reference_edge_table(faces, n)
         got = sorted(zip(first.tolist(), second.tolist()))
         assert got == sorted(zip(ref_first.tolist(), ref_second.tolist())), name
@@ -365,7 +365,7 @@ def test_parts_match_scipy_connected_components():
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
 
-    from forcerig.model import link_components
+    from forcerig.topology import link_components
 
     rng = np.random.default_rng(0)
     for m, links in ((1, 0), (50, 10), (500, 400), (2000, 3000)):
@@ -381,12 +381,12 @@ def test_parts_match_scipy_connected_components():
 
 
 def test_merged_rows_are_numbered_by_first_appearance():
-    from forcerig.model import _merge_rows
+    from forcerig.topology import merge_rows
 
     rng = np.random.default_rng(0)
     for n, span in ((1, 3), (100, 2), (5000, 5), (5000, 2**40)):
         rows = rng.integers(-span, span, (n, 3))
-        first, inverse = _merge_rows(rows)
+        first, inverse = merge_rows(rows)
         _, ref_first, ref_inverse = np.unique(rows, axis=0, return_index=True,
                                               return_inverse=True)
         order = np.argsort(ref_first, kind="stable")
@@ -397,7 +397,7 @@ def test_merged_rows_are_numbered_by_first_appearance():
 
 
 def test_corner_and_cross_round_exactly_as_numpy():
-    from forcerig.model import _corner_and_cross
+    from forcerig.topology import _corner_and_cross
 
     rng = np.random.default_rng(0)
     vertices = rng.random((1000, 3))

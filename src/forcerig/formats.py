@@ -85,7 +85,7 @@ def check_obj(text: str, source: str) -> None:
     do not exist: index 0 (OBJ counts from 1), a positive index past the count, a negative
     (relative) index reaching before the first; faces of fewer than 3 corners; corners that are
     not integers; and text without vertex lines. Line by line, naming the line at fault (the
-    reader runs it only where :func:`forcerig.model._obj_faces_clean` finds something)."""
+    reader runs it only where :func:`forcerig.objtext.obj_faces_clean` finds something)."""
     counts = {"v": 0, "vt": 0, "vn": 0}
     totals = {"v": 0, "vt": 0, "vn": 0}
     lines = text.split("\n")  # as trimesh splits them (splitlines also breaks at \x85, \x0c)

@@ -25,7 +25,8 @@ from scipy import ndimage
 
 from .defaults import DEFAULT_MEMORY_LIMIT, DEFAULT_VOXEL_SIZE
 from .errors import OptionError
-from .model import Model, read_only, used_bounds
+from .model import Model, read_only
+from .topology import used_bounds
 from .winding import winding_numbers
 
 #: The most voxels a grid may have whatever the memory: interior voxels are numbered in int32.

@@ -437,7 +437,7 @@ def link_parts(n: int, rows: np.ndarray, cols: np.ndarray) -> tuple[int, np.ndar
     ``rows[i]``-``cols[i]``: the same count and labels (numbered by lowest node), without
     scipy's checks and conversions, which cost more than the search on a skeleton's few
     hundred nodes."""
-    from ..model import link_components
+    from ..topology import link_components
 
     label = link_components(int(n), np.ascontiguousarray(rows, dtype=np.int64),
                         np.ascontiguousarray(cols, dtype=np.int64))
