@@ -9,10 +9,12 @@ import trimesh
 
 from forcerig.errors import ForcerigError, OptionError
 from forcerig.model import load
-from forcerig.voxelize import (DEFAULT_VOXEL_SIZE, MAX_GRID_CELLS, ThinPartWarning,
-                               closed_and_consistent, interior_closed, interior_general,
-                               mark_surface, used_bounds, check_voxel_size,
-                               closed_winding_numbers, grid_shape, voxelize)
+from forcerig.defaults import DEFAULT_VOXEL_SIZE
+from forcerig.memory import MAX_GRID_CELLS, check_voxel_size, grid_shape
+from forcerig.surface import closed_winding_numbers, mark_surface
+from forcerig.topology import used_bounds
+from forcerig.voxelize import (ThinPartWarning, closed_and_consistent, interior_closed,
+                               interior_general, voxelize)
 from forcerig.winding import buried_faces, winding_numbers
 
 

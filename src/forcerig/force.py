@@ -16,7 +16,8 @@ from .directions import DEFAULT_DIRECTIONS, DEFAULT_N_RAYS, ray_directions
 from .errors import InputError, OptionError
 from .model import Model, load, read_only
 from .rays import DEFAULT_OCTREE_LEVEL, build_scene
-from .voxelize import Grid, check_memory, voxelize
+from .memory import check_memory
+from .voxelize import Grid, voxelize
 from .winding import winding_numbers
 
 #: Rays cast per batch: the per-batch arrays (origins, distances, inverse squares) stay near
@@ -157,7 +158,7 @@ def force_field(mesh, *, voxel_size: float = DEFAULT_VOXEL_SIZE,
         ``scene`` and ``rays`` start and end (and while the rays are cast).
     memory_limit : int or str
         Memory budget in bytes, or a size such as ``"4GiB"`` (default 2 GiB). The estimated
-        peak of the run (:func:`forcerig.voxelize.estimate_memory`) is checked against it
+        peak of the run (:func:`forcerig.memory.estimate_memory`) is checked against it
         before voxelising and again, with the interior's real size, before the rays.
 
     Returns
@@ -416,7 +417,7 @@ def cast_lattice_force_rays(scene, grid: Grid, steps: np.ndarray, weights: np.nd
     lengths = lengths * grid.voxel_size
     voxels = np.ascontiguousarray(grid.voxels, dtype=np.int64)
     k, n = len(voxels), len(steps)
-    # int32: a grid is capped at 2**31 - 1 cells (voxelize.MAX_GRID_CELLS).
+    # int32: a grid is capped at 2**31 - 1 cells (memory.MAX_GRID_CELLS).
     index = np.full(grid.shape, -1, dtype=np.int32)
     index[tuple(voxels.T)] = np.arange(k, dtype=np.int32)
     points32 = np.ascontiguousarray(grid.centers, dtype=np.float32)

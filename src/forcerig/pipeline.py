@@ -15,7 +15,7 @@ from .model import Model
 from .rays import DEFAULT_OCTREE_LEVEL
 from .skeleton import Skeleton, SkeletonOptions
 from .skinning import DEFAULT_BINDING, DEFAULT_JOINTS_PER_VERTEX, Binding
-from .voxelize import check_memory, parse_memory_limit
+from .memory import check_memory, parse_memory_limit
 
 
 @dataclass(frozen=True)
@@ -52,7 +52,7 @@ class RigOptions:
         Options of the skeleton stages (§3.3).
     memory_limit : int or str
         Memory budget of the run in bytes, or a size such as ``"4GiB"`` (default 2 GiB): a
-        voxel size whose estimated peak (:func:`forcerig.voxelize.estimate_memory`) exceeds
+        voxel size whose estimated peak (:func:`forcerig.memory.estimate_memory`) exceeds
         it is refused before the work, naming the smallest voxel size that fits.
 
     Raises
@@ -177,7 +177,7 @@ def make_options(options: RigOptions | None = None, **overrides) -> RigOptions:
             f"{', '.join(sorted(rig_fields | skeleton_fields))}"
         )
     if "memory_limit" in overrides:
-        from .voxelize import parse_memory_limit
+        from .memory import parse_memory_limit
 
         overrides = dict(overrides, memory_limit=parse_memory_limit(overrides["memory_limit"]))
     skeleton_overrides = {k: v for k, v in overrides.items() if k in skeleton_fields}

@@ -320,7 +320,8 @@ def _check_skeleton(skeleton) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _check_grid_options(model, grid, voxel_size) -> None:
-    from .voxelize import Grid, check_voxel_size
+    from .memory import check_voxel_size
+    from .voxelize import Grid
 
     if grid is not None:
         if not isinstance(grid, Grid):

@@ -112,7 +112,7 @@ def bones_outside(positions: np.ndarray, bones: np.ndarray, vertices: np.ndarray
 def surface_voxels(vertices: np.ndarray, faces: np.ndarray, grid) -> np.ndarray:
     """``(nx, ny, nz) bool``: the voxels of ``grid`` whose closed cube meets a triangle of
     ``(vertices, faces)`` (unit), by the voxeliser's exact triangle-box test."""
-    from ..voxelize import mark_surface
+    from ..surface import mark_surface
 
     mask = np.zeros(tuple(grid.shape), dtype=bool)
     mark_surface(np.ascontiguousarray(vertices, dtype=np.float64),
