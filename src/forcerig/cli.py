@@ -13,8 +13,7 @@ import sys
 import time
 import warnings
 
-from .defaults import DEFAULT_FORMAT
-from .defaults import FORMATS as _SUFFIXES
+from .defaults import DEFAULT_FORMAT, FORMATS
 
 EXIT_USAGE = 2
 EXIT_TERMINATED = 128 + signal.SIGTERM
@@ -193,7 +192,7 @@ def build_parser() -> argparse.ArgumentParser:
                           "(default: in the current folder, MODEL's name with .glb, "
                           ".skeleton.json for --format json, .txt for --format rignet; "
                           "NAME.rig.glb if that would be MODEL itself)")
-    rig.add_argument("--format", choices=tuple(_SUFFIXES), default=None,
+    rig.add_argument("--format", choices=tuple(FORMATS), default=None,
                      help="glb: skinned, animated glTF binary; json: the skeleton as JSON; "
                           "rignet: RigNet rig text; fbx: binary FBX, written through Blender "
                           "(default: from -o's suffix, else glb; with -o the suffix must match)")
@@ -211,7 +210,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "status 1 when a model failed or timed out.")
     batch.add_argument("folder", metavar="DIR", help="folder searched recursively for meshes")
     batch.add_argument("-o", "--output", required=True, metavar="OUTDIR", help="output folder")
-    batch.add_argument("--format", choices=tuple(_SUFFIXES), default=DEFAULT_FORMAT,
+    batch.add_argument("--format", choices=tuple(FORMATS), default=DEFAULT_FORMAT,
                        help="output format of every model; fbx needs Blender")
     batch.add_argument("--jobs", type=int, default=None,
                        help="worker processes (default: the number of cores)")
@@ -525,7 +524,7 @@ def _output_path(model: str, output: str | None, fmt: str | None, *,
     if output is None:
         fmt = fmt or DEFAULT_FORMAT
         stem = os.path.splitext(os.path.basename(model))[0]
-        suffix = ".skeleton.json" if fmt == "json" else _SUFFIXES[fmt]
+        suffix = ".skeleton.json" if fmt == "json" else FORMATS[fmt]
         output = stem + suffix
         from .export.atomic import same_file
 
@@ -536,10 +535,10 @@ def _output_path(model: str, output: str | None, fmt: str | None, *,
                   f"{quote_name(output)} is the input {quote_name(clash)}, which forcerig "
                   "never overwrites", file=sys.stderr)
             output = chosen
-        return _check_output(output, inputs=inputs, suffixes=(_SUFFIXES[fmt],)), fmt
+        return _check_output(output, inputs=inputs, suffixes=(FORMATS[fmt],)), fmt
     _check_output(output, inputs=inputs)  # where it goes first, then what it is called
     suffix = os.path.splitext(output)[1].lower()
-    by_suffix = {v: k for k, v in _SUFFIXES.items()}
+    by_suffix = {v: k for k, v in FORMATS.items()}
     if fmt is None:
         fmt = by_suffix.get(suffix)
         if fmt is None:
@@ -550,7 +549,7 @@ def _output_path(model: str, output: str | None, fmt: str | None, *,
     elif by_suffix.get(suffix) != fmt:
         raise OutputError(f"--format {fmt} writes {_FORMAT_NAMES[fmt]}, but -o "
                           f"{quote_name(output)} ends in {suffix or 'no suffix'}; name it "
-                          f"{_SUFFIXES[fmt]} or leave out --format")
+                          f"{FORMATS[fmt]} or leave out --format")
     return output, fmt
 
 
