@@ -240,9 +240,10 @@ def test_ball_grouping_does_not_chain_along_a_limb():
     shortest = np.ones(20)
     force = np.abs(np.arange(20) - 9.5)          # lowest in the middle
     edges = np.stack([np.arange(19), np.arange(1, 20)], axis=1)
-    transitive = group_candidates(positions, shortest, force, edges, method="transitive")
+    transitive = group_candidates(positions, shortest, force, edges, method="transitive",
+                                  min_radius=0.0)
     assert len(set(transitive)) == 1
-    ball = group_candidates(positions, shortest, force, edges, method="ball")
+    ball = group_candidates(positions, shortest, force, edges, method="ball", min_radius=0.0)
     assert len(set(ball)) == 7
     for g in set(ball):
         members = np.flatnonzero(ball == g)
@@ -254,7 +255,7 @@ def test_ball_grouping_only_follows_connections():
     # Two candidates within a ball but not connected (two fingers side by side) stay apart.
     positions = np.array([[0.0, 0, 0], [0.5, 0, 0], [0.0, 0.6, 0]])
     groups = group_candidates(positions, np.ones(3), np.array([0.0, 1.0, 2.0]),
-                              np.array([[0, 1]]), method="ball")
+                              np.array([[0, 1]]), method="ball", min_radius=0.0)
     assert groups.tolist() == [0, 0, 1]
 
 
@@ -786,7 +787,7 @@ def test_a_blade_too_thin_for_the_voxels_keeps_one_chain(thickness, blade_leaves
 
 def test_segment_inside_samples_as_numpy_does():
     # The kernel behind _segment_inside against the numpy sampling it replaced.
-    from forcerig.skeleton import _samples_inside
+    from forcerig.skeleton.joints import _samples_inside
 
     rng = np.random.default_rng(0)
     interior = rng.random((12, 10, 8)) < 0.8
@@ -802,7 +803,7 @@ def test_segment_inside_samples_as_numpy_does():
 
 
 def test_mirror_overlaps_count_as_the_reflected_slices_do():
-    from forcerig.skeleton import _mirror_overlaps
+    from forcerig.skeleton.symmetry import _mirror_overlaps
 
     rng = np.random.default_rng(0)
     for _ in range(20):
@@ -852,7 +853,7 @@ def test_voxel_adjacency_is_the_coo_construction():
 
 
 def test_arc_lengths_are_numpys_to_the_bit():
-    from forcerig.skeleton import _arc_lengths
+    from forcerig.skeleton import arc_lengths
 
     rng = np.random.default_rng(0)
     positions = rng.random((2000, 3)) * rng.choice([1e-3, 1.0, 1e3], (2000, 1))
@@ -860,7 +861,7 @@ def test_arc_lengths_are_numpys_to_the_bit():
         path = rng.integers(0, 2000, length)
         reference = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(positions[path], axis=0),
                                                         axis=1))]
-        np.testing.assert_array_equal(_arc_lengths(positions, path), reference)
+        np.testing.assert_array_equal(arc_lengths(positions, path), reference)
 
 
 # ------------------------------------------------------------------------------------------
@@ -895,7 +896,7 @@ def _python_bend_cuts(points, interior, origin, h, tolerance):
 
 
 def test_bend_cuts_match_a_recursion_over_halves():
-    from forcerig.skeleton import _bend_cuts
+    from forcerig.skeleton.joints import _bend_cuts
 
     rng = np.random.default_rng(0)
     h = 0.1
@@ -915,8 +916,10 @@ def test_bend_cuts_match_a_recursion_over_halves():
 
 
 def test_interior_parts_are_the_labelled_parts():
-    from forcerig.skeleton import _interior_parts, label_parts, thinned_graph
-    from forcerig.thinning import thin
+    from forcerig.skeleton import thinned_graph
+    from forcerig.thinning import label as label_parts
+    from forcerig.skeleton.steps import _interior_parts
+    from forcerig.thinning import KEEP_EVERY_END, thin
 
     spheres = trimesh.util.concatenate([
         trimesh.creation.icosphere(subdivisions=2, radius=0.3).apply_translation([x, 0, 0])
@@ -926,7 +929,8 @@ def test_interior_parts_are_the_labelled_parts():
         grid = field.grid
         magnitude = field.to_grid(np.asarray(field.magnitude, dtype=np.float64), fill=np.inf)
         graph = thinned_graph(field, thin(grid.interior, magnitude,
-                                          np.zeros(grid.shape, dtype=bool)))
+                                          np.zeros(grid.shape, dtype=bool),
+                                          end_isolation=KEEP_EVERY_END))
         voxel_part, sizes = _interior_parts(field, graph)
         label, n = label_parts(grid.interior, 26)
         assert np.array_equal(voxel_part, label[tuple(grid.voxels.T)])
@@ -979,12 +983,14 @@ def test_sheet_forks_keep_the_longest_twig_of_a_sheet():
     spread = np.where(np.arange(n) < 10, 6.0, 8.0)              # ratios 2 (tube), 8 (sheet)
     chains = [Chain(0, 10, np.arange(11)), Chain(10, 16, np.r_[10, 11:17]),
               Chain(10, 19, np.r_[10, 17:20])]
-    kept = prune_sheet_forks(graph, chains, spread, 4.0)
+    off = dict(balance=0.0, min_lobe=0.0, min_thickness=0.0)
+    kept = prune_sheet_forks(graph, chains, spread, 4.0, **off)
     assert len(kept) == 1 and {kept[0].start, kept[0].end} == {0, 16}
-    assert prune_sheet_forks(graph, chains, spread, 0.0) == chains    # 0 disables
+    assert prune_sheet_forks(graph, chains, spread, 0.0, **off) == chains    # 0 disables
     # Two about equal twigs off a stem out of sheets (flukes): the stem ends at the fork.
     equal = [chains[0], chains[1], Chain(10, 19, np.r_[10, 17:20])]
-    equal_twigs = prune_sheet_forks(graph, equal, spread, 4.0, balance=0.4)
+    equal_twigs = prune_sheet_forks(graph, equal, spread, 4.0, balance=0.4, min_lobe=0.0,
+                                    min_thickness=0.0)
     assert len(equal_twigs) == 1 and {equal_twigs[0].start, equal_twigs[0].end} == {0, 10}
 
 
@@ -1030,7 +1036,7 @@ def test_a_loop_out_and_back_beside_itself_is_folded_and_a_ring_is_kept():
 @pytest.mark.parametrize("n, quantile", [(100, 0.9), (100, 0.5), (7, 0.9), (50, 0.99), (2, 0.9),
                                          (10, 1.0)])
 def test_row_quantiles_are_numpys(n, quantile):
-    from forcerig.skeleton import _row_quantiles
+    from forcerig.skeleton.pruning import _row_quantiles
 
     rng = np.random.default_rng(0)
     values = rng.integers(1, 40, (300, n)) * 0.5  # exit distances: many ties
@@ -1042,12 +1048,12 @@ def test_row_quantiles_are_numpys(n, quantile):
 
 
 def test_unique_rows_are_numpys():
-    from forcerig.skeleton import _unique_rows
+    from forcerig.skeleton import unique_rows
 
     rng = np.random.default_rng(0)
     for n, high in [(0, 5), (1, 5), (50, 4), (500, 1000), (2000, 30)]:
         pairs = rng.integers(0, high, (n, 2))
-        got = _unique_rows(pairs)
+        got = unique_rows(pairs)
         expected = np.unique(pairs, axis=0).reshape(-1, 2)
         assert got.dtype == expected.dtype and np.array_equal(got, expected)
 
@@ -1056,12 +1062,12 @@ def test_link_parts_are_scipys_components():
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
 
-    from forcerig.skeleton import _link_parts
+    from forcerig.skeleton import link_parts
 
     rng = np.random.default_rng(0)
     for n, m in [(1, 0), (5, 0), (30, 10), (200, 150), (200, 400)]:
         rows, cols = rng.integers(0, n, m), rng.integers(0, n, m)
         expected = connected_components(coo_matrix((np.ones(m), (rows, cols)), shape=(n, n)),
                                         directed=False)
-        got = _link_parts(n, rows, cols)
+        got = link_parts(n, rows, cols)
         assert got[0] == expected[0] and np.array_equal(got[1], expected[1])

@@ -13,6 +13,8 @@ import sys
 import time
 import warnings
 
+from .defaults import DEFAULT_FORMAT, FORMATS
+
 EXIT_USAGE = 2
 EXIT_TERMINATED = 128 + signal.SIGTERM
 
@@ -91,13 +93,16 @@ class TerminalProgress:
 
 def _add_pipeline_options(parser: argparse.ArgumentParser, *, skeleton: bool = True,
                           binding: bool = False) -> None:
-    from .defaults import DEFAULT_MAX_REFINEMENT, DEFAULT_VOXEL_SIZE, MAX_REFINEMENTS
+    from .defaults import (DEFAULT_BACKEND, DEFAULT_MAX_REFINEMENT, DEFAULT_MEMORY_LIMIT,
+                           DEFAULT_METHOD, DEFAULT_PLACEMENT, DEFAULT_VOXEL_SIZE, MAX_REFINEMENTS,
+                           METHODS)
     from .directions import DEFAULT_DIRECTIONS, DEFAULT_N_RAYS, DIRECTION_SETS
     from .rays import BACKENDS, DEFAULT_OCTREE_LEVEL
 
     parser.add_argument("--voxel-size", type=float, default=DEFAULT_VOXEL_SIZE,
                         help="the paper's Voxel-Size, a fraction of the unit cube (default: %(default).5g)")
-    parser.add_argument("--memory-limit", default="2GiB", metavar="SIZE",
+    parser.add_argument("--memory-limit", default=f"{DEFAULT_MEMORY_LIMIT / 2**30:g}GiB",
+                        metavar="SIZE",
                         help="memory budget, in bytes or as 500MB, 4GiB...: a voxel size whose "
                              "estimated peak memory exceeds it is refused before the work, "
                              "naming the smallest that fits (default: %(default)s)")
@@ -116,13 +121,13 @@ def _add_pipeline_options(parser: argparse.ArgumentParser, *, skeleton: bool = T
                         help="ray directions: lattice (steps of the voxel grid, so that points on "
                              "one grid line share their rays: several times fewer rays) or "
                              "fibonacci (exactly --rays, evenly spread) (default: %(default)s)")
-    parser.add_argument("--backend", choices=BACKENDS, default="auto",
+    parser.add_argument("--backend", choices=BACKENDS, default=DEFAULT_BACKEND,
                         help="ray-casting backend; auto picks embree when installed (default: %(default)s)")
     if skeleton:
-        parser.add_argument("--method", choices=("forcerig", "paper"), default="forcerig",
+        parser.add_argument("--method", choices=METHODS, default=DEFAULT_METHOD,
                             help="forcerig (the paper plus fixes for real meshes) or the paper's "
                                  "plain pipeline (default: %(default)s)")
-        parser.add_argument("--placement", default="rules", metavar="PLACEMENT",
+        parser.add_argument("--placement", default=DEFAULT_PLACEMENT, metavar="PLACEMENT",
                             help="how joints are placed along the skeleton's curves: rules, "
                                  "even (every 4 voxels), learned (the model shipped, trained on "
                                  "62 artists' rigs) or a file written by forcerig train "
@@ -187,7 +192,7 @@ def build_parser() -> argparse.ArgumentParser:
                           "(default: in the current folder, MODEL's name with .glb, "
                           ".skeleton.json for --format json, .txt for --format rignet; "
                           "NAME.rig.glb if that would be MODEL itself)")
-    rig.add_argument("--format", choices=("glb", "json", "rignet", "fbx"), default=None,
+    rig.add_argument("--format", choices=tuple(FORMATS), default=None,
                      help="glb: skinned, animated glTF binary; json: the skeleton as JSON; "
                           "rignet: RigNet rig text; fbx: binary FBX, written through Blender "
                           "(default: from -o's suffix, else glb; with -o the suffix must match)")
@@ -205,7 +210,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "status 1 when a model failed or timed out.")
     batch.add_argument("folder", metavar="DIR", help="folder searched recursively for meshes")
     batch.add_argument("-o", "--output", required=True, metavar="OUTDIR", help="output folder")
-    batch.add_argument("--format", choices=("glb", "json", "rignet", "fbx"), default="glb",
+    batch.add_argument("--format", choices=tuple(FORMATS), default=DEFAULT_FORMAT,
                        help="output format of every model; fbx needs Blender")
     batch.add_argument("--jobs", type=int, default=None,
                        help="worker processes (default: the number of cores)")
@@ -409,10 +414,11 @@ def _first_run_notice(args, progress=None, options=None, until: str = "bind") ->
     silence. The rig itself is not affected.
     """
     from . import compiled
+    from .defaults import DEFAULT_BACKEND
     from .rays import resolve_backend
 
     skip = ()
-    if resolve_backend(getattr(args, "backend", "auto")) != "octree":
+    if resolve_backend(getattr(args, "backend", DEFAULT_BACKEND)) != "octree":
         skip += ("octree",)
     else:
         skip += ("embree",)
@@ -479,7 +485,9 @@ def _options(args, kwargs=None):
         from .rays import resolve_backend
 
         resolve_backend(options.backend)  # a backend that is not installed, before the work
-    if options.skeleton.placement not in ("rules", "even", "learned"):
+    from .defaults import PLACEMENTS
+
+    if options.skeleton.placement not in PLACEMENTS:
         from .placement import load_placement
 
         load_placement(options.skeleton.placement)  # a missing or bad file, before the work
@@ -492,13 +500,12 @@ def _timing_line(timings: dict) -> str:
 
 
 def _check_output(path, *, inputs=(), suffixes=None, what="output", flag="-o"):
-    from .export._atomic import check_output
+    from .export.atomic import check_output
 
     return check_output(path, inputs=[p for p in inputs if p], suffixes=suffixes, what=what,
                         flag=flag)
 
 
-_SUFFIXES = {"glb": ".glb", "json": ".json", "rignet": ".txt", "fbx": ".fbx"}
 _FORMAT_NAMES = {"glb": "a glTF binary", "json": "skeleton JSON", "rignet": "RigNet text",
                  "fbx": "binary FBX"}
 
@@ -516,23 +523,23 @@ def _output_path(model: str, output: str | None, fmt: str | None, *,
 
     inputs = [model, *inputs]
     if output is None:
-        fmt = fmt or "glb"
+        fmt = fmt or DEFAULT_FORMAT
         stem = os.path.splitext(os.path.basename(model))[0]
-        suffix = ".skeleton.json" if fmt == "json" else _SUFFIXES[fmt]
+        suffix = ".skeleton.json" if fmt == "json" else FORMATS[fmt]
         output = stem + suffix
-        from .export._atomic import _same_file
+        from .export.atomic import same_file
 
-        clash = next((p for p in inputs if p and _same_file(output, p)), None)
+        clash = next((p for p in inputs if p and same_file(output, p)), None)
         if clash is not None:
             chosen = stem + ".rig" + suffix
             print(f"forcerig: writing {quote_name(chosen)}: the default name "
                   f"{quote_name(output)} is the input {quote_name(clash)}, which forcerig "
                   "never overwrites", file=sys.stderr)
             output = chosen
-        return _check_output(output, inputs=inputs, suffixes=(_SUFFIXES[fmt],)), fmt
+        return _check_output(output, inputs=inputs, suffixes=(FORMATS[fmt],)), fmt
     _check_output(output, inputs=inputs)  # where it goes first, then what it is called
     suffix = os.path.splitext(output)[1].lower()
-    by_suffix = {v: k for k, v in _SUFFIXES.items()}
+    by_suffix = {v: k for k, v in FORMATS.items()}
     if fmt is None:
         fmt = by_suffix.get(suffix)
         if fmt is None:
@@ -543,17 +550,17 @@ def _output_path(model: str, output: str | None, fmt: str | None, *,
     elif by_suffix.get(suffix) != fmt:
         raise OutputError(f"--format {fmt} writes {_FORMAT_NAMES[fmt]}, but -o "
                           f"{quote_name(output)} ends in {suffix or 'no suffix'}; name it "
-                          f"{_SUFFIXES[fmt]} or leave out --format")
+                          f"{FORMATS[fmt]} or leave out --format")
     return output, fmt
 
 
 def _check_picture(path, inputs, output) -> str:
     from .errors import OutputError, quote_name
-    from .export._atomic import _same_file
+    from .export.atomic import same_file
 
     picture = _check_output(path, inputs=inputs, suffixes=(".png",), what="picture",
                             flag="--picture")
-    if output is not None and _same_file(picture, output):
+    if output is not None and same_file(picture, output):
         raise OutputError(f"cannot write the picture {quote_name(picture)} (--picture): it is "
                           "also the rig's output (-o); give it its own name")
     return picture
@@ -587,7 +594,7 @@ def cmd_field(args) -> int:
     if args.output:
         import io
 
-        from .export._atomic import atomic_write
+        from .export.atomic import atomic_write
 
         with progress.stage("write"):
             buffer = io.BytesIO()
@@ -674,7 +681,7 @@ def cmd_rig(args) -> int:
     with progress.stage("write"):
         write(result, output, format=fmt)
         if drawn is not None:
-            from .export._atomic import atomic_write
+            from .export.atomic import atomic_write
 
             atomic_write(picture, [drawn])
     _summarise_rig(args, result, output)
@@ -720,7 +727,7 @@ def _check_folder(folder: str, what: str) -> None:
     """A folder the command creates if missing: it may not be a file, and the nearest folder
     that exists must be writable."""
     from .errors import OutputError, quote_name
-    from .export import _atomic
+    from .export import atomic
 
     if os.path.exists(folder) and not os.path.isdir(folder):
         raise OutputError(f"cannot write the {what} {quote_name(folder)} (-o): it is a file, "
@@ -730,11 +737,11 @@ def _check_folder(folder: str, what: str) -> None:
         existing = os.path.dirname(existing)
     if not os.path.isdir(existing):
         raise OutputError(f"cannot write the {what} {quote_name(folder)} (-o): "
-                          f"{quote_name(_atomic._relative(existing, folder))} is a file, not a "
+                          f"{quote_name(atomic.as_given(existing, folder))} is a file, not a "
                           "folder")
-    if not _atomic._folder_writable(existing):
+    if not atomic.folder_writable(existing):
         raise OutputError(f"cannot write the {what} {quote_name(folder)} (-o): no permission "
-                          f"to create files in folder {quote_name(_atomic._relative(existing, folder))}")
+                          f"to create files in folder {quote_name(atomic.as_given(existing, folder))}")
 
 
 def cmd_bind(args) -> int:
@@ -786,7 +793,7 @@ def cmd_pose(args) -> int:
     _say(args, f"posed:     {len(rotations)} joint(s) of {rig.skeleton.n_joints}",
          f"wrote:     {_name(args.output)}")
     if picture:
-        from .export._atomic import atomic_write
+        from .export.atomic import atomic_write
 
         atomic_write(picture, [_draw_posed(rig, rotations, vertices)])
         _say(args, f"picture:   {_name(picture)}")
@@ -804,9 +811,9 @@ def cmd_eval(args) -> int:
 
             raise InputError("no such folder (--dataset)", args.dataset)
         _check_folder(args.output, "report folder")
-        from .export._atomic import _same_file
+        from .export.atomic import same_file
 
-        if _same_file(args.output, args.dataset):
+        if same_file(args.output, args.dataset):
             from .errors import OutputError, quote_name
 
             raise OutputError(f"cannot write the report folder {quote_name(args.output)} (-o): "
@@ -829,7 +836,7 @@ def cmd_eval(args) -> int:
 def cmd_demo(args) -> int:
     from .examples import DEMO_MODEL
     from .export import write
-    from .export._atomic import atomic_write
+    from .export.atomic import atomic_write
     from .pipeline import RigOptions, rig
     from .viewer import write_viewer
 
@@ -898,9 +905,9 @@ def _weights_of(result, joint):
     """``(joint index, (n,) weights)`` of the joint named by --weights, or None."""
     if joint is None:
         return None
-    from .posing import _joint_index
+    from .posing import find_joint
 
-    index = _joint_index(result.skeleton, joint)
+    index = find_joint(result.skeleton, joint)
     return index, result.binding.dense(result.skeleton.n_joints)[:, index]
 
 
@@ -912,9 +919,9 @@ def _draw_posed(rig, rotations, vertices) -> bytes:
     skeleton = rig.skeleton
     posed = types.SimpleNamespace(positions=posed_joints(skeleton, rotations),
                                   bones=skeleton.bones, names=skeleton.names)
-    from .posing import _joint_index
+    from .posing import find_joint
 
-    turned = ", ".join(skeleton.names[_joint_index(skeleton, j)] for j in rotations)
+    turned = ", ".join(skeleton.names[find_joint(skeleton, j)] for j in rotations)
     return _draw(rig, vertices=vertices, skeleton=posed,
           title=f"{os.path.basename(rig.model.source)} posed" + (f" ({turned})" if turned else ""))
 

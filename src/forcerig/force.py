@@ -1,4 +1,5 @@
-"""Stage 4: the repulsive force field over the model's interior (paper §3.1, §3.2)."""
+"""Stages 4-5: the ray scene and the repulsive force field over the model's interior (paper §3.1,
+§3.2)."""
 
 from __future__ import annotations
 
@@ -9,12 +10,14 @@ from dataclasses import dataclass, field
 import numba
 import numpy as np
 
-from .defaults import DEFAULT_MAX_REFINEMENT, ray_threads
+from .defaults import (DEFAULT_BACKEND, DEFAULT_MAX_REFINEMENT, DEFAULT_MEMORY_LIMIT,
+                       DEFAULT_VOXEL_SIZE, ray_threads)
 from .directions import DEFAULT_DIRECTIONS, DEFAULT_N_RAYS, ray_directions
 from .errors import InputError, OptionError
-from .model import Model, _frozen, load
+from .model import Model, load, read_only
 from .rays import DEFAULT_OCTREE_LEVEL, build_scene
-from .voxelize import DEFAULT_MEMORY_LIMIT, DEFAULT_VOXEL_SIZE, Grid, check_memory, voxelize
+from .memory import check_memory
+from .voxelize import Grid, voxelize
 from .winding import winding_numbers
 
 #: Rays cast per batch: the per-batch arrays (origins, distances, inverse squares) stay near
@@ -110,7 +113,7 @@ class ForceField:
 
 def force_field(mesh, *, voxel_size: float = DEFAULT_VOXEL_SIZE,
                 octree_level: int = DEFAULT_OCTREE_LEVEL, n_rays: int = DEFAULT_N_RAYS,
-                directions: str = DEFAULT_DIRECTIONS, backend: str = "auto",
+                directions: str = DEFAULT_DIRECTIONS, backend: str = DEFAULT_BACKEND,
                 max_refinement: int = DEFAULT_MAX_REFINEMENT, progress=None,
                 memory_limit=DEFAULT_MEMORY_LIMIT) -> ForceField:
     """Compute the repulsive force field inside a mesh (paper §3.1-3.2).
@@ -155,7 +158,7 @@ def force_field(mesh, *, voxel_size: float = DEFAULT_VOXEL_SIZE,
         ``scene`` and ``rays`` start and end (and while the rays are cast).
     memory_limit : int or str
         Memory budget in bytes, or a size such as ``"4GiB"`` (default 2 GiB). The estimated
-        peak of the run (:func:`forcerig.voxelize.estimate_memory`) is checked against it
+        peak of the run (:func:`forcerig.memory.estimate_memory`) is checked against it
         before voxelising and again, with the interior's real size, before the rays.
 
     Returns
@@ -241,9 +244,9 @@ def force_field(mesh, *, voxel_size: float = DEFAULT_VOXEL_SIZE,
     def local_field(on: Grid) -> ForceField:
         # The same rays, scene and formula as the base field: forces in the same units.
         v, m, s, e, r = cast(on)
-        return ForceField(model=model, grid=on, directions=_frozen(units),
-                          weights=_frozen(weights), vectors=_frozen(v), magnitude=_frozen(m),
-                          shortest=_frozen(s), escaped=_frozen(e), backend=scene.backend,
+        return ForceField(model=model, grid=on, directions=read_only(units),
+                          weights=read_only(weights), vectors=read_only(v), magnitude=read_only(m),
+                          shortest=read_only(s), escaped=read_only(e), backend=scene.backend,
                           rays_cast=int(r))
 
     refined = ()
@@ -255,12 +258,12 @@ def force_field(mesh, *, voxel_size: float = DEFAULT_VOXEL_SIZE,
     return ForceField(
         model=model,
         grid=grid,
-        directions=_frozen(units),
-        weights=_frozen(weights),
-        vectors=_frozen(vectors),
-        magnitude=_frozen(magnitude),
-        shortest=_frozen(shortest),
-        escaped=_frozen(escaped),
+        directions=read_only(units),
+        weights=read_only(weights),
+        vectors=read_only(vectors),
+        magnitude=read_only(magnitude),
+        shortest=read_only(shortest),
+        escaped=read_only(escaped),
         backend=scene.backend,
         rays_cast=int(rays_cast),
         timings=timings,
@@ -414,7 +417,7 @@ def cast_lattice_force_rays(scene, grid: Grid, steps: np.ndarray, weights: np.nd
     lengths = lengths * grid.voxel_size
     voxels = np.ascontiguousarray(grid.voxels, dtype=np.int64)
     k, n = len(voxels), len(steps)
-    # int32: a grid is capped at 2**31 - 1 cells (voxelize.MAX_GRID_CELLS).
+    # int32: a grid is capped at 2**31 - 1 cells (memory.MAX_GRID_CELLS).
     index = np.full(grid.shape, -1, dtype=np.int32)
     index[tuple(voxels.T)] = np.arange(k, dtype=np.int32)
     points32 = np.ascontiguousarray(grid.centers, dtype=np.float32)

@@ -6,19 +6,16 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
-from .defaults import (BINDINGS, DEFAULT_MAX_REFINEMENT, DIRECTION_SETS, MAX_REFINEMENTS,
-                       MIN_USABLE_JOINTS, N_RAYS_RANGE, OCTREE_LEVEL_RANGE, RAY_BACKENDS)
+from .defaults import (BINDINGS, DEFAULT_BACKEND, DEFAULT_MAX_REFINEMENT, DEFAULT_MEMORY_LIMIT,
+                       DEFAULT_METHOD, DEFAULT_VOXEL_SIZE, DIRECTION_SETS, MAX_REFINEMENTS,
+                       METHODS, MIN_USABLE_JOINTS, N_RAYS_RANGE, OCTREE_LEVEL_RANGE, RAY_BACKENDS)
 from .directions import DEFAULT_DIRECTIONS, DEFAULT_N_RAYS
 from .force import ForceField
 from .model import Model
 from .rays import DEFAULT_OCTREE_LEVEL
 from .skeleton import Skeleton, SkeletonOptions
 from .skinning import DEFAULT_BINDING, DEFAULT_JOINTS_PER_VERTEX, Binding
-from .voxelize import DEFAULT_MEMORY_LIMIT, DEFAULT_VOXEL_SIZE, check_memory, parse_memory_limit
-
-
-#: ``forcerig``: the paper's pipeline with the fixes real meshes need; ``paper``: the literal one.
-METHODS = ("forcerig", "paper")
+from .memory import check_memory, parse_memory_limit
 
 
 @dataclass(frozen=True)
@@ -55,7 +52,7 @@ class RigOptions:
         Options of the skeleton stages (§3.3).
     memory_limit : int or str
         Memory budget of the run in bytes, or a size such as ``"4GiB"`` (default 2 GiB): a
-        voxel size whose estimated peak (:func:`forcerig.voxelize.estimate_memory`) exceeds
+        voxel size whose estimated peak (:func:`forcerig.memory.estimate_memory`) exceeds
         it is refused before the work, naming the smallest voxel size that fits.
 
     Raises
@@ -70,8 +67,8 @@ class RigOptions:
     max_refinement: int = DEFAULT_MAX_REFINEMENT
     n_rays: int = DEFAULT_N_RAYS
     directions: str = DEFAULT_DIRECTIONS
-    backend: str = "auto"
-    method: str = "forcerig"
+    backend: str = DEFAULT_BACKEND
+    method: str = DEFAULT_METHOD
     binding: str = DEFAULT_BINDING
     joints_per_vertex: int = DEFAULT_JOINTS_PER_VERTEX
     skeleton: SkeletonOptions = dataclasses.field(default_factory=SkeletonOptions)
@@ -180,7 +177,7 @@ def make_options(options: RigOptions | None = None, **overrides) -> RigOptions:
             f"{', '.join(sorted(rig_fields | skeleton_fields))}"
         )
     if "memory_limit" in overrides:
-        from .voxelize import parse_memory_limit
+        from .memory import parse_memory_limit
 
         overrides = dict(overrides, memory_limit=parse_memory_limit(overrides["memory_limit"]))
     skeleton_overrides = {k: v for k, v in overrides.items() if k in skeleton_fields}

@@ -1,4 +1,4 @@
-"""Binding skin vertices to the skeleton (paper §3.4).
+"""Stage 11: binding skin vertices to the skeleton (paper §3.4).
 
 A binding is three independent choices, named together ``WEIGHTING-DISTANCE-TARGET`` (for
 instance ``shepard-volume-bones``):
@@ -148,7 +148,7 @@ def bind(
         distance; made at ``voxel_size`` when not given. Ignored by the ``euclidean`` distance.
     voxel_size : float, optional
         Voxel size for the grid when ``grid`` is not given; default
-        :data:`forcerig.voxelize.DEFAULT_VOXEL_SIZE`. Ignored by the ``euclidean`` distance.
+        :data:`forcerig.defaults.DEFAULT_VOXEL_SIZE`. Ignored by the ``euclidean`` distance.
     power : float
         p of the shepard weighting, > 0 (see :data:`DEFAULT_POWER`). Ignored by the others.
     rigid_parts : float in (0, 1], None or "auto"
@@ -320,7 +320,8 @@ def _check_skeleton(skeleton) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _check_grid_options(model, grid, voxel_size) -> None:
-    from .voxelize import Grid, check_voxel_size
+    from .memory import check_voxel_size
+    from .voxelize import Grid
 
     if grid is not None:
         if not isinstance(grid, Grid):
@@ -334,7 +335,8 @@ def _check_grid_options(model, grid, voxel_size) -> None:
 
 
 def _grid_for(model, grid, voxel_size):
-    from .voxelize import DEFAULT_VOXEL_SIZE, voxelize
+    from .defaults import DEFAULT_VOXEL_SIZE
+    from .voxelize import voxelize
 
     if grid is not None:
         return grid

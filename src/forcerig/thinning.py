@@ -1,4 +1,4 @@
-"""Stage 6: the paper's modified thinning, ordered by force (paper §3.3).
+"""Stage 7: the paper's modified thinning, ordered by force (paper §3.3).
 
 "We remove points from the ones with higher force value toward the ones with lower force value
 until there is no more points can be removed", and a point is never removed when
@@ -44,10 +44,11 @@ import numba
 import numpy as np
 
 from .candidates import neighbour_offsets
+from .defaults import KEEP_EVERY_END
 from .errors import InputError
 from .kernels import stable_order
 
-__all__ = ["thin", "neighbour_counts", "label"]
+__all__ = ["thin", "neighbour_counts", "label", "KEEP_EVERY_END"]
 
 
 def _cube_tables():
@@ -82,7 +83,7 @@ _N18 = np.int64(_N18_INT)
 
 def thin(interior: np.ndarray, magnitude: np.ndarray, keep: np.ndarray, *,
          border_only: bool = True, keep_holes: bool = True, keep_ends: bool = True,
-         end_isolation: int = 124) -> np.ndarray:
+         end_isolation: int) -> np.ndarray:
     """Thin the interior voxels in order of decreasing force (paper §3.3).
 
     Parameters
@@ -105,7 +106,8 @@ def thin(interior: np.ndarray, magnitude: np.ndarray, keep: np.ndarray, *,
         the 5x5x5 box around it: the end of a curve that sticks out alone (a limb) is kept,
         while the many one-neighbour points on the ragged rim of a thin sheet, which still
         has its other points around them, are not and the sheet shrinks to its few long
-        curves. 124 (the whole box) keeps every end.
+        curves. :data:`forcerig.defaults.KEEP_EVERY_END` (the whole box, 124) keeps every
+        end; the skeleton's value is ``SkeletonOptions.end_isolation``.
 
     Returns
     -------
@@ -250,7 +252,7 @@ def _removable(present, p, sx, sy, keep_holes, keep_ends, end_isolation, faces):
     if n_points == 0:
         return False  # an isolated point is a part of its own: removing it loses the part
     if keep_ends and n_points == 1:
-        if end_isolation >= 124 or _crowd(present, p, sx, sy) <= end_isolation:
+        if end_isolation >= KEEP_EVERY_END or _crowd(present, p, sx, sy) <= end_isolation:
             return False
     # Rule 2: the remaining 26-neighbours must form exactly one 26-connected part.
     lowest = points & -points

@@ -1,0 +1,173 @@
+"""Stages 6-10: the animation skeleton from the force field (paper §3.3).
+
+The paper's steps, in its order (each a plain function here, usable on its own):
+
+1. joint candidates: 26-neighbour minima of the force magnitude (:mod:`forcerig.candidates`);
+2. the modified thinning in force order with its two rules (:mod:`forcerig.thinning`);
+3. points of the thinned set with more than two neighbours join the candidates
+   (:func:`branch_points`), and a breadth-first search along the thinned points connects the
+   candidates (:func:`connect_candidates`);
+4. candidates are grouped by their shortest distance to the surface, their connections merged,
+   and the lowest-force candidate of each group is the final joint (:func:`group_candidates`,
+   :func:`merge_groups`).
+
+The paper stops there. An animator also needs a tree with a root, and joints where limbs end and
+bend, so two stages follow: clean-up (:func:`chains_of`, :func:`select_loops`,
+:func:`remove_spurs`, :func:`merge_junctions`, :func:`place_chain_joints`,
+:func:`merge_close_joints`, :func:`extend_leaves`) and the hierarchy (:func:`build_hierarchy`).
+``SkeletonOptions(method="paper")`` runs the literal steps instead.
+
+One module a step: :mod:`.graph` (steps 3-4), :mod:`.chains`, :mod:`.loops`, :mod:`.pruning`,
+:mod:`.joints` (placement along the chains), :mod:`.symmetry`, :mod:`.outside` (bones outside
+the mesh) and :mod:`.hierarchy`; :mod:`.steps` runs them in order (:func:`skeletonize`). The
+result and option types, :class:`Skeleton` and :class:`SkeletonOptions`, live in :mod:`.result`
+and :mod:`.options`, which import no stage. Every name is importable from here, loaded on first
+use, so ``from forcerig.skeleton import Skeleton`` loads no stage.
+
+What the literal method gets wrong, and what fixes it here (each an option):
+
+* limbs shrink to one joint, since thinning never keeps a non-candidate end point:
+  ``keep_ends`` keeps curve ends during thinning, ``end_candidates`` makes them candidates and
+  ``tip_ratio`` moves the end joint out towards the tip;
+* transitive grouping merges a whole ring or torso into one hub: ``grouping="ball"`` groups
+  around the lowest-force candidate only, within its own surface distance, and never through
+  another member, so a group cannot chain along a limb;
+* thin parts leave sheets of points and hundreds of joints: ``keep_holes`` thins sheets to
+  curves (simple points) instead of leaving them, ``thinning_keeps_minima=False`` stops every
+  noise minimum of a sheet from holding a twig, ``end_isolation`` keeps only curve ends that
+  stand alone (not the ragged rim of a sheet), ``merge_branch_clusters`` and
+  ``junction_ratio`` make a clump of branch points one joint, ``simplify_chains`` drops the
+  joints that mark only where a chain is thick, and the spur tests (``spur_ratio`` against
+  :func:`spread_radius`, which sees a sheet's width, ``sheet_ratio``, ``min_limb_length``)
+  prune twigs, so the joint count follows the articulation;
+* joints sit where the shape is thick, not where it bends: ``bend_tolerance`` puts a joint at
+  the sharpest bend of each chain (and wherever a bone would leave the mesh), ``limb_root``
+  puts one where a limb leaves the body (hips, shoulders, neck; not along the torso's links
+  unless ``link_roots``), ``constriction`` one at each
+  narrowing (wrists, ankles), and ``max_bone_length`` spaces joints evenly along long chains
+  such as a spine or a tail;
+* a symmetric model should get a symmetric skeleton, but thinning breaks ties in grid order:
+  ``symmetry`` finds a mirror plane of the interior (:func:`mirror_plane`) and moves
+  mirror-paired joints to mirror positions (:func:`symmetrize_joints`);
+* a bone must run inside the shape it animates: parts the voxels do not connect hang from a
+  joint they reach through the mesh rather than from the nearest across air, a clump of
+  joints merges into one whose bones stay inside (:func:`bones_outside` measures, by winding
+  numbers, the fraction of each bone outside the mesh), and a skeleton that still has bones
+  more than a quarter outside (parts modelled apart and floating, parts thinner than a voxel)
+  comes with a :class:`BonesOutsideWarning` saying how many.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+#: Where each name lives: loaded on first use, so that importing the result or option
+#: types (``from forcerig.skeleton import Skeleton``) loads no stage.
+_HOMES = {
+    "Skeleton": "result",
+    "SkeletonOptions": "options",
+    "GROUPINGS": "options",
+    "ThinnedGraph": "graph",
+    "thinned_graph": "graph",
+    "voxel_adjacency": "graph",
+    "branch_points": "graph",
+    "end_points": "graph",
+    "connect_candidates": "graph",
+    "group_candidates": "graph",
+    "merge_groups": "graph",
+    "link_parts": "graph",
+    "unique_rows": "graph",
+    "JointGraph": "chains",
+    "Chain": "chains",
+    "chains_of": "chains",
+    "arc_lengths": "chains",
+    "chain_degrees": "chains",
+    "remove_spurs": "pruning",
+    "spread_radius": "pruning",
+    "merge_junctions": "pruning",
+    "prune_sheet_forks": "pruning",
+    "select_loops": "loops",
+    "euler_loops": "loops",
+    "fold_flat_loops": "loops",
+    "open_thin_loops": "loops",
+    "bones_outside": "outside",
+    "surface_voxels": "outside",
+    "BonesOutsideWarning": "outside",
+    "OUTSIDE_FRACTION": "outside",
+    "place_chain_joints": "joints",
+    "merge_close_joints": "joints",
+    "extend_leaves": "joints",
+    "build_hierarchy": "hierarchy",
+    "drop_small_parts": "hierarchy",
+    "join_refined": "hierarchy",
+    "mirror_plane": "symmetry",
+    "symmetrize_joints": "symmetry",
+    "mirror_limbs": "symmetry",
+    "grid_mirror_plane": "symmetry",
+    "skeletonize": "steps",
+    "CleanedChains": "steps",
+    "clean_chains": "steps",
+    "place_joints": "steps",
+    "finish_skeleton": "steps",
+}
+
+__all__ = [
+    "Skeleton",
+    "SkeletonOptions",
+    "JointGraph",
+    "Chain",
+    "ThinnedGraph",
+    "thinned_graph",
+    "voxel_adjacency",
+    "skeletonize",
+    "branch_points",
+    "end_points",
+    "connect_candidates",
+    "group_candidates",
+    "merge_groups",
+    "chains_of",
+    "remove_spurs",
+    "select_loops",
+    "place_chain_joints",
+    "merge_close_joints",
+    "build_hierarchy",
+    "euler_loops",
+    "spread_radius",
+    "merge_junctions",
+    "extend_leaves",
+    "mirror_plane",
+    "symmetrize_joints",
+    "drop_small_parts",
+    "CleanedChains",
+    "clean_chains",
+    "place_joints",
+    "finish_skeleton",
+    "join_refined",
+    "mirror_limbs",
+    "bones_outside",
+    "surface_voxels",
+    "BonesOutsideWarning",
+    "OUTSIDE_FRACTION",
+    "arc_lengths",
+    "chain_degrees",
+    "grid_mirror_plane",
+    "prune_sheet_forks",
+    "fold_flat_loops",
+    "open_thin_loops",
+    "link_parts",
+    "unique_rows",
+    "GROUPINGS",
+]
+
+
+def __getattr__(name: str):
+    home = _HOMES.get(name)
+    if home is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{home}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list:
+    return sorted(set(globals()) | set(_HOMES))
