@@ -133,13 +133,7 @@ def _gltf_document(buffer_uri: str | None, positions: np.ndarray, indices: np.nd
 def cube_glb() -> bytes:
     """The cube as a valid binary glTF."""
     document, blob = _gltf_document(None, CUBE_VERTICES, CUBE_FACES)
-    text = json.dumps(document).encode()
-    text += b" " * (-len(text) % 4)
-    blob += b"\0" * (-len(blob) % 4)
-    total = 12 + 8 + len(text) + 8 + len(blob)
-    return (b"glTF" + struct.pack("<II", 2, total)
-            + struct.pack("<I", len(text)) + b"JSON" + text
-            + struct.pack("<I", len(blob)) + b"BIN\0" + blob)
+    return _glb_of(document, blob)
 
 
 def _glb_of(document: dict, blob: bytes) -> bytes:
