@@ -169,7 +169,7 @@ def holed_ball():
 @pytest.mark.parametrize("mesh", ["nut.ply", "ant.ply", "holed ball", "balls and rod"])
 @pytest.mark.parametrize("backend", available_backends())
 def test_lattice_sharing_gives_what_casting_every_ray_gives(mesh, backend):
-    from forcerig.force import _maybe_buried
+    from forcerig.buried import maybe_buried_faces
 
     source = {"holed ball": holed_ball,
               "balls and rod": lambda: trimesh.util.concatenate(balls_and_rod())}.get(mesh)
@@ -180,7 +180,7 @@ def test_lattice_sharing_gives_what_casting_every_ray_gives(mesh, backend):
     model, grid = field.model, field.grid
     kept = np.flatnonzero(grid.skin_faces)
     scene = build_scene(model.vertices, model.faces[kept], backend=backend)
-    maybe = _maybe_buried(model, grid)
+    maybe = maybe_buried_faces(model, grid)
     vectors, _, shortest, escaped = cast_force_rays(
         scene, grid.centers, field.directions, field.weights,
         maybe_buried=None if maybe is None else maybe[kept],

@@ -438,8 +438,7 @@ def _compile_kernels(options, progress, until: str) -> None:
     import trimesh
 
     from .errors import ForcerigError
-    from .pipeline import field_with, rig
-    from .skeleton import skeletonize
+    from .pipeline import field_with, rig, skeleton_with
 
     def report(stage, done, total):
         progress(f"compile: {stage}", done, total)
@@ -449,12 +448,10 @@ def _compile_kernels(options, progress, until: str) -> None:
     try:
         if until == "bind":
             rig(capsule, options=small, progress=report, allow_single_joint=True)
+        elif until == "skeleton":
+            skeleton_with(capsule, small, report)
         else:
-            field = field_with(capsule, small, report)
-            if until == "skeleton":
-                report("skeleton", 0, 1)
-                skeletonize(field, small.skeleton)
-                report("skeleton", 1, 1)
+            field_with(capsule, small, report)
     except ForcerigError:
         pass  # the real run reports its own errors; this one only compiles
 
@@ -625,8 +622,7 @@ def cmd_field(args) -> int:
 
 def cmd_skeleton(args) -> int:
     from .export.skeleton_json import write_skeleton_json
-    from .pipeline import Rig, field_with
-    from .skeleton import skeletonize
+    from .pipeline import skeleton_with
 
     options = _options(args)
     if args.output:
@@ -635,20 +631,15 @@ def cmd_skeleton(args) -> int:
         output, _ = _output_path(args.model, None, "json")
     progress = TerminalProgress(not args.quiet)
     _first_run_notice(args, progress, options, until="skeleton")
-    field = field_with(args.model, options, progress)
-    progress("skeleton", 0, 1)
-    clock = time.perf_counter()
-    skeleton = skeletonize(field, options.skeleton)
-    timings = dict(field.timings, skeleton=time.perf_counter() - clock)
-    progress("skeleton", 1, 1)
-    _unusable_check(args, Rig(model=field.model, skeleton=skeleton, binding=None,
-                              options=options, field=field), progress)
+    result = skeleton_with(args.model, options, progress)
+    _unusable_check(args, result, progress)
+    skeleton = result.skeleton
     with progress.stage("write"):
         write_skeleton_json(skeleton, output, options=options)
-    _say(args, f"model:     {_name(field.model.source)}",
+    _say(args, f"model:     {_name(result.model.source)}",
          f"skeleton:  {skeleton.n_joints} joints, {len(skeleton.bones)} bones, "
          f"{_count_leaves(skeleton)} limb ends",
-         _timing_line(timings), f"wrote:     {_name(output)}")
+         _timing_line(result.timings), f"wrote:     {_name(output)}")
     return 0
 
 

@@ -55,8 +55,23 @@ DEFAULT_PLACEMENT = "rules"
 #: The joint placements by name; ``placement`` also takes the path of a placement file.
 PLACEMENTS = (DEFAULT_PLACEMENT, "even", "learned")
 
+#: The paper's "about 100 rays" per interior point (§3.1).
+DEFAULT_N_RAYS = 100
+
+#: Lattice directions: rays along a grid line reuse each other's hits (see ``force.py``).
+DEFAULT_DIRECTIONS = "lattice"
+
 #: The direction sets of :func:`forcerig.directions.ray_directions`.
-DIRECTION_SETS = ("lattice", "fibonacci")
+DIRECTION_SETS = (DEFAULT_DIRECTIONS, "fibonacci")
+
+#: Default *Octree-Level* (paper §3.2): the depth of the octree over the bounding cube of the
+#: model, which fills the unit cube, so the smallest leaves are 1/128 of it (half the default
+#: voxel). Chosen by measuring the force-field rays of homer, spot, armadillo and nut at levels
+#: 5-9 (benchmarks/bench_rays.py, one core, CPU time): 7 is the fastest or within about 10% of
+#: the fastest on each. Shallower trees keep tens of triangles per leaf on the 86k-triangle
+#: armadillo (level 5: 3x slower); deeper ones walk more nodes than they save in triangle tests
+#: (level 9 holds 15 leaf entries per triangle there and is 10-20% slower).
+DEFAULT_OCTREE_LEVEL = 7
 
 #: Valid ray counts (about how many directions per interior point, paper §3.1), inclusive.
 N_RAYS_RANGE = (6, 10000)

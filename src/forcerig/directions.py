@@ -5,10 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .defaults import DEFAULT_DIRECTIONS, DEFAULT_N_RAYS, DIRECTION_SETS
 from .errors import OptionError
-
-#: The paper's "about 100 rays" per interior point.
-DEFAULT_N_RAYS = 100
 
 
 def sphere_directions(n: int = DEFAULT_N_RAYS) -> np.ndarray:
@@ -46,13 +44,6 @@ def sphere_directions(n: int = DEFAULT_N_RAYS) -> np.ndarray:
     phi = golden_angle * i
     out = np.stack([radius * np.cos(phi), radius * np.sin(phi), z], axis=1)
     return out / np.linalg.norm(out, axis=1, keepdims=True)
-
-
-#: The direction sets :func:`ray_directions` offers.
-from .defaults import DIRECTION_SETS  # noqa: E402  (one list, shared with the CLI)
-
-#: Lattice directions: rays along a grid line reuse each other's hits (see ``force.py``).
-DEFAULT_DIRECTIONS = "lattice"
 
 
 def lattice_steps(n: int = DEFAULT_N_RAYS) -> np.ndarray:

@@ -10,12 +10,12 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass, field
 
 import numpy as np
 
 from .errors import InputError
 from .objtext import PLAIN_OBJ_MAX_BYTES, obj_faces_clean, plain_obj_arrays
+from .results import Model
 from .topology import edge_pairs, face_parts, merge_rows, orient_outward, used_bounds
 
 
@@ -28,71 +28,6 @@ def read_only(array: np.ndarray) -> np.ndarray:
     array = np.ascontiguousarray(array)
     array.setflags(write=False)
     return array
-
-
-@dataclass(frozen=True, eq=False)
-class Model:
-    """A triangle mesh merged into one model and normalised into the unit cube.
-
-    Attributes
-    ----------
-    vertices : (n, 3) float64
-        Merged vertices (exact duplicates of the input joined) in unit-cube coordinates.
-    faces : (m, 3) int64
-        Triangles over ``vertices``, in the input's face order, each part oriented consistently
-        and outward where the part is closed (so winding numbers are +1 inside).
-    part : (m,) int32
-        Which connected part each triangle belongs to, numbered by first appearance: faces are
-        connected across edges that exactly two of them share (see :func:`face_parts`), so meshes
-        of a scene, overlapping closed pieces and pieces glued along non-manifold seams are
-        separate parts.
-    input_vertices : (n_in, 3) float64
-        The input's vertices in its own coordinates and order; outputs refer to these.
-    input_faces : (m, 3) int64
-        The triangles over ``input_vertices``.
-    merged_index : (n_in,) int64
-        For each input vertex, its merged vertex: ``vertices[merged_index]`` is the input in
-        unit coordinates.
-    scale : float
-        ``unit = (input - offset) * scale``.
-    offset : (3,) float64
-        See ``scale``.
-    source : str
-        The file the model came from, or a short description for in-memory meshes.
-    uv : (n_in, 2) float64 or None
-        Texture coordinates of the input vertices, where the input had them.
-    visual : object or None
-        The input's trimesh visual (materials, textures), kept for export.
-    """
-
-    vertices: np.ndarray
-    faces: np.ndarray
-    part: np.ndarray
-    input_vertices: np.ndarray
-    input_faces: np.ndarray
-    merged_index: np.ndarray
-    scale: float
-    offset: np.ndarray
-    source: str
-    uv: np.ndarray | None = None
-    visual: object | None = field(default=None, repr=False)
-
-    @property
-    def n_parts(self) -> int:
-        """Number of connected parts."""
-        return int(self.part.max()) + 1 if len(self.part) else 0
-
-    def to_input(self, points: np.ndarray) -> np.ndarray:
-        """Map ``(k, 3)`` unit-cube points back to the input's coordinates."""
-        return np.asarray(points, dtype=np.float64) / self.scale + self.offset
-
-    def to_unit(self, points: np.ndarray) -> np.ndarray:
-        """Map ``(k, 3)`` points in the input's coordinates into the unit cube."""
-        return (np.asarray(points, dtype=np.float64) - self.offset) * self.scale
-
-    def length_to_input(self, lengths):
-        """Convert lengths measured in the unit cube to the input's units."""
-        return np.asarray(lengths, dtype=np.float64) / self.scale
 
 
 def load(mesh, *, source: str | None = None) -> Model:

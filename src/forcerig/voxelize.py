@@ -14,9 +14,7 @@ gives it at every voxel centre at once.
 
 from __future__ import annotations
 
-import functools
 import warnings
-from dataclasses import dataclass
 
 import numba
 import numpy as np
@@ -24,72 +22,14 @@ from scipy import ndimage
 
 from .defaults import DEFAULT_MEMORY_LIMIT, DEFAULT_VOXEL_SIZE
 from .memory import check_voxel_size, grid_shape
-from .model import Model, read_only
+from .model import read_only
+from .results import Grid, Model
 from .surface import closed_winding_numbers, mark_surface
 from .winding import winding_numbers
 
 
 class ThinPartWarning(UserWarning):
     """A part of the model holds no interior voxel at the chosen voxel size."""
-
-
-@dataclass(frozen=True, eq=False)
-class Grid:
-    """The voxel grid over a model and its interior voxels.
-
-    Attributes
-    ----------
-    origin : (3,) float64
-        Unit-cube position of the grid's lowest corner; voxel ``(i, j, k)`` has its centre at
-        ``origin + (i + 0.5, j + 0.5, k + 0.5) * voxel_size``.
-    voxel_size : float
-        Edge of a voxel, as a fraction of the unit cube (the paper's *Voxel-Size*).
-    shape : (3,) int
-        Number of voxels along x, y, z.
-    interior : (nx, ny, nz) bool
-        True where the voxel centre is inside the model.
-    voxels : (k, 3) int32
-        Grid indices of the interior voxels, in C order of the grid.
-    centers : (k, 3) float64
-        Unit-cube centres of the interior voxels, in the order of ``voxels``.
-    skin_faces : (m,) bool
-        Faces on the outer skin; False for faces buried inside another part of the solid.
-    empty_parts : tuple of int
-        Parts of the model that hold no interior voxel at this voxel size.
-    """
-
-    origin: np.ndarray
-    voxel_size: float
-    shape: tuple
-    interior: np.ndarray
-    voxels: np.ndarray
-    centers: np.ndarray
-    skin_faces: np.ndarray
-    empty_parts: tuple
-
-    @property
-    def n_interior(self) -> int:
-        return len(self.voxels)
-
-    @functools.cached_property
-    def row_index(self) -> np.ndarray:
-        """(nx, ny, nz) int32, read-only: each interior voxel's row in ``voxels``, -1 elsewhere.
-
-        Made once per grid: the skeleton stage looks voxels up in it from five places.
-        """
-        index = np.full(self.shape, -1, dtype=np.int32)
-        index[tuple(self.voxels.T)] = np.arange(self.n_interior, dtype=np.int32)
-        index.flags.writeable = False
-        return index
-
-    def centers_of(self, voxels: np.ndarray) -> np.ndarray:
-        """Unit-cube centres of ``(k, 3)`` integer voxel indices."""
-        return self.origin + (np.asarray(voxels, dtype=np.float64) + 0.5) * self.voxel_size
-
-    def voxel_of(self, points: np.ndarray) -> np.ndarray:
-        """Integer voxel index ``(k, 3)`` holding each unit-cube point (clipped to the grid)."""
-        index = np.floor((np.asarray(points, dtype=np.float64) - self.origin) / self.voxel_size)
-        return np.clip(index, 0, np.asarray(self.shape) - 1).astype(np.int64)
 
 
 def voxelize(model: Model, voxel_size: float = DEFAULT_VOXEL_SIZE,

@@ -16,19 +16,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..defaults import DEFAULT_BACKEND, DEFAULT_OCTREE_LEVEL
+from ..defaults import RAY_BACKENDS as BACKENDS
 from ..errors import MissingDependencyError, OptionError
-
-from ..defaults import DEFAULT_BACKEND  # noqa: E402
-from ..defaults import RAY_BACKENDS as BACKENDS  # noqa: E402
-
-#: Default *Octree-Level* (paper §3.2): the depth of the octree over the bounding cube of the
-#: model, which fills the unit cube, so the smallest leaves are 1/128 of it (half the default
-#: voxel). Chosen by measuring the force-field rays of homer, spot, armadillo and nut at levels
-#: 5-9 (benchmarks/bench_rays.py, one core, CPU time): 7 is the fastest or within about 10% of
-#: the fastest on each. Shallower trees keep tens of triangles per leaf on the 86k-triangle
-#: armadillo (level 5: 3x slower); deeper ones walk more nodes than they save in triangle tests
-#: (level 9 holds 15 leaf entries per triangle there and is 10-20% slower).
-DEFAULT_OCTREE_LEVEL = 7
 
 
 def available_backends() -> list[str]:

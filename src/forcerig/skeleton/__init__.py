@@ -1,28 +1,32 @@
-"""Stages 6-10: the animation skeleton from the force field (paper §3.3).
+"""Stages 7-13: the animation skeleton from the force field (paper §3.3).
 
-The paper's steps, in its order (each a plain function here, usable on its own):
+The paper's steps, in its order (each a stage function of :mod:`.steps`, usable on its own):
 
-1. joint candidates: 26-neighbour minima of the force magnitude (:mod:`forcerig.candidates`);
-2. the modified thinning in force order with its two rules (:mod:`forcerig.thinning`);
-3. points of the thinned set with more than two neighbours join the candidates
+7. joint candidates: 26-neighbour minima of the force magnitude (:func:`joint_candidates`,
+   :mod:`forcerig.candidates`);
+8. the modified thinning in force order with its two rules (:func:`thin_interior`,
+   :mod:`forcerig.thinning`);
+9. points of the thinned set with more than two neighbours join the candidates
    (:func:`branch_points`), and a breadth-first search along the thinned points connects the
-   candidates (:func:`connect_candidates`);
-4. candidates are grouped by their shortest distance to the surface, their connections merged,
-   and the lowest-force candidate of each group is the final joint (:func:`group_candidates`,
-   :func:`merge_groups`).
+   candidates (:func:`link_candidates`, :func:`connect_candidates`);
+10. candidates are grouped by their shortest distance to the surface, their connections
+    merged, and the lowest-force candidate of each group is the final joint
+    (:func:`group_joints`, :func:`group_candidates`, :func:`merge_groups`).
 
 The paper stops there. An animator also needs a tree with a root, and joints where limbs end and
-bend, so two stages follow: clean-up (:func:`chains_of`, :func:`select_loops`,
-:func:`remove_spurs`, :func:`merge_junctions`, :func:`place_chain_joints`,
-:func:`merge_close_joints`, :func:`extend_leaves`) and the hierarchy (:func:`build_hierarchy`).
-``SkeletonOptions(method="paper")`` runs the literal steps instead.
+bend, so three stages follow: clean-up of the chains (:func:`clean_up_chains`: :func:`chains_of`,
+:func:`select_loops`, :func:`remove_spurs`, :func:`merge_junctions`), joint placement along them
+(:func:`place_joints`: :func:`place_chain_joints`) and the finish with the hierarchy
+(:func:`finish_skeleton`: :func:`merge_close_joints`, :func:`extend_leaves`,
+:func:`build_hierarchy`). ``SkeletonOptions(method="paper")`` runs the literal steps instead.
 
-One module a step: :mod:`.graph` (steps 3-4), :mod:`.chains`, :mod:`.loops`, :mod:`.pruning`,
+One module a step: :mod:`.graph` (stages 9-10), :mod:`.chains`, :mod:`.loops`, :mod:`.pruning`,
 :mod:`.joints` (placement along the chains), :mod:`.symmetry`, :mod:`.outside` (bones outside
-the mesh) and :mod:`.hierarchy`; :mod:`.steps` runs them in order (:func:`skeletonize`). The
-result and option types, :class:`Skeleton` and :class:`SkeletonOptions`, live in :mod:`.result`
-and :mod:`.options`, which import no stage. Every name is importable from here, loaded on first
-use, so ``from forcerig.skeleton import Skeleton`` loads no stage.
+the mesh) and :mod:`.hierarchy`; :mod:`.steps` holds the stage functions and runs them in order
+(:func:`skeletonize`). The option type :class:`SkeletonOptions` lives in :mod:`.options` and the
+result :class:`Skeleton` in :mod:`forcerig.results`, which import no stage. Every name is
+importable from here, loaded on first use, so ``from forcerig.skeleton import Skeleton`` loads
+no stage.
 
 What the literal method gets wrong, and what fixes it here (each an option):
 
@@ -107,6 +111,13 @@ _HOMES = {
     "skeletonize": "steps",
     "CleanedChains": "steps",
     "clean_chains": "steps",
+    "joint_candidates": "steps",
+    "thin_interior": "steps",
+    "ThinnedInterior": "steps",
+    "link_candidates": "steps",
+    "CandidateLinks": "steps",
+    "group_joints": "steps",
+    "clean_up_chains": "steps",
     "place_joints": "steps",
     "finish_skeleton": "steps",
 }
@@ -140,6 +151,13 @@ __all__ = [
     "drop_small_parts",
     "CleanedChains",
     "clean_chains",
+    "joint_candidates",
+    "thin_interior",
+    "ThinnedInterior",
+    "link_candidates",
+    "CandidateLinks",
+    "group_joints",
+    "clean_up_chains",
     "place_joints",
     "finish_skeleton",
     "join_refined",

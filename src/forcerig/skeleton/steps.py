@@ -1,5 +1,7 @@
-"""The skeleton stages in the paper's order (§3.3): :func:`skeletonize` and its three parts
-:func:`clean_chains`, :func:`place_joints` and :func:`finish_skeleton`."""
+"""The skeleton stages in the paper's order (§3.3), stages 7-13 of :func:`forcerig.rig`:
+:func:`joint_candidates`, :func:`thin_interior`, :func:`link_candidates`, :func:`group_joints`,
+:func:`clean_up_chains`, :func:`place_joints` and :func:`finish_skeleton`; :func:`skeletonize`
+runs them all, :func:`clean_chains` stages 7-11."""
 
 from __future__ import annotations
 
@@ -77,35 +79,34 @@ def _interior_parts(field, graph: ThinnedGraph) -> tuple[np.ndarray, np.ndarray]
 
 
 def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton:
-    """Build the animation skeleton from a force field (paper §3.3).
+    """Build the animation skeleton from a force field (paper §3.3): stages 7-13 of
+    :func:`forcerig.rig`, in the paper's order, each a function of its own.
 
-    Steps, in the paper's order:
-
-    1. joint candidates: 26-neighbour minima of the force magnitude (§3.3, paragraph 1);
-    2. modified thinning from high to low force with rules 1 (under
+    7. :func:`joint_candidates`: 26-neighbour minima of the force magnitude (§3.3,
+       paragraph 1);
+    8. :func:`thin_interior`: modified thinning from high to low force with rules 1 (under
        ``thinning_keeps_minima``; otherwise the minima are moved onto the thinned points) and
        2, border points only, plus the hole and end rules (§3.3, paragraph 2);
-    3. branch points (more than two neighbours) join the candidates, with curve ends under
-       ``end_candidates``; candidates are connected along the thinned points (§3.3,
-       paragraph 3);
-    4. candidates are grouped by surface distance, connections merged, and the lowest-force
-       candidate of each group is the joint (§3.3, paragraph 3);
-    5. clean-up (forcerig): chains through two-bone joints are joined (:func:`chains_of`),
-       loops through slivers opened under ``loop_min_thickness`` (:func:`open_thin_loops`)
-       and cut down to the shape's own tunnels (:func:`select_loops`), spurs and the twigs
-       of parts thinner than ``min_limb_thickness`` removed (:func:`remove_spurs`), clumps of branch joints contracted (:func:`merge_junctions`),
-       the twigs of sheets pruned to one chain (:func:`prune_sheet_forks`, before and after
-       these two), loops out and back beside themselves folded (:func:`fold_flat_loops`),
-       joints placed at limb roots, narrowings, bends and regular spacing
-       (:func:`place_chain_joints`);
-       then, for both methods, joints closer than ``min_joint_spacing`` voxels merged
-       (:func:`merge_close_joints`; forcerig: into a joint whose bones stay inside the mesh
-       when one does) and every joint checked to lie in an interior voxel; and
-       (forcerig) limb ends moved out towards the tips (:func:`extend_leaves`) and, on a
-       mirror-symmetric interior, joints made mirror-symmetric (:func:`symmetrize_joints`);
-    6. hierarchy: a root by :func:`build_hierarchy`'s rule, bones oriented away from it, loops
-       kept in ``edges`` and opened in ``parents``; unconnected parts joined under one root,
-       (forcerig) each by a link through the mesh where one of its ends has one.
+    9. :func:`link_candidates`: branch points (more than two neighbours) join the candidates,
+       with curve ends under ``end_candidates``; candidates are connected along the thinned
+       points (§3.3, paragraph 3);
+    10. :func:`group_joints`: candidates are grouped by surface distance, connections merged,
+        and the lowest-force candidate of each group is the joint (§3.3, paragraph 3);
+    11. :func:`clean_up_chains` (forcerig): chains joined, thin and extra loops opened, spurs,
+        sheet twigs and the twigs of too thin parts removed, clumps of branch joints
+        contracted, flat loops folded, limbs mirrored;
+    12. :func:`place_joints` (forcerig): joints placed along the chains, at limb roots,
+        narrowings, bends and regular spacing (:func:`place_chain_joints`), or by a learned
+        placement;
+    13. :func:`finish_skeleton`: for both methods, joints closer than ``min_joint_spacing``
+        voxels merged (:func:`merge_close_joints`; forcerig: into a joint whose bones stay
+        inside the mesh when one does) and every joint checked to lie in an interior voxel;
+        (forcerig) limb ends moved out towards the tips (:func:`extend_leaves`) and, on a
+        mirror-symmetric interior, joints made mirror-symmetric (:func:`symmetrize_joints`);
+        then the hierarchy: a root by :func:`build_hierarchy`'s rule, bones oriented away
+        from it, loops kept in ``edges`` and opened in ``parents``; unconnected parts joined
+        under one root, (forcerig) each by a link through the mesh where one of its ends has
+        one.
 
     Parameters
     ----------
@@ -133,10 +134,20 @@ def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton
     ----------
     .. [1] Liu et al. 2003, §3.3.
     """
+    check_options(options)
+    minima = joint_candidates(field)
+    thinned = thin_interior(field, minima, options)
+    links = link_candidates(field, thinned, minima, options)
+    joints = group_joints(field, thinned, links, options)
+    chains = clean_up_chains(field, thinned, joints, options)
+    placed = place_joints(field, chains, options)
+    return finish_skeleton(field, chains, placed, options)
+
+
+def check_options(options) -> None:
+    """Refuse skeleton options of the wrong type (the fields check themselves)."""
     if not isinstance(options, SkeletonOptions):
         raise OptionError(f"options must be a SkeletonOptions, got {type(options).__name__}")
-    stage = clean_chains(field, options)
-    return finish_skeleton(field, stage, place_joints(field, stage, options), options)
 
 
 @dataclass(frozen=True, eq=False)
@@ -149,7 +160,7 @@ class CleanedChains:
     chains : list of Chain or None
         The cleaned chains (``method="forcerig"``); None for the paper's method.
     joint_graph : JointGraph
-        The grouped joints of step 4 (the paper's final joints).
+        The grouped joints of stage 10 (the paper's final joints).
     spread : (n,) float or None
         :func:`spread_radius` at every thinned point, when ``sheet_aware_spurs``.
     voxel_part : (n_interior,) int
@@ -167,8 +178,10 @@ class CleanedChains:
 
 
 def clean_chains(field, options: SkeletonOptions = SkeletonOptions()) -> CleanedChains:
-    """Steps 1-5 of :func:`skeletonize` up to the joint placement: candidates, thinning,
-    connection, grouping and (forcerig) the chain clean-up passes.
+    """Stages 7-11 of :func:`forcerig.rig` at once, up to the joint placement: candidates
+    (:func:`joint_candidates`), thinning (:func:`thin_interior`), connection
+    (:func:`link_candidates`), grouping (:func:`group_joints`) and (forcerig) the chain
+    clean-up passes (:func:`clean_up_chains`).
 
     Parameters
     ----------
@@ -183,26 +196,140 @@ def clean_chains(field, options: SkeletonOptions = SkeletonOptions()) -> Cleaned
     ----------
     .. [1] Liu et al. 2003, §3.3.
     """
+    minima = joint_candidates(field)
+    thinned = thin_interior(field, minima, options)
+    links = link_candidates(field, thinned, minima, options)
+    joints = group_joints(field, thinned, links, options)
+    return clean_up_chains(field, thinned, joints, options)
+
+
+@dataclass(frozen=True, eq=False)
+class ThinnedInterior:
+    """Stage 8's result: the interior thinned to curves, as a graph, and its parts.
+
+    Attributes
+    ----------
+    thinned : (nx, ny, nz) bool
+        The voxels thinning kept.
+    graph : ThinnedGraph
+        Their 26-neighbour graph, with positions, force and surface distance per point.
+    voxel_part : (n_interior,) int
+        The 26-connected part of each interior voxel (1, 2, ...).
+    part_sizes : (parts + 1,) int
+        Voxels per part, 0 first.
+    """
+
+    thinned: np.ndarray
+    graph: ThinnedGraph
+    voxel_part: np.ndarray
+    part_sizes: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class CandidateLinks:
+    """Stage 9's result: the joint candidates among the thinned points and their links.
+
+    Attributes
+    ----------
+    candidates : (c,) int64
+        Rows of ``ThinnedInterior.graph``: force minima, branch points and (under
+        ``end_candidates``) curve ends, ascending.
+    edges : (e, 2) int64
+        Pairs of positions in ``candidates`` that a breadth-first search along the thinned
+        points connects.
+    """
+
+    candidates: np.ndarray
+    edges: np.ndarray
+
+
+def _magnitude_grid(field) -> np.ndarray:
+    """``(nx, ny, nz) float64``: the force magnitude per voxel, ``inf`` outside the interior."""
+    return field.to_grid(np.asarray(field.magnitude, dtype=np.float64), fill=np.inf)
+
+
+def joint_candidates(field) -> np.ndarray:
+    """Stage 7: the joint candidates, the 26-neighbour minima of the force magnitude (paper
+    §3.3, paragraph 1; :func:`forcerig.candidates.force_minima`).
+
+    Parameters
+    ----------
+    field : ForceField
+
+    Returns
+    -------
+    (c, 3) int
+        Grid indices of the candidate voxels.
+
+    Raises
+    ------
+    InputError
+        The field has no interior point or a single one (use a smaller voxel size).
+    """
     _check_field(field)
+    return force_minima(field.grid.interior, _magnitude_grid(field))
+
+
+def thin_interior(field, minima: np.ndarray,
+                  options: SkeletonOptions = SkeletonOptions()) -> ThinnedInterior:
+    """Stage 8: the paper's modified thinning, from high force to low, under its two rules
+    (rule 1 keeps the candidates under ``thinning_keeps_minima``) and the border, hole and
+    end rules (paper §3.3, paragraph 2; :func:`forcerig.thinning.thin`).
+
+    Parameters
+    ----------
+    field : ForceField
+    minima : (c, 3) int
+        The candidates of :func:`joint_candidates`.
+    options : SkeletonOptions
+
+    Returns
+    -------
+    ThinnedInterior
+
+    Raises
+    ------
+    InputError
+        No two interior voxels touch (the model is thinner than a voxel).
+    """
     opts = options.effective()
     grid = field.grid
-    h = grid.voxel_size
-    magnitude = field.to_grid(np.asarray(field.magnitude, dtype=np.float64), fill=np.inf)
-
-    # 1. Joint candidates.
-    minima = force_minima(grid.interior, magnitude)
+    magnitude = _magnitude_grid(field)
     keep = np.zeros(grid.shape, dtype=bool)
     if opts.thinning_keeps_minima:
         keep[tuple(minima.T)] = True
 
-    # 2. Modified thinning.
     thinned = thin(grid.interior, magnitude, keep, border_only=opts.border_only,
                    keep_holes=opts.keep_holes, keep_ends=opts.keep_ends,
                    end_isolation=opts.end_isolation)
     graph = thinned_graph(field, thinned)
     voxel_part, part_sizes = _interior_parts(field, graph)
+    return ThinnedInterior(thinned=thinned, graph=graph, voxel_part=voxel_part,
+                           part_sizes=part_sizes)
 
-    # 3. Branch points (and curve ends) join the candidates; connect them.
+
+def link_candidates(field, thinned: ThinnedInterior, minima: np.ndarray,
+                    options: SkeletonOptions = SkeletonOptions()) -> CandidateLinks:
+    """Stage 9: points of the thinned set with more than two neighbours (and, under
+    ``end_candidates``, curve ends) join the candidates, and a breadth-first search along the
+    thinned points connects them (paper §3.3, paragraph 3; :func:`branch_points`,
+    :func:`connect_candidates`).
+
+    Parameters
+    ----------
+    field : ForceField
+    thinned : ThinnedInterior
+    minima : (c, 3) int
+        The candidates of :func:`joint_candidates`.
+    options : SkeletonOptions
+
+    Returns
+    -------
+    CandidateLinks
+    """
+    opts = options.effective()
+    grid = field.grid
+    graph = thinned.graph
     slot = np.full(grid.shape, -1, dtype=np.int64)
     slot[tuple(graph.voxels.T)] = np.arange(len(graph.voxels))
     branches, owner = branch_points(graph, merge_clusters=opts.merge_branch_clusters)
@@ -215,8 +342,31 @@ def clean_chains(field, options: SkeletonOptions = SkeletonOptions()) -> Cleaned
     owner = owner.copy()
     owner[np.isin(owner, candidates, invert=True)] = -1
     candidate_edges = connect_candidates(graph, candidates, owner)
+    return CandidateLinks(candidates=candidates, edges=candidate_edges)
 
-    # 4. Grouping and final joints.
+
+def group_joints(field, thinned: ThinnedInterior, links: CandidateLinks,
+                 options: SkeletonOptions = SkeletonOptions()) -> JointGraph:
+    """Stage 10: the candidates grouped by their shortest distance to the surface, their
+    connections merged, and the lowest-force candidate of each group kept as the joint: the
+    paper's final joints (§3.3, paragraph 3; :func:`group_candidates`, :func:`merge_groups`).
+
+    Parameters
+    ----------
+    field : ForceField
+    thinned : ThinnedInterior
+    links : CandidateLinks
+    options : SkeletonOptions
+
+    Returns
+    -------
+    JointGraph
+        Joints as rows of ``thinned.graph``, ascending, and their edges.
+    """
+    opts = options.effective()
+    h = field.grid.voxel_size
+    graph = thinned.graph
+    candidates, candidate_edges = links.candidates, links.edges
     label = group_candidates(graph.positions[candidates], graph.shortest[candidates],
                              graph.force[candidates], candidate_edges,
                              factor=opts.group_factor, min_radius=opts.min_group_radius * h,
@@ -226,16 +376,49 @@ def clean_chains(field, options: SkeletonOptions = SkeletonOptions()) -> Cleaned
     order = np.argsort(joints, kind="stable")
     rank = np.empty_like(order)
     rank[order] = np.arange(len(order))
-    joint_graph = JointGraph(joints=joints[order],
-                             edges=np.sort(rank[group_edges], axis=1).reshape(-1, 2))
+    return JointGraph(joints=joints[order],
+                      edges=np.sort(rank[group_edges], axis=1).reshape(-1, 2))
 
-    # 5. Clean-up.
+
+def clean_up_chains(field, thinned: ThinnedInterior, joint_graph: JointGraph,
+                    options: SkeletonOptions = SkeletonOptions()) -> CleanedChains:
+    """Stage 11 (forcerig; the paper's method skips it): the joint graph's chains cleaned up
+    for animation. Chains through two-bone joints are joined (:func:`chains_of`), loops
+    through slivers opened under ``loop_min_thickness`` (:func:`open_thin_loops`) and cut
+    down to the shape's own tunnels (:func:`select_loops`), the twigs of sheets pruned to one
+    chain (:func:`prune_sheet_forks`, before and after the next two), spurs and the twigs of
+    parts thinner than ``min_limb_thickness`` removed (:func:`remove_spurs`), clumps of branch
+    joints contracted (:func:`merge_junctions`), loops out and back beside themselves folded
+    (:func:`fold_flat_loops`) and, on a mirror-symmetric interior, limbs mirrored
+    (:func:`mirror_limbs`).
+
+    Parameters
+    ----------
+    field : ForceField
+    thinned : ThinnedInterior
+    joint_graph : JointGraph
+        The joints of :func:`group_joints`.
+    options : SkeletonOptions
+
+    Returns
+    -------
+    CleanedChains
+        ``chains`` is None for the paper's method.
+
+    References
+    ----------
+    .. [1] Liu et al. 2003, §3.3 (the graph it starts from).
+    """
+    opts = options.effective()
+    grid = field.grid
+    h = grid.voxel_size
+    graph = thinned.graph
     if opts.method == "forcerig":
         chains = chains_of(graph, joint_graph, graph.force, simplify=opts.simplify_chains)
         chains = open_thin_loops(graph, chains, opts.loop_min_thickness * h,
                                  join=opts.simplify_chains)
         if opts.remove_extra_loops:
-            chains = select_loops(graph, chains, euler_loops(thinned),
+            chains = select_loops(graph, chains, euler_loops(thinned.thinned),
                                   join=opts.simplify_chains)
         spread = spread_radius(grid.interior, graph.voxels, h) if opts.sheet_aware_spurs \
             else None
@@ -264,12 +447,12 @@ def clean_chains(field, options: SkeletonOptions = SkeletonOptions()) -> Cleaned
     else:
         chains, spread = None, None
     return CleanedChains(graph=graph, chains=chains, joint_graph=joint_graph, spread=spread,
-                         voxel_part=voxel_part, part_sizes=part_sizes)
+                         voxel_part=thinned.voxel_part, part_sizes=thinned.part_sizes)
 
 
 def place_joints(field, stage: CleanedChains, options: SkeletonOptions = SkeletonOptions()
                  ) -> JointGraph:
-    """The joint-placement step of :func:`skeletonize`: joints along the cleaned chains, by
+    """Stage 12, the joint placement: joints along the cleaned chains, by
     the rules of :func:`place_chain_joints` (``placement="rules"``), by even spacing
     (``"even"``) or by a placement model trained on artists' rigs (``"learned"`` or a model
     file; :mod:`forcerig.placement`). The paper's method keeps its grouped joints.
@@ -305,8 +488,8 @@ def place_joints(field, stage: CleanedChains, options: SkeletonOptions = Skeleto
 
 def finish_skeleton(field, stage: CleanedChains, joint_graph: JointGraph,
                     options: SkeletonOptions = SkeletonOptions()) -> Skeleton:
-    """The steps of :func:`skeletonize` after the joint placement: close joints merged, limb
-    ends extended, symmetry, small parts dropped, and the hierarchy.
+    """Stage 13, after the joint placement: close joints merged, limb ends extended,
+    symmetry, small parts dropped, the refined parts' curves joined, and the hierarchy.
 
     Parameters
     ----------
@@ -364,7 +547,7 @@ def finish_skeleton(field, stage: CleanedChains, joint_graph: JointGraph,
         if plane is not None:
             rows = symmetrize_joints(field, rows, *plane)
 
-    # 6. Hierarchy.
+    # The hierarchy.
     size = part_sizes[voxel_part[rows]].astype(np.float64)
     if opts.method == "forcerig" and opts.min_part_extent > 1:
         # The longest side of each joint's part, in voxels (its ndimage.find_objects box).
