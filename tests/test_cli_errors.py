@@ -94,6 +94,8 @@ def _no_work(monkeypatch):
         raise AssertionError("work started before the options and outputs were checked")
 
     monkeypatch.setattr(forcerig.pipeline, "rig", must_not_run)
+    monkeypatch.setattr(forcerig.pipeline, "field_with", must_not_run)
+    monkeypatch.setattr(forcerig.pipeline, "skeleton_with", must_not_run)
     monkeypatch.setattr(forcerig.force, "force_field", must_not_run)
     monkeypatch.setattr(forcerig.model, "load", must_not_run)
 
@@ -425,8 +427,7 @@ def test_api_raises_unusable_rig_error_carrying_the_rig(inputs):
 def test_suggestion_rule(monkeypatch):
     """The coarsest usable size whose limb ends the next halving does not add to; else the
     coarsest usable one; the ladder ends one halving below the default."""
-    import forcerig.force
-    import forcerig.skeleton
+    import forcerig.pipeline
     from forcerig.pipeline import RigOptions, suggest_voxel_size
 
     class Field:
@@ -443,9 +444,9 @@ def test_suggestion_rule(monkeypatch):
                                  edges=np.zeros((0, 2), dtype=np.int64))
 
     def run(table):
-        monkeypatch.setattr(forcerig.force, "force_field",
+        monkeypatch.setattr(forcerig.pipeline, "force_field",
                             lambda model, voxel_size, **kw: Field(voxel_size))
-        monkeypatch.setattr(forcerig.skeleton, "skeletonize",
+        monkeypatch.setattr(forcerig.pipeline, "skeletonize",
                             lambda field, options: fake_skeleton(*table[field.size]))
         return suggest_voxel_size(None, RigOptions(voxel_size=0.5))
 
@@ -532,7 +533,7 @@ def test_progress_on_a_terminal_is_a_bar_redrawn_in_place(monkeypatch):
             return True
 
     clock = iter([0.0, 0.5, 1.0, 1.0])
-    monkeypatch.setattr("forcerig.cli.time.perf_counter", lambda: next(clock))
+    monkeypatch.setattr("forcerig.cli.terminal.time.perf_counter", lambda: next(clock))
     screen = Terminal()
     progress = TerminalProgress(True, stream=screen)
     progress("rays", 0, 4)

@@ -1,0 +1,7 @@
+"""``python -m forcerig.cli``: the ``forcerig`` command."""
+
+import sys
+
+from . import main
+
+sys.exit(main())
