@@ -5,17 +5,18 @@ Repulsive Force Field* (Pacific Graphics 2003), and goes beyond it where real me
 
 The public API::
 
-    rig(mesh, **options) -> Rig                 the whole pipeline
+    rig(mesh, **options) -> Rig                 the whole pipeline, stages 1-14
     load(mesh) -> Model                         stage 1 (§3)
-    force_field(mesh, ...) -> ForceField        stages 1-5 (§3.1-3.2)
-    skeletonize(field, options) -> Skeleton     stages 6-10 (§3.3)
-    bind(model, skeleton, ...) -> Binding       stage 11 (§3.4)
+    force_field(mesh, ...) -> ForceField        stages 1-6 (§3.1-3.2, §5)
+    skeletonize(field, options) -> Skeleton     stages 7-13 (§3.3)
+    bind(model, skeleton, ...) -> Binding       stage 14 (§3.4)
     pose(rig, rotations) -> vertices            forward kinematics + skinning (§3.4)
     export.write(rig, path)                     .glb, skeleton .json, RigNet .txt, .fbx
     rig_many(paths, out_dir, ...) -> BatchRun   many models in parallel, with a manifest
 
-Submodules are imported on first use, so ``import forcerig`` (and the command line's start-up)
-stays fast.
+Each stage is a function of its own (see :func:`forcerig.rig` for the list); the result types
+live in :mod:`forcerig.results`, which imports no stage. Submodules are imported on first use,
+so ``import forcerig`` (and the command line's start-up) stays fast.
 """
 
 from __future__ import annotations
@@ -29,26 +30,27 @@ __version__ = "0.1.0"
 
 _LAZY = {
     "load": ("model", "load"),
-    "Model": ("model", "Model"),
+    "Model": ("results", "Model"),
     "force_field": ("force", "force_field"),
-    "ForceField": ("force", "ForceField"),
+    "ForceField": ("results", "ForceField"),
     "voxelize": ("voxelize", "voxelize"),
-    "Grid": ("voxelize", "Grid"),
+    "Grid": ("results", "Grid"),
     "skeletonize": ("skeleton", "skeletonize"),
-    "Skeleton": ("skeleton", "Skeleton"),
+    "Skeleton": ("results", "Skeleton"),
     "SkeletonOptions": ("skeleton", "SkeletonOptions"),
     "bind": ("skinning", "bind"),
-    "Binding": ("skinning", "Binding"),
+    "Binding": ("results", "Binding"),
     "pose": ("posing", "pose"),
     "rig": ("pipeline", "rig"),
-    "Rig": ("pipeline", "Rig"),
-    "RigOptions": ("pipeline", "RigOptions"),
-    "make_options": ("pipeline", "make_options"),
+    "Rig": ("results", "Rig"),
+    "RigOptions": ("options", "RigOptions"),
+    "make_options": ("options", "make_options"),
     "rig_many": ("batch", "rig_many"),
 }
 
 _SUBMODULES = {"batch", "export", "evaluate", "render", "rays", "posing", "skinning", "skeleton",
-               "thinning", "candidates", "voxelize", "force", "model", "directions", "reference"}
+               "thinning", "candidates", "voxelize", "force", "model", "directions", "reference",
+               "results", "options", "buried", "refine", "pipeline"}
 
 __all__ = sorted(
     ["ForcerigError", "InputError", "MissingDependencyError", "OptionError", "OutputError",

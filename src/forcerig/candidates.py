@@ -1,4 +1,4 @@
-"""Stage 6: joint candidates, the local minima of the force magnitude (paper §3.3).
+"""Stage 7: joint candidates, the local minima of the force magnitude (paper §3.3).
 
 "For each point we compare its force magnitude with the 26 neighbors. We mark the local minimum
 points as the skeleton joint candidates." Only interior points count as neighbours: a point on

@@ -7,7 +7,8 @@ import numpy as np
 
 from .defaults import DEFAULT_MEMORY_LIMIT
 from .errors import OptionError
-from .model import Model
+from .options import parse_memory_limit
+from .results import Model
 from .topology import used_bounds
 
 
@@ -81,37 +82,6 @@ def estimate_memory(cells, interior=None, joints=ASSUMED_JOINTS, faces=0, vertic
             peaks.append(mesh + _BIND_CELL * cells + n * (
                 _BIND_INTERIOR + _BIND_PER_CANDIDATE * candidates + _BIND_PER_JOINT * joints))
     return max(peaks)
-
-
-def parse_memory_limit(value) -> int:
-    """``memory_limit`` in bytes, from a number of bytes or a string such as ``"4GiB"``,
-    ``"500MB"``, ``"8G"`` (K, M, G, T: powers of 1024 with or without ``i``; ``KB``, ``MB``...:
-    powers of 1000).
-
-    Raises
-    ------
-    OptionError
-        For anything else, or a value that is not positive.
-    """
-    import re
-
-    if isinstance(value, bool):
-        value = None
-    if isinstance(value, (int, float, np.integer, np.floating)) and np.isfinite(value) \
-            and value > 0:
-        return int(value)
-    if isinstance(value, str):
-        match = re.fullmatch(r"\s*([0-9]*\.?[0-9]+(?:[eE][+-]?[0-9]+)?)\s*"
-                             r"([kKmMgGtT]?)(i?)([bB]?)\s*", value)
-        if match:
-            number, prefix, binary, byte = match.groups()
-            power = "kmgt".find(prefix.lower()) + 1 if prefix else 0
-            base = 1000 if (byte and not binary and prefix) else 1024
-            amount = float(number) * base ** power
-            if amount >= 1:
-                return int(amount)
-    raise OptionError(f"memory_limit must be a number of bytes or a size such as '4GiB', "
-                      f"'500MB', got {value!r}")
 
 
 def format_bytes(amount: float) -> str:

@@ -9,14 +9,49 @@ numerical code.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
+
+import numpy as np
 
 from .defaults import (BINDINGS, DEFAULT_BACKEND, DEFAULT_BINDING, DEFAULT_DIRECTIONS,
                        DEFAULT_JOINTS_PER_VERTEX, DEFAULT_MAX_REFINEMENT, DEFAULT_MEMORY_LIMIT,
                        DEFAULT_METHOD, DEFAULT_N_RAYS, DEFAULT_OCTREE_LEVEL, DEFAULT_VOXEL_SIZE,
                        DIRECTION_SETS, MAX_REFINEMENTS, METHODS, N_RAYS_RANGE,
                        OCTREE_LEVEL_RANGE, RAY_BACKENDS)
+from .errors import OptionError
 from .skeleton.options import SkeletonOptions
+
+
+def parse_memory_limit(value) -> int:
+    """``memory_limit`` in bytes, from a number of bytes or a string such as ``"4GiB"``,
+    ``"500MB"``, ``"8G"`` (K, M, G, T: powers of 1024 with or without ``i``; ``KB``, ``MB``...:
+    powers of 1000).
+
+    Raises
+    ------
+    OptionError
+        For anything else, or a value that is not positive.
+    """
+    import re
+
+    if isinstance(value, bool):
+        value = None
+    if isinstance(value, (int, float, np.integer, np.floating)) and np.isfinite(value) \
+            and value > 0:
+        return int(value)
+    if isinstance(value, str):
+        match = re.fullmatch(r"\s*([0-9]*\.?[0-9]+(?:[eE][+-]?[0-9]+)?)\s*"
+                             r"([kKmMgGtT]?)(i?)([bB]?)\s*", value)
+        if match:
+            number, prefix, binary, byte = match.groups()
+            power = "kmgt".find(prefix.lower()) + 1 if prefix else 0
+            base = 1000 if (byte and not binary and prefix) else 1024
+            amount = float(number) * base ** power
+            if amount >= 1:
+                return int(amount)
+    raise OptionError(f"memory_limit must be a number of bytes or a size such as '4GiB', "
+                      f"'500MB', got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -87,8 +122,6 @@ class RigOptions:
         _check_choice("method", self.method, METHODS)
         _check_choice("binding", self.binding, BINDINGS)
         _check_integer("joints_per_vertex", self.joints_per_vertex, 1, None)
-        from .memory import parse_memory_limit  # here: memory imports the mesh kernels
-
         parse_memory_limit(self.memory_limit)
         if not _is_integer(self.max_refinement) or self.max_refinement not in MAX_REFINEMENTS:
             _refuse("max_refinement", f"must be 1 (off), 2, 4, 8 or 16, got {self.max_refinement!r}")
@@ -97,14 +130,10 @@ class RigOptions:
 
 
 def _refuse(option: str, problem: str):
-    from .errors import OptionError
-
     raise OptionError(f"{option} {problem}", option=option, problem=problem)
 
 
 def _is_integer(value) -> bool:
-    import numpy as np
-
     return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
 
 
@@ -116,10 +145,6 @@ def _check_integer(option: str, value, low: int, high: int | None) -> None:
 
 def _check_number(option: str, value, *, low: float, high: float, open_low: bool,
                   open_high: bool, meaning: str) -> None:
-    import math
-
-    import numpy as np
-
     number = (isinstance(value, (int, float, np.integer, np.floating))
               and not isinstance(value, (bool, np.bool_)))
     inside = number and math.isfinite(value) and (
@@ -140,8 +165,6 @@ def make_options(options: RigOptions | None = None, **overrides) -> RigOptions:
     A keyword may name a field of :class:`RigOptions` or of :class:`SkeletonOptions`; anything
     else is an :class:`OptionError` listing the valid names.
     """
-    from .errors import OptionError
-
     options = options or RigOptions()
     rig_fields = {f.name for f in dataclasses.fields(RigOptions)} - {"skeleton"}
     skeleton_fields = {f.name for f in dataclasses.fields(SkeletonOptions)}
@@ -152,8 +175,6 @@ def make_options(options: RigOptions | None = None, **overrides) -> RigOptions:
             f"{', '.join(sorted(rig_fields | skeleton_fields))}"
         )
     if "memory_limit" in overrides:
-        from .memory import parse_memory_limit
-
         overrides = dict(overrides, memory_limit=parse_memory_limit(overrides["memory_limit"]))
     skeleton_overrides = {k: v for k, v in overrides.items() if k in skeleton_fields}
     rig_overrides = {k: v for k, v in overrides.items() if k in rig_fields}

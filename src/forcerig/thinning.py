@@ -1,4 +1,4 @@
-"""Stage 7: the paper's modified thinning, ordered by force (paper §3.3).
+"""Stage 8: the paper's modified thinning, ordered by force (paper §3.3).
 
 "We remove points from the ones with higher force value toward the ones with lower force value
 until there is no more points can be removed", and a point is never removed when

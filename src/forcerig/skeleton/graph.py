@@ -1,4 +1,4 @@
-"""Paper §3.3, steps 3-4: the graph of the thinned points, its branch points and curve ends,
+"""Stages 9-10 (paper §3.3): the graph of the thinned points, its branch points and curve ends,
 the candidates' connections along it, and their grouping into the final joints."""
 
 from __future__ import annotations
