@@ -15,19 +15,11 @@ import numpy as np
 
 from .errors import InputError
 from .objtext import PLAIN_OBJ_MAX_BYTES, obj_faces_clean, plain_obj_arrays
-from .results import Model
+from .results import Model, read_only
 from .topology import edge_pairs, face_parts, merge_rows, orient_outward, used_bounds
 
 
 SUPPORTED_SUFFIXES = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")
-
-
-def read_only(array: np.ndarray) -> np.ndarray:
-    """``array`` as a C-contiguous array that cannot be written: the arrays of every frozen
-    result (a copy only when it is not contiguous already)."""
-    array = np.ascontiguousarray(array)
-    array.setflags(write=False)
-    return array
 
 
 def load(mesh, *, source: str | None = None) -> Model:

@@ -28,9 +28,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import InputError
+from .results import Skeleton, read_only
 from .tree import parents_first
-from .model import read_only
-from .skeleton import Skeleton
 
 MESH_SUFFIX = ".bind.obj"
 JOINTS_SUFFIX = ".joints.json"

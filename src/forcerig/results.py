@@ -24,6 +24,14 @@ import numpy as np
 from .options import RigOptions
 
 
+def read_only(array: np.ndarray) -> np.ndarray:
+    """``array`` as a C-contiguous array that cannot be written: the arrays of every frozen
+    result (a copy only when it is not contiguous already)."""
+    array = np.ascontiguousarray(array)
+    array.setflags(write=False)
+    return array
+
+
 @dataclass(frozen=True, eq=False)
 class Model:
     """A triangle mesh merged into one model and normalised into the unit cube.

@@ -151,7 +151,7 @@ def _draw(result, *, weights=None, vertices=None, skeleton=None, title=None) -> 
 def cmd_bind(args) -> int:
     from ..export import read_skeleton, write
     from ..model import load
-    from ..pipeline import Rig
+    from ..results import Rig
     from ..skinning import bind
 
     kwargs = {"joints_per_vertex": args.joints_per_vertex}

@@ -35,7 +35,7 @@ def reference_from_rig(rig, *, name: str | None = None, model_path: str | None =
     """
     from ..model import read_only
     from ..reference import Reference
-    from ..skeleton import Skeleton
+    from ..results import Skeleton
 
     skeleton = rig.skeleton
     n = skeleton.n_joints
@@ -120,7 +120,7 @@ def read_rig_file(path, *, mesh=None):
     if suffix == ".txt":
         from ..export.rignet import read_rignet
         from ..model import load
-        from ..pipeline import Rig
+        from ..results import Rig
 
         mesh = mesh if mesh is not None else _default_mesh(path)
         if mesh is None:
@@ -276,9 +276,7 @@ def read_reference_glb(path, *, pose: str = "bind"):
     """
     from ..errors import InputError
     from ..model import load
-    from ..pipeline import Rig
-    from ..skeleton import Skeleton
-    from ..skinning import Binding
+    from ..results import Binding, Rig, Skeleton
 
     source = os.fspath(path)
     if pose not in ("bind", "rest"):

@@ -94,8 +94,7 @@ def read_rignet(path):
         without a parent, a cycle, vertices without ``skin`` lines. The message names the file
         and the line.
     """
-    from ..skeleton import Skeleton
-    from ..skinning import Binding
+    from ..results import Binding, Skeleton
 
     source = os.fspath(path)
     if not os.path.exists(source):

@@ -127,7 +127,7 @@ def read_skeleton_json(path):
         The file is missing, not JSON, or not a valid skeleton (the message names the file and
         what is wrong).
     """
-    from ..skeleton import Skeleton
+    from ..results import Skeleton
 
     source = os.fspath(path)
     if not os.path.exists(source):

@@ -13,6 +13,7 @@ from scipy.spatial import cKDTree
 from ..candidates import force_minima
 from ..errors import InputError, OptionError
 from ..model import read_only
+from ..results import Skeleton
 from ..thinning import thin
 from ..thinning import label as label_parts
 from .chains import JointGraph, chains_of
@@ -24,7 +25,6 @@ from .loops import euler_loops, fold_flat_loops, open_thin_loops, select_loops
 from .options import SkeletonOptions
 from .outside import bones_outside, surface_voxels, warn_bones_outside
 from .pruning import merge_junctions, prune_sheet_forks, remove_spurs, spread_radius
-from .result import Skeleton
 from .symmetry import grid_mirror_plane, mirror_limbs, symmetrize_joints
 
 
