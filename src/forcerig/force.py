@@ -335,9 +335,9 @@ def cast_force_rays(scene, points: np.ndarray, directions: np.ndarray,
     crossing, until the winding number just past a crossing is 1/2 or less (it has left the
     solid), it escapes, or :data:`~forcerig.buried.BURIED_MAX_ROUNDS` crossings have passed
     (:func:`forcerig.buried.follow_buried`). Held rays are walked together, up to
-    :data:`~forcerig.buried.BURIED_RAYS_PER_PASS` at a time, never one Python call per ray. With no face that
-    may be buried (a single closed part) the cast is exactly the plain one, with no extra
-    work.
+    :data:`~forcerig.buried.BURIED_RAYS_PER_PASS` at a time, never one Python call per ray.
+    With no face that may be buried (a single closed part) the cast is exactly the plain one,
+    with no extra work.
 
     Parameters
     ----------

@@ -126,7 +126,7 @@ def rig(mesh, *, options: RigOptions | None = None, progress=None,
     check_memory(model, grid.voxel_size, options.memory_limit, interior=grid.n_interior,
                  joints=skeleton.n_joints)
     with clock("bind"):
-        binding = bind(model, skeleton, method=options.binding,                     # 14
+        binding = bind(model, skeleton, method=options.binding,                    # 14
                        joints_per_vertex=options.joints_per_vertex, grid=grid)
     result = Rig(model=model, skeleton=skeleton, binding=binding, options=options,
                  field=field, timings=clock.timings)

@@ -45,9 +45,9 @@ class Model:
         and outward where the part is closed (so winding numbers are +1 inside).
     part : (m,) int32
         Which connected part each triangle belongs to, numbered by first appearance: faces are
-        connected across edges that exactly two of them share (see :func:`forcerig.topology.face_parts`), so meshes
-        of a scene, overlapping closed pieces and pieces glued along non-manifold seams are
-        separate parts.
+        connected across edges that exactly two of them share (see
+        :func:`forcerig.topology.face_parts`), so meshes of a scene, overlapping closed pieces
+        and pieces glued along non-manifold seams are separate parts.
     input_vertices : (n_in, 3) float64
         The input's vertices in its own coordinates and order; outputs refer to these.
     input_faces : (m, 3) int64
@@ -187,7 +187,8 @@ class ForceField:
         Rays actually cast: on the lattice, fewer than the point-direction pairs, since the
         points along one grid line share their hits.
     timings : dict of str to float
-        Seconds spent per stage (``voxelize``, ``scene``, ``rays``, ``refine``).
+        Seconds spent per stage (``load``, ``voxelize``, ``scene``, ``rays``, and ``refine``
+        when the refinement ran).
     refined : tuple of RefinedField
         Force fields on finer local grids where the base grid misses thin parts
         (:func:`forcerig.refine.refine_field`, paper §5); empty when none is needed.

@@ -57,7 +57,7 @@ _FORMAT_NAMES = {"glb": "a glTF binary", "json": "skeleton JSON", "rignet": "Rig
 
 
 def output_path(model: str, output: str | None, fmt: str | None, *,
-                 inputs=()) -> tuple[str, str]:
+                inputs=()) -> tuple[str, str]:
     """The rig's output file and format, checked before the work.
 
     With no ``-o`` the output goes to the current folder under MODEL's name; if that is one
@@ -105,7 +105,7 @@ def check_picture(path, inputs, output) -> str:
     from ..export.atomic import same_file
 
     picture = check_output_file(path, inputs=inputs, suffixes=(".png",), what="picture",
-                            flag="--picture")
+                                flag="--picture")
     if output is not None and same_file(picture, output):
         raise OutputError(f"cannot write the picture {quote_name(picture)} (--picture): it is "
                           "also the rig's output (-o); give it its own name")
@@ -144,7 +144,7 @@ def check_view_options(args, output: str, fmt: str) -> str | None:
     if fmt != "glb":
         raise OptionError(f"--view shows a .glb rig; the output {display_name(output)} is {fmt}")
     return check_output_file(os.path.splitext(output)[0] + ".html", inputs=[args.model],
-                         suffixes=(".html",), what="viewer page", flag="--view")
+                             suffixes=(".html",), what="viewer page", flag="--view")
 
 
 def unusable_check(args, result, progress) -> None:

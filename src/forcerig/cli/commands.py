@@ -38,17 +38,17 @@ def cmd_field(args) -> int:
             atomic_write(args.output, [buffer.getvalue()])
     shown = field.magnitude
     say(args,
-         f"model:     {display_name(model.source)}",
-         f"triangles: {len(model.faces)} in {model.n_parts} part(s)"
-         f" ({int((~grid.skin_faces).sum())} buried inside other parts)",
-         f"grid:      {grid.shape[0]} x {grid.shape[1]} x {grid.shape[2]} at voxel size "
-         f"{grid.voxel_size:.5g}",
-         f"interior:  {grid.n_interior} voxels",
-         f"rays:      {field.n_rays_cast} cast for {field.n_pairs} point-direction pairs "
-         f"({len(field.directions)} {args.directions} directions, {field.backend}), "
-         f"{field.n_escaped} escaped through holes",
-         f"force:     |F| min {shown.min():.4g}, median {np.median(shown):.4g}, max {shown.max():.4g}",
-         timing_line(field.timings))
+        f"model:     {display_name(model.source)}",
+        f"triangles: {len(model.faces)} in {model.n_parts} part(s)"
+        f" ({int((~grid.skin_faces).sum())} buried inside other parts)",
+        f"grid:      {grid.shape[0]} x {grid.shape[1]} x {grid.shape[2]} at voxel size "
+        f"{grid.voxel_size:.5g}",
+        f"interior:  {grid.n_interior} voxels",
+        f"rays:      {field.n_rays_cast} cast for {field.n_pairs} point-direction pairs "
+        f"({len(field.directions)} {args.directions} directions, {field.backend}), "
+        f"{field.n_escaped} escaped through holes",
+        f"force:     |F| min {shown.min():.4g}, median {np.median(shown):.4g}, max {shown.max():.4g}",
+        timing_line(field.timings))
     if args.output:
         say(args, f"wrote:     {display_name(args.output)}")
     return 0
@@ -71,9 +71,9 @@ def cmd_skeleton(args) -> int:
     with progress.stage("write"):
         write_skeleton_json(skeleton, output, options=options)
     say(args, f"model:     {display_name(result.model.source)}",
-         f"skeleton:  {skeleton.n_joints} joints, {len(skeleton.bones)} bones, "
-         f"{_count_leaves(skeleton)} limb ends",
-         timing_line(result.timings), f"wrote:     {display_name(output)}")
+        f"skeleton:  {skeleton.n_joints} joints, {len(skeleton.bones)} bones, "
+        f"{_count_leaves(skeleton)} limb ends",
+        timing_line(result.timings), f"wrote:     {display_name(output)}")
     return 0
 
 
@@ -119,12 +119,13 @@ def cmd_rig(args) -> int:
 
 def _summarise_rig(args, result, output):
     skeleton = result.skeleton
-    say(args, f"model:     {display_name(result.model.source)} ({len(result.model.input_faces)} triangles, "
-               f"{result.model.n_parts} part(s))",
-         f"skeleton:  {skeleton.n_joints} joints, {len(skeleton.bones)} bones, "
-         f"{_count_leaves(skeleton)} limb ends",
-         f"binding:   {result.binding.method}, {result.binding.joints.shape[1]} joints per vertex",
-         timing_line(result.timings), f"wrote:     {display_name(output)}")
+    model = result.model
+    say(args, f"model:     {display_name(model.source)} ({len(model.input_faces)} triangles, "
+              f"{model.n_parts} part(s))",
+        f"skeleton:  {skeleton.n_joints} joints, {len(skeleton.bones)} bones, "
+        f"{_count_leaves(skeleton)} limb ends",
+        f"binding:   {result.binding.method}, {result.binding.joints.shape[1]} joints per vertex",
+        timing_line(result.timings), f"wrote:     {display_name(output)}")
 
 
 def _draw(result, *, weights=None, vertices=None, skeleton=None, title=None) -> bytes:
@@ -195,7 +196,7 @@ def cmd_pose(args) -> int:
     vertices = pose(rig, rotations)
     write_posed(args.output, vertices, rig.model.input_faces, model=rig.model)
     say(args, f"posed:     {len(rotations)} joint(s) of {rig.skeleton.n_joints}",
-         f"wrote:     {display_name(args.output)}")
+        f"wrote:     {display_name(args.output)}")
     if picture:
         from ..export.atomic import atomic_write
 
@@ -228,7 +229,8 @@ def cmd_eval(args) -> int:
                                            progress=TerminalProgress(not args.quiet),
                                            **pipeline_kwargs(args))
         say(args, evaluate.summary_text(report),
-             f"wrote:     {display_name(os.path.join(args.output, 'report.md'))} (+ report.json, pictures)")
+            f"wrote:     {display_name(os.path.join(args.output, 'report.md'))} "
+            "(+ report.json, pictures)")
         return 0
     if not (args.predicted and args.reference):
         raise OptionError("give PREDICTED and REFERENCE rigs, or --dataset DIR")
@@ -263,8 +265,9 @@ def cmd_demo(args) -> int:
         write_viewer(stem + ".glb", stem + ".html")
     _summarise_rig(args, result, stem + ".glb")
     say(args, f"picture:   {display_name(stem + '.png')}",
-         f"viewer:    {display_name(stem + '.html')} (open it in a browser: bend joints, see the weights)",
-         "or open the .glb in any glTF viewer (or Blender: File > Import > glTF) to see it move")
+        f"viewer:    {display_name(stem + '.html')} "
+        "(open it in a browser: bend joints, see the weights)",
+        "or open the .glb in any glTF viewer (or Blender: File > Import > glTF) to see it move")
     return 0
 
 
@@ -346,7 +349,7 @@ def cmd_train(args) -> int:
                                                                              total))
     placement.save(out)
     say(args, f"wrote {out} ({placement.meta['n_chains']} chains of "
-               f"{len(placement.meta['models'])} models)")
+              f"{len(placement.meta['models'])} models)")
     return 0
 
 

@@ -134,7 +134,7 @@ def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton
     ----------
     .. [1] Liu et al. 2003, §3.3.
     """
-    check_options(options)
+    _check_options(options)
     minima = joint_candidates(field)
     thinned = thin_interior(field, minima, options)
     links = link_candidates(field, thinned, minima, options)
@@ -144,7 +144,7 @@ def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton
     return finish_skeleton(field, chains, placed, options)
 
 
-def check_options(options) -> None:
+def _check_options(options) -> None:
     """Refuse skeleton options of the wrong type (the fields check themselves)."""
     if not isinstance(options, SkeletonOptions):
         raise OptionError(f"options must be a SkeletonOptions, got {type(options).__name__}")
