@@ -178,6 +178,12 @@ STANDINS = [
      "trimesh is_watertight and is_winding_consistent per part"),
     ("_winding_consistent (topology)", "forcerig.topology", "_winding_consistent",
      ["forcerig.topology"], lib_winding_consistent, "trimesh is_winding_consistent"),
+    # The whole function around a union-find (no library call of the same signature): its
+    # time before the replacement bounds what the stand-in saved; after, it is the library's.
+    ("select_loops (whole; spanning forest)", "forcerig.skeleton.loops", "select_loops",
+     ["forcerig.skeleton.steps"], None, "scipy minimum_spanning_tree"),
+    ("_cycle_chains (whole; bridges)", "forcerig.skeleton.loops", "_cycle_chains",
+     ["forcerig.skeleton.loops"], None, "scipy connected_components"),
 ]
 
 
@@ -272,6 +278,9 @@ def measure_model(path, present, repeats):
     for name, module, attribute, _, library, _ in present:
         calls = recorders[name].calls
         ours, our_answers = replay(recorders[name].original, calls, repeats)
+        if library is None:
+            rows[name] = (len(calls), ours, np.nan, True)
+            continue
         theirs, their_answers = replay(library, calls, repeats)
         rows[name] = (len(calls), ours, theirs,
                       all(same(a, b) for a, b in zip(our_answers, their_answers)))
@@ -303,25 +312,26 @@ def measure_embree(path, repeats):
     finally:
         embree.EmbreeScene = original
     model = result.model
-    times = {}
+    wall = {"ctypes": np.inf, "embreex": np.inf}
+    cpu = dict(wall)
     answers = {}
-    for layer in ("ctypes", "embreex"):
-        saved = list(embree._LIBRARY)
-        if layer == "embreex":
-            embree._LIBRARY[:] = [None]
-        try:
-            best = np.inf
-            for _ in range(repeats):
-                clock = time.perf_counter()
+    saved = list(embree._LIBRARY)
+    try:
+        for repeat in range(repeats):
+            # Alternate which layer goes first, so that a change of load falls on both.
+            for layer in (("ctypes", "embreex") if repeat % 2 == 0 else ("embreex", "ctypes")):
+                embree._LIBRARY[:] = saved if layer == "ctypes" else [None]
+                clock, cpu_clock = time.perf_counter(), time.process_time()
                 scene = embree.EmbreeScene(model.vertices, model.faces)
-                out = [getattr(scene, kind)(o, d) for kind, o, d in queries]
-                best = min(best, time.perf_counter() - clock)
+                answers[layer] = [getattr(scene, kind)(o, d) for kind, o, d in queries]
+                wall[layer] = min(wall[layer], time.perf_counter() - clock)
+                cpu[layer] = min(cpu[layer], time.process_time() - cpu_clock)
                 del scene
-        finally:
-            embree._LIBRARY[:] = saved
-        times[layer], answers[layer] = best, out
+    finally:
+        embree._LIBRARY[:] = saved
     agree = same(answers["ctypes"], answers["embreex"])
-    return times["ctypes"], times["embreex"], agree, sum(len(o) for _, o, _ in queries)
+    rays = sum(len(o) for _, o, _ in queries)
+    return wall["ctypes"], wall["embreex"], cpu["ctypes"], cpu["embreex"], agree, rays
 
 
 # --- the OBJ reader ---------------------------------------------------------------------------
@@ -406,6 +416,9 @@ def main() -> None:
     parser.add_argument("--models", default=",".join(MODELS))
     parser.add_argument("--skip-cold", action="store_true",
                         help="skip the first-run compile probes (about a minute)")
+    parser.add_argument("--only", default="",
+                        help="comma-separated stand-in names (their first word) to measure; "
+                             "skips the Embree, OBJ and compile parts")
     args = parser.parse_args()
     warnings.simplefilter("ignore")  # the rigs' own warnings (bones outside) are not measured
     if not os.path.isdir(DATA):
@@ -413,7 +426,10 @@ def main() -> None:
         return
     models = [m for m in args.models.split(",") if os.path.exists(os.path.join(DATA, m))]
     present, gone = [], []
+    only = [name for name in args.only.split(",") if name]
     for entry in STANDINS:
+        if only and entry[0].split()[0] not in only:
+            continue
         module = importlib.import_module(entry[1])
         (present if hasattr(module, entry[2]) else gone).append(entry)
     load = os.getloadavg()
@@ -436,15 +452,20 @@ def main() -> None:
             total[1] += ours
             total[2] += theirs
             total[3] &= agree
-            total[4] = max(total[4], (theirs - ours) / seconds)
+            if not np.isnan(theirs):
+                total[4] = max(total[4], (theirs - ours) / seconds)
         print(f"| {model} | {seconds:.3f} |")
     print(f"| all | {rig_total:.3f} |\n")
 
     print("| stand-in | library | calls | stand-in s | library s | saves, % of rigs | "
           "largest on one model | same answers | rule |")
     print("|---|---|---|---|---|---|---|---|---|")
-    for name, _, _, _, _, library in present:
+    for name, _, _, _, function, library in present:
         calls, ours, theirs, agree, worst = totals[name]
+        if function is None:
+            print(f"| {name} | {library} | {calls} | {ours:.4f} (whole function) | | "
+                  f"at most {ours / rig_total:.2%} | | | |")
+            continue
         share = (theirs - ours) / rig_total
         rule = "keep" if share >= 0.02 else "replace"
         print(f"| {name} | {library} | {calls} | {ours:.4f} | {theirs:.4f} | {share:+.2%} | "
@@ -452,17 +473,21 @@ def main() -> None:
     for name, _, _, _, _, library in gone:
         print(f"| {name} | {library} | | | | | | | replaced (see RESULTS.md) |")
 
+    if only:
+        return
     print("\n| Embree layer (force-field queries of a rig) | rays | ctypes s | embreex s | "
-          "saves, % of the rig | same answers |\n|---|---|---|---|---|---|")
-    ours_all = theirs_all = 0.0
+          "saves, % of the rig | ctypes CPU s | embreex CPU s | same answers |\n"
+          "|---|---|---|---|---|---|---|---|")
+    sums = np.zeros(4)
     for model in models:
-        ours, theirs, agree, rays = measure_embree(os.path.join(DATA, model), args.repeats)
-        ours_all += ours
-        theirs_all += theirs
+        *seconds, agree, rays = measure_embree(os.path.join(DATA, model), args.repeats)
+        sums += seconds
+        ours, theirs, our_cpu, their_cpu = seconds
         print(f"| {model} | {rays} | {ours:.3f} | {theirs:.3f} | "
-              f"{(theirs - ours) / rig_seconds[model]:+.1%} | {'yes' if agree else 'NO'} |")
-    print(f"| all | | {ours_all:.3f} | {theirs_all:.3f} | "
-          f"{(theirs_all - ours_all) / rig_total:+.1%} | |")
+              f"{(theirs - ours) / rig_seconds[model]:+.1%} | {our_cpu:.3f} | {their_cpu:.3f} | "
+              f"{'yes' if agree else 'NO'} |")
+    print(f"| all | | {sums[0]:.3f} | {sums[1]:.3f} | {(sums[1] - sums[0]) / rig_total:+.1%} | "
+          f"{sums[2]:.3f} | {sums[3]:.3f} | |")
 
     obj_models = [m for m in models if m.endswith(".obj")]
     imported = trimesh_import_seconds(args.repeats)
@@ -470,6 +495,9 @@ def main() -> None:
           "% of the rig | same arrays |\n|---|---|---|---|---|")
     for model in obj_models:
         ours, theirs, agree = measure_obj(os.path.join(DATA, model), args.repeats)
+        if not agree and ours < 1e-3:
+            print(f"| {model} | not plain OBJ: trimesh reads it in forcerig too | | | |")
+            continue
         print(f"| {model} | {ours:.3f} | {theirs:.3f} | "
               f"{(theirs + imported - ours) / rig_seconds[model]:+.0%} | "
               f"{'yes' if agree else 'NO'} |")

@@ -361,25 +361,6 @@ def test_edge_pairs_match_the_sorted_edge_table():
         assert consistent == ref_consistent, name
 
 
-def test_parts_match_scipy_connected_components():
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
-    from forcerig.topology import link_components
-
-    rng = np.random.default_rng(0)
-    for m, links in ((1, 0), (50, 10), (500, 400), (2000, 3000)):
-        rows = rng.integers(0, m, links)
-        cols = rng.integers(0, m, links)
-        label = link_components(m, rows, cols)
-        graph = coo_matrix((np.ones(links), (rows, cols)), (m, m))
-        _, ref = connected_components(graph, directed=False)
-        _, first = np.unique(ref, return_index=True)
-        relabel = np.empty(ref.max() + 1, dtype=np.int32)
-        relabel[np.unique(ref)[np.argsort(first, kind="stable")]] = np.arange(len(first))
-        np.testing.assert_array_equal(label, relabel[ref])
-
-
 def test_merged_rows_are_numbered_by_first_appearance():
     from forcerig.topology import merge_rows
 

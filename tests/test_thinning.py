@@ -172,25 +172,3 @@ def test_shift_growth_matches_the_adjacency_tables():
         if empty:
             seed6 = 1 << int(rng.choice([i for i in range(27) if (empty >> i) & 1]))
             assert _grow6(np.int64(seed6), np.int64(empty)) == grow(seed6, empty, _ADJ6)
-
-
-@pytest.mark.parametrize("connectivity", [26, 6])
-def test_labels_are_ndimages(connectivity):
-    from scipy import ndimage
-
-    from forcerig.thinning import _flood_labels, label
-
-    structure = (np.ones((3, 3, 3)) if connectivity == 26
-                 else ndimage.generate_binary_structure(3, 1))
-    rng = np.random.default_rng(0)
-    for _ in range(100):
-        shape = tuple(int(n) for n in rng.integers(1, 25, 3))
-        mask = rng.random(shape) < rng.uniform(0.05, 0.8)
-        ref, n_ref = ndimage.label(mask, structure=structure)
-        got, n = label(mask, connectivity)
-        assert n == n_ref and got.dtype == ref.dtype
-        np.testing.assert_array_equal(got, ref)
-        # The flood fill itself, whatever the density.
-        flood = np.zeros(shape, dtype=np.int32)
-        assert _flood_labels(mask, flood, connectivity == 26) == n_ref
-        np.testing.assert_array_equal(flood, ref)

@@ -16,6 +16,7 @@ from .directions import DEFAULT_DIRECTIONS, DEFAULT_N_RAYS, ray_directions
 from .errors import InputError, OptionError
 from .model import Model, load, read_only
 from .rays import DEFAULT_OCTREE_LEVEL, build_scene
+from .topology import closed_parts
 from .memory import check_memory
 from .voxelize import Grid, voxelize
 from .winding import winding_numbers
@@ -639,7 +640,7 @@ class _Solid:
         self.scene = build_scene(vertices, faces, backend=backend)
         a, b, c = (vertices[faces[:, j]] for j in range(3))
         self.normals = np.cross(b - a, c - a)
-        self.closed = _consistently_closed(faces, part, len(vertices))[part]
+        self.closed = closed_parts(faces, part, len(vertices))[part]
         self.closed_faces = faces[self.closed]
         self.open_faces = faces[~self.closed]
         if len(self.open_faces):

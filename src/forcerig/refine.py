@@ -33,7 +33,7 @@ from .defaults import DEFAULT_MAX_REFINEMENT, MAX_REFINEMENTS
 from .errors import OptionError
 from .model import read_only
 from .skeleton.options import SkeletonOptions
-from .voxelize import (Grid, ThinPartWarning, argwhere32, centres_of,
+from .voxelize import (Grid, ThinPartWarning, centres_of,
                        closed_and_consistent, interior_closed, interior_general)
 
 __all__ = ["ThinRegion", "RefinedField", "find_thin_regions", "refine_field",
@@ -558,7 +558,7 @@ def _level(model, grid: Grid, coverage, closed: bool, points, origin, fine, shap
     in crumbs of voxel centres that lie on the surface), and each of those a few voxels
     across (a core voxel, see :func:`covering_interior`)."""
     interior = _local_interior(model, closed, origin, fine, shape)
-    voxels = argwhere32(interior)
+    voxels = np.argwhere(interior).astype(np.int32)
     centres = centres_of(voxels, origin, fine)
     covered = _covered(centres, grid, coverage)
     free = np.zeros(shape, dtype=np.bool_)
@@ -600,7 +600,7 @@ def _component_grid(grid: Grid, origin, fine, mask) -> Grid:
     interior = np.zeros(shape, dtype=np.bool_)
     interior[tuple((idx - lo).T)] = True
     local_origin = origin + lo * fine
-    voxels = argwhere32(interior)
+    voxels = np.argwhere(interior).astype(np.int32)
     return Grid(origin=read_only(np.asarray(local_origin, dtype=np.float64)), voxel_size=fine,
                 shape=shape, interior=read_only(interior), voxels=read_only(voxels),
                 centers=read_only(centres_of(voxels, local_origin, fine)),

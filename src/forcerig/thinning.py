@@ -342,13 +342,9 @@ def _thin(present, protected, order, border_only, keep_holes, keep_ends, end_iso
 
 
 def label(mask: np.ndarray, connectivity: int = 26) -> tuple[np.ndarray, int]:
-    """Label the 26- or 6-connected parts of a voxel set, as ``scipy.ndimage.label`` does.
+    """Label the 26- or 6-connected parts of a voxel set (``scipy.ndimage.label``).
 
-    Parts are numbered 1, 2, ... by their first voxel in C order, which is ndimage's numbering
-    too, so the labels are the same array either way. A flood fill visits only the set's
-    voxels, where ndimage scans the whole grid: on sparse sets (a skeleton's thinned points,
-    a slender model's interior) it costs a fraction of ndimage's time, on dense ones more, so
-    dense sets go to ndimage.
+    Parts are numbered 1, 2, ... by their first voxel in C order.
 
     Parameters
     ----------
@@ -364,63 +360,8 @@ def label(mask: np.ndarray, connectivity: int = 26) -> tuple[np.ndarray, int]:
     """
     if connectivity not in (6, 26):
         raise ValueError(f"connectivity must be 6 or 26, got {connectivity!r}")
-    mask = np.ascontiguousarray(mask, dtype=np.bool_)
-    # Measured per voxel of the set, the fill costs about 10 (26-connected) or 3 (6-connected)
-    # times what ndimage costs per voxel of the grid.
-    if np.count_nonzero(mask) * (10 if connectivity == 26 else 3) > mask.size:
-        from scipy import ndimage
+    from scipy import ndimage
 
-        structure = ndimage.generate_binary_structure(3, 3 if connectivity == 26 else 1)
-        labels, n = ndimage.label(mask, structure=structure)
-        return labels, int(n)
-    labels = np.zeros(mask.shape, dtype=np.int32)
-    n = _flood_labels(mask, labels, connectivity == 26)
+    structure = ndimage.generate_binary_structure(3, 3 if connectivity == 26 else 1)
+    labels, n = ndimage.label(np.asarray(mask, dtype=np.bool_), structure=structure)
     return labels, int(n)
-
-
-@numba.njit(cache=True)
-def _flood_labels(mask, labels, full):
-    """Number the parts of ``mask`` into ``labels`` (zeros) by first voxel in C order."""
-    nx, ny, nz = mask.shape
-    stack = np.empty((mask.size, 3), dtype=np.int64)
-    # The 6 face steps, then (when ``full``) the 20 edge and corner steps.
-    steps = np.empty((26, 3), dtype=np.int64)
-    m = 0
-    for pass_ in range(2):
-        for di in range(-1, 2):
-            for dj in range(-1, 2):
-                for dk in range(-1, 2):
-                    manhattan = abs(di) + abs(dj) + abs(dk)
-                    if (pass_ == 0 and manhattan == 1) or (pass_ == 1 and manhattan > 1):
-                        steps[m, 0] = di
-                        steps[m, 1] = dj
-                        steps[m, 2] = dk
-                        m += 1
-    n_steps = 26 if full else 6
-    n = 0
-    for i0 in range(nx):
-        for j0 in range(ny):
-            for k0 in range(nz):
-                if not mask[i0, j0, k0] or labels[i0, j0, k0]:
-                    continue
-                n += 1
-                labels[i0, j0, k0] = n
-                stack[0, 0] = i0
-                stack[0, 1] = j0
-                stack[0, 2] = k0
-                top = 1
-                while top:
-                    top -= 1
-                    i, j, k = stack[top, 0], stack[top, 1], stack[top, 2]
-                    for s in range(n_steps):
-                        ii = i + steps[s, 0]
-                        jj = j + steps[s, 1]
-                        kk = k + steps[s, 2]
-                        if 0 <= ii < nx and 0 <= jj < ny and 0 <= kk < nz:
-                            if mask[ii, jj, kk] and not labels[ii, jj, kk]:
-                                labels[ii, jj, kk] = n
-                                stack[top, 0] = ii
-                                stack[top, 1] = jj
-                                stack[top, 2] = kk
-                                top += 1
-    return n

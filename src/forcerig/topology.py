@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import numba
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 
 from .kernels import stable_order
 
@@ -146,39 +148,16 @@ def face_parts(faces: np.ndarray, n_vertices: int, edges=None) -> np.ndarray:
             ok = other >= 0
             rows = np.concatenate([rows, lonely[ok]])
             cols = np.concatenate([cols, other[ok]])
-    return link_components(m, np.ascontiguousarray(rows, dtype=np.int64),
-                       np.ascontiguousarray(cols, dtype=np.int64))
+    return link_parts(m, rows, cols)[1]
 
 
-@numba.njit(cache=True)
-def link_components(m, rows, cols):
-    """Connected components of ``m`` nodes joined by the links ``rows[i]``-``cols[i]``,
-    numbered by their first node (union-find with path halving)."""
-    root = np.arange(m)
-    for i in range(rows.shape[0]):
-        a, b = rows[i], cols[i]
-        while root[a] != a:
-            root[a] = root[root[a]]
-            a = root[a]
-        while root[b] != b:
-            root[b] = root[root[b]]
-            b = root[b]
-        if a != b:
-            if a < b:
-                root[b] = a
-            else:
-                root[a] = b
-    label = np.full(m, -1, dtype=np.int32)
-    n = 0
-    for f in range(m):
-        r = f
-        while root[r] != r:
-            r = root[r]
-        if label[r] < 0:
-            label[r] = n
-            n += 1
-        label[f] = label[r]
-    return label
+def link_parts(n: int, rows: np.ndarray, cols: np.ndarray) -> tuple[int, np.ndarray]:
+    """The connected parts of the undirected graph of ``n`` nodes and links
+    ``rows[i]``-``cols[i]``: their number and each node's label ``(n,) int32``, numbered by
+    their lowest node (scipy's ``connected_components``)."""
+    graph = coo_matrix((np.ones(len(rows), dtype=np.int8), (rows, cols)), shape=(n, n))
+    count, label = connected_components(graph, directed=False)
+    return int(count), label.astype(np.int32)
 
 
 def orient_outward(vertices: np.ndarray, faces: np.ndarray, part: np.ndarray,
@@ -243,6 +222,48 @@ def _winding_consistent(faces: np.ndarray, n_vertices: int, edges=None) -> bool:
         :func:`edge_pairs` of ``faces``, if already made.
     """
     return bool((edge_pairs(faces, n_vertices) if edges is None else edges)[2])
+
+
+def closed_parts(faces: np.ndarray, part: np.ndarray, n_vertices: int, *,
+                 oriented: bool = True) -> np.ndarray:
+    """Which parts are closed surfaces: every edge of the part shared by exactly two of its
+    faces, and with ``oriented`` crossed by them once in each direction (then the part's
+    winding number is an integer off it, and -1/+1 across each of its faces).
+
+    Parameters
+    ----------
+    faces : (m, 3) int
+    part : (m,) int
+        The part of each face, numbered from 0.
+    n_vertices : int
+    oriented : bool
+        Ask for consistent orientation too; a part with a face that runs along an edge from a
+        vertex to itself (a degenerate face) is then not closed.
+
+    Returns
+    -------
+    (n_parts,) bool
+    """
+    n_parts = int(part.max()) + 1 if len(part) else 0
+    directed = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2).astype(np.int64)
+    owner = np.repeat(part.astype(np.int64), 3)
+    if oriented:
+        forward = (owner * n_vertices + directed[:, 0]) * n_vertices + directed[:, 1]
+        backward = (owner * n_vertices + directed[:, 1]) * n_vertices + directed[:, 0]
+        keys, count = np.unique(forward, return_counts=True)
+        at = np.searchsorted(keys, forward)
+        once = count[at] == 1
+        at_back = np.clip(np.searchsorted(keys, backward), 0, len(keys) - 1)
+        paired = (keys[at_back] == backward) & (count[at_back] == 1)
+        bad = ~(once & paired & (directed[:, 0] != directed[:, 1]))
+    else:
+        edges = np.sort(directed, axis=1)
+        key = (owner * n_vertices + edges[:, 0]) * n_vertices + edges[:, 1]
+        _, inverse, count = np.unique(key, return_inverse=True, return_counts=True)
+        bad = count[inverse.ravel()] != 2
+    closed = np.ones(n_parts, dtype=np.bool_)
+    closed[np.unique(owner[bad])] = False
+    return closed
 
 
 def merge_rows(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

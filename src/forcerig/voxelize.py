@@ -26,6 +26,7 @@ from .defaults import DEFAULT_MEMORY_LIMIT, DEFAULT_VOXEL_SIZE
 from .memory import check_voxel_size, grid_shape
 from .model import Model, read_only
 from .surface import closed_winding_numbers, mark_surface
+from .topology import closed_parts
 from .winding import winding_numbers
 
 
@@ -153,7 +154,7 @@ def voxelize(model: Model, voxel_size: float = DEFAULT_VOXEL_SIZE,
     else:
         interior, doubled = interior_general(vertices, faces, origin, h, shape)
 
-    voxels = argwhere32(interior)
+    voxels = np.argwhere(interior).astype(np.int32)
     skin, empty = _skin_and_empty_parts(model, origin, h, doubled, voxels)
     if empty and not len(voxels):
         warnings.warn(
@@ -434,7 +435,7 @@ def _skin_and_empty_parts(model, origin, h, doubled, voxels):
         offset = 1e-3 * h
         # In a closed, outward-oriented part the solid is always behind a face (the part's own
         # winding number is 1 there), so only the front needs testing; open parts test both.
-        behind_is_solid = _closed_parts(faces, part, len(vertices))[part]
+        behind_is_solid = closed_parts(faces, part, len(vertices), oriented=False)[part]
 
         def solid_on_both_sides(which, points):
             unit = normal[which] / length[which, None]
@@ -535,19 +536,6 @@ def _closed_and_consistent_kernel(faces, n_vertices):
     return True
 
 
-def _closed_parts(faces: np.ndarray, part: np.ndarray, n_vertices: int) -> np.ndarray:
-    """``(n_parts,) bool``: whether every edge of a part is shared by exactly two of its faces."""
-    n_parts = int(part.max()) + 1 if len(part) else 0
-    edges = np.sort(faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
-    owner = np.repeat(part.astype(np.int64), 3)
-    key = (owner * n_vertices + edges[:, 0]) * n_vertices + edges[:, 1]
-    _, inverse, count = np.unique(key, return_inverse=True, return_counts=True)
-    open_edge = count[inverse.ravel()] != 2
-    closed = np.ones(n_parts, dtype=np.bool_)
-    closed[np.unique(owner[open_edge])] = False
-    return closed
-
-
 def _part_box(model, p):
     """Lowest and highest corner ``(3,), (3,)`` of part ``p``'s vertices."""
     used = np.unique(model.faces[model.part == p])
@@ -567,27 +555,4 @@ def centres_of(voxels: np.ndarray, origin: np.ndarray, h: float) -> np.ndarray:
     out += 0.5
     out *= h
     out += origin
-    return out
-
-
-@numba.njit(cache=True)
-def argwhere32(mask):
-    """``np.argwhere(mask)`` for a 3-D mask, as ``(k, 3) int32`` without an int64 copy."""
-    nx, ny, nz = mask.shape
-    count = 0
-    for i in range(nx):
-        for j in range(ny):
-            for k in range(nz):
-                if mask[i, j, k]:
-                    count += 1
-    out = np.empty((count, 3), dtype=np.int32)
-    n = 0
-    for i in range(nx):
-        for j in range(ny):
-            for k in range(nz):
-                if mask[i, j, k]:
-                    out[n, 0] = i
-                    out[n, 1] = j
-                    out[n, 2] = k
-                    n += 1
     return out

@@ -76,7 +76,6 @@ _HOMES = {
     "group_candidates": "graph",
     "merge_groups": "graph",
     "link_parts": "graph",
-    "unique_rows": "graph",
     "JointGraph": "chains",
     "Chain": "chains",
     "chains_of": "chains",
@@ -155,7 +154,6 @@ __all__ = [
     "fold_flat_loops",
     "open_thin_loops",
     "link_parts",
-    "unique_rows",
     "GROUPINGS",
 ]
 

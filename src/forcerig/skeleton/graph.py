@@ -9,9 +9,11 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from ..errors import InputError, OptionError
+from ..topology import link_parts
 from .options import GROUPINGS, SkeletonOptions
 
 
@@ -65,7 +67,7 @@ def thinned_graph(field, thinned: np.ndarray) -> ThinnedGraph:
     .. [1] Liu et al. 2003, §3.3 ("based on the connectivity among the rest points").
     """
     grid = field.grid
-    voxels = voxel_indices(thinned).astype(np.int64)
+    voxels = np.argwhere(thinned).astype(np.int64)
     lookup = grid.row_index
     rows = lookup[tuple(voxels.T)]
     if (rows < 0).any():
@@ -254,9 +256,9 @@ def connect_candidates(graph: ThinnedGraph, candidates: np.ndarray,
     pairs.append(np.stack([slot[a[direct]], slot[b[direct]]], axis=1))
     free_index = np.flatnonzero(slot < 0)
     if len(free_index):
-        run_of = np.array(_runs(graph.adjacency, slot < 0), dtype=np.int64)
+        run_of = _runs(graph.adjacency, slot < 0)
         touch = (run_of[a] >= 0) & (slot[b] >= 0)
-        run_touch = unique_rows(np.stack([run_of[a[touch]], slot[b[touch]]], axis=1))
+        run_touch = np.unique(np.stack([run_of[a[touch]], slot[b[touch]]], axis=1), axis=0)
         # Candidates next to one run: split the (run, candidate) rows by run, join all pairs.
         if len(run_touch):
             starts = np.flatnonzero(np.r_[True, np.diff(run_touch[:, 0]) != 0])
@@ -270,30 +272,17 @@ def connect_candidates(graph: ThinnedGraph, candidates: np.ndarray,
                 pairs.append(np.stack([members[i], members[j]], axis=1))
     pairs = np.sort(np.concatenate(pairs).reshape(-1, 2), axis=1)
     pairs = pairs[pairs[:, 0] != pairs[:, 1]]
-    return unique_rows(pairs.astype(np.int64))
+    return np.unique(pairs.astype(np.int64), axis=0)
 
 
-def _runs(adjacency: csr_matrix, free: np.ndarray) -> list:
+def _runs(adjacency: csr_matrix, free: np.ndarray) -> np.ndarray:
     """The connected parts of the ``free`` points of a symmetric graph (the thinned points'
-    adjacency), numbered 0, 1, ... by their lowest point (as ``connected_components`` numbers
-    them on the free points' submatrix); -1 elsewhere. A few hundred points: a walk in Python
-    beats slicing the matrix."""
-    indptr, indices = adjacency.indptr.tolist(), adjacency.indices.tolist()
-    free = free.tolist()
-    run_of = [-1] * len(free)
-    runs = 0
-    for start, is_free in enumerate(free):
-        if not is_free or run_of[start] >= 0:
-            continue
-        run_of[start] = runs
-        stack = [start]
-        while stack:
-            a = stack.pop()
-            for b in indices[indptr[a]:indptr[a + 1]]:
-                if free[b] and run_of[b] < 0:
-                    run_of[b] = runs
-                    stack.append(b)
-        runs += 1
+    adjacency), numbered 0, 1, ... by their lowest point; -1 elsewhere, ``(n,) int64``."""
+    members = np.flatnonzero(free)
+    run_of = np.full(len(free), -1, dtype=np.int64)
+    if len(members):
+        _, run_of[members] = connected_components(adjacency[members][:, members],
+                                                  directed=False)
     return run_of
 
 
@@ -423,40 +412,10 @@ def merge_groups(label: np.ndarray, force: np.ndarray, edges: np.ndarray):
     edges = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
     grouped = np.sort(label[edges], axis=1)
     grouped = grouped[grouped[:, 0] != grouped[:, 1]]
-    return joints, unique_rows(grouped)
+    return joints, np.unique(grouped, axis=0)
 
 
 def adjacency_links(adjacency: csr_matrix) -> tuple[np.ndarray, np.ndarray]:
     """The (row, column) pairs of a csr matrix's stored entries, int64, in its order."""
     rows = np.repeat(np.arange(adjacency.shape[0], dtype=np.int64), np.diff(adjacency.indptr))
     return rows, adjacency.indices.astype(np.int64)
-
-
-def link_parts(n: int, rows: np.ndarray, cols: np.ndarray) -> tuple[int, np.ndarray]:
-    """``connected_components`` of the undirected graph of ``n`` nodes and links
-    ``rows[i]``-``cols[i]``: the same count and labels (numbered by lowest node), without
-    scipy's checks and conversions, which cost more than the search on a skeleton's few
-    hundred nodes."""
-    from ..topology import link_components
-
-    label = link_components(int(n), np.ascontiguousarray(rows, dtype=np.int64),
-                        np.ascontiguousarray(cols, dtype=np.int64))
-    return (int(label.max()) + 1 if n else 0), label
-
-
-def unique_rows(pairs: np.ndarray) -> np.ndarray:
-    """``np.unique(pairs, axis=0)`` of ``(k, 2)`` non-negative integers, (k', 2): one key per
-    row sorts and compares as the rows do (lexicographically), for a fraction of the time."""
-    pairs = np.asarray(pairs).reshape(-1, 2)
-    if len(pairs) == 0:
-        return pairs
-    width = int(pairs[:, 1].max()) + 1
-    keys = np.unique(pairs[:, 0].astype(np.int64) * width + pairs[:, 1])
-    return np.stack([keys // width, keys % width], axis=1).astype(pairs.dtype)
-
-
-def voxel_indices(mask: np.ndarray) -> np.ndarray:
-    """``np.argwhere(mask)`` of a 3-D mask, the same array, from the flat indices (numpy's
-    multi-dimensional nonzero costs about four times as much)."""
-    flat = np.flatnonzero(mask)
-    return np.stack(np.unravel_index(flat, mask.shape), axis=1)

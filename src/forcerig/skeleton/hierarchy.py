@@ -10,7 +10,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
-from .graph import link_parts, unique_rows
+from ..topology import link_parts
 from .options import SkeletonOptions
 from .outside import OUTSIDE_FRACTION
 
@@ -181,8 +181,8 @@ def build_hierarchy(positions: np.ndarray, shortest: np.ndarray, edges: np.ndarr
     degree = np.bincount(edges.ravel(), minlength=j)
     links = _attach_parts(positions, part, main, root, attach, outside, degree) \
         if n_parts > 1 else []
-    all_edges = unique_rows(np.sort(np.concatenate(
-        [edges, np.array(links, dtype=np.int64).reshape(-1, 2)]), axis=1))
+    all_edges = np.unique(np.sort(np.concatenate(
+        [edges, np.array(links, dtype=np.int64).reshape(-1, 2)]), axis=1), axis=0)
     neighbours = [[] for _ in range(j)]
     for a, b in all_edges.tolist():
         neighbours[a].append(b)
@@ -281,7 +281,7 @@ def join_refined(positions: np.ndarray, shortest: np.ndarray, force: np.ndarray,
     slot = np.full(len(keep), -1, dtype=np.int64)
     slot[keep] = np.arange(int(keep.sum()))
     edges = slot[np.concatenate(all_edges)]
-    edges = unique_rows(np.sort(edges[edges[:, 0] != edges[:, 1]], axis=1)) \
+    edges = np.unique(np.sort(edges[edges[:, 0] != edges[:, 1]], axis=1), axis=0) \
         if len(edges) else edges.reshape(-1, 2)
     return (np.concatenate(all_positions)[keep], np.concatenate(all_shortest)[keep],
             np.concatenate(all_force)[keep], edges.reshape(-1, 2),

@@ -8,8 +8,9 @@ import math
 import numba
 import numpy as np
 
+from ..topology import link_parts
 from .chains import JointGraph, arc_lengths, chain_degrees
-from .graph import ThinnedGraph, link_parts, unique_rows
+from .graph import ThinnedGraph
 from .options import SkeletonOptions
 from .outside import OUTSIDE_FRACTION
 
@@ -342,7 +343,7 @@ def merge_close_joints(positions: np.ndarray, force: np.ndarray, edges: np.ndarr
     slot[keep] = np.arange(len(keep))
     mapped = np.sort(slot[representative[part[edges]]], axis=1) if len(edges) else edges
     mapped = mapped[mapped[:, 0] != mapped[:, 1]]
-    return keep, unique_rows(mapped)
+    return keep, np.unique(mapped, axis=0)
 
 
 def _inside_representatives(part: np.ndarray, force: np.ndarray, edges: np.ndarray,

@@ -5,11 +5,12 @@ from __future__ import annotations
 
 import numpy as np
 from scipy.sparse import coo_matrix, csr_matrix
-from scipy.sparse.csgraph import dijkstra
+from scipy.sparse.csgraph import dijkstra, minimum_spanning_tree
 
 from ..thinning import label as label_parts
+from ..topology import link_parts
 from .chains import Chain, arc_lengths, join_links
-from .graph import ThinnedGraph, voxel_indices
+from .graph import ThinnedGraph
 from .options import SkeletonOptions
 
 
@@ -36,7 +37,7 @@ def euler_loops(points: np.ndarray) -> int:
     points = np.asarray(points, dtype=bool)
     if not points.any():
         return 0
-    where = voxel_indices(points)
+    where = np.argwhere(points)
     lo = where.min(axis=0)
     hi = where.max(axis=0) + 1
     x = np.pad(points[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]], 1)
@@ -139,33 +140,14 @@ def select_loops(graph: ThinnedGraph, chains: list, n_loops: int, *,
     """
     nodes = sorted({c.start for c in chains} | {c.end for c in chains})
     index = {n: i for i, n in enumerate(nodes)}
-    parent = list(range(len(nodes)))
-
-    def find(i):
-        while parent[i] != i:
-            parent[i] = parent[parent[i]]
-            i = parent[i]
-        return i
-
     lengths = [c.length(graph) for c in chains]
-    order = sorted(range(len(chains)), key=lambda k: (lengths[k], k))
-    tree, extra = [], []
-    for k in order:
-        chain = chains[k]
-        if len(chain.path) < 2:
-            tree.append(k)
-            continue
-        a, b = find(index[chain.start]), find(index[chain.end])
-        if a != b:
-            parent[a] = b
-            tree.append(k)
-        else:
-            extra.append(k)
+    tree = _spanning_forest(chains, lengths, index)
+    extra = [k for k, c in enumerate(chains) if len(c.path) >= 2 and k not in tree]
     if len(extra) <= n_loops:
         return list(chains)
     # Length of the cycle each extra chain closes: its own length plus the tree path.
-    tree_edges = [(index[chains[k].start], index[chains[k].end], lengths[k]) for k in tree
-                  if len(chains[k].path) > 1]
+    tree_edges = [(index[chains[k].start], index[chains[k].end], lengths[k])
+                  for k in sorted(tree) if len(chains[k].path) > 1]
     m = len(nodes)
     if tree_edges:
         rows, cols, w = zip(*tree_edges)
@@ -182,29 +164,43 @@ def select_loops(graph: ThinnedGraph, chains: list, n_loops: int, *,
     return join_links([c for k, c in enumerate(chains) if k in keep], join)
 
 
+def _spanning_forest(chains: list, lengths: list, index: dict) -> set:
+    """The chains of the spanning forest that Kruskal's method builds taking the chains by
+    (length, position): a minimum spanning forest whose weights are those ranks, all distinct,
+    so the forest is the only one. Chains of one point are always in it; a chain closing on
+    its own joint never is, nor any but the first of two or more between the same joints."""
+    order = sorted(range(len(chains)), key=lambda k: (lengths[k], k))
+    tree = {k for k in order if len(chains[k].path) < 2}
+    first = {}
+    for rank, k in enumerate(order, start=1):
+        a, b = index[chains[k].start], index[chains[k].end]
+        if len(chains[k].path) >= 2 and a != b:
+            first.setdefault((min(a, b), max(a, b)), (rank, k))
+    if first:
+        m = len(index)
+        (rows, cols), (ranks, ks) = zip(*first.keys()), zip(*first.values())
+        forest = minimum_spanning_tree(coo_matrix((ranks, (rows, cols)), shape=(m, m))).tocoo()
+        by_rank = dict(zip(ranks, ks))
+        tree.update(by_rank[int(r)] for r in forest.data)
+    return tree
+
+
 def _cycle_chains(chains: list) -> list:
     """Indices of the chains that lie on a cycle of the chain graph (that are not bridges)."""
+    nodes = sorted({c.start for c in chains} | {c.end for c in chains})
+    index = {n: i for i, n in enumerate(nodes)}
+    links = [k for k, c in enumerate(chains) if len(c.path) >= 2]
+    start = np.array([index[chains[k].start] for k in links], dtype=np.int64)
+    end = np.array([index[chains[k].end] for k in links], dtype=np.int64)
     on_cycle = []
-    for k, chain in enumerate(chains):
-        if len(chain.path) < 2:
-            continue
-        if chain.start == chain.end:
+    for i, k in enumerate(links):
+        if start[i] == end[i]:
             on_cycle.append(k)
             continue
         # Is chain k's far end reachable from its start without it?
-        nodes = sorted({c.start for c in chains} | {c.end for c in chains})
-        parent = {n: n for n in nodes}
-
-        def find(n):
-            while parent[n] != n:
-                parent[n] = parent[parent[n]]
-                n = parent[n]
-            return n
-
-        for i, other in enumerate(chains):
-            if i != k and len(other.path) > 1:
-                parent[find(other.start)] = find(other.end)
-        if find(chain.start) == find(chain.end):
+        others = np.arange(len(links)) != i
+        _, part = link_parts(len(nodes), start[others], end[others])
+        if part[start[i]] == part[end[i]]:
             on_cycle.append(k)
     return on_cycle
 

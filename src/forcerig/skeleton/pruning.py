@@ -51,37 +51,7 @@ def spread_radius(interior: np.ndarray, voxels: np.ndarray, voxel_size: float,
     exits = _exit_steps(interior, voxels, sphere_directions(n_directions))
     if len(voxels) == 0:
         return np.zeros(0)
-    # np.quantile's linear method, whose index and weight these are, per row in one kernel.
-    index = (n_directions - 1) * quantile
-    lower = min(int(np.floor(index)), n_directions - 2)
-    return _row_quantiles(exits, lower, index - lower) * voxel_size
-
-
-@numba.njit(cache=True)
-def _row_quantiles(values, lower, weight):
-    """``np.quantile(values, q, axis=1)`` (linear method) given its ``lower`` index and
-    ``weight``, from the ``n - lower`` largest values of each row kept in order, not a sort
-    of the row."""
-    rows, n = values.shape
-    keep = n - lower
-    top = np.empty(keep)  # the largest so far, descending
-    out = np.empty(rows)
-    for r in range(rows):
-        size = 0
-        for i in range(n):
-            x = values[r, i]
-            if size == keep and x <= top[keep - 1]:
-                continue
-            slot = size if size < keep else keep - 1
-            while slot > 0 and top[slot - 1] < x:
-                top[slot] = top[slot - 1]
-                slot -= 1
-            top[slot] = x
-            size = min(size + 1, keep)
-        a, b = top[keep - 1], top[keep - 2]  # sorted[lower], sorted[lower + 1]
-        difference = b - a
-        out[r] = a + difference * weight if weight < 0.5 else b - difference * (1 - weight)
-    return out
+    return np.quantile(exits, quantile, axis=1) * voxel_size
 
 
 @numba.njit(cache=True)

@@ -13,9 +13,10 @@ from ..errors import InputError, OptionError
 from ..model import read_only
 from ..thinning import thin
 from ..thinning import label as label_parts
+from ..topology import link_parts
 from .chains import JointGraph, chains_of
 from .graph import (ThinnedGraph, adjacency_links, branch_points, connect_candidates, end_points,
-                    group_candidates, link_parts, merge_groups, thinned_graph)
+                    group_candidates, merge_groups, thinned_graph)
 from .hierarchy import build_hierarchy, drop_small_parts, join_refined
 from .joints import extend_leaves, merge_close_joints, place_chain_joints
 from .loops import euler_loops, fold_flat_loops, open_thin_loops, select_loops

@@ -9,7 +9,7 @@ from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
 from .chains import Chain, arc_lengths, chain_degrees
-from .graph import ThinnedGraph, voxel_indices
+from .graph import ThinnedGraph
 from .options import SkeletonOptions
 
 
@@ -48,7 +48,7 @@ def mirror_plane(interior: np.ndarray, *, min_iou: float = SkeletonOptions.symme
     best = None
     # A sparse set (a slender model in its box) is counted voxel by voxel, a dense one slice
     # by slice; the counts are the same.
-    voxels = voxel_indices(interior) if 10 * total < interior.size else None
+    voxels = np.argwhere(interior) if 10 * total < interior.size else None
     for axis in range(3):
         a = np.moveaxis(interior, axis, 0)
         n = a.shape[0]
