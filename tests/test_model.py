@@ -389,3 +389,20 @@ def test_corner_and_cross_round_exactly_as_numpy():
     # Bit for bit: a fused multiply-add would round differently and could flip a part whose
     # signed volume is about zero.
     np.testing.assert_array_equal(got_cross, np.cross(b, c))
+
+
+def test_closed_parts_tell_closed_oriented_and_open_parts_apart():
+    from forcerig.topology import closed_parts
+
+    tetra = np.array([[0, 2, 1], [0, 1, 3], [1, 2, 3], [0, 3, 2]])
+    flipped = tetra.copy()
+    flipped[0] = flipped[0, ::-1]
+    # Part 0 closed and oriented, 1 closed with one face flipped, 2 open (a face missing).
+    faces = np.concatenate([tetra, flipped + 4, tetra[:3] + 8])
+    part = np.repeat([0, 1, 2], [4, 4, 3])
+    np.testing.assert_array_equal(closed_parts(faces, part, 12), [True, False, False])
+    np.testing.assert_array_equal(closed_parts(faces, part, 12, oriented=False),
+                                  [True, True, False])
+    # A degenerate face is no closed surface's, oriented.
+    with_sliver = np.concatenate([tetra, [[0, 0, 1]]])
+    assert not closed_parts(with_sliver, np.zeros(5, int), 4)[0]
