@@ -10,8 +10,8 @@ prints, per stand-in, the two times summed over the rig, their difference as a s
 whole rig (positive: the stand-in saves that much), and whether the two answers agree.
 
 The issue's rule: a stand-in stays only if it saves at least 2% of a whole rig on these meshes
-(its summed saving over the summed rig time of the ten models). A stand-in that the source no
-longer has is listed as replaced (its figures before the replacement are in RESULTS.md).
+(its summed saving over the summed rig time of the ten models). The stand-ins replaced by their
+library call are listed as such; this script at commit cc5b417 measured them (RESULTS.md).
 
 Three stand-ins are measured differently: the Embree layer (the force field's ray queries of a
 rig, replayed through the ctypes layer and through embreex's ``scene.run``), the OBJ reader
@@ -45,67 +45,12 @@ from bench_speed import MODELS  # noqa: E402
 
 # --- the library calls ------------------------------------------------------------------------
 
-def lib_components(m, rows, cols):
-    """scipy's connected components of ``m`` nodes and links ``rows``-``cols``."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
-    graph = coo_matrix((np.ones(len(rows), dtype=np.int8), (rows, cols)), shape=(m, m))
-    return connected_components(graph, directed=False)
-
-
-def lib_link_components(m, rows, cols):
-    return lib_components(m, rows, cols)[1].astype(np.int32)
-
-
-def lib_link_parts(n, rows, cols):
-    count, label = lib_components(int(n), np.asarray(rows), np.asarray(cols))
-    return int(count), label.astype(np.int32)
-
-
-def lib_unique_rows(pairs):
-    pairs = np.asarray(pairs).reshape(-1, 2)
-    return np.unique(pairs, axis=0) if len(pairs) else pairs
-
-
-def lib_voxel_indices(mask):
-    return np.argwhere(mask)
-
-
-def lib_argwhere32(mask):
-    return np.argwhere(mask).astype(np.int32)
-
-
-def lib_row_quantiles(values, lower, weight):
-    # np.quantile's linear method at the quantile whose lower index and weight these are.
-    return np.quantile(values, (lower + weight) / (values.shape[1] - 1), axis=1)
-
-
 def lib_merge_rows(rows):
     _, first, inverse = np.unique(rows, axis=0, return_index=True, return_inverse=True)
     order = np.argsort(first)
     rank = np.empty(len(order), dtype=np.int64)
     rank[order] = np.arange(len(order))
     return first[order], rank[inverse.ravel()]
-
-
-def lib_runs(adjacency, free):
-    from scipy.sparse.csgraph import connected_components
-
-    members = np.flatnonzero(free)
-    run_of = np.full(len(free), -1, dtype=np.int64)
-    if len(members):
-        _, label = connected_components(adjacency[members][:, members], directed=False)
-        run_of[members] = label
-    return run_of.tolist()
-
-
-def lib_label(mask, connectivity=26):
-    from scipy import ndimage
-
-    structure = ndimage.generate_binary_structure(3, 3 if connectivity == 26 else 1)
-    labels, n = ndimage.label(np.asarray(mask, dtype=bool), structure=structure)
-    return labels, int(n)
 
 
 def _trimesh_of(faces, n_vertices):
@@ -120,70 +65,44 @@ def lib_closed_and_consistent(faces, n_vertices):
     return bool(mesh.is_watertight and mesh.is_winding_consistent)
 
 
-def _per_part(faces, part, n_vertices, test):
-    n_parts = int(part.max()) + 1 if len(part) else 0
-    order = np.argsort(part, kind="stable")
-    bounds = np.searchsorted(part[order], np.arange(n_parts + 1))
-    return np.array([test(_trimesh_of(faces[order[bounds[p]:bounds[p + 1]]], n_vertices))
-                     for p in range(n_parts)], dtype=bool)
-
-
-def lib_closed_parts(faces, part, n_vertices):
-    return _per_part(faces, part, n_vertices, lambda mesh: mesh.is_watertight)
-
-
-def lib_consistently_closed(faces, part, n_vertices):
-    return _per_part(faces, part, n_vertices,
-                     lambda mesh: mesh.is_watertight and mesh.is_winding_consistent)
-
-
 def lib_winding_consistent(faces, n_vertices, edges=None):
     return bool(_trimesh_of(faces, n_vertices).is_winding_consistent)
 
 
 # --- the stand-ins: where each lives, the modules that call it, its library call -------------
 
-#: (name, defining module, attribute, calling modules ("module" or "module:local name"),
-#: library call, library named)
+#: The stand-ins kept: (name, defining module, attribute, calling modules ("module" or
+#: "module:local name"), library call, library named). A library call of None times the whole
+#: function (no library call has its signature).
 STANDINS = [
-    ("link_components (face parts)", "forcerig.topology", "link_components",
-     ["forcerig.topology"], lib_link_components, "scipy connected_components"),
-    ("link_parts", "forcerig.skeleton.graph", "link_parts",
-     ["forcerig.skeleton.graph", "forcerig.skeleton.joints", "forcerig.skeleton.hierarchy",
-      "forcerig.skeleton.steps"], lib_link_parts, "scipy connected_components"),
-    ("_runs (free-point parts)", "forcerig.skeleton.graph", "_runs",
-     ["forcerig.skeleton.graph"], lib_runs, "scipy connected_components"),
-    ("thinning.label (flood fill)", "forcerig.thinning", "label",
-     ["forcerig.thinning", "forcerig.skeleton.steps:label_parts",
-      "forcerig.skeleton.loops:label_parts"], lib_label, "scipy ndimage.label"),
-    ("unique_rows", "forcerig.skeleton.graph", "unique_rows",
-     ["forcerig.skeleton.graph", "forcerig.skeleton.joints", "forcerig.skeleton.hierarchy"],
-     lib_unique_rows, "np.unique(axis=0)"),
     ("merge_rows", "forcerig.topology", "merge_rows", ["forcerig.model"], lib_merge_rows,
      "np.unique(axis=0, return_index, return_inverse)"),
-    ("voxel_indices", "forcerig.skeleton.graph", "voxel_indices",
-     ["forcerig.skeleton.graph", "forcerig.skeleton.symmetry", "forcerig.skeleton.loops"],
-     lib_voxel_indices, "np.argwhere"),
-    ("argwhere32", "forcerig.voxelize", "argwhere32", ["forcerig.voxelize", "forcerig.refine"],
-     lib_argwhere32, "np.argwhere(...).astype(int32)"),
-    ("_row_quantiles", "forcerig.skeleton.pruning", "_row_quantiles",
-     ["forcerig.skeleton.pruning"], lib_row_quantiles, "np.quantile(axis=1)"),
     ("closed_and_consistent (voxelize)", "forcerig.voxelize", "closed_and_consistent",
      ["forcerig.voxelize", "forcerig.refine"], lib_closed_and_consistent,
      "trimesh is_watertight and is_winding_consistent"),
-    ("_closed_parts (voxelize)", "forcerig.voxelize", "_closed_parts", ["forcerig.voxelize"],
-     lib_closed_parts, "trimesh is_watertight per part"),
-    ("_consistently_closed (force)", "forcerig.force", "_consistently_closed",
-     ["forcerig.force"], lib_consistently_closed,
-     "trimesh is_watertight and is_winding_consistent per part"),
     ("_winding_consistent (topology)", "forcerig.topology", "_winding_consistent",
      ["forcerig.topology"], lib_winding_consistent, "trimesh is_winding_consistent"),
-    # The whole function around a union-find (no library call of the same signature): its
-    # time before the replacement bounds what the stand-in saved; after, it is the library's.
+    # The loops' spanning forest and bridges were union-finds; the whole functions' time
+    # now (scipy) against before bounds what the stand-ins saved.
     ("select_loops (whole; spanning forest)", "forcerig.skeleton.loops", "select_loops",
      ["forcerig.skeleton.steps"], None, "scipy minimum_spanning_tree"),
     ("_cycle_chains (whole; bridges)", "forcerig.skeleton.loops", "_cycle_chains",
      ["forcerig.skeleton.loops"], None, "scipy connected_components"),
+]
+
+#: The stand-ins replaced by their library call (commit 557deee): this script at commit
+#: cc5b417 measured them against it (benchmarks/RESULTS.md has its output).
+REPLACED = [
+    ("link_components (face parts)", "scipy connected_components"),
+    ("link_parts (skeleton graph parts)", "scipy connected_components"),
+    ("_runs (free-point parts)", "scipy connected_components"),
+    ("thinning.label (flood fill)", "scipy ndimage.label"),
+    ("unique_rows", "np.unique(axis=0)"),
+    ("voxel_indices", "np.argwhere"),
+    ("argwhere32", "np.argwhere(...).astype(int32)"),
+    ("_row_quantiles", "np.quantile(axis=1)"),
+    ("_closed_parts (voxelize), _consistently_closed (force)",
+     "one numpy topology.closed_parts"),
 ]
 
 
@@ -425,13 +344,8 @@ def main() -> None:
         print(f"bench_standins: {os.path.relpath(DATA)} is absent; nothing to measure")
         return
     models = [m for m in args.models.split(",") if os.path.exists(os.path.join(DATA, m))]
-    present, gone = [], []
     only = [name for name in args.only.split(",") if name]
-    for entry in STANDINS:
-        if only and entry[0].split()[0] not in only:
-            continue
-        module = importlib.import_module(entry[1])
-        (present if hasattr(module, entry[2]) else gone).append(entry)
+    present = [entry for entry in STANDINS if not only or entry[0].split()[0] in only]
     load = os.getloadavg()
     print(f"# stand-ins against library calls, {len(models)} models, smallest of "
           f"{args.repeats}, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, "
@@ -470,8 +384,8 @@ def main() -> None:
         rule = "keep" if share >= 0.02 else "replace"
         print(f"| {name} | {library} | {calls} | {ours:.4f} | {theirs:.4f} | {share:+.2%} | "
               f"{worst:+.2%} | {'yes' if agree else 'NO'} | {rule} |")
-    for name, _, _, _, _, library in gone:
-        print(f"| {name} | {library} | | | | | | | replaced (see RESULTS.md) |")
+    for name, library in REPLACED:
+        print(f"| {name} | {library} | | | | | | | replaced (figures in RESULTS.md) |")
 
     if only:
         return
