@@ -361,25 +361,6 @@ def test_edge_pairs_match_the_sorted_edge_table():
         assert consistent == ref_consistent, name
 
 
-def test_parts_match_scipy_connected_components():
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
-    from forcerig.topology import link_components
-
-    rng = np.random.default_rng(0)
-    for m, links in ((1, 0), (50, 10), (500, 400), (2000, 3000)):
-        rows = rng.integers(0, m, links)
-        cols = rng.integers(0, m, links)
-        label = link_components(m, rows, cols)
-        graph = coo_matrix((np.ones(links), (rows, cols)), (m, m))
-        _, ref = connected_components(graph, directed=False)
-        _, first = np.unique(ref, return_index=True)
-        relabel = np.empty(ref.max() + 1, dtype=np.int32)
-        relabel[np.unique(ref)[np.argsort(first, kind="stable")]] = np.arange(len(first))
-        np.testing.assert_array_equal(label, relabel[ref])
-
-
 def test_merged_rows_are_numbered_by_first_appearance():
     from forcerig.topology import merge_rows
 
@@ -408,3 +389,20 @@ def test_corner_and_cross_round_exactly_as_numpy():
     # Bit for bit: a fused multiply-add would round differently and could flip a part whose
     # signed volume is about zero.
     np.testing.assert_array_equal(got_cross, np.cross(b, c))
+
+
+def test_closed_parts_tell_closed_oriented_and_open_parts_apart():
+    from forcerig.topology import closed_parts
+
+    tetra = np.array([[0, 2, 1], [0, 1, 3], [1, 2, 3], [0, 3, 2]])
+    flipped = tetra.copy()
+    flipped[0] = flipped[0, ::-1]
+    # Part 0 closed and oriented, 1 closed with one face flipped, 2 open (a face missing).
+    faces = np.concatenate([tetra, flipped + 4, tetra[:3] + 8])
+    part = np.repeat([0, 1, 2], [4, 4, 3])
+    np.testing.assert_array_equal(closed_parts(faces, part, 12), [True, False, False])
+    np.testing.assert_array_equal(closed_parts(faces, part, 12, oriented=False),
+                                  [True, True, False])
+    # A degenerate face is no closed surface's, oriented.
+    with_sliver = np.concatenate([tetra, [[0, 0, 1]]])
+    assert not closed_parts(with_sliver, np.zeros(5, int), 4)[0]

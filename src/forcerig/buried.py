@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from .rays import build_scene
+from .topology import closed_parts
 from .winding import winding_numbers
 
 
@@ -52,7 +53,7 @@ class Solid:
         self.scene = build_scene(vertices, faces, backend=backend)
         a, b, c = (vertices[faces[:, j]] for j in range(3))
         self.normals = np.cross(b - a, c - a)
-        self.closed = _consistently_closed(faces, part, len(vertices))[part]
+        self.closed = closed_parts(faces, part, len(vertices))[part]
         self.closed_faces = faces[self.closed]
         self.open_faces = faces[~self.closed]
         if len(self.open_faces):
@@ -96,24 +97,6 @@ def buried_check(scene, maybe_buried, solid):
         part = solid[2] if len(solid) > 2 else np.zeros(len(faces), dtype=np.int64)
         solid = Solid(vertices, faces, part, scene.backend)
     return maybe, solid
-
-
-def _consistently_closed(faces, part, n_vertices):
-    """``(n_parts,) bool``: every edge of the part is crossed once in each direction."""
-    n_parts = int(part.max()) + 1 if len(part) else 0
-    directed = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2).astype(np.int64)
-    owner = np.repeat(part.astype(np.int64), 3)
-    forward = (owner * n_vertices + directed[:, 0]) * n_vertices + directed[:, 1]
-    backward = (owner * n_vertices + directed[:, 1]) * n_vertices + directed[:, 0]
-    keys, count = np.unique(forward, return_counts=True)
-    at = np.searchsorted(keys, forward)
-    once = count[at] == 1
-    at_back = np.clip(np.searchsorted(keys, backward), 0, len(keys) - 1)
-    paired = (keys[at_back] == backward) & (count[at_back] == 1)
-    good = once & paired & (directed[:, 0] != directed[:, 1])
-    closed = np.ones(n_parts, dtype=np.bool_)
-    closed[np.unique(owner[~good])] = False
-    return closed
 
 
 def follow_buried(solid, points, point, direction):
