@@ -19,6 +19,7 @@ import forcerig
 from forcerig import export
 from forcerig.errors import InputError, OptionError
 from forcerig.export import gltf as gltf_module
+from forcerig.export.gltf import writer as gltf_writer
 from forcerig.export.gltf import glb_bytes, read_glb, write_glb
 from forcerig.export.rignet import read_rignet, write_rignet
 from forcerig.export.skeleton_json import read_skeleton_json, write_skeleton_json
@@ -144,12 +145,12 @@ def test_validator_really_checks(tmp_path):
     # The same file with weights summing to 0.5 must fail, or the test above proves nothing.
     rig = chain_rig()
     half = Binding(rig.binding.joints, rig.binding.weights * 0.5, "half")
-    original = gltf_module._exact_float32_weights
+    original = gltf_writer._exact_float32_weights
     try:
-        gltf_module._exact_float32_weights = lambda w: (w * 0.5).astype(np.float32)
+        gltf_writer._exact_float32_weights = lambda w: (w * 0.5).astype(np.float32)
         data = glb_bytes(Rig(rig.model, rig.skeleton, half))
     finally:
-        gltf_module._exact_float32_weights = original
+        gltf_writer._exact_float32_weights = original
     path = tmp_path / "bad.glb"
     path.write_bytes(data)
     [report] = validate([path])

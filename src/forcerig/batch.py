@@ -37,6 +37,7 @@ from collections.abc import Iterable, Iterator
 
 from .defaults import DEFAULT_FORMAT
 from .errors import ForcerigError, InputError, MissingDependencyError, OptionError
+from .jsonable import options_to_dict
 
 __all__ = [
     "MANIFEST_NAME",
@@ -171,7 +172,7 @@ def options_hash(options, format: str, *, allow_single_joint: bool = False) -> s
     """
     from . import __version__
 
-    settings = {"options": dataclasses.asdict(options), "format": format,
+    settings = {"options": options_to_dict(options), "format": format,
                 "forcerig": __version__}
     if allow_single_joint:
         settings["allow_single_joint"] = True

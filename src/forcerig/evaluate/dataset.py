@@ -7,6 +7,7 @@ import json
 import numpy as np
 import os
 
+from ..jsonable import options_to_dict
 from .metrics import DEFAULT_MAX_ANGLE, DEFAULT_N_POSES, INFLUENCE_THRESHOLD, SHAPE_DIAMETER_RAYS
 from .references import read_reference_file, read_rig_file
 from .rigs import METRICS, evaluate_rig, skin_on_reference
@@ -197,14 +198,6 @@ def _json_default(value):
     raise TypeError(f"cannot write {type(value).__name__} as JSON")
 
 
-def _options_dict(options) -> dict:
-    import dataclasses
-
-    if dataclasses.is_dataclass(options):
-        return json.loads(json.dumps(dataclasses.asdict(options), default=str))
-    return {}
-
-
 def evaluate_dataset(directory, output_dir, *, names=None, progress=None, rig_function=None,
                      pictures: bool = True, baseline_binding: str | None = PAPER_BINDING,
                      tolerance_factor: float = 1.0, n_poses: int = DEFAULT_N_POSES,
@@ -291,7 +284,7 @@ def evaluate_dataset(directory, output_dir, *, names=None, progress=None, rig_fu
             seconds = time.perf_counter() - clock
             options = getattr(result, "options", None)
             if effective is None and options is not None:
-                effective = _options_dict(options)
+                effective = options_to_dict(options)
             field = getattr(result, "field", None)
             grid = getattr(field, "grid", None) if getattr(field, "model", None) is model else None
             kwargs = {}

@@ -3,7 +3,6 @@ glTF binaries (their joints, bind pose and weights)."""
 
 from __future__ import annotations
 
-import json
 import numpy as np
 import os
 
@@ -169,72 +168,6 @@ def read_reference_file(path, *, mesh=None):
     return reference_from_rig(rig, model_path=path), rig.model
 
 
-_COMPONENTS = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16, 5125: np.uint32,
-               5126: np.float32}
-
-
-_WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT4": 16}
-
-
-def _glb_chunks(path: str):
-    import struct
-
-    from ..errors import InputError
-
-    with open(path, "rb") as handle:
-        data = handle.read()
-    if len(data) < 20 or data[:4] != b"glTF" or struct.unpack("<I", data[4:8])[0] != 2:
-        raise InputError("not a glTF 2.0 binary (.glb) file", path)
-    document, blob, offset = None, b"", 12
-    while offset + 8 <= len(data):
-        length, kind = struct.unpack("<II", data[offset:offset + 8])
-        chunk = data[offset + 8:offset + 8 + length]
-        if kind == 0x4E4F534A and document is None:
-            document = json.loads(chunk.decode("utf-8"))
-        elif kind == 0x004E4942 and not blob:
-            blob = chunk
-        offset += 8 + length
-    if document is None:
-        raise InputError("has no JSON chunk", path)
-    return document, blob
-
-
-def _accessor(document: dict, blob: bytes, index: int) -> np.ndarray:
-    """An accessor as float64 ``(count, width)`` (normalised integers scaled to [0, 1])."""
-    accessor = document["accessors"][index]
-    if "sparse" in accessor:
-        raise ValueError("sparse accessors are not supported")
-    dtype = np.dtype(_COMPONENTS[accessor["componentType"]])
-    width = _WIDTH[accessor["type"]]
-    count = accessor["count"]
-    view = document["bufferViews"][accessor["bufferView"]]
-    start = view.get("byteOffset", 0) + accessor.get("byteOffset", 0)
-    stride = view.get("byteStride") or dtype.itemsize * width
-    raw = np.frombuffer(blob, dtype=np.uint8, count=stride * (count - 1) + dtype.itemsize * width,
-                        offset=start)
-    rows = np.lib.stride_tricks.as_strided(raw, shape=(count, dtype.itemsize * width),
-                                           strides=(stride, 1))
-    values = np.ascontiguousarray(rows).view(dtype).reshape(count, width).astype(np.float64)
-    if accessor.get("normalized") and dtype.kind in "iu":
-        values /= float(np.iinfo(dtype).max)
-    return values
-
-
-def _node_local(node: dict) -> np.ndarray:
-    if "matrix" in node:
-        return np.array(node["matrix"], dtype=np.float64).reshape(4, 4).T
-    t = np.array(node.get("translation", (0.0, 0.0, 0.0)), dtype=np.float64)
-    x, y, z, w = node.get("rotation", (0.0, 0.0, 0.0, 1.0))
-    s = np.array(node.get("scale", (1.0, 1.0, 1.0)), dtype=np.float64)
-    r = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                  [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                  [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
-    out = np.eye(4)
-    out[:3, :3] = r * s[None, :]
-    out[:3, 3] = t
-    return out
-
-
 def read_reference_glb(path, *, pose: str = "bind"):
     """An artist's rig from a skinned glTF binary, in its bind pose or the scene's rest pose.
 
@@ -275,6 +208,8 @@ def read_reference_glb(path, *, pose: str = "bind"):
         Not a glTF binary, no skinned mesh, or a malformed file.
     """
     from ..errors import InputError
+    from ..export.gltf import node_matrix, parse_glb, read_accessor
+    from ..formats import read_bytes
     from ..model import load
     from ..pipeline import Rig
     from ..skeleton import Skeleton
@@ -286,13 +221,13 @@ def read_reference_glb(path, *, pose: str = "bind"):
     if not os.path.isfile(source):
         raise InputError("no such file", source)
     try:
-        document, blob = _glb_chunks(source)
+        document, blob = parse_glb(read_bytes(source, source), source)
         nodes = document.get("nodes", [])
         parent_of = np.full(len(nodes), -1, dtype=np.int64)
         for i, node in enumerate(nodes):
             for child in node.get("children", []):
                 parent_of[child] = i
-        local = [_node_local(node) for node in nodes]
+        local = [node_matrix(node) for node in nodes]
         world: list = [None] * len(nodes)
 
         def global_of(i):
@@ -317,7 +252,7 @@ def read_reference_glb(path, *, pose: str = "bind"):
             skin = document["skins"][nodes[i]["skin"]]
             n_skin = len(skin["joints"])
             if "inverseBindMatrices" in skin:
-                ibm = _accessor(document, blob, skin["inverseBindMatrices"])
+                ibm = read_accessor(document, blob, skin["inverseBindMatrices"])
                 ibm = ibm.reshape(n_skin, 4, 4).transpose(0, 2, 1)
             else:
                 ibm = np.broadcast_to(np.eye(4), (n_skin, 4, 4))
@@ -330,14 +265,14 @@ def read_reference_glb(path, *, pose: str = "bind"):
                 if primitive.get("mode", 4) != 4:
                     continue
                 attributes = primitive["attributes"]
-                position = _accessor(document, blob, attributes["POSITION"])
-                index = (_accessor(document, blob, primitive["indices"]).astype(np.int64).ravel()
+                position = read_accessor(document, blob, attributes["POSITION"])
+                index = (read_accessor(document, blob, primitive["indices"]).astype(np.int64).ravel()
                          if "indices" in primitive else np.arange(len(position)))
                 sets = []
                 s = 0
                 while f"JOINTS_{s}" in attributes:
-                    sets.append((_accessor(document, blob, attributes[f"JOINTS_{s}"]),
-                                 _accessor(document, blob, attributes[f"WEIGHTS_{s}"])))
+                    sets.append((read_accessor(document, blob, attributes[f"JOINTS_{s}"]),
+                                 read_accessor(document, blob, attributes[f"WEIGHTS_{s}"])))
                     s += 1
                 if not sets:
                     continue

@@ -18,7 +18,6 @@ values; NaN or infinite values are written as ``null``.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 import os
@@ -26,6 +25,7 @@ import os
 import numpy as np
 
 from ..errors import InputError
+from ..jsonable import options_to_dict
 from .atomic import atomic_write_text
 
 FORMAT = "forcerig-skeleton"
@@ -34,39 +34,6 @@ FORMAT_VERSION = 1
 
 def _floats(values) -> list:
     return [float(v) if math.isfinite(v) else None for v in np.asarray(values, float).ravel()]
-
-
-def _options(options):
-    if options is None:
-        return None
-    if dataclasses.is_dataclass(options) and not isinstance(options, type):
-        data = dataclasses.asdict(options)
-    elif isinstance(options, dict):
-        data = dict(options)
-    else:
-        raise TypeError(f"options must be a dataclass or a dict, got {type(options).__name__}")
-    return json_safe(data)
-
-
-def json_safe(value):
-    """``value`` with numpy arrays and scalars turned into lists and Python numbers, tuples
-    into lists and keys into strings, so that :func:`json.dumps` takes it."""
-    if isinstance(value, dict):
-        return {str(k): json_safe(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [json_safe(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return json_safe(value.tolist())
-    if isinstance(value, (float, np.floating)):
-        value = float(value)
-        return value if math.isfinite(value) else None
-    if isinstance(value, np.integer):
-        return int(value)
-    if isinstance(value, np.bool_):
-        return bool(value)
-    if value is None or isinstance(value, (str, bool, int)):
-        return value
-    return str(value)  # paths, enums: their text
 
 
 def skeleton_dict(skeleton, options=None) -> dict:
@@ -85,7 +52,7 @@ def skeleton_dict(skeleton, options=None) -> dict:
         "edges": np.asarray(skeleton.edges, dtype=np.int64).reshape(-1, 2).tolist(),
         "surface_distance": _floats(skeleton.surface_distance),
         "force": _floats(skeleton.force),
-        "options": _options(options),
+        "options": options_to_dict(options),
     }
 
 
@@ -102,7 +69,7 @@ def write_skeleton_json(skeleton, path, options=None) -> None:
         leaves no file.
     options : dataclass or dict, optional
         The options that made the skeleton (a :class:`RigOptions`), stored with
-        ``dataclasses.asdict``.
+        :func:`forcerig.jsonable.options_to_dict`.
     """
     text = json.dumps(skeleton_dict(skeleton, options), indent=1, allow_nan=False) + "\n"
     atomic_write_text(path, text)

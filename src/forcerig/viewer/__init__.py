@@ -20,7 +20,6 @@ from __future__ import annotations
 import base64
 import json
 import os
-import struct
 import sys
 
 from ..errors import InputError
@@ -37,12 +36,6 @@ _PAGE_SUFFIXES = (".html", ".htm")
 def _read_asset(name: str) -> str:
     with open(os.path.join(_HERE, name), encoding="utf-8") as handle:
         return handle.read()
-
-
-def _gltf_json(data: bytes) -> dict:
-    """The JSON chunk of a glTF binary (already checked by :func:`read_glb`)."""
-    length, kind = struct.unpack_from("<II", data, 12)
-    return json.loads(data[20:20 + length].decode("utf-8")) if kind == 0x4E4F534A else {}
 
 
 def summary(rig, gltf: dict | None = None, *, source: str = "") -> dict:
@@ -121,8 +114,9 @@ def _self_contained(data: bytes, source: str) -> tuple[bytes, list[str]]:
     """
     from urllib.parse import unquote
 
-    length, kind = struct.unpack_from("<II", data, 12)
-    gltf = json.loads(data[20:20 + length].decode("utf-8"))
+    from ..export.gltf import pack_glb, parse_glb
+
+    gltf, blob = parse_glb(data, source)
     folder = os.path.dirname(os.path.abspath(source))
     changed, missing = False, []
     for key in ("images", "buffers"):
@@ -145,12 +139,7 @@ def _self_contained(data: bytes, source: str) -> tuple[bytes, list[str]]:
             changed = True
     if not changed:
         return data, missing
-    text = json.dumps(gltf, separators=(",", ":")).encode("utf-8")
-    text += b" " * (-len(text) % 4)
-    rest = data[20 + length:]
-    total = 12 + 8 + len(text) + len(rest)
-    return (struct.pack("<4sII", b"glTF", 2, total) + struct.pack("<II", len(text), kind)
-            + text + rest), missing
+    return pack_glb(gltf, blob), missing
 
 
 def _plain_summary(source: str, error: InputError) -> dict:
@@ -158,14 +147,13 @@ def _plain_summary(source: str, error: InputError) -> dict:
 
     Re-raises ``error`` unless the file is a glTF binary with a node that has a mesh and a skin.
     """
+    from ..export.gltf import parse_glb
     from ..render import WEIGHT_COLOURS
 
     try:
         with open(source, "rb") as handle:
-            data = handle.read()
-        magic, _, _ = struct.unpack_from("<4sII", data, 0)
-        gltf = _gltf_json(data) if magic == b"glTF" else {}
-    except (OSError, ValueError, struct.error):
+            gltf, _ = parse_glb(handle.read(), source)
+    except (OSError, InputError):
         raise error from None
     nodes = gltf.get("nodes") or []
     skinned = [n for n in nodes if isinstance(n, dict) and "mesh" in n and "skin" in n]
@@ -230,7 +218,7 @@ def viewer_html(rig_path) -> str:
         The file is missing, not a glTF binary, or has no skinned mesh.
     """
     from .. import __version__
-    from ..export.gltf import read_glb
+    from ..export.gltf import parse_glb, read_glb
 
     source = os.fspath(rig_path)
     try:
@@ -244,10 +232,7 @@ def viewer_html(rig_path) -> str:
     else:
         with open(source, "rb") as handle:
             data = handle.read()
-        try:
-            gltf = _gltf_json(data)
-        except (ValueError, struct.error) as exc:  # read_glb parsed it: should not happen
-            raise InputError(f"malformed glTF JSON ({exc})", source) from None
+        gltf, _ = parse_glb(data, source)
         info = summary(rig, gltf, source=os.path.basename(source))
     data, missing = _self_contained(data, source)
     if missing:

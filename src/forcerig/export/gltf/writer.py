@@ -1,38 +1,21 @@
-"""Skinned glTF 2.0 binary (``.glb``) export and import, with pygltflib.
+"""Writing a rig as a skinned, animated glTF 2.0 binary (``.glb``), with pygltflib.
 
-What the file holds (and what the Khronos glTF Validator checks clean):
-
-- one mesh, one primitive: ``POSITION`` (float, with min/max), ``NORMAL`` (unit), the input's
-  ``TEXCOORD_0`` and base-colour texture/material where the model keeps them, vertex colours
-  as ``COLOR_0``, and ``JOINTS_n``/``WEIGHTS_n`` (sets of four: unsigned byte or short joints,
-  float weights summing to 1 in float32; unused slots joint 0 weight 0);
-- one node per joint, parents before children, with the bind-pose translation relative to the
-  parent and no rotation; the root joint node and the skinned mesh node are the scene's roots,
-  the mesh node with no transform of its own;
-- a skin whose ``inverseBindMatrices`` are ``T(-p_j)``, stored column-major;
-- an animation ``demo`` that bends each limb in turn (joint rotations about the bind pose);
-- the skeleton's surface distances, forces, graph edges, the binding method and the options
-  used, in the skin's ``extras.forcerig``, so :func:`read_glb` gets the rig back.
-
-Vertices are the model's ``input_vertices`` in the input's order and frame; triangles are its
-``input_faces``. The output depends only on the rig: the same rig gives the same bytes.
+The content of the file is described in :mod:`forcerig.export.gltf`; :mod:`.reader` reads it
+back. The output depends only on the rig: the same rig gives the same bytes.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import io
-import json
 import math
 import os
-import struct
 
 import numpy as np
 
-from ..errors import InputError
-from ..tree import parents_first
-from .atomic import atomic_write
-from .skeleton_json import json_safe
+from ...errors import InputError
+from ...jsonable import json_safe, options_to_dict
+from ..atomic import atomic_write
+from .glb import COMPONENT_DTYPE, TYPE_WIDTH, unique_names
 
 FLOAT = 5126
 UNSIGNED_BYTE = 5121
@@ -41,26 +24,12 @@ UNSIGNED_INT = 5125
 ARRAY_BUFFER = 34962
 ELEMENT_ARRAY_BUFFER = 34963
 
-_COMPONENT_DTYPE = {
-    5120: np.int8,
-    UNSIGNED_BYTE: np.uint8,
-    5122: np.int16,
-    UNSIGNED_SHORT: np.uint16,
-    UNSIGNED_INT: np.uint32,
-    FLOAT: np.float32,
-}
-_TYPE_SIZE = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
-
 #: Seconds each limb takes to bend and straighten in the demo animation.
 DEMO_SECONDS_PER_LIMB = 1.0
 #: Total bend of one limb in the demo animation, spread over its joints.
 DEMO_LIMB_DEGREES = 45.0
 #: Largest rotation of one joint in the demo animation.
 DEMO_JOINT_DEGREES = 30.0
-
-
-# ---------------------------------------------------------------------------------------------
-# Writing
 
 
 class _Builder:
@@ -95,8 +64,8 @@ class _Builder:
         normalized: bool = False,
         minmax: bool = False,
     ) -> int:
-        array = np.ascontiguousarray(array, dtype=_COMPONENT_DTYPE[component])
-        width = _TYPE_SIZE[kind]
+        array = np.ascontiguousarray(array, dtype=COMPONENT_DTYPE[component])
+        width = TYPE_WIDTH[kind]
         count = len(array) if array.ndim else 1
         flat = array.reshape(count, width)
         extra = {}
@@ -130,7 +99,7 @@ def _json_number(value):
 
 
 def _generator() -> str:
-    from .. import __version__
+    from ... import __version__
 
     return f"forcerig {__version__}"
 
@@ -468,14 +437,6 @@ def _add_animation(builder: _Builder, skeleton, node_of_joint) -> None:
         )
 
 
-def _options_dict(options):
-    if options is None:
-        return None
-    if dataclasses.is_dataclass(options):
-        return dataclasses.asdict(options)
-    return dict(options)
-
-
 def glb_bytes(rig, *, animation: bool = True) -> bytes:
     """The skinned ``.glb`` of a rig, as bytes (see the module docstring for its content).
 
@@ -513,7 +474,7 @@ def glb_bytes(rig, *, animation: bool = True) -> bytes:
     )
     children = skeleton.children
     gltf = lib_builder.gltf
-    names = _unique_names([str(n) for n in skeleton.names], n_joints)
+    names = unique_names([str(n) for n in skeleton.names], n_joints)
     for j in range(n_joints):
         parent = int(parents[j])
         local = positions[j] - (positions[parent] if parent >= 0 else 0.0)
@@ -541,7 +502,7 @@ def glb_bytes(rig, *, animation: bool = True) -> bytes:
                 "surface_distance": _finite_list(skeleton.surface_distance),
                 "force": _finite_list(skeleton.force),
                 "edges": np.asarray(skeleton.edges, dtype=np.int64).reshape(-1, 2).tolist(),
-                "options": _options_dict(getattr(rig, "options", None)),
+                "options": options_to_dict(getattr(rig, "options", None)),
                 "source": os.path.basename(str(getattr(model, "source", ""))),
             }
         )
@@ -559,19 +520,6 @@ def glb_bytes(rig, *, animation: bool = True) -> bytes:
         _add_animation(lib_builder, skeleton, list(range(n_joints)))
     gltf.scenes.append(lib.Scene(name="forcerig", nodes=[0, mesh_node]))
     return lib_builder.finish()
-
-
-def _unique_names(names: list[str], n: int) -> list[str]:
-    out, seen = [], set()
-    for i in range(n):
-        name = names[i] if i < len(names) and names[i] else f"joint_{i:02d}"
-        base, k = name, 1
-        while name in seen:
-            name = f"{base}.{k}"
-            k += 1
-        seen.add(name)
-        out.append(name)
-    return out
 
 
 def write_glb(rig, path, *, animation: bool = True) -> None:
@@ -612,330 +560,3 @@ def static_glb_bytes(vertices, faces, model=None) -> bytes:
     builder.gltf.nodes.append(builder.lib.Node(name="mesh", mesh=mesh))
     builder.gltf.scenes.append(builder.lib.Scene(nodes=[0]))
     return builder.finish()
-
-
-# ---------------------------------------------------------------------------------------------
-# Reading
-
-
-_LISTS = frozenset(
-    "nodes meshes skins accessors bufferViews materials textures images samplers primitives "
-    "children joints animations scenes".split()
-)
-
-
-class _Json:
-    """Attribute access to a glTF JSON object: missing properties read as None (or [])."""
-
-    __slots__ = ("_data",)
-
-    def __init__(self, data: dict):
-        self._data = data
-
-    def __getattr__(self, name):
-        value = self._data.get(name)
-        if name == "extras":
-            return value
-        if value is None and name in _LISTS:
-            return []
-        return _wrap(value)
-
-
-def _wrap(value):
-    if isinstance(value, dict):
-        return _Json(value)
-    if isinstance(value, list) and any(isinstance(v, dict) for v in value):
-        return [_wrap(v) for v in value]
-    return value
-
-
-def _parse_glb(data: bytes, source: str):
-    """The JSON (as :class:`_Json`) and binary chunk of a GLB file.
-
-    Parsed with the standard ``json`` module rather than pygltflib's dataclass decoding, which
-    takes about a second per file with a few hundred accessors.
-    """
-    if len(data) < 20 or data[:4] != b"glTF":
-        raise InputError("not a glTF 2.0 binary (.glb) file", source)
-    version, length = struct.unpack("<II", data[4:12])
-    if version != 2:
-        raise InputError(f"glTF version {version}; forcerig reads glTF 2.0", source)
-    if length > len(data):
-        raise InputError(f"truncated: the header says {length} bytes, the file has {len(data)}", source)
-    document, blob = None, b""
-    offset = 12
-    while offset + 8 <= length:
-        chunk_length, chunk_type = struct.unpack("<II", data[offset : offset + 8])
-        chunk = data[offset + 8 : offset + 8 + chunk_length]
-        if len(chunk) != chunk_length:
-            raise InputError("truncated chunk", source)
-        if chunk_type == 0x4E4F534A and document is None:
-            try:
-                document = json.loads(chunk.decode("utf-8"))
-            except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-                raise InputError(f"bad JSON chunk ({exc})", source) from None
-        elif chunk_type == 0x004E4942 and not blob:
-            blob = bytes(chunk)
-        offset += 8 + chunk_length + (-chunk_length % 4)
-    if not isinstance(document, dict):
-        raise InputError("has no JSON chunk", source)
-    return _Json(document), blob
-
-
-def _read_accessor(gltf, blob: bytes, index: int) -> np.ndarray:
-    """Decode an accessor into ``(count, width)`` (or ``(count,)`` for scalars) numbers."""
-    accessor = gltf.accessors[index]
-    width = _TYPE_SIZE[accessor.type]
-    dtype = np.dtype(_COMPONENT_DTYPE[accessor.componentType]).newbyteorder("<")
-    count = accessor.count
-    if accessor.bufferView is None:
-        out = np.zeros((count, width), dtype=dtype)
-    else:
-        view = gltf.bufferViews[accessor.bufferView]
-        start = (view.byteOffset or 0) + (accessor.byteOffset or 0)
-        element = dtype.itemsize * width
-        stride = view.byteStride or element
-        end = start + stride * (count - 1) + element if count else start
-        if end > len(blob) or end - (view.byteOffset or 0) > view.byteLength:
-            raise ValueError(f"accessor {index} runs past its buffer")
-        raw = np.frombuffer(blob, dtype=np.uint8, count=end - start, offset=start)
-        if stride == element:
-            out = raw.view(dtype).reshape(count, width)
-        else:
-            padded = np.zeros(stride * count, dtype=np.uint8)
-            padded[: len(raw)] = raw
-            out = padded.reshape(count, stride)[:, :element].copy().view(dtype).reshape(count, width)
-    if accessor.sparse is not None:
-        raise ValueError(f"accessor {index} is sparse; forcerig does not read sparse accessors")
-    out = out.astype(np.float64 if dtype.kind == "f" or accessor.normalized else np.int64)
-    if accessor.normalized and dtype.kind in "ui":
-        out = out / float(np.iinfo(dtype).max)
-    return out[:, 0] if width == 1 else out
-
-
-def read_glb(path):
-    """Read a skinned ``.glb`` (ours, or any with one skinned mesh) back into a :class:`Rig`.
-
-    Parameters
-    ----------
-    path : str or os.PathLike
-
-    Returns
-    -------
-    Rig
-        ``field`` is None. The skeleton's joints are the skin's joints (bind positions from the
-        inverse bind matrices), parents before children; surface distances, forces, graph edges
-        and options come from our ``extras`` (NaN, the bones and the defaults for other files).
-
-    Raises
-    ------
-    InputError
-        The file is missing, not a glTF binary, or has no skinned mesh.
-    """
-    from ..model import load
-    from ..pipeline import Rig
-    from ..skeleton import Skeleton
-    from ..skinning import Binding
-
-    from ..formats import read_bytes
-
-    source = os.fspath(path)
-    if not os.path.exists(source):
-        raise InputError("no such file", source)
-    data = read_bytes(source, source)  # a folder, no permission: an InputError saying so
-    gltf, blob = _parse_glb(data, source)
-    try:
-        return _rig_from_gltf(gltf, blob, source, load, Rig, Skeleton, Binding)
-    except InputError:
-        raise
-    except (ValueError, IndexError, KeyError, TypeError, AttributeError) as exc:
-        raise InputError(f"malformed glTF ({type(exc).__name__}: {exc})", source) from None
-
-
-def _rig_from_gltf(gltf, blob, source, load, Rig, Skeleton, Binding):
-    skinned = [n for n in gltf.nodes if n.mesh is not None and n.skin is not None]
-    if not skinned:
-        raise InputError("has no skinned mesh (no node with both a mesh and a skin)", source)
-    node = skinned[0]
-    skin = gltf.skins[node.skin]
-    mesh = gltf.meshes[node.mesh]
-    joint_nodes = list(skin.joints)
-    n_joints = len(joint_nodes)
-    if n_joints == 0:
-        raise InputError("the skin has no joints", source)
-
-    # Geometry: all triangle primitives, concatenated.
-    vertices, faces, uvs, joints, weights = [], [], [], [], []
-    offset = 0
-    for primitive in mesh.primitives:
-        if primitive.mode not in (None, 4):
-            continue
-        attrs = primitive.attributes
-        position = _read_accessor(gltf, blob, attrs.POSITION)
-        count = len(position)
-        if primitive.indices is not None:
-            index = _read_accessor(gltf, blob, primitive.indices).astype(np.int64)
-        else:
-            index = np.arange(count)
-        faces.append(index.reshape(-1, 3) + offset)
-        vertices.append(position)
-        uvs.append(_read_accessor(gltf, blob, attrs.TEXCOORD_0) if attrs.TEXCOORD_0 is not None else None)
-        sets_j, sets_w = [], []
-        s = 0
-        while getattr(attrs, f"JOINTS_{s}", None) is not None:
-            sets_j.append(_read_accessor(gltf, blob, getattr(attrs, f"JOINTS_{s}")).astype(np.int64))
-            sets_w.append(_read_accessor(gltf, blob, getattr(attrs, f"WEIGHTS_{s}")))
-            s += 1
-        if not sets_j:
-            raise InputError("the skinned mesh has no JOINTS_0/WEIGHTS_0", source)
-        joints.append(np.concatenate(sets_j, axis=1))
-        weights.append(np.concatenate(sets_w, axis=1))
-        offset += count
-    if not vertices:
-        raise InputError("the skinned mesh has no triangles", source)
-    width = max(j.shape[1] for j in joints)
-    joints = np.concatenate([np.pad(j, ((0, 0), (0, width - j.shape[1]))) for j in joints])
-    weights = np.concatenate([np.pad(w, ((0, 0), (0, width - w.shape[1]))) for w in weights])
-    vertices = np.concatenate(vertices)
-    faces = np.concatenate(faces)
-    uv = None
-    if all(u is not None for u in uvs):
-        uv = np.concatenate(uvs)
-        uv[:, 1] = 1.0 - uv[:, 1]
-
-    # Skeleton: bind positions from the inverse bind matrices (identity when absent).
-    if skin.inverseBindMatrices is not None:
-        ibm = _read_accessor(gltf, blob, skin.inverseBindMatrices).reshape(n_joints, 4, 4)
-        bind = np.linalg.inv(ibm.transpose(0, 2, 1))
-    else:
-        bind = np.broadcast_to(np.eye(4), (n_joints, 4, 4))
-    file_positions = bind[:, :3, 3]
-    slot_of_node = {node_index: k for k, node_index in enumerate(joint_nodes)}
-    file_parents = np.full(n_joints, -1, dtype=np.int64)
-    for k, node_index in enumerate(joint_nodes):
-        for child in gltf.nodes[node_index].children or []:
-            if child in slot_of_node:
-                file_parents[slot_of_node[child]] = k
-    roots = np.flatnonzero(file_parents < 0)
-    if len(roots) != 1:
-        raise InputError(f"the skin's joints form {len(roots)} trees; forcerig needs one", source)
-    order, parents = parents_first(file_parents)
-    new_index = np.empty(n_joints, dtype=np.int64)
-    new_index[order] = np.arange(n_joints)
-    names = _unique_names([gltf.nodes[joint_nodes[k]].name or "" for k in order], n_joints)
-
-    extras = (skin.extras or {}).get("forcerig", {}) if isinstance(skin.extras, dict) else {}
-    ours = bool(extras) and np.array_equal(order, np.arange(n_joints))
-
-    def _floats(key):
-        values = extras.get(key) if ours else None
-        if not isinstance(values, list) or len(values) != n_joints:
-            return np.full(n_joints, np.nan)
-        return np.array([np.nan if v is None else float(v) for v in values])
-
-    bones = np.stack([parents[1:], np.arange(1, n_joints)], axis=1) if n_joints > 1 else np.zeros((0, 2), np.int64)
-    edges = np.sort(bones, axis=1)
-    if ours and isinstance(extras.get("edges"), list):
-        candidate = np.array(extras["edges"], dtype=np.int64).reshape(-1, 2)
-        if len(candidate) == 0 or (candidate.min() >= 0 and candidate.max() < n_joints):
-            edges = candidate
-    skeleton = Skeleton(
-        positions=file_positions[order].copy(),
-        parents=parents.astype(np.int64),
-        names=tuple(names),
-        surface_distance=_floats("surface_distance"),
-        force=_floats("force"),
-        edges=edges.astype(np.int64),
-    )
-
-    # Binding: file joint slots to skeleton indices, rows normalised in float64.
-    if joints.size and (joints.min() < 0 or joints.max() >= n_joints):
-        raise InputError(f"JOINTS_0 refers to joint {int(joints.max())} of {n_joints}", source)
-    weights = np.where(weights > 0, weights, 0.0)
-    total = weights.sum(axis=1)
-    if (total <= 0).any():
-        raise InputError(f"vertex {int(np.flatnonzero(total <= 0)[0])} has no weight", source)
-    weights = weights / total[:, None]
-    joints = np.where(weights > 0, new_index[joints], 0)
-    per_vertex = extras.get("joints_per_vertex") if ours else None
-    if isinstance(per_vertex, int) and 0 < per_vertex < joints.shape[1]:
-        if not (weights[:, per_vertex:] > 0).any():
-            joints, weights = joints[:, :per_vertex], weights[:, :per_vertex]
-    binding = Binding(
-        joints=joints.astype(np.int64),
-        weights=weights,
-        method=str(extras.get("binding") or "gltf") if ours else "gltf",
-    )
-
-    model = load((vertices, faces), source=source)
-    if uv is not None:
-        model = dataclasses.replace(model, uv=_readonly(uv), visual=_visual(gltf, blob, mesh, uv))
-    options = _options(extras.get("options") if ours else None)
-    return Rig(model=model, skeleton=skeleton, binding=binding, options=options, field=None)
-
-
-def _readonly(array):
-    array = np.ascontiguousarray(array)
-    array.setflags(write=False)
-    return array
-
-
-def _visual(gltf, blob, mesh, uv):
-    """A trimesh TextureVisuals with the first primitive's base colour texture, if any."""
-    try:
-        import trimesh
-        from PIL import Image
-    except ImportError:  # pragma: no cover
-        return None
-    primitive = mesh.primitives[0]
-    if primitive.material is None:
-        return None
-    material = gltf.materials[primitive.material]
-    pbr = material.pbrMetallicRoughness
-    image = None
-    if pbr is not None and pbr.baseColorTexture is not None:
-        texture = gltf.textures[pbr.baseColorTexture.index]
-        source = gltf.images[texture.source] if texture.source is not None else None
-        if source is not None and source.bufferView is not None:
-            view = gltf.bufferViews[source.bufferView]
-            start = view.byteOffset or 0
-            data = blob[start : start + view.byteLength]
-            try:
-                image = Image.open(io.BytesIO(data))
-                image.load()
-            except Exception:  # an unreadable image: keep geometry and UVs
-                image = None
-    factor = None
-    if pbr is not None and pbr.baseColorFactor is not None:
-        factor = np.round(np.asarray(pbr.baseColorFactor, float) * 255).astype(np.uint8)
-    pbr_material = trimesh.visual.material.PBRMaterial(
-        name=material.name,
-        baseColorFactor=factor,
-        baseColorTexture=image,
-        metallicFactor=None if pbr is None else pbr.metallicFactor,
-        roughnessFactor=None if pbr is None else pbr.roughnessFactor,
-        doubleSided=bool(material.doubleSided),
-    )
-    return trimesh.visual.TextureVisuals(uv=uv, material=pbr_material)
-
-
-def _options(data):
-    from ..pipeline import RigOptions
-    from ..skeleton import SkeletonOptions
-
-    if not isinstance(data, dict):
-        return RigOptions()
-    known = {f.name for f in dataclasses.fields(RigOptions)}
-    kwargs = {k: v for k, v in data.items() if k in known and k != "skeleton"}
-    if isinstance(data.get("skeleton"), dict):
-        sk_known = {f.name for f in dataclasses.fields(SkeletonOptions)}
-        try:
-            kwargs["skeleton"] = SkeletonOptions(
-                **{k: (tuple(v) if isinstance(v, list) else v) for k, v in data["skeleton"].items() if k in sk_known}
-            )
-        except (TypeError, ValueError):
-            pass
-    try:
-        return RigOptions(**kwargs)
-    except (TypeError, ValueError):
-        return RigOptions()
