@@ -19,6 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
+from forcerig.export.gltf import pack_glb
+
 #: A unit cube: 8 corners, 12 outward triangles (1-based, for OBJ text).
 CUBE_VERTICES = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0],
                           [0, 0, 1], [1, 0, 1], [1, 1, 1], [0, 1, 1]], dtype=np.float64)
@@ -133,23 +135,13 @@ def _gltf_document(buffer_uri: str | None, positions: np.ndarray, indices: np.nd
 def cube_glb() -> bytes:
     """The cube as a valid binary glTF."""
     document, blob = _gltf_document(None, CUBE_VERTICES, CUBE_FACES)
-    return _glb_of(document, blob)
-
-
-def _glb_of(document: dict, blob: bytes) -> bytes:
-    text = json.dumps(document).encode()
-    text += b" " * (-len(text) % 4)
-    blob += b"\0" * (-len(blob) % 4)
-    total = 12 + 8 + len(text) + 8 + len(blob)
-    return (b"glTF" + struct.pack("<II", 2, total)
-            + struct.pack("<I", len(text)) + b"JSON" + text
-            + struct.pack("<I", len(blob)) + b"BIN\0" + blob)
+    return pack_glb(document, blob)
 
 
 def _glb_accessor_past_view() -> bytes:
     document, blob = _gltf_document(None, CUBE_VERTICES, CUBE_FACES)
     document["accessors"][0]["count"] = 100
-    return _glb_of(document, blob)
+    return pack_glb(document, blob)
 
 
 def _gltf_missing_buffer(folder: Path) -> Path:

@@ -169,15 +169,6 @@ def test_influence_precision_recall():
     assert E.influence_precision_recall([[0.9, 0.1]], [[1.0, 0.0]], threshold=0.2) == (1.0, 1.0)
 
 
-def test_pose_skeleton_turns_descendants():
-    positions = [[0, 0, 0], [1, 0, 0], [2, 0, 0]]
-    parents = [-1, 0, 1]
-    rotations = np.stack([rz(90), np.eye(3), rz(90)])
-    g, posed = E.pose_skeleton(positions, parents, rotations)
-    np.testing.assert_allclose(posed, [[0, 0, 0], [0, 1, 0], [0, 2, 0]], atol=1e-12)
-    np.testing.assert_allclose(g[2], rz(180), atol=1e-12)
-
-
 def test_deformation_error_simple_case():
     positions = [[0, 0, 0], [1, 0, 0]]
     parents = [-1, 0]
@@ -400,22 +391,6 @@ def test_reference_from_rig_drops_weightless_joints():
     np.testing.assert_array_equal(reference.skeleton.parents, [-1, 0])
     np.testing.assert_allclose(reference.weights, dense[:, [1, 3]])
     assert reference.names == ("j1", "j3")
-
-
-def test_skinning_agrees_with_forcerig_posing():
-    from forcerig.posing import joint_transforms, skin
-
-    rng = np.random.default_rng(5)
-    skel = skeleton(rng.normal(size=(6, 3)), [-1, 0, 1, 1, 3, 0])
-    vertices = rng.normal(size=(40, 3))
-    dense = rng.random((40, 6))
-    dense /= dense.sum(axis=1, keepdims=True)
-    binding = Binding(np.tile(np.arange(6), (40, 1)), dense, "test")
-    local = E.random_rotations(6, rng=2)
-    expected = skin(vertices, binding, joint_transforms(skel, dict(enumerate(local))))
-    g, posed = E.pose_skeleton(skel.positions, skel.parents, local)
-    np.testing.assert_allclose(E.linear_blend_skinning(vertices, dense, skel.positions, g, posed),
-                               expected, atol=1e-12)
 
 
 # ---------------------------------------------------------------------------- rig files

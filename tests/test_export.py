@@ -20,7 +20,7 @@ from forcerig import export
 from forcerig.errors import InputError, OptionError
 from forcerig.export import gltf as gltf_module
 from forcerig.export.gltf import writer as gltf_writer
-from forcerig.export.gltf import glb_bytes, read_glb, write_glb
+from forcerig.export.gltf import glb_bytes, parse_glb, read_accessor, read_glb, write_glb
 from forcerig.export.rignet import read_rignet, write_rignet
 from forcerig.export.skeleton_json import read_skeleton_json, write_skeleton_json
 from forcerig.pipeline import Rig, RigOptions
@@ -174,36 +174,20 @@ def _write(rig, path):
 
 
 # ---------------------------------------------------------------------------------------------
-# An independent reader: raw pygltflib JSON and the binary chunk, decoded here
-
-
-_DTYPES = {5121: "<u1", 5123: "<u2", 5125: "<u4", 5126: "<f4"}
-_WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT4": 16}
+# The file's layout: the GLB header and chunks as the specification lays them out, decoded by
+# forcerig's one GLB reader (forcerig.export.gltf.glb) and trimesh.
 
 
 def _raw(path):
     data = open(path, "rb").read()
     magic, version, length = struct.unpack("<4sII", data[:12])
     assert magic == b"glTF" and version == 2 and length == len(data)
-    json_length, json_type = struct.unpack("<II", data[12:20])
-    assert json_type == 0x4E4F534A
-    document = json.loads(data[20 : 20 + json_length])
-    offset = 20 + json_length
-    bin_length, bin_type = struct.unpack("<II", data[offset : offset + 8])
-    assert bin_type == 0x004E4942
-    blob = data[offset + 8 : offset + 8 + bin_length]
+    (json_length,) = struct.unpack("<I", data[12:16])
+    assert data[16:20] == b"JSON"
+    assert data[20 + json_length + 4 : 20 + json_length + 8] == b"BIN\0"
+    document, blob = parse_glb(data, str(path))
+    assert all("byteStride" not in view for view in document["bufferViews"])
     return document, blob
-
-
-def _accessor(document, blob, index):
-    accessor = document["accessors"][index]
-    view = document["bufferViews"][accessor["bufferView"]]
-    assert "byteStride" not in view
-    start = view.get("byteOffset", 0) + accessor.get("byteOffset", 0)
-    width = _WIDTH[accessor["type"]]
-    dtype = np.dtype(_DTYPES[accessor["componentType"]])
-    array = np.frombuffer(blob, dtype=dtype, count=accessor["count"] * width, offset=start)
-    return array.reshape(accessor["count"], width)
 
 
 def test_glb_structure_read_back_independently(tmp_path):
@@ -241,7 +225,7 @@ def test_glb_structure_read_back_independently(tmp_path):
     np.testing.assert_allclose(world, skeleton.positions, atol=1e-6)
 
     # Inverse bind matrices, column-major: translation in elements 12..14.
-    ibm = _accessor(document, blob, skin["inverseBindMatrices"]).reshape(n, 4, 4)
+    ibm = read_accessor(document, blob, skin["inverseBindMatrices"]).reshape(n, 4, 4)
     expected = np.tile(np.eye(4), (n, 1, 1))
     expected[:, :3, 3] = -skeleton.positions
     np.testing.assert_allclose(ibm.transpose(0, 2, 1), expected, atol=1e-6)
@@ -256,20 +240,20 @@ def test_glb_structure_read_back_independently(tmp_path):
     # Geometry and weights.
     [primitive] = document["meshes"][0]["primitives"]
     attributes = primitive["attributes"]
-    positions = _accessor(document, blob, attributes["POSITION"])
+    positions = read_accessor(document, blob, attributes["POSITION"])
     np.testing.assert_allclose(positions, rig.model.input_vertices, atol=1e-6)
     accessor = document["accessors"][attributes["POSITION"]]
     assert accessor["min"] == positions.min(axis=0).tolist()
     assert accessor["max"] == positions.max(axis=0).tolist()
-    normals = _accessor(document, blob, attributes["NORMAL"]).astype(np.float64)
+    normals = read_accessor(document, blob, attributes["NORMAL"]).astype(np.float64)
     np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0, atol=1e-6)
     side = np.abs(rig.model.input_vertices[:, 2]) < 0.9  # on the cylinder's side, normals radial
     radial = rig.model.input_vertices[side, :2] / np.linalg.norm(rig.model.input_vertices[side, :2], axis=1)[:, None]
     assert (np.einsum("ij,ij->i", normals[side, :2], radial) > 0.9).all()
-    faces = _accessor(document, blob, primitive["indices"]).reshape(-1, 3)
+    faces = read_accessor(document, blob, primitive["indices"]).reshape(-1, 3)
     np.testing.assert_array_equal(faces, rig.model.input_faces)
-    joints = _accessor(document, blob, attributes["JOINTS_0"]).astype(np.int64)
-    weights = _accessor(document, blob, attributes["WEIGHTS_0"]).astype(np.float64)
+    joints = read_accessor(document, blob, attributes["JOINTS_0"]).astype(np.int64)
+    weights = read_accessor(document, blob, attributes["WEIGHTS_0"]).astype(np.float64)
     assert (weights >= 0).all()
     assert np.abs(weights.sum(axis=1) - 1.0).max() <= 1e-7
     assert (joints[weights == 0] == 0).all()
@@ -293,10 +277,10 @@ def test_demo_animation_bends_each_limb_in_turn(tmp_path):
         assert channel["target"]["path"] == "rotation"
         sampler = animation["samplers"][channel["sampler"]]
         times_accessor = document["accessors"][sampler["input"]]
-        times = _accessor(document, blob, sampler["input"])[:, 0]
+        times = read_accessor(document, blob, sampler["input"])
         assert times_accessor["min"] == [float(times.min())]
         assert times_accessor["max"] == [float(times.max())]
-        quaternions = _accessor(document, blob, sampler["output"]).astype(np.float64)
+        quaternions = read_accessor(document, blob, sampler["output"]).astype(np.float64)
         np.testing.assert_allclose(np.linalg.norm(quaternions, axis=1), 1.0, atol=1e-6)
         angles = np.degrees(Rotation.from_quat(quaternions).magnitude())
         assert angles[0] == pytest.approx(0, abs=1e-4) and angles[-1] == pytest.approx(0, abs=1e-4)
@@ -355,7 +339,7 @@ def test_joint_indices_are_bytes_or_shorts(tmp_path):
         document, blob = _raw(_write(rig, tmp_path / f"{make.__name__}.glb"))
         attributes = document["meshes"][0]["primitives"][0]["attributes"]
         assert document["accessors"][attributes["JOINTS_0"]]["componentType"] == component
-        joints = _accessor(document, blob, attributes["JOINTS_0"])
+        joints = read_accessor(document, blob, attributes["JOINTS_0"])
         assert joints.max() == rig.binding.joints.max()
 
 

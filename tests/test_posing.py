@@ -13,7 +13,9 @@ import forcerig
 from forcerig.errors import OptionError
 from forcerig.pipeline import Rig
 from forcerig.posing import (
+    axis_angle_matrices,
     axis_angle_matrix,
+    forward_kinematics,
     joint_transforms,
     parse_rotation,
     pose,
@@ -168,6 +170,32 @@ def test_rotations_compose_down_the_hierarchy():
     joints = posed_joints(rig.skeleton, {"joint_01": axis_angle_matrix([1, 0, 0], 90.0)})
     np.testing.assert_allclose(joints[:2], p[:2], atol=1e-15)
     np.testing.assert_allclose(joints[2], [0.0, -1.0, 0.0], atol=1e-12)
+
+
+def test_forward_kinematics_takes_joints_in_any_order_and_several_roots():
+    # A chain along x listed child first, and a second root: turning joints 1 and 2 by 90
+    # degrees about z each carries joint 2 to (0, 1, 0) and the tip, joint 0, to (-1, 1, 0),
+    # turned by 180 degrees.
+    positions = [[2, 0, 0], [0, 0, 0], [1, 0, 0], [5, 5, 5]]
+    parents = [2, -1, 1, -1]
+    quarter = axis_angle_matrix([0, 0, 1], 90.0)
+    rotations = np.stack([np.eye(3), quarter, quarter, quarter])
+    transforms = forward_kinematics(positions, parents, rotations)
+    posed = np.einsum("jab,jb->ja", transforms[:, :3, :3], positions) + transforms[:, :3, 3]
+    np.testing.assert_allclose(posed, [[-1, 1, 0], [0, 0, 0], [0, 1, 0], [5, 5, 5]], atol=1e-12)
+    np.testing.assert_allclose(transforms[0, :3, :3], axis_angle_matrix([0, 0, 1], 180.0),
+                               atol=1e-12)
+    with pytest.raises(ValueError, match="cycle"):
+        forward_kinematics(positions, [2, -1, 0, -1], rotations)
+
+
+def test_axis_angle_matrices_turn_each_axis_by_its_angle():
+    axes = np.array([[0.0, 0.0, 2.0], [1.0, 0.0, 0.0], [1.0, 1.0, 1.0]])
+    r = axis_angle_matrices(axes, [90.0, 180.0, 120.0])
+    np.testing.assert_allclose(r[0] @ [1, 0, 0], [0, 1, 0], atol=1e-15)
+    np.testing.assert_allclose(r[1] @ [0, 1, 0], [0, -1, 0], atol=1e-15)
+    np.testing.assert_allclose(r[2] @ [1, 0, 0], [0, 1, 0], atol=1e-15)  # x -> y -> z -> x
+    np.testing.assert_allclose(r[2] @ axes[2], axes[2], atol=1e-15)
 
 
 def test_skin_blends_transforms_linearly():

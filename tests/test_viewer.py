@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from forcerig.errors import InputError, OptionError
-from forcerig.export.gltf import read_glb, write_glb
+from forcerig.export.gltf import pack_glb, parse_glb, read_glb, write_glb
 from forcerig.posing import axis_angle_matrix, pose
 from forcerig.render import WEIGHT_COLOURS
 from forcerig.viewer import THREE_VERSION, viewer_html, write_viewer
@@ -298,17 +298,9 @@ def test_no_browser_is_tried_without_a_display(monkeypatch, tmp_path):
 
 def _repack(glb: bytes, edit) -> bytes:
     """The glTF binary with its JSON changed by ``edit(gltf)``."""
-    import json
-    import struct
-
-    length, kind = struct.unpack_from("<II", glb, 12)
-    gltf = json.loads(glb[20:20 + length])
+    gltf, blob = parse_glb(glb, "rig")
     edit(gltf)
-    text = json.dumps(gltf).encode()
-    text += b" " * (-len(text) % 4)
-    rest = glb[20 + length:]
-    return (struct.pack("<4sII", b"glTF", 2, 20 + len(text) + len(rest))
-            + struct.pack("<II", len(text), kind) + text + rest)
+    return pack_glb(gltf, blob)
 
 
 def _page_glb(text):
@@ -324,9 +316,6 @@ def _page_summary(text):
 
 
 def test_files_beside_the_rig_go_inside_the_page_and_missing_textures_turn_grey(rig_file, tmp_path):
-    import json
-    import struct
-
     from PIL import Image
 
     Image.new("RGB", (2, 2), (255, 0, 0)).save(tmp_path / "skin tex.png")
@@ -335,13 +324,12 @@ def test_files_beside_the_rig_go_inside_the_page_and_missing_textures_turn_grey(
     path = tmp_path / "external.glb"
     path.write_bytes(glb)
     text = viewer_html(path)
-    inside = _page_glb(text)
-    length, _ = struct.unpack_from("<II", inside, 12)
-    images = json.loads(inside[20:20 + length])["images"]
+    inside, inside_blob = parse_glb(_page_glb(text), "page")
+    images = inside["images"]
     assert images[0]["uri"] == "data:image/png;base64," + base64.b64encode(
         (tmp_path / "skin tex.png").read_bytes()).decode()
     assert images[1]["uri"].startswith("data:image/png;base64,")
-    assert inside[20 + length:] == glb[20 + struct.unpack_from("<I", glb, 12)[0]:]   # same BIN
+    assert inside_blob == parse_glb(glb, "external")[1]   # same BIN
     assert "gone.jpg" in _page_summary(text)["note"]
     # A buffer that is not there cannot be drawn: one clear error.
     lost = tmp_path / "lost.glb"

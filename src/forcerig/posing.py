@@ -25,8 +25,10 @@ from collections.abc import Mapping
 import numpy as np
 
 from .errors import OptionError
+from .tree import parents_first
 
-__all__ = ["axis_angle_matrix", "joint_transforms", "parse_rotation", "pose", "posed_joints", "skin"]
+__all__ = ["axis_angle_matrices", "axis_angle_matrix", "forward_kinematics", "joint_transforms",
+           "parse_rotation", "pose", "posed_joints", "skin"]
 
 _AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
 
@@ -130,18 +132,51 @@ def joint_transforms(skeleton, rotations=None) -> np.ndarray:
     OptionError
         Unknown joint, a joint given twice, or a matrix that is not a rotation.
     """
-    positions = np.asarray(skeleton.positions, dtype=np.float64)
-    parents = np.asarray(skeleton.parents)
+    return forward_kinematics(skeleton.positions, skeleton.parents,
+                              _local_rotations(skeleton, rotations))
+
+
+def forward_kinematics(positions, parents, rotations) -> np.ndarray:
+    """Skinning transforms of joints turned by local rotations (paper §3.4), as arrays.
+
+    Joint *j* turns by ``R_j`` about its own bind position, carrying its descendants:
+    ``t_j = t_parent @ T(p_j) @ R_j @ T(-p_j)``, a root's ``t_j = T(p_j) R_j T(-p_j)``.
+
+    Parameters
+    ----------
+    positions : (j, 3) float
+        Bind-pose joint positions.
+    parents : (j,) int
+        Parent of each joint, -1 for roots; any order, several roots allowed.
+    rotations : (j, 3, 3) float
+        Local rotation of each joint.
+
+    Returns
+    -------
+    (j, 4, 4) float64
+        As :func:`joint_transforms`: the posed position of joint *j* is ``t_j @ [p_j, 1]``, its
+        global rotation ``t_j[:3, :3]``.
+
+    Raises
+    ------
+    ValueError
+        The parents hold a cycle.
+    """
+    positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+    parents = np.asarray(parents, dtype=np.int64)
+    local_rot = np.asarray(rotations, dtype=np.float64)
     n = len(parents)
-    local_rot = _local_rotations(skeleton, rotations)
+    order, _ = parents_first(parents)
+    if len(order) != n:
+        raise ValueError("the parents array has a cycle")
     local = np.broadcast_to(np.eye(4), (n, 4, 4)).copy()
     local[:, :3, :3] = local_rot
     # T(p) R T(-p) = [R, p - R p]
     local[:, :3, 3] = positions - np.einsum("jab,jb->ja", local_rot, positions)
     world = np.empty_like(local)
-    # Parents come before children, so one pass in index order is enough; the loop is over
+    # Parents before children (an order that already has them so is kept); the loop is over
     # joints (tens), never vertices.
-    for j in range(n):
+    for j in order:
         parent = int(parents[j])
         world[j] = local[j] if parent < 0 else world[parent] @ local[j]
     return world
@@ -230,20 +265,37 @@ _NUMBER = r"[-+]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][-+]?\d+)?"
 def axis_angle_matrix(axis, degrees: float) -> np.ndarray:
     """``(3, 3)`` rotation by ``degrees`` about ``axis`` (any non-zero 3-vector), right-handed."""
     axis = np.asarray(axis, dtype=np.float64)
-    length = float(np.linalg.norm(axis))
+    length = float(np.linalg.norm(axis)) if axis.shape == (3,) else 0.0
     if axis.shape != (3,) or not np.isfinite(length) or length == 0.0:
         raise OptionError(f"rotation axis must be a non-zero 3-vector, got {axis.tolist()}")
-    x, y, z = axis / length
-    angle = math.radians(float(degrees))
-    c, s = math.cos(angle), math.sin(angle)
+    return axis_angle_matrices(axis[None], [float(degrees)])[0]
+
+
+def axis_angle_matrices(axes, degrees) -> np.ndarray:
+    """Rotations by ``degrees[k]`` about ``axes[k]`` (Rodrigues' formula), right-handed.
+
+    Parameters
+    ----------
+    axes : (k, 3) float
+        Non-zero axes, of any length.
+    degrees : (k,) float
+
+    Returns
+    -------
+    (k, 3, 3) float64
+    """
+    axes = np.asarray(axes, dtype=np.float64).reshape(-1, 3)
+    angles = np.radians(np.asarray(degrees, dtype=np.float64).reshape(-1))
+    # Each axis's length as a dot product, as np.linalg.norm takes it of one vector.
+    length = np.sqrt(np.matmul(axes[:, None, :], axes[:, :, None])[:, 0, 0])
+    x, y, z = (axes / length[:, None]).T
+    c, s = np.cos(angles), np.sin(angles)
     C = 1.0 - c
-    return np.array(
-        [
-            [c + x * x * C, x * y * C - z * s, x * z * C + y * s],
-            [y * x * C + z * s, c + y * y * C, y * z * C - x * s],
-            [z * x * C - y * s, z * y * C + x * s, c + z * z * C],
-        ]
-    )
+    return np.stack([
+        np.stack([c + x * x * C, x * y * C - z * s, x * z * C + y * s], axis=1),
+        np.stack([y * x * C + z * s, c + y * y * C, y * z * C - x * s], axis=1),
+        np.stack([z * x * C - y * s, z * y * C + x * s, c + z * z * C], axis=1),
+    ], axis=1)
 
 
 def parse_rotation(text: str) -> tuple[str, np.ndarray]:

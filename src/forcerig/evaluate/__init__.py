@@ -13,7 +13,7 @@ Every distance can be divided by a ``scale``, the longest side of the mesh's bou
 none modifies its inputs, and all are deterministic (random poses come from a seed).
 
 The package holds one module a task: :mod:`.metrics` (skeleton metrics), :mod:`.skin`
-(skinning metrics, posing and linear blend skinning for them), :mod:`.rigs` (every metric of a
+(skinning metrics; poses by :mod:`forcerig.posing`), :mod:`.rigs` (every metric of a
 rig at once), :mod:`.references` (references from rigs, rig files and artists' glTF binaries)
 and :mod:`.dataset` (files, data sets and the report); every name is importable from here.
 
@@ -35,7 +35,7 @@ from .metrics import (
 )
 from .skin import (
     normalize_weights, skin_l1, influence_precision_recall, random_rotations, depth_order,
-    pose_skeleton, linear_blend_skinning, deformation_error,
+    deformation_error,
 )
 from .rigs import (
     METRICS, METRIC_WORDS, metric_lines, evaluate_skeleton, evaluate_skinning, skin_on_reference,
@@ -72,8 +72,6 @@ __all__ = [
     "influence_precision_recall",
     "random_rotations",
     "depth_order",
-    "pose_skeleton",
-    "linear_blend_skinning",
     "deformation_error",
     "METRICS",
     "METRIC_WORDS",

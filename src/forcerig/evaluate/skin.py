@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..posing import axis_angle_matrices, forward_kinematics, skin
 from .metrics import DEFAULT_MAX_ANGLE, DEFAULT_N_POSES, INFLUENCE_THRESHOLD, scaled
 
 
@@ -101,18 +102,6 @@ def influence_precision_recall(predicted: np.ndarray, reference: np.ndarray, *,
     return precision, recall
 
 
-def _axis_angle_matrices(axes: np.ndarray, angles: np.ndarray) -> np.ndarray:
-    axes = axes / np.linalg.norm(axes, axis=1, keepdims=True)
-    x, y, z = axes.T
-    c, s = np.cos(angles), np.sin(angles)
-    t = 1.0 - c
-    return np.stack([
-        np.stack([c + x * x * t, x * y * t - z * s, x * z * t + y * s], axis=1),
-        np.stack([y * x * t + z * s, c + y * y * t, y * z * t - x * s], axis=1),
-        np.stack([z * x * t - y * s, z * y * t + x * s, c + z * z * t], axis=1),
-    ], axis=1)
-
-
 def random_rotations(n_joints: int, *, max_angle: float = DEFAULT_MAX_ANGLE,
                      rng: np.random.Generator | int | None = 0) -> np.ndarray:
     """Random local rotations: axis uniform on the sphere, angle uniform in [0, max_angle].
@@ -132,8 +121,7 @@ def random_rotations(n_joints: int, *, max_angle: float = DEFAULT_MAX_ANGLE,
     rng = np.random.default_rng(rng)
     axes = rng.normal(size=(n_joints, 3))
     axes[np.linalg.norm(axes, axis=1) == 0] = (0.0, 0.0, 1.0)
-    angles = np.radians(rng.uniform(0.0, max_angle, size=n_joints))
-    return _axis_angle_matrices(axes, angles)
+    return axis_angle_matrices(axes, rng.uniform(0.0, max_angle, size=n_joints))
 
 
 def depth_order(parents: np.ndarray) -> np.ndarray:
@@ -153,80 +141,6 @@ def depth_order(parents: np.ndarray) -> np.ndarray:
     return np.argsort(depth, kind="stable")
 
 
-def pose_skeleton(positions: np.ndarray, parents: np.ndarray,
-                  rotations: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Forward kinematics: posed joint positions and global rotations.
-
-    Each joint's bind frame is a translation to its position (axes parallel to the model's).
-    Joint ``j`` turns by its local rotation ``R_j`` about its own position, carrying its
-    descendants: ``G_j = G_parent R_j`` and ``p'_j = p'_parent + G_parent (p_j - p_parent)``;
-    a root keeps its position.
-
-    Parameters
-    ----------
-    positions : (j, 3) float
-        Bind-pose joint positions.
-    parents : (j,) int
-        Parent indices, -1 for roots (any order).
-    rotations : (j, 3, 3) float
-        Local rotations.
-
-    Returns
-    -------
-    global_rotations : (j, 3, 3) float64
-    posed_positions : (j, 3) float64
-    """
-    positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
-    parents = np.asarray(parents, dtype=np.int64)
-    rotations = np.asarray(rotations, dtype=np.float64)
-    g = np.empty_like(rotations)
-    posed = np.empty_like(positions)
-    for j in depth_order(parents):
-        p = parents[j]
-        if p < 0:
-            g[j] = rotations[j]
-            posed[j] = positions[j]
-        else:
-            g[j] = g[p] @ rotations[j]
-            posed[j] = posed[p] + g[p] @ (positions[j] - positions[p])
-    return g, posed
-
-
-def linear_blend_skinning(vertices: np.ndarray, weights: np.ndarray, positions: np.ndarray,
-                          global_rotations: np.ndarray, posed_positions: np.ndarray) -> np.ndarray:
-    """Deform vertices by linear blend skinning.
-
-    ``v' = sum_j w[v, j] (p'_j + G_j (v - p_j))``, with rows of ``w`` normalised to sum to 1
-    (a vertex without weight stays where it is).
-
-    Parameters
-    ----------
-    vertices : (n, 3) float
-    weights : (n, j) float
-    positions : (j, 3) float
-        Bind-pose joint positions.
-    global_rotations : (j, 3, 3) float
-    posed_positions : (j, 3) float
-        From :func:`pose_skeleton`.
-
-    Returns
-    -------
-    (n, 3) float64
-    """
-    v = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
-    raw = np.asarray(weights, dtype=np.float64)
-    w = normalize_weights(raw)
-    positions = np.asarray(positions, dtype=np.float64)
-    # Per-joint affine map x -> G x + (p' - G p), blended by the weights.
-    offset = posed_positions - np.einsum("jab,jb->ja", global_rotations, positions)
-    blended_rotation = np.einsum("nj,jab->nab", w, global_rotations)
-    blended_offset = w @ offset
-    out = np.einsum("nab,nb->na", blended_rotation, v) + blended_offset
-    unweighted = w.sum(axis=1) == 0
-    out[unweighted] = v[unweighted]
-    return out
-
-
 def deformation_error(vertices: np.ndarray, positions: np.ndarray, parents: np.ndarray,
                       predicted: np.ndarray, reference: np.ndarray, *,
                       rotations: np.ndarray | None = None, n_poses: int = DEFAULT_N_POSES,
@@ -236,7 +150,7 @@ def deformation_error(vertices: np.ndarray, positions: np.ndarray, parents: np.n
 
     The reference skeleton is posed ``n_poses`` times, each joint turned by a random rotation
     (:func:`random_rotations`, seeded, up to ``max_angle`` degrees), and the mesh deformed by
-    linear blend skinning (:func:`linear_blend_skinning`) once with each set of weights. The
+    linear blend skinning (:func:`forcerig.posing.skin`) once with each set of weights. The
     error is the distance between the two deformed positions of each vertex: its mean over
     poses and vertices, and its maximum.
 
@@ -280,13 +194,25 @@ def deformation_error(vertices: np.ndarray, positions: np.ndarray, parents: np.n
     else:
         rotations = np.asarray(rotations, dtype=np.float64)
         poses = [rotations] if rotations.ndim == 3 else list(rotations)
+    vertices = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
+    ours, theirs = _sparse(p), _sparse(r)
     total, count, worst = 0.0, 0, 0.0
     for local in poses:
-        g, posed = pose_skeleton(positions, parents, local)
-        a = linear_blend_skinning(vertices, p, positions, g, posed)
-        b = linear_blend_skinning(vertices, r, positions, g, posed)
+        transforms = forward_kinematics(positions, parents, local)
+        a = skin(vertices, ours, transforms)
+        b = skin(vertices, theirs, transforms)
         d = np.linalg.norm(a - b, axis=1)
         total += float(d.sum())
         count += len(d)
         worst = max(worst, float(d.max()) if len(d) else 0.0)
     return scaled(total / max(count, 1), scale), scaled(worst, scale)
+
+
+def _sparse(weights: np.ndarray):
+    """A :class:`~forcerig.skinning.Binding` of ``(n, j)`` weights: each row's weighted joints in
+    increasing order, as many slots as the most weighted row needs (unused: joint 0, weight 0)."""
+    from ..skinning import Binding
+
+    slots = max(1, int((weights > 0).sum(axis=1).max(initial=0)))
+    joints = np.argsort(weights <= 0, axis=1, kind="stable")[:, :slots]
+    return Binding(joints.astype(np.int64), np.take_along_axis(weights, joints, axis=1), "dense")
