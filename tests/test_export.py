@@ -568,3 +568,23 @@ def test_writers_do_not_modify_the_rig(tmp_path):
     np.testing.assert_array_equal(rig.skeleton.positions, before["positions"])
     np.testing.assert_array_equal(rig.skeleton.parents, before["parents"])
     np.testing.assert_array_equal(rig.model.input_vertices, before["vertices"])
+
+
+def test_options_written_and_read_once():
+    from forcerig.jsonable import options_from_dict, options_to_dict
+    from forcerig.pipeline import make_options
+
+    options = make_options(method="paper", binding="rigid", voxel_size=0.03)
+    data = options_to_dict(options)
+    assert json.loads(json.dumps(data, allow_nan=False)) == data
+    assert options_from_dict(data) == options
+    assert options_to_dict(None) is None
+    # Written by another version: unknown names are left out, values that do not validate
+    # fall back to the defaults, anything but a dict gives the defaults.
+    assert options_from_dict({"binding": "rigid", "no_such_option": 1}) == RigOptions(binding="rigid")
+    assert options_from_dict({"binding": "rigid", "skeleton": {"no_such_option": 1}}) == \
+        RigOptions(binding="rigid")
+    assert options_from_dict({"voxel_size": -1.0}) == RigOptions()
+    assert options_from_dict(None) == options_from_dict([1, 2]) == RigOptions()
+    with pytest.raises(TypeError, match="dataclass or a dict"):
+        options_to_dict(3)

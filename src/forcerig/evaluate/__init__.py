@@ -14,8 +14,9 @@ none modifies its inputs, and all are deterministic (random poses come from a se
 
 The package holds one module a task: :mod:`.metrics` (skeleton metrics), :mod:`.skin`
 (skinning metrics; poses by :mod:`forcerig.posing`), :mod:`.rigs` (every metric of a
-rig at once), :mod:`.references` (references from rigs, rig files and artists' glTF binaries)
-and :mod:`.dataset` (files, data sets and the report); every name is importable from here.
+rig at once), :mod:`.references` (references from rigs, rig files and artists' glTF binaries),
+:mod:`.dataset` (rig files and whole data sets measured) and :mod:`.report` (the figures as
+terminal lines and Markdown); every name is importable from here.
 
 References
 ----------
@@ -29,7 +30,7 @@ from __future__ import annotations
 
 from .metrics import (
     INFLUENCE_THRESHOLD, SHAPE_DIAMETER_RAYS, DEFAULT_N_POSES, DEFAULT_MAX_ANGLE,
-    DEFAULT_BONE_SAMPLES, bbox_scale, scaled, point_segment_distances, sample_bones, cd_j2j,
+    DEFAULT_BONE_SAMPLES, PAPER_BINDING, bbox_scale, scaled, point_segment_distances, sample_bones, cd_j2j,
     j2b_directed, cd_j2b, cd_b2b, local_shape_diameter, pair_distances, surface_tolerance,
     joint_precision_recall, match_joints, joint_iou,
 )
@@ -37,14 +38,9 @@ from .skin import (
     normalize_weights, skin_l1, influence_precision_recall, random_rotations, depth_order,
     deformation_error,
 )
-from .rigs import (
-    METRICS, METRIC_WORDS, metric_lines, evaluate_skeleton, evaluate_skinning, skin_on_reference,
-    evaluate_rig,
-)
-from .dataset import (
-    evaluate_files, TARGETS, PAPER_BINDING, format_report, evaluate_dataset, summary_text,
-    format_comparison,
-)
+from .rigs import METRICS, evaluate_skeleton, evaluate_skinning, skin_on_reference, evaluate_rig
+from .report import METRIC_WORDS, metric_lines, format_report, summary_text, format_comparison
+from .dataset import evaluate_files, TARGETS, evaluate_dataset
 from .references import reference_from_rig, read_rig_file, read_reference_file, read_reference_glb
 
 __all__ = [

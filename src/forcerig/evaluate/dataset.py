@@ -1,5 +1,5 @@
-"""Files and data sets: a rig file against a reference file, every model of a data set
-rigged and measured, and the report with its Markdown tables."""
+"""Files and data sets: a rig file against a reference file, and every model of a data set
+rigged and measured, with its statistics and quality goals (written out by :mod:`.report`)."""
 
 from __future__ import annotations
 
@@ -8,8 +8,9 @@ import numpy as np
 import os
 
 from ..jsonable import options_to_dict
-from .metrics import DEFAULT_MAX_ANGLE, DEFAULT_N_POSES, INFLUENCE_THRESHOLD, SHAPE_DIAMETER_RAYS
+from .metrics import DEFAULT_MAX_ANGLE, DEFAULT_N_POSES, PAPER_BINDING
 from .references import read_reference_file, read_rig_file
+from .report import format_report
 from .rigs import METRICS, evaluate_rig, skin_on_reference
 from .skin import skin_l1
 
@@ -62,10 +63,6 @@ TARGETS = (
 )
 
 
-#: The paper's binding (§3.4): smooth weights from straight-line distances to the joints.
-PAPER_BINDING = "smooth"
-
-
 def _statistics(rows: dict) -> dict:
     good = [r for r in rows.values() if "error" not in r]
     keys = [k for k in list(METRICS) + ["skin_l1_paper", "seconds"]
@@ -88,98 +85,6 @@ def _targets(stats: dict, rows: dict) -> list:
         out.append({"target": "skin L1 below the paper's binding on most models",
                     "value": f"{better} of {len(good)}", "met": better > len(good) / 2})
     return out
-
-
-_COLUMNS = (
-    ("n_joints", "joints", "d"), ("n_joints_reference", "artist", "d"),
-    ("joint_ratio", "ratio", ".2f"), ("cd_j2j", "CD-J2J", ".4f"), ("cd_j2b", "CD-J2B", ".4f"),
-    ("cd_b2b", "CD-B2B", ".4f"), ("joint_precision", "prec.", ".2f"),
-    ("joint_recall", "recall", ".2f"), ("joint_iou", "IoU", ".2f"),
-    ("joint_precision_1to1", "P 1:1", ".2f"), ("joint_recall_1to1", "R 1:1", ".2f"),
-    ("skin_l1", "skin L1", ".3f"), ("skin_l1_paper", "L1 paper", ".3f"),
-    ("skin_precision", "skin P", ".2f"), ("skin_recall", "skin R", ".2f"),
-    ("deform_mean", "deform", ".4f"), ("deform_max", "deform max", ".4f"),
-    ("seconds", "s", ".1f"),
-)
-
-
-def _cell(value, fmt):
-    if value is None:
-        return "–"
-    if fmt == "d":
-        return str(int(value)) if float(value).is_integer() else f"{value:.1f}"
-    return format(value, fmt)
-
-
-def _effective_line(options) -> str:
-    if not options:
-        return ""
-    keys = ("method", "binding", "joints_per_vertex", "voxel_size", "n_rays", "directions",
-            "backend")
-    shown = ", ".join(f"`{k}={options[k]}`" for k in keys if k in options)
-    return f" In effect: {shown}." if shown else ""
-
-
-def format_report(report: dict) -> str:
-    """The Markdown of a :func:`evaluate_dataset` report: a row per model, mean and median.
-
-    Parameters
-    ----------
-    report : dict
-        As returned by :func:`evaluate_dataset` (or read back from ``report.json``).
-
-    Returns
-    -------
-    str
-    """
-    rows = report["models"]
-    columns = [c for c in _COLUMNS if any(c[0] in r for r in rows.values())]
-    lines = [
-        "# forcerig against artists' rigs",
-        "",
-        f"Data: `{report['dataset']}` ({len(rows)} models). Options: "
-        + (", ".join(f"`{k}={v}`" for k, v in report["options"].items()) or "defaults") + "."
-        + _effective_line(report.get("rig_options")),
-        "",
-        "Distances are divided by the longest side of the mesh's bounding box. A joint matches "
-        "within " + ("" if report.get("tolerance_factor", 1.0) == 1.0
-                     else f"{report['tolerance_factor']:g} times ")
-        + "the local shape diameter at the artist's joint (twice the median ray distance "
-        f"to the surface over {SHAPE_DIAMETER_RAYS} directions); *prec.* and *recall* count "
-        "every joint within it, *IoU* (and *P 1:1*, *R 1:1*) the pairs of a one-to-one "
-        "matching. Skinning metrics bind our "
-        "weights to the artist's skeleton; *L1 paper* is the paper's straight-line binding "
-        f"(`{PAPER_BINDING}`) there; influences count above {INFLUENCE_THRESHOLD:g}; *deform* is "
-        f"the mean (and max) vertex distance over {report.get('n_poses', DEFAULT_N_POSES)} "
-        f"random poses (each joint up to {report.get('max_angle', DEFAULT_MAX_ANGLE):g} degrees, "
-        "seeded) between linear blend skinning with our weights and with the artist's.",
-        "",
-        "| model | " + " | ".join(c[1] for c in columns) + " |",
-        "|---|" + "---:|" * len(columns),
-    ]
-    for name, row in rows.items():
-        if "error" in row:
-            lines.append(f"| {name} | failed: {row['error']} |" + " |" * (len(columns) - 1))
-            continue
-        lines.append(f"| {name} | " + " | ".join(_cell(row.get(k), f) for k, _, f in columns) + " |")
-    for statistic in ("mean", "median"):
-        values = report["statistics"].get(statistic, {})
-        cells = [_cell(values.get(k), ".2f" if f == "d" else f) for k, _, f in columns]
-        lines.append(f"| **{statistic}** | " + " | ".join(cells) + " |")
-    lines += ["", "## Quality goals", "",
-              "What forcerig aims for on artists' rigs (distances as above):", ""]
-    for target in report.get("targets", []):
-        value = target["value"]
-        shown = f"{value:.4g}" if isinstance(value, float) else str(value)
-        mark = {True: "met", False: "**not met**", None: "not measured"}[target["met"]]
-        lines.append(f"- {target['target']}: {shown} — {mark}")
-    if any(r.get("picture") for r in rows.values()):
-        lines += ["", "## Pictures", "",
-                  "Ours in red, the artist's in blue, over the mesh from the front and the side.",
-                  ""]
-        lines += [f"- [{name}]({row['picture']})" for name, row in rows.items()
-                  if row.get("picture")]
-    return "\n".join(lines) + "\n"
 
 
 def _as_given(directory: str) -> str:
@@ -334,58 +239,3 @@ def evaluate_dataset(directory, output_dir, *, names=None, progress=None, rig_fu
                       json.dumps(report, indent=1, default=_json_default) + "\n")
     atomic_write_text(os.path.join(output_dir, "report.md"), format_report(report))
     return report
-
-
-def summary_text(report: dict) -> str:
-    """A few lines for a terminal: medians and the quality goals met, from a dataset report."""
-    median = report["statistics"].get("median", {})
-    shown = ", ".join(f"{METRICS.get(k, k)} {median[k]:.3f}" for k in
-                      ("cd_j2j", "cd_b2b", "joint_precision", "joint_recall", "joint_ratio",
-                       "skin_l1") if k in median)
-    met = [t for t in report["targets"] if t["met"] is not None]
-    failed = [n for n, r in report["models"].items() if "error" in r]
-    lines = [f"models:    {len(report['models'])}" + (f" ({len(failed)} failed: "
-                                                      f"{', '.join(failed)})" if failed else ""),
-             f"median:    {shown}",
-             f"goals:     {sum(t['met'] for t in met)} of {len(met)} quality goals met "
-             "(listed under 'Quality goals' in report.md)"]
-    return "\n".join(lines)
-
-
-def format_comparison(reports: dict) -> str:
-    """A Markdown table of the medians (and worst cases) of several dataset reports.
-
-    Parameters
-    ----------
-    reports : dict of str to dict
-        Label (e.g. ``"paper"``, ``"forcerig"``) to a :func:`evaluate_dataset` report.
-
-    Returns
-    -------
-    str
-        One row per metric, one column per report, then the targets each meets.
-    """
-    labels = list(reports)
-    names = {**METRICS, "skin_l1_paper": "skin L1, paper's binding"}
-    rows = [("median", k, names.get(k, k)) for k in
-            ("cd_j2j", "cd_j2b", "cd_b2b", "joint_precision", "joint_recall", "joint_iou",
-             "joint_precision_1to1", "joint_recall_1to1", "joint_ratio", "skin_l1",
-             "skin_l1_paper", "skin_precision", "skin_recall", "deform_mean", "deform_max")]
-    rows += [("max", "cd_j2j", "CD-J2J (worst model)"),
-             ("max", "joint_ratio", "joint ratio (worst model)")]
-    lines = ["| median over models | " + " | ".join(labels) + " |",
-             "|---|" + "---:|" * len(labels)]
-    for statistic, key, text in rows:
-        cells = []
-        for label in labels:
-            value = reports[label]["statistics"].get(statistic, {}).get(key)
-            cells.append("–" if value is None else f"{value:.4f}" if "cd_" in key
-                         or "deform" in key else f"{value:.3f}")
-        if any(c != "–" for c in cells):
-            lines.append(f"| {text} | " + " | ".join(cells) + " |")
-    met = []
-    for label in labels:
-        targets = [t for t in reports[label].get("targets", []) if t["met"] is not None]
-        met.append(f"{sum(t['met'] for t in targets)} of {len(targets)}")
-    lines.append("| targets met | " + " | ".join(met) + " |")
-    return "\n".join(lines) + "\n"

@@ -28,6 +28,10 @@ DEFAULT_MAX_ANGLE = 30.0
 #: Points sampled along all bones of a skeleton for CD-B2B (per skeleton, spread by length).
 DEFAULT_BONE_SAMPLES = 2000
 
+#: The paper's binding (§3.4): smooth weights from straight-line distances to the joints, the
+#: baseline of the skinning metrics.
+PAPER_BINDING = "smooth"
+
 
 def bbox_scale(vertices: np.ndarray) -> float:
     """Longest side of the axis-aligned bounding box of ``(n, 3)`` vertices.

@@ -33,57 +33,6 @@ METRICS = {
 }
 
 
-#: What each metric means, for people: (name shown, unit, meaning). Distances are divided by
-#: the longest side of the mesh's bounding box, so they compare across models.
-METRIC_WORDS = {
-    "n_joints": ("joints", "", "joints of the predicted rig"),
-    "n_joints_reference": ("reference joints", "", "deforming joints of the reference rig"),
-    "joint_ratio": ("joint ratio", "", "predicted joints / reference joints (1 = as many)"),
-    "cd_j2j": ("CD-J2J", "box", "joint to nearest joint, mean of both ways (lower is better)"),
-    "cd_j2b": ("CD-J2B", "box", "joint to nearest bone of the other rig, both ways"),
-    "cd_b2b": ("CD-B2B", "box", "bone to nearest bone, mean along the bones, both ways"),
-    "joint_precision": ("joint precision", "share", "predicted joints near a reference joint"),
-    "joint_recall": ("joint recall", "share", "reference joints near a predicted joint"),
-    "joint_iou": ("joint IoU", "share", "matched pairs / all joints of both (one-to-one)"),
-    "joint_precision_1to1": ("precision 1:1", "share",
-                             "predicted joints in a one-to-one match"),
-    "joint_recall_1to1": ("recall 1:1", "share", "reference joints in a one-to-one match"),
-    "skin_l1": ("skin L1", "0-2", "mean L1 distance of the weights per vertex (0 = equal)"),
-    "skin_precision": ("skin precision", "share",
-                       "predicted influences that the reference has too"),
-    "skin_recall": ("skin recall", "share", "reference influences that we have too"),
-    "deform_mean": ("deform mean", "box", "mean vertex distance between the two rigs' poses"),
-    "deform_max": ("deform max", "box", "largest vertex distance between the two rigs' poses"),
-}
-
-
-_UNITS = {"box": "x the longest side of the mesh's box", "share": "of 1 (higher is better)",
-          "0-2": "in [0, 2]", "": ""}
-
-
-def metric_lines(metrics: dict) -> list:
-    """One line per metric, for a terminal: its name, value, unit and meaning.
-
-    Parameters
-    ----------
-    metrics : dict
-        As returned by :func:`evaluate_rig` or :func:`evaluate_files`.
-
-    Returns
-    -------
-    list of str
-        ``"CD-J2J            0.0123  x the longest side of the mesh's box: joint to ..."``;
-        metrics without words keep their key.
-    """
-    lines = []
-    for key, value in metrics.items():
-        name, unit, meaning = METRIC_WORDS.get(key, (key, "", ""))
-        shown = f"{value:.4f}" if isinstance(value, float) else str(value)
-        words = "; ".join(w for w in (_UNITS.get(unit, unit), meaning) if w)
-        lines.append(f"{name:<17} {shown:>8}" + (f"  {words}" if words else ""))
-    return lines
-
-
 @dataclass(frozen=True)
 class _Mesh:
     vertices: np.ndarray
