@@ -348,7 +348,7 @@ def test_read_glb_errors(tmp_path):
         read_glb(tmp_path / "missing.glb")
     junk = tmp_path / "junk.glb"
     junk.write_bytes(b"not a glb at all")
-    with pytest.raises(InputError, match="junk.glb.*not a glTF"):
+    with pytest.raises(InputError, match="junk.glb.*not a binary glTF"):
         read_glb(junk)
     static = tmp_path / "static.glb"
     rig = chain_rig()

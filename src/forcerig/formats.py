@@ -376,7 +376,9 @@ def _check_ascii_stl(text: str, source: str) -> None:
 # --------------------------------------------------------------------------------------------
 # glTF
 
-def _parse_json(text: str, source: str, chunk: bool) -> dict:
+def parse_gltf_json(text: str, source: str, chunk: bool) -> dict:
+    """The glTF JSON document of ``text`` (a ``.gltf`` file, or a ``.glb``'s JSON chunk when
+    ``chunk``), once it parses and names glTF 2.0 in its ``asset``."""
     where = "its JSON chunk" if chunk else "its JSON"
     try:
         document = json.loads(text)
@@ -476,7 +478,7 @@ def _external_buffer_sizes(document: dict, folder: str) -> dict:
 def check_gltf(data: bytes, path: str, source: str) -> bytes:
     """The glTF JSON as UTF-8 bytes, once it parses, names glTF 2.0 and its files exist."""
     text = decode_text(data, "glTF", source)
-    document = _parse_json(text, source, False)
+    document = parse_gltf_json(text, source, False)
     folder = os.path.dirname(os.path.abspath(path))
     _check_uris(document, folder, source)
     _check_views(document, _external_buffer_sizes(document, folder), source)
@@ -484,38 +486,16 @@ def check_gltf(data: bytes, path: str, source: str) -> bytes:
 
 
 def check_glb(data: bytes, path: str, source: str) -> bytes:
-    """A binary glTF's bytes, once its header, chunk lengths and JSON are consistent."""
-    if data[:4] != b"glTF":
-        raise InputError("is not a binary glTF file (it does not start with 'glTF')", source)
-    if len(data) < 20:
-        raise InputError(f"is truncated: {len(data)} bytes, less than a binary glTF's headers",
-                         source)
-    version, declared = struct.unpack("<II", data[4:12])
-    if version != 2:
-        raise InputError(f"is binary glTF version {version}; forcerig reads glTF 2.0", source)
-    if declared > len(data):
-        raise InputError(f"is truncated: its header declares {declared} bytes but the file "
-                         f"has {len(data)}", source)
-    length, kind = struct.unpack("<I4s", data[12:20])
-    if kind != b"JSON":
-        raise InputError("is not a valid binary glTF file (its first chunk is not JSON)",
-                         source)
-    if 20 + length > len(data):
-        raise InputError(f"is truncated: its JSON chunk declares {length} bytes but the file "
-                         f"ends {len(data) - 20} bytes after its start", source)
-    text = decode_text(data[20:20 + length].rstrip(b" \0"), "glTF", source)
-    document = _parse_json(text, source, True)
-    _check_uris(document, os.path.dirname(os.path.abspath(path)), source)
-    at = 20 + length
-    sizes = _external_buffer_sizes(document, os.path.dirname(os.path.abspath(path)))
-    while at + 8 <= min(declared, len(data)):
-        chunk, kind = struct.unpack("<I4s", data[at:at + 8])
-        if at + 8 + chunk > len(data):
-            raise InputError(f"is truncated: a chunk at byte {at} declares {chunk} bytes but "
-                             f"the file ends {len(data) - at - 8} bytes after it", source)
-        if kind == b"BIN\0" and 0 not in sizes:
-            sizes[0] = chunk  # the first buffer, without a uri, is the BIN chunk
-        at += 8 + chunk
+    """A binary glTF's bytes, once its header, chunk lengths and JSON are consistent
+    (:func:`forcerig.export.gltf.parse_glb`) and its buffers hold what its accessors read."""
+    from .export.gltf import parse_glb
+
+    document, blob = parse_glb(data, source)
+    folder = os.path.dirname(os.path.abspath(path))
+    _check_uris(document, folder, source)
+    sizes = _external_buffer_sizes(document, folder)
+    if blob and 0 not in sizes:
+        sizes[0] = len(blob)  # the first buffer, without a uri, is the BIN chunk
     buffers = document.get("buffers")
     if isinstance(buffers, list) and buffers and isinstance(buffers[0], dict) \
             and "uri" not in buffers[0]:

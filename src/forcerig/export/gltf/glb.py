@@ -61,32 +61,41 @@ def parse_glb(data: bytes, source: str) -> tuple[dict, bytes]:
     Raises
     ------
     InputError
-        Not a glTF 2.0 binary, truncated, or without a JSON chunk.
+        Not a glTF 2.0 binary, truncated, its first chunk not JSON, or JSON that does not
+        parse or name glTF 2.0 in its ``asset``; the message says which, with the sizes.
     """
-    if len(data) < 20 or data[:4] != b"glTF":
-        raise InputError("not a glTF 2.0 binary (.glb) file", source)
-    version, length = struct.unpack("<II", data[4:12])
+    from ...formats import decode_text, parse_gltf_json
+
+    if data[:4] != b"glTF":
+        raise InputError("is not a binary glTF file (it does not start with 'glTF')", source)
+    if len(data) < 20:
+        raise InputError(f"is truncated: {len(data)} bytes, less than a binary glTF's headers",
+                         source)
+    version, declared = struct.unpack("<II", data[4:12])
     if version != 2:
-        raise InputError(f"glTF version {version}; forcerig reads glTF 2.0", source)
-    if length > len(data):
-        raise InputError(f"truncated: the header says {length} bytes, the file has {len(data)}", source)
-    document, blob = None, b""
-    offset = 12
-    while offset + 8 <= length:
-        chunk_length, chunk_type = struct.unpack("<II", data[offset : offset + 8])
-        chunk = data[offset + 8 : offset + 8 + chunk_length]
-        if len(chunk) != chunk_length:
-            raise InputError("truncated chunk", source)
-        if chunk_type == _JSON_CHUNK and document is None:
-            try:
-                document = json.loads(chunk.decode("utf-8"))
-            except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-                raise InputError(f"bad JSON chunk ({exc})", source) from None
-        elif chunk_type == _BIN_CHUNK and not blob:
-            blob = bytes(chunk)
-        offset += 8 + chunk_length + (-chunk_length % 4)
-    if not isinstance(document, dict):
-        raise InputError("has no JSON chunk", source)
+        raise InputError(f"is binary glTF version {version}; forcerig reads glTF 2.0", source)
+    if declared > len(data):
+        raise InputError(f"is truncated: its header declares {declared} bytes but the file "
+                         f"has {len(data)}", source)
+    length, kind = struct.unpack("<I4s", data[12:20])
+    if kind != b"JSON":
+        raise InputError("is not a valid binary glTF file (its first chunk is not JSON)",
+                         source)
+    if 20 + length > len(data):
+        raise InputError(f"is truncated: its JSON chunk declares {length} bytes but the file "
+                         f"ends {len(data) - 20} bytes after its start", source)
+    text = decode_text(data[20:20 + length].rstrip(b" \0"), "glTF", source)
+    document = parse_gltf_json(text, source, True)
+    blob, found = b"", False
+    at = 20 + length
+    while at + 8 <= declared:
+        chunk, kind = struct.unpack("<I4s", data[at:at + 8])
+        if at + 8 + chunk > len(data):
+            raise InputError(f"is truncated: a chunk at byte {at} declares {chunk} bytes but "
+                             f"the file ends {len(data) - at - 8} bytes after it", source)
+        if kind == b"BIN\0" and not found:
+            blob, found = data[at + 8:at + 8 + chunk], True
+        at += 8 + chunk
     return document, blob
 
 
