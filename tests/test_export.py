@@ -588,3 +588,32 @@ def test_options_written_and_read_once():
     assert options_from_dict(None) == options_from_dict([1, 2]) == RigOptions()
     with pytest.raises(TypeError, match="dataclass or a dict"):
         options_to_dict(3)
+
+
+def test_read_accessor_strided_normalised_and_scalar():
+    # Two interleaved attributes in one bufferView (stride 12): a float32 pair and four
+    # normalised bytes; then uint16 indices after it.
+    positions = np.array([[1.5, -2.0], [0.25, 8.0], [3.0, 0.5]], dtype="<f4")
+    colours = np.array([[0, 51, 255, 102], [255, 0, 0, 255], [17, 34, 68, 136]], dtype=np.uint8)
+    rows = b"".join(p.tobytes() + c.tobytes() for p, c in zip(positions, colours))
+    indices = np.array([2, 0, 1], dtype="<u2").tobytes()
+    document = {
+        "asset": {"version": "2.0"}, "buffers": [{"byteLength": 44}],
+        "bufferViews": [{"buffer": 0, "byteLength": 36, "byteStride": 12},
+                        {"buffer": 0, "byteOffset": 36, "byteLength": 6}],
+        "accessors": [
+            {"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC2"},
+            {"bufferView": 0, "byteOffset": 8, "componentType": 5121, "count": 3,
+             "type": "VEC4", "normalized": True},
+            {"bufferView": 1, "componentType": 5123, "count": 3, "type": "SCALAR"},
+            {"bufferView": 0, "byteOffset": 4, "componentType": 5126, "count": 4, "type": "VEC2"},
+        ],
+    }
+    document_back, blob = parse_glb(gltf_module.pack_glb(document, rows + indices + b"\0\0"), "t")
+    assert document_back == document
+    np.testing.assert_array_equal(read_accessor(document, blob, 0), positions)
+    np.testing.assert_array_equal(read_accessor(document, blob, 1), colours / 255.0)
+    index = read_accessor(document, blob, 2)
+    assert index.dtype == np.int64 and index.tolist() == [2, 0, 1]
+    with pytest.raises(ValueError, match="accessor 3 runs past"):
+        read_accessor(document, blob, 3)
