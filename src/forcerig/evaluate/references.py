@@ -183,8 +183,8 @@ def read_reference_glb(path, *, pose: str = "bind"):
         the translation of ``M IBM_k^-1`` (``M`` the mesh node's global transform, ``IBM_k``
         the joint's inverse bind matrix; the first skin naming a joint places it).
     ``rest``
-        The scene's rest pose: vertices deformed by linear blend skinning,
-        ``sum_k w_k G_k IBM_k v`` (``G_k`` the joint's global transform), joints at the
+        The scene's rest pose: vertices deformed by linear blend skinning
+        (:func:`forcerig.posing.skin`), ``sum_k w_k G_k IBM_k v`` (``G_k`` the joint's global transform), joints at the
         translation of ``G_k``. For files whose inverse bind matrices do not fit their
         skeleton.
 
@@ -212,6 +212,7 @@ def read_reference_glb(path, *, pose: str = "bind"):
     from ..formats import read_bytes
     from ..model import load
     from ..pipeline import Rig
+    from .. import posing
     from ..skeleton import Skeleton
     from ..skinning import Binding
 
@@ -286,8 +287,7 @@ def read_reference_glb(path, *, pose: str = "bind"):
                 if pose == "rest":
                     total = weights.sum(axis=1, keepdims=True)
                     w = np.divide(weights, total, out=np.zeros_like(weights), where=total > 0)
-                    blend = np.einsum("vk,vkab->vab", w, skinning[joints])
-                    vertices.append(np.einsum("vab,vb->va", blend, homogeneous)[:, :3])
+                    vertices.append(posing.skin(position, Binding(joints, w, "gltf"), skinning))
                 else:
                     vertices.append((homogeneous @ mesh_world.T)[:, :3])
                 faces.append(index.reshape(-1, 3) + offset)
