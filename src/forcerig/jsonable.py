@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-__all__ = ["json_safe", "options_from_dict", "options_to_dict"]
+__all__ = ["finite_floats", "json_safe", "options_from_dict", "options_to_dict"]
 
 
 def json_safe(value):
@@ -35,6 +35,12 @@ def json_safe(value):
     if value is None or isinstance(value, (str, bool, int)):
         return value
     return str(value)  # paths, enums: their text
+
+
+def finite_floats(values) -> list:
+    """The numbers of ``values``, flattened, as Python floats, with None for NaN and infinities
+    (JSON has neither)."""
+    return [float(v) if math.isfinite(v) else None for v in np.asarray(values, float).ravel()]
 
 
 def options_to_dict(options) -> dict | None:

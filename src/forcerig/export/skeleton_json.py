@@ -19,21 +19,16 @@ values; NaN or infinite values are written as ``null``.
 from __future__ import annotations
 
 import json
-import math
 import os
 
 import numpy as np
 
 from ..errors import InputError
-from ..jsonable import options_to_dict
+from ..jsonable import finite_floats, options_to_dict
 from .atomic import atomic_write_text
 
 FORMAT = "forcerig-skeleton"
 FORMAT_VERSION = 1
-
-
-def _floats(values) -> list:
-    return [float(v) if math.isfinite(v) else None for v in np.asarray(values, float).ravel()]
 
 
 def skeleton_dict(skeleton, options=None) -> dict:
@@ -46,12 +41,12 @@ def skeleton_dict(skeleton, options=None) -> dict:
         "format_version": FORMAT_VERSION,
         "forcerig_version": __version__,
         "names": [str(n) for n in skeleton.names],
-        "positions": [_floats(p) for p in positions],
+        "positions": [finite_floats(p) for p in positions],
         "parents": [int(p) for p in np.asarray(skeleton.parents)],
         "bones": np.asarray(skeleton.bones, dtype=np.int64).reshape(-1, 2).tolist(),
         "edges": np.asarray(skeleton.edges, dtype=np.int64).reshape(-1, 2).tolist(),
-        "surface_distance": _floats(skeleton.surface_distance),
-        "force": _floats(skeleton.force),
+        "surface_distance": finite_floats(skeleton.surface_distance),
+        "force": finite_floats(skeleton.force),
         "options": options_to_dict(options),
     }
 

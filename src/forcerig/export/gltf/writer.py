@@ -13,7 +13,7 @@ import os
 import numpy as np
 
 from ...errors import InputError
-from ...jsonable import json_safe, options_to_dict
+from ...jsonable import finite_floats, json_safe, options_to_dict
 from ..atomic import atomic_write
 from .glb import COMPONENT_DTYPE, TYPE_WIDTH, unique_names
 
@@ -102,11 +102,6 @@ def _generator() -> str:
     from ... import __version__
 
     return f"forcerig {__version__}"
-
-
-def _finite_list(values) -> list:
-    """Floats for JSON, with None for NaN/inf (JSON has no NaN)."""
-    return [float(v) if math.isfinite(v) else None for v in np.asarray(values, float).ravel()]
 
 
 def _vertex_normals(vertices: np.ndarray, faces: np.ndarray, model=None) -> np.ndarray:
@@ -499,8 +494,8 @@ def glb_bytes(rig, *, animation: bool = True) -> bytes:
                 "version": _generator(),
                 "binding": getattr(binding, "method", None),
                 "joints_per_vertex": int(np.asarray(binding.joints).shape[1]),
-                "surface_distance": _finite_list(skeleton.surface_distance),
-                "force": _finite_list(skeleton.force),
+                "surface_distance": finite_floats(skeleton.surface_distance),
+                "force": finite_floats(skeleton.force),
                 "edges": np.asarray(skeleton.edges, dtype=np.int64).reshape(-1, 2).tolist(),
                 "options": options_to_dict(getattr(rig, "options", None)),
                 "source": os.path.basename(str(getattr(model, "source", ""))),
