@@ -19,7 +19,8 @@ import forcerig
 from forcerig import export
 from forcerig.errors import InputError, OptionError
 from forcerig.export import gltf as gltf_module
-from forcerig.export.gltf import glb_bytes, read_glb, write_glb
+from forcerig.export.gltf import writer as gltf_writer
+from forcerig.export.gltf import glb_bytes, parse_glb, read_accessor, read_glb, write_glb
 from forcerig.export.rignet import read_rignet, write_rignet
 from forcerig.export.skeleton_json import read_skeleton_json, write_skeleton_json
 from forcerig.pipeline import Rig, RigOptions
@@ -144,12 +145,12 @@ def test_validator_really_checks(tmp_path):
     # The same file with weights summing to 0.5 must fail, or the test above proves nothing.
     rig = chain_rig()
     half = Binding(rig.binding.joints, rig.binding.weights * 0.5, "half")
-    original = gltf_module._exact_float32_weights
+    original = gltf_writer._exact_float32_weights
     try:
-        gltf_module._exact_float32_weights = lambda w: (w * 0.5).astype(np.float32)
+        gltf_writer._exact_float32_weights = lambda w: (w * 0.5).astype(np.float32)
         data = glb_bytes(Rig(rig.model, rig.skeleton, half))
     finally:
-        gltf_module._exact_float32_weights = original
+        gltf_writer._exact_float32_weights = original
     path = tmp_path / "bad.glb"
     path.write_bytes(data)
     [report] = validate([path])
@@ -173,36 +174,20 @@ def _write(rig, path):
 
 
 # ---------------------------------------------------------------------------------------------
-# An independent reader: raw pygltflib JSON and the binary chunk, decoded here
-
-
-_DTYPES = {5121: "<u1", 5123: "<u2", 5125: "<u4", 5126: "<f4"}
-_WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT4": 16}
+# The file's layout: the GLB header and chunks as the specification lays them out, decoded by
+# forcerig's one GLB reader (forcerig.export.gltf.glb) and trimesh.
 
 
 def _raw(path):
     data = open(path, "rb").read()
     magic, version, length = struct.unpack("<4sII", data[:12])
     assert magic == b"glTF" and version == 2 and length == len(data)
-    json_length, json_type = struct.unpack("<II", data[12:20])
-    assert json_type == 0x4E4F534A
-    document = json.loads(data[20 : 20 + json_length])
-    offset = 20 + json_length
-    bin_length, bin_type = struct.unpack("<II", data[offset : offset + 8])
-    assert bin_type == 0x004E4942
-    blob = data[offset + 8 : offset + 8 + bin_length]
+    (json_length,) = struct.unpack("<I", data[12:16])
+    assert data[16:20] == b"JSON"
+    assert data[20 + json_length + 4 : 20 + json_length + 8] == b"BIN\0"
+    document, blob = parse_glb(data, str(path))
+    assert all("byteStride" not in view for view in document["bufferViews"])
     return document, blob
-
-
-def _accessor(document, blob, index):
-    accessor = document["accessors"][index]
-    view = document["bufferViews"][accessor["bufferView"]]
-    assert "byteStride" not in view
-    start = view.get("byteOffset", 0) + accessor.get("byteOffset", 0)
-    width = _WIDTH[accessor["type"]]
-    dtype = np.dtype(_DTYPES[accessor["componentType"]])
-    array = np.frombuffer(blob, dtype=dtype, count=accessor["count"] * width, offset=start)
-    return array.reshape(accessor["count"], width)
 
 
 def test_glb_structure_read_back_independently(tmp_path):
@@ -240,7 +225,7 @@ def test_glb_structure_read_back_independently(tmp_path):
     np.testing.assert_allclose(world, skeleton.positions, atol=1e-6)
 
     # Inverse bind matrices, column-major: translation in elements 12..14.
-    ibm = _accessor(document, blob, skin["inverseBindMatrices"]).reshape(n, 4, 4)
+    ibm = read_accessor(document, blob, skin["inverseBindMatrices"]).reshape(n, 4, 4)
     expected = np.tile(np.eye(4), (n, 1, 1))
     expected[:, :3, 3] = -skeleton.positions
     np.testing.assert_allclose(ibm.transpose(0, 2, 1), expected, atol=1e-6)
@@ -255,20 +240,20 @@ def test_glb_structure_read_back_independently(tmp_path):
     # Geometry and weights.
     [primitive] = document["meshes"][0]["primitives"]
     attributes = primitive["attributes"]
-    positions = _accessor(document, blob, attributes["POSITION"])
+    positions = read_accessor(document, blob, attributes["POSITION"])
     np.testing.assert_allclose(positions, rig.model.input_vertices, atol=1e-6)
     accessor = document["accessors"][attributes["POSITION"]]
     assert accessor["min"] == positions.min(axis=0).tolist()
     assert accessor["max"] == positions.max(axis=0).tolist()
-    normals = _accessor(document, blob, attributes["NORMAL"]).astype(np.float64)
+    normals = read_accessor(document, blob, attributes["NORMAL"]).astype(np.float64)
     np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0, atol=1e-6)
     side = np.abs(rig.model.input_vertices[:, 2]) < 0.9  # on the cylinder's side, normals radial
     radial = rig.model.input_vertices[side, :2] / np.linalg.norm(rig.model.input_vertices[side, :2], axis=1)[:, None]
     assert (np.einsum("ij,ij->i", normals[side, :2], radial) > 0.9).all()
-    faces = _accessor(document, blob, primitive["indices"]).reshape(-1, 3)
+    faces = read_accessor(document, blob, primitive["indices"]).reshape(-1, 3)
     np.testing.assert_array_equal(faces, rig.model.input_faces)
-    joints = _accessor(document, blob, attributes["JOINTS_0"]).astype(np.int64)
-    weights = _accessor(document, blob, attributes["WEIGHTS_0"]).astype(np.float64)
+    joints = read_accessor(document, blob, attributes["JOINTS_0"]).astype(np.int64)
+    weights = read_accessor(document, blob, attributes["WEIGHTS_0"]).astype(np.float64)
     assert (weights >= 0).all()
     assert np.abs(weights.sum(axis=1) - 1.0).max() <= 1e-7
     assert (joints[weights == 0] == 0).all()
@@ -292,10 +277,10 @@ def test_demo_animation_bends_each_limb_in_turn(tmp_path):
         assert channel["target"]["path"] == "rotation"
         sampler = animation["samplers"][channel["sampler"]]
         times_accessor = document["accessors"][sampler["input"]]
-        times = _accessor(document, blob, sampler["input"])[:, 0]
+        times = read_accessor(document, blob, sampler["input"])
         assert times_accessor["min"] == [float(times.min())]
         assert times_accessor["max"] == [float(times.max())]
-        quaternions = _accessor(document, blob, sampler["output"]).astype(np.float64)
+        quaternions = read_accessor(document, blob, sampler["output"]).astype(np.float64)
         np.testing.assert_allclose(np.linalg.norm(quaternions, axis=1), 1.0, atol=1e-6)
         angles = np.degrees(Rotation.from_quat(quaternions).magnitude())
         assert angles[0] == pytest.approx(0, abs=1e-4) and angles[-1] == pytest.approx(0, abs=1e-4)
@@ -354,7 +339,7 @@ def test_joint_indices_are_bytes_or_shorts(tmp_path):
         document, blob = _raw(_write(rig, tmp_path / f"{make.__name__}.glb"))
         attributes = document["meshes"][0]["primitives"][0]["attributes"]
         assert document["accessors"][attributes["JOINTS_0"]]["componentType"] == component
-        joints = _accessor(document, blob, attributes["JOINTS_0"])
+        joints = read_accessor(document, blob, attributes["JOINTS_0"])
         assert joints.max() == rig.binding.joints.max()
 
 
@@ -363,7 +348,7 @@ def test_read_glb_errors(tmp_path):
         read_glb(tmp_path / "missing.glb")
     junk = tmp_path / "junk.glb"
     junk.write_bytes(b"not a glb at all")
-    with pytest.raises(InputError, match="junk.glb.*not a glTF"):
+    with pytest.raises(InputError, match="junk.glb.*not a binary glTF"):
         read_glb(junk)
     static = tmp_path / "static.glb"
     rig = chain_rig()
@@ -583,3 +568,52 @@ def test_writers_do_not_modify_the_rig(tmp_path):
     np.testing.assert_array_equal(rig.skeleton.positions, before["positions"])
     np.testing.assert_array_equal(rig.skeleton.parents, before["parents"])
     np.testing.assert_array_equal(rig.model.input_vertices, before["vertices"])
+
+
+def test_options_written_and_read_once():
+    from forcerig.jsonable import options_from_dict, options_to_dict
+    from forcerig.pipeline import make_options
+
+    options = make_options(method="paper", binding="rigid", voxel_size=0.03)
+    data = options_to_dict(options)
+    assert json.loads(json.dumps(data, allow_nan=False)) == data
+    assert options_from_dict(data) == options
+    assert options_to_dict(None) is None
+    # Written by another version: unknown names are left out, values that do not validate
+    # fall back to the defaults, anything but a dict gives the defaults.
+    assert options_from_dict({"binding": "rigid", "no_such_option": 1}) == RigOptions(binding="rigid")
+    assert options_from_dict({"binding": "rigid", "skeleton": {"no_such_option": 1}}) == \
+        RigOptions(binding="rigid")
+    assert options_from_dict({"voxel_size": -1.0}) == RigOptions()
+    assert options_from_dict(None) == options_from_dict([1, 2]) == RigOptions()
+    with pytest.raises(TypeError, match="dataclass or a dict"):
+        options_to_dict(3)
+
+
+def test_read_accessor_strided_normalised_and_scalar():
+    # Two interleaved attributes in one bufferView (stride 12): a float32 pair and four
+    # normalised bytes; then uint16 indices after it.
+    positions = np.array([[1.5, -2.0], [0.25, 8.0], [3.0, 0.5]], dtype="<f4")
+    colours = np.array([[0, 51, 255, 102], [255, 0, 0, 255], [17, 34, 68, 136]], dtype=np.uint8)
+    rows = b"".join(p.tobytes() + c.tobytes() for p, c in zip(positions, colours))
+    indices = np.array([2, 0, 1], dtype="<u2").tobytes()
+    document = {
+        "asset": {"version": "2.0"}, "buffers": [{"byteLength": 44}],
+        "bufferViews": [{"buffer": 0, "byteLength": 36, "byteStride": 12},
+                        {"buffer": 0, "byteOffset": 36, "byteLength": 6}],
+        "accessors": [
+            {"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC2"},
+            {"bufferView": 0, "byteOffset": 8, "componentType": 5121, "count": 3,
+             "type": "VEC4", "normalized": True},
+            {"bufferView": 1, "componentType": 5123, "count": 3, "type": "SCALAR"},
+            {"bufferView": 0, "byteOffset": 4, "componentType": 5126, "count": 4, "type": "VEC2"},
+        ],
+    }
+    document_back, blob = parse_glb(gltf_module.pack_glb(document, rows + indices + b"\0\0"), "t")
+    assert document_back == document
+    np.testing.assert_array_equal(read_accessor(document, blob, 0), positions)
+    np.testing.assert_array_equal(read_accessor(document, blob, 1), colours / 255.0)
+    index = read_accessor(document, blob, 2)
+    assert index.dtype == np.int64 and index.tolist() == [2, 0, 1]
+    with pytest.raises(ValueError, match="accessor 3 runs past"):
+        read_accessor(document, blob, 3)

@@ -18,55 +18,17 @@ values; NaN or infinite values are written as ``null``.
 
 from __future__ import annotations
 
-import dataclasses
 import json
-import math
 import os
 
 import numpy as np
 
 from ..errors import InputError
+from ..jsonable import finite_floats, options_to_dict
 from .atomic import atomic_write_text
 
 FORMAT = "forcerig-skeleton"
 FORMAT_VERSION = 1
-
-
-def _floats(values) -> list:
-    return [float(v) if math.isfinite(v) else None for v in np.asarray(values, float).ravel()]
-
-
-def _options(options):
-    if options is None:
-        return None
-    if dataclasses.is_dataclass(options) and not isinstance(options, type):
-        data = dataclasses.asdict(options)
-    elif isinstance(options, dict):
-        data = dict(options)
-    else:
-        raise TypeError(f"options must be a dataclass or a dict, got {type(options).__name__}")
-    return json_safe(data)
-
-
-def json_safe(value):
-    """``value`` with numpy arrays and scalars turned into lists and Python numbers, tuples
-    into lists and keys into strings, so that :func:`json.dumps` takes it."""
-    if isinstance(value, dict):
-        return {str(k): json_safe(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [json_safe(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return json_safe(value.tolist())
-    if isinstance(value, (float, np.floating)):
-        value = float(value)
-        return value if math.isfinite(value) else None
-    if isinstance(value, np.integer):
-        return int(value)
-    if isinstance(value, np.bool_):
-        return bool(value)
-    if value is None or isinstance(value, (str, bool, int)):
-        return value
-    return str(value)  # paths, enums: their text
 
 
 def skeleton_dict(skeleton, options=None) -> dict:
@@ -79,13 +41,13 @@ def skeleton_dict(skeleton, options=None) -> dict:
         "format_version": FORMAT_VERSION,
         "forcerig_version": __version__,
         "names": [str(n) for n in skeleton.names],
-        "positions": [_floats(p) for p in positions],
+        "positions": [finite_floats(p) for p in positions],
         "parents": [int(p) for p in np.asarray(skeleton.parents)],
         "bones": np.asarray(skeleton.bones, dtype=np.int64).reshape(-1, 2).tolist(),
         "edges": np.asarray(skeleton.edges, dtype=np.int64).reshape(-1, 2).tolist(),
-        "surface_distance": _floats(skeleton.surface_distance),
-        "force": _floats(skeleton.force),
-        "options": _options(options),
+        "surface_distance": finite_floats(skeleton.surface_distance),
+        "force": finite_floats(skeleton.force),
+        "options": options_to_dict(options),
     }
 
 
@@ -102,7 +64,7 @@ def write_skeleton_json(skeleton, path, options=None) -> None:
         leaves no file.
     options : dataclass or dict, optional
         The options that made the skeleton (a :class:`RigOptions`), stored with
-        ``dataclasses.asdict``.
+        :func:`forcerig.jsonable.options_to_dict`.
     """
     text = json.dumps(skeleton_dict(skeleton, options), indent=1, allow_nan=False) + "\n"
     atomic_write_text(path, text)
