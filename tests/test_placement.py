@@ -95,11 +95,11 @@ def test_learned_capsule_gets_its_axis():
     assert spread > 0.5 * 3.0
 
 
-def test_even_placement_spacing():
+def test_even_placement_spacing(monkeypatch):
     mesh = _capsule(3.0, 0.4)
     field = force_field(mesh, voxel_size=VOXEL)
-    skeleton = skeletonize(field, SkeletonOptions(placement="even", tip_ratio=0.0,
-                                                  symmetry=0.0))
+    monkeypatch.setattr("forcerig.skeleton.steps.MIRROR_IOU", 0.0)
+    skeleton = skeletonize(field, SkeletonOptions(placement="even", tip_ratio=0.0))
     stage = clean_chains(field)
     assert len(stage.chains) == 1
     length = stage.chains[0].length(stage.graph)

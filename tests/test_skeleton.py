@@ -16,6 +16,7 @@ from scipy.sparse.csgraph import connected_components
 
 import forcerig
 from forcerig.errors import InputError, OptionError
+from forcerig.skeleton import steps as skeleton_steps
 from forcerig.skeleton import (
     SkeletonOptions,
     build_hierarchy,
@@ -142,11 +143,12 @@ def test_limbs_survive_where_the_literal_method_shrinks_them(capsule):
 
 def test_long_chain_gets_joints_at_regular_spacing(capsule):
     # What the literal method gets wrong (4, a spine of one long bone): joints along a long
-    # straight chain at an even spacing no longer than max_bone_length.
+    # straight chain at an even spacing: round(L / bone_length) bones, each under 1.5 times
+    # bone_length.
     mesh, field, skeleton = capsule
     order = np.argsort(skeleton.positions[:, 2])
     gaps = np.diff(skeleton.positions[order, 2])
-    longest = SkeletonOptions().max_bone_length / field.model.scale
+    longest = 1.5 * SkeletonOptions().bone_length / field.model.scale
     h = voxel_in_input(field)
     assert (gaps <= longest + h).all()
     assert gaps.max() - gaps.min() <= 2 * h
@@ -294,8 +296,7 @@ def test_bend_gets_a_joint_and_bones_stay_inside():
         assert_inside(mesh, skeleton.positions[a] + t * (skeleton.positions[b] - skeleton.positions[a]))
     # Without the bend rule and spacing, the two chains' ends are joined by one straight bone
     # that cuts the corner.
-    plain = skeletonize(field, SkeletonOptions(bend_tolerance=0.0, max_bone_length=0.0,
-                                               bone_length=0.0))
+    plain = skeletonize(field, SkeletonOptions(bend_tolerance=0.0, bone_length=0.0))
     assert np.linalg.norm(plain.positions, axis=1).min() > np.linalg.norm(
         skeleton.positions, axis=1).min()
 
@@ -308,7 +309,7 @@ def test_narrowing_gets_a_joint():
     mesh = trimesh.creation.revolve(np.stack([radius, z], axis=1), sections=32)
     field = forcerig.force_field(mesh, voxel_size=VOXEL)
     h = voxel_in_input(field)
-    plain = dict(max_bone_length=0.0, bone_length=0.0, bend_tolerance=0.0)
+    plain = dict(bone_length=0.0, bend_tolerance=0.0)
     with_narrowing = skeletonize(field, SkeletonOptions(**plain))
     assert np.abs(with_narrowing.positions[:, 2]).min() <= 1.5 * h
     without = skeletonize(field, SkeletonOptions(constriction=0.0, **plain))
@@ -328,13 +329,13 @@ def letter_h(half=0.5, radius=0.1):
     return trimesh.util.concatenate(parts)
 
 
-def test_limb_roots_on_limbs_only_unless_link_roots():
+def test_limb_roots_on_limbs_only_unless_link_roots(monkeypatch):
     # An H: four limbs leave two branch joints, which the bar links. Each limb gets its root
     # joint a branch radius out; the bar gets none unless link_roots, then one at each end.
     mesh = letter_h()
     field = forcerig.force_field(mesh, voxel_size=VOXEL)
-    plain = dict(bend_tolerance=0.0, constriction=0.0, max_bone_length=0.0, bone_length=0.0,
-                 tip_ratio=0.0, symmetry=0.0)
+    plain = dict(bend_tolerance=0.0, constriction=0.0, bone_length=0.0, tip_ratio=0.0)
+    monkeypatch.setattr(skeleton_steps, "MIRROR_IOU", 0.0)
     h = voxel_in_input(field)
 
     def on_bar(skeleton):
@@ -441,18 +442,19 @@ def test_options_are_checked_and_the_paper_preset_is_literal():
     with pytest.raises(OptionError):
         SkeletonOptions(method="magic")
     with pytest.raises(OptionError):
-        SkeletonOptions(grouping="chains")
+        SkeletonOptions(part_attachment="chains")
+    with pytest.raises(OptionError):
+        SkeletonOptions(link_roots=1)
     with pytest.raises(OptionError):
         SkeletonOptions(spur_ratio=-1.0)
     with pytest.raises(dataclasses.FrozenInstanceError):
         SkeletonOptions().method = "paper"
     paper = SkeletonOptions.paper()
-    assert paper.method == "paper" and paper.grouping == "transitive"
-    assert not paper.keep_ends and not paper.keep_holes and paper.thinning_keeps_minima
-    assert paper.border_only
-    assert paper.min_limb_thickness == 0 and paper.loop_min_thickness == 0
+    assert paper.method == "paper" and paper.min_group_radius == 0 and paper.spur_ratio == 0
+    assert paper.bend_tolerance == paper.limb_root == paper.bone_length == paper.tip_ratio == 0
+    assert paper.min_joint_spacing == SkeletonOptions().min_joint_spacing
     with pytest.raises(OptionError):
-        SkeletonOptions(min_limb_thickness=-1.0)
+        SkeletonOptions(bone_length=-1.0)
 
 
 def _one_voxel_field():
@@ -626,22 +628,20 @@ def test_symmetric_shape_gives_a_mirror_symmetric_skeleton():
     assert_valid_tree(skeleton)
 
 
-def test_bone_length_cuts_a_chain_into_the_nearest_whole_number_of_bones(capsule):
-    # A straight chain of length L gets round(L / bone_length) equal bones, where a hard
-    # limit of the same length (max_bone_length) needs ceil(L / max_bone_length) of them.
+def test_bone_length_cuts_a_chain_into_the_nearest_whole_number_of_bones(capsule,
+                                                                          monkeypatch):
+    # A straight chain of length L gets round(L / bone_length) equal bones: 2 at L / 2.3,
+    # 3 at L / 2.7.
     mesh, field, _ = capsule
-    plain = dict(bend_tolerance=0.0, constriction=0.0, tip_ratio=0.0, symmetry=0.0)
-    one = skeletonize(field, SkeletonOptions(max_bone_length=0.0, bone_length=0.0, **plain))
+    monkeypatch.setattr(skeleton_steps, "MIRROR_IOU", 0.0)
+    plain = dict(bend_tolerance=0.0, constriction=0.0, tip_ratio=0.0)
+    one = skeletonize(field, SkeletonOptions(bone_length=0.0, **plain))
     assert one.n_joints == 2
     length = np.linalg.norm(np.diff(one.positions, axis=0)) * field.model.scale   # unit
-    target = length / 2.3
-    nearest = skeletonize(field, SkeletonOptions(max_bone_length=0.0, bone_length=target,
-                                                 **plain))
-    capped = skeletonize(field, SkeletonOptions(max_bone_length=target, bone_length=0.0,
-                                                **plain))
-    assert len(nearest.bones) == 2 and len(capped.bones) == 3
     h = voxel_in_input(field)
-    for skeleton, pieces in ((nearest, 2), (capped, 3)):
+    for pieces, target in ((2, length / 2.3), (3, length / 2.7)):
+        skeleton = skeletonize(field, SkeletonOptions(bone_length=target, **plain))
+        assert len(skeleton.bones) == pieces
         gaps = np.diff(np.sort(skeleton.positions[:, 2]))
         assert np.abs(gaps - length / field.model.scale / pieces).max() <= 1.5 * h
 
@@ -661,7 +661,7 @@ def test_drop_small_parts_removes_the_joints_of_tiny_parts_only():
     assert kept.tolist() == [13, 14] and kept_edges.tolist() == [[0, 1]]
 
 
-def test_a_stray_voxel_part_gets_no_joint_of_its_own():
+def test_a_stray_voxel_part_gets_no_joint_of_its_own(monkeypatch):
     # A ball and, apart from it, a cube about 1.4 voxels a side: the cube is too small
     # to articulate, and its joint would hang from the ball by a bone through empty space.
     ball = trimesh.creation.icosphere(subdivisions=3, radius=0.5)
@@ -673,7 +673,8 @@ def test_a_stray_voxel_part_gets_no_joint_of_its_own():
     part_sizes = np.bincount(label.ravel())[1:]
     assert len(part_sizes) == 2 and part_sizes.min() <= 4   # at most 2 x 2 x 1 voxels
     small = skeletonize(field, SkeletonOptions())
-    every = skeletonize(field, SkeletonOptions(min_part_extent=1))
+    monkeypatch.setattr(skeleton_steps, "MIN_PART_EXTENT", 1)
+    every = skeletonize(field, SkeletonOptions())
     near_speck = lambda s: (np.linalg.norm(s.positions - [0.8, 0, 0], axis=1) < 0.1).sum()
     assert near_speck(every) >= 1 and near_speck(small) == 0
     assert small.n_joints == every.n_joints - near_speck(every)
@@ -696,7 +697,7 @@ def tee(stub, stub_radius=0.08, radius=0.15, half_length=0.6):
 def test_a_short_arm_off_a_long_body_is_a_limb(stub):
     # The arm hangs from a joint in the body whose spread (along the body) it does not reach
     # (at 0.2 the spread test alone cuts it: measured), but it reaches past the body's far
-    # side: limb_protrusion keeps it, at every length here.
+    # side: LIMB_PROTRUSION keeps it, at every length here.
     skeleton = skeletonize(forcerig.force_field(tee(stub)))
     leaves = [j for j, kids in enumerate(skeleton.children) if not kids]
     in_arm = [j for j in leaves if skeleton.positions[j, 1] > 0.15]
@@ -724,38 +725,6 @@ def test_spot_keeps_four_legs():
     assert len(feet) == 4
 
 
-def square_ring(plate_thickness):
-    """A square ring in the xy plane: three sides are capsules of radius 0.1, the fourth (at
-    y = 0.4) a flat plate ``plate_thickness`` thick (along z) and 0.2 wide."""
-    parts = []
-    for a, b in (((-0.4, -0.4), (0.4, -0.4)), ((0.4, -0.4), (0.4, 0.4)),
-                 ((-0.4, 0.4), (-0.4, -0.4))):
-        a, b = np.array(a + (0.0,)), np.array(b + (0.0,))
-        side = trimesh.creation.capsule(height=np.linalg.norm(b - a), radius=0.1)
-        side.apply_transform(trimesh.geometry.align_vectors([0, 0, 1], b - a))
-        side.apply_translation((a + b) / 2)
-        parts.append(side)
-    plate = trimesh.creation.box((0.8, 0.2, plate_thickness))
-    plate.apply_translation((0, 0.4, 0))
-    return trimesh.util.concatenate(parts + [plate])
-
-
-def test_a_loop_through_a_sliver_is_opened_and_a_thick_ring_keeps_its_loop(torus):
-    # The ring's plate is 2 voxels thick (0.05 scaled by 0.8 into the unit cube, voxel 1/40):
-    # its voxel centres lie within a voxel of the surface, so loop_min_thickness=1 opens the
-    # loop there. An 8-voxel plate (surface distance 4) and the torus (12) keep theirs.
-    thin = forcerig.force_field(square_ring(0.05), voxel_size=VOXEL)
-    assert euler_loops(thin.grid.interior) == 1
-    assert n_loops(skeletonize(thin)) == 1                     # off by default
-    opened = skeletonize(thin, SkeletonOptions(loop_min_thickness=1.0))
-    assert n_loops(opened) == 0
-    assert_valid_tree(opened)
-    thick = forcerig.force_field(square_ring(0.2), voxel_size=VOXEL)
-    assert n_loops(skeletonize(thick, SkeletonOptions(loop_min_thickness=1.0))) == 1
-    _, field, _ = torus
-    assert n_loops(skeletonize(field, SkeletonOptions(loop_min_thickness=2.0))) == 1
-
-
 def tee_blade(thickness):
     """A capsule along z (radius 0.12) with a flat T-shaped plate ``thickness`` thick (along
     y) off its side: a stem 0.5 long along +x and a crossbar 0.8 long along z at its end."""
@@ -768,10 +737,10 @@ def tee_blade(thickness):
 
 
 @pytest.mark.parametrize("thickness, blade_leaves", [(0.04, 1), (0.1, 2)])
-def test_a_blade_too_thin_for_the_voxels_keeps_one_chain(thickness, blade_leaves):
+def test_a_blade_too_thin_for_the_voxels_keeps_one_chain(thickness, blade_leaves, monkeypatch):
     # Scaled into the unit cube (by 0.8) at voxel 1/40, the plate is 1.3 voxels thick at 0.04
     # (surface distance under a voxel everywhere in it) and 3.2 at 0.1. The thin T's fork
-    # lies in the plate, so min_limb_thickness prunes one of its arms and the plate keeps
+    # lies in the plate, so MIN_LIMB_THICKNESS prunes one of its arms and the plate keeps
     # one chain from the body; the thick T is a fork (as a hand is) and keeps both arms.
     field = forcerig.force_field(tee_blade(thickness), voxel_size=VOXEL)
 
@@ -779,8 +748,10 @@ def test_a_blade_too_thin_for_the_voxels_keeps_one_chain(thickness, blade_leaves
         return sum(1 for j, kids in enumerate(skeleton.children)
                    if not kids and skeleton.positions[j, 0] > 0.5)
 
-    assert blade_leaves_of(skeletonize(field, SkeletonOptions(min_limb_thickness=0.0))) == 2
     skeleton = skeletonize(field)
+    with monkeypatch.context() as patch:
+        patch.setattr(skeleton_steps, "MIN_LIMB_THICKNESS", 0.0)
+        assert blade_leaves_of(skeletonize(field)) == 2
     assert blade_leaves_of(skeleton) == blade_leaves
     assert_valid_tree(skeleton)
 
@@ -950,15 +921,17 @@ def fluked_tail(thickness, span=0.8, chord=0.25):
 
 
 @pytest.mark.parametrize("thickness", [0.02, 0.03])
-def test_a_tail_ending_in_two_flat_lobes_ends_at_the_fork(thickness):
+def test_a_tail_ending_in_two_flat_lobes_ends_at_the_fork(thickness, monkeypatch):
     # The flukes (about a voxel thick once scaled into the unit cube) thin to two twigs of
     # equal length leaving the tail's end. Without the sheet-fork rule one is pruned and the
     # other joins the tail, which runs on into one lobe (an asymmetric chain out to
     # |x| ~ 0.34); with it the tail's chain ends at the fork, on its axis.
     field = forcerig.force_field(fluked_tail(thickness), voxel_size=VOXEL)
-    before = skeletonize(field, SkeletonOptions(sheet_fork_ratio=0.0))
-    assert (np.abs(before.positions[:, 0]) > 0.15).any()
     skeleton = skeletonize(field)
+    with monkeypatch.context() as patch:
+        patch.setattr(skeleton_steps, "SHEET_FORK_RATIO", 0.0)
+        before = skeletonize(field)
+    assert (np.abs(before.positions[:, 0]) > 0.15).any()
     assert_valid_tree(skeleton)
     assert np.abs(skeleton.positions[:, :2]).max() < VOXEL       # one chain along the axis
     assert skeleton.positions[:, 2].max() > 0.6                  # to the tail's end
@@ -994,7 +967,7 @@ def test_sheet_forks_keep_the_longest_twig_of_a_sheet():
     assert len(equal_twigs) == 1 and {equal_twigs[0].start, equal_twigs[0].end} == {0, 10}
 
 
-def test_a_flat_plate_off_a_body_keeps_its_one_chain():
+def test_a_flat_plate_off_a_body_keeps_its_one_chain(monkeypatch):
     # A plate 0.7 long (x) and 0.3 wide (z), 2 voxels thick, off a capsule's side: one sheet
     # chain, no fork, which the sheet-fork rule leaves alone (as long as without it).
     body = trimesh.creation.capsule(height=1.0, radius=0.12)
@@ -1002,7 +975,8 @@ def test_a_flat_plate_off_a_body_keeps_its_one_chain():
     plate.apply_translation((0.45, 0, 0))
     field = forcerig.force_field(trimesh.util.concatenate([body, plate]), voxel_size=VOXEL)
     skeleton = skeletonize(field)
-    without = skeletonize(field, SkeletonOptions(sheet_fork_ratio=0.0))
+    monkeypatch.setattr(skeleton_steps, "SHEET_FORK_RATIO", 0.0)
+    without = skeletonize(field)
     assert np.array_equal(skeleton.positions, without.positions)
     in_plate = skeleton.positions[:, 0] > 0.15
     assert in_plate.sum() >= 2 and skeleton.positions[in_plate, 0].max() > 0.6

@@ -32,7 +32,8 @@ from scipy.sparse.csgraph import connected_components
 from .defaults import DEFAULT_MAX_REFINEMENT, MAX_REFINEMENTS
 from .errors import OptionError
 from .model import read_only
-from .skeleton.options import SkeletonOptions
+from .skeleton.hierarchy import MIN_PART_EXTENT
+from .skeleton.pruning import MIN_LIMB_LENGTH
 from .voxelize import (Grid, ThinPartWarning, argwhere32, centres_of,
                        closed_and_consistent, interior_closed, interior_general)
 
@@ -61,16 +62,16 @@ MIN_REGION_VOXELS = 2.0
 REGION_PADDING = 2.0
 
 #: Interior pieces spanning fewer voxels than this along every axis get no curve of the base
-#: skeleton (the default ``SkeletonOptions.min_part_extent``) and cover nothing.
-MIN_COVERING_EXTENT = SkeletonOptions.min_part_extent
+#: skeleton (:data:`forcerig.skeleton.hierarchy.MIN_PART_EXTENT`) and cover nothing.
+MIN_COVERING_EXTENT = MIN_PART_EXTENT
 
 #: Fewest fine voxels a component needs to get a skeleton of its own.
 MIN_COMPONENT_VOXELS = 8
 
 #: Shortest component (its box's longest side, unit cube) that gets a skeleton: the
-#: skeleton's own shortest limb (``SkeletonOptions.min_limb_length``'s default); a shorter
+#: skeleton's own shortest limb (:data:`forcerig.skeleton.pruning.MIN_LIMB_LENGTH`); a shorter
 #: bit (a horn's tip, an ear's rim) would add joints no artist puts there.
-MIN_COMPONENT_LENGTH = SkeletonOptions.min_limb_length
+MIN_COMPONENT_LENGTH = MIN_LIMB_LENGTH
 
 #: A component whose contact with the covered interior spans more than this share of its
 #: own length lies along the body (armour plates, a flap of clothing, a sheet glued to a

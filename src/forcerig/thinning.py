@@ -48,7 +48,16 @@ from .defaults import KEEP_EVERY_END
 from .errors import InputError
 from .kernels import stable_order
 
-__all__ = ["thin", "neighbour_counts", "label", "KEEP_EVERY_END"]
+__all__ = ["thin", "neighbour_counts", "label", "KEEP_EVERY_END", "END_ISOLATION"]
+
+#: The skeleton's ``end_isolation`` (``method="forcerig"``; the paper's thinning keeps every
+#: end, :data:`KEEP_EVERY_END`): a curve end is kept only when at most this many other points
+#: remain in the 5x5x5 box around it, so a thin sheet shrinks to its few long curves. At
+#: :data:`KEEP_EVERY_END` instead, on the 62 artist-rigged models (``benchmarks/ablation.py``):
+#: 53 models change, the median joint ratio goes 1.33 -> 1.48 times the artist's, 17 models
+#: above twice instead of 13, the worst CD-J2J 0.103 -> 0.122 (kaykit_mage), stricter
+#: precision 0.625 -> 0.610, for a median CD-J2J 0.0470 -> 0.0472.
+END_ISOLATION = 3
 
 
 def _cube_tables():
@@ -107,7 +116,7 @@ def thin(interior: np.ndarray, magnitude: np.ndarray, keep: np.ndarray, *,
         while the many one-neighbour points on the ragged rim of a thin sheet, which still
         has its other points around them, are not and the sheet shrinks to its few long
         curves. :data:`forcerig.defaults.KEEP_EVERY_END` (the whole box, 124) keeps every
-        end; the skeleton's value is ``SkeletonOptions.end_isolation``.
+        end; the skeleton's value is :data:`END_ISOLATION`.
 
     Returns
     -------

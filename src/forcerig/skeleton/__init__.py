@@ -12,7 +12,7 @@ The paper's steps, in its order (each a plain function here, usable on its own):
    :func:`merge_groups`).
 
 The paper stops there. An animator also needs a tree with a root, and joints where limbs end and
-bend, so two stages follow: clean-up (:func:`chains_of`, :func:`select_loops`,
+bend, so two stages follow: clean-up (:func:`chains_of`, :func:`prune_sheet_forks`,
 :func:`remove_spurs`, :func:`merge_junctions`, :func:`place_chain_joints`,
 :func:`merge_close_joints`, :func:`extend_leaves`) and the hierarchy (:func:`build_hierarchy`).
 ``SkeletonOptions(method="paper")`` runs the literal steps instead.
@@ -24,30 +24,32 @@ result and option types, :class:`Skeleton` and :class:`SkeletonOptions`, live in
 and :mod:`.options`, which import no stage. Every name is importable from here, loaded on first
 use, so ``from forcerig.skeleton import Skeleton`` loads no stage.
 
-What the literal method gets wrong, and what fixes it here (each an option):
+What the literal method gets wrong, and what fixes it here (``method="forcerig"``; a rule a
+user would turn is an option of :class:`SkeletonOptions`, the others are constants beside the
+code that uses them, each measured in ``benchmarks/quality/ablation.md``):
 
-* limbs shrink to one joint, since thinning never keeps a non-candidate end point:
-  ``keep_ends`` keeps curve ends during thinning, ``end_candidates`` makes them candidates and
-  ``tip_ratio`` moves the end joint out towards the tip;
-* transitive grouping merges a whole ring or torso into one hub: ``grouping="ball"`` groups
-  around the lowest-force candidate only, within its own surface distance, and never through
-  another member, so a group cannot chain along a limb;
-* thin parts leave sheets of points and hundreds of joints: ``keep_holes`` thins sheets to
-  curves (simple points) instead of leaving them, ``thinning_keeps_minima=False`` stops every
-  noise minimum of a sheet from holding a twig, ``end_isolation`` keeps only curve ends that
-  stand alone (not the ragged rim of a sheet), ``merge_branch_clusters`` and
-  ``junction_ratio`` make a clump of branch points one joint, ``simplify_chains`` drops the
-  joints that mark only where a chain is thick, and the spur tests (``spur_ratio`` against
-  :func:`spread_radius`, which sees a sheet's width, ``sheet_ratio``, ``min_limb_length``)
-  prune twigs, so the joint count follows the articulation;
+* limbs shrink to one joint, since thinning never keeps a non-candidate end point: the
+  thinning keeps curve ends, they become candidates, and ``tip_ratio`` moves the end joint
+  out towards the tip;
+* transitive grouping merges a whole ring or torso into one hub: the ball grouping groups
+  around the lowest-force candidate only, within its own surface distance (at least
+  ``min_group_radius``), and never through another member, so a group cannot chain along a
+  limb;
+* thin parts leave sheets of points and hundreds of joints: the thinning keeps simple points
+  only (so sheets thin to curves), does not keep every noise minimum of a sheet, and keeps
+  only curve ends that stand alone (:data:`forcerig.thinning.END_ISOLATION`, not the ragged
+  rim of a sheet); a clump of branch points is one candidate and one joint
+  (:data:`.pruning.JUNCTION_RATIO`); chains drop the joints that mark only where they are
+  thick; and the spur tests (``spur_ratio`` against :func:`spread_radius`, which sees a
+  sheet's width, and the sheet, length, thickness and protrusion constants of
+  :mod:`.pruning`) prune twigs, so the joint count follows the articulation;
 * joints sit where the shape is thick, not where it bends: ``bend_tolerance`` puts a joint at
   the sharpest bend of each chain (and wherever a bone would leave the mesh), ``limb_root``
   puts one where a limb leaves the body (hips, shoulders, neck; not along the torso's links
-  unless ``link_roots``), ``constriction`` one at each
-  narrowing (wrists, ankles), and ``max_bone_length`` spaces joints evenly along long chains
-  such as a spine or a tail;
+  unless ``link_roots``), ``constriction`` one at each narrowing (wrists, ankles), and
+  ``bone_length`` spaces joints evenly along long chains such as a spine or a tail;
 * a symmetric model should get a symmetric skeleton, but thinning breaks ties in grid order:
-  ``symmetry`` finds a mirror plane of the interior (:func:`mirror_plane`) and moves
+  a mirror plane of the interior (:func:`mirror_plane`, :data:`.symmetry.MIRROR_IOU`) moves
   mirror-paired joints to mirror positions (:func:`symmetrize_joints`);
 * a bone must run inside the shape it animates: parts the voxels do not connect hang from a
   joint they reach through the mesh rather than from the nearest across air, a clump of
@@ -66,7 +68,7 @@ import importlib
 _HOMES = {
     "Skeleton": "result",
     "SkeletonOptions": "options",
-    "GROUPINGS": "options",
+    "GROUPINGS": "graph",
     "ThinnedGraph": "graph",
     "thinned_graph": "graph",
     "voxel_adjacency": "graph",
@@ -86,10 +88,8 @@ _HOMES = {
     "spread_radius": "pruning",
     "merge_junctions": "pruning",
     "prune_sheet_forks": "pruning",
-    "select_loops": "loops",
     "euler_loops": "loops",
     "fold_flat_loops": "loops",
-    "open_thin_loops": "loops",
     "bones_outside": "outside",
     "surface_voxels": "outside",
     "BonesOutsideWarning": "outside",
@@ -127,7 +127,6 @@ __all__ = [
     "merge_groups",
     "chains_of",
     "remove_spurs",
-    "select_loops",
     "place_chain_joints",
     "merge_close_joints",
     "build_hierarchy",
@@ -153,7 +152,6 @@ __all__ = [
     "grid_mirror_plane",
     "prune_sheet_forks",
     "fold_flat_loops",
-    "open_thin_loops",
     "link_parts",
     "unique_rows",
     "GROUPINGS",

@@ -10,7 +10,6 @@ import numpy as np
 from scipy.sparse.csgraph import dijkstra
 
 from .graph import ThinnedGraph
-from .options import SkeletonOptions
 
 
 @dataclass(frozen=True, eq=False)
@@ -79,7 +78,7 @@ def _paths_between(graph: ThinnedGraph, joints: np.ndarray, edges: np.ndarray) -
 
 
 def chains_of(graph: ThinnedGraph, joint_graph: JointGraph, force: np.ndarray,
-              *, simplify: bool = SkeletonOptions.simplify_chains) -> list:
+              *, simplify: bool = True) -> list:
     """Turn bones into chains along the thinned points, dropping chain-link joints.
 
     A joint with exactly two bones only marks where the shape is thick (a force minimum), not

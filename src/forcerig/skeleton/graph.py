@@ -12,7 +12,11 @@ from scipy.sparse import csr_matrix
 from scipy.spatial import cKDTree
 
 from ..errors import InputError, OptionError
-from .options import GROUPINGS, SkeletonOptions
+
+#: The candidate groupings of :func:`group_candidates`: ``ball`` for ``method="forcerig"``,
+#: ``transitive`` (the paper read literally, which chains the candidates along a limb or a
+#: ring into one group) for ``method="paper"``.
+GROUPINGS = ("ball", "transitive")
 
 
 @dataclass(frozen=True, eq=False)
@@ -298,8 +302,8 @@ def _runs(adjacency: csr_matrix, free: np.ndarray) -> list:
 
 
 def group_candidates(positions: np.ndarray, shortest: np.ndarray, force: np.ndarray,
-                     edges: np.ndarray, *, factor: float = SkeletonOptions.group_factor,
-                     min_radius: float, method: str = SkeletonOptions.grouping) -> np.ndarray:
+                     edges: np.ndarray, *, factor: float = 1.0,
+                     min_radius: float, method: str = "ball") -> np.ndarray:
     """Group candidates by their shortest distance to the surface (paper §3.3).
 
     ``transitive`` is the paper read literally: candidates a and b are linked when
@@ -323,6 +327,7 @@ def group_candidates(positions: np.ndarray, shortest: np.ndarray, force: np.ndar
     edges : (e, 2) int
         Connections between candidates (used by ``ball`` only).
     factor : float
+        The paper's rule at 1.0, for both methods.
     min_radius : float
         Smallest ball radius (``ball`` only), same units as ``positions``.
     method : {"ball", "transitive"}

@@ -110,7 +110,6 @@ _MEAN3 = np.ones(3) / 3  # the running mean of three, for place_chain_joints' na
 
 def place_chain_joints(graph: ThinnedGraph, chains: list, grid, *,
                        bend_tolerance: float = SkeletonOptions.bend_tolerance,
-                       max_bone_length: float = SkeletonOptions.max_bone_length,
                        limb_root: float = SkeletonOptions.limb_root,
                        constriction: float = SkeletonOptions.constriction,
                        bone_length: float = SkeletonOptions.bone_length,
@@ -134,8 +133,7 @@ def place_chain_joints(graph: ThinnedGraph, chains: list, grid, *,
        voxel, or when the straight bone would leave the mesh; repeated on both halves
        (Ramer-Douglas-Peucker), so the sharpest bend gets a joint first;
     5. spacing: a piece of length ``L`` is cut into ``round(L / bone_length)`` equal
-       lengths along its path, or into more when needed to keep each under
-       ``max_bone_length``.
+       lengths along its path.
 
     Parameters
     ----------
@@ -145,14 +143,12 @@ def place_chain_joints(graph: ThinnedGraph, chains: list, grid, *,
         For the inside test of straight bones.
     bend_tolerance : float
         0 disables step 4.
-    max_bone_length : float
-        Unit; the longest bone step 5 leaves; 0: no limit.
     limb_root : float
         0 disables step 2.
     constriction : float
         0 disables step 3.
     bone_length : float
-        Unit; the bone length step 5 aims at; 0: only ``max_bone_length`` counts.
+        Unit; the bone length step 5 aims at; 0 disables step 5.
     link_roots : bool
         Step 2 also on chains between two branch joints (links of the torso).
 
@@ -227,10 +223,10 @@ def place_chain_joints(graph: ThinnedGraph, chains: list, grid, *,
         return narrowings(path[:k + 1]) + narrowings(path[k:])
 
     def spaced(path):
-        if max_bone_length <= 0 and bone_length <= 0:
+        if bone_length <= 0:
             return [path]
         s = arc(path)
-        pieces = _bone_pieces(float(s[-1]), max_bone_length, bone_length)
+        pieces = _bone_pieces(float(s[-1]), 0.0, bone_length)
         if pieces <= 1:
             return [path]
         return cut_at_fractions(path, [i / pieces for i in range(1, pieces)], s)

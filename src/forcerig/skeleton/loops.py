@@ -1,16 +1,13 @@
-"""Loops of the skeleton (paper §3.3, Figure 5): the shape's own tunnel count, loops through
-slivers and loops out and back beside themselves."""
+"""Loops of the skeleton (paper §3.3, Figure 5): the shape's own tunnel count and loops out and
+back beside themselves."""
 
 from __future__ import annotations
 
 import numpy as np
-from scipy.sparse import coo_matrix, csr_matrix
-from scipy.sparse.csgraph import dijkstra
 
 from ..thinning import label as label_parts
-from .chains import Chain, arc_lengths, join_links
+from .chains import Chain, arc_lengths
 from .graph import ThinnedGraph, voxel_indices
-from .options import SkeletonOptions
 
 
 def euler_loops(points: np.ndarray) -> int:
@@ -112,159 +109,13 @@ def _cavities(x: np.ndarray, voxels: np.ndarray) -> int:
     return int(n - np.count_nonzero(reached))
 
 
-def select_loops(graph: ThinnedGraph, chains: list, n_loops: int, *,
-                 join: bool = SkeletonOptions.simplify_chains) -> list:
-    """Cut the cycles of the chain graph down to the shape's own ``n_loops`` loops.
-
-    Merging connections (and a clump of candidates at a junction) can close small cycles that
-    the shape does not have. The chains of a shortest spanning forest are kept; of the others,
-    the ``n_loops`` that close the longest cycles are kept and the rest removed.
-
-    Parameters
-    ----------
-    graph : ThinnedGraph
-    chains : list of Chain
-    n_loops : int
-        From :func:`euler_loops` of the thinned points.
-    join : bool
-        Join the two chains at a joint left with two (as ``simplify_chains`` does).
-
-    Returns
-    -------
-    list of Chain
-
-    References
-    ----------
-    .. [1] Liu et al. 2003, §3.3 (the O-shaped skeleton of a donut, Figure 5).
-    """
-    nodes = sorted({c.start for c in chains} | {c.end for c in chains})
-    index = {n: i for i, n in enumerate(nodes)}
-    parent = list(range(len(nodes)))
-
-    def find(i):
-        while parent[i] != i:
-            parent[i] = parent[parent[i]]
-            i = parent[i]
-        return i
-
-    lengths = [c.length(graph) for c in chains]
-    order = sorted(range(len(chains)), key=lambda k: (lengths[k], k))
-    tree, extra = [], []
-    for k in order:
-        chain = chains[k]
-        if len(chain.path) < 2:
-            tree.append(k)
-            continue
-        a, b = find(index[chain.start]), find(index[chain.end])
-        if a != b:
-            parent[a] = b
-            tree.append(k)
-        else:
-            extra.append(k)
-    if len(extra) <= n_loops:
-        return list(chains)
-    # Length of the cycle each extra chain closes: its own length plus the tree path.
-    tree_edges = [(index[chains[k].start], index[chains[k].end], lengths[k]) for k in tree
-                  if len(chains[k].path) > 1]
-    m = len(nodes)
-    if tree_edges:
-        rows, cols, w = zip(*tree_edges)
-        forest = coo_matrix((w, (rows, cols)), shape=(m, m)).tocsr()
-    else:
-        forest = csr_matrix((m, m))
-    starts = sorted({index[chains[k].start] for k in extra})
-    distance = dijkstra(forest, directed=False, indices=starts)
-    row = {s: r for r, s in enumerate(starts)}
-    cycle = {k: lengths[k] + distance[row[index[chains[k].start]], index[chains[k].end]]
-             for k in extra}
-    kept = sorted(extra, key=lambda k: (-cycle[k], k))[:n_loops]
-    keep = set(tree) | set(kept)
-    return join_links([c for k, c in enumerate(chains) if k in keep], join)
-
-
-def _cycle_chains(chains: list) -> list:
-    """Indices of the chains that lie on a cycle of the chain graph (that are not bridges)."""
-    on_cycle = []
-    for k, chain in enumerate(chains):
-        if len(chain.path) < 2:
-            continue
-        if chain.start == chain.end:
-            on_cycle.append(k)
-            continue
-        # Is chain k's far end reachable from its start without it?
-        nodes = sorted({c.start for c in chains} | {c.end for c in chains})
-        parent = {n: n for n in nodes}
-
-        def find(n):
-            while parent[n] != n:
-                parent[n] = parent[parent[n]]
-                n = parent[n]
-            return n
-
-        for i, other in enumerate(chains):
-            if i != k and len(other.path) > 1:
-                parent[find(other.start)] = find(other.end)
-        if find(chain.start) == find(chain.end):
-            on_cycle.append(k)
-    return on_cycle
-
-
-def open_thin_loops(graph: ThinnedGraph, chains: list, min_thickness: float, *,
-                    join: bool = SkeletonOptions.simplify_chains) -> list:
-    """Open every loop of the chain graph that passes through a sliver, where it is thinnest.
-
-    A genuine tunnel of the shape (a handle, a donut's hole) is surrounded by a solid ring
-    several voxels thick all round. A false loop, the thinned image of a voxel tunnel where
-    two parts touch (a hand resting on a thigh, a helmet's rim on a shoulder), closes
-    through a sliver whose voxel centres lie within a voxel of the surface: there the
-    loop's chain is cut, at the point of the lowest surface distance of any chain on a
-    cycle, and this repeats while a cycle is that thin. Cutting there, rather than
-    removing the chain that closes the shortest cycle (:func:`select_loops`), keeps both
-    limbs that met at the contact, each ending at it; :func:`remove_spurs` then prunes what
-    is left of the bridge.
-
-    Parameters
-    ----------
-    graph : ThinnedGraph
-    chains : list of Chain
-    min_thickness : float
-        Unit; a cycle is opened when a point of it (other than a chain's end joints) has a
-        surface distance below this. 0 keeps every loop.
-    join : bool
-        Join the two chains at a joint left with two (as ``simplify_chains`` does).
-
-    Returns
-    -------
-    list of Chain
-
-    References
-    ----------
-    .. [1] Liu et al. 2003, §3.3 (the skeleton conforms to the model's topology, Figure 5);
-       the voxel grid of §3.1 adds tunnels the model does not have where parts touch.
-    """
-    chains = list(chains)
-    limit = min_thickness
-    if limit <= 0:
-        return chains
-    while True:
-        best = None
-        for k in _cycle_chains(chains):
-            inner = chains[k].path[1:-1]
-            if len(inner) == 0:
-                continue
-            i = int(np.argmin(graph.shortest[inner]))
-            key = (float(graph.shortest[inner[i]]), k)
-            if key[0] < limit and (best is None or key < best[0]):
-                best = (key, k, i + 1)
-        if best is None:
-            return chains
-        _, k, i = best
-        path = chains[k].path
-        # The sliver point itself goes; each side keeps its piece, ending next to it.
-        pieces = [Chain(int(path[0]), int(path[i - 1]), path[:i]),
-                  Chain(int(path[i + 1]), int(path[-1]), path[i + 1:])]
-        pieces = [p for p in pieces if len(p.path) > 1]
-        chains = join_links([c for j, c in enumerate(chains) if j != k] + pieces, join)
+#: Voxels; :func:`fold_flat_loops`' ``max_opening`` in the skeleton (1.8 reaches the 26
+#: neighbours of a voxel). Off (0) on the 62 artist-rigged models (``benchmarks/ablation.py``):
+#: six models change, four for the worse (robot_expressive, an eyebrow and a foot: CD-J2J
+#: 0.076 -> 0.079, 1.31 -> 1.39 times the artist's joints; quaternius_pug 0.067 -> 0.071);
+#: medians unchanged but the joint ratio, 1.33 -> 1.35; on the unrigged meshes the cow gets
+#: two more joints.
+FOLD_LOOPS = 1.8
 
 
 def fold_flat_loops(graph: ThinnedGraph, chains: list, max_opening: float, *,

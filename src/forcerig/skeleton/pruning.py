@@ -8,7 +8,61 @@ import numpy as np
 
 from .chains import Chain, chain_degrees, join_links
 from .graph import ThinnedGraph
-from .options import SkeletonOptions
+
+# The clean-up's constants. Each is measured on the 62 artist-rigged models by turning it off
+# (``benchmarks/ablation.py``, ``benchmarks/quality/ablation.md``; at the defaults the medians
+# are CD-J2J 0.0470, 1.33 times the artist's joints, stricter precision 0.625) and on the 19
+# unrigged meshes of ``../shared/data/meshes`` (``benchmarks/ablation_meshes.py``).
+
+#: :func:`remove_spurs`' ``sheet_ratio``: a leaf whose :func:`spread_radius` is more than this
+#: many times its surface distance lies in a sheet (a tube's end gives about 2-3), and its
+#: chain must reach twice as far to count as a limb. 8 left twigs in the bat's wings; 4 also
+#: cut three of spot's four legs and an ear of cheburashka. Off: six models change, five for
+#: the worse (kaykit_knight CD-J2J 0.064 -> 0.087, kaykit_rogue 0.080 -> 0.090, their joint
+#: ratios 1.60 -> 2.05 and 1.45 -> 1.90), worst CD-J2J 0.103 -> 0.106; on the meshes
+#: rocker_arm 19 -> 29 joints, spot 19 -> 25, stanford_bunny 15 -> 20, ogre 36 -> 39.
+SHEET_RATIO = 6.0
+
+#: Unit; :func:`remove_spurs`' ``min_length`` and :func:`prune_sheet_forks`' ``min_lobe``: leaf
+#: chains shorter than this are spurs, which prunes the twigs a thin sheet thins into. Off:
+#: three of the 62 change (quaternius_snake and quaternius_velociraptor a little better,
+#: quaternius_bird worse), medians unchanged; but the airplane of the meshes gets fans of
+#: twigs in both wings, 21 -> 27 joints.
+MIN_LIMB_LENGTH = 0.06
+
+#: :func:`remove_spurs`' ``protrusion``: a leaf chain (out of sheets) off a thick branch joint
+#: is a limb when it reaches more than this many times as far as the body goes the other way
+#: (a thinning spur on a blob reaches about as far: at most 1.25 times on nut's corners, 1.53
+#: on spot's hind legs). Off: quaternius_trex loses its arms (CD-J2J 0.040 -> 0.046, 1.18 ->
+#: 1.04 times the artist's joints), kaykit_knight 0.064 -> 0.062, medians unchanged; on the
+#: meshes spot loses its legs (19 -> 15 joints).
+LIMB_PROTRUSION = 1.4
+
+#: Voxels; :func:`remove_spurs`' and :func:`prune_sheet_forks`' ``min_thickness``: a leaf chain
+#: thinner than this all along, its branch joint included, is a twig of a part the voxels
+#: cannot tell a limb in (an axe's blade, a wing's membrane); a thin limb off a thick body is
+#: kept, since its chain starts in the body. Off: CD-B2B 0.0306 -> 0.0313, joint ratio 1.33 ->
+#: 1.37, stricter precision 0.625 -> 0.602 (the dwarf's axe). 1.5 also cut the dwarf's fingers.
+MIN_LIMB_THICKNESS = 1.0
+
+#: :func:`merge_junctions`' ``ratio``: chains between two branch joints shorter than this times
+#: their larger surface distance are contracted, so limbs that meet in a clump of branch
+#: points meet in one joint. Off: 13 models change, eight for the worse (quaternius_pug CD-J2J
+#: 0.067 -> 0.070, fox 0.038 -> 0.041), medians unchanged but the joint ratio, 1.33 -> 1.34.
+JUNCTION_RATIO = 1.5
+
+#: :func:`prune_sheet_forks`' ``ratio``: a chain lies in a sheet when nine tenths of its points
+#: have a :func:`spread_radius` more than this many times their surface distance (a tube gives
+#: 2.2 to 3.6, a sheet ten half-thicknesses up to its half-width). Off: joint ratio 1.33 ->
+#: 1.35, stricter precision 0.625 -> 0.615, worst CD-J2J 0.103 -> 0.110, 14 models above
+#: twice the artist's joints instead of 13.
+SHEET_FORK_RATIO = 4.0
+
+#: :func:`prune_sheet_forks`' ``balance``: a tail ending in two sheet lobes within this ratio
+#: of each other's length (flukes, a tail fin) loses both. Off: three models change, all for
+#: the worse (quaternius_dolphin CD-J2J 0.039 -> 0.042, kaykit_mage 0.103 -> 0.110,
+#: quaternius_whale_fish_pack 0.042 -> 0.044); on the meshes the ogre gets 36 -> 41 joints.
+SHEET_FORK_BALANCE = 0.8
 
 
 def spread_radius(interior: np.ndarray, voxels: np.ndarray, voxel_size: float,
@@ -106,7 +160,7 @@ def _exit_steps(interior, voxels, directions):
 
 
 def merge_junctions(graph: ThinnedGraph, chains: list, *, ratio: float,
-                    join: bool = SkeletonOptions.simplify_chains) -> list:
+                    join: bool = True) -> list:
     """Contract short chains between two branch joints into one junction.
 
     Where several limbs meet, the thinned curves seldom meet in one voxel: five arms of a star
@@ -171,7 +225,7 @@ def merge_junctions(graph: ThinnedGraph, chains: list, *, ratio: float,
 def remove_spurs(graph: ThinnedGraph, chains: list, *, ratio: float, min_length: float,
                  sheet_ratio: float, protrusion: float, min_thickness: float,
                  spread: np.ndarray | None = None, interior: np.ndarray | None = None,
-                 join: bool = SkeletonOptions.simplify_chains) -> list:
+                 join: bool = True) -> list:
     """Remove leaf chains too short to be limbs (spurs of thinning, twigs of thinned sheets).
 
     A leaf chain from a branch joint b to a leaf l is a spur when
@@ -261,7 +315,7 @@ def remove_spurs(graph: ThinnedGraph, chains: list, *, ratio: float, min_length:
 def prune_sheet_forks(graph: ThinnedGraph, chains: list, spread: np.ndarray, ratio: float, *,
                       balance: float, min_lobe: float, min_thickness: float,
                       fraction: float = 0.9, interior: np.ndarray | None = None,
-                      join: bool = SkeletonOptions.simplify_chains) -> list:
+                      join: bool = True) -> list:
     """Keep one chain of a flat part: of the leaf chains in a sheet that fork from one joint,
     the longest.
 

@@ -9,21 +9,27 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ..candidates import force_minima
+from ..defaults import KEEP_EVERY_END
 from ..errors import InputError, OptionError
 from ..model import read_only
-from ..thinning import thin
+from ..thinning import END_ISOLATION, thin
 from ..thinning import label as label_parts
 from .chains import JointGraph, chains_of
 from .graph import (ThinnedGraph, adjacency_links, branch_points, connect_candidates, end_points,
                     group_candidates, link_parts, merge_groups, thinned_graph)
-from .hierarchy import build_hierarchy, drop_small_parts, join_refined
+from .hierarchy import MIN_PART_EXTENT, build_hierarchy, drop_small_parts, join_refined
 from .joints import extend_leaves, merge_close_joints, place_chain_joints
-from .loops import euler_loops, fold_flat_loops, open_thin_loops, select_loops
+from .loops import FOLD_LOOPS, fold_flat_loops
 from .options import SkeletonOptions
 from .outside import bones_outside, surface_voxels, warn_bones_outside
-from .pruning import merge_junctions, prune_sheet_forks, remove_spurs, spread_radius
+from .pruning import (JUNCTION_RATIO, LIMB_PROTRUSION, MIN_LIMB_LENGTH, MIN_LIMB_THICKNESS,
+                      SHEET_FORK_BALANCE, SHEET_FORK_RATIO, SHEET_RATIO, merge_junctions,
+                      prune_sheet_forks, remove_spurs, spread_radius)
 from .result import Skeleton
-from .symmetry import grid_mirror_plane, mirror_limbs, symmetrize_joints
+from .symmetry import MIRROR_IOU, grid_mirror_plane, mirror_limbs, symmetrize_joints
+
+# The constants of the forcerig rules are read here at call time (benchmarks/ablation.py turns
+# each off by setting this module's name).
 
 
 def _check_field(field):
@@ -82,18 +88,18 @@ def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton
     Steps, in the paper's order:
 
     1. joint candidates: 26-neighbour minima of the force magnitude (§3.3, paragraph 1);
-    2. modified thinning from high to low force with rules 1 (under
-       ``thinning_keeps_minima``; otherwise the minima are moved onto the thinned points) and
-       2, border points only, plus the hole and end rules (§3.3, paragraph 2);
-    3. branch points (more than two neighbours) join the candidates, with curve ends under
-       ``end_candidates``; candidates are connected along the thinned points (§3.3,
-       paragraph 3);
-    4. candidates are grouped by surface distance, connections merged, and the lowest-force
-       candidate of each group is the joint (§3.3, paragraph 3);
+    2. modified thinning from high to low force with rules 1 (paper; forcerig moves the
+       minima onto the thinned points instead) and 2, border points only, plus (forcerig)
+       the hole and end rules (§3.3, paragraph 2);
+    3. branch points (more than two neighbours; forcerig: a 26-connected clump of them is
+       one) join the candidates, with (forcerig) curve ends; candidates are connected along
+       the thinned points (§3.3, paragraph 3);
+    4. candidates are grouped by surface distance (paper: transitively; forcerig: one ball
+       each), connections merged, and the lowest-force candidate of each group is the joint
+       (§3.3, paragraph 3);
     5. clean-up (forcerig): chains through two-bone joints are joined (:func:`chains_of`),
-       loops through slivers opened under ``loop_min_thickness`` (:func:`open_thin_loops`)
-       and cut down to the shape's own tunnels (:func:`select_loops`), spurs and the twigs
-       of parts thinner than ``min_limb_thickness`` removed (:func:`remove_spurs`), clumps of branch joints contracted (:func:`merge_junctions`),
+       spurs and the twigs of parts thinner than :data:`MIN_LIMB_THICKNESS` removed
+       (:func:`remove_spurs`), clumps of branch joints contracted (:func:`merge_junctions`),
        the twigs of sheets pruned to one chain (:func:`prune_sheet_forks`, before and after
        these two), loops out and back beside themselves folded (:func:`fold_flat_loops`),
        joints placed at limb roots, narrowings, bends and regular spacing
@@ -151,7 +157,7 @@ class CleanedChains:
     joint_graph : JointGraph
         The grouped joints of step 4 (the paper's final joints).
     spread : (n,) float or None
-        :func:`spread_radius` at every thinned point, when ``sheet_aware_spurs``.
+        :func:`spread_radius` at every thinned point (``method="forcerig"``).
     voxel_part : (n_interior,) int
         The 26-connected part of each interior voxel.
     part_sizes : (parts + 1,) int
@@ -189,26 +195,35 @@ def clean_chains(field, options: SkeletonOptions = SkeletonOptions()) -> Cleaned
     h = grid.voxel_size
     magnitude = field.to_grid(np.asarray(field.magnitude, dtype=np.float64), fill=np.inf)
 
+    # The forcerig rules of steps 2-4, each measured by turning it off on the 62 artist-rigged
+    # models (benchmarks/ablation.py, before they stopped being options; medians at the
+    # defaults CD-J2J 0.0470, 1.33 times the artist's joints, stricter precision 0.625):
+    # without the hole rule 0.0491, 1.53, worst 0.103 -> 0.145; without the end rule 0.147
+    # at 0.14 times (limbs thin away, seven models fail); without curve ends as candidates
+    # 0.0506; one candidate per clump of branch points: precision 0.573 without, worst
+    # 0.139. Minima kept by the thinning (rule 1) would turn a thin sheet's every minimum into
+    # a twig.
+    forcerig = opts.method == "forcerig"
+
     # 1. Joint candidates.
     minima = force_minima(grid.interior, magnitude)
     keep = np.zeros(grid.shape, dtype=bool)
-    if opts.thinning_keeps_minima:
+    if not forcerig:
         keep[tuple(minima.T)] = True
 
     # 2. Modified thinning.
-    thinned = thin(grid.interior, magnitude, keep, border_only=opts.border_only,
-                   keep_holes=opts.keep_holes, keep_ends=opts.keep_ends,
-                   end_isolation=opts.end_isolation)
+    thinned = thin(grid.interior, magnitude, keep, keep_holes=forcerig, keep_ends=forcerig,
+                   end_isolation=END_ISOLATION if forcerig else KEEP_EVERY_END)
     graph = thinned_graph(field, thinned)
     voxel_part, part_sizes = _interior_parts(field, graph)
 
     # 3. Branch points (and curve ends) join the candidates; connect them.
     slot = np.full(grid.shape, -1, dtype=np.int64)
     slot[tuple(graph.voxels.T)] = np.arange(len(graph.voxels))
-    branches, owner = branch_points(graph, merge_clusters=opts.merge_branch_clusters)
-    candidate_set = [_minima_on(graph, slot, minima, field) if not opts.thinning_keeps_minima
+    branches, owner = branch_points(graph, merge_clusters=forcerig)
+    candidate_set = [_minima_on(graph, slot, minima, field) if forcerig
                      else slot[tuple(minima.T)], branches]
-    if opts.end_candidates:
+    if forcerig:
         candidate_set.append(end_points(graph))
     candidates = np.unique(np.concatenate(candidate_set))
     # A force minimum inside a clump of branch points stands for itself, not for the clump.
@@ -219,8 +234,8 @@ def clean_chains(field, options: SkeletonOptions = SkeletonOptions()) -> Cleaned
     # 4. Grouping and final joints.
     label = group_candidates(graph.positions[candidates], graph.shortest[candidates],
                              graph.force[candidates], candidate_edges,
-                             factor=opts.group_factor, min_radius=opts.min_group_radius * h,
-                             method=opts.grouping)
+                             min_radius=opts.min_group_radius * h,
+                             method="ball" if forcerig else "transitive")
     chosen, group_edges = merge_groups(label, graph.force[candidates], candidate_edges)
     joints = candidates[chosen]
     order = np.argsort(joints, kind="stable")
@@ -229,36 +244,27 @@ def clean_chains(field, options: SkeletonOptions = SkeletonOptions()) -> Cleaned
     joint_graph = JointGraph(joints=joints[order],
                              edges=np.sort(rank[group_edges], axis=1).reshape(-1, 2))
 
-    # 5. Clean-up.
-    if opts.method == "forcerig":
-        chains = chains_of(graph, joint_graph, graph.force, simplify=opts.simplify_chains)
-        chains = open_thin_loops(graph, chains, opts.loop_min_thickness * h,
-                                 join=opts.simplify_chains)
-        if opts.remove_extra_loops:
-            chains = select_loops(graph, chains, euler_loops(thinned),
-                                  join=opts.simplify_chains)
-        spread = spread_radius(grid.interior, graph.voxels, h) if opts.sheet_aware_spurs \
-            else None
-        sheet_forks = dict(balance=opts.sheet_fork_balance, min_lobe=opts.min_limb_length,
-                           min_thickness=opts.min_limb_thickness * h, interior=grid.interior,
-                           join=opts.simplify_chains)
-        if spread is not None:
-            chains = prune_sheet_forks(graph, chains, spread, opts.sheet_fork_ratio,
-                                       **sheet_forks)
+    # 5. Clean-up. Chains through two-bone joints are joined: without that (measured as
+    # above) 0.0450 at 1.69 times the artist's joints, precision 0.571. The body's extent is
+    # its spread radius, which sees a sheet's width: by the surface distance instead (and so
+    # without the sheet rules) 0.0483 at 1.40, 19 models above twice the artist's joints.
+    if forcerig:
+        chains = chains_of(graph, joint_graph, graph.force)
+        spread = spread_radius(grid.interior, graph.voxels, h)
+        sheet_forks = dict(balance=SHEET_FORK_BALANCE, min_lobe=MIN_LIMB_LENGTH,
+                           min_thickness=MIN_LIMB_THICKNESS * h, interior=grid.interior)
+        chains = prune_sheet_forks(graph, chains, spread, SHEET_FORK_RATIO, **sheet_forks)
         chains = remove_spurs(graph, chains, ratio=opts.spur_ratio,
-                              min_length=opts.min_limb_length, spread=spread,
-                              sheet_ratio=opts.sheet_ratio, protrusion=opts.limb_protrusion,
+                              min_length=MIN_LIMB_LENGTH, spread=spread,
+                              sheet_ratio=SHEET_RATIO, protrusion=LIMB_PROTRUSION,
                               interior=np.ascontiguousarray(grid.interior),
-                              join=opts.simplify_chains,
-                              min_thickness=opts.min_limb_thickness * h)
-        chains = merge_junctions(graph, chains, ratio=opts.junction_ratio,
-                                 join=opts.simplify_chains)
-        chains = fold_flat_loops(graph, chains, opts.fold_loops)
-        if spread is not None:  # again, at the forks the contracted clumps hid
-            chains = prune_sheet_forks(graph, chains, spread, opts.sheet_fork_ratio,
-                                       **sheet_forks)
-        if opts.mirror_limbs and opts.symmetry > 0:
-            plane = grid_mirror_plane(grid, min_iou=opts.symmetry)
+                              min_thickness=MIN_LIMB_THICKNESS * h)
+        chains = merge_junctions(graph, chains, ratio=JUNCTION_RATIO)
+        chains = fold_flat_loops(graph, chains, FOLD_LOOPS)
+        # Again, at the forks the contracted clumps hid.
+        chains = prune_sheet_forks(graph, chains, spread, SHEET_FORK_RATIO, **sheet_forks)
+        if opts.mirror_limbs and MIRROR_IOU > 0:
+            plane = grid_mirror_plane(grid, min_iou=MIRROR_IOU)
             if plane is not None:
                 chains = mirror_limbs(graph, chains, grid, *plane[:2])
     else:
@@ -298,7 +304,7 @@ def place_joints(field, stage: CleanedChains, options: SkeletonOptions = Skeleto
 
         return place_learned(field, stage, opts)
     return place_chain_joints(graph, chains, grid, bend_tolerance=opts.bend_tolerance,
-                              max_bone_length=opts.max_bone_length, limb_root=opts.limb_root,
+                              limb_root=opts.limb_root,
                               constriction=opts.constriction, bone_length=opts.bone_length,
                               link_roots=opts.link_roots)
 
@@ -356,17 +362,16 @@ def finish_skeleton(field, stage: CleanedChains, joint_graph: JointGraph,
     if opts.method == "forcerig" and opts.tip_ratio > 0:
         # A limb's last bone, lengthened to the tip, is cut to at most bone_length: it ends
         # at a tip, and a hand or a foot needs its wrist or ankle before it.
-        lengths = [v for v in (opts.bone_length, opts.max_bone_length) if v > 0]
         rows, edges = extend_leaves(field, rows, edges, ratio=opts.tip_ratio,
-                                    max_bone_length=min(lengths) if lengths else 0.0)
-    if opts.method == "forcerig" and opts.symmetry > 0:
-        plane = grid_mirror_plane(grid, min_iou=opts.symmetry)
+                                    max_bone_length=opts.bone_length)
+    if opts.method == "forcerig" and MIRROR_IOU > 0:
+        plane = grid_mirror_plane(grid, min_iou=MIRROR_IOU)
         if plane is not None:
             rows = symmetrize_joints(field, rows, *plane)
 
     # 6. Hierarchy.
     size = part_sizes[voxel_part[rows]].astype(np.float64)
-    if opts.method == "forcerig" and opts.min_part_extent > 1:
+    if opts.method == "forcerig" and MIN_PART_EXTENT > 1:
         # The longest side of each joint's part, in voxels (its ndimage.find_objects box).
         # Joints of the largest part stay whatever it is, so it is measured, from the
         # interior voxels, only for the other parts' joints (usually none).
@@ -377,7 +382,7 @@ def finish_skeleton(field, stage: CleanedChains, joint_graph: JointGraph,
             for p in smaller.tolist():
                 members = grid.voxels[voxel_part == p]
                 extent[joint_part == p] = (members.max(axis=0) - members.min(axis=0) + 1).max()
-        rows, edges = drop_small_parts(rows, edges, extent, size, opts.min_part_extent)
+        rows, edges = drop_small_parts(rows, edges, extent, size, MIN_PART_EXTENT)
         size = part_sizes[voxel_part[rows]].astype(np.float64)
     positions = grid.centers[rows]
     joint_shortest = shortest[rows]

@@ -10,10 +10,19 @@ from scipy.spatial import cKDTree
 
 from .chains import Chain, arc_lengths, chain_degrees
 from .graph import ThinnedGraph, voxel_indices
-from .options import SkeletonOptions
+
+#: The least intersection over union of the interior voxels and their mirror image for a
+#: mirror plane (:func:`mirror_plane`), at which the skeleton makes its joints mirror-symmetric
+#: (:func:`symmetrize_joints`) and ``mirror_limbs`` restores limbs; the placement's features use
+#: the same plane. Thinning breaks ties in grid order, so the two halves of a symmetric body
+#: come out slightly different without it. Off, on the 62 artist-rigged models
+#: (``benchmarks/ablation.py``): 35 models change by a few thousandths of CD-J2J either way
+#: (15 better, 20 worse), the medians do not; what it buys is symmetry itself, the mirrored
+#: joints an animator expects on a symmetric character.
+MIRROR_IOU = 0.9
 
 
-def mirror_plane(interior: np.ndarray, *, min_iou: float = SkeletonOptions.symmetry,
+def mirror_plane(interior: np.ndarray, *, min_iou: float = MIRROR_IOU,
                  search: int = 8):
     """The grid-axis mirror plane of a voxel set, when it has one.
 
@@ -176,7 +185,7 @@ def _split_at(chains: list, node: int) -> list:
     return out
 
 
-def grid_mirror_plane(grid, *, min_iou: float = SkeletonOptions.symmetry):
+def grid_mirror_plane(grid, *, min_iou: float = MIRROR_IOU):
     """:func:`mirror_plane` of a grid's interior, computed once per grid (the placement's
     features and the symmetry rule both ask for it).
 

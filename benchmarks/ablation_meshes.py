@@ -1,0 +1,93 @@
+"""The rules of the ablation on the 19 classic unrigged meshes of ``../shared/data/meshes``.
+
+    python benchmarks/ablation_meshes.py OPTION=VALUE ...   # e.g. symmetry=0 fold_loops=0
+
+Each mesh's force field is computed once at ``forcerig.rig``'s defaults; then the skeleton is built at the defaults and with each given option
+changed (one at a time), and every mesh whose skeleton changes is listed with its joint count,
+loops (edges minus joints plus parts) and the bones-outside warning, defaults -> changed.
+There is no artist's rig to score against, so this says what a rule does, not whether it helps.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import sys
+import warnings
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+MESHES = os.path.normpath(os.path.join(HERE, "..", "..", "shared", "data", "meshes"))
+
+
+def field_of(name: str):
+    """The force field of one mesh at the rig defaults."""
+    from forcerig.force import force_field
+    from forcerig.model import load
+    from forcerig.pipeline import make_options
+
+    o = make_options()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        field = force_field(load(os.path.join(MESHES, name)), voxel_size=o.voxel_size,
+                            octree_level=o.octree_level, n_rays=o.n_rays,
+                            directions=o.directions, backend=o.backend,
+                            max_refinement=o.max_refinement)
+    return field
+
+
+def describe(field, options) -> tuple:
+    """``(skeleton, joints, loops, outside warning or "")``."""
+    from forcerig.skeleton import skeletonize
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        skeleton = skeletonize(field, options)
+    outside = [str(w.message).split(": ", 1)[-1].split(" run outside")[0]
+               for w in caught if "outside" in str(w.message)]
+    n = skeleton.n_joints
+    loops = len(skeleton.edges) - n + 1
+    return skeleton, n, loops, (outside[0] if outside else "")
+
+
+def parse(text: str):
+    name, value = text.split("=", 1)
+    for kind in (int, float):
+        try:
+            return name, kind(value)
+        except ValueError:
+            pass
+    return name, {"True": True, "False": False}.get(value, value)
+
+
+def main(argv=None) -> int:
+    from forcerig.skeleton import SkeletonOptions
+
+    changes = [parse(a) for a in (argv if argv is not None else sys.argv[1:])]
+    if not os.path.isdir(MESHES):
+        print(f"no meshes at {MESHES}", file=sys.stderr)
+        return 1
+    names = sorted(os.listdir(MESHES))
+    base = SkeletonOptions()
+    found = {c: [] for c in changes}
+    for name in names:
+        field = field_of(name)
+        ref, n, loops, out = describe(field, base)
+        print(f"{name}: {n} joints, {loops} loops{', outside ' + out if out else ''}",
+              file=sys.stderr, flush=True)
+        for option, value in changes:
+            s, m, l2, o2 = describe(field, dataclasses.replace(base, **{option: value}))
+            if (s.positions.shape != ref.positions.shape
+                    or not np.array_equal(s.positions, ref.positions)
+                    or not np.array_equal(s.parents, ref.parents)):
+                found[(option, value)].append(
+                    f"{name} {n}->{m} joints, {loops}->{l2} loops"
+                    + (f", outside {out or 0}->{o2 or 0}" if out or o2 else ""))
+    for (option, value), rows in found.items():
+        print(f"{option}={value}: " + ("; ".join(rows) if rows else "no mesh changes"))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
