@@ -43,7 +43,8 @@ class SkeletonOptions:
     min_group_radius : float, default 1.5
         (forcerig) Voxels; the smallest grouping radius, so that candidates in parts thinner
         than a voxel or two still group. Off (0): CD-J2J 0.0475, ratio 1.35, prec* 0.619
-        (34 models change, 19 of them for the worse).
+        (34 models change, 19 of them for the worse). Refined parts (:mod:`forcerig.refine`)
+        keep it in base voxels.
     spur_ratio : float, default 1.0
         (forcerig) A leaf chain is a spur, and removed, when its length plus the leaf's surface
         distance is less than ``spur_ratio`` times the body's extent at the branch joint it
@@ -79,7 +80,8 @@ class SkeletonOptions:
         length (a chain 1.4 times ``bone_length`` long keeps one bone rather than getting two
         short ones); a limb's last bone, lengthened to its tip by ``tip_ratio``, is cut to at
         most this length (:func:`extend_leaves`). Smaller gives more joints. 0 disables.
-        Off: CD-J2J 0.0517, ratio 1.22.
+        Off: CD-J2J 0.0536, ratio 1.18, worst CD-J2J 0.103 -> 0.138 (quaternius_slime), 50
+        of the 60 models it changes for the worse.
     tip_ratio : float, default 0.7
         (forcerig) Limb end joints move out along their bone while the surface distance stays
         above this fraction of theirs (:func:`extend_leaves`), so a limb's last joint reaches
@@ -88,7 +90,8 @@ class SkeletonOptions:
     part_attachment : {"nearest", "root"}, default "nearest"
         Parts the voxels do not connect each get a root that hangs from the nearest joint of
         the parts joined before (``nearest``) or from the skeleton's root (``root``); see
-        :func:`build_hierarchy`. ``root``: MEASURE_PART_ATTACHMENT.
+        :func:`build_hierarchy`. ``root``: ten models change (their separate parts), CD-B2B
+        0.0306 -> 0.0309, the other medians unchanged.
     min_joint_spacing : float, default 1.5
         Voxels; bones shorter than this are contracted into their lower-force joint
         (:func:`merge_close_joints`); joints are distinct voxel centres, so no two are closer

@@ -41,8 +41,10 @@ LIMB_PROTRUSION = 1.4
 #: Voxels; :func:`remove_spurs`' and :func:`prune_sheet_forks`' ``min_thickness``: a leaf chain
 #: thinner than this all along, its branch joint included, is a twig of a part the voxels
 #: cannot tell a limb in (an axe's blade, a wing's membrane); a thin limb off a thick body is
-#: kept, since its chain starts in the body. Off: CD-B2B 0.0306 -> 0.0313, joint ratio 1.33 ->
-#: 1.37, stricter precision 0.625 -> 0.602 (the dwarf's axe). 1.5 also cut the dwarf's fingers.
+#: kept, since its chain starts in the body. Off: 16 models change, 12 for the worse (dwarf,
+#: its axe's blade, CD-J2J 0.058 -> 0.084; robot_expressive 0.076 -> 0.084); CD-B2B 0.0306 ->
+#: 0.0313, joint ratio 1.33 -> 1.37, stricter precision 0.625 -> 0.602. 1.5 also cut the
+#: dwarf's fingers.
 MIN_LIMB_THICKNESS = 1.0
 
 #: :func:`merge_junctions`' ``ratio``: chains between two branch joints shorter than this times
@@ -53,9 +55,10 @@ JUNCTION_RATIO = 1.5
 
 #: :func:`prune_sheet_forks`' ``ratio``: a chain lies in a sheet when nine tenths of its points
 #: have a :func:`spread_radius` more than this many times their surface distance (a tube gives
-#: 2.2 to 3.6, a sheet ten half-thicknesses up to its half-width). Off: joint ratio 1.33 ->
-#: 1.35, stricter precision 0.625 -> 0.615, worst CD-J2J 0.103 -> 0.110, 14 models above
-#: twice the artist's joints instead of 13.
+#: 2.2 to 3.6, a sheet ten half-thicknesses up to its half-width). Off: five models change,
+#: four for the worse (kaykit_mage CD-J2J 0.103 -> 0.110, quaternius_dolphin 0.039 -> 0.042;
+#: quaternius_manta_ray 0.068 -> 0.051 better); joint ratio 1.33 -> 1.35, stricter precision
+#: 0.625 -> 0.615, 14 models above twice the artist's joints instead of 13.
 SHEET_FORK_RATIO = 4.0
 
 #: :func:`prune_sheet_forks`' ``balance``: a tail ending in two sheet lobes within this ratio
