@@ -1,9 +1,11 @@
 """The rules of the ablation on the 19 classic unrigged meshes of ``../shared/data/meshes``.
 
-    python benchmarks/ablation_meshes.py OPTION=VALUE ...   # e.g. symmetry=0 fold_loops=0
+    python benchmarks/ablation_meshes.py NAME=VALUE ...   # e.g. spur_ratio=0 FOLD_LOOPS=0
 
 Each mesh's force field is computed once at ``forcerig.rig``'s defaults; then the skeleton is built at the defaults and with each given option
-changed (one at a time), and every mesh whose skeleton changes is listed with its joint count,
+changed (one at a time: a lower-case name is an option of ``SkeletonOptions``, an upper-case
+one a constant of the rules, set on :mod:`forcerig.skeleton.steps` as
+``benchmarks/ablation.py`` does), and every mesh whose skeleton changes is listed with its joint count,
 loops (edges minus joints plus parts) and the bones-outside warning, defaults -> changed.
 There is no artist's rig to score against, so this says what a rule does, not whether it helps.
 """
@@ -37,13 +39,22 @@ def field_of(name: str):
     return field
 
 
-def describe(field, options) -> tuple:
-    """``(skeleton, joints, loops, outside warning or "")``."""
-    from forcerig.skeleton import skeletonize
+def describe(field, options, constant=None) -> tuple:
+    """``(skeleton, joints, loops, outside warning or "")``, with ``constant`` (a name and a
+    value) set on :mod:`forcerig.skeleton.steps` meanwhile."""
+    from forcerig.skeleton import skeletonize, steps
 
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        skeleton = skeletonize(field, options)
+    saved = None
+    if constant is not None:
+        saved = (constant[0], getattr(steps, constant[0]))
+        setattr(steps, *constant)
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            skeleton = skeletonize(field, options)
+    finally:
+        if saved is not None:
+            setattr(steps, *saved)
     outside = [str(w.message).split(": ", 1)[-1].split(" run outside")[0]
                for w in caught if "outside" in str(w.message)]
     n = skeleton.n_joints
@@ -77,7 +88,10 @@ def main(argv=None) -> int:
         print(f"{name}: {n} joints, {loops} loops{', outside ' + out if out else ''}",
               file=sys.stderr, flush=True)
         for option, value in changes:
-            s, m, l2, o2 = describe(field, dataclasses.replace(base, **{option: value}))
+            if option.isupper():
+                s, m, l2, o2 = describe(field, base, (option, value))
+            else:
+                s, m, l2, o2 = describe(field, dataclasses.replace(base, **{option: value}))
             if (s.positions.shape != ref.positions.shape
                     or not np.array_equal(s.positions, ref.positions)
                     or not np.array_equal(s.parents, ref.parents)):

@@ -200,8 +200,8 @@ def clean_chains(field, options: SkeletonOptions = SkeletonOptions()) -> Cleaned
     # defaults CD-J2J 0.0470, 1.33 times the artist's joints, stricter precision 0.625):
     # without the hole rule 0.0491, 1.53, worst 0.103 -> 0.145; without the end rule 0.147
     # at 0.14 times (limbs thin away, seven models fail); without curve ends as candidates
-    # 0.0506; one candidate per clump of branch points: precision 0.573 without, worst
-    # 0.139. Minima kept by the thinning (rule 1) would turn a thin sheet's every minimum into
+    # 0.0506; one candidate per clump of branch points: without, 0.0460 but precision 0.573
+    # and worst 0.139. Minima kept by the thinning (rule 1) would turn a thin sheet's every minimum into
     # a twig.
     forcerig = opts.method == "forcerig"
 
