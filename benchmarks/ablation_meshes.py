@@ -1,6 +1,9 @@
 """The rules of the ablation on the 19 classic unrigged meshes of ``../shared/data/meshes``.
 
     python benchmarks/ablation_meshes.py NAME=VALUE ...   # e.g. spur_ratio=0 FOLD_LOOPS=0
+    python benchmarks/ablation_meshes.py --picture spot.obj LIMB_PROTRUSION=0
+        # also draws spot's skeletons, defaults and changed, into
+        # benchmarks/quality/ablation_spot_limb_protrusion.png
 
 Each mesh's force field is computed once at ``forcerig.rig``'s defaults; then the skeleton is built at the defaults and with each given option
 changed (one at a time: a lower-case name is an option of ``SkeletonOptions``, an upper-case
@@ -72,14 +75,34 @@ def parse(text: str):
     return name, {"True": True, "False": False}.get(value, value)
 
 
+def picture(mesh: str, field, option: str, value, ref, changed) -> str:
+    """Both skeletons over the mesh, into ``benchmarks/quality/ablation_MESH_OPTION.png``."""
+    from forcerig.render import render_rig
+
+    stem = os.path.splitext(mesh)[0]
+    path = os.path.join(HERE, "quality", f"ablation_{stem}_{option.lower()}.png")
+    model = field.model
+    # Y-up OBJs, Z-up PLY and OFF scans (checked on spot.obj and airplane.ply).
+    up = "y" if mesh.endswith(".obj") else "z"
+    render_rig(path, np.asarray(model.input_vertices), np.asarray(model.input_faces),
+               [(ref, "tab:blue", f"defaults ({ref.n_joints} joints)"),
+                (changed, "tab:red", f"{option}={value} ({changed.n_joints} joints)")],
+               up=up, title=f"{mesh}: {option}={value}")
+    return path
+
+
 def main(argv=None) -> int:
     from forcerig.skeleton import SkeletonOptions
 
-    changes = [parse(a) for a in (argv if argv is not None else sys.argv[1:])]
+    args = list(argv if argv is not None else sys.argv[1:])
+    drawn = None
+    if args[:1] == ["--picture"]:
+        drawn, args = args[1], args[2:]
+    changes = [parse(a) for a in args]
     if not os.path.isdir(MESHES):
         print(f"no meshes at {MESHES}", file=sys.stderr)
         return 1
-    names = sorted(os.listdir(MESHES))
+    names = [drawn] if drawn else sorted(os.listdir(MESHES))
     base = SkeletonOptions()
     found = {c: [] for c in changes}
     for name in names:
@@ -98,6 +121,8 @@ def main(argv=None) -> int:
                 found[(option, value)].append(
                     f"{name} {n}->{m} joints, {loops}->{l2} loops"
                     + (f", outside {out or 0}->{o2 or 0}" if out or o2 else ""))
+            if drawn:
+                print(picture(name, field, option, value, ref, s), file=sys.stderr)
     for (option, value), rows in found.items():
         print(f"{option}={value}: " + ("; ".join(rows) if rows else "no mesh changes"))
     return 0

@@ -56,7 +56,8 @@ __all__ = ["thin", "neighbour_counts", "label", "KEEP_EVERY_END", "END_ISOLATION
 #: :data:`KEEP_EVERY_END` instead, on the 62 artist-rigged models (``benchmarks/ablation.py``):
 #: 53 models change, the median joint ratio goes 1.33 -> 1.48 times the artist's, 17 models
 #: above twice instead of 13, the worst CD-J2J 0.103 -> 0.122 (kaykit_mage), stricter
-#: precision 0.625 -> 0.610, for a median CD-J2J 0.0470 -> 0.0472.
+#: precision 0.625 -> 0.610, for a median CD-J2J 0.0470 -> 0.0472; 17 of the 19 meshes of
+#: ``../shared/data/meshes`` change (fertility 36 -> 50 joints, ogre 36 -> 49, homer 22 -> 31).
 END_ISOLATION = 3
 
 

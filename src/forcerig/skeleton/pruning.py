@@ -27,7 +27,8 @@ SHEET_RATIO = 6.0
 #: chains shorter than this are spurs, which prunes the twigs a thin sheet thins into. Off:
 #: three of the 62 change (quaternius_snake and quaternius_velociraptor a little better,
 #: quaternius_bird worse), medians unchanged; but the airplane of the meshes gets fans of
-#: twigs in both wings, 21 -> 27 joints.
+#: twigs in both wings, 21 -> 27 joints (``ablation_airplane_min_limb_length.png`` in
+#: ``benchmarks/quality``).
 MIN_LIMB_LENGTH = 0.06
 
 #: :func:`remove_spurs`' ``protrusion``: a leaf chain (out of sheets) off a thick branch joint
@@ -35,7 +36,8 @@ MIN_LIMB_LENGTH = 0.06
 #: (a thinning spur on a blob reaches about as far: at most 1.25 times on nut's corners, 1.53
 #: on spot's hind legs). Off: quaternius_trex loses its arms (CD-J2J 0.040 -> 0.046, 1.18 ->
 #: 1.04 times the artist's joints), kaykit_knight 0.064 -> 0.062, medians unchanged; on the
-#: meshes spot loses its legs (19 -> 15 joints).
+#: meshes spot loses its forelegs (19 -> 15 joints, ``ablation_spot_limb_protrusion.png`` in
+#: ``benchmarks/quality``), rocker_arm gets 19 -> 23, fertility 36 -> 38.
 LIMB_PROTRUSION = 1.4
 
 #: Voxels; :func:`remove_spurs`' and :func:`prune_sheet_forks`' ``min_thickness``: a leaf chain
@@ -43,14 +45,15 @@ LIMB_PROTRUSION = 1.4
 #: cannot tell a limb in (an axe's blade, a wing's membrane); a thin limb off a thick body is
 #: kept, since its chain starts in the body. Off: 16 models change, 12 for the worse (dwarf,
 #: its axe's blade, CD-J2J 0.058 -> 0.084; robot_expressive 0.076 -> 0.084); CD-B2B 0.0306 ->
-#: 0.0313, joint ratio 1.33 -> 1.37, stricter precision 0.625 -> 0.602. 1.5 also cut the
-#: dwarf's fingers.
+#: 0.0313, joint ratio 1.33 -> 1.37, stricter precision 0.625 -> 0.602 (no mesh of
+#: ``../shared/data/meshes`` changes). 1.5 also cut the dwarf's fingers.
 MIN_LIMB_THICKNESS = 1.0
 
 #: :func:`merge_junctions`' ``ratio``: chains between two branch joints shorter than this times
 #: their larger surface distance are contracted, so limbs that meet in a clump of branch
 #: points meet in one joint. Off: 13 models change, eight for the worse (quaternius_pug CD-J2J
-#: 0.067 -> 0.070, fox 0.038 -> 0.041), medians unchanged but the joint ratio, 1.33 -> 1.34.
+#: 0.067 -> 0.070, fox 0.038 -> 0.041), medians unchanged but the joint ratio, 1.33 -> 1.34;
+#: on the meshes the armadillo's and the cow's joints move.
 JUNCTION_RATIO = 1.5
 
 #: :func:`prune_sheet_forks`' ``ratio``: a chain lies in a sheet when nine tenths of its points
@@ -58,7 +61,8 @@ JUNCTION_RATIO = 1.5
 #: 2.2 to 3.6, a sheet ten half-thicknesses up to its half-width). Off: five models change,
 #: four for the worse (kaykit_mage CD-J2J 0.103 -> 0.110, quaternius_dolphin 0.039 -> 0.042;
 #: quaternius_manta_ray 0.068 -> 0.051 better); joint ratio 1.33 -> 1.35, stricter precision
-#: 0.625 -> 0.615, 14 models above twice the artist's joints instead of 13.
+#: 0.625 -> 0.615, 14 models above twice the artist's joints instead of 13; on the meshes the
+#: airplane gets 21 -> 25 joints, the ogre 36 -> 41.
 SHEET_FORK_RATIO = 4.0
 
 #: :func:`prune_sheet_forks`' ``balance``: a tail ending in two sheet lobes within this ratio
