@@ -27,7 +27,7 @@ sys.path.insert(0, HERE)
 OFF = {"min_group_radius": 0.0, "spur_ratio": 0.0, "bend_tolerance": 0.0, "limb_root": 0.0,
        "constriction": 0.0, "bone_length": 0.0, "tip_ratio": 0.0, "min_joint_spacing": 0.0}
 #: Options whose rule is off by default, turned on (or to their other value).
-ON = {"link_roots": True, "mirror_limbs": True, "part_attachment": "root"}
+ON = {"link_roots": True, "mirror_limbs": True}
 #: The rules' constants (read by forcerig.skeleton.steps at call time) and the value that
 #: turns each off.
 CONSTANTS = {"END_ISOLATION": 124, "SHEET_RATIO": 0.0, "MIN_LIMB_LENGTH": 0.0,
@@ -37,7 +37,7 @@ CONSTANTS = {"END_ISOLATION": 124, "SHEET_RATIO": 0.0, "MIN_LIMB_LENGTH": 0.0,
 #: Options and constants that act after the chain clean-up (only the placement and last
 #: steps re-run).
 AFTER_CLEAN_UP = {"bend_tolerance", "limb_root", "link_roots", "constriction", "bone_length",
-                  "tip_ratio", "min_joint_spacing", "part_attachment", "MIRROR_IOU",
+                  "tip_ratio", "min_joint_spacing", "MIRROR_IOU",
                   "MIN_PART_EXTENT"}
 #: The rules that are no longer options or constants but part of ``method="forcerig"`` (the
 #: paper's method turns them off), as this script measured them at commit 68ed349, when each
@@ -55,7 +55,11 @@ Removed then as changing no rig of the 62 nor of the 19 meshes of `../shared/dat
 tunnels), `max_bone_length` (implied by `bone_length` 0.2: round(L / 0.2) pieces are never
 longer than 0.3), `border_only` and `group_factor` (the same in both methods). Removed as off
 by default and not earning its place on: `loop_min_thickness` (at 0.1, 16 models change, CD-J2J
-0.0471, CD-B2B 0.0312, prec* 0.616; the ogre of the meshes loses one of its four loops)."""
+0.0471, CD-B2B 0.0312, prec* 0.616; the ogre of the meshes loses one of its four loops);
+`part_attachment="root"` (every separate part hung from the skeleton's root rather than from
+its nearest joint; measured by this script at commit ef632b1: ten models change, none for the
+better, CD-B2B 0.0309, the other medians unchanged; on the meshes the ant gets 9 -> 13 bones
+outside the mesh, the beast 0 -> 2)."""
 KEYS = ("cd_j2j", "cd_b2b", "joint_ratio", "joint_precision", "joint_recall",
         "strict_precision", "strict_recall")
 

@@ -442,7 +442,7 @@ def test_options_are_checked_and_the_paper_preset_is_literal():
     with pytest.raises(OptionError):
         SkeletonOptions(method="magic")
     with pytest.raises(OptionError):
-        SkeletonOptions(part_attachment="chains")
+        SkeletonOptions(placement="")
     with pytest.raises(OptionError):
         SkeletonOptions(link_roots=1)
     with pytest.raises(OptionError):

@@ -21,8 +21,8 @@ from .outside import OUTSIDE_FRACTION
 MIN_PART_EXTENT = 3
 
 
-def _attach_parts(positions: np.ndarray, part: np.ndarray, main: int, root: int,
-                  attach: str, outside=None, degree=None) -> list:
+def _attach_parts(positions: np.ndarray, part: np.ndarray, main: int, outside=None,
+                  degree=None) -> list:
     """Links (pairs of joints) that join every part of the joint graph to the main part.
 
     Parts join one at a time (Prim's order): the link taken is the best between a waiting
@@ -100,8 +100,7 @@ def _attach_parts(positions: np.ndarray, part: np.ndarray, main: int, root: int,
             if best is None or key < best[0]:
                 best = (key, p, part_root, anchor)
         _, p, part_root, anchor = best
-        parent = root if attach == "root" else anchor
-        links.append((min(parent, part_root), max(parent, part_root)))
+        links.append((min(anchor, part_root), max(anchor, part_root)))
         joined.append(p)
         waiting.remove(p)
     return links
@@ -119,8 +118,7 @@ def _pair(option) -> tuple:
 
 
 def build_hierarchy(positions: np.ndarray, shortest: np.ndarray, edges: np.ndarray,
-                    part_size: np.ndarray, attach: str = "nearest",
-                    outside=None):
+                    part_size: np.ndarray, outside=None):
     """Root, parents and order of the joints (a tree over the joint graph).
 
     Root rule: the skeleton's root is the centre of the joint graph's part with the largest
@@ -130,9 +128,12 @@ def build_hierarchy(positions: np.ndarray, shortest: np.ndarray, edges: np.ndarr
     as legs modelled apart from the body), the parts are joined one at a time, nearest first,
     to the parts already joined (starting from the main one): each gets its own root, its
     joint nearest to them (so a detached leg hangs from its top, not its middle), and that
-    root becomes a child of the nearest joined joint (``attach="nearest"``, so the beads of an
-    antenna make one chain) or of the skeleton's root (``attach="root"``). Those links are
-    added to the edges; the model has one skeleton under one root joint either way. Given
+    root becomes a child of the nearest joined joint (so the beads of an antenna make one
+    chain, and a hat hangs from the head). Those links are added to the edges; the model has
+    one skeleton under one root joint. (Hanging every part from the skeleton's root instead,
+    a former option, changed ten of the 62 artist-rigged models, none for the better, CD-B2B
+    0.0306 -> 0.0309, and left more bones outside the mesh on the ant and the beast;
+    ``benchmarks/quality/ablation.md``.) Given
     ``outside``, a link that stays in the mesh is preferred to a nearer one that leaves it
     (more than :data:`OUTSIDE_FRACTION` outside), and of links that all leave it the one
     with the least length outside is taken (:func:`_attach_parts`).
@@ -148,8 +149,6 @@ def build_hierarchy(positions: np.ndarray, shortest: np.ndarray, edges: np.ndarr
     edges : (e, 2) int
     part_size : (j,) float
         Size (interior voxels) of the voxel part each joint lies in.
-    attach : {"nearest", "root"}
-        Where a part's root hangs from (see above).
     outside : callable, optional
         ``outside(pairs) -> (k,) float``: the fraction of each segment between the joints of
         ``pairs`` ((k, 2) int) outside the mesh (:func:`bones_outside`). None: links join the
@@ -185,7 +184,7 @@ def build_hierarchy(positions: np.ndarray, shortest: np.ndarray, edges: np.ndarr
                        np.round(eccentricity, 12)))[0]
     root = int(members[best])
     degree = np.bincount(edges.ravel(), minlength=j)
-    links = _attach_parts(positions, part, main, root, attach, outside, degree) \
+    links = _attach_parts(positions, part, main, outside, degree) \
         if n_parts > 1 else []
     all_edges = unique_rows(np.sort(np.concatenate(
         [edges, np.array(links, dtype=np.int64).reshape(-1, 2)]), axis=1))

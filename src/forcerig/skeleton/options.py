@@ -51,7 +51,8 @@ class SkeletonOptions:
         hangs from (:func:`spread_radius`, about 2.2 radii on a tube): it then ends inside or
         just outside the body there (:func:`remove_spurs`). Higher prunes more of the short
         limbs, 0 keeps every spur. Off: CD-J2J 0.0483, ratio 1.40, 18 models above twice the
-        artist's joint count instead of 13.
+        artist's joint count instead of 13; on the unrigged meshes nut gets 23 -> 68 joints,
+        rocker_arm 19 -> 35.
     bend_tolerance : float, default 0.15
         (forcerig) A chain gets a joint at its farthest point from the straight bone when that
         distance exceeds ``bend_tolerance`` times the bone's length (and one voxel), repeated on
@@ -87,11 +88,6 @@ class SkeletonOptions:
         above this fraction of theirs (:func:`extend_leaves`), so a limb's last joint reaches
         its cap instead of stopping a radius short; smaller goes further out. 0 disables.
         Off: CD-J2J 0.0496, CD-B2B 0.0306 -> 0.0295, ratio 1.22.
-    part_attachment : {"nearest", "root"}, default "nearest"
-        Parts the voxels do not connect each get a root that hangs from the nearest joint of
-        the parts joined before (``nearest``) or from the skeleton's root (``root``); see
-        :func:`build_hierarchy`. ``root``: ten models change (their separate parts), CD-B2B
-        0.0306 -> 0.0309, the other medians unchanged.
     min_joint_spacing : float, default 1.5
         Voxels; bones shorter than this are contracted into their lower-force joint
         (:func:`merge_close_joints`); joints are distinct voxel centres, so no two are closer
@@ -128,7 +124,6 @@ class SkeletonOptions:
     constriction: float = 0.3
     bone_length: float = 0.2
     tip_ratio: float = 0.7
-    part_attachment: str = "nearest"
     min_joint_spacing: float = 1.5
     mirror_limbs: bool = False
     placement: str = DEFAULT_PLACEMENT
@@ -143,9 +138,6 @@ class SkeletonOptions:
                               f"placement file, got {self.placement!r}")
         if self.method not in METHODS:
             raise OptionError(f"method must be one of {', '.join(METHODS)}, got {self.method!r}")
-        if self.part_attachment not in ("nearest", "root"):
-            raise OptionError(f"part_attachment must be nearest or root, got "
-                              f"{self.part_attachment!r}")
         for name in ("min_group_radius", "spur_ratio", "tip_ratio", "limb_root",
                      "bend_tolerance", "min_joint_spacing", "constriction", "bone_length"):
             value = getattr(self, name)

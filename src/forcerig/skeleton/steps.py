@@ -406,8 +406,7 @@ def finish_skeleton(field, stage: CleanedChains, joint_graph: JointGraph,
         positions, joint_shortest, joint_force, edges, size, joint_part = join_refined(
             positions, joint_shortest, joint_force, edges, size,
             refined_skeletons(field, options), opts.min_joint_spacing * h, part=joint_part)
-    order, parents, final_edges = build_hierarchy(positions, joint_shortest, edges,
-                                                  size, attach=opts.part_attachment,
+    order, parents, final_edges = build_hierarchy(positions, joint_shortest, edges, size,
                                                   outside=outside(positions)
                                                   if opts.method == "forcerig" else None)
     warn_bones_outside(parents, outside(positions[order]), model.source, joint_part[order])
