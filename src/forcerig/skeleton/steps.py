@@ -11,22 +11,28 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ..candidates import force_minima
+from ..defaults import KEEP_EVERY_END
 from ..errors import InputError, OptionError
 from ..model import read_only
 from ..results import Skeleton
-from ..thinning import thin
+from ..thinning import END_ISOLATION, thin
 from ..thinning import label as label_parts
 from ..topology import link_parts
 from .chains import JointGraph, chains_of
 from .graph import (ThinnedGraph, adjacency_links, branch_points, connect_candidates, end_points,
                     group_candidates, merge_groups, thinned_graph)
-from .hierarchy import build_hierarchy, drop_small_parts, join_refined
+from .hierarchy import MIN_PART_EXTENT, build_hierarchy, drop_small_parts, join_refined
 from .joints import extend_leaves, merge_close_joints, place_chain_joints
-from .loops import euler_loops, fold_flat_loops, open_thin_loops, select_loops
+from .loops import FOLD_LOOPS, fold_flat_loops
 from .options import SkeletonOptions
 from .outside import bones_outside, surface_voxels, warn_bones_outside
-from .pruning import merge_junctions, prune_sheet_forks, remove_spurs, spread_radius
-from .symmetry import grid_mirror_plane, mirror_limbs, symmetrize_joints
+from .pruning import (JUNCTION_RATIO, LIMB_PROTRUSION, MIN_LIMB_LENGTH, MIN_LIMB_THICKNESS,
+                      SHEET_FORK_BALANCE, SHEET_FORK_RATIO, SHEET_RATIO, merge_junctions,
+                      prune_sheet_forks, remove_spurs, spread_radius)
+from .symmetry import MIRROR_IOU, grid_mirror_plane, mirror_limbs, symmetrize_joints
+
+# The constants of the forcerig rules are read here at call time (benchmarks/ablation.py turns
+# each off by setting this module's name).
 
 
 def _check_field(field):
@@ -85,15 +91,15 @@ def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton
 
     7. :func:`joint_candidates`: 26-neighbour minima of the force magnitude (§3.3,
        paragraph 1);
-    8. :func:`thin_interior`: modified thinning from high to low force with rules 1 (under
-       ``thinning_keeps_minima``; otherwise the minima are moved onto the thinned points) and
-       2, border points only, plus the hole and end rules (§3.3, paragraph 2);
+    8. :func:`thin_interior`: modified thinning from high to low force with rules 1 (paper;
+       forcerig moves the minima onto the thinned points instead) and 2, border points only,
+       plus (forcerig) the hole and end rules (§3.3, paragraph 2);
     9. :func:`link_candidates`: branch points (more than two neighbours) join the candidates,
-       with curve ends under ``end_candidates``; candidates are connected along the thinned
+       with (forcerig) curve ends; candidates are connected along the thinned
        points (§3.3, paragraph 3);
     10. :func:`group_joints`: candidates are grouped by surface distance, connections merged,
         and the lowest-force candidate of each group is the joint (§3.3, paragraph 3);
-    11. :func:`clean_up_chains` (forcerig): chains joined, thin and extra loops opened, spurs,
+    11. :func:`clean_up_chains` (forcerig): chains joined, spurs,
         sheet twigs and the twigs of too thin parts removed, clumps of branch joints
         contracted, flat loops folded, limbs mirrored;
     12. :func:`place_joints` (forcerig): joints placed along the chains, at limb roots,
@@ -163,7 +169,7 @@ class CleanedChains:
     joint_graph : JointGraph
         The grouped joints of stage 10 (the paper's final joints).
     spread : (n,) float or None
-        :func:`spread_radius` at every thinned point, when ``sheet_aware_spurs``.
+        :func:`spread_radius` at every thinned point (``method="forcerig"``).
     voxel_part : (n_interior,) int
         The 26-connected part of each interior voxel.
     part_sizes : (parts + 1,) int
@@ -233,8 +239,8 @@ class CandidateLinks:
     Attributes
     ----------
     candidates : (c,) int64
-        Rows of ``ThinnedInterior.graph``: force minima, branch points and (under
-        ``end_candidates``) curve ends, ascending.
+        Rows of ``ThinnedInterior.graph``: force minima, branch points and (forcerig)
+        curve ends, ascending.
     edges : (e, 2) int64
         Pairs of positions in ``candidates`` that a breadth-first search along the thinned
         points connects.
@@ -274,8 +280,8 @@ def joint_candidates(field) -> np.ndarray:
 def thin_interior(field, minima: np.ndarray,
                   options: SkeletonOptions = SkeletonOptions()) -> ThinnedInterior:
     """Stage 8: the paper's modified thinning, from high force to low, under its two rules
-    (rule 1 keeps the candidates under ``thinning_keeps_minima``) and the border, hole and
-    end rules (paper §3.3, paragraph 2; :func:`forcerig.thinning.thin`).
+    (rule 1 keeps the candidates for the paper's method) and the border rule, plus the
+    forcerig hole and end rules (paper §3.3, paragraph 2; :func:`forcerig.thinning.thin`).
 
     Parameters
     ----------
@@ -296,13 +302,22 @@ def thin_interior(field, minima: np.ndarray,
     opts = options.effective()
     grid = field.grid
     magnitude = _magnitude_grid(field)
+
+    # The forcerig rules of stages 8-10, each measured by turning it off on the 62 artist-rigged
+    # models (benchmarks/ablation.py, before they stopped being options; medians at the
+    # defaults CD-J2J 0.0470, 1.33 times the artist's joints, stricter precision 0.625):
+    # without the hole rule 0.0491, 1.53, worst 0.103 -> 0.145; without the end rule 0.147
+    # at 0.14 times (limbs thin away, seven models fail); without curve ends as candidates
+    # (stage 9) 0.0506; one candidate per clump of branch points: without, 0.0460 but
+    # precision 0.573 and worst 0.139. Minima kept by the thinning (rule 1) would turn a
+    # thin sheet's every minimum into a twig.
+    forcerig = opts.method == "forcerig"
     keep = np.zeros(grid.shape, dtype=bool)
-    if opts.thinning_keeps_minima:
+    if not forcerig:
         keep[tuple(minima.T)] = True
 
-    thinned = thin(grid.interior, magnitude, keep, border_only=opts.border_only,
-                   keep_holes=opts.keep_holes, keep_ends=opts.keep_ends,
-                   end_isolation=opts.end_isolation)
+    thinned = thin(grid.interior, magnitude, keep, keep_holes=forcerig, keep_ends=forcerig,
+                   end_isolation=END_ISOLATION if forcerig else KEEP_EVERY_END)
     graph = thinned_graph(field, thinned)
     voxel_part, part_sizes = _interior_parts(field, graph)
     return ThinnedInterior(thinned=thinned, graph=graph, voxel_part=voxel_part,
@@ -311,8 +326,8 @@ def thin_interior(field, minima: np.ndarray,
 
 def link_candidates(field, thinned: ThinnedInterior, minima: np.ndarray,
                     options: SkeletonOptions = SkeletonOptions()) -> CandidateLinks:
-    """Stage 9: points of the thinned set with more than two neighbours (and, under
-    ``end_candidates``, curve ends) join the candidates, and a breadth-first search along the
+    """Stage 9: points of the thinned set with more than two neighbours (and, forcerig, curve
+    ends) join the candidates, and a breadth-first search along the
     thinned points connects them (paper §3.3, paragraph 3; :func:`branch_points`,
     :func:`connect_candidates`).
 
@@ -329,14 +344,15 @@ def link_candidates(field, thinned: ThinnedInterior, minima: np.ndarray,
     CandidateLinks
     """
     opts = options.effective()
+    forcerig = opts.method == "forcerig"
     grid = field.grid
     graph = thinned.graph
     slot = np.full(grid.shape, -1, dtype=np.int64)
     slot[tuple(graph.voxels.T)] = np.arange(len(graph.voxels))
-    branches, owner = branch_points(graph, merge_clusters=opts.merge_branch_clusters)
-    candidate_set = [_minima_on(graph, slot, minima, field) if not opts.thinning_keeps_minima
+    branches, owner = branch_points(graph, merge_clusters=forcerig)
+    candidate_set = [_minima_on(graph, slot, minima, field) if forcerig
                      else slot[tuple(minima.T)], branches]
-    if opts.end_candidates:
+    if forcerig:
         candidate_set.append(end_points(graph))
     candidates = np.unique(np.concatenate(candidate_set))
     # A force minimum inside a clump of branch points stands for itself, not for the clump.
@@ -365,13 +381,14 @@ def group_joints(field, thinned: ThinnedInterior, links: CandidateLinks,
         Joints as rows of ``thinned.graph``, ascending, and their edges.
     """
     opts = options.effective()
+    forcerig = opts.method == "forcerig"
     h = field.grid.voxel_size
     graph = thinned.graph
     candidates, candidate_edges = links.candidates, links.edges
     label = group_candidates(graph.positions[candidates], graph.shortest[candidates],
                              graph.force[candidates], candidate_edges,
-                             factor=opts.group_factor, min_radius=opts.min_group_radius * h,
-                             method=opts.grouping)
+                             min_radius=opts.min_group_radius * h,
+                             method="ball" if forcerig else "transitive")
     chosen, group_edges = merge_groups(label, graph.force[candidates], candidate_edges)
     joints = candidates[chosen]
     order = np.argsort(joints, kind="stable")
@@ -384,11 +401,9 @@ def group_joints(field, thinned: ThinnedInterior, links: CandidateLinks,
 def clean_up_chains(field, thinned: ThinnedInterior, joint_graph: JointGraph,
                     options: SkeletonOptions = SkeletonOptions()) -> CleanedChains:
     """Stage 11 (forcerig; the paper's method skips it): the joint graph's chains cleaned up
-    for animation. Chains through two-bone joints are joined (:func:`chains_of`), loops
-    through slivers opened under ``loop_min_thickness`` (:func:`open_thin_loops`) and cut
-    down to the shape's own tunnels (:func:`select_loops`), the twigs of sheets pruned to one
+    for animation. Chains through two-bone joints are joined (:func:`chains_of`), the twigs of sheets pruned to one
     chain (:func:`prune_sheet_forks`, before and after the next two), spurs and the twigs of
-    parts thinner than ``min_limb_thickness`` removed (:func:`remove_spurs`), clumps of branch
+    parts thinner than :data:`MIN_LIMB_THICKNESS` removed (:func:`remove_spurs`), clumps of branch
     joints contracted (:func:`merge_junctions`), loops out and back beside themselves folded
     (:func:`fold_flat_loops`) and, on a mirror-symmetric interior, limbs mirrored
     (:func:`mirror_limbs`).
@@ -414,35 +429,28 @@ def clean_up_chains(field, thinned: ThinnedInterior, joint_graph: JointGraph,
     grid = field.grid
     h = grid.voxel_size
     graph = thinned.graph
-    if opts.method == "forcerig":
-        chains = chains_of(graph, joint_graph, graph.force, simplify=opts.simplify_chains)
-        chains = open_thin_loops(graph, chains, opts.loop_min_thickness * h,
-                                 join=opts.simplify_chains)
-        if opts.remove_extra_loops:
-            chains = select_loops(graph, chains, euler_loops(thinned.thinned),
-                                  join=opts.simplify_chains)
-        spread = spread_radius(grid.interior, graph.voxels, h) if opts.sheet_aware_spurs \
-            else None
-        sheet_forks = dict(balance=opts.sheet_fork_balance, min_lobe=opts.min_limb_length,
-                           min_thickness=opts.min_limb_thickness * h, interior=grid.interior,
-                           join=opts.simplify_chains)
-        if spread is not None:
-            chains = prune_sheet_forks(graph, chains, spread, opts.sheet_fork_ratio,
-                                       **sheet_forks)
+    forcerig = opts.method == "forcerig"
+    # Chains through two-bone joints are joined: without that (measured as
+    # above) 0.0450 at 1.69 times the artist's joints, precision 0.571. The body's extent is
+    # its spread radius, which sees a sheet's width: by the surface distance instead (and so
+    # without the sheet rules) 0.0483 at 1.40, 19 models above twice the artist's joints.
+    if forcerig:
+        chains = chains_of(graph, joint_graph, graph.force)
+        spread = spread_radius(grid.interior, graph.voxels, h)
+        sheet_forks = dict(balance=SHEET_FORK_BALANCE, min_lobe=MIN_LIMB_LENGTH,
+                           min_thickness=MIN_LIMB_THICKNESS * h, interior=grid.interior)
+        chains = prune_sheet_forks(graph, chains, spread, SHEET_FORK_RATIO, **sheet_forks)
         chains = remove_spurs(graph, chains, ratio=opts.spur_ratio,
-                              min_length=opts.min_limb_length, spread=spread,
-                              sheet_ratio=opts.sheet_ratio, protrusion=opts.limb_protrusion,
+                              min_length=MIN_LIMB_LENGTH, spread=spread,
+                              sheet_ratio=SHEET_RATIO, protrusion=LIMB_PROTRUSION,
                               interior=np.ascontiguousarray(grid.interior),
-                              join=opts.simplify_chains,
-                              min_thickness=opts.min_limb_thickness * h)
-        chains = merge_junctions(graph, chains, ratio=opts.junction_ratio,
-                                 join=opts.simplify_chains)
-        chains = fold_flat_loops(graph, chains, opts.fold_loops)
-        if spread is not None:  # again, at the forks the contracted clumps hid
-            chains = prune_sheet_forks(graph, chains, spread, opts.sheet_fork_ratio,
-                                       **sheet_forks)
-        if opts.mirror_limbs and opts.symmetry > 0:
-            plane = grid_mirror_plane(grid, min_iou=opts.symmetry)
+                              min_thickness=MIN_LIMB_THICKNESS * h)
+        chains = merge_junctions(graph, chains, ratio=JUNCTION_RATIO)
+        chains = fold_flat_loops(graph, chains, FOLD_LOOPS)
+        # Again, at the forks the contracted clumps hid.
+        chains = prune_sheet_forks(graph, chains, spread, SHEET_FORK_RATIO, **sheet_forks)
+        if opts.mirror_limbs and MIRROR_IOU > 0:
+            plane = grid_mirror_plane(grid, min_iou=MIRROR_IOU)
             if plane is not None:
                 chains = mirror_limbs(graph, chains, grid, *plane[:2])
     else:
@@ -482,7 +490,7 @@ def place_joints(field, stage: CleanedChains, options: SkeletonOptions = Skeleto
 
         return place_learned(field, stage, opts)
     return place_chain_joints(graph, chains, grid, bend_tolerance=opts.bend_tolerance,
-                              max_bone_length=opts.max_bone_length, limb_root=opts.limb_root,
+                              limb_root=opts.limb_root,
                               constriction=opts.constriction, bone_length=opts.bone_length,
                               link_roots=opts.link_roots)
 
@@ -540,17 +548,16 @@ def finish_skeleton(field, stage: CleanedChains, joint_graph: JointGraph,
     if opts.method == "forcerig" and opts.tip_ratio > 0:
         # A limb's last bone, lengthened to the tip, is cut to at most bone_length: it ends
         # at a tip, and a hand or a foot needs its wrist or ankle before it.
-        lengths = [v for v in (opts.bone_length, opts.max_bone_length) if v > 0]
         rows, edges = extend_leaves(field, rows, edges, ratio=opts.tip_ratio,
-                                    max_bone_length=min(lengths) if lengths else 0.0)
-    if opts.method == "forcerig" and opts.symmetry > 0:
-        plane = grid_mirror_plane(grid, min_iou=opts.symmetry)
+                                    max_bone_length=opts.bone_length)
+    if opts.method == "forcerig" and MIRROR_IOU > 0:
+        plane = grid_mirror_plane(grid, min_iou=MIRROR_IOU)
         if plane is not None:
             rows = symmetrize_joints(field, rows, *plane)
 
     # The hierarchy.
     size = part_sizes[voxel_part[rows]].astype(np.float64)
-    if opts.method == "forcerig" and opts.min_part_extent > 1:
+    if opts.method == "forcerig" and MIN_PART_EXTENT > 1:
         # The longest side of each joint's part, in voxels (its ndimage.find_objects box).
         # Joints of the largest part stay whatever it is, so it is measured, from the
         # interior voxels, only for the other parts' joints (usually none).
@@ -561,7 +568,7 @@ def finish_skeleton(field, stage: CleanedChains, joint_graph: JointGraph,
             for p in smaller.tolist():
                 members = grid.voxels[voxel_part == p]
                 extent[joint_part == p] = (members.max(axis=0) - members.min(axis=0) + 1).max()
-        rows, edges = drop_small_parts(rows, edges, extent, size, opts.min_part_extent)
+        rows, edges = drop_small_parts(rows, edges, extent, size, MIN_PART_EXTENT)
         size = part_sizes[voxel_part[rows]].astype(np.float64)
     positions = grid.centers[rows]
     joint_shortest = shortest[rows]
@@ -585,8 +592,7 @@ def finish_skeleton(field, stage: CleanedChains, joint_graph: JointGraph,
         positions, joint_shortest, joint_force, edges, size, joint_part = join_refined(
             positions, joint_shortest, joint_force, edges, size,
             refined_skeletons(field, options), opts.min_joint_spacing * h, part=joint_part)
-    order, parents, final_edges = build_hierarchy(positions, joint_shortest, edges,
-                                                  size, attach=opts.part_attachment,
+    order, parents, final_edges = build_hierarchy(positions, joint_shortest, edges, size,
                                                   outside=outside(positions)
                                                   if opts.method == "forcerig" else None)
     warn_bones_outside(parents, outside(positions[order]), model.source, joint_part[order])
