@@ -438,6 +438,48 @@ def run(data: str = crossval.DATA) -> str:
     return "\n".join(lines)
 
 
+def worst_models(data: str = crossval.DATA, count: int = 10) -> str:
+    """The rules' worst models by CD-J2J and every model above twice the artist's joints:
+    what the rules give, what the artists' own joints on the same chains give, how many limbs
+    the artist leaves unrigged (and the rules' joints on them), and how many artist joints no
+    chain reaches (farther than :func:`artist_points`' snap from every chain point)."""
+    from scipy.spatial import cKDTree
+
+    from forcerig.placement import SNAP_REACH, chain_table
+    from forcerig.skeleton import SkeletonOptions, finish_skeleton
+
+    warnings.simplefilter("ignore")
+    models = crossval.model_list(data)
+    entries = [crossval.cached(data, f, n) for f, n, _ in models]
+    rules = [crossval.measure(crossval.skeleton_with(e, "rules"), e) for e in entries]
+    order = sorted(range(len(models)), key=lambda i: -rules[i]["cd_j2j"])
+    chosen = order[:count] + [i for i in order[count:] if rules[i]["joint_ratio"] > 2]
+    lines = ["| model | rules CD-J2J (ratio) | artists' joints on the chains CD-J2J (ratio) | "
+             "limbs / unrigged by the artist / rules' joints on those | artist joints / "
+             "reached by no chain |", "|---|---:|---:|---:|---:|"]
+    for i in chosen:
+        e = entries[i]
+        table = chain_table(e["field"], e["stage"])
+        h = float(e["field"].grid.voxel_size)
+        got = artist_points(e, table)
+        oracle = crossval.measure(finish_skeleton(e["field"], e["stage"], joint_graph(
+            table, got), SkeletonOptions()), e)
+        on_rules = rules_points(e, table, h)
+        limbs = [c for c in range(len(table.paths)) if int(table.kinds[c]) == 1]
+        unrigged = [c for c in limbs if not got[c]]
+        model, ref = e["field"].model, e["reference"]
+        unit = model.to_unit(np.asarray(ref.positions, dtype=np.float64).reshape(-1, 3))
+        points = np.unique(np.concatenate(table.paths)) if table.paths else np.zeros(0, int)
+        gap = cKDTree(e["stage"].graph.positions[points]).query(unit)[0]
+        reach = np.maximum(SNAP_REACH * np.asarray(ref.surface_distance) * model.scale,
+                           2.0 * h)
+        lines.append(f"| {models[i][1]} | {rules[i]['cd_j2j']:.3f} ({rules[i]['joint_ratio']:.2f})"
+                     f" | {oracle['cd_j2j']:.3f} ({oracle['joint_ratio']:.2f}) | {len(limbs)} / "
+                     f"{len(unrigged)} / {sum(len(on_rules[c]) for c in unrigged)} | "
+                     f"{len(unit)} / {int((gap > reach).sum())} |")
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--data", default=crossval.DATA)
@@ -448,7 +490,8 @@ def main(argv=None) -> int:
         return 2
     text = ("Medians over the 62 rigged models; learned parts under grouped 5-fold "
             "cross-validation by source pack (`python benchmarks/placement_variants.py`).\n\n"
-            + run(args.data) + "\n")
+            + run(args.data) + "\n\nThe rules' ten worst models and every model above twice "
+            "the artist's joints:\n\n" + worst_models(args.data) + "\n")
     print(text, end="")
     if args.output:
         with open(args.output, "w", encoding="utf-8") as handle:

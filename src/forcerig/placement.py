@@ -22,6 +22,18 @@ or pickle. ``forcerig train`` (:func:`train_placement`) fits them on any folder 
 laid out like the shared data; the model shipped in ``forcerig/data/placement.json`` is
 rebuilt, bit for bit, by ``benchmarks/train_placement.py``.
 
+Measured under grouped 5-fold cross-validation by source pack on the 62 rigged models
+(``benchmarks/placement_variants.py``, medians): the learned counts are off by 1.2 joints a
+chain on average, but the per-point scores place a chain's joints no better than even spacing
+does (with the artists' counts, CD-J2J 0.0445 either way, against 0.0306 at the artists' own
+positions; with the learned counts, 0.050 against 0.049, at a strict precision 0.02 higher).
+Nor did an exact dynamic programme over the scores, an even-spacing prior, learned offsets
+from even slots, the nearest training limbs' fractions or the rules' joints trimmed to the
+count do better (CD-J2J 0.049-0.054 with the learned counts, at 1.00-1.06 times the artist's
+joints; 0.048 with the counts scaled by 1.3, at 1.22; the rules 0.047 at 1.33). The shipped model scored on the models it was trained on gets 0.040:
+what it learns of where joints go are the packs' conventions, which do not carry over to
+unseen packs, so ``forcerig train`` on a studio's own rigs is where it pays.
+
 References
 ----------
 .. [1] Liu, Wu, Ma, Liang, Ouhyoung. Automatic Animation Skeleton Construction Using Repulsive
