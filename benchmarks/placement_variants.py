@@ -1,6 +1,6 @@
 """Where joints go along the cleaned chains: placement variants under the same grouped CV.
 
-    python benchmarks/placement_variants.py              # the table, about 4 minutes
+    python benchmarks/placement_variants.py              # the tables, 4-8 minutes
     python benchmarks/placement_variants.py -o benchmarks/quality/placement_variants.md
 
 Issue 13's joint quality. Every variant below places joints on the same cleaned chains of the
