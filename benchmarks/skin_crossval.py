@@ -38,6 +38,9 @@ import crossval  # noqa: E402
 
 CACHE = os.path.normpath(os.path.join(HERE, "..", "out", "skin_cv"))
 VERSION = "2"
+#: The version of the diffusion's code (:mod:`forcerig.bone_heat`), in the keys of the settings
+#: that use it.
+DIFFUSION_VERSION = "3"
 
 
 def setting_key(setting: dict) -> str:
@@ -45,10 +48,17 @@ def setting_key(setting: dict) -> str:
 
 
 def candidate_settings(which: str) -> list:
-    """The settings searched: ``small`` (bones targets, S = 4, the weightings that can win) or
+    """The settings searched: ``family`` (the default binding's exponent and diffusion),
+    ``small`` (bones targets, S = 4, the weightings that can win) or
     ``all`` (every binding, S = 2, 3, 4)."""
     from forcerig.defaults import DISTANCES, TARGETS, WEIGHTINGS
 
+    if which == "family":
+        # Today's binding (shepard-volume-bones, rigid parts), its exponent and the diffusion
+        # along the surface free.
+        return [{"method": "shepard-volume-bones", "rigid_parts": 0.5, "diffusion": diffusion,
+                 "joints_per_vertex": 4, "power": p}
+                for diffusion in DIFFUSIONS for p in POWERS[1:-1]]
     out = []
     small = which == "small"
     for weighting, distance, target in itertools.product(WEIGHTINGS, DISTANCES, TARGETS):
@@ -74,7 +84,7 @@ def candidate_settings(which: str) -> list:
 
 #: Shepard exponents and diffusion contacts searched.
 POWERS = (4.0, 8.0, 12.0, 16.0, 24.0, 32.0)
-DIFFUSIONS = (None, 2.0, 4.0, 8.0, 16.0, 32.0)
+DIFFUSIONS = (None, 2.0, 4.0, 8.0, 16.0)
 
 
 def load_case(data: str, folder: str, name: str) -> dict:
@@ -128,7 +138,8 @@ def scores(models: list, settings: list, data: str, verbose: bool = True) -> np.
     for m, (folder, name, _) in enumerate(models):
         case = None
         for s, setting in enumerate(settings):
-            key = f"{VERSION}|{folder}/{name}|{setting_key(setting)}"
+            version = VERSION if setting.get("diffusion") is None else DIFFUSION_VERSION
+            key = f"{version}|{folder}/{name}|{setting_key(setting)}"
             if key not in store:
                 case = case or load_case(data, folder, name)
                 store[key] = score(case, setting)[0]
@@ -184,7 +195,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--data", default=crossval.DATA)
     parser.add_argument("--folds", type=int, default=5)
-    parser.add_argument("--grid", choices=("small", "all"), default="small",
+    parser.add_argument("--grid", choices=("family", "small", "all"), default="family",
                         help="the candidate settings searched under cross-validation")
     parser.add_argument("--top", type=int, default=12,
                         help="also list this many settings by median L1 over all 62 "

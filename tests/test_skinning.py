@@ -114,8 +114,9 @@ def test_paper_formula_by_hand():
     b = bind(model, sk, method="smooth", joints_per_vertex=2)
     np.testing.assert_array_equal(b.joints[0], [0, 1])
     np.testing.assert_allclose(b.weights[0], [2 / 3, 1 / 3], rtol=1e-12)
-    # Shepard, p = 2: 1, 1/4, 1/9, normalised.
-    b = bind(model, sk, method="shepard-euclidean-joints", joints_per_vertex=3, power=2)
+    # Shepard, p = 2: 1, 1/4, 1/9, normalised (the weighting alone, without the diffusion).
+    b = bind(model, sk, method="shepard-euclidean-joints", joints_per_vertex=3, power=2,
+             diffusion=None)
     expected = np.array([1, 1 / 4, 1 / 9])
     np.testing.assert_allclose(b.weights[0], expected / expected.sum(), rtol=1e-12)
 
@@ -282,9 +283,10 @@ def test_inputs_not_modified_and_deterministic(random_cases, u_shape):
     model, sk, grid, _ = u_shape
     for m, s, g in [(model, sk, grid)] + random_cases[:2]:
         before = [a.copy() for a in (s.positions, s.parents, m.input_vertices, m.vertices, g.interior)]
-        for method in (DEFAULT_BINDING, "smooth", "rigid-volume-joints"):
-            one = bind(m, s, method=method, grid=g)
-            two = bind(m, s, method=method, grid=g)
+        for method, diffusion in ((DEFAULT_BINDING, "auto"), ("smooth", "auto"),
+                                  ("rigid-volume-joints", "auto"), ("rigid-volume-bones", 1.0)):
+            one = bind(m, s, method=method, grid=g, diffusion=diffusion)
+            two = bind(m, s, method=method, grid=g, diffusion=diffusion)
             np.testing.assert_array_equal(one.joints, two.joints)
             np.testing.assert_array_equal(one.weights, two.weights)
         after = (s.positions, s.parents, m.input_vertices, m.vertices, g.interior)
@@ -320,6 +322,9 @@ def test_default_and_names():
         ({"rigid_parts": 1.5}, "rigid_parts must be None, 'auto' or a share in \\(0, 1\\], got 1.5"),
         ({"rigid_parts": 0}, "got 0"),
         ({"rigid_parts": "yes"}, "got 'yes'"),
+        ({"diffusion": 0.0}, "diffusion must be None, 'auto' or a positive number, got 0.0"),
+        ({"diffusion": float("inf")}, "got inf"),
+        ({"diffusion": True}, "got True"),
         ({"method": "rigid-volume-joints", "voxel_size": 2.0}, "voxel_size must be in"),
     ],
 )

@@ -1,23 +1,24 @@
-"""Skin weights by heat diffusion along the surface (Baran and Popović's bone heat).
+"""Skin weights spread along the surface by heat diffusion (after Baran and Popović's bone heat).
 
-Each joint's weight is the steady temperature of the surface when the joint's bone is heated,
-and every vertex is in contact with its nearest bone:
+Given weights ``W`` (each vertex's joints from the binding's distance and weighting), every
+joint's weight becomes the steady temperature of the surface when each vertex is held in
+contact with its given weights:
 
-    (L + M H) w_j = M H p_j
+    (L + M H) X = M H W
 
-over the merged vertices, with ``L`` the cotangent Laplacian of the mesh (symmetric, the
-``(cot α + cot β) / 2`` weights of each edge), ``M`` the lumped vertex areas (a third of the
-incident triangles' area), ``H`` the contact ``c / d²`` (``d`` the vertex's distance to its
-nearest joint, by the binding's distance and target) and ``p_j`` 1 where joint ``j`` is that
-nearest joint, 0 elsewhere. Multiplied by ``M``, the system is symmetric and the same for every
-joint, so it is factorised once (SuperLU, :func:`scipy.sparse.linalg.splu`) and solved once
-with a column per joint that is nearest to some vertex. The weights come out smooth along the
-surface, about 1 in the middle of a limb segment, and blend over a length that grows with the
-limb's thickness, as artists' weights do; a vertex of the left leg gets no weight from the right
-leg however close in space, since heat only flows along the surface.
+over the merged vertices, with ``L`` the cotangent Laplacian (the ``(cot α + cot β) / 2``
+weight of each edge; those that come out negative, where the two opposite angles sum to more
+than 180°, count as 0, which keeps ``X`` a convex blend of ``W``'s rows), ``M`` the lumped
+vertex areas (a third of the incident triangles' area) and ``H`` the contact ``c / d²``, ``d``
+the vertex's distance to its nearest joint. ``c`` large keeps ``W``; smaller lets weights flow
+further, and since ``H`` falls with the distance, further on thick parts (the torso) than on
+thin ones (a finger), as artists' weights do. Heat flows only along the surface, so the left
+leg takes nothing from the right however close in space. With ``W`` 1 on the nearest joint
+this is Baran and Popović's bone heat, the weighting of Blender's "automatic weights".
 
-This is the weighting Blender's "automatic weights" uses, which is how many artists' rigs
-start.
+The system is symmetric positive definite and the same for every joint: all joints are solved
+at once by conjugate gradients with a diagonal preconditioner, from ``X = W``, to a residual of
+:data:`TOLERANCE` (a few steps: ``W`` is close).
 
 References
 ----------
@@ -25,6 +26,8 @@ References
    (bone heat).
 .. [2] Pinkall, Polthier. Computing Discrete Minimal Surfaces and Their Conjugates.
    Experimental Mathematics 2(1), 1993 (the cotangent Laplacian).
+.. [3] Hestenes, Stiefel. Methods of Conjugate Gradients for Solving Linear Systems. Journal of
+   Research of the NBS 49(6), 1952.
 """
 
 from __future__ import annotations
@@ -32,21 +35,17 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-#: Conjugate gradients stop at this residual, relative to the right-hand side's (per joint), or
-#: after MAX_ITERATIONS.
+#: Conjugate gradients stop where every joint's residual is at most this share of its
+#: right-hand side's (weights then move by about a hundredth), or after MAX_STEPS.
 TOLERANCE = 1e-2
-MAX_ITERATIONS = 500
+MAX_STEPS = 500
 
-#: Weights below this are dropped (and the rest renormalised), so bindings stay sparse.
-MIN_WEIGHT = 1e-6
-
-#: Distances to the nearest joint below this (unit cube) count as this, so that a vertex on a
-#: bone does not make the system singular-looking (its weight is then 1 on that bone anyway).
+#: Distances to the nearest joint below this (unit cube) count as this (a vertex on a bone).
 MIN_CONTACT_DISTANCE = 1e-4
 
 
-def cotangent_laplacian(vertices: np.ndarray, faces: np.ndarray):
-    """The cotangent Laplacian and lumped vertex areas of a triangle mesh.
+def cotangent_weights(vertices: np.ndarray, faces: np.ndarray):
+    """The cotangent weights of a triangle mesh's edges and its lumped vertex areas.
 
     Parameters
     ----------
@@ -55,10 +54,10 @@ def cotangent_laplacian(vertices: np.ndarray, faces: np.ndarray):
 
     Returns
     -------
-    laplacian : (n, n) scipy.sparse.csc_matrix
-        ``L[i, j] = -(cot α_ij + cot β_ij) / 2`` off the diagonal, rows summing to 0; symmetric.
-        Negative cotangents (obtuse angles) are kept, as in the discrete Laplace-Beltrami
-        operator; degenerate triangles add nothing.
+    weights : (n, n) scipy.sparse.csr_matrix
+        ``(cot α + cot β) / 2`` for each edge, α and β the angles opposite it (one for a
+        boundary edge); symmetric, no diagonal, sorted indices. The Laplacian is
+        ``diag(weights.sum(1)) - weights``. Degenerate triangles add nothing.
     areas : (n,) float64
         A third of the area of the triangles around each vertex.
     """
@@ -67,53 +66,53 @@ def cotangent_laplacian(vertices: np.ndarray, faces: np.ndarray):
     n = len(vertices)
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64)
-    corner = v[f]  # (f, 3, 3)
-    cot = np.zeros((len(f), 3))
-    double_area = np.linalg.norm(np.cross(corner[:, 1] - corner[:, 0],
-                                          corner[:, 2] - corner[:, 0]), axis=1)
+    e1 = v[f[:, 1]] - v[f[:, 0]]
+    e2 = v[f[:, 2]] - v[f[:, 0]]
+    double_area = np.linalg.norm(np.cross(e1, e2), axis=1)
     fine = double_area > 1e-14
-    for k in range(3):
-        # The angle at corner k faces the edge between the two other corners.
-        e1 = corner[:, (k + 1) % 3] - corner[:, k]
-        e2 = corner[:, (k + 2) % 3] - corner[:, k]
-        cot[fine, k] = np.einsum("ij,ij->i", e1[fine], e2[fine]) / double_area[fine]
-    rows = np.concatenate([f[:, 1], f[:, 2], f[:, 0]])
-    cols = np.concatenate([f[:, 2], f[:, 0], f[:, 1]])
-    w = 0.5 * np.concatenate([cot[:, 0], cot[:, 1], cot[:, 2]])
-    off = sp.coo_matrix((-w, (rows, cols)), shape=(n, n))
-    off = off + off.T
-    diagonal = -np.asarray(off.sum(axis=1)).ravel()
-    laplacian = (off + sp.diags(diagonal)).tocsc()
+    f, e1, e2, double_area = f[fine], e1[fine], e2[fine], double_area[fine]
+    e3 = e2 - e1
+    # cot of the angle at a corner = (u . w) / |u x w|, u and w its two edges; |u x w| is twice
+    # the area at every corner.
+    cot0 = np.einsum("ij,ij->i", e1, e2) / double_area
+    cot1 = -np.einsum("ij,ij->i", e1, e3) / double_area
+    cot2 = np.einsum("ij,ij->i", e2, e3) / double_area
+    rows = np.concatenate([f[:, 1], f[:, 2], f[:, 0], f[:, 2], f[:, 0], f[:, 1]])
+    cols = np.concatenate([f[:, 2], f[:, 0], f[:, 1], f[:, 1], f[:, 2], f[:, 0]])
+    half = 0.5 * np.concatenate([cot0, cot1, cot2, cot0, cot1, cot2])
+    weights = sp.csr_matrix((half, (rows, cols)), shape=(n, n))
+    weights.sum_duplicates()
     areas = np.bincount(f.ravel(), weights=np.repeat(double_area / 6.0, 3), minlength=n)
-    return laplacian, areas
+    return weights, areas
 
 
-def _solve_screened(laplacian, heat, given):
-    """``X`` with ``(L + diag(heat)) X = diag(heat) given`` (see :func:`_conjugate_gradients`).
-
-    ``L`` is the cotangent Laplacian with its positive off-diagonal entries (the pairs whose
-    opposite angles sum to more than 180°) set to 0, which keeps the system a symmetric
-    M-matrix: positive definite wherever ``heat > 0``, and its solution a convex blend of
-    ``given``'s rows (non-negative, rows summing to 1). Rows of zero diagonal (a vertex on no
-    triangle) keep ``given``.
-    """
-    off = laplacian.tocsr(copy=True)
-    off.setdiag(0.0)
-    off.data = np.minimum(off.data, 0.0)
-    off.eliminate_zeros()
-    off.sort_indices()
-    diagonal = -np.asarray(off.sum(axis=1)).ravel() + heat
-    x, _ = _conjugate_gradients(off.indptr.astype(np.int64), off.indices.astype(np.int64),
-                                off.data, diagonal, heat, np.ascontiguousarray(given),
-                                TOLERANCE, MAX_ITERATIONS)
-    return x
+@numba.njit(cache=True)
+def _apply(indptr, indices, data, diagonal, x, out, dot):
+    """``out = (offdiag + diag(diagonal)) x`` for the rows of positive diagonal (others 0),
+    and ``dot[c]`` the sum of ``x[:, c] * out[:, c]``."""
+    n, m = x.shape
+    dot[:] = 0.0
+    for i in range(n):
+        if diagonal[i] <= 0.0:
+            for c in range(m):
+                out[i, c] = 0.0
+            continue
+        for c in range(m):
+            out[i, c] = diagonal[i] * x[i, c]
+        for e in range(indptr[i], indptr[i + 1]):
+            j = indices[e]
+            w = data[e]
+            for c in range(m):
+                out[i, c] += w * x[j, c]
+        for c in range(m):
+            dot[c] += x[i, c] * out[i, c]
 
 
 @numba.njit(cache=True)
 def _conjugate_gradients(indptr, indices, data, diagonal, heat, given, tolerance, max_steps):
-    """Conjugate gradients preconditioned with the diagonal, every column at once (one pass
-    over the matrix a step), from ``X = given``, until each column's residual is at most
-    ``tolerance`` of its right-hand side's, or ``max_steps``.
+    """Conjugate gradients preconditioned with the diagonal, every column at once (three
+    passes over the arrays a step), from ``X = given``, until each column's residual is at
+    most ``tolerance`` of its right-hand side's, or ``max_steps``; returns ``X`` and the steps.
 
     The matrix is ``A = offdiag + diag(diagonal)``, ``offdiag`` in CSR (``indptr``,
     ``indices``, ``data``); the right-hand side ``heat * given``. Rows of zero diagonal are
@@ -121,67 +120,50 @@ def _conjugate_gradients(indptr, indices, data, diagonal, heat, given, tolerance
     """
     n, m = given.shape
     x = given.copy()
-    r = np.zeros((n, m))
-    z = np.zeros((n, m))
-    p = np.zeros((n, m))
-    q = np.zeros((n, m))
-    goal = np.zeros(m)
+    r = np.empty((n, m))
+    q = np.empty((n, m))
     rz = np.zeros(m)
+    norm = np.zeros(m)
+    pq = np.zeros(m)
+    alpha = np.zeros(m)
+    beta = np.zeros(m)
+    _apply(indptr, indices, data, diagonal, x, q, pq)
+    inverse = np.zeros(n)
     for i in range(n):
-        if diagonal[i] <= 0.0:
-            continue
+        if diagonal[i] > 0.0:
+            inverse[i] = 1.0 / diagonal[i]
         for c in range(m):
-            acc = diagonal[i] * x[i, c]
-            for e in range(indptr[i], indptr[i + 1]):
-                acc += data[e] * x[indices[e], c]
-            b = heat[i] * given[i, c]
-            goal[c] += b * b
-            r[i, c] = b - acc
-            z[i, c] = r[i, c] / diagonal[i]
-            p[i, c] = z[i, c]
-            rz[c] += r[i, c] * z[i, c]
-    for c in range(m):
-        goal[c] = tolerance * tolerance * max(goal[c], 1e-300)
+            b = heat[i] * given[i, c] if diagonal[i] > 0.0 else 0.0
+            r[i, c] = b - q[i, c]
+            rz[c] += r[i, c] * r[i, c] * inverse[i]
+            norm[c] += r[i, c] * r[i, c]
+    p = np.empty((n, m))
+    for i in range(n):
+        for c in range(m):
+            p[i, c] = r[i, c] * inverse[i]
+    # Relative to the first residual: the right-hand side is mostly what ``given`` already
+    # satisfies (the inside of each joint's region), the residual only where weights change.
+    goal_total = tolerance * tolerance * norm.sum()
     steps = 0
-    for _ in range(max_steps):
-        norm = np.zeros(m)
-        for i in range(n):
-            for c in range(m):
-                norm[c] += r[i, c] * r[i, c]
-        if (norm <= goal).all():
-            break
+    while steps < max_steps and norm.sum() > goal_total:
         steps += 1
-        pq = np.zeros(m)
-        for i in range(n):
-            if diagonal[i] <= 0.0:
-                continue
-            for c in range(m):
-                acc = diagonal[i] * p[i, c]
-                for e in range(indptr[i], indptr[i + 1]):
-                    acc += data[e] * p[indices[e], c]
-                q[i, c] = acc
-                pq[c] += p[i, c] * acc
-        alpha = np.zeros(m)
+        _apply(indptr, indices, data, diagonal, p, q, pq)
         for c in range(m):
-            if pq[c] > 0.0:
-                alpha[c] = rz[c] / pq[c]
+            alpha[c] = rz[c] / pq[c] if pq[c] > 0.0 else 0.0
+        norm[:] = 0.0
         rz_next = np.zeros(m)
         for i in range(n):
-            if diagonal[i] <= 0.0:
-                continue
             for c in range(m):
                 x[i, c] += alpha[c] * p[i, c]
                 r[i, c] -= alpha[c] * q[i, c]
-                z[i, c] = r[i, c] / diagonal[i]
-                rz_next[c] += r[i, c] * z[i, c]
-        beta = np.zeros(m)
+                rz_next[c] += r[i, c] * r[i, c] * inverse[i]
+                norm[c] += r[i, c] * r[i, c]
         for c in range(m):
-            if rz[c] > 0.0:
-                beta[c] = rz_next[c] / rz[c]
+            beta[c] = rz_next[c] / rz[c] if rz[c] > 0.0 else 0.0
             rz[c] = rz_next[c]
         for i in range(n):
             for c in range(m):
-                p[i, c] = z[i, c] + beta[c] * p[i, c]
+                p[i, c] = r[i, c] * inverse[i] + beta[c] * p[i, c]
     return x, steps
 
 
@@ -217,7 +199,8 @@ def diffuse(vertices, faces, index, weights, distance, n_joints, k, contact):
         its weights.
     """
     n = len(vertices)
-    laplacian, areas = cotangent_laplacian(vertices, faces)
+    edges, areas = cotangent_weights(vertices, faces)
+    edges.data = np.maximum(edges.data, 0.0)
     d = np.maximum(np.asarray(distance, dtype=np.float64), MIN_CONTACT_DISTANCE)
     heat = areas * (contact / (d * d))
     used = weights > 0
@@ -227,7 +210,10 @@ def diffuse(vertices, faces, index, weights, distance, n_joints, k, contact):
     rows = np.broadcast_to(np.arange(n)[:, None], index.shape)
     given = np.zeros((n, len(heated)))
     given[rows[used], column[index[used]]] = weights[used]
-    solution = _solve_screened(laplacian, heat, given)
+    diagonal = np.asarray(edges.sum(axis=1)).ravel() + heat
+    solution, _ = _conjugate_gradients(edges.indptr.astype(np.int64),
+                                       edges.indices.astype(np.int64), -edges.data, diagonal,
+                                       heat, given, TOLERANCE, MAX_STEPS)
     np.clip(solution, 0.0, None, out=solution)
     width = k
     k = min(k, len(heated))
@@ -239,8 +225,7 @@ def diffuse(vertices, faces, index, weights, distance, n_joints, k, contact):
     if k < width:
         w = np.hstack([w, np.zeros((n, width - k))])
         out_index = np.hstack([out_index, np.zeros((n, width - k), dtype=out_index.dtype)])
-    # Where no heat arrives (negative cotangents can make that happen on a bad mesh), the
-    # vertex keeps the weights it had.
+    # A vertex on no triangle of positive area keeps the weights it had.
     empty = w.sum(axis=1) <= 0
     if empty.any():
         s = min(width, index.shape[1])
@@ -248,8 +233,6 @@ def diffuse(vertices, faces, index, weights, distance, n_joints, k, contact):
         out_index[empty] = 0
         w[empty, :s] = weights[empty, :s]
         out_index[empty, :s] = index[empty, :s]
-    w /= w.sum(axis=1, keepdims=True)
-    w[w < MIN_WEIGHT] = 0.0
     w /= w.sum(axis=1, keepdims=True)
     out_index = np.where(w > 0, out_index, 0)
     return np.ascontiguousarray(out_index, dtype=np.int64), np.ascontiguousarray(w)

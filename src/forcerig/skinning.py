@@ -25,14 +25,18 @@ target
     neck, the tip of a tail), gets a bone going on past it in its parent bone's direction, as
     long as that bone.
 
-Independently of the three, ``rigid_parts`` binds each separate part of the mesh (an eye, a
+Independently of the three, ``diffusion`` spreads the weights along the surface by heat flow
+(:mod:`forcerig.bone_heat`, after Baran and Popović's bone heat), so that they blend smoothly
+over the skin and never jump across a gap between two limbs, and ``rigid_parts`` binds each separate part of the mesh (an eye, a
 button, a robot's limb segment; not the largest part, the body) wholly to one joint when most of
 its weight lies on that joint, so that it keeps its shape.
 
 The paper's two bindings are also named ``rigid`` (= ``rigid-euclidean-joints``) and ``smooth``
 (= ``smooth-euclidean-joints``). :data:`DEFAULT_BINDING` is the one that matches the artist
 weights of the shared rigged models best (``benchmarks/skinning_report.py`` measures every
-binding: mean L1 distance between weight vectors, as RigNet reports it).
+binding: mean L1 distance between weight vectors, as RigNet reports it), with the exponent and
+the diffusion chosen under cross-validation grouped by source pack on the 62 artist-rigged
+models (``benchmarks/skin_crossval.py``).
 """
 
 from __future__ import annotations
@@ -84,9 +88,11 @@ from .defaults import (  # noqa: E402
 
 #: p, the exponent of the shepard weighting ``w_j ∝ d_j^-p``. Larger is sharper (infinity is
 #: rigid); where the nearest bone is at distance r (about the limb's radius), a bone at 1.1 r
-#: gets a fifth of its weight and one at 1.5 r one in 650. 16 was the best of 4, 8, 12, 16, 24
-#: and 32 on the shared rigged models (the report shows the sweep).
-DEFAULT_POWER = 16.0
+#: gets a tenth of its weight and one at 1.5 r one in 17000, before the diffusion
+#: (:data:`DEFAULT_DIFFUSION`) blends them along the surface. Chosen with the diffusion under
+#: grouped cross-validation on the 62 artist-rigged models (``benchmarks/skin_crossval.py``):
+#: of 8, 12, 16 and 24, with diffusion, 24 has the lowest median skin L1 over all 62.
+DEFAULT_POWER = 24.0
 
 #: A separate part of the mesh (other than the largest, the body) whose weights lie at least this
 #: much on one joint is bound wholly to that joint: an eye, a button, an armour plate, a robot's
@@ -94,9 +100,16 @@ DEFAULT_POWER = 16.0
 #: models this helps every model with several parts and changes none of the others.
 DEFAULT_RIGID_PARTS = 0.5
 
-#: c of the diffusion along the surface (:mod:`forcerig.bone_heat`): the weights are spread by
-#: heat flow with contact ``c / d²`` to the nearest bone; None leaves them as weighted.
-DEFAULT_DIFFUSION = None
+#: c of the diffusion of the weights along the surface (:func:`forcerig.bone_heat.diffuse`):
+#: heat flow with contact ``c / d²`` to the given weights, ``d`` the distance to the nearest
+#: bone; None leaves the weights as weighted. Chosen with :data:`DEFAULT_POWER` under 5-fold
+#: cross-validation grouped by source pack on the 62 artist-rigged models, from None, 2, 4, 8
+#: and 16 (``benchmarks/skin_crossval.py``): median skin L1 against the artists' weights, on
+#: their skeletons, out of fold, 0.545 -> 0.500 over the 62 (rigged 0.443 -> 0.450, rigged_cc0
+#: 0.550 -> 0.499, rigged_more 0.556 -> 0.537; today's binding with its exponent chosen the
+#: same way: 0.459, 0.549, 0.543, 0.539); this setting, chosen on all 62: 0.444, 0.498, 0.540,
+#: 0.495. It costs 10-35 ms a bind on the 10k-20k-triangle benchmark meshes.
+DEFAULT_DIFFUSION = 8.0
 
 #: Weights below this are dropped (and the rest renormalised), so bindings stay sparse.
 MIN_WEIGHT = 1e-6
@@ -129,8 +142,9 @@ def bind(
         ``smooth`` or ``shepard``, distance ``euclidean`` or ``volume``, target ``joints`` or
         ``bones`` (see the module docstring), or the paper's ``rigid`` / ``smooth``.
     joints_per_vertex : int
-        S, the joints each vertex is bound to by the smooth and shepard weightings (capped at
-        the number of joints); S = 1 is rigid. Ignored by ``rigid``.
+        S, the joints each vertex is bound to by the smooth and shepard weightings and after a
+        diffusion (capped at the number of joints); S = 1 is rigid. Ignored by ``rigid``
+        without diffusion.
     grid : Grid, optional
         The model's voxel grid (from :func:`forcerig.voxelize.voxelize`), used by the ``volume``
         distance; made at ``voxel_size`` when not given. Ignored by the ``euclidean`` distance.
@@ -145,6 +159,13 @@ def bind(
         :data:`DEFAULT_RIGID_PARTS`); None binds every vertex on its own, as the paper does.
         ``"auto"`` (the default) is None for the paper's bindings named ``rigid`` and
         ``smooth``, so that they stay the paper's, and :data:`DEFAULT_RIGID_PARTS` otherwise.
+    diffusion : float > 0, None or "auto"
+        Spread the weights along the surface by heat diffusion with contact ``c / d²`` to
+        them, c this value (:func:`forcerig.bone_heat.diffuse`; see
+        :data:`DEFAULT_DIFFUSION`), before the rigid parts; None keeps the weighting's own.
+        With the ``rigid`` weighting this is Baran and Popović's bone heat. ``"auto"`` (the
+        default) is None for the paper's bindings and wherever one joint per vertex is kept
+        (the ``rigid`` weighting, S = 1), and :data:`DEFAULT_DIFFUSION` otherwise.
 
     Returns
     -------
@@ -157,7 +178,8 @@ def bind(
     ------
     OptionError
         Unknown ``method``, ``joints_per_vertex`` not a positive integer, ``power`` not a
-        positive number, ``rigid_parts`` not None, "auto" nor in (0, 1], ``grid`` and a different
+        positive number, ``rigid_parts`` not None, "auto" nor in (0, 1], ``diffusion`` not
+        None, "auto" nor a positive number, ``grid`` and a different
         ``voxel_size`` both given, or a volume table too large for memory.
     InputError
         The skeleton has no joint, positions of the wrong shape or not finite, or parents that
@@ -196,6 +218,8 @@ def bind(
        (skin weights from geodesic distances through a voxelised interior).
     .. [5] Shepard. A two-dimensional interpolation function for irregularly-spaced data.
        ACM National Conference, 1968 (inverse distance weighting).
+    .. [6] Baran, Popović. Automatic Rigging and Animation of 3D Characters. SIGGRAPH 2007, §4
+       (bone heat: weights diffused along the surface).
     """
     from .model import load
 
@@ -203,7 +227,7 @@ def bind(
     s = _check_joints_per_vertex(joints_per_vertex)
     power = _check_power(power)
     rigid_parts = _check_rigid_parts(rigid_parts, method)
-    diffusion = _check_diffusion(diffusion, method)
+    diffusion = _check_diffusion(diffusion, method, s)
     model = load(model)
     positions, parents = _check_skeleton(skeleton)
     if distance == "volume":
@@ -237,6 +261,7 @@ def bind(
 
         index, weights = diffuse(points, model.faces, index, weights, dist[:, 0], n_joints,
                                  min(s, n_joints), diffusion)
+        weights = _sparse(weights)
     if rigid_parts is not None and model.n_parts > 1:
         index, weights = _rigid_parts(model, index, weights, n_joints, rigid_parts)
     index = np.where(weights > 0, index, 0)
@@ -289,9 +314,10 @@ def _check_rigid_parts(value, method):
     return float(value)
 
 
-def _check_diffusion(value, method):
+def _check_diffusion(value, method, joints_per_vertex):
     if isinstance(value, str) and value == "auto":
-        return None if method in ALIASES else DEFAULT_DIFFUSION
+        rigid = ALIASES.get(method, method).startswith("rigid-") or joints_per_vertex == 1
+        return None if method in ALIASES or rigid else DEFAULT_DIFFUSION
     if value is None:
         return None
     if (
@@ -457,6 +483,12 @@ def _weights(dist: np.ndarray, weighting: str, power: float) -> np.ndarray:
         at_joint = (count > 1) & (total == 0)
         weights[at_joint] = np.where(finite[at_joint], 1.0 / count[at_joint, None], 0.0)
     weights /= weights.sum(axis=1, keepdims=True)
+    return _sparse(weights)
+
+
+def _sparse(weights: np.ndarray) -> np.ndarray:
+    """Rows summing to 1 with weights below :data:`MIN_WEIGHT` dropped and the rest
+    renormalised (in place)."""
     weights[weights < MIN_WEIGHT] = 0.0
     weights /= weights.sum(axis=1, keepdims=True)
     return weights
