@@ -249,7 +249,9 @@ def run(folds: int = 5, data: str = DATA, placements=("rules", "even", "learned"
 
 def skin_table(data: str = DATA) -> str:
     """Median skin L1 (our default binding on the artist's skeleton, against the artist's
-    weights) per folder and overall; no setting of the binding is chosen here."""
+    weights) per folder and overall; no setting of the binding is chosen here (the default's
+    exponent and diffusion were chosen on all 62: ``benchmarks/skin_crossval.py`` gives the
+    cross-validated figures)."""
     from forcerig.evaluate import skin_l1
     from forcerig.reference import read_reference
     from forcerig.skinning import bind

@@ -1,8 +1,8 @@
 """Cross-validated skin weights on the 62 artist-rigged models: settings of the binding chosen
 under grouped k-fold cross-validation by source pack.
 
-    python benchmarks/skin_crossval.py                # the default binding and the CV table
-    python benchmarks/skin_crossval.py --grid all     # every candidate setting (slow once)
+    python benchmarks/skin_crossval.py                # the default binding's family (the table)
+    python benchmarks/skin_crossval.py --grid small   # every weighting and distance (slow once)
 
 Every model of ``../shared/data/rigged``, ``rigged_cc0`` and ``rigged_more`` is bound to the
 artist's own deforming skeleton (as :func:`crossval.skin_table` and the quality report do) with
@@ -11,8 +11,12 @@ distance to the artist's weights (:func:`forcerig.evaluate.skin_l1`). The models
 source pack (:func:`crossval.source_packs`) into five folds (scikit-learn's ``GroupKFold``);
 for each fold the setting with the lowest median L1 over the *other* folds' models is chosen
 and scores the fold's models, so no model's figure comes from a setting chosen on it. The table
-gives the medians of those out-of-fold figures per folder and overall, beside the default
-binding's and the paper's ``smooth`` (neither chosen on any score here).
+gives the medians of those out-of-fold figures per folder and overall (``chosen under CV``; and
+the same with only the settings without diffusion), beside fixed bindings: the default, the
+paper's ``smooth`` and the default before the diffusion. The settings searched by default
+(``family``) are the default binding's: ``shepard-volume-bones`` with rigid parts, S = 4, the
+exponent p in 8, 12, 16, 24 and the diffusion in None, 2, 4, 8, 16. The default options are
+the setting this rule picks on all 62 (the first row of the last table).
 
 Each model's mesh and voxel grid (at the default voxel size, as in a rig) is cached in
 ``out/skin_cv/`` and every (model, setting) L1 in ``out/skin_cv/l1.json``, keyed by
@@ -44,6 +48,13 @@ DIFFUSION_VERSION = "3"
 
 
 def setting_key(setting: dict) -> str:
+    """The setting as text; ``{}`` (the defaults) names the defaults it stands for."""
+    if not setting:
+        from forcerig import skinning
+
+        return (f"defaults:{skinning.DEFAULT_BINDING},p={skinning.DEFAULT_POWER},"
+                f"diffusion={skinning.DEFAULT_DIFFUSION},parts={skinning.DEFAULT_RIGID_PARTS},"
+                f"s={skinning.DEFAULT_JOINTS_PER_VERTEX}")
     return ",".join(f"{k}={setting[k]}" for k in sorted(setting))
 
 
@@ -138,7 +149,7 @@ def scores(models: list, settings: list, data: str, verbose: bool = True) -> np.
     for m, (folder, name, _) in enumerate(models):
         case = None
         for s, setting in enumerate(settings):
-            version = VERSION if setting.get("diffusion") is None else DIFFUSION_VERSION
+            version = VERSION if setting.get("diffusion", "auto") is None else DIFFUSION_VERSION
             key = f"{version}|{folder}/{name}|{setting_key(setting)}"
             if key not in store:
                 case = case or load_case(data, folder, name)
@@ -206,14 +217,23 @@ def main(argv=None) -> int:
         print(f"no rigged models under {args.data}", file=sys.stderr)
         return 1
     settings = candidate_settings(args.grid)
-    fixed = [{}, {"method": "smooth"}]
+    before = {"method": "shepard-volume-bones", "rigid_parts": 0.5, "diffusion": None,
+              "joints_per_vertex": 4, "power": 16.0}
+    fixed = [{}, {"method": "smooth"}, before]
     values = scores(models, fixed + settings, args.data)
     groups = [m[2] for m in models]
     cv, chosen = crossvalidate(values[len(fixed):], groups, args.folds)
+    rows = {"default binding (fixed)": values[0], "paper smooth (fixed)": values[1],
+            "shepard-volume-bones p=16, no diffusion (fixed; the default before)": values[2]}
+    plain = [i for i, x in enumerate(settings) if x.get("diffusion") is None]
+    if plain and len(plain) < len(settings):
+        rows["the settings without diffusion, chosen under CV"] = crossvalidate(
+            values[len(fixed):][plain], groups, args.folds)[0]
+    rows["chosen under CV"] = cv
     print(f"{len(models)} models, {len(set(groups))} source packs, {args.folds}-fold grouped "
-          f"cross-validation over {len(settings)} settings; median skin L1 (artist's skeleton)")
-    print(table({"default (fixed)": values[0], "paper smooth (fixed)": values[1],
-                 "chosen under CV": cv}, models))
+          f"cross-validation over {len(settings)} settings ({args.grid}); median skin L1 "
+          f"(artist's skeleton)")
+    print(table(rows, models))
     print("\nchosen per fold: " + "; ".join(setting_key(settings[c]) for c in chosen))
     order = np.argsort(np.median(values[len(fixed):], axis=1), kind="stable")[:args.top]
     print("\nsettings by median over all 62 (not cross-validated):")

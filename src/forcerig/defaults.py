@@ -29,7 +29,9 @@ BINDINGS = tuple(ALIASES) + tuple(
 )
 
 #: The default binding: the one closest to the artists' weights on most of the shared rigged
-#: models (median L1 0.44 against 1.22 for the paper's ``smooth``; benchmarks/skinning_report.py).
+#: models; with its weights diffused along the surface (``forcerig.skinning.DEFAULT_DIFFUSION``),
+#: median L1 0.500 over the 62 artist-rigged models, cross-validated, against 1.244 for the
+#: paper's ``smooth`` (benchmarks/skin_crossval.py).
 DEFAULT_BINDING = "shepard-volume-bones"
 
 #: S, the joints per vertex of the smooth and shepard weightings (the paper uses 4; glTF's
