@@ -196,3 +196,17 @@ def test_inputs_not_modified(two_bone_tube):
              grid.interior)
     for x, y in zip(before, after):
         np.testing.assert_array_equal(x, y)
+
+
+def test_the_papers_bindings_and_rigid_are_not_diffused(two_bone_tube):
+    model, sk, grid, _ = two_bone_tube
+    for method in ("smooth", "rigid", "rigid-volume-bones"):
+        auto = bind(model, sk, grid=grid, method=method)
+        plain = bind(model, sk, grid=grid, method=method, diffusion=None)
+        np.testing.assert_array_equal(auto.joints, plain.joints)
+        np.testing.assert_array_equal(auto.weights, plain.weights)
+    one = bind(model, sk, grid=grid, joints_per_vertex=1)
+    np.testing.assert_array_equal(one.weights, 1.0)
+    # Explicitly asked for, the rigid weighting diffused is bone heat: S joints, blended.
+    heat = bind(model, sk, grid=grid, method="rigid-volume-bones", diffusion=1.0)
+    assert heat.weights.shape[1] == 3 and ((heat.weights > 0).sum(axis=1) > 1).any()

@@ -193,11 +193,17 @@ def test_demo_writes_a_rig_a_picture_and_its_viewer_page(tmp_path, capsys):
     assert base64.b64encode((tmp_path / "wolf.glb").read_bytes()).decode("ascii") in page
 
 
-def test_eval_a_rig_against_its_own_reference(capsule_file, tmp_path, capsys):
+def test_eval_a_rig_against_its_own_reference(tmp_path, capsys):
     """A rig compared with itself: every distance 0, every joint matched."""
+    # Vertices all along the capsule (trimesh's has none between its two caps), so that every
+    # joint has some weight: a joint with none is not a deforming joint of the reference.
+    capsule = trimesh.creation.capsule(height=2.0, radius=0.4, count=[16, 16])
+    capsule = trimesh.Trimesh(*trimesh.remesh.subdivide_to_size(capsule.vertices, capsule.faces,
+                                                                max_edge=0.2))
+    mesh = write_mesh(tmp_path / "capsule.ply", capsule)
     rig = tmp_path / "rig.glb"
-    assert run(["rig", capsule_file, "-o", rig], capsys)[0] == 0
-    status, out, err = run(["eval", rig, rig, "--mesh", capsule_file], capsys)
+    assert run(["rig", mesh, "-o", rig], capsys)[0] == 0
+    status, out, err = run(["eval", rig, rig, "--mesh", mesh], capsys)
     assert status == 0, err
     lines = {line[:17].strip(): line[17:] for line in out.splitlines()}
     assert lines["CD-J2J"].split()[0] == "0.0000"

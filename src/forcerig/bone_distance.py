@@ -307,7 +307,11 @@ def _seeds(a, b, owner, n_joints, grid, node_of, centers, tree):
 def _nearest_centres(points, grid, node_of, tree):
     """``cKDTree(grid.centers).query(points)``, the same distances and indices, found by
     searching the voxels around each point (:func:`_nearest_by_shells`); points with a tie or
-    no interior voxel near them are left to the tree."""
+    no interior voxel near them are left to the tree.
+
+    A stand-in that earns its place: building and querying the tree would cost 2.0-3.1% of a
+    whole rig on the benchmark meshes (``benchmarks/bench_bind.py``, ``benchmarks/RESULTS.md``).
+    """
     gap, voxel = _nearest_by_shells(np.ascontiguousarray(points, dtype=np.float64),
                                     grid.origin, float(grid.voxel_size), node_of, grid.centers,
                                     _NEAREST_SHELLS)

@@ -23,7 +23,10 @@ MAX_GRID_CELLS = 2**31 - 1
 # skeleton 24 a cell and 150 an interior voxel (field vectors, magnitudes, thinning order,
 # candidate tables); binding by volume distance keeps the field and grid and adds a node table
 # (8 a cell), a 26-neighbour table (104 an interior voxel), the nearest-source lists (16 a
-# candidate joint) and a tentative-length table (4 a joint): 256 + 16 c + 4 J an interior voxel.
+# candidate joint) and a tentative-length table (4 a joint): 256 + 16 c + 4 J an interior voxel;
+# the diffusion of the weights along the surface (forcerig.bone_heat) holds about eight dense
+# (vertices x joints) arrays at once (the given weights, the four of conjugate gradients, the
+# clipped solution, its order and the sorted weights): 64 bytes a vertex and joint.
 _BASE_BYTES = 400e6
 
 
@@ -34,6 +37,9 @@ _FIELD_CELL, _FIELD_INTERIOR = 24.0, 150.0
 
 
 _BIND_CELL, _BIND_INTERIOR, _BIND_PER_CANDIDATE, _BIND_PER_JOINT = 32.0, 256.0, 16.0, 4.0
+
+
+_BIND_VERTEX_JOINT = 64.0
 
 
 #: Bytes per face and per vertex of the mesh (its arrays, trimesh's, the ray scene's, skin).
@@ -79,7 +85,8 @@ def estimate_memory(cells, interior=None, joints=ASSUMED_JOINTS, faces=0, vertic
         peaks.append(mesh + _FIELD_CELL * cells + _FIELD_INTERIOR * n)
         if joints > 1:  # one joint takes every vertex whole: no distance tables
             peaks.append(mesh + _BIND_CELL * cells + n * (
-                _BIND_INTERIOR + _BIND_PER_CANDIDATE * candidates + _BIND_PER_JOINT * joints))
+                _BIND_INTERIOR + _BIND_PER_CANDIDATE * candidates + _BIND_PER_JOINT * joints)
+                + _BIND_VERTEX_JOINT * vertices * joints)
     return max(peaks)
 
 
