@@ -11,7 +11,7 @@ def test_an_empty_cache_dir_is_cold_and_a_full_one_warm(tmp_path, monkeypatch):
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
     assert not compiled.cache_is_warm()
     stems = [os.path.splitext(os.path.basename(p))[0] for p in compiled.numba_modules()]
-    assert {"voxelize", "thinning", "skinning"} <= set(stems)
+    assert {"voxelize", "thinning", "bone_distance", "bone_heat"} <= set(stems)
     for stem in stems[:-1]:
         (tmp_path / f"{stem}.kernel-1.py311.nbi").write_bytes(b"")
     assert not compiled.cache_is_warm()

@@ -13,12 +13,13 @@ vertex areas (a third of the incident triangles' area) and ``H`` the contact ``c
 the vertex's distance to its nearest joint. ``c`` large keeps ``W``; smaller lets weights flow
 further, and since ``H`` falls with the distance, further on thick parts (the torso) than on
 thin ones (a finger), as artists' weights do. Heat flows only along the surface, so the left
-leg takes nothing from the right however close in space. With ``W`` 1 on the nearest joint
-this is Baran and Popović's bone heat, the weighting of Blender's "automatic weights".
+leg takes from the right only what flows round through the hips, however close the legs.
+With ``W`` 1 on the nearest joint this is Baran and Popović's bone heat, the weighting of
+Blender's "automatic weights".
 
 The system is symmetric positive definite and the same for every joint: all joints are solved
 at once by conjugate gradients with a diagonal preconditioner, from ``X = W``, to a residual of
-:data:`TOLERANCE` (a few steps: ``W`` is close).
+:data:`TOLERANCE` of the first (10-30 steps on the benchmark meshes).
 
 References
 ----------
@@ -35,8 +36,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-#: Conjugate gradients stop where every joint's residual is at most this share of its
-#: right-hand side's (weights then move by about a hundredth), or after MAX_STEPS.
+#: Conjugate gradients stop where the residual (over all joints) is at most this share of the
+#: first one, from ``X = W``, or after MAX_STEPS.
 TOLERANCE = 1e-2
 MAX_STEPS = 500
 
@@ -111,8 +112,9 @@ def _apply(indptr, indices, data, diagonal, x, out, dot):
 @numba.njit(cache=True)
 def _conjugate_gradients(indptr, indices, data, diagonal, heat, given, tolerance, max_steps):
     """Conjugate gradients preconditioned with the diagonal, every column at once (three
-    passes over the arrays a step), from ``X = given``, until each column's residual is at
-    most ``tolerance`` of its right-hand side's, or ``max_steps``; returns ``X`` and the steps.
+    passes over the arrays a step), from ``X = given``, until the residual's norm over all
+    columns is at most ``tolerance`` of the first one's, or ``max_steps``; returns ``X`` and
+    the steps taken.
 
     The matrix is ``A = offdiag + diag(diagonal)``, ``offdiag`` in CSR (``indptr``,
     ``indices``, ``data``); the right-hand side ``heat * given``. Rows of zero diagonal are
