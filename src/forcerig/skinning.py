@@ -108,7 +108,10 @@ DEFAULT_RIGID_PARTS = 0.5
 #: their skeletons, out of fold, 0.545 -> 0.500 over the 62 (rigged 0.443 -> 0.450, rigged_cc0
 #: 0.550 -> 0.499, rigged_more 0.556 -> 0.537; today's binding with its exponent chosen the
 #: same way: 0.459, 0.549, 0.543, 0.539); this setting, chosen on all 62: 0.444, 0.498, 0.540,
-#: 0.495. It costs 10-35 ms a bind on the 10k-20k-triangle benchmark meshes.
+#: 0.495. Searching every weighting, distance and rigid-parts setting the same way does worse
+#: out of fold (0.547: ``--grid small``; folds pick settings that fail on the other packs), so
+#: only the exponent and the diffusion are chosen. It costs 9-37 ms a bind on the benchmark
+#: meshes (``benchmarks/bench_bind.py``).
 DEFAULT_DIFFUSION = 8.0
 
 #: Weights below this are dropped (and the rest renormalised), so bindings stay sparse.
