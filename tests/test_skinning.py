@@ -114,8 +114,9 @@ def test_paper_formula_by_hand():
     b = bind(model, sk, method="smooth", joints_per_vertex=2)
     np.testing.assert_array_equal(b.joints[0], [0, 1])
     np.testing.assert_allclose(b.weights[0], [2 / 3, 1 / 3], rtol=1e-12)
-    # Shepard, p = 2: 1, 1/4, 1/9, normalised.
-    b = bind(model, sk, method="shepard-euclidean-joints", joints_per_vertex=3, power=2)
+    # Shepard, p = 2: 1, 1/4, 1/9, normalised (the weighting alone, without the diffusion).
+    b = bind(model, sk, method="shepard-euclidean-joints", joints_per_vertex=3, power=2,
+             diffusion=None)
     expected = np.array([1, 1 / 4, 1 / 9])
     np.testing.assert_allclose(b.weights[0], expected / expected.sum(), rtol=1e-12)
 
@@ -282,9 +283,10 @@ def test_inputs_not_modified_and_deterministic(random_cases, u_shape):
     model, sk, grid, _ = u_shape
     for m, s, g in [(model, sk, grid)] + random_cases[:2]:
         before = [a.copy() for a in (s.positions, s.parents, m.input_vertices, m.vertices, g.interior)]
-        for method in (DEFAULT_BINDING, "smooth", "rigid-volume-joints"):
-            one = bind(m, s, method=method, grid=g)
-            two = bind(m, s, method=method, grid=g)
+        for method, diffusion in ((DEFAULT_BINDING, "auto"), ("smooth", "auto"),
+                                  ("rigid-volume-joints", "auto"), ("rigid-volume-bones", 1.0)):
+            one = bind(m, s, method=method, grid=g, diffusion=diffusion)
+            two = bind(m, s, method=method, grid=g, diffusion=diffusion)
             np.testing.assert_array_equal(one.joints, two.joints)
             np.testing.assert_array_equal(one.weights, two.weights)
         after = (s.positions, s.parents, m.input_vertices, m.vertices, g.interior)
@@ -320,6 +322,9 @@ def test_default_and_names():
         ({"rigid_parts": 1.5}, "rigid_parts must be None, 'auto' or a share in \\(0, 1\\], got 1.5"),
         ({"rigid_parts": 0}, "got 0"),
         ({"rigid_parts": "yes"}, "got 'yes'"),
+        ({"diffusion": 0.0}, "diffusion must be None, 'auto' or a positive number, got 0.0"),
+        ({"diffusion": float("inf")}, "got inf"),
+        ({"diffusion": True}, "got True"),
         ({"method": "rigid-volume-joints", "voxel_size": 2.0}, "voxel_size must be in"),
     ],
 )
@@ -364,7 +369,7 @@ def _grid_and_points(seed=0):
 def test_nearest_centres_are_the_trees_to_the_bit():
     from scipy.spatial import cKDTree
 
-    from forcerig.skinning import _nearest_by_shells, _nearest_centres
+    from forcerig.bone_distance import _nearest_by_shells, _nearest_centres
 
     model, grid, points = _grid_and_points()
     node_of = np.full(grid.shape, -1, dtype=np.int64)
@@ -381,7 +386,7 @@ def test_nearest_centres_are_the_trees_to_the_bit():
 
 
 def test_owner_distances_of_chosen_joints_match_the_full_table():
-    from forcerig.skinning import _owner_distances, _owner_distances_of
+    from forcerig.bone_distance import _owner_distances, _owner_distances_of
 
     rng = np.random.default_rng(0)
     points = rng.random((300, 3))
@@ -407,7 +412,7 @@ def test_owner_distances_of_chosen_joints_match_the_full_table():
 
 
 def test_volume_search_is_the_same_with_either_table_width():
-    from forcerig.skinning import _k_nearest_sources, _tentative_dtype, _tentative_table
+    from forcerig.bone_distance import _k_nearest_sources, _tentative_dtype, _tentative_table
 
     _, grid, _ = _grid_and_points()
     n = grid.n_interior
@@ -427,7 +432,7 @@ def test_volume_search_is_the_same_with_either_table_width():
 
 
 def test_rerank_is_lexsort_row_by_row():
-    from forcerig.skinning import _rerank
+    from forcerig.bone_distance import _rerank
 
     rng = np.random.default_rng(0)
     dist = np.round(rng.random((2000, 5)) * 4) / 4  # many ties
@@ -443,7 +448,7 @@ def test_rerank_is_lexsort_row_by_row():
 def _k_nearest_sources_reference(node_of, voxels, seed_node, seed_source, seed_units, k):
     """The volume search in plain Python, as first written (each bucket a list, first in,
     first out). Returns the kernel's two arrays and the most entries any bucket held."""
-    from forcerig.skinning import _STEP_UNITS
+    from forcerig.bone_distance import _STEP_UNITS
 
     n = len(voxels)
     shape = node_of.shape
@@ -491,7 +496,7 @@ def _k_nearest_sources_reference(node_of, voxels, seed_node, seed_source, seed_u
 
 
 def test_volume_search_matches_a_plain_reference_through_bucket_regrowth():
-    from forcerig.skinning import _k_nearest_sources, _tentative_table
+    from forcerig.bone_distance import _k_nearest_sources, _tentative_table
 
     rng = np.random.default_rng(0)
     inside = rng.random((16, 15, 14)) < 0.85
