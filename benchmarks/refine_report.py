@@ -1,18 +1,31 @@
 """Multi-resolution refinement on the 62 shared rigged models: joint recall and precision at the
 stricter tolerance (twice the artist joint's distance to the surface,
 ``forcerig.evaluate.surface_tolerance``), parts left without a curve, and time, for each
-``max_refinement`` given.
+``max_refinement`` given; and how far refinement could lift recall at all.
 
     python benchmarks/refine_report.py                 # 1 (off) and the default
     python benchmarks/refine_report.py --levels 1 2 4 8
+    python benchmarks/refine_report.py --whole 128 256 # also the whole model at 1/128, 1/256
 
 Prints one line per model and level, then per level the medians, the number of parts larger
-than 2% of the box diagonal left without a curve, and the median rig time.
+than 2% of the box diagonal left without a curve, and the median rig time. Then:
+
+* **the upper bound** (at the finest level given): every artist joint that lies where the base
+  grid holds no covering interior (farther than ``refine.COVERED_VOXELS`` base voxels from
+  every covering voxel centre, :func:`forcerig.refine.covering_interior`: a part or a
+  protrusion with no base interior voxel, the only place a fine curve can put a joint) is
+  counted as recalled, the others as the rig finds them; "in a region" counts only those
+  inside the box of a region :func:`forcerig.refine.find_thin_regions` refines;
+* **refined pieces**: for each fine component, the rig's joints in it against the artist's
+  joints in it (a point within 1.5 fine voxels of the component's voxel centres);
+* with ``--whole``: the rig with the whole model at voxel size 1/N (refinement off), and the
+  bound of a joint found by either that rig or the default one.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 import time
@@ -25,13 +38,47 @@ DATA = os.path.normpath(os.path.join(HERE, "..", "..", "shared", "data"))
 FOLDERS = ("rigged", "rigged_cc0", "rigged_more")
 
 
+def _found(predicted, reference, tolerance):
+    """``(jr,) bool``: reference joints with a predicted joint within their tolerance."""
+    from forcerig.evaluate import pair_distances
+
+    d = pair_distances(predicted, reference)
+    if d.size == 0:
+        return np.zeros(len(reference), dtype=bool)
+    return (d <= np.asarray(tolerance)[None, :]).any(axis=0)
+
+
+def _in_piece(points, grid, voxels=1.5):
+    """``(n,) bool``: unit-cube points within ``voxels`` fine voxels of the grid's interior."""
+    from forcerig.refine import uncovered_vertices
+
+    return ~uncovered_vertices(points, grid.origin, grid.voxel_size, grid.interior, voxels)
+
+
+def _targeted(model, grid, joints_unit):
+    """``(uncovered, in_region)`` masks over the artist joints (unit cube)."""
+    from forcerig.refine import COVERED_VOXELS, covering_interior, find_thin_regions, \
+        uncovered_vertices
+
+    coverage = covering_interior(grid)
+    uncovered = uncovered_vertices(joints_unit, grid.origin, grid.voxel_size, coverage,
+                                   COVERED_VOXELS)
+    in_region = np.zeros(len(joints_unit), dtype=bool)
+    for region in find_thin_regions(model, grid, coverage):
+        in_region |= ((joints_unit >= region.low) & (joints_unit <= region.high)).all(axis=1)
+    return uncovered, uncovered & in_region
+
+
 def main(argv=None) -> int:
     from forcerig.defaults import DEFAULT_MAX_REFINEMENT
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--levels", type=int, nargs="*", default=[1, DEFAULT_MAX_REFINEMENT])
+    parser.add_argument("--whole", type=int, nargs="*", default=[],
+                        help="also rig the whole model at voxel size 1/N (refinement off)")
     parser.add_argument("--models", nargs="*")
     parser.add_argument("--voxel-size", type=float, help="base Voxel-Size (default: the library's)")
+    parser.add_argument("--json", help="write every model's row here")
     args = parser.parse_args(argv)
 
     import forcerig
@@ -41,6 +88,10 @@ def main(argv=None) -> int:
     from forcerig.reference import list_references, read_reference
 
     results = {level: [] for level in args.levels}
+    whole = {n: [] for n in args.whole}
+    bounds, pieces = [], []
+    extra = {"voxel_size": args.voxel_size} if args.voxel_size else {}
+    finest = max(args.levels) if args.levels else None
     for folder in FOLDERS:
         directory = os.path.join(DATA, folder)
         if not os.path.isdir(directory):
@@ -50,33 +101,71 @@ def main(argv=None) -> int:
             if args.models and name not in args.models:
                 continue
             try:
-                reference = read_reference(directory, name)
+                # bird and wasp have one vertex with no deforming weight: their skeletons
+                # are measured all the same (nothing here reads the artist's weights).
+                reference = read_reference(directory, name, allow_unweighted=True)
             except Exception as exc:  # said, and left out
                 print(f"skipped {folder}/{name}: {exc}", file=sys.stderr)
                 continue
             model = load(reference.model_path)
             tolerance = surface_tolerance(reference.skeleton)
+            artist = reference.skeleton.positions
+            found_at = {}
             for level in args.levels:
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore")
                     clock = time.perf_counter()
-                    extra = {"voxel_size": args.voxel_size} if args.voxel_size else {}
                     result = forcerig.rig(model, max_refinement=level, **extra)
                     seconds = time.perf_counter() - clock
                 precision, recall = joint_precision_recall(
-                    result.skeleton.positions, reference.skeleton.positions, tolerance)
+                    result.skeleton.positions, artist, tolerance)
+                found_at[level] = _found(result.skeleton.positions, artist, tolerance)
                 missing = parts_without_curve(model, result.field.grid, result.field.refined)
                 size = part_sizes(model)
                 large = [p for p in missing if size[p] > 0.02]  # of the box diagonal
-                row = dict(folder=folder, name=name, precision=precision, recall=recall,
-                           joints=result.skeleton.n_joints, large_missing=len(large),
-                           missing=len(missing), seconds=seconds,
+                row = dict(folder=folder, name=name, level=level, precision=precision,
+                           recall=recall, joints=result.skeleton.n_joints,
+                           large_missing=len(large), missing=len(missing), seconds=seconds,
                            refined=len(result.field.refined))
                 results[level].append(row)
                 print(f"{folder:<12} {name:<28} level {level:2d}: P {precision:.3f} "
                       f"R {recall:.3f} joints {row['joints']:3d} refined {row['refined']:3d} "
                       f"parts without curve {len(missing):3d} (>2%: {len(large):2d}) "
                       f"{seconds:6.2f}s", flush=True)
+                if level == finest:
+                    grid = result.field.grid
+                    artist_unit = model.to_unit(artist)
+                    uncovered, in_region = _targeted(model, grid, artist_unit)
+                    found = found_at[level]
+                    bounds.append(dict(folder=folder, name=name, recall=float(found.mean()),
+                                       bound=float((found | uncovered).mean()),
+                                       bound_regions=float((found | in_region).mean()),
+                                       uncovered=int(uncovered.sum()),
+                                       in_region=int(in_region.sum()),
+                                       missed_uncovered=int((uncovered & ~found).sum()),
+                                       artist=len(artist)))
+                    rig_unit = model.to_unit(result.skeleton.positions)
+                    for piece in result.field.refined:
+                        g = piece.field.grid
+                        pieces.append(dict(folder=folder, name=name, factor=piece.factor,
+                                           voxels=int(g.n_interior),
+                                           joints=int(_in_piece(rig_unit, g).sum()),
+                                           artist=int(_in_piece(artist_unit, g).sum())))
+            for n in args.whole:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    clock = time.perf_counter()
+                    result = forcerig.rig(model, voxel_size=1.0 / n, max_refinement=1)
+                    seconds = time.perf_counter() - clock
+                precision, recall = joint_precision_recall(
+                    result.skeleton.positions, artist, tolerance)
+                found = _found(result.skeleton.positions, artist, tolerance)
+                union = found | found_at.get(finest, np.zeros_like(found))
+                whole[n].append(dict(folder=folder, name=name, precision=precision,
+                                     recall=recall, union=float(union.mean()),
+                                     joints=result.skeleton.n_joints, seconds=seconds))
+                print(f"{folder:<12} {name:<28} whole 1/{n}: P {precision:.3f} R {recall:.3f} "
+                      f"joints {result.skeleton.n_joints:3d} {seconds:6.2f}s", flush=True)
     print()
     for level, rows in results.items():
         if not rows:
@@ -94,6 +183,50 @@ def main(argv=None) -> int:
                 print(f"   {folder:<12} {len(sel):2d} models: median P "
                       f"{np.median([x['precision'] for x in sel]):.4f} R "
                       f"{np.median([x['recall'] for x in sel]):.4f}")
+    if len(args.levels) > 1:
+        base, top = results[args.levels[0]], results[finest]
+        changed = [(a, b) for a, b in zip(base, top)
+                   if (a["precision"], a["recall"], a["joints"]) !=
+                   (b["precision"], b["recall"], b["joints"])]
+        print(f"\n{len(changed)} of {len(top)} models change from level {args.levels[0]} to "
+              f"{finest}:")
+        for a, b in changed:
+            print(f"   {b['name']:<28} P {a['precision']:.3f} -> {b['precision']:.3f}  "
+                  f"R {a['recall']:.3f} -> {b['recall']:.3f}  joints {a['joints']} -> "
+                  f"{b['joints']}")
+    if bounds:
+        total = sum(b["artist"] for b in bounds)
+        print(f"\nUpper bound at level {finest} ({len(bounds)} models, {total} artist joints): "
+              f"{sum(b['uncovered'] for b in bounds)} artist joints lie where the base grid "
+              f"holds no covering interior ({sum(b['missed_uncovered'] for b in bounds)} of "
+              f"them missed), {sum(b['in_region'] for b in bounds)} of them in a refined "
+              f"region, in {sum(b['uncovered'] > 0 for b in bounds)} models.")
+        print(f"   median recall {np.median([b['recall'] for b in bounds]):.4f}; all those "
+              f"joints recalled: {np.median([b['bound'] for b in bounds]):.4f} (mean "
+              f"{np.mean([b['bound'] for b in bounds]):.4f}); those in a refined region: "
+              f"{np.median([b['bound_regions'] for b in bounds]):.4f}")
+    if pieces:
+        print(f"\nRefined pieces ({len(pieces)}): the rig's joints in each against the "
+              f"artist's")
+        for p in pieces:
+            print(f"   {p['name']:<28} x{p['factor']:<2d} {p['voxels']:6d} voxels: rig "
+                  f"{p['joints']:2d} joints, artist {p['artist']:2d}")
+        print(f"   total: rig {sum(p['joints'] for p in pieces)}, artist "
+              f"{sum(p['artist'] for p in pieces)}; median per piece rig "
+              f"{np.median([p['joints'] for p in pieces]):.1f}, artist "
+              f"{np.median([p['artist'] for p in pieces]):.1f}")
+    for n, rows in whole.items():
+        if rows:
+            print(f"\nwhole model at 1/{n} ({len(rows)} models, refinement off): median "
+                  f"precision {np.median([r['precision'] for r in rows]):.4f}, median recall "
+                  f"{np.median([r['recall'] for r in rows]):.4f}; found by it or by level "
+                  f"{finest}: median {np.median([r['union'] for r in rows]):.4f}; median "
+                  f"seconds {np.median([r['seconds'] for r in rows]):.2f}")
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as handle:
+            json.dump({"levels": {str(k): v for k, v in results.items()}, "bounds": bounds,
+                       "pieces": pieces, "whole": {str(k): v for k, v in whole.items()}},
+                      handle, indent=1)
     return 0
 
 

@@ -90,6 +90,33 @@ def test_hand_with_fingers_half_a_voxel_thick_gets_five_finger_chains(hand):
             < H).all()
 
 
+def test_finger_vertices_are_bound_to_their_own_fingers_joints(hand):
+    mesh, tips = hand
+    # Vertices every 0.02 along the fingers, so that the binding of a finger's length is seen.
+    vertices, faces = trimesh.remesh.subdivide_to_size(mesh.vertices, mesh.faces, 0.02)
+    result, _ = _rig(trimesh.Trimesh(vertices, faces, process=False))
+    skeleton, binding = result.skeleton, result.binding
+    xs = tips[:, 0]
+
+    def finger_of(points, start):
+        beyond = points[:, 1] > start
+        return np.where(beyond, np.abs(points[:, None, 0] - xs).argmin(axis=1), -1)
+
+    joint_finger = finger_of(skeleton.positions, 0.45 + H)  # past the palm's edge
+    assert (np.bincount(joint_finger[joint_finger >= 0], minlength=5) > 0).all()
+    # Vertices past the fingers' first joints (the knuckles, within a voxel of the palm's
+    # edge), where the finger bends.
+    vertex_finger = finger_of(vertices, 0.45 + 3 * H)
+    on_finger = np.flatnonzero(vertex_finger >= 0)
+    assert len(on_finger) > 100
+    rows = binding.joints[on_finger]
+    own = joint_finger[rows] == vertex_finger[on_finger, None]
+    top = binding.weights[on_finger].argmax(axis=1)
+    # The heaviest joint of every finger vertex is on its own finger, and so is most weight.
+    assert own[np.arange(len(on_finger)), top].all()
+    assert ((own * binding.weights[on_finger]).sum(axis=1) > 0.5).all()
+
+
 def test_spider_with_legs_a_voxel_thick_gets_eight_legs():
     body = _box([0.36, 0.36, 0.25], [0.64, 0.64, 0.40])
     legs, tips = [], []

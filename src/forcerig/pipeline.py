@@ -261,6 +261,7 @@ def rig(mesh, *, options: RigOptions | None = None, progress=None,
     """
     import time
 
+    from .refine import binding_grid
     from .skeleton import skeletonize
     from .skinning import bind
 
@@ -280,8 +281,10 @@ def rig(mesh, *, options: RigOptions | None = None, progress=None,
                  interior=field.grid.n_interior, joints=skeleton.n_joints)
     report("bind", 0, 1)
     clock = time.perf_counter()
+    # Thin parts refined on finer grids (§5) carry the binding's paths along them.
     binding = bind(field.model, skeleton, method=options.binding,
-                   joints_per_vertex=options.joints_per_vertex, grid=field.grid)
+                   joints_per_vertex=options.joints_per_vertex,
+                   grid=binding_grid(field.grid, field.refined))
     timings["bind"] = time.perf_counter() - clock
     report("bind", 1, 1)
     result = Rig(model=field.model, skeleton=skeleton, binding=binding, options=options,

@@ -37,7 +37,8 @@ from .voxelize import (Grid, ThinPartWarning, argwhere32, centres_of,
                        closed_and_consistent, interior_closed, interior_general)
 
 __all__ = ["ThinRegion", "RefinedField", "find_thin_regions", "refine_field",
-           "check_max_refinement", "uncovered_vertices", "DEFAULT_MAX_REFINEMENT"]
+           "check_max_refinement", "uncovered_vertices", "binding_grid",
+           "DEFAULT_MAX_REFINEMENT"]
 
 #: A skin vertex farther than this many voxels from every interior voxel centre is not
 #: covered by the grid. On a part the grid resolves the surface lies within about a voxel of
@@ -641,6 +642,45 @@ def refined_skeletons(field, options) -> list:
                        np.asarray(skeleton.force), np.asarray(skeleton.edges),
                        np.asarray(refined.contact)))
     return pieces
+
+
+def binding_grid(grid: Grid, refined) -> Grid:
+    """The base grid with every base voxel holding a fine interior voxel centre of ``refined``
+    marked interior: the grid the skin binding's volume distance walks (paper §3.4 on the
+    multi-resolution grid of §5).
+
+    The binding measures distances through the interior of one grid. A thin part the base
+    grid misses has no base interior voxel, so its vertices would reach the joints of its fine
+    curve only through the body (a finger's vertices, through the palm: bound to the palm's
+    or a neighbouring finger's joints). The base voxels its fine voxels fall in carry the path
+    along the part instead.
+
+    Parameters
+    ----------
+    grid : Grid
+        The base grid.
+    refined : sequence of RefinedField
+
+    Returns
+    -------
+    Grid
+        ``grid`` itself when ``refined`` is empty (the binding is then bit for bit the base
+        grid's); else a copy with the added voxels (its interior is the binding's, not the
+        force field's).
+    """
+    if not len(refined):
+        return grid
+    interior = np.array(grid.interior)
+    shape = np.asarray(grid.shape)
+    for piece in refined:
+        cells = np.floor((piece.field.grid.centers - grid.origin) / grid.voxel_size)
+        cells = cells.astype(np.int64)
+        cells = cells[((cells >= 0) & (cells < shape)).all(axis=1)]
+        interior[tuple(cells.T)] = True
+    voxels = argwhere32(interior)
+    return dataclasses.replace(grid, interior=read_only(interior), voxels=read_only(voxels),
+                               centers=read_only(centres_of(voxels, grid.origin,
+                                                            grid.voxel_size)))
 
 
 def part_sizes(model) -> np.ndarray:
