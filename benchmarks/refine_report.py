@@ -55,6 +55,16 @@ def _in_piece(points, grid, voxels=1.5):
     return ~uncovered_vertices(points, grid.origin, grid.voxel_size, grid.interior, voxels)
 
 
+def _reachable(centres, joints_unit, tolerance_unit):
+    """``(jr,) bool``: artist joints with a voxel centre within their tolerance (a joint
+    placed perfectly at that resolution could recall them; joints are voxel centres)."""
+    from scipy.spatial import cKDTree
+
+    if len(centres) == 0:
+        return np.zeros(len(joints_unit), dtype=bool)
+    return cKDTree(centres).query(joints_unit)[0] <= tolerance_unit
+
+
 def _targeted(model, grid, joints_unit):
     """``(uncovered, in_region)`` masks over the artist joints (unit cube)."""
     from forcerig.refine import COVERED_VOXELS, covering_interior, find_thin_regions, \
@@ -137,7 +147,15 @@ def main(argv=None) -> int:
                     artist_unit = model.to_unit(artist)
                     uncovered, in_region = _targeted(model, grid, artist_unit)
                     found = found_at[level]
+                    tolerance_unit = tolerance * model.scale
+                    base_reach = _reachable(grid.centers, artist_unit, tolerance_unit)
+                    fine_reach = base_reach.copy()
+                    for piece in result.field.refined:
+                        fine_reach |= _reachable(piece.field.grid.centers, artist_unit,
+                                                 tolerance_unit)
                     bounds.append(dict(folder=folder, name=name, recall=float(found.mean()),
+                                       reach_base=float(base_reach.mean()),
+                                       reach_refined=float(fine_reach.mean()),
                                        bound=float((found | uncovered).mean()),
                                        bound_regions=float((found | in_region).mean()),
                                        uncovered=int(uncovered.sum()),
@@ -161,8 +179,11 @@ def main(argv=None) -> int:
                     result.skeleton.positions, artist, tolerance)
                 found = _found(result.skeleton.positions, artist, tolerance)
                 union = found | found_at.get(finest, np.zeros_like(found))
+                reach = _reachable(result.field.grid.centers, model.to_unit(artist),
+                                   tolerance * model.scale)
                 whole[n].append(dict(folder=folder, name=name, precision=precision,
                                      recall=recall, union=float(union.mean()),
+                                     reach=float(reach.mean()),
                                      joints=result.skeleton.n_joints, seconds=seconds))
                 print(f"{folder:<12} {name:<28} whole 1/{n}: P {precision:.3f} R {recall:.3f} "
                       f"joints {result.skeleton.n_joints:3d} {seconds:6.2f}s", flush=True)
@@ -205,6 +226,10 @@ def main(argv=None) -> int:
               f"joints recalled: {np.median([b['bound'] for b in bounds]):.4f} (mean "
               f"{np.mean([b['bound'] for b in bounds]):.4f}); those in a refined region: "
               f"{np.median([b['bound_regions'] for b in bounds]):.4f}")
+        print(f"   joints with an interior voxel centre within their tolerance (the recall of "
+              f"a perfect placement): base grid median "
+              f"{np.median([b['reach_base'] for b in bounds]):.4f}, with the fine pieces "
+              f"{np.median([b['reach_refined'] for b in bounds]):.4f}")
     if pieces:
         print(f"\nRefined pieces ({len(pieces)}): the rig's joints in each against the "
               f"artist's")
@@ -220,7 +245,8 @@ def main(argv=None) -> int:
             print(f"\nwhole model at 1/{n} ({len(rows)} models, refinement off): median "
                   f"precision {np.median([r['precision'] for r in rows]):.4f}, median recall "
                   f"{np.median([r['recall'] for r in rows]):.4f}; found by it or by level "
-                  f"{finest}: median {np.median([r['union'] for r in rows]):.4f}; median "
+                  f"{finest}: median {np.median([r['union'] for r in rows]):.4f}; a perfect "
+                  f"placement's recall {np.median([r['reach'] for r in rows]):.4f}; median "
                   f"seconds {np.median([r['seconds'] for r in rows]):.2f}")
     if args.json:
         with open(args.json, "w", encoding="utf-8") as handle:
