@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import dataclasses
 import warnings
+import weakref
 from dataclasses import dataclass
 
 import numba
@@ -163,6 +164,35 @@ def _offsets(radius: int) -> np.ndarray:
     length = (grid * grid).sum(axis=1)
     order = np.argsort(length, kind="stable")
     return np.ascontiguousarray(grid[order], dtype=np.int64)
+
+
+def _grow(mask: np.ndarray, radius: int) -> np.ndarray:
+    """``mask`` dilated by a cube of ``2 radius + 1`` voxels (outside the array is False):
+    ``ndimage.binary_dilation`` with that cube, as three running maxima along the axes
+    (a quarter of its time)."""
+    out = np.ascontiguousarray(mask, dtype=np.bool_).view(np.uint8)
+    for axis in range(3):
+        out = ndimage.maximum_filter1d(out, 2 * radius + 1, axis=axis, mode="constant", cval=0)
+    return out.view(np.bool_)
+
+
+def _core(mask: np.ndarray) -> np.ndarray:
+    """The voxels of ``mask`` whose six face neighbours are in it too (outside the array is
+    not): ``ndimage.binary_erosion`` by the 6-neighbour cross, by slicing (a sixth of its
+    time)."""
+    mask = np.asarray(mask, dtype=np.bool_)
+    out = mask.copy()
+    for axis in range(3):
+        low, high = [slice(None)] * 3, [slice(None)] * 3
+        low[axis], high[axis] = slice(0, -1), slice(1, None)
+        out[tuple(high)] &= mask[tuple(low)]
+        out[tuple(low)] &= mask[tuple(high)]
+        edge = [slice(None)] * 3
+        edge[axis] = 0
+        out[tuple(edge)] = False
+        edge[axis] = -1
+        out[tuple(edge)] = False
+    return out
 
 
 @numba.njit(cache=True)
@@ -413,13 +443,16 @@ def covering_interior(grid: Grid) -> np.ndarray:
     a part thinner than the grid resolves (voxel centres it holds here and there along a thin
     leg): it covers nothing, and the fine grids that cover it supersede its joints.
     """
+    cached = _COVERAGE.get(grid)
+    if cached is not None:
+        return cached
     interior = np.asarray(grid.interior)
     labels, n = ndimage.label(interior, structure=np.ones((3, 3, 3), bool))
     coverage = interior
     if n > 1:
         sizes = np.bincount(labels.ravel(), minlength=n + 1)
         sizes[0] = 0
-        core = ndimage.binary_erosion(interior, ndimage.generate_binary_structure(3, 1))
+        core = _core(interior)
         has_core = np.zeros(n + 1, dtype=np.bool_)
         has_core[np.unique(labels[core])] = True
         boxes = ndimage.find_objects(labels)
@@ -429,7 +462,13 @@ def covering_interior(grid: Grid) -> np.ndarray:
                      or max(b.stop - b.start for b in box) < MIN_COVERING_EXTENT)]
         if crumb:
             coverage = interior & ~np.isin(labels, crumb)
+    coverage = read_only(coverage)
+    _COVERAGE[grid] = coverage
     return coverage
+
+
+#: :func:`covering_interior` of the grids alive (refine_field and the warning both ask).
+_COVERAGE: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 
 
 def _local_interior(model, closed: bool, origin, h, shape):
@@ -528,7 +567,7 @@ def refine_field(model, grid: Grid, cast, *, max_refinement: int = DEFAULT_MAX_R
             continue
         factor, origin, fine, shape, level = best
         labels, sizes, reaches = level["labels"], level["sizes"], level["reaches"]
-        touching = level["touching"]
+        touching = _grow(level["covered"], 1)  # next to the covered interior
         boxes = ndimage.find_objects(labels)
         for c in range(1, len(sizes)):
             if sizes[c] < MIN_COMPONENT_VOXELS or not reaches[c]:
@@ -568,7 +607,7 @@ def _level(model, grid: Grid, coverage, closed: bool, points, origin, fine, shap
     cells = np.floor((points - origin) / fine).astype(np.int64)
     cells = cells[((cells >= 0) & (cells < np.asarray(shape))).all(axis=1)]
     near_region[tuple(cells.T)] = True
-    near_region = ndimage.binary_dilation(near_region, np.ones((3, 3, 3), bool), iterations=3)
+    near_region = _grow(near_region, 3)
     cube = np.ones((3, 3, 3), bool)
     labels, n = ndimage.label(free, structure=cube)
     sizes = np.bincount(labels.ravel(), minlength=n + 1)
@@ -582,14 +621,14 @@ def _level(model, grid: Grid, coverage, closed: bool, points, origin, fine, shap
     big = near_sizes[near_sizes >= MIN_COMPONENT_VOXELS].sum()
     # A few voxels across: every large component reaching the region has a core voxel (its
     # six neighbours in it too), as the base interior's pieces must to cover anything.
-    core = ndimage.binary_erosion(free, ndimage.generate_binary_structure(3, 1))
+    core = _core(free)
     has_core = np.zeros(n + 1, dtype=np.bool_)
     has_core[np.unique(labels[core])] = True
     cored = bool(has_core[reaches & (sizes >= MIN_COMPONENT_VOXELS)].all())
     resolved = (big > 0 and big >= 0.9 * near_sizes.sum() and cored
                 and not uncovered_vertices(points, origin, fine, interior).any())
     return {"labels": labels, "sizes": sizes, "reaches": reaches, "resolved": bool(resolved),
-            "touching": ndimage.binary_dilation(covered_mask, cube)}
+            "covered": covered_mask}
 
 
 def _component_grid(grid: Grid, origin, fine, mask) -> Grid:
@@ -698,7 +737,7 @@ def _placement_field(refined: RefinedField, options):
         return refined.field
     grid = refined.field.grid
     pad = np.pad(np.asarray(grid.interior), radius)
-    grown = ndimage.binary_dilation(pad, np.ones((2 * radius + 1,) * 3, dtype=bool))
+    grown = _grow(pad, radius)
     origin = grid.origin - radius * grid.voxel_size
     voxels = argwhere32(grown)
     wide = Grid(origin=read_only(np.asarray(origin, dtype=np.float64)),
@@ -737,7 +776,7 @@ def parts_without_curve(model, grid: Grid, refined) -> list:
     """
     missing = []
     h = grid.voxel_size
-    coverage = covering_interior(grid)
+    coverage = covering_interior(grid) if grid.empty_parts else None
     for p in grid.empty_parts:
         points = model.vertices[np.unique(model.faces[model.part == p])]
         if _reach(points, grid, coverage).max() < (UNCOVERED_VOXELS + MIN_REGION_VOXELS) * h:
