@@ -68,7 +68,8 @@ class ForceField:
         Rays actually cast: on the lattice, fewer than the point-direction pairs, since the
         points along one grid line share their hits.
     timings : dict of str to float
-        Seconds spent per stage (``voxelize``, ``scene``, ``rays``, ``refine``).
+        Seconds spent per stage (``voxelize``, ``scene``, ``rays``, ``refine``); ``rays``
+        includes the rays of the fine grids, ``refine`` the rest of the refinement.
     refined : tuple of RefinedField
         Force fields on finer local grids where the base grid misses thin parts
         (:func:`forcerig.refine.refine_field`, paper §5); empty when none is needed.
@@ -241,9 +242,13 @@ def force_field(mesh, *, voxel_size: float = DEFAULT_VOXEL_SIZE,
     vectors, magnitude, shortest, escaped, rays_cast = cast(grid, progress)
     timings["rays"] = time.perf_counter() - clock
 
+    fine_rays = [0.0]  # seconds the fine grids' rays take: counted as rays, not refinement
+
     def local_field(on: Grid) -> ForceField:
         # The same rays, scene and formula as the base field: forces in the same units.
+        started = time.perf_counter()
         v, m, s, e, r = cast(on)
+        fine_rays[0] += time.perf_counter() - started
         return ForceField(model=model, grid=on, directions=read_only(units),
                           weights=read_only(weights), vectors=read_only(v), magnitude=read_only(m),
                           shortest=read_only(s), escaped=read_only(e), backend=scene.backend,
@@ -253,7 +258,8 @@ def force_field(mesh, *, voxel_size: float = DEFAULT_VOXEL_SIZE,
     if max_refinement > 1:
         clock = time.perf_counter()
         refined = refine_field(model, grid, local_field, max_refinement=max_refinement)
-        timings["refine"] = time.perf_counter() - clock
+        timings["refine"] = time.perf_counter() - clock - fine_rays[0]
+        timings["rays"] += fine_rays[0]
         warn_unrefined(model, grid, refined, voxel_size)
     return ForceField(
         model=model,
