@@ -662,7 +662,7 @@ def refined_skeletons(field, options) -> list:
         Unit-cube positions and lengths.
     """
     from .errors import InputError
-    from .skeleton.steps import clean_chains, finish_skeleton, place_joints
+    from .skeleton import skeletonize
 
     model = field.model
     pieces = []
@@ -673,10 +673,7 @@ def refined_skeletons(field, options) -> list:
             options, min_joint_spacing=options.min_joint_spacing * refined.factor,
             min_group_radius=options.min_group_radius * refined.factor)
         try:
-            # skeletonize's steps, with the bend rule's inside test at the base grid's scale.
-            stage = clean_chains(refined.field, local)
-            joints = place_joints(_placement_field(refined, local), stage, local)
-            skeleton = finish_skeleton(refined.field, stage, joints, local)
+            skeleton = skeletonize(refined.field, local)
         except InputError:
             continue  # too few voxels touch for a skeleton
         pieces.append((model.to_unit(skeleton.positions),
@@ -723,29 +720,6 @@ def binding_grid(grid: Grid, refined) -> Grid:
     return dataclasses.replace(grid, interior=read_only(interior), voxels=read_only(voxels),
                                centers=read_only(centres_of(voxels, grid.origin,
                                                             grid.voxel_size)))
-
-
-def _placement_field(refined: RefinedField, options):
-    """The field the joint placement of a fine component sees: its grid's interior grown by
-    half a base voxel, so that a straight bone counts as leaving the part (a bend joint, step 4
-    of :func:`forcerig.skeleton.place_chain_joints`) where it would on the base grid, not where
-    it strays a fine voxel off a part a few fine voxels across (the ant's thin legs got a
-    joint every 2-3 base voxels). Other placements than the rules see the field as it is."""
-    opts = options.effective()
-    radius = refined.factor // 2
-    if opts.method != "forcerig" or opts.placement != "rules" or radius < 1:
-        return refined.field
-    grid = refined.field.grid
-    pad = np.pad(np.asarray(grid.interior), radius)
-    grown = _grow(pad, radius)
-    origin = grid.origin - radius * grid.voxel_size
-    voxels = argwhere32(grown)
-    wide = Grid(origin=read_only(np.asarray(origin, dtype=np.float64)),
-                voxel_size=grid.voxel_size, shape=grown.shape, interior=read_only(grown),
-                voxels=read_only(voxels), centers=read_only(centres_of(voxels, origin,
-                                                                         grid.voxel_size)),
-                skin_faces=grid.skin_faces, empty_parts=())
-    return dataclasses.replace(refined.field, grid=wide)
 
 
 def part_sizes(model) -> np.ndarray:
