@@ -1,6 +1,8 @@
 """What the multi-resolution refinement costs on the shared benchmark meshes: rig() warm time
-(median of --runs after a warm-up) and peak RSS, refinement off (max_refinement=1) and at the
-default, each model and level in a subprocess of its own (so its peak memory is its own).
+(median of --runs after a warm-up), its CPU time (all threads), the rays' and the refinement's
+own seconds (the fine grids' rays count as rays) and peak RSS, refinement off
+(max_refinement=1) and at the default, each model and level in a subprocess of its own (so its
+peak memory is its own).
 
     python benchmarks/bench_refine.py [--runs 5] [--levels 1 8]
 
@@ -29,14 +31,18 @@ def one(path: str, runs: int, level: int) -> dict:
     import forcerig
 
     warnings.simplefilter("ignore")
-    forcerig.rig(path, max_refinement=level)
-    times, refine = [], []
+    # igea_268k's rig is one joint at the default size: timed all the same.
+    forcerig.rig(path, max_refinement=level, allow_single_joint=True)
+    times, cpu, refine, rays = [], [], [], []
     for _ in range(runs):
-        clock = time.perf_counter()
-        result = forcerig.rig(path, max_refinement=level)
+        clock, process = time.perf_counter(), time.process_time()
+        result = forcerig.rig(path, max_refinement=level, allow_single_joint=True)
         times.append(time.perf_counter() - clock)
+        cpu.append(time.process_time() - process)
         refine.append(result.timings.get("refine", 0.0))
-    return {"seconds": statistics.median(times), "refine": statistics.median(refine),
+        rays.append(result.timings.get("rays", 0.0))
+    return {"seconds": statistics.median(times), "cpu": statistics.median(cpu),
+            "refine": statistics.median(refine), "rays": statistics.median(rays),
             "joints": result.skeleton.n_joints, "refined": len(result.field.refined),
             "triangles": len(result.model.faces),
             "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0}
@@ -57,10 +63,10 @@ def main(argv=None) -> int:
     if not os.path.isdir(DATA):
         print(f"skipped: {os.path.normpath(DATA)} not found")
         return 0
-    print("| model | tris | " + " | ".join(f"L{l} s | L{l} refine s | L{l} joints | "
-                                           f"L{l} regions | L{l} peak MB" for l in args.levels)
-          + " |")
-    print("|" + "---|" * (2 + 5 * len(args.levels)))
+    print("| model | tris | " + " | ".join(f"L{l} s | L{l} CPU s | L{l} rays s | L{l} refine s | "
+                                           f"L{l} joints | L{l} regions | L{l} peak MB"
+                                           for l in args.levels) + " |")
+    print("|" + "---|" * (2 + 7 * len(args.levels)))
     for name in MODELS:
         path = os.path.join(DATA, name)
         if not os.path.exists(path):
@@ -71,13 +77,14 @@ def main(argv=None) -> int:
                                   str(args.runs), "--level", str(level)],
                                  capture_output=True, text=True)
             if out.returncode != 0:
-                cells += ["failed"] * 5
+                cells += ["failed"] * 7
                 continue
             row = json.loads(out.stdout.strip().splitlines()[-1])
             if len(cells) == 1:
                 cells.append(str(row["triangles"]))
-            cells += [f"{row['seconds']:.3f}", f"{row['refine']:.3f}", str(row["joints"]),
-                      str(row["refined"]), f"{row['peak_mb']:.0f}"]
+            cells += [f"{row['seconds']:.3f}", f"{row['cpu']:.3f}", f"{row['rays']:.3f}",
+                      f"{row['refine']:.3f}", str(row["joints"]), str(row["refined"]),
+                      f"{row['peak_mb']:.0f}"]
         print("| " + " | ".join(cells) + " |", flush=True)
     return 0
 
