@@ -197,3 +197,27 @@ def test_the_paper_method_keeps_one_voxel_size_unless_asked():
     assert make_options().max_refinement == 8
     assert make_options(method="paper").max_refinement == 1
     assert make_options(method="paper", max_refinement=4).max_refinement == 4
+
+
+def test_morphology_helpers_are_ndimages_dilation_and_erosion():
+    from scipy import ndimage
+
+    from forcerig.refine import _core, _grow, _labels_near
+
+    rng = np.random.default_rng(0)
+    for shape in [(1, 4, 5), (2, 2, 2), (9, 7, 11)]:
+        for share in (0.05, 0.4, 0.9):
+            mask = rng.random(shape) < share
+            for radius in (1, 2, 3):
+                cube = np.ones((2 * radius + 1,) * 3, dtype=bool)
+                assert np.array_equal(_grow(mask, radius), ndimage.binary_dilation(mask, cube))
+            cross = ndimage.generate_binary_structure(3, 1)
+            assert np.array_equal(_core(mask), ndimage.binary_erosion(mask, cross))
+            labels, n = ndimage.label(mask, structure=np.ones((3, 3, 3), bool))
+            cells = np.argwhere(rng.random(shape) < 0.05)
+            near = np.zeros(shape, dtype=bool)
+            near[tuple(cells.T)] = True
+            expected = np.zeros(n + 1, dtype=bool)
+            expected[np.unique(labels[_grow(near, 3) & mask])] = True
+            expected[0] = False
+            assert np.array_equal(_labels_near(labels, cells.astype(np.int64), 3, n), expected)

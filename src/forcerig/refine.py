@@ -603,18 +603,14 @@ def _level(model, grid: Grid, coverage, closed: bool, points, origin, fine, shap
     covered = _covered(centres, grid, coverage)
     free = np.zeros(shape, dtype=np.bool_)
     free[tuple(voxels[~covered].T)] = True
-    near_region = np.zeros(shape, dtype=np.bool_)
     cells = np.floor((points - origin) / fine).astype(np.int64)
     cells = cells[((cells >= 0) & (cells < np.asarray(shape))).all(axis=1)]
-    near_region[tuple(cells.T)] = True
-    near_region = _grow(near_region, 3)
     cube = np.ones((3, 3, 3), bool)
     labels, n = ndimage.label(free, structure=cube)
     sizes = np.bincount(labels.ravel(), minlength=n + 1)
     sizes[0] = 0
-    reaches = np.zeros(n + 1, dtype=np.bool_)
-    reaches[np.unique(labels[near_region & free])] = True
-    reaches[0] = False
+    # The components with a voxel within three fine voxels (a 7-voxel cube) of the region.
+    reaches = _labels_near(labels, np.unique(cells, axis=0), NEAR_REGION_VOXELS, n)
     covered_mask = np.zeros(shape, dtype=np.bool_)
     covered_mask[tuple(voxels[covered].T)] = True
     near_sizes = sizes[reaches]
@@ -629,6 +625,28 @@ def _level(model, grid: Grid, coverage, closed: bool, points, origin, fine, shap
                 and not uncovered_vertices(points, origin, fine, interior).any())
     return {"labels": labels, "sizes": sizes, "reaches": reaches, "resolved": bool(resolved),
             "covered": covered_mask}
+
+
+#: A fine component reaches a region when one of its voxels lies within this many fine voxels
+#: (along each axis) of a voxel holding one of the region's points.
+NEAR_REGION_VOXELS = 3
+
+
+@numba.njit(cache=True)
+def _labels_near(labels, cells, radius, n):
+    """``(n + 1,) bool``: the labels (not 0) found within ``radius`` voxels along each axis of
+    the ``cells`` (k, 3): what ``np.unique(labels[dilation of the cells by a cube of
+    2 radius + 1])`` gives, without dilating the whole grid."""
+    nx, ny, nz = labels.shape
+    out = np.zeros(n + 1, dtype=np.bool_)
+    for c in range(cells.shape[0]):
+        i0, j0, k0 = cells[c, 0], cells[c, 1], cells[c, 2]
+        for i in range(max(i0 - radius, 0), min(i0 + radius + 1, nx)):
+            for j in range(max(j0 - radius, 0), min(j0 + radius + 1, ny)):
+                for k in range(max(k0 - radius, 0), min(k0 + radius + 1, nz)):
+                    out[labels[i, j, k]] = True
+    out[0] = False
+    return out
 
 
 def _component_grid(grid: Grid, origin, fine, mask) -> Grid:
