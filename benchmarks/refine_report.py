@@ -94,7 +94,9 @@ def main(argv=None) -> int:
     import forcerig
     from forcerig.evaluate import joint_precision_recall, surface_tolerance
     from forcerig.model import load
+    from forcerig.pipeline import field_with, make_options
     from forcerig.refine import part_sizes, parts_without_curve
+    from forcerig.skeleton import skeletonize
     from forcerig.reference import list_references, read_reference
 
     results = {level: [] for level in args.levels}
@@ -170,23 +172,31 @@ def main(argv=None) -> int:
                                            joints=int(_in_piece(rig_unit, g).sum()),
                                            artist=int(_in_piece(artist_unit, g).sum())))
             for n in args.whole:
+                # The skeleton stages only (rig() without the binding, which at 1/256 needs
+                # more memory than the joints' measure is worth).
+                options = make_options(voxel_size=1.0 / n, max_refinement=1)
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore")
                     clock = time.perf_counter()
-                    result = forcerig.rig(model, voxel_size=1.0 / n, max_refinement=1)
+                    try:
+                        whole_field = field_with(model, options)
+                        skeleton = skeletonize(whole_field, options.skeleton)
+                    except forcerig.ForcerigError as exc:
+                        print(f"{folder:<12} {name:<28} whole 1/{n}: failed: {exc}", flush=True)
+                        continue
                     seconds = time.perf_counter() - clock
-                precision, recall = joint_precision_recall(
-                    result.skeleton.positions, artist, tolerance)
-                found = _found(result.skeleton.positions, artist, tolerance)
+                precision, recall = joint_precision_recall(skeleton.positions, artist, tolerance)
+                found = _found(skeleton.positions, artist, tolerance)
                 union = found | found_at.get(finest, np.zeros_like(found))
-                reach = _reachable(result.field.grid.centers, model.to_unit(artist),
+                reach = _reachable(whole_field.grid.centers, model.to_unit(artist),
                                    tolerance * model.scale)
+                del whole_field
                 whole[n].append(dict(folder=folder, name=name, precision=precision,
                                      recall=recall, union=float(union.mean()),
                                      reach=float(reach.mean()),
-                                     joints=result.skeleton.n_joints, seconds=seconds))
+                                     joints=skeleton.n_joints, seconds=seconds))
                 print(f"{folder:<12} {name:<28} whole 1/{n}: P {precision:.3f} R {recall:.3f} "
-                      f"joints {result.skeleton.n_joints:3d} {seconds:6.2f}s", flush=True)
+                      f"joints {skeleton.n_joints:3d} {seconds:6.2f}s", flush=True)
     print()
     for level, rows in results.items():
         if not rows:
