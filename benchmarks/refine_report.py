@@ -18,6 +18,8 @@ than 2% of the box diagonal left without a curve, and the median rig time. Then:
   inside the box of a region :func:`forcerig.refine.find_thin_regions` refines;
 * **refined pieces**: for each fine component, the rig's joints in it against the artist's
   joints in it (a point within 1.5 fine voxels of the component's voxel centres);
+* for each model refined, the skin L1 of the artist's skeleton bound through the base grid
+  and through the binding's grid (:func:`forcerig.refine.binding_grid`);
 * with ``--whole``: the rig with the whole model at voxel size 1/N (refinement off), and the
   bound of a joint found by either that rig or the default one.
 """
@@ -65,6 +67,25 @@ def _reachable(centres, joints_unit, tolerance_unit):
     return cKDTree(centres).query(joints_unit)[0] <= tolerance_unit
 
 
+def _skin_through(model, reference, result):
+    """Skin L1 (``forcerig.evaluate.skin_l1``) of the artist's skeleton bound as the rig binds,
+    through the base grid and through :func:`forcerig.refine.binding_grid`."""
+    from forcerig.evaluate.skin import skin_l1
+    from forcerig.refine import binding_grid
+    from forcerig.skinning import bind
+
+    n_joints = len(reference.skeleton.positions)
+    out = []
+    for grid in (result.field.grid, binding_grid(result.field.grid, result.field.refined)):
+        binding = bind(model, reference.skeleton, method=result.options.binding,
+                       joints_per_vertex=result.options.joints_per_vertex, grid=grid)
+        dense = np.zeros((len(binding.joints), n_joints))
+        rows = np.repeat(np.arange(len(binding.joints)), binding.joints.shape[1])
+        np.add.at(dense, (rows, binding.joints.ravel()), binding.weights.ravel())
+        out.append(skin_l1(dense, reference.weights))
+    return tuple(out)
+
+
 def _targeted(model, grid, joints_unit):
     """``(uncovered, in_region)`` masks over the artist joints (unit cube)."""
     from forcerig.refine import COVERED_VOXELS, covering_interior, find_thin_regions, \
@@ -101,7 +122,7 @@ def main(argv=None) -> int:
 
     results = {level: [] for level in args.levels}
     whole = {n: [] for n in args.whole}
-    bounds, pieces = [], []
+    bounds, pieces, skins = [], [], []
     extra = {"voxel_size": args.voxel_size} if args.voxel_size else {}
     finest = max(args.levels) if args.levels else None
     for folder in FOLDERS:
@@ -164,6 +185,8 @@ def main(argv=None) -> int:
                                        in_region=int(in_region.sum()),
                                        missed_uncovered=int((uncovered & ~found).sum()),
                                        artist=len(artist)))
+                    if result.field.refined:
+                        skins.append((name, _skin_through(model, reference, result)))
                     rig_unit = model.to_unit(result.skeleton.positions)
                     for piece in result.field.refined:
                         g = piece.field.grid
@@ -250,6 +273,11 @@ def main(argv=None) -> int:
               f"{sum(p['artist'] for p in pieces)}; median per piece rig "
               f"{np.median([p['joints'] for p in pieces]):.1f}, artist "
               f"{np.median([p['artist'] for p in pieces]):.1f}")
+    if skins:
+        print("\nThe artist's skeleton bound by the rig's binding, skin L1 against the artist's "
+              "weights: through the base grid -> through refine.binding_grid")
+        for name, (base, fine) in skins:
+            print(f"   {name:<28} {base:.4f} -> {fine:.4f}")
     for n, rows in whole.items():
         if rows:
             print(f"\nwhole model at 1/{n} ({len(rows)} models, refinement off): median "
