@@ -567,7 +567,9 @@ def refine_field(model, grid: Grid, cast, *, max_refinement: int = DEFAULT_MAX_R
             continue
         factor, origin, fine, shape, level = best
         labels, sizes, reaches = level["labels"], level["sizes"], level["reaches"]
-        touching = _grow(level["covered"], 1)  # next to the covered interior
+        free = level["free"]  # the free voxels, in grid order
+        free_label = labels[tuple(free.T)]
+        touching = _next_to(level["covered"], free)  # next to the covered interior
         boxes = ndimage.find_objects(labels)
         for c in range(1, len(sizes)):
             if sizes[c] < MIN_COMPONENT_VOXELS or not reaches[c]:
@@ -575,12 +577,13 @@ def refine_field(model, grid: Grid, cast, *, max_refinement: int = DEFAULT_MAX_R
             length = max(b.stop - b.start for b in boxes[c - 1])
             if length * fine < MIN_COMPONENT_LENGTH:
                 continue  # shorter than a limb the skeleton keeps (a horn's tip, an ear)
-            mine = labels == c
-            contact_voxels = np.argwhere(mine & touching)
+            mine = free_label == c
+            members = free[mine]
+            contact_voxels = members[touching[mine]]
             if len(contact_voxels) and np.ptp(contact_voxels, axis=0).max() + 1 > \
                     MAX_CONTACT_SHARE * length:
                 continue  # lies along the body (a plate, a flap of clothing): no limb
-            local = _component_grid(grid, origin, fine, mine)
+            local = _component_grid(grid, origin, fine, members)
             contact = centres_of(contact_voxels, origin, fine)
             low = local.origin - h
             high = local.origin + np.asarray(local.shape) * fine + h
@@ -601,13 +604,14 @@ def _level(model, grid: Grid, coverage, closed: bool, points, origin, fine, shap
     voxels = argwhere32(interior)
     centres = centres_of(voxels, origin, fine)
     covered = _covered(centres, grid, coverage)
+    free_voxels = voxels[~covered].astype(np.int64)
     free = np.zeros(shape, dtype=np.bool_)
-    free[tuple(voxels[~covered].T)] = True
+    free[tuple(free_voxels.T)] = True
     cells = np.floor((points - origin) / fine).astype(np.int64)
     cells = cells[((cells >= 0) & (cells < np.asarray(shape))).all(axis=1)]
     cube = np.ones((3, 3, 3), bool)
     labels, n = ndimage.label(free, structure=cube)
-    sizes = np.bincount(labels.ravel(), minlength=n + 1)
+    sizes = np.bincount(labels[tuple(free_voxels.T)], minlength=n + 1)
     sizes[0] = 0
     # The components with a voxel within three fine voxels (a 7-voxel cube) of the region.
     reaches = _labels_near(labels, np.unique(cells, axis=0), NEAR_REGION_VOXELS, n)
@@ -624,7 +628,7 @@ def _level(model, grid: Grid, coverage, closed: bool, points, origin, fine, shap
     resolved = (big > 0 and big >= 0.9 * near_sizes.sum() and cored
                 and not uncovered_vertices(points, origin, fine, interior).any())
     return {"labels": labels, "sizes": sizes, "reaches": reaches, "resolved": bool(resolved),
-            "covered": covered_mask}
+            "covered": covered_mask, "free": free_voxels}
 
 
 #: A fine component reaches a region when one of its voxels lies within this many fine voxels
@@ -649,9 +653,28 @@ def _labels_near(labels, cells, radius, n):
     return out
 
 
-def _component_grid(grid: Grid, origin, fine, mask) -> Grid:
-    """A grid over one component's box (plus a voxel), its interior the component."""
-    idx = np.argwhere(mask)
+@numba.njit(cache=True)
+def _next_to(mask, cells):
+    """``(k,) bool``: cells (k, 3) with a voxel of ``mask`` among their 26 neighbours or
+    themselves: ``ndimage.binary_dilation(mask, 3x3x3 cube)`` at those cells only."""
+    nx, ny, nz = mask.shape
+    out = np.zeros(cells.shape[0], dtype=np.bool_)
+    for c in range(cells.shape[0]):
+        i0, j0, k0 = cells[c, 0], cells[c, 1], cells[c, 2]
+        found = False
+        for i in range(max(i0 - 1, 0), min(i0 + 2, nx)):
+            for j in range(max(j0 - 1, 0), min(j0 + 2, ny)):
+                for k in range(max(k0 - 1, 0), min(k0 + 2, nz)):
+                    if mask[i, j, k]:
+                        found = True
+        out[c] = found
+    return out
+
+
+def _component_grid(grid: Grid, origin, fine, idx) -> Grid:
+    """A grid over one component's box (plus a voxel), its interior the component's voxels
+    ``idx`` (k, 3), in grid order."""
+    idx = np.asarray(idx, dtype=np.int64)
     lo = idx.min(axis=0) - 1
     hi = idx.max(axis=0) + 2
     shape = tuple(int(v) for v in hi - lo)
