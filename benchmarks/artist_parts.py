@@ -5,7 +5,10 @@ for an open part) -- the measurement behind ``forcerig.refine.MIN_PART_SIZE``.
 
     python benchmarks/artist_parts.py
 
-Prints, per size bin, how many parts there are and the share holding a joint.
+Prints, per size bin, how many parts there are and the share holding a joint; then how long
+artists make the bones of thin parts (both ends within one base voxel of the surface: where the
+base grid holds next to no interior, what refinement gives joints), in base voxels (1/64 of the
+unit cube), against all bones -- how many joints a refined chain should get.
 """
 
 from __future__ import annotations
@@ -27,6 +30,8 @@ def main() -> int:
     from forcerig.winding import winding_numbers
 
     rows = []
+    bones, thin_bones = [], []
+    voxel = 1.0 / 64
     for folder in FOLDERS:
         directory = os.path.join(DATA, folder)
         if not os.path.isdir(directory):
@@ -34,12 +39,19 @@ def main() -> int:
             continue
         for name in list_references(directory):
             try:
-                reference = read_reference(directory, name)
+                reference = read_reference(directory, name, allow_unweighted=True)
             except Exception as exc:  # a reference the reader refuses is left out, said so
                 print(f"skipped {name}: {exc}", file=sys.stderr)
                 continue
             model = load(reference.model_path)
             joints = model.to_unit(reference.skeleton.positions)
+            depth = np.asarray(reference.skeleton.surface_distance) * model.scale
+            for j, parent in enumerate(reference.skeleton.parents):
+                if parent >= 0:
+                    length = float(np.linalg.norm(joints[j] - joints[parent])) / voxel
+                    bones.append(length)
+                    if depth[j] < voxel and depth[parent] < voxel:
+                        thin_bones.append(length)
             used = np.unique(model.faces)
             diagonal = float(np.linalg.norm(model.vertices[used].max(0)
                                             - model.vertices[used].min(0)))
@@ -71,6 +83,12 @@ def main() -> int:
         if sel.any():
             print(f"[{lo:5.3f}, {hi:5.3f})   {sel.sum():6d}  {has[sel].mean():12.2f}  "
                   f"{boxed[sel].mean():12.2f}  {n_models:6d}")
+    quantiles = (10, 25, 50, 75, 90)
+    print(f"\nartists' bone lengths in base voxels, percentiles {quantiles}:")
+    for label, values in (("all bones", bones), ("bones of thin parts", thin_bones)):
+        if values:
+            q = np.percentile(values, quantiles)
+            print(f"   {label:<20} {len(values):5d}: " + " ".join(f"{v:6.2f}" for v in q))
     return 0
 
 

@@ -16,8 +16,9 @@ than 2% of the box diagonal left without a curve, and the median rig time. Then:
   protrusion with no base interior voxel, the only place a fine curve can put a joint) is
   counted as recalled, the others as the rig finds them; "in a region" counts only those
   inside the box of a region :func:`forcerig.refine.find_thin_regions` refines;
-* **refined pieces**: for each fine component, the rig's joints in it against the artist's
-  joints in it (a point within 1.5 fine voxels of the component's voxel centres);
+* **refined pieces**: for each fine component, the rig's joints in it (and how many of them
+  lie within an artist joint's strict tolerance) against the artist's joints in it (a point
+  within 1.5 fine voxels of the component's voxel centres);
 * for each model refined, the skin L1 of the artist's skeleton bound through the base grid
   and through the binding's grid (:func:`forcerig.refine.binding_grid`);
 * with ``--whole``: the rig with the whole model at voxel size 1/N (refinement off), and the
@@ -38,6 +39,16 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 DATA = os.path.normpath(os.path.join(HERE, "..", "..", "shared", "data"))
 FOLDERS = ("rigged", "rigged_cc0", "rigged_more")
+
+
+def _correct(predicted, reference, tolerance):
+    """``(jp,) bool``: predicted joints within some reference joint's tolerance."""
+    from forcerig.evaluate import pair_distances
+
+    d = pair_distances(predicted, reference)
+    if d.size == 0:
+        return np.zeros(len(predicted), dtype=bool)
+    return (d <= np.asarray(tolerance)[None, :]).any(axis=1)
 
 
 def _found(predicted, reference, tolerance):
@@ -188,11 +199,14 @@ def main(argv=None) -> int:
                     if result.field.refined:
                         skins.append((name, _skin_through(model, reference, result)))
                     rig_unit = model.to_unit(result.skeleton.positions)
+                    within = _correct(result.skeleton.positions, artist, tolerance)
                     for piece in result.field.refined:
                         g = piece.field.grid
+                        inside = _in_piece(rig_unit, g)
                         pieces.append(dict(folder=folder, name=name, factor=piece.factor,
                                            voxels=int(g.n_interior),
-                                           joints=int(_in_piece(rig_unit, g).sum()),
+                                           joints=int(inside.sum()),
+                                           correct=int((inside & within).sum()),
                                            artist=int(_in_piece(artist_unit, g).sum())))
             for n in args.whole:
                 # The skeleton stages only (rig() without the binding, which at 1/256 needs
@@ -268,8 +282,10 @@ def main(argv=None) -> int:
               f"artist's")
         for p in pieces:
             print(f"   {p['name']:<28} x{p['factor']:<2d} {p['voxels']:6d} voxels: rig "
-                  f"{p['joints']:2d} joints, artist {p['artist']:2d}")
-        print(f"   total: rig {sum(p['joints'] for p in pieces)}, artist "
+                  f"{p['joints']:2d} joints ({p['correct']} within an artist joint's "
+                  f"tolerance), artist {p['artist']:2d}")
+        print(f"   total: rig {sum(p['joints'] for p in pieces)} ("
+              f"{sum(p['correct'] for p in pieces)} within tolerance), artist "
               f"{sum(p['artist'] for p in pieces)}; median per piece rig "
               f"{np.median([p['joints'] for p in pieces]):.1f}, artist "
               f"{np.median([p['artist'] for p in pieces]):.1f}")
