@@ -276,15 +276,15 @@ def rig(mesh, *, options: RigOptions | None = None, progress=None,
     timings["skeleton"] = time.perf_counter() - clock
     report("skeleton", 1, 1)
 
+    # Thin parts refined on finer grids (§5) carry the binding's paths along them.
+    grid = binding_grid(field.grid, field.refined)
     # The binding's tables grow with the joints, known now.
-    check_memory(field.model, field.grid.voxel_size, options.memory_limit,
-                 interior=field.grid.n_interior, joints=skeleton.n_joints)
+    check_memory(field.model, grid.voxel_size, options.memory_limit,
+                 interior=grid.n_interior, joints=skeleton.n_joints)
     report("bind", 0, 1)
     clock = time.perf_counter()
-    # Thin parts refined on finer grids (§5) carry the binding's paths along them.
     binding = bind(field.model, skeleton, method=options.binding,
-                   joints_per_vertex=options.joints_per_vertex,
-                   grid=binding_grid(field.grid, field.refined))
+                   joints_per_vertex=options.joints_per_vertex, grid=grid)
     timings["bind"] = time.perf_counter() - clock
     report("bind", 1, 1)
     result = Rig(model=field.model, skeleton=skeleton, binding=binding, options=options,
