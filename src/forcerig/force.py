@@ -134,7 +134,7 @@ def force_field(mesh, *, voxel_size: float = DEFAULT_VOXEL_SIZE,
         field = cast_rays(model, grid, rays, scene, progress=progress)
     if max_refinement > 1:
         with clock("refine", report=False):
-            field = refine_thin_parts(field, scene, rays, max_refinement)
+            field = refine_thin_parts(field, scene, rays, max_refinement, clock=clock)
     return dataclasses.replace(field, timings=clock.timings)
 
 
@@ -287,7 +287,8 @@ def cast_rays(model, grid: Grid, rays, scene: RayScene, *, progress=None) -> For
 
 
 def refine_thin_parts(field: ForceField, scene: RayScene, rays,
-                      max_refinement: int = DEFAULT_MAX_REFINEMENT) -> ForceField:
+                      max_refinement: int = DEFAULT_MAX_REFINEMENT, *,
+                      clock: StageClock | None = None) -> ForceField:
     """Stage 6: where the grid misses thin parts (a finger, a separate leg thinner than a
     voxel), voxelise them again up to ``max_refinement`` times finer and compute their force
     in local grids with the same rays, scene and formula (:func:`forcerig.refine.refine_field`,
@@ -303,6 +304,8 @@ def refine_thin_parts(field: ForceField, scene: RayScene, rays,
         As for :func:`cast_rays`.
     max_refinement : int
         1 (off: ``field`` is returned as it is), 2, 4, 8 or 16.
+    clock : StageClock, optional
+        Times the fine grids' casts as ``rays`` (the refinement's own time excludes them).
 
     Returns
     -------
@@ -318,8 +321,16 @@ def refine_thin_parts(field: ForceField, scene: RayScene, rays,
     if check_max_refinement(max_refinement) == 1:
         return field
     model, grid = field.model, field.grid
-    refined = refine_field(model, grid, lambda on: cast_rays(model, on, rays, scene),
-                           max_refinement=max_refinement)
+
+    def local_field(on: Grid) -> ForceField:
+        # The same rays, scene and formula as the base field: forces in the same units. The
+        # fine grids' rays count as rays, not as refinement.
+        if clock is None:
+            return cast_rays(model, on, rays, scene)
+        with clock("rays", report=False):
+            return cast_rays(model, on, rays, scene)
+
+    refined = refine_field(model, grid, local_field, max_refinement=max_refinement)
     warn_unrefined(model, grid, refined, grid.voxel_size)
     return dataclasses.replace(field, refined=refined)
 

@@ -16,6 +16,7 @@ from .force import (cast_rays, force_field, ray_scene, refine_thin_parts,
 from .memory import check_memory
 from .model import load
 from .options import RigOptions, make_options
+from .refine import binding_grid
 from .results import ForceField, Rig
 from .skeleton.steps import (clean_up_chains, finish_skeleton, group_joints, joint_candidates,
                              link_candidates, place_joints, skeletonize, thin_interior)
@@ -109,7 +110,8 @@ def rig(mesh, *, options: RigOptions | None = None, progress=None,
         field = cast_rays(model, grid, rays, scene, progress=progress)             # 5
     if options.max_refinement > 1:
         with clock("refine", report=False):
-            field = refine_thin_parts(field, scene, rays, options.max_refinement)  # 6
+            field = refine_thin_parts(field, scene, rays, options.max_refinement,  # 6
+                                      clock=clock)
     field = dataclasses.replace(field, timings=dict(clock.timings))
 
     settings = options.skeleton
@@ -122,12 +124,14 @@ def rig(mesh, *, options: RigOptions | None = None, progress=None,
         placed = place_joints(field, chains, settings)                             # 12
         skeleton = finish_skeleton(field, chains, placed, settings)                # 13
 
+    # Thin parts refined on finer grids (§5) carry the binding's paths along them.
+    walked = binding_grid(field.grid, field.refined)
     # The binding's tables grow with the joints, known now.
-    check_memory(model, grid.voxel_size, options.memory_limit, interior=grid.n_interior,
+    check_memory(model, walked.voxel_size, options.memory_limit, interior=walked.n_interior,
                  joints=skeleton.n_joints)
     with clock("bind"):
         binding = bind(model, skeleton, method=options.binding,                    # 14
-                       joints_per_vertex=options.joints_per_vertex, grid=grid)
+                       joints_per_vertex=options.joints_per_vertex, grid=walked)
     result = Rig(model=model, skeleton=skeleton, binding=binding, options=options,
                  field=field, timings=clock.timings)
     if not allow_single_joint:

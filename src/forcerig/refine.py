@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import dataclasses
 import warnings
+import weakref
 from dataclasses import dataclass
 
 import numba
@@ -38,7 +39,8 @@ from .voxelize import (Grid, ThinPartWarning, centres_of,
                        closed_and_consistent, interior_closed, interior_general)
 
 __all__ = ["ThinRegion", "RefinedField", "find_thin_regions", "refine_field",
-           "check_max_refinement", "uncovered_vertices", "DEFAULT_MAX_REFINEMENT"]
+           "check_max_refinement", "uncovered_vertices", "binding_grid",
+           "DEFAULT_MAX_REFINEMENT"]
 
 #: A skin vertex farther than this many voxels from every interior voxel centre is not
 #: covered by the grid. On a part the grid resolves the surface lies within about a voxel of
@@ -163,6 +165,35 @@ def _offsets(radius: int) -> np.ndarray:
     length = (grid * grid).sum(axis=1)
     order = np.argsort(length, kind="stable")
     return np.ascontiguousarray(grid[order], dtype=np.int64)
+
+
+def _grow(mask: np.ndarray, radius: int) -> np.ndarray:
+    """``mask`` dilated by a cube of ``2 radius + 1`` voxels (outside the array is False):
+    ``ndimage.binary_dilation`` with that cube, as three running maxima along the axes
+    (a quarter of its time)."""
+    out = np.ascontiguousarray(mask, dtype=np.bool_).view(np.uint8)
+    for axis in range(3):
+        out = ndimage.maximum_filter1d(out, 2 * radius + 1, axis=axis, mode="constant", cval=0)
+    return out.view(np.bool_)
+
+
+def _core(mask: np.ndarray) -> np.ndarray:
+    """The voxels of ``mask`` whose six face neighbours are in it too (outside the array is
+    not): ``ndimage.binary_erosion`` by the 6-neighbour cross, by slicing (a sixth of its
+    time)."""
+    mask = np.asarray(mask, dtype=np.bool_)
+    out = mask.copy()
+    for axis in range(3):
+        low, high = [slice(None)] * 3, [slice(None)] * 3
+        low[axis], high[axis] = slice(0, -1), slice(1, None)
+        out[tuple(high)] &= mask[tuple(low)]
+        out[tuple(low)] &= mask[tuple(high)]
+        edge = [slice(None)] * 3
+        edge[axis] = 0
+        out[tuple(edge)] = False
+        edge[axis] = -1
+        out[tuple(edge)] = False
+    return out
 
 
 @numba.njit(cache=True)
@@ -413,13 +444,16 @@ def covering_interior(grid: Grid) -> np.ndarray:
     a part thinner than the grid resolves (voxel centres it holds here and there along a thin
     leg): it covers nothing, and the fine grids that cover it supersede its joints.
     """
+    cached = _COVERAGE.get(grid)
+    if cached is not None:
+        return cached
     interior = np.asarray(grid.interior)
     labels, n = ndimage.label(interior, structure=np.ones((3, 3, 3), bool))
     coverage = interior
     if n > 1:
         sizes = np.bincount(labels.ravel(), minlength=n + 1)
         sizes[0] = 0
-        core = ndimage.binary_erosion(interior, ndimage.generate_binary_structure(3, 1))
+        core = _core(interior)
         has_core = np.zeros(n + 1, dtype=np.bool_)
         has_core[np.unique(labels[core])] = True
         boxes = ndimage.find_objects(labels)
@@ -429,7 +463,13 @@ def covering_interior(grid: Grid) -> np.ndarray:
                      or max(b.stop - b.start for b in box) < MIN_COVERING_EXTENT)]
         if crumb:
             coverage = interior & ~np.isin(labels, crumb)
+    coverage = read_only(coverage)
+    _COVERAGE[grid] = coverage
     return coverage
+
+
+#: :func:`covering_interior` of the grids alive (refine_field and the warning both ask).
+_COVERAGE: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 
 
 def _local_interior(model, closed: bool, origin, h, shape):
@@ -528,7 +568,9 @@ def refine_field(model, grid: Grid, cast, *, max_refinement: int = DEFAULT_MAX_R
             continue
         factor, origin, fine, shape, level = best
         labels, sizes, reaches = level["labels"], level["sizes"], level["reaches"]
-        touching = level["touching"]
+        free = level["free"]  # the free voxels, in grid order
+        free_label = labels[tuple(free.T)]
+        touching = _next_to(level["covered"], free)  # next to the covered interior
         boxes = ndimage.find_objects(labels)
         for c in range(1, len(sizes)):
             if sizes[c] < MIN_COMPONENT_VOXELS or not reaches[c]:
@@ -536,12 +578,13 @@ def refine_field(model, grid: Grid, cast, *, max_refinement: int = DEFAULT_MAX_R
             length = max(b.stop - b.start for b in boxes[c - 1])
             if length * fine < MIN_COMPONENT_LENGTH:
                 continue  # shorter than a limb the skeleton keeps (a horn's tip, an ear)
-            mine = labels == c
-            contact_voxels = np.argwhere(mine & touching)
+            mine = free_label == c
+            members = free[mine]
+            contact_voxels = members[touching[mine]]
             if len(contact_voxels) and np.ptp(contact_voxels, axis=0).max() + 1 > \
                     MAX_CONTACT_SHARE * length:
                 continue  # lies along the body (a plate, a flap of clothing): no limb
-            local = _component_grid(grid, origin, fine, mine)
+            local = _component_grid(grid, origin, fine, members)
             contact = centres_of(contact_voxels, origin, fine)
             low = local.origin - h
             high = local.origin + np.asarray(local.shape) * fine + h
@@ -562,39 +605,77 @@ def _level(model, grid: Grid, coverage, closed: bool, points, origin, fine, shap
     voxels = np.argwhere(interior).astype(np.int32)
     centres = centres_of(voxels, origin, fine)
     covered = _covered(centres, grid, coverage)
+    free_voxels = voxels[~covered].astype(np.int64)
     free = np.zeros(shape, dtype=np.bool_)
-    free[tuple(voxels[~covered].T)] = True
-    near_region = np.zeros(shape, dtype=np.bool_)
+    free[tuple(free_voxels.T)] = True
     cells = np.floor((points - origin) / fine).astype(np.int64)
     cells = cells[((cells >= 0) & (cells < np.asarray(shape))).all(axis=1)]
-    near_region[tuple(cells.T)] = True
-    near_region = ndimage.binary_dilation(near_region, np.ones((3, 3, 3), bool), iterations=3)
     cube = np.ones((3, 3, 3), bool)
     labels, n = ndimage.label(free, structure=cube)
-    sizes = np.bincount(labels.ravel(), minlength=n + 1)
+    sizes = np.bincount(labels[tuple(free_voxels.T)], minlength=n + 1)
     sizes[0] = 0
-    reaches = np.zeros(n + 1, dtype=np.bool_)
-    reaches[np.unique(labels[near_region & free])] = True
-    reaches[0] = False
+    # The components with a voxel within three fine voxels (a 7-voxel cube) of the region.
+    reaches = _labels_near(labels, np.unique(cells, axis=0), NEAR_REGION_VOXELS, n)
     covered_mask = np.zeros(shape, dtype=np.bool_)
     covered_mask[tuple(voxels[covered].T)] = True
     near_sizes = sizes[reaches]
     big = near_sizes[near_sizes >= MIN_COMPONENT_VOXELS].sum()
     # A few voxels across: every large component reaching the region has a core voxel (its
     # six neighbours in it too), as the base interior's pieces must to cover anything.
-    core = ndimage.binary_erosion(free, ndimage.generate_binary_structure(3, 1))
+    core = _core(free)
     has_core = np.zeros(n + 1, dtype=np.bool_)
     has_core[np.unique(labels[core])] = True
     cored = bool(has_core[reaches & (sizes >= MIN_COMPONENT_VOXELS)].all())
     resolved = (big > 0 and big >= 0.9 * near_sizes.sum() and cored
                 and not uncovered_vertices(points, origin, fine, interior).any())
     return {"labels": labels, "sizes": sizes, "reaches": reaches, "resolved": bool(resolved),
-            "touching": ndimage.binary_dilation(covered_mask, cube)}
+            "covered": covered_mask, "free": free_voxels}
 
 
-def _component_grid(grid: Grid, origin, fine, mask) -> Grid:
-    """A grid over one component's box (plus a voxel), its interior the component."""
-    idx = np.argwhere(mask)
+#: A fine component reaches a region when one of its voxels lies within this many fine voxels
+#: (along each axis) of a voxel holding one of the region's points.
+NEAR_REGION_VOXELS = 3
+
+
+@numba.njit(cache=True)
+def _labels_near(labels, cells, radius, n):
+    """``(n + 1,) bool``: the labels (not 0) found within ``radius`` voxels along each axis of
+    the ``cells`` (k, 3): what ``np.unique(labels[dilation of the cells by a cube of
+    2 radius + 1])`` gives, without dilating the whole grid."""
+    nx, ny, nz = labels.shape
+    out = np.zeros(n + 1, dtype=np.bool_)
+    for c in range(cells.shape[0]):
+        i0, j0, k0 = cells[c, 0], cells[c, 1], cells[c, 2]
+        for i in range(max(i0 - radius, 0), min(i0 + radius + 1, nx)):
+            for j in range(max(j0 - radius, 0), min(j0 + radius + 1, ny)):
+                for k in range(max(k0 - radius, 0), min(k0 + radius + 1, nz)):
+                    out[labels[i, j, k]] = True
+    out[0] = False
+    return out
+
+
+@numba.njit(cache=True)
+def _next_to(mask, cells):
+    """``(k,) bool``: cells (k, 3) with a voxel of ``mask`` among their 26 neighbours or
+    themselves: ``ndimage.binary_dilation(mask, 3x3x3 cube)`` at those cells only."""
+    nx, ny, nz = mask.shape
+    out = np.zeros(cells.shape[0], dtype=np.bool_)
+    for c in range(cells.shape[0]):
+        i0, j0, k0 = cells[c, 0], cells[c, 1], cells[c, 2]
+        found = False
+        for i in range(max(i0 - 1, 0), min(i0 + 2, nx)):
+            for j in range(max(j0 - 1, 0), min(j0 + 2, ny)):
+                for k in range(max(k0 - 1, 0), min(k0 + 2, nz)):
+                    if mask[i, j, k]:
+                        found = True
+        out[c] = found
+    return out
+
+
+def _component_grid(grid: Grid, origin, fine, idx) -> Grid:
+    """A grid over one component's box (plus a voxel), its interior the component's voxels
+    ``idx`` (k, 3), in grid order."""
+    idx = np.asarray(idx, dtype=np.int64)
     lo = idx.min(axis=0) - 1
     hi = idx.max(axis=0) + 2
     shape = tuple(int(v) for v in hi - lo)
@@ -644,6 +725,45 @@ def refined_skeletons(field, options) -> list:
     return pieces
 
 
+def binding_grid(grid: Grid, refined) -> Grid:
+    """The base grid with every base voxel holding a fine interior voxel centre of ``refined``
+    marked interior: the grid the skin binding's volume distance walks (paper §3.4 on the
+    multi-resolution grid of §5).
+
+    The binding measures distances through the interior of one grid. A thin part the base
+    grid misses has no base interior voxel, so its vertices would reach the joints of its fine
+    curve only through the body (a finger's vertices, through the palm: bound to the palm's
+    or a neighbouring finger's joints). The base voxels its fine voxels fall in carry the path
+    along the part instead.
+
+    Parameters
+    ----------
+    grid : Grid
+        The base grid.
+    refined : sequence of RefinedField
+
+    Returns
+    -------
+    Grid
+        ``grid`` itself when ``refined`` is empty (the binding is then bit for bit the base
+        grid's); else a copy with the added voxels (its interior is the binding's, not the
+        force field's).
+    """
+    if not len(refined):
+        return grid
+    interior = np.array(grid.interior)
+    shape = np.asarray(grid.shape)
+    for piece in refined:
+        cells = np.floor((piece.field.grid.centers - grid.origin) / grid.voxel_size)
+        cells = cells.astype(np.int64)
+        cells = cells[((cells >= 0) & (cells < shape)).all(axis=1)]
+        interior[tuple(cells.T)] = True
+    voxels = argwhere32(interior)
+    return dataclasses.replace(grid, interior=read_only(interior), voxels=read_only(voxels),
+                               centers=read_only(centres_of(voxels, grid.origin,
+                                                            grid.voxel_size)))
+
+
 def part_sizes(model) -> np.ndarray:
     """``(n_parts,) float64``: each part's longest box side over the model's box diagonal."""
     used = np.unique(model.faces)
@@ -672,7 +792,7 @@ def parts_without_curve(model, grid: Grid, refined) -> list:
     """
     missing = []
     h = grid.voxel_size
-    coverage = covering_interior(grid)
+    coverage = covering_interior(grid) if grid.empty_parts else None
     for p in grid.empty_parts:
         points = model.vertices[np.unique(model.faces[model.part == p])]
         if _reach(points, grid, coverage).max() < (UNCOVERED_VOXELS + MIN_REGION_VOXELS) * h:

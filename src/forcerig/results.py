@@ -188,7 +188,8 @@ class ForceField:
         points along one grid line share their hits.
     timings : dict of str to float
         Seconds spent per stage (``load``, ``voxelize``, ``scene``, ``rays``, and ``refine``
-        when the refinement ran).
+        when the refinement ran); ``rays`` includes the fine grids' rays, ``refine`` the rest
+        of the refinement.
     refined : tuple of RefinedField
         Force fields on finer local grids where the base grid misses thin parts
         (:func:`forcerig.refine.refine_field`, paper §5); empty when none is needed.

@@ -21,12 +21,15 @@ class StageClock:
     Attributes
     ----------
     timings : dict of str to float
-        Seconds per stage, in the order the stages first ran.
+        Seconds per stage, in the order the stages first ran. A stage timed inside another
+        (the fine grids' rays inside the refinement) counts for itself only: the outer
+        stage's seconds exclude it.
     """
 
     def __init__(self, progress=None):
         self.progress = progress or (lambda stage, done, total: None)
         self.timings: dict[str, float] = {}
+        self._inner: list[float] = []  # per open stage, seconds of the stages timed inside it
 
     @contextlib.contextmanager
     def __call__(self, stage: str, *, report: bool = True, reports_progress: bool = False):
@@ -45,7 +48,14 @@ class StageClock:
         if report:
             self.progress(stage, 0, 1)
         start = time.perf_counter()
-        yield
-        self.timings[stage] = self.timings.get(stage, 0.0) + time.perf_counter() - start
+        self._inner.append(0.0)
+        try:
+            yield
+        finally:
+            elapsed = time.perf_counter() - start
+            inner = self._inner.pop()
+            if self._inner:
+                self._inner[-1] += elapsed
+            self.timings[stage] = self.timings.get(stage, 0.0) + elapsed - inner
         if report and not reports_progress:
             self.progress(stage, 1, 1)
