@@ -758,7 +758,7 @@ def binding_grid(grid: Grid, refined) -> Grid:
         cells = cells.astype(np.int64)
         cells = cells[((cells >= 0) & (cells < shape)).all(axis=1)]
         interior[tuple(cells.T)] = True
-    voxels = argwhere32(interior)
+    voxels = np.argwhere(interior).astype(np.int32)
     return dataclasses.replace(grid, interior=read_only(interior), voxels=read_only(voxels),
                                centers=read_only(centres_of(voxels, grid.origin,
                                                             grid.voxel_size)))
