@@ -5,7 +5,7 @@ import pytest
 
 import forcerig
 from forcerig.bone_heat import _conjugate_gradients, cotangent_weights, diffuse
-from forcerig.evaluate import linear_blend_skinning
+from forcerig.posing import skin
 from forcerig.skeleton import Skeleton
 from forcerig.skinning import DEFAULT_BINDING, DEFAULT_DIFFUSION, bind
 from forcerig.voxelize import voxelize
@@ -86,10 +86,10 @@ def test_a_rigid_motion_of_every_joint_moves_the_mesh_rigidly(two_bone_tube):
     rotation = q * np.sign(np.linalg.det(q))
     shift = rng.normal(size=3)
     for diffusion in (DEFAULT_DIFFUSION, 1.0, None):
-        weights = bind(model, sk, grid=grid, diffusion=diffusion).dense(3)
-        posed = linear_blend_skinning(model.input_vertices, weights, sk.positions,
-                                      np.repeat(rotation[None], 3, axis=0),
-                                      sk.positions @ rotation.T + shift)
+        transforms = np.repeat(np.eye(4)[None], 3, axis=0)
+        transforms[:, :3, :3], transforms[:, :3, 3] = rotation, shift
+        posed = skin(model.input_vertices, bind(model, sk, grid=grid, diffusion=diffusion),
+                     transforms)
         np.testing.assert_allclose(posed, model.input_vertices @ rotation.T + shift, atol=1e-12)
 
 
