@@ -18,6 +18,7 @@ import pytest
 
 import forcerig
 from forcerig import pipeline
+from forcerig.refine import binding_grid
 
 DATA = pathlib.Path(__file__).parent / "data"
 ROOT = pathlib.Path(__file__).parent.parent
@@ -100,7 +101,7 @@ def test_rig_is_force_field_then_skeletonize_then_bind_bit_for_bit():
                               progress=lambda *report: seen.append(report))
         field = forcerig.force_field(DATA / "ant.ply", voxel_size=1 / 32)
         skeleton = forcerig.skeletonize(field)
-    binding = forcerig.bind(field.model, skeleton, grid=field.grid)
+    binding = forcerig.bind(field.model, skeleton, grid=binding_grid(field.grid, field.refined))
     for a, b in ((result.field.magnitude, field.magnitude), (result.field.vectors, field.vectors),
                  (result.skeleton.positions, skeleton.positions),
                  (result.skeleton.parents, skeleton.parents),

@@ -191,7 +191,12 @@ def evaluate_dataset(directory, output_dir, *, names=None, progress=None, rig_fu
             if effective is None and options is not None:
                 effective = options_to_dict(options)
             field = getattr(result, "field", None)
-            grid = getattr(field, "grid", None) if getattr(field, "model", None) is model else None
+            grid = None
+            if getattr(field, "model", None) is model:
+                # The grid rig() binds on: refined thin parts carry their paths (paper §5).
+                from ..refine import binding_grid
+
+                grid = binding_grid(field.grid, getattr(field, "refined", ()))
             kwargs = {}
             if options is not None:
                 kwargs = {"method": options.binding, "joints_per_vertex": options.joints_per_vertex}
