@@ -127,7 +127,8 @@ def main(argv=None) -> int:
     from forcerig.evaluate import joint_precision_recall, surface_tolerance
     from forcerig.model import load
     from forcerig.pipeline import field_with, make_options
-    from forcerig.refine import part_sizes, parts_without_curve
+    from forcerig.refine import part_sizes
+    from forcerig.unrefined import parts_without_curve
     from forcerig.skeleton import skeletonize
     from forcerig.reference import list_references, read_reference
 

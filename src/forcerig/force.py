@@ -316,7 +316,8 @@ def refine_thin_parts(field: ForceField, scene: RayScene, rays,
     ----------
     .. [1] Liu et al. 2003, §5 (multi-resolution voxelisation).
     """
-    from .refine import check_max_refinement, refine_field, warn_unrefined
+    from .refine import check_max_refinement, refine_field
+    from .unrefined import warn_unrefined
 
     if check_max_refinement(max_refinement) == 1:
         return field

@@ -20,7 +20,6 @@ nearest to the body), see :func:`forcerig.skeleton.skeletonize`.
 from __future__ import annotations
 
 import dataclasses
-import warnings
 import weakref
 from dataclasses import dataclass
 
@@ -35,7 +34,7 @@ from .errors import OptionError
 from .model import read_only
 from .skeleton.hierarchy import MIN_PART_EXTENT
 from .skeleton.pruning import MIN_LIMB_LENGTH
-from .voxelize import (Grid, ThinPartWarning, centres_of,
+from .voxelize import (Grid, centres_of,
                        closed_and_consistent, interior_closed, interior_general)
 
 __all__ = ["ThinRegion", "RefinedField", "find_thin_regions", "refine_field",
@@ -298,7 +297,7 @@ def find_thin_regions(model, grid: Grid, coverage: np.ndarray | None = None) -> 
     one = np.where(far[one[:, :1]], one, one[:, ::-1])  # (far, covered)
     ring_group = label[slot[one[:, 0]]]
     ring_node = one[:, 1]
-    reach = _reach(nodes[index], grid, coverage)
+    reach = distance_to_cover(nodes[index], grid, coverage)
     order = np.argsort(label, kind="stable")
     bounds = np.searchsorted(label[order], np.arange(n_groups + 1))
     ring_order = np.argsort(ring_group, kind="stable")
@@ -426,7 +425,7 @@ def _links(vertices, skin_faces, long_edges, count, far, h):
     return links[far[links].any(axis=1)]
 
 
-def _reach(points, grid: Grid, coverage) -> np.ndarray:
+def distance_to_cover(points, grid: Grid, coverage) -> np.ndarray:
     """``(k,) float64``: each point's distance to the nearest covering voxel centre."""
     from scipy.spatial import cKDTree
 
@@ -774,86 +773,3 @@ def part_sizes(model) -> np.ndarray:
     np.minimum.at(lo, model.part, corners.min(axis=1))
     np.maximum.at(hi, model.part, corners.max(axis=1))
     return (hi - lo).max(axis=1) / max(diagonal, 1e-300)
-
-
-def parts_without_curve(model, grid: Grid, refined) -> list:
-    """Parts left without a curve: they hold no interior voxel of their own at the base size,
-    their skin runs past the body's interior (some point farther than
-    :data:`UNCOVERED_VOXELS` + :data:`MIN_REGION_VOXELS` base voxels from every covering
-    voxel centre, as :func:`find_thin_regions` asks of a region), and no fine component
-    covers them (none of their points within :data:`UNCOVERED_VOXELS` fine voxels of one).
-
-    A part lying on or in the body (an eye in its socket, a shoe over a foot, a garment) is not
-    listed: the body's curve runs within a voxel or two of all of it.
-
-    Returns
-    -------
-    list of int
-    """
-    missing = []
-    h = grid.voxel_size
-    coverage = covering_interior(grid) if grid.empty_parts else None
-    for p in grid.empty_parts:
-        points = model.vertices[np.unique(model.faces[model.part == p])]
-        if _reach(points, grid, coverage).max() < (UNCOVERED_VOXELS + MIN_REGION_VOXELS) * h:
-            continue  # on the body
-        lo, hi = points.min(axis=0), points.max(axis=0)
-        reached = False
-        for piece in refined:
-            g = piece.field.grid
-            g_hi = g.origin + np.asarray(g.shape) * g.voxel_size
-            if (g.origin > hi + g.voxel_size * UNCOVERED_VOXELS).any() or \
-                    (g_hi < lo - g.voxel_size * UNCOVERED_VOXELS).any():
-                continue
-            if not uncovered_vertices(points, g.origin, g.voxel_size, g.interior).all():
-                reached = True
-                break
-        if not reached:
-            missing.append(int(p))
-    return missing
-
-
-def _describe(model, p: int, size: float) -> str:
-    points = model.to_input(model.vertices[np.unique(model.faces[model.part == p])])
-    centre = 0.5 * (points.min(axis=0) + points.max(axis=0))
-    extent = float((points.max(axis=0) - points.min(axis=0)).max())
-    # Rounding noise of the unit-cube round trip (1e-16 for 0) would read as a position.
-    span = float(np.ptp(model.to_input(model.vertices), axis=0).max())
-    centre = np.where(np.abs(centre) < 1e-9 * span, 0.0, centre)
-    return (f"{extent:.3g} across ({100 * size:.1f}% of the model) at "
-            f"({centre[0]:.3g}, {centre[1]:.3g}, {centre[2]:.3g})")
-
-
-def warn_unrefined(model, grid: Grid, refined, voxel_size: float) -> None:
-    """Warn of the parts left without a curve of their own, by size and position.
-
-    Parts smaller than :data:`MIN_PART_SIZE` of the model (buttons, eyes, buckles: what
-    artists leave without joints) are not refined; the others were refined as far as the
-    cap allowed. Either way they move with the nearest joint.
-    """
-    missing = parts_without_curve(model, grid, refined)
-    if not missing:
-        return
-    size = part_sizes(model)
-    small = [p for p in missing if size[p] < MIN_PART_SIZE]
-    large = sorted((p for p in missing if size[p] >= MIN_PART_SIZE), key=lambda p: -size[p])
-    messages = []
-    if large:
-        shown = "; ".join(_describe(model, p, size[p]) for p in large[:3])
-        more = f" and {len(large) - 3} more" if len(large) > 3 else ""
-        one = len(large) == 1
-        messages.append(
-            f"{len(large)} part{'' if one else 's'} thinner than voxel size {voxel_size:.4g} "
-            f"{'gets' if one else 'get'} no joints of {'its' if one else 'their'} own, even "
-            f"refined locally, and {'moves' if one else 'move'} with the nearest joint: "
-            f"{shown}{more}. A smaller --voxel-size gives {'it' if one else 'them'} joints")
-    if small:
-        largest = max(small, key=lambda p: size[p])
-        one = len(small) == 1
-        messages.append(
-            f"{len(small)} small part{'' if one else 's'} (under {100 * MIN_PART_SIZE:.0f}% "
-            f"of the model's size, as buttons, eyes or buckles, which artists leave without "
-            f"joints; the largest {_describe(model, largest, size[largest])}) "
-            f"{'moves' if one else 'move'} with the nearest joint")
-    warnings.warn(f"{model.source}: " + "; ".join(messages) + ".", ThinPartWarning,
-                  stacklevel=3)

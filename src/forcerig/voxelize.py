@@ -63,7 +63,7 @@ def voxelize(model: Model, voxel_size: float = DEFAULT_VOXEL_SIZE,
         every cell counted as interior (:func:`check_voxel_size`). Default 2 GiB.
     warn : bool
         Warn of parts with no interior voxel (the force field, which refines them, warns of
-        those still without one instead: :func:`forcerig.refine.warn_unrefined`).
+        those still without one instead: :func:`forcerig.unrefined.warn_unrefined`).
 
     Returns
     -------
