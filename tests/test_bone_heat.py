@@ -210,3 +210,29 @@ def test_the_papers_bindings_and_rigid_are_not_diffused(two_bone_tube):
     # Explicitly asked for, the rigid weighting diffused is bone heat: S joints, blended.
     heat = bind(model, sk, grid=grid, method="rigid-volume-bones", diffusion=1.0)
     assert heat.weights.shape[1] == 3 and ((heat.weights > 0).sum(axis=1) > 1).any()
+
+
+def test_auto_diffusion_stops_at_the_size_cap_and_an_explicit_one_does_not(two_bone_tube,
+                                                                              monkeypatch):
+    model, sk, grid, _ = two_bone_tube
+    diffused = bind(model, sk, grid=grid, diffusion=DEFAULT_DIFFUSION).dense(3)
+    plain = bind(model, sk, grid=grid, diffusion=None).dense(3)
+    assert np.abs(diffused - plain).max() > 0.05
+    np.testing.assert_array_equal(bind(model, sk, grid=grid).dense(3), diffused)
+    entries = len(model.vertices) * 3
+    monkeypatch.setattr(forcerig.skinning, "MAX_DIFFUSED_ENTRIES", entries - 1)
+    np.testing.assert_array_equal(bind(model, sk, grid=grid).dense(3), plain)
+    np.testing.assert_array_equal(
+        bind(model, sk, grid=grid, diffusion=DEFAULT_DIFFUSION).dense(3), diffused)
+
+
+def test_memory_counts_the_diffusion_only_where_it_runs():
+    from forcerig.defaults import MAX_DIFFUSED_ENTRIES
+    from forcerig.memory import estimate_memory
+
+    joints = 32
+    under = MAX_DIFFUSED_ENTRIES // joints
+    small, large = (estimate_memory(1e5, interior=1e4, joints=joints, faces=2 * v, vertices=v)
+                    for v in (under, under + 1))
+    # One more vertex costs its mesh bytes; past the cap the diffusion's arrays go.
+    assert large < small

@@ -38,6 +38,18 @@ DEFAULT_BINDING = "shepard-volume-bones"
 #: ``JOINTS_0`` holds 4).
 DEFAULT_JOINTS_PER_VERTEX = 4
 
+#: ``"auto"`` diffuses the weights only when the vertices times the joints are at most this:
+#: the solve holds about eight dense arrays of that size (64 bytes an entry, 32 MiB here) and
+#: its steps grow with the mesh's resolution. On horse.ply (48,485 vertices, 30 joints: 1.45M
+#: entries) the conjugate gradients took 44 steps and 0.32 s, 46% of the rig, against 0.03 s
+#: for the whole bind without them; a 1M-triangle mesh would need 1.3 GiB more. The 62
+#: artist-rigged models that chose :data:`forcerig.skinning.DEFAULT_DIFFUSION` have at most
+#: 7,136 vertices, all under this cap with up to 73 joints; the benchmark meshes of 10k-20k
+#: triangles are under it.
+#: Above it the weights stay as weighted (the binding of the last release); an explicit
+#: ``diffusion=c`` is applied at any size.
+MAX_DIFFUSED_ENTRIES = 2**19
+
 
 #: The default ray backend: Embree when embreex is installed, else the octree.
 DEFAULT_BACKEND = "auto"

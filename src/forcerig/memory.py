@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .defaults import DEFAULT_MEMORY_LIMIT
+from .defaults import DEFAULT_MEMORY_LIMIT, MAX_DIFFUSED_ENTRIES
 from .errors import OptionError
 from .options import parse_memory_limit
 from .results import Model
@@ -27,7 +27,8 @@ MAX_GRID_CELLS = 2**31 - 1
 # candidate joint) and a tentative-length table (4 a joint): 256 + 16 c + 4 J an interior voxel;
 # the diffusion of the weights along the surface (forcerig.bone_heat) holds about eight dense
 # (vertices x joints) arrays at once (the given weights, the four of conjugate gradients, the
-# clipped solution, its order and the sorted weights): 64 bytes a vertex and joint.
+# clipped solution, its order and the sorted weights): 64 bytes a vertex and joint, where it runs
+# (defaults.MAX_DIFFUSED_ENTRIES).
 _BASE_BYTES = 400e6
 
 
@@ -87,7 +88,8 @@ def estimate_memory(cells, interior=None, joints=ASSUMED_JOINTS, faces=0, vertic
         if joints > 1:  # one joint takes every vertex whole: no distance tables
             peaks.append(mesh + _BIND_CELL * cells + n * (
                 _BIND_INTERIOR + _BIND_PER_CANDIDATE * candidates + _BIND_PER_JOINT * joints)
-                + _BIND_VERTEX_JOINT * vertices * joints)
+                + (_BIND_VERTEX_JOINT * vertices * joints
+                   if vertices * joints <= MAX_DIFFUSED_ENTRIES else 0.0))
     return max(peaks)
 
 

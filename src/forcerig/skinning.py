@@ -47,7 +47,7 @@ from .bone_distance import euclidean_nearest, volume_nearest
 # The binding names and defaults live in a light module so the command line starts fast; the
 # choices are re-exported here beside the function that takes them.
 from .defaults import (ALIASES, BINDINGS, DEFAULT_BINDING, DEFAULT_JOINTS_PER_VERTEX,  # noqa: F401
-                       DISTANCES, TARGETS, WEIGHTINGS)
+                       DISTANCES, MAX_DIFFUSED_ENTRIES, TARGETS, WEIGHTINGS)
 from .errors import InputError, OptionError
 from .results import Binding  # the result type lives with the others
 
@@ -133,7 +133,8 @@ def bind(
         :data:`DEFAULT_DIFFUSION`), before the rigid parts; None keeps the weighting's own.
         With the ``rigid`` weighting this is Baran and Popović's bone heat. ``"auto"`` (the
         default) is None for the paper's bindings and wherever one joint per vertex is kept
-        (the ``rigid`` weighting, S = 1), and :data:`DEFAULT_DIFFUSION` otherwise.
+        (the ``rigid`` weighting, S = 1), and :data:`DEFAULT_DIFFUSION` otherwise, up to
+        :data:`MAX_DIFFUSED_ENTRIES` vertices times joints.
 
     Returns
     -------
@@ -195,6 +196,7 @@ def bind(
     s = _check_joints_per_vertex(joints_per_vertex)
     power = _check_power(power)
     rigid_parts = _check_rigid_parts(rigid_parts, method)
+    automatic = isinstance(diffusion, str) and diffusion == "auto"
     diffusion = _check_diffusion(diffusion, method, s)
     model = load(model)
     positions, parents = _check_skeleton(skeleton)
@@ -224,6 +226,8 @@ def bind(
     index = priority[index]
 
     weights = _weights(dist, weighting, power)
+    if automatic and not diffuses_automatically(len(points), n_joints):
+        diffusion = None
     if diffusion is not None and n_joints > 1:
         from .bone_heat import diffuse
 
@@ -280,6 +284,12 @@ def _check_rigid_parts(value, method):
     ):
         raise OptionError(f"rigid_parts must be None, 'auto' or a share in (0, 1], got {value!r}")
     return float(value)
+
+
+def diffuses_automatically(n_vertices: int, n_joints: int) -> bool:
+    """Whether ``diffusion="auto"`` diffuses a binding of this size (see
+    :data:`MAX_DIFFUSED_ENTRIES`)."""
+    return n_vertices * n_joints <= MAX_DIFFUSED_ENTRIES
 
 
 def _check_diffusion(value, method, joints_per_vertex):
