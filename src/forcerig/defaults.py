@@ -34,6 +34,10 @@ BINDINGS = tuple(ALIASES) + tuple(
 #: paper's ``smooth`` (benchmarks/skin_crossval.py).
 DEFAULT_BINDING = "shepard-volume-bones"
 
+#: The paper's binding (§3.4): smooth weights from straight-line distances to the S nearest
+#: joints, ``--method paper``'s and the baseline of the skinning metrics.
+PAPER_BINDING = "smooth"
+
 #: S, the joints per vertex of the smooth and shepard weightings (the paper uses 4; glTF's
 #: ``JOINTS_0`` holds 4).
 DEFAULT_JOINTS_PER_VERTEX = 4

@@ -18,7 +18,7 @@ from .defaults import (BINDINGS, DEFAULT_BACKEND, DEFAULT_BINDING, DEFAULT_DIREC
                        DEFAULT_JOINTS_PER_VERTEX, DEFAULT_MAX_REFINEMENT, DEFAULT_MEMORY_LIMIT,
                        DEFAULT_METHOD, DEFAULT_N_RAYS, DEFAULT_OCTREE_LEVEL, DEFAULT_VOXEL_SIZE,
                        DIRECTION_SETS, MAX_REFINEMENTS, METHODS, N_RAYS_RANGE,
-                       OCTREE_LEVEL_RANGE, RAY_BACKENDS)
+                       OCTREE_LEVEL_RANGE, PAPER_BINDING, RAY_BACKENDS)
 from .errors import OptionError
 from .skeleton.options import SkeletonOptions
 
@@ -186,7 +186,7 @@ def make_options(options: RigOptions | None = None, **overrides) -> RigOptions:
         if method == "paper":
             # The paper's binding: S nearest joints by straight-line distance (§3.4), and its
             # one fixed voxel size (the refinement is its future work, §5).
-            rig_overrides.setdefault("binding", "smooth")
+            rig_overrides.setdefault("binding", PAPER_BINDING)
             rig_overrides.setdefault("max_refinement", 1)
     if skeleton_overrides:
         skeleton = dataclasses.replace(skeleton, **skeleton_overrides)

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..defaults import PAPER_BINDING  # noqa: F401  (the skinning metrics' baseline)
+
 
 #: A joint influences a vertex when its (row-normalised) weight is above this. Artist weights
 #: here are stored as float16 (rows sum to 1 within 4e-4), and a joint with less than 1 % of a
@@ -28,9 +30,6 @@ DEFAULT_MAX_ANGLE = 30.0
 #: Points sampled along all bones of a skeleton for CD-B2B (per skeleton, spread by length).
 DEFAULT_BONE_SAMPLES = 2000
 
-#: The paper's binding (§3.4): smooth weights from straight-line distances to the joints, the
-#: baseline of the skinning metrics.
-PAPER_BINDING = "smooth"
 
 
 def bbox_scale(vertices: np.ndarray) -> float:
