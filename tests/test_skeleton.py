@@ -731,7 +731,7 @@ def square_ring(plate_thickness):
     for a, b in (((-0.4, -0.4), (0.4, -0.4)), ((0.4, -0.4), (0.4, 0.4)),
                  ((-0.4, 0.4), (-0.4, -0.4))):
         a, b = np.array(a + (0.0,)), np.array(b + (0.0,))
-        side = trimesh.creation.capsule(height=np.linalg.norm(b - a), radius=0.1)
+        side = trimesh.creation.capsule(height=np.linalg.norm(b - a), radius=0.1, count=[24, 24])
         side.apply_transform(trimesh.geometry.align_vectors([0, 0, 1], b - a))
         side.apply_translation((a + b) / 2)
         parts.append(side)

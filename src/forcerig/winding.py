@@ -8,7 +8,14 @@ the paper's one ray per voxel (§3.1) fails.
 
 from __future__ import annotations
 
+import weakref
+
 import numpy as np
+
+# One fast-winding-number tree per model (Model compares by identity, and its arrays are
+# read-only): building it costs about 70 ms at 100k triangles, querying a few hundred points
+# well under a millisecond, and the skeleton stage asks two or three times per rig.
+_TREES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def winding_numbers(vertices: np.ndarray, faces: np.ndarray, queries: np.ndarray) -> np.ndarray:
@@ -42,6 +49,40 @@ def winding_numbers(vertices: np.ndarray, faces: np.ndarray, queries: np.ndarray
         ),
         dtype=np.float64,
     )
+
+
+def model_winding_numbers(model, queries: np.ndarray) -> np.ndarray:
+    """:func:`winding_numbers` of ``model``'s surface (unit frame) at ``queries``, from a tree
+    built once per model and kept while the model lives; bit for bit what
+    ``winding_numbers(model.vertices, model.faces, queries)`` gives.
+
+    Parameters
+    ----------
+    model : Model
+        Any object with read-only ``vertices`` ((n, 3) float) and ``faces`` ((m, 3) int),
+        compared by identity.
+    queries : (k, 3) float
+
+    Returns
+    -------
+    (k,) float64
+
+    References
+    ----------
+    .. [1] Barill et al. 2018 (the tree is their fast winding number's hierarchy).
+    """
+    import igl
+
+    queries = np.ascontiguousarray(queries, dtype=np.float64).reshape(-1, 3)
+    if len(queries) == 0:
+        return np.zeros(0)
+    tree = _TREES.get(model)
+    if tree is None:
+        tree = igl.FastWindingNumberBVH()
+        tree.init(np.ascontiguousarray(model.vertices, dtype=np.float64),
+                  np.ascontiguousarray(model.faces, dtype=np.int64))
+        _TREES[model] = tree
+    return np.asarray(tree.winding_number(queries), dtype=np.float64)
 
 
 def buried_faces(vertices: np.ndarray, faces: np.ndarray, offset: float) -> np.ndarray:

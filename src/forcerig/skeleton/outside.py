@@ -21,7 +21,8 @@ OUTSIDE_FRACTION = 0.25
 
 def bones_outside(positions: np.ndarray, bones: np.ndarray, vertices: np.ndarray,
                   faces: np.ndarray, *, step: float, grid=None,
-                  shortest: np.ndarray | None = None, surface=None) -> np.ndarray:
+                  shortest: np.ndarray | None = None, surface=None,
+                  winding=None) -> np.ndarray:
     """The fraction of each bone's straight segment that lies outside the mesh.
 
     Each segment is cut into ``ceil(length / step)`` equal pieces (at least one) and the
@@ -57,6 +58,10 @@ def bones_outside(positions: np.ndarray, bones: np.ndarray, vertices: np.ndarray
     surface : (nx, ny, nz) bool or callable, optional
         With ``grid``: the voxels whose closed cube meets a triangle, or a function returning
         them, called only when a middle needs it (:func:`surface_voxels`).
+    winding : callable, optional
+        ``winding(points) -> (k,) float``, the winding numbers of this surface at ``points``
+        ((k, 3) float), when the caller keeps a tree for the mesh
+        (:func:`forcerig.winding.model_winding_numbers`); by default each call builds its own.
 
     Returns
     -------
@@ -68,7 +73,11 @@ def bones_outside(positions: np.ndarray, bones: np.ndarray, vertices: np.ndarray
     .. [1] Jacobson, Kavan, Sorkine-Hornung. Robust Inside-Outside Segmentation using
        Generalized Winding Numbers. SIGGRAPH 2013.
     """
-    from ..winding import winding_numbers
+    if winding is None:
+        from ..winding import winding_numbers
+
+        def winding(queries):
+            return winding_numbers(vertices, faces, queries)
 
     positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
     bones = np.asarray(bones, dtype=np.int64).reshape(-1, 2)
@@ -100,11 +109,11 @@ def bones_outside(positions: np.ndarray, bones: np.ndarray, vertices: np.ndarray
             decided[unsure[free]] = True
             ask = np.flatnonzero(outside & ~decided)
             if len(ask):
-                w = winding_numbers(vertices, faces, points[ask])
+                w = winding(points[ask])
                 outside[ask[w > 0.5]] = False
             return np.bincount(owner, weights=outside, minlength=len(bones)) / pieces
     if outside.any():
-        w = winding_numbers(vertices, faces, points[outside])
+        w = winding(points[outside])
         outside[np.flatnonzero(outside)[w > 0.5]] = False
     return np.bincount(owner, weights=outside, minlength=len(bones)) / pieces
 

@@ -24,6 +24,7 @@ from .outside import bones_outside, surface_voxels, warn_bones_outside
 from .pruning import merge_junctions, prune_sheet_forks, remove_spurs, spread_radius
 from .result import Skeleton
 from .symmetry import grid_mirror_plane, mirror_limbs, symmetrize_joints
+from ..winding import model_winding_numbers
 
 
 def _check_field(field):
@@ -341,7 +342,11 @@ def finish_skeleton(field, stage: CleanedChains, joint_graph: JointGraph,
         # Sampled every quarter voxel, as the bend test samples bones (_segment_samples).
         return lambda pairs: bones_outside(centers, pairs, model.vertices, model.faces,
                                            step=0.25 * h, grid=grid, shortest=shortest,
-                                           surface=crossed)
+                                           surface=crossed, winding=winding)
+
+    def winding(queries):
+        # The model keeps one tree for every call (of this rig and of later skeletons).
+        return model_winding_numbers(model, queries)
 
     kept, edges = merge_close_joints(graph.positions[joint_graph.joints],
                                      graph.force[joint_graph.joints], joint_graph.edges,
