@@ -36,8 +36,10 @@ chromium:
 		apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium \
 		|| echo "chromium could not be installed: the browser tests will skip"; fi
 
+# Two workers (pytest-xdist), one per core of a 2-core CI machine, each taking whole test files
+# (module fixtures built once); tests/conftest.py compiles numba's kernels before they start.
 test: $(STAMP) $(BLENDER_VENV)/.installed tools/node_modules/gltf-validator chromium
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n 2 --dist loadfile
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_speed.py

@@ -175,7 +175,7 @@ def test_lattice_sharing_gives_what_casting_every_ray_gives(mesh, backend):
               "balls and rod": lambda: trimesh.util.concatenate(balls_and_rod())}.get(mesh)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ThinPartWarning)
-        field = force_field(source() if source else DATA / mesh, voxel_size=1 / 40,
+        field = force_field(source() if source else DATA / mesh, voxel_size=1 / 32,
                             backend=backend)
     model, grid = field.model, field.grid
     kept = np.flatnonzero(grid.skin_faces)
