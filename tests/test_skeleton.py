@@ -281,9 +281,9 @@ def test_thin_sheet_gives_few_joints():
 
 def test_bend_gets_a_joint_and_bones_stay_inside():
     # What the literal method gets wrong (4): an elbow. Two capsules meeting at a right angle.
-    upper = trimesh.creation.capsule(height=1.0, radius=0.12)
+    upper = trimesh.creation.capsule(height=1.0, radius=0.12, count=[24, 24])
     upper.apply_translation([0, 0, 0.5])                         # from (0,0,0) to (0,0,1)
-    lower = trimesh.creation.capsule(height=1.0, radius=0.12)
+    lower = trimesh.creation.capsule(height=1.0, radius=0.12, count=[24, 24])
     lower.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [0, 1, 0]))
     lower.apply_translation([0.5, 0, 0])                         # from (0,0,0) to (1,0,0)
     mesh = trimesh.util.concatenate([upper, lower])
