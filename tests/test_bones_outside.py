@@ -171,3 +171,25 @@ def test_bones_leaving_the_mesh_are_warned_of_and_counted():
     message = str(said[0].message)
     assert f" {leaving.sum()} of {len(skeleton.bones)} bones run outside the mesh" in message
     assert f", {between.sum()} of them between parts the voxels do not connect" in message
+
+
+def test_a_models_kept_winding_tree_gives_the_winding_numbers_to_the_bit():
+    # The skeleton stage asks one tree per model (built once) instead of one per call.
+    import gc
+
+    from forcerig import winding
+
+    model = forcerig.load(trimesh.creation.capsule(height=1.0, radius=0.3, count=[12, 12]))
+    rng = np.random.default_rng(0)
+    lo, hi = model.vertices.min(axis=0), model.vertices.max(axis=0)
+    for n in (1, 40, 500):
+        queries = lo + rng.random((n, 3)) * (hi - lo)   # in and out of the capsule
+        expected = winding.winding_numbers(model.vertices, model.faces, queries)
+        assert np.array_equal(winding.model_winding_numbers(model, queries), expected)
+    assert 0 < (expected > 0.5).sum() < len(expected)
+    assert winding.model_winding_numbers(model, np.zeros((0, 3))).shape == (0,)
+    assert len([m for m in winding._TREES.keys() if m is model]) == 1
+    before = len(winding._TREES)
+    del model
+    gc.collect()
+    assert len(winding._TREES) == before - 1   # the tree goes with its model
