@@ -173,23 +173,18 @@ def test_bones_leaving_the_mesh_are_warned_of_and_counted():
     assert f", {between.sum()} of them between parts the voxels do not connect" in message
 
 
-def test_a_models_kept_winding_tree_gives_the_winding_numbers_to_the_bit():
-    # The skeleton stage asks one tree per model (built once) instead of one per call.
-    import gc
+def test_a_kept_winding_tree_gives_the_winding_numbers_to_the_bit():
+    # The skeleton stage asks one tree for all its bones-outside calls, not one per call.
+    from forcerig.winding import winding_numbers, winding_tree
 
-    from forcerig import winding
-
-    model = forcerig.load(trimesh.creation.capsule(height=1.0, radius=0.3, count=[12, 12]))
+    mesh = trimesh.creation.capsule(height=1.0, radius=0.3, count=[12, 12])
+    vertices, faces = np.array(mesh.vertices), np.array(mesh.faces)
+    winding = winding_tree(vertices, faces)
     rng = np.random.default_rng(0)
-    lo, hi = model.vertices.min(axis=0), model.vertices.max(axis=0)
-    for n in (1, 40, 500):
+    lo, hi = vertices.min(axis=0), vertices.max(axis=0)
+    for n in (1, 40, 500):   # the first call builds the tree, the others reuse it
         queries = lo + rng.random((n, 3)) * (hi - lo)   # in and out of the capsule
-        expected = winding.winding_numbers(model.vertices, model.faces, queries)
-        assert np.array_equal(winding.model_winding_numbers(model, queries), expected)
+        expected = winding_numbers(vertices, faces, queries)
+        assert np.array_equal(winding(queries), expected)
     assert 0 < (expected > 0.5).sum() < len(expected)
-    assert winding.model_winding_numbers(model, np.zeros((0, 3))).shape == (0,)
-    assert len([m for m in winding._TREES.keys() if m is model]) == 1
-    before = len(winding._TREES)
-    del model
-    gc.collect()
-    assert len(winding._TREES) == before - 1   # the tree goes with its model
+    assert winding(np.zeros((0, 3))).shape == (0,)

@@ -8,14 +8,9 @@ the paper's one ray per voxel (§3.1) fails.
 
 from __future__ import annotations
 
-import weakref
+from typing import Callable
 
 import numpy as np
-
-# One fast-winding-number tree per model (Model compares by identity, and its arrays are
-# read-only): building it costs about 70 ms at 100k triangles, querying a few hundred points
-# well under a millisecond, and the skeleton stage asks two or three times per rig.
-_TREES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def winding_numbers(vertices: np.ndarray, faces: np.ndarray, queries: np.ndarray) -> np.ndarray:
@@ -51,38 +46,43 @@ def winding_numbers(vertices: np.ndarray, faces: np.ndarray, queries: np.ndarray
     )
 
 
-def model_winding_numbers(model, queries: np.ndarray) -> np.ndarray:
-    """:func:`winding_numbers` of ``model``'s surface (unit frame) at ``queries``, from a tree
-    built once per model and kept while the model lives; bit for bit what
-    ``winding_numbers(model.vertices, model.faces, queries)`` gives.
+def winding_tree(vertices: np.ndarray,
+                 faces: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
+    """``winding(queries)``: :func:`winding_numbers` of the surface ``(vertices, faces)`` at
+    ``(k, 3)`` query points, bit for bit, from one tree built at the first call and kept by the
+    function (about 70-90 ms of CPU and 19 MB at 100k triangles, where answering a few hundred
+    points costs under a millisecond), for a caller that asks several times.
 
     Parameters
     ----------
-    model : Model
-        Any object with read-only ``vertices`` ((n, 3) float) and ``faces`` ((m, 3) int),
-        compared by identity.
-    queries : (k, 3) float
+    vertices : (n, 3) float
+    faces : (m, 3) int
+        Read when the tree is built, at the first call (the tree holds its own copy).
 
     Returns
     -------
-    (k,) float64
+    callable
+        ``(k, 3) float -> (k,) float64``.
 
     References
     ----------
     .. [1] Barill et al. 2018 (the tree is their fast winding number's hierarchy).
     """
-    import igl
+    tree = []
 
-    queries = np.ascontiguousarray(queries, dtype=np.float64).reshape(-1, 3)
-    if len(queries) == 0:
-        return np.zeros(0)
-    tree = _TREES.get(model)
-    if tree is None:
-        tree = igl.FastWindingNumberBVH()
-        tree.init(np.ascontiguousarray(model.vertices, dtype=np.float64),
-                  np.ascontiguousarray(model.faces, dtype=np.int64))
-        _TREES[model] = tree
-    return np.asarray(tree.winding_number(queries), dtype=np.float64)
+    def winding(queries: np.ndarray) -> np.ndarray:
+        import igl
+
+        queries = np.ascontiguousarray(queries, dtype=np.float64).reshape(-1, 3)
+        if len(queries) == 0:
+            return np.zeros(0)
+        if not tree:
+            tree.append(igl.FastWindingNumberBVH())
+            tree[0].init(np.ascontiguousarray(vertices, dtype=np.float64),
+                         np.ascontiguousarray(faces, dtype=np.int64))
+        return np.asarray(tree[0].winding_number(queries), dtype=np.float64)
+
+    return winding
 
 
 def buried_faces(vertices: np.ndarray, faces: np.ndarray, offset: float) -> np.ndarray:

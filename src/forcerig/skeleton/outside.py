@@ -60,8 +60,8 @@ def bones_outside(positions: np.ndarray, bones: np.ndarray, vertices: np.ndarray
         them, called only when a middle needs it (:func:`surface_voxels`).
     winding : callable, optional
         ``winding(points) -> (k,) float``, the winding numbers of this surface at ``points``
-        ((k, 3) float), when the caller keeps a tree for the mesh
-        (:func:`forcerig.winding.model_winding_numbers`); by default each call builds its own.
+        ((k, 3) float), when the caller keeps one tree for several calls
+        (:func:`forcerig.winding.winding_tree`); by default each call builds its own.
 
     Returns
     -------

@@ -13,6 +13,7 @@ from ..errors import InputError, OptionError
 from ..model import read_only
 from ..thinning import thin
 from ..thinning import label as label_parts
+from ..winding import winding_tree
 from .chains import JointGraph, chains_of
 from .graph import (ThinnedGraph, adjacency_links, branch_points, connect_candidates, end_points,
                     group_candidates, link_parts, merge_groups, thinned_graph)
@@ -24,7 +25,6 @@ from .outside import bones_outside, surface_voxels, warn_bones_outside
 from .pruning import merge_junctions, prune_sheet_forks, remove_spurs, spread_radius
 from .result import Skeleton
 from .symmetry import grid_mirror_plane, mirror_limbs, symmetrize_joints
-from ..winding import model_winding_numbers
 
 
 def _check_field(field):
@@ -332,6 +332,10 @@ def finish_skeleton(field, stage: CleanedChains, joint_graph: JointGraph,
     shortest = np.asarray(field.shortest, dtype=np.float64)
 
     surface: list = []
+    # One winding-number tree for every bones-outside call of this skeleton, built at the
+    # first (each call building its own cost a tree of the whole mesh every time); freed with
+    # the skeleton stage, before the binding.
+    winding = winding_tree(model.vertices, model.faces)
 
     def crossed():
         if not surface:
@@ -343,10 +347,6 @@ def finish_skeleton(field, stage: CleanedChains, joint_graph: JointGraph,
         return lambda pairs: bones_outside(centers, pairs, model.vertices, model.faces,
                                            step=0.25 * h, grid=grid, shortest=shortest,
                                            surface=crossed, winding=winding)
-
-    def winding(queries):
-        # The model keeps one tree for every call (of this rig and of later skeletons).
-        return model_winding_numbers(model, queries)
 
     kept, edges = merge_close_joints(graph.positions[joint_graph.joints],
                                      graph.force[joint_graph.joints], joint_graph.edges,
