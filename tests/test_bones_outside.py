@@ -171,3 +171,20 @@ def test_bones_leaving_the_mesh_are_warned_of_and_counted():
     message = str(said[0].message)
     assert f" {leaving.sum()} of {len(skeleton.bones)} bones run outside the mesh" in message
     assert f", {between.sum()} of them between parts the voxels do not connect" in message
+
+
+def test_a_kept_winding_tree_gives_the_winding_numbers_to_the_bit():
+    # The skeleton stage asks one tree for all its bones-outside calls, not one per call.
+    from forcerig.winding import winding_numbers, winding_tree
+
+    mesh = trimesh.creation.capsule(height=1.0, radius=0.3, count=[12, 12])
+    vertices, faces = np.array(mesh.vertices), np.array(mesh.faces)
+    winding = winding_tree(vertices, faces)
+    rng = np.random.default_rng(0)
+    lo, hi = vertices.min(axis=0), vertices.max(axis=0)
+    for n in (1, 40, 500):   # the first call builds the tree, the others reuse it
+        queries = lo + rng.random((n, 3)) * (hi - lo)   # in and out of the capsule
+        expected = winding_numbers(vertices, faces, queries)
+        assert np.array_equal(winding(queries), expected)
+    assert 0 < (expected > 0.5).sum() < len(expected)
+    assert winding(np.zeros((0, 3))).shape == (0,)

@@ -8,6 +8,8 @@ the paper's one ray per voxel (§3.1) fails.
 
 from __future__ import annotations
 
+from typing import Callable
+
 import numpy as np
 
 
@@ -42,6 +44,45 @@ def winding_numbers(vertices: np.ndarray, faces: np.ndarray, queries: np.ndarray
         ),
         dtype=np.float64,
     )
+
+
+def winding_tree(vertices: np.ndarray,
+                 faces: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
+    """``winding(queries)``: :func:`winding_numbers` of the surface ``(vertices, faces)`` at
+    ``(k, 3)`` query points, bit for bit, from one tree built at the first call and kept by the
+    function (about 70-90 ms of CPU and 19 MB at 100k triangles, where answering a few hundred
+    points costs under a millisecond), for a caller that asks several times.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float
+    faces : (m, 3) int
+        Read when the tree is built, at the first call (the tree holds its own copy).
+
+    Returns
+    -------
+    callable
+        ``(k, 3) float -> (k,) float64``.
+
+    References
+    ----------
+    .. [1] Barill et al. 2018 (the tree is their fast winding number's hierarchy).
+    """
+    tree = []
+
+    def winding(queries: np.ndarray) -> np.ndarray:
+        import igl
+
+        queries = np.ascontiguousarray(queries, dtype=np.float64).reshape(-1, 3)
+        if len(queries) == 0:
+            return np.zeros(0)
+        if not tree:
+            tree.append(igl.FastWindingNumberBVH())
+            tree[0].init(np.ascontiguousarray(vertices, dtype=np.float64),
+                         np.ascontiguousarray(faces, dtype=np.int64))
+        return np.asarray(tree[0].winding_number(queries), dtype=np.float64)
+
+    return winding
 
 
 def buried_faces(vertices: np.ndarray, faces: np.ndarray, offset: float) -> np.ndarray:

@@ -18,6 +18,7 @@ from ..results import Skeleton
 from ..thinning import END_ISOLATION, thin
 from ..thinning import label as label_parts
 from ..topology import link_parts
+from ..winding import winding_tree
 from .chains import JointGraph, chains_of
 from .graph import (ThinnedGraph, adjacency_links, branch_points, connect_candidates, end_points,
                     group_candidates, merge_groups, thinned_graph)
@@ -523,6 +524,10 @@ def finish_skeleton(field, stage: CleanedChains, joint_graph: JointGraph,
     shortest = np.asarray(field.shortest, dtype=np.float64)
 
     surface: list = []
+    # One winding-number tree for every bones-outside call of this skeleton, built at the
+    # first (each call building its own cost a tree of the whole mesh every time); freed with
+    # the skeleton stage, before the binding.
+    winding = winding_tree(model.vertices, model.faces)
 
     def crossed():
         if not surface:
@@ -533,7 +538,7 @@ def finish_skeleton(field, stage: CleanedChains, joint_graph: JointGraph,
         # Sampled every quarter voxel, as the bend test samples bones (_segment_samples).
         return lambda pairs: bones_outside(centers, pairs, model.vertices, model.faces,
                                            step=0.25 * h, grid=grid, shortest=shortest,
-                                           surface=crossed)
+                                           surface=crossed, winding=winding)
 
     kept, edges = merge_close_joints(graph.positions[joint_graph.joints],
                                      graph.force[joint_graph.joints], joint_graph.edges,
