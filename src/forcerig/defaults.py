@@ -50,8 +50,9 @@ DEFAULT_JOINTS_PER_VERTEX = 4
 #: artist-rigged models that chose :data:`forcerig.skinning.DEFAULT_DIFFUSION` have at most
 #: 7,136 vertices, all under this cap with up to 73 joints; the benchmark meshes of 10k-20k
 #: triangles are under it.
-#: Above it the weights stay as weighted (the binding of the last release); an explicit
-#: ``diffusion=c`` is applied at any size.
+#: Above it the weights stay as the weighting gives them (shepard, exponent
+#: :data:`forcerig.skinning.DEFAULT_POWER`), not diffused; an explicit ``diffusion=c`` is
+#: applied at any size.
 MAX_DIFFUSED_ENTRIES = 2**19
 
 
