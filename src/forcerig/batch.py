@@ -235,6 +235,12 @@ def _rig_task(task: dict) -> dict:
     return outcome
 
 
+def recorded_seconds(seconds: float) -> float:
+    """A model's seconds as the manifest records them (to 0.1 ms), so that the line printed for
+    it rounds the same number the manifest holds."""
+    return round(float(seconds), 4)
+
+
 def _one_line(text: str) -> str:
     return " ".join(text.split())
 
@@ -373,7 +379,7 @@ class BatchRun:
             "options_sha256": result.options_sha256,
             "status": result.status,
             "joints": result.joints,
-            "seconds": round(result.seconds, 4),
+            "seconds": recorded_seconds(result.seconds),
             "error": result.error,
             "warnings": list(result.warnings),
         }
@@ -709,7 +715,7 @@ def report(run: BatchRun, *, quiet: bool = False, out=None, err=None) -> dict[st
             if result.status == "ok":
                 if bar is None and not quiet:
                     say(f"ok       {result.input} -> {result.output}: {result.joints} joints, "
-                        f"{result.seconds:.2f} s")
+                        f"{recorded_seconds(result.seconds):.2f} s")
                 if not quiet:
                     for text in result.warnings:
                         say(f"warning  {_about(result.input, text)}")
