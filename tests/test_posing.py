@@ -294,18 +294,16 @@ def test_parsed_rotation_poses_the_rig():
     np.testing.assert_allclose(posed[top, 2], rig.model.input_vertices[top, 1], atol=1e-12)
 
 
-def test_skin_is_vectorised_on_large_meshes():
-    # 200k vertices with S = 4 in well under a second (a per-vertex loop takes tens).
-    import time
-
+def test_skin_of_a_large_mesh_moved_rigidly_by_every_joint_is_that_motion():
+    # 200k vertices with S = 4 (its speed is measured in benchmarks, not here).
     rng = np.random.default_rng(0)
     n, j = 200_000, 30
     vertices = rng.normal(size=(n, 3))
     weights = rng.random((n, 4))
     weights /= weights.sum(axis=1, keepdims=True)
     binding = Binding(rng.integers(0, j, (n, 4)), weights, "random")
-    transforms = np.tile(np.eye(4), (j, 1, 1))
-    start = time.perf_counter()
-    out = skin(vertices, binding, transforms)
-    assert time.perf_counter() - start < 2.0
-    np.testing.assert_allclose(out, vertices, atol=1e-12)
+    q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    motion = np.eye(4)
+    motion[:3, :3], motion[:3, 3] = q * np.sign(np.linalg.det(q)), rng.normal(size=3)
+    out = skin(vertices, binding, np.tile(motion, (j, 1, 1)))
+    np.testing.assert_allclose(out, vertices @ motion[:3, :3].T + motion[:3, 3], atol=1e-12)
