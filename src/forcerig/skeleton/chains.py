@@ -77,13 +77,12 @@ def _paths_between(graph: ThinnedGraph, joints: np.ndarray, edges: np.ndarray) -
     return paths
 
 
-def chains_of(graph: ThinnedGraph, joint_graph: JointGraph, force: np.ndarray,
-              *, simplify: bool = True) -> list:
+def chains_of(graph: ThinnedGraph, joint_graph: JointGraph, force: np.ndarray) -> list:
     """Turn bones into chains along the thinned points, dropping chain-link joints.
 
     A joint with exactly two bones only marks where the shape is thick (a force minimum), not
-    where it articulates; with ``simplify`` such joints are dropped and the bones through them
-    joined into one chain, whose joints :func:`place_chain_joints` then puts at bends and at
+    where it articulates; such joints are dropped and the bones through them joined into one
+    chain, whose joints :func:`place_chain_joints` then puts at bends and at
     regular spacing. A closed ring of such joints keeps its lowest-force joint as both ends.
 
     Parameters
@@ -92,7 +91,6 @@ def chains_of(graph: ThinnedGraph, joint_graph: JointGraph, force: np.ndarray,
     joint_graph : JointGraph
     force : (n,) float
         Force at every thinned point (``graph.force``).
-    simplify : bool
 
     Returns
     -------
@@ -124,7 +122,7 @@ def chains_of(graph: ThinnedGraph, joint_graph: JointGraph, force: np.ndarray,
 
     chains = []
     used = [False] * len(edges)
-    anchors = [i for i in range(j) if not simplify or degree[i] != 2]
+    anchors = [i for i in range(j) if degree[i] != 2]
     for i in range(j):
         if degree[i] == 0:
             chains.append(Chain(int(joints[i]), int(joints[i]), np.array([joints[i]])))
@@ -174,10 +172,8 @@ def chain_degrees(chains: list) -> dict:
     return degree
 
 
-def join_links(chains: list, join: bool = True) -> list:
+def join_links(chains: list) -> list:
     """Join the two chains at every end point that has exactly two (after a removal)."""
-    if not join:
-        return chains
     changed = True
     while changed:
         changed = False

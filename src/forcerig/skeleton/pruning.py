@@ -136,8 +136,7 @@ def _exit_steps(interior, voxels, directions):
     return out
 
 
-def merge_junctions(graph: ThinnedGraph, chains: list, *, ratio: float,
-                    join: bool = True) -> list:
+def merge_junctions(graph: ThinnedGraph, chains: list, *, ratio: float) -> list:
     """Contract short chains between two branch joints into one junction.
 
     Where several limbs meet, the thinned curves seldom meet in one voxel: five arms of a star
@@ -152,8 +151,6 @@ def merge_junctions(graph: ThinnedGraph, chains: list, *, ratio: float,
     chains : list of Chain
     ratio : float
         0 contracts nothing.
-    join : bool
-        Join the two chains at a joint left with two (as ``simplify_chains`` does).
 
     Returns
     -------
@@ -196,13 +193,13 @@ def merge_junctions(graph: ThinnedGraph, chains: list, *, ratio: float,
             if end == drop:
                 p, end = np.concatenate([p, path[::-1][1:]]), keep
             merged.append(Chain(int(start), int(end), p))
-        chains = join_links(merged, join)
+        chains = join_links(merged)
 
 
 def remove_spurs(graph: ThinnedGraph, chains: list, *, ratio: float, min_length: float,
                  sheet_ratio: float, protrusion: float, min_thickness: float,
-                 spread: np.ndarray | None = None, interior: np.ndarray | None = None,
-                 join: bool = True) -> list:
+                 spread: np.ndarray | None = None,
+                 interior: np.ndarray | None = None) -> list:
     """Remove leaf chains too short to be limbs (spurs of thinning, twigs of thinned sheets).
 
     A leaf chain from a branch joint b to a leaf l is a spur when
@@ -242,8 +239,6 @@ def remove_spurs(graph: ThinnedGraph, chains: list, *, ratio: float, min_length:
         0 (or no ``interior``) turns the protrusion test off.
     interior : (nx, ny, nz) bool, optional
         The grid's interior, which the protrusion test walks.
-    join : bool
-        Join the two chains at a joint left with two (as ``simplify_chains`` does).
     min_thickness : float
         Unit; 0 turns the thickness test off.
 
@@ -286,13 +281,13 @@ def remove_spurs(graph: ThinnedGraph, chains: list, *, ratio: float, min_length:
         if not spurs:
             return chains
         _, k = min(spurs)
-        chains = join_links([c for i, c in enumerate(chains) if i != k], join)
+        chains = join_links([c for i, c in enumerate(chains) if i != k])
 
 
 def prune_sheet_forks(graph: ThinnedGraph, chains: list, spread: np.ndarray, ratio: float, *,
                       balance: float, min_lobe: float, min_thickness: float,
-                      fraction: float = 0.9, interior: np.ndarray | None = None,
-                      join: bool = True) -> list:
+                      fraction: float = 0.9,
+                      interior: np.ndarray | None = None) -> list:
     """Keep one chain of a flat part: of the leaf chains in a sheet that fork from one joint,
     the longest.
 
@@ -339,8 +334,6 @@ def prune_sheet_forks(graph: ThinnedGraph, chains: list, spread: np.ndarray, rat
         sheet stays small. 0 (or no ``interior``): only the spread counts.
     interior : (nx, ny, nz) bool, optional
         The grid's interior, for ``min_thickness``.
-    join : bool
-        Join the two chains at a joint left with two (as ``simplify_chains`` does).
 
     Returns
     -------
@@ -404,7 +397,7 @@ def prune_sheet_forks(graph: ThinnedGraph, chains: list, spread: np.ndarray, rat
         if drop is None:
             return chains
         gone = set(drop[1])
-        chains = join_links([c for i, c in enumerate(chains) if i not in gone], join)
+        chains = join_links([c for i, c in enumerate(chains) if i not in gone])
 
 
 _BLOCK = np.stack(np.meshgrid(*[np.arange(-2, 3)] * 3, indexing="ij"), -1).reshape(-1, 3)
