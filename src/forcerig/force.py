@@ -322,12 +322,11 @@ def refine_thin_parts(field: ForceField, scene: RayScene, rays,
     if check_max_refinement(max_refinement) == 1:
         return field
     model, grid = field.model, field.grid
+    clock = clock or StageClock()
 
     def local_field(on: Grid) -> ForceField:
         # The same rays, scene and formula as the base field: forces in the same units. The
         # fine grids' rays count as rays, not as refinement.
-        if clock is None:
-            return cast_rays(model, on, rays, scene)
         with clock("rays", report=False):
             return cast_rays(model, on, rays, scene)
 
