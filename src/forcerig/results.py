@@ -251,6 +251,9 @@ class Skeleton:
     edges : (e, 2) int64
         The skeleton's own graph, which may hold loops (a torus gives one); the hierarchy is a
         spanning tree of it. Each row is a pair of joint indices, lower first.
+    roles : tuple of (str or None), or None
+        One role per joint (:mod:`forcerig.body.roles`: ``hips``, ``forearm.L``, ...), None
+        for a joint with no role; None when no body stage ran.
     """
 
     positions: np.ndarray
@@ -259,6 +262,7 @@ class Skeleton:
     surface_distance: np.ndarray
     force: np.ndarray
     edges: np.ndarray
+    roles: tuple | None = None
 
     @property
     def n_joints(self) -> int:
@@ -277,6 +281,37 @@ class Skeleton:
             if parent >= 0:
                 kids[int(parent)].append(child)
         return kids
+
+
+@dataclass(frozen=True, eq=False)
+class Body:
+    """What body a model is: its plan, orientation and rest pose.
+
+    Attributes
+    ----------
+    plan : str
+        One of :data:`forcerig.body.roles.PLANS`: ``humanoid``, ``quadruped``, ``winged``,
+        ``multilegged``, ``limbless``, ``generic``.
+    confidence : float
+        In [0, 1]: how clearly the shape and skeleton fit ``plan`` (1 when the user chose it).
+    up : (3,) float64
+        Unit vector, the model's up direction in the input's frame.
+    front : (3,) float64
+        Unit vector orthogonal to ``up``: the direction the model faces, in the input's frame.
+        The character's left is ``cross(up, front)``.
+    rest_pose : str
+        ``T``, ``A`` or ``other`` (humanoids; ``other`` for the other plans).
+    naming : str
+        The naming convention of the bones (``mixamo``, ``unity``, ``vrm``, ``ue``,
+        ``blender``, or the plan's own scheme).
+    """
+
+    plan: str
+    confidence: float
+    up: np.ndarray
+    front: np.ndarray
+    rest_pose: str = "other"
+    naming: str = ""
 
 
 @dataclass(frozen=True, eq=False)
@@ -323,6 +358,8 @@ class Rig:
         The force field it was built from (None for a rig read from a file).
     timings : dict of str to float
         Seconds per stage.
+    body : Body or None
+        The body plan, orientation and rest pose (None when no body stage ran).
     """
 
     model: Model
@@ -331,3 +368,4 @@ class Rig:
     options: RigOptions = dataclasses.field(default_factory=RigOptions)
     field: ForceField | None = None
     timings: dict = dataclasses.field(default_factory=dict)
+    body: Body | None = None

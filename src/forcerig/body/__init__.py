@@ -1,0 +1,1 @@
+"""The body: orientation, body plan, joint roles, anatomical placement and bone names."""
