@@ -28,8 +28,8 @@ MESHES = os.path.normpath(os.path.join(HERE, "..", "..", "shared", "data", "mesh
 
 def field_of(name: str):
     """The force field of one mesh at the rig defaults."""
-    from forcerig.force import force_field
-    from forcerig.model import load
+    from forcerig.field.force import force_field
+    from forcerig.io.model import load
     from forcerig.pipeline import make_options
 
     o = make_options()

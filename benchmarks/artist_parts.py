@@ -1,7 +1,7 @@
 """What artists rig of a model's separate parts: for every connected part of the 62 shared rigged
 models, its size (longest side of its box over the model's box diagonal) and whether an
 artist's deforming joint lies inside it (its own winding number above 1/2, or within its box
-for an open part) -- the measurement behind ``forcerig.refine.MIN_PART_SIZE``.
+for an open part) -- the measurement behind ``forcerig.voxels.refine.MIN_PART_SIZE``.
 
     python benchmarks/artist_parts.py
 
@@ -25,9 +25,9 @@ BINS = (0.0, 0.005, 0.01, 0.02, 0.03, 0.05, 0.1, 0.2, 0.5, 10.0)
 
 
 def main() -> int:
-    from forcerig.model import load
-    from forcerig.reference import list_references, read_reference
-    from forcerig.winding import winding_numbers
+    from forcerig.io.model import load
+    from forcerig.io.reference import list_references, read_reference
+    from forcerig.geometry.winding import winding_numbers
 
     rows = []
     bones, thin_bones = [], []

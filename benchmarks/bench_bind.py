@@ -7,7 +7,7 @@ and spot), rig once at the default options, then time, as the median CPU time of
 runs (CPU time, since the machine is shared):
 
 * ``rig``: the whole :func:`forcerig.rig`;
-* ``bind``: :func:`forcerig.skinning.bind` at the defaults, and without the diffusion along the
+* ``bind``: :func:`forcerig.binding.skinning.bind` at the defaults, and without the diffusion along the
   surface (``diffusion=None``), the difference being what the diffusion costs;
 * ``shells``: the nearest interior voxel centre of every vertex by
   ``bone_distance._nearest_centres`` (a search of the voxel shells around each vertex), against
@@ -80,8 +80,8 @@ def main(argv=None) -> int:
     from scipy.spatial import cKDTree
 
     import forcerig
-    from forcerig import bone_distance
-    from forcerig.skinning import _targets, bind
+    from forcerig.binding import bone_distance
+    from forcerig.binding.skinning import _targets, bind
 
     print("| model | triangles | vertices | joints | rig | bind | bind, no diffusion | "
           "shells | cKDTree build + query | k smallest: argsort | insertion |")

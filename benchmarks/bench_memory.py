@@ -1,4 +1,4 @@
-"""Peak memory of a run against the estimate the memory check uses (forcerig.voxelize).
+"""Peak memory of a run against the estimate the memory check uses (forcerig.voxels.voxelize).
 
 Each (model, voxel size) is rigged in a fresh process (the memory check turned off), which
 reports its peak resident memory (``ru_maxrss``) after voxelising and at the end, with the grid,
@@ -46,9 +46,9 @@ def _peak() -> int:
 def child(path: str, voxel_size: float) -> None:
     import numpy as np
 
-    from forcerig.model import load
+    from forcerig.io.model import load
     from forcerig.pipeline import rig
-    from forcerig.voxelize import voxelize
+    from forcerig.voxels.voxelize import voxelize
 
     unlimited = 1 << 50
     model = load(path)
@@ -82,7 +82,7 @@ def main() -> int:
         child(args.child[0], float(args.child[1]))
         return 0
 
-    from forcerig.memory import ASSUMED_JOINTS, estimate_memory
+    from forcerig.core.memory import ASSUMED_JOINTS, estimate_memory
 
     folder = tempfile.mkdtemp(prefix="bench_memory_")
     models = {"cube": _solid(folder, "cube", (1, 1, 1)), "bar": _solid(folder, "bar", (3, 1, 1)),

@@ -30,7 +30,7 @@ def main(argv=None) -> int:
         print(f"no meshes at {DATA}; nothing to measure")
         return 0
     import forcerig
-    from forcerig import placement as P
+    from forcerig.skeleton import placement as P
     from forcerig.skeleton import SkeletonOptions, clean_chains, place_joints
 
     clock = time.perf_counter()

@@ -1,4 +1,4 @@
-"""Posing speed: linear blend skinning (:func:`forcerig.posing.skin`) of a large random mesh.
+"""Posing speed: linear blend skinning (:func:`forcerig.motion.posing.skin`) of a large random mesh.
 
     PYTHONPATH=src python benchmarks/bench_pose.py [--vertices 200000] [--joints 30] [--runs 5]
 
@@ -24,8 +24,8 @@ def main(argv=None) -> int:
     parser.add_argument("--runs", type=int, default=5)
     args = parser.parse_args(argv)
 
-    from forcerig.posing import skin
-    from forcerig.results import Binding
+    from forcerig.motion.posing import skin
+    from forcerig.core.results import Binding
 
     rng = np.random.default_rng(0)
     n, j = args.vertices, args.joints

@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from forcerig import force_field
-from forcerig.rays import DEFAULT_OCTREE_LEVEL, build_scene
+from forcerig.field.rays import DEFAULT_OCTREE_LEVEL, build_scene
 
 MESHES = Path(__file__).resolve().parent.parent.parent / "shared" / "data" / "meshes"
 MODELS = {"homer": "homer.obj", "spot": "spot.obj", "armadillo": "armadillo.obj",

@@ -49,7 +49,7 @@ def one(path: str, runs: int, level: int) -> dict:
 
 
 def main(argv=None) -> int:
-    from forcerig.defaults import DEFAULT_MAX_REFINEMENT
+    from forcerig.core.defaults import DEFAULT_MAX_REFINEMENT
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--runs", type=int, default=5)

@@ -15,7 +15,7 @@ library call are listed as such; this script at commit cc5b417 measured them (RE
 
 Three stand-ins are measured differently: the Embree layer (the force field's ray queries of a
 rig, replayed through the ctypes layer and through embreex's ``scene.run``), the OBJ reader
-(``forcerig.objtext`` against ``trimesh.load``, plus trimesh's import, which a rig of a plain
+(``forcerig.io.objtext`` against ``trimesh.load``, plus trimesh's import, which a rig of a plain
 OBJ does not otherwise pay) and ``stable_order`` (called inside numba kernels, so what it saves
 is measured as the compile time of ``np.argsort(kind="stable")`` in a numba kernel on a first
 run, the one thing it was written for, and the enclosing kernels' whole time bounds its share
@@ -75,13 +75,13 @@ def lib_winding_consistent(faces, n_vertices, edges=None):
 #: "module:local name"), library call, library named). A library call of None times the whole
 #: function (no library call has its signature).
 STANDINS = [
-    ("merge_rows", "forcerig.topology", "merge_rows", ["forcerig.model"], lib_merge_rows,
+    ("merge_rows", "forcerig.geometry.topology", "merge_rows", ["forcerig.io.model"], lib_merge_rows,
      "np.unique(axis=0, return_index, return_inverse)"),
-    ("closed_and_consistent (voxelize)", "forcerig.voxelize", "closed_and_consistent",
-     ["forcerig.voxelize", "forcerig.refine"], lib_closed_and_consistent,
+    ("closed_and_consistent (voxelize)", "forcerig.voxels.voxelize", "closed_and_consistent",
+     ["forcerig.voxels.voxelize", "forcerig.voxels.refine"], lib_closed_and_consistent,
      "trimesh is_watertight and is_winding_consistent"),
-    ("_winding_consistent (topology)", "forcerig.topology", "_winding_consistent",
-     ["forcerig.topology"], lib_winding_consistent, "trimesh is_winding_consistent"),
+    ("_winding_consistent (topology)", "forcerig.geometry.topology", "_winding_consistent",
+     ["forcerig.geometry.topology"], lib_winding_consistent, "trimesh is_winding_consistent"),
     # The loops' spanning forest and bridges were union-finds; the whole functions' time
     # now (scipy) against before bounds what the stand-ins saved.
     ("select_loops (whole; spanning forest)", "forcerig.skeleton.loops", "select_loops",
@@ -211,7 +211,7 @@ def measure_model(path, present, repeats):
 def measure_embree(path, repeats):
     """Force-field ray queries of one rig through the ctypes layer and through embreex."""
     import forcerig
-    from forcerig.rays import embree
+    from forcerig.field.rays import embree
 
     queries = []
     original = embree.EmbreeScene
@@ -259,7 +259,7 @@ def measure_obj(path, repeats):
     """Seconds to read one OBJ file with forcerig's reader and with trimesh's loader."""
     import trimesh
 
-    from forcerig.objtext import plain_obj_arrays
+    from forcerig.io.objtext import plain_obj_arrays
 
     data = open(path, "rb").read()
     ours = theirs = np.inf
@@ -296,7 +296,7 @@ print(time.perf_counter() - clock)
 
 
 def compile_seconds(repeats):
-    from forcerig.kernels import stable_order
+    from forcerig.core.kernels import stable_order
 
     ours = stable_order.py_func
     results = {}
@@ -308,7 +308,7 @@ def compile_seconds(repeats):
             if name == "stable_order":
                 code = code.replace("import time, numba, numpy as np",
                                     "import time, numba, numpy as np\n"
-                                    "from forcerig.kernels import stable_order as _s\n"
+                                    "from forcerig.core.kernels import stable_order as _s\n"
                                     "stable_order = _s.py_func")
             results[name] = min(float(subprocess.run(
                 [sys.executable, "-c", code], capture_output=True, text=True, check=True,

@@ -24,8 +24,8 @@ import warnings
 import numpy as np
 from scipy import ndimage
 
-from forcerig.candidates import force_minima
-from forcerig.thinning import KEEP_EVERY_END, thin
+from forcerig.skeleton.candidates import force_minima
+from forcerig.skeleton.thinning import KEEP_EVERY_END, thin
 
 N = 128
 SHARED = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data")

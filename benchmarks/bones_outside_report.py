@@ -38,7 +38,7 @@ def main(argv=None) -> int:
     import numpy as np
 
     import forcerig
-    from forcerig.model import load
+    from forcerig.io.model import load
     from forcerig.skeleton import OUTSIDE_FRACTION, bones_outside
 
     paths = (argv if argv is not None else sys.argv[1:]) or DEFAULT

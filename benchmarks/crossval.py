@@ -10,15 +10,15 @@ placement is measured by re-running the placement and the last steps only. Place
 
 * ``rules``: today's rules (:func:`forcerig.skeleton.place_chain_joints`), the default;
 * ``even``: a joint every four voxels along each chain;
-* ``learned``: :mod:`forcerig.placement`, trained under grouped k-fold cross-validation: the
+* ``learned``: :mod:`forcerig.skeleton.placement`, trained under grouped k-fold cross-validation: the
   models are grouped by source pack (each folder's ``SOURCES.md``: a Quaternius pack folder,
   otherwise the source repository), and every model is scored by a placement trained on the
-  other folds' packs only; the hyper-parameters are fixed in :mod:`forcerig.placement`, not
+  other folds' packs only; the hyper-parameters are fixed in :mod:`forcerig.skeleton.placement`, not
   chosen on any fold;
 * ``paper``: ``method="paper"``, the plain pipeline (one voxel size, no refinement).
 
 The fields are computed at ``forcerig.rig``'s defaults, so the multi-resolution pieces of thin
-parts (:mod:`forcerig.refine`) join every placement's skeleton as they do in a rig; the
+parts (:mod:`forcerig.voxels.refine`) join every placement's skeleton as they do in a rig; the
 placements only act on the base grid's chains.
 
 Metrics as in :func:`forcerig.evaluate.evaluate_skeleton`; *strict* precision and recall use
@@ -75,7 +75,7 @@ def source_packs(directory: str) -> dict:
 
 def model_list(data: str = DATA) -> list:
     """``(folder, name, pack)`` of every rigged model, in folder then name order."""
-    from forcerig.reference import list_references
+    from forcerig.io.reference import list_references
 
     out = []
     for folder in FOLDERS:
@@ -98,10 +98,10 @@ def cached(data: str, folder: str, name: str) -> dict:
         if entry.get("version") == CACHE_VERSION:
             return entry
     from forcerig.evaluate import evaluate_skeleton, local_shape_diameter
-    from forcerig.force import force_field
-    from forcerig.model import load
+    from forcerig.field.force import force_field
+    from forcerig.io.model import load
     from forcerig.pipeline import make_options
-    from forcerig.reference import read_reference
+    from forcerig.io.reference import read_reference
     from forcerig.skeleton import SkeletonOptions, clean_chains, skeletonize
 
     reference = read_reference(os.path.join(data, folder), name, allow_unweighted=True)
@@ -145,8 +145,8 @@ def measure(skeleton, entry: dict) -> dict:
 
 def skeleton_with(entry: dict, placement: str, options=None, trained=None):
     """The skeleton of a cached model with a placement (``rules``, ``even`` or a trained
-    :class:`forcerig.placement.Placement` given as ``trained``)."""
-    from forcerig.placement import chain_table, place_with
+    :class:`forcerig.skeleton.placement.Placement` given as ``trained``)."""
+    from forcerig.skeleton.placement import chain_table, place_with
     from forcerig.skeleton import SkeletonOptions, finish_skeleton, place_joints
 
     options = options or SkeletonOptions()
@@ -166,7 +166,7 @@ def crossvalidate(entries: list, groups: list, folds: int = 5, options=None, see
     folds (grouped k-fold over ``groups``)."""
     from sklearn.model_selection import GroupKFold
 
-    from forcerig.placement import chain_table, fit_placement, training_rows
+    from forcerig.skeleton.placement import chain_table, fit_placement, training_rows
 
     tables = [chain_table(e["field"], e["stage"]) for e in entries]
     rows = [training_rows(e["field"], e["stage"], e["reference"].positions,
@@ -253,8 +253,8 @@ def skin_table(data: str = DATA) -> str:
     exponent and diffusion were chosen on all 62: ``benchmarks/skin_crossval.py`` gives the
     cross-validated figures)."""
     from forcerig.evaluate import skin_l1
-    from forcerig.reference import read_reference
-    from forcerig.skinning import bind
+    from forcerig.io.reference import read_reference
+    from forcerig.binding.skinning import bind
 
     models = model_list(data)
     values = []

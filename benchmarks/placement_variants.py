@@ -13,10 +13,10 @@ the other folds' packs, and every hyper-parameter is fixed in this file, not cho
 Rows:
 
 * ``oracle: ...``: the artists' own joints snapped onto the chains (as
-  :func:`forcerig.placement.training_rows` labels them), for their counts and/or positions. They
+  :func:`forcerig.skeleton.placement.training_rows` labels them), for their counts and/or positions. They
   use the answer, so they are ceilings that say which part of the placement loses what, not
   placements;
-* ``rules`` (the default) and ``learned`` (:mod:`forcerig.placement` as shipped: learned counts,
+* ``rules`` (the default) and ``learned`` (:mod:`forcerig.skeleton.placement` as shipped: learned counts,
   learned per-point scores, non-maximum suppression);
 * ``learned counts + ...``: the learned per-chain counts with other ways of choosing the
   points: even arc-length spacing; an exact dynamic programme over the learned scores (with
@@ -42,7 +42,7 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import crossval  # noqa: E402
 
-#: Fixed a priori: the slot-offset regression (same family as forcerig.placement's trees).
+#: Fixed a priori: the slot-offset regression (same family as forcerig.skeleton.placement's trees).
 SLOT_TREES = dict(n_estimators=150, max_depth=3, learning_rate=0.05, min_samples_leaf=10)
 #: Voxels around an even slot at which the profile features are read.
 SLOT_OFFSETS = np.arange(-8.0, 9.0, 2.0)
@@ -62,7 +62,7 @@ COUNT_SCALE = 1.3
 
 def free(table, c: int, h: float) -> np.ndarray:
     """Points of chain ``c`` a placement may choose (away from its attachment joints), as in
-    :func:`forcerig.placement.place_from_table`."""
+    :func:`forcerig.skeleton.placement.place_from_table`."""
     s = table.arc[c]
     kind = int(table.kinds[c])
     ok = np.ones(len(s), dtype=bool)
@@ -76,7 +76,7 @@ def free(table, c: int, h: float) -> np.ndarray:
 def joint_graph(table, chosen: list):
     """The joint graph of chosen free points per chain (indices along each path), with the
     attachment joints every placement keeps."""
-    from forcerig.placement import _joint_graph
+    from forcerig.skeleton.placement import _joint_graph
 
     pieces = []
     for c, path in enumerate(table.paths):
@@ -96,11 +96,11 @@ def joint_graph(table, chosen: list):
 
 def artist_points(entry: dict, table) -> list:
     """Per chain, the free points the artist's joints snap to (the labels of
-    :func:`forcerig.placement.training_rows`: within three surface distances or two voxels,
+    :func:`forcerig.skeleton.placement.training_rows`: within three surface distances or two voxels,
     not onto a branch joint)."""
     from scipy.spatial import cKDTree
 
-    from forcerig.placement import SNAP_REACH
+    from forcerig.skeleton.placement import SNAP_REACH
 
     field, stage, ref = entry["field"], entry["stage"], entry["reference"]
     model, h = field.model, float(field.grid.voxel_size)
@@ -175,7 +175,7 @@ def best_subset(values: np.ndarray, s: np.ndarray, ok: np.ndarray, gap: float) -
 def slot_features(table, c: int, k: int, h: float) -> np.ndarray:
     """``(k, f)``: for each even slot of chain ``c``, the chain's features, the slot's rank,
     and the chain's radius, narrowing, bend and rules-joint profiles read around it."""
-    from forcerig.placement import POINT_FEATURES
+    from forcerig.skeleton.placement import POINT_FEATURES
 
     kind = int(table.kinds[c])
     s = table.arc[c] / h
@@ -196,7 +196,7 @@ def limb_profile(entry: dict, table, c: int) -> np.ndarray:
     """A limb's description for its neighbours: its radius profile resampled at
     :data:`PROFILE_POINTS` fractions (over its largest radius) and its log length over the
     body's thickness."""
-    from forcerig.placement import CHAIN_FEATURES
+    from forcerig.skeleton.placement import CHAIN_FEATURES
 
     s = table.arc[c]
     r = entry["stage"].graph.shortest[table.paths[c]]
@@ -224,15 +224,15 @@ class Neighbours:
 
 
 class Folds:
-    """Per fold: the placement of :func:`forcerig.placement.fit_placement` and the slot-offset
+    """Per fold: the placement of :func:`forcerig.skeleton.placement.fit_placement` and the slot-offset
     regression, fitted on the other folds; each model's learned counts and point scores."""
 
     def __init__(self, models, entries, tables, artists, folds: int = 5, seed: int = 0):
         from sklearn.ensemble import GradientBoostingRegressor
         from sklearn.model_selection import GroupKFold
 
-        from forcerig.placement import (fit_placement, point_features, predict_counts,
-                                        training_rows)
+        from forcerig.skeleton.placement import (fit_placement, point_features, predict_counts,
+                                                 training_rows)
 
         rows = [training_rows(e["field"], e["stage"], e["reference"].positions,
                               e["reference"].surface_distance, table=t)
@@ -278,7 +278,7 @@ def choose(table, counts, h: float, how: str, scores=None, slots=None, rules=Non
     greedy suppression), ``dp``, ``dp+prior``, ``slots``, ``rules`` (trimmed by score / topped
     up), ``snap`` (even slots moved to a rules joint within :data:`SNAP_WINDOW` spacings),
     ``neighbours`` (a limb at its neighbours' mean fractions, other chains even)."""
-    from forcerig.placement import _suppress
+    from forcerig.skeleton.placement import _suppress
 
     out = []
     for c in range(len(table.paths)):
@@ -364,7 +364,7 @@ def run(data: str = crossval.DATA) -> str:
     warnings.simplefilter("ignore")  # the bones-outside warnings of 62 rigs, many times over
     models = crossval.model_list(data)
     entries = [crossval.cached(data, f, n) for f, n, _ in models]
-    from forcerig.placement import chain_table, place_from_table
+    from forcerig.skeleton.placement import chain_table, place_from_table
 
     tables = [chain_table(e["field"], e["stage"]) for e in entries]
     h = [float(e["field"].grid.voxel_size) for e in entries]
@@ -445,7 +445,7 @@ def worst_models(data: str = crossval.DATA, count: int = 10) -> str:
     chain reaches (farther than :func:`artist_points`' snap from every chain point)."""
     from scipy.spatial import cKDTree
 
-    from forcerig.placement import SNAP_REACH, chain_table
+    from forcerig.skeleton.placement import SNAP_REACH, chain_table
     from forcerig.skeleton import SkeletonOptions, finish_skeleton
 
     warnings.simplefilter("ignore")

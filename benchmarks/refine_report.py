@@ -12,15 +12,15 @@ than 2% of the box diagonal left without a curve, and the median rig time. Then:
 
 * **the upper bound** (at the finest level given): every artist joint that lies where the base
   grid holds no covering interior (farther than ``refine.COVERED_VOXELS`` base voxels from
-  every covering voxel centre, :func:`forcerig.refine.covering_interior`: a part or a
+  every covering voxel centre, :func:`forcerig.voxels.refine.covering_interior`: a part or a
   protrusion with no base interior voxel, the only place a fine curve can put a joint) is
   counted as recalled, the others as the rig finds them; "in a region" counts only those
-  inside the box of a region :func:`forcerig.refine.find_thin_regions` refines;
+  inside the box of a region :func:`forcerig.voxels.refine.find_thin_regions` refines;
 * **refined pieces**: for each fine component, the rig's joints in it (and how many of them
   lie within an artist joint's strict tolerance) against the artist's joints in it (a point
   within 1.5 fine voxels of the component's voxel centres);
 * for each model refined, the skin L1 of the artist's skeleton bound through the base grid
-  and through the binding's grid (:func:`forcerig.refine.binding_grid`);
+  and through the binding's grid (:func:`forcerig.voxels.refine.binding_grid`);
 * with ``--whole``: the rig with the whole model at voxel size 1/N (refinement off), and the
   bound of a joint found by either that rig or the default one.
 """
@@ -63,7 +63,7 @@ def _found(predicted, reference, tolerance):
 
 def _in_piece(points, grid, voxels=1.5):
     """``(n,) bool``: unit-cube points within ``voxels`` fine voxels of the grid's interior."""
-    from forcerig.refine import uncovered_vertices
+    from forcerig.voxels.refine import uncovered_vertices
 
     return ~uncovered_vertices(points, grid.origin, grid.voxel_size, grid.interior, voxels)
 
@@ -80,10 +80,10 @@ def _reachable(centres, joints_unit, tolerance_unit):
 
 def _skin_through(model, reference, result):
     """Skin L1 (``forcerig.evaluate.skin_l1``) of the artist's skeleton bound as the rig binds,
-    through the base grid and through :func:`forcerig.refine.binding_grid`."""
+    through the base grid and through :func:`forcerig.voxels.refine.binding_grid`."""
     from forcerig.evaluate.skin import skin_l1
-    from forcerig.refine import binding_grid
-    from forcerig.skinning import bind
+    from forcerig.voxels.refine import binding_grid
+    from forcerig.binding.skinning import bind
 
     n_joints = len(reference.skeleton.positions)
     out = []
@@ -99,7 +99,7 @@ def _skin_through(model, reference, result):
 
 def _targeted(model, grid, joints_unit):
     """``(uncovered, in_region)`` masks over the artist joints (unit cube)."""
-    from forcerig.refine import COVERED_VOXELS, covering_interior, find_thin_regions, \
+    from forcerig.voxels.refine import COVERED_VOXELS, covering_interior, find_thin_regions, \
         uncovered_vertices
 
     coverage = covering_interior(grid)
@@ -112,7 +112,7 @@ def _targeted(model, grid, joints_unit):
 
 
 def main(argv=None) -> int:
-    from forcerig.defaults import DEFAULT_MAX_REFINEMENT
+    from forcerig.core.defaults import DEFAULT_MAX_REFINEMENT
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--levels", type=int, nargs="*", default=[1, DEFAULT_MAX_REFINEMENT])
@@ -125,12 +125,12 @@ def main(argv=None) -> int:
 
     import forcerig
     from forcerig.evaluate import joint_precision_recall, surface_tolerance
-    from forcerig.model import load
+    from forcerig.io.model import load
     from forcerig.pipeline import field_with, make_options
-    from forcerig.refine import part_sizes
-    from forcerig.unrefined import parts_without_curve
+    from forcerig.voxels.refine import part_sizes
+    from forcerig.voxels.unrefined import parts_without_curve
     from forcerig.skeleton import skeletonize
-    from forcerig.reference import list_references, read_reference
+    from forcerig.io.reference import list_references, read_reference
 
     results = {level: [] for level in args.levels}
     whole = {n: [] for n in args.whole}

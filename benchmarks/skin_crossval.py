@@ -6,7 +6,7 @@ under grouped k-fold cross-validation by source pack.
 
 Every model of ``../shared/data/rigged``, ``rigged_cc0`` and ``rigged_more`` is bound to the
 artist's own deforming skeleton (as :func:`crossval.skin_table` and the quality report do) with
-each candidate setting of :func:`forcerig.skinning.bind`, and scored by the mean per-vertex L1
+each candidate setting of :func:`forcerig.binding.skinning.bind`, and scored by the mean per-vertex L1
 distance to the artist's weights (:func:`forcerig.evaluate.skin_l1`). The models are grouped by
 source pack (:func:`crossval.source_packs`) into five folds (scikit-learn's ``GroupKFold``);
 for each fold the setting with the lowest median L1 over the *other* folds' models is chosen
@@ -42,7 +42,7 @@ import crossval  # noqa: E402
 
 CACHE = os.path.normpath(os.path.join(HERE, "..", "out", "skin_cv"))
 VERSION = "2"
-#: The version of the diffusion's code (:mod:`forcerig.bone_heat`), in the keys of the settings
+#: The version of the diffusion's code (:mod:`forcerig.binding.bone_heat`), in the keys of the settings
 #: that use it.
 DIFFUSION_VERSION = "3"
 
@@ -50,7 +50,7 @@ DIFFUSION_VERSION = "3"
 def setting_key(setting: dict) -> str:
     """The setting as text; ``{}`` (the defaults) names the defaults it stands for."""
     if not setting:
-        from forcerig import skinning
+        from forcerig.binding import skinning
 
         return (f"defaults:{skinning.DEFAULT_BINDING},p={skinning.DEFAULT_POWER},"
                 f"diffusion={skinning.DEFAULT_DIFFUSION},parts={skinning.DEFAULT_RIGID_PARTS},"
@@ -62,7 +62,7 @@ def candidate_settings(which: str) -> list:
     """The settings searched: ``family`` (the default binding's exponent and diffusion),
     ``small`` (bones targets, S = 4, the weightings that can win) or
     ``all`` (every binding, S = 2, 3, 4)."""
-    from forcerig.defaults import DISTANCES, TARGETS, WEIGHTINGS
+    from forcerig.core.defaults import DISTANCES, TARGETS, WEIGHTINGS
 
     if which == "family":
         # Today's binding (shepard-volume-bones, rigid parts), its exponent and the diffusion
@@ -106,9 +106,9 @@ def load_case(data: str, folder: str, name: str) -> dict:
         with open(path, "rb") as handle:
             return pickle.load(handle)
     import forcerig
-    from forcerig.defaults import DEFAULT_VOXEL_SIZE
-    from forcerig.reference import read_reference
-    from forcerig.voxelize import voxelize
+    from forcerig.core.defaults import DEFAULT_VOXEL_SIZE
+    from forcerig.io.reference import read_reference
+    from forcerig.voxels.voxelize import voxelize
 
     reference = read_reference(os.path.join(data, folder), name, allow_unweighted=True)
     model = forcerig.load(reference.model_path)
@@ -127,7 +127,7 @@ def load_case(data: str, folder: str, name: str) -> dict:
 def score(case: dict, setting: dict) -> tuple:
     """(L1, bind seconds) of one setting on one model."""
     from forcerig.evaluate import skin_l1
-    from forcerig.skinning import bind
+    from forcerig.binding.skinning import bind
 
     clock = time.perf_counter()
     binding = bind(case["model"], case["skeleton"], grid=case["grid"], **setting)

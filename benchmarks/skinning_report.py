@@ -2,7 +2,7 @@
 
 For each model of a folder laid out like ``shared/data/rigged`` (``NAME.bind.obj``,
 ``NAME.joints.json``, ``NAME.skin.npz``), bind the mesh to the artist's own deforming skeleton
-with every binding of :data:`forcerig.skinning.BINDINGS` (each vertex on its own, no rigid
+with every binding of :data:`forcerig.binding.skinning.BINDINGS` (each vertex on its own, no rigid
 parts) and with the default options (``default``: the default binding with rigid parts), and
 report the mean per-vertex L1
 distance between our weight vector and the artist's (RigNet's metric: the sum over joints of
@@ -34,8 +34,8 @@ import warnings
 import numpy as np
 
 import forcerig
-from forcerig.reference import list_references, read_reference
-from forcerig.skinning import (
+from forcerig.io.reference import list_references, read_reference
+from forcerig.binding.skinning import (
     ALIASES,
     BINDINGS,
     DEFAULT_BINDING,
@@ -43,7 +43,7 @@ from forcerig.skinning import (
     DEFAULT_RIGID_PARTS,
     bind,
 )
-from forcerig.voxelize import DEFAULT_VOXEL_SIZE, ThinPartWarning, voxelize
+from forcerig.voxels.voxelize import DEFAULT_VOXEL_SIZE, ThinPartWarning, voxelize
 
 DEFAULT_DATA = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data", "rigged")
 POWERS = (4.0, 8.0, 12.0, 16.0, 24.0, 32.0)

@@ -12,7 +12,7 @@ import os
 import sys
 
 import forcerig
-from forcerig.model import SUPPORTED_SUFFIXES
+from forcerig.io.model import SUPPORTED_SUFFIXES
 
 
 def main() -> int:

@@ -15,14 +15,14 @@ def pytest_configure(config):
         return  # a worker: the controller has done it
     if not getattr(config.option, "numprocesses", None):
         return
-    from forcerig import compiled
+    from forcerig.core import compiled
 
     if compiled.cache_is_warm():
         return
     import trimesh
 
     import forcerig
-    from forcerig.examples import DEMO_MODEL
+    from forcerig.data import DEMO_MODEL
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

@@ -16,7 +16,7 @@ import pytest
 import forcerig
 from bad_inputs import BAD_CASES, CUBE_FACES, CUBE_VERTICES, GOOD_CASES, cube_obj_text
 from forcerig.cli import main
-from forcerig.errors import ForcerigError, InputError
+from forcerig.core.errors import ForcerigError, InputError
 
 
 def _one_error_line(err: str) -> str:
@@ -84,7 +84,7 @@ def test_an_unreadable_file_is_named_as_such(tmp_path, monkeypatch):
             raise PermissionError(13, "Permission denied", str(name))
         return builtins.open(name, *args, **kwargs)
 
-    monkeypatch.setattr("forcerig.formats.open", refuse, raising=False)
+    monkeypatch.setattr("forcerig.io.formats.open", refuse, raising=False)
     with pytest.raises(InputError, match=r"locked\.obj: cannot be read: permission denied"):
         forcerig.load(path)
 
@@ -98,7 +98,7 @@ def test_an_unreadable_file_through_the_cli(tmp_path, monkeypatch, capsys):
             raise PermissionError(13, "Permission denied", str(name))
         return builtins.open(name, *args, **kwargs)
 
-    monkeypatch.setattr("forcerig.formats.open", refuse, raising=False)
+    monkeypatch.setattr("forcerig.io.formats.open", refuse, raising=False)
     status = main(["field", str(path), "-q"])
     line = _one_error_line(capsys.readouterr().err)
     assert status == 2 and "locked.stl" in line and "permission denied" in line
@@ -194,8 +194,8 @@ _FACE_VARIANTS = [("f 1//1", "f -8//-1"), ("f 1//1", "f 0//1"), ("f 1//1", "f 1/
 
 @pytest.mark.parametrize("old, new", [("", "")] + _FACE_VARIANTS)
 def test_the_face_kernel_never_passes_what_the_line_check_refuses(old, new):
-    from forcerig.formats import check_obj
-    from forcerig.objtext import obj_faces_clean
+    from forcerig.io.formats import check_obj
+    from forcerig.io.objtext import obj_faces_clean
 
     text = cube_obj_text(normals=True).replace(old, new, 1) if old else cube_obj_text(
         normals=True)

@@ -16,7 +16,7 @@ import trimesh
 import forcerig
 from forcerig import batch
 from forcerig.cli import main
-from forcerig.errors import InputError, MissingDependencyError, OptionError
+from forcerig.core.errors import InputError, MissingDependencyError, OptionError
 from forcerig.export.gltf import glb_bytes
 from forcerig.pipeline import make_options
 
@@ -369,7 +369,7 @@ def test_a_one_joint_model_fails_in_the_batch_unless_allowed(tmp_path):
 
 
 def test_ray_threads_follow_the_environment(monkeypatch):
-    from forcerig.defaults import THREADS_VARIABLE, ray_threads
+    from forcerig.core.defaults import THREADS_VARIABLE, ray_threads
 
     monkeypatch.delenv(THREADS_VARIABLE, raising=False)
     default = max(1, min(8, os.cpu_count() or 1))
@@ -382,7 +382,7 @@ def test_ray_threads_follow_the_environment(monkeypatch):
 
 
 def test_each_batch_worker_casts_on_its_share_of_the_cores(monkeypatch):
-    from forcerig.defaults import THREADS_VARIABLE
+    from forcerig.core.defaults import THREADS_VARIABLE
 
     monkeypatch.delenv(THREADS_VARIABLE, raising=False)
     pool = batch._process_pool(2)

@@ -16,7 +16,7 @@ import pytest
 from scipy.spatial import cKDTree
 
 from forcerig.export.gltf import write_glb
-from forcerig.posing import axis_angle_matrix, pose
+from forcerig.motion.posing import axis_angle_matrix, pose
 from test_export import single_joint_rig, wide_rig
 from test_posing import branch_rig
 

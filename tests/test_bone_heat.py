@@ -1,14 +1,14 @@
-"""Weights diffused along the surface (forcerig.bone_heat, the ``diffusion`` of bind)."""
+"""Weights diffused along the surface (forcerig.binding.bone_heat, the ``diffusion`` of bind)."""
 
 import numpy as np
 import pytest
 
 import forcerig
-from forcerig.bone_heat import _conjugate_gradients, cotangent_weights, diffuse
-from forcerig.posing import skin
+from forcerig.binding.bone_heat import _conjugate_gradients, cotangent_weights, diffuse
+from forcerig.motion.posing import skin
 from forcerig.skeleton import Skeleton
-from forcerig.skinning import DEFAULT_BINDING, DEFAULT_DIFFUSION, bind
-from forcerig.voxelize import voxelize
+from forcerig.binding.skinning import DEFAULT_BINDING, DEFAULT_DIFFUSION, bind
+from forcerig.voxels.voxelize import voxelize
 
 
 def skeleton(positions, parents):
@@ -220,15 +220,15 @@ def test_auto_diffusion_stops_at_the_size_cap_and_an_explicit_one_does_not(two_b
     assert np.abs(diffused - plain).max() > 0.05
     np.testing.assert_array_equal(bind(model, sk, grid=grid).dense(3), diffused)
     entries = len(model.vertices) * 3
-    monkeypatch.setattr(forcerig.skinning, "MAX_DIFFUSED_ENTRIES", entries - 1)
+    monkeypatch.setattr(forcerig.binding.skinning, "MAX_DIFFUSED_ENTRIES", entries - 1)
     np.testing.assert_array_equal(bind(model, sk, grid=grid).dense(3), plain)
     np.testing.assert_array_equal(
         bind(model, sk, grid=grid, diffusion=DEFAULT_DIFFUSION).dense(3), diffused)
 
 
 def test_memory_counts_the_diffusion_only_where_it_runs():
-    from forcerig.defaults import MAX_DIFFUSED_ENTRIES
-    from forcerig.memory import estimate_memory
+    from forcerig.core.defaults import MAX_DIFFUSED_ENTRIES
+    from forcerig.core.memory import estimate_memory
 
     joints = 32
     under = MAX_DIFFUSED_ENTRIES // joints

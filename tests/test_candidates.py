@@ -9,8 +9,8 @@ import pytest
 import trimesh
 
 import forcerig
-from forcerig.candidates import force_minima, joint_candidates
-from forcerig.errors import InputError
+from forcerig.skeleton.candidates import force_minima, joint_candidates
+from forcerig.core.errors import InputError
 
 
 def brute_force_minima(interior, magnitude):

@@ -21,8 +21,8 @@ import trimesh
 
 import forcerig
 from forcerig.cli import main
-from forcerig.errors import ForcerigError, OptionError, OutputError, UnusableRigError
-from forcerig.export import atomic
+from forcerig.core.errors import ForcerigError, OptionError, OutputError, UnusableRigError
+from forcerig.io import atomic
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -86,8 +86,8 @@ def refused(argv, capsys, folder, *words):
 
 def _no_work(monkeypatch):
     """Any stage that runs fails the test: the error must come before the work."""
-    import forcerig.force
-    import forcerig.model
+    import forcerig.field.force
+    import forcerig.io.model
     import forcerig.pipeline
 
     def must_not_run(*args, **kwargs):
@@ -96,8 +96,8 @@ def _no_work(monkeypatch):
     monkeypatch.setattr(forcerig.pipeline, "rig", must_not_run)
     monkeypatch.setattr(forcerig.pipeline, "field_with", must_not_run)
     monkeypatch.setattr(forcerig.pipeline, "skeleton_with", must_not_run)
-    monkeypatch.setattr(forcerig.force, "force_field", must_not_run)
-    monkeypatch.setattr(forcerig.model, "load", must_not_run)
+    monkeypatch.setattr(forcerig.field.force, "force_field", must_not_run)
+    monkeypatch.setattr(forcerig.io.model, "load", must_not_run)
 
 
 # --------------------------------------------------------------------------------------------
@@ -367,7 +367,7 @@ def test_a_missing_input_with_a_control_character_is_one_line(work, capsys):
 
 
 def test_error_names_are_quoted_only_when_needed():
-    from forcerig.errors import InputError, one_line, quote_name
+    from forcerig.core.errors import InputError, one_line, quote_name
 
     assert quote_name("fox.glb") == "fox.glb"
     assert quote_name("my fox.glb") == "my fox.glb"
@@ -513,9 +513,9 @@ def test_help_texts(capsys):
 # Progress off a terminal: one line per stage
 
 def test_progress_off_a_terminal_is_one_line_per_stage(work, capsys, monkeypatch):
-    import forcerig.compiled
+    import forcerig.core.compiled
 
-    monkeypatch.setattr(forcerig.compiled, "cache_is_warm", lambda skip=(): True)
+    monkeypatch.setattr(forcerig.core.compiled, "cache_is_warm", lambda skip=(): True)
     assert main(["rig", "capsule.obj", "-o", "x.glb", "--picture", "x.png"]) == 0
     err = capsys.readouterr().err
     assert err.splitlines() == [f"  {stage} ..." for stage in
@@ -548,9 +548,9 @@ def test_progress_on_a_terminal_is_a_bar_redrawn_in_place(monkeypatch):
 
 
 def test_first_run_compiles_as_its_own_stages(work, capsys, monkeypatch):
-    import forcerig.compiled
+    import forcerig.core.compiled
 
-    monkeypatch.setattr(forcerig.compiled, "cache_is_warm", lambda skip=(): False)
+    monkeypatch.setattr(forcerig.core.compiled, "cache_is_warm", lambda skip=(): False)
     assert main(["field", "capsule.obj"]) == 0
     lines = capsys.readouterr().err.splitlines()
     stages = ("load", "voxelize", "scene", "rays")
@@ -563,7 +563,7 @@ def test_first_run_compiles_as_its_own_stages(work, capsys, monkeypatch):
 
 _SLOW_WRITER = textwrap.dedent("""
     import os, sys, time
-    from forcerig.export import atomic
+    from forcerig.io import atomic
     real_fsync = atomic.os.fsync
     def slow_fsync(fd):
         real_fsync(fd)
@@ -609,7 +609,7 @@ def test_a_signal_during_the_write_leaves_no_partial_output(inputs, tmp_path, si
 
 _RACER = textwrap.dedent("""
     import sys
-    from forcerig.export.atomic import atomic_write
+    from forcerig.io.atomic import atomic_write
     size = int(sys.argv[2])
     atomic_write(sys.argv[1], (bytes([size % 251]) * 65536 for _ in range(size)))
 """)
@@ -632,7 +632,7 @@ def test_four_writers_of_one_output_leave_one_complete_file(tmp_path):
 # The README's API example runs
 
 def test_readme_api_example_runs(tmp_path, monkeypatch):
-    from forcerig.examples import DEMO_MODEL
+    from forcerig.data import DEMO_MODEL
 
     with open(os.path.join(REPO, "README.md"), encoding="utf-8") as handle:
         text = handle.read()

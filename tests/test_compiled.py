@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import os
 
-from forcerig import compiled
+from forcerig.core import compiled
 
 
 def test_an_empty_cache_dir_is_cold_and_a_full_one_warm(tmp_path, monkeypatch):

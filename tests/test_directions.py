@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from forcerig.directions import (lattice_steps, ray_directions, solid_angle_weights,
-                                 sphere_directions)
-from forcerig.errors import OptionError
+from forcerig.field.directions import (lattice_steps, ray_directions, solid_angle_weights,
+                                       sphere_directions)
+from forcerig.core.errors import OptionError
 from forcerig.pipeline import RigOptions
 
 

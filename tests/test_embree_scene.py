@@ -11,7 +11,7 @@ import trimesh
 
 embreex = pytest.importorskip("embreex")
 
-from forcerig.rays.embree import CHUNK, EmbreeScene  # noqa: E402
+from forcerig.field.rays.embree import CHUNK, EmbreeScene  # noqa: E402
 
 DATA = Path(__file__).parent / "data"
 

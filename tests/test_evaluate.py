@@ -10,7 +10,7 @@ import pytest
 
 from forcerig import evaluate as E
 from forcerig.skeleton import Skeleton
-from forcerig.skinning import Binding
+from forcerig.binding.skinning import Binding
 
 RIGGED = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data", "rigged")
 
@@ -287,7 +287,7 @@ def test_a_shifted_skeleton_on_a_box():
 
 @pytest.mark.skipif(not os.path.isdir(RIGGED), reason="shared rigged data not present")
 def test_an_artist_reference_against_itself():
-    from forcerig.reference import read_reference
+    from forcerig.io.reference import read_reference
 
     reference = read_reference(RIGGED, "quaternius_cow")   # a forest: lone roots count
     metrics = E.evaluate_rig(reference.skeleton, reference, reference.model_path,
@@ -326,7 +326,7 @@ def test_evaluate_dataset_writes_the_report(tmp_path):
     import json
 
     from forcerig.pipeline import Rig, RigOptions
-    from forcerig.reference import read_reference
+    from forcerig.io.reference import read_reference
 
     data = tmp_path / "data"
     data.mkdir()
@@ -360,7 +360,7 @@ def test_evaluate_dataset_writes_the_report(tmp_path):
 
 
 def test_evaluate_dataset_reports_a_failing_model(tmp_path):
-    from forcerig.errors import InputError
+    from forcerig.core.errors import InputError
 
     data = tmp_path / "data"
     data.mkdir()
@@ -462,7 +462,7 @@ def test_glb_reference_drops_weightless_joints(tmp_path):
 def test_artist_glb_reads_as_the_shared_reference(name):
     """fox: helper roots; cow: an FBX conversion with its mesh node turned upright; the hand:
     25 joints with a flat hierarchy (a forest)."""
-    from forcerig.reference import read_reference
+    from forcerig.io.reference import read_reference
 
     from_glb, model = E.read_reference_glb(os.path.join(RIGGED, name + ".glb"))
     reference = read_reference(RIGGED, name)

@@ -17,15 +17,15 @@ from scipy.spatial.transform import Rotation
 
 import forcerig
 from forcerig import export
-from forcerig.errors import InputError, OptionError
+from forcerig.core.errors import InputError, OptionError
 from forcerig.export import gltf as gltf_module
 from forcerig.export.gltf import writer as gltf_writer
 from forcerig.export.gltf import glb_bytes, parse_glb, read_accessor, read_glb, write_glb
 from forcerig.export.rignet import read_rignet, write_rignet
 from forcerig.export.skeleton_json import read_skeleton_json, write_skeleton_json
 from forcerig.pipeline import Rig, RigOptions
-from forcerig.posing import axis_angle_matrix, pose
-from forcerig.skinning import Binding
+from forcerig.motion.posing import axis_angle_matrix, pose
+from forcerig.binding.skinning import Binding
 from test_posing import _axis_weights, _skeleton, branch_rig, chain_rig, cylinder_model
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -175,7 +175,7 @@ def _write(rig, path):
 
 # ---------------------------------------------------------------------------------------------
 # The file's layout: the GLB header and chunks as the specification lays them out, decoded by
-# forcerig's one GLB reader (forcerig.export.gltf.glb) and trimesh.
+# forcerig's one GLB reader (forcerig.io.glb) and trimesh.
 
 
 def _raw(path):
@@ -374,7 +374,7 @@ def test_failed_write_leaves_no_file(tmp_path, monkeypatch):
 
     # A failure after the bytes are written (at fsync) leaves no new file either, and an
     # existing file as it was.
-    from forcerig.export import atomic
+    from forcerig.io import atomic
 
     old = tmp_path / "rig.glb"
     old.write_bytes(b"previous content")
@@ -571,7 +571,7 @@ def test_writers_do_not_modify_the_rig(tmp_path):
 
 
 def test_options_written_and_read_once():
-    from forcerig.jsonable import options_from_dict, options_to_dict
+    from forcerig.core.jsonable import options_from_dict, options_to_dict
     from forcerig.pipeline import make_options
 
     options = make_options(method="paper", binding="rigid", voxel_size=0.03)

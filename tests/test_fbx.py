@@ -17,7 +17,7 @@ from scipy.spatial import cKDTree
 import forcerig
 from forcerig import export
 from forcerig.cli import main
-from forcerig.errors import ExternalToolError, MissingDependencyError
+from forcerig.core.errors import ExternalToolError, MissingDependencyError
 from forcerig.export import fbx
 from test_export import wide_rig
 from test_posing import branch_rig

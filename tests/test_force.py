@@ -8,12 +8,12 @@ import trimesh
 from scipy.stats import spearmanr
 
 import forcerig
-from forcerig.directions import DIRECTION_SETS, sphere_directions
-from forcerig.errors import ForcerigError, InputError, OptionError
-from forcerig.force import ForceField, cast_force_rays, force_field
-from forcerig.model import load
-from forcerig.rays import available_backends, build_scene
-from forcerig.voxelize import ThinPartWarning
+from forcerig.field.directions import DIRECTION_SETS, sphere_directions
+from forcerig.core.errors import ForcerigError, InputError, OptionError
+from forcerig.field.force import ForceField, cast_force_rays, force_field
+from forcerig.io.model import load
+from forcerig.field.rays import available_backends, build_scene
+from forcerig.voxels.voxelize import ThinPartWarning
 
 
 def ball(radius=1.0, center=(0.0, 0.0, 0.0), subdivisions=5):
@@ -73,7 +73,7 @@ def test_sphere_force_is_the_analytic_one_within_the_tessellation(sphere_field):
 def test_sphere_centre_has_almost_no_force_and_radius_shortest():
     mesh = ball(radius=1.0, subdivisions=5)
     vertices, faces = mesh.vertices, mesh.faces
-    s = forcerig.directions.sphere_directions(100)
+    s = forcerig.field.directions.sphere_directions(100)
     scene = build_scene(vertices, faces)
     vectors, magnitude, shortest, escaped = cast_force_rays(scene, np.zeros((1, 3)), s)
     r_in = inscribed_radius(mesh)
@@ -169,7 +169,7 @@ def holed_ball():
 @pytest.mark.parametrize("mesh", ["nut.ply", "ant.ply", "holed ball", "balls and rod"])
 @pytest.mark.parametrize("backend", available_backends())
 def test_lattice_sharing_gives_what_casting_every_ray_gives(mesh, backend):
-    from forcerig.buried import maybe_buried_faces
+    from forcerig.field.buried import maybe_buried_faces
 
     source = {"holed ball": holed_ball,
               "balls and rod": lambda: trimesh.util.concatenate(balls_and_rod())}.get(mesh)
@@ -202,11 +202,11 @@ def test_lattice_sharing_gives_what_casting_every_ray_gives(mesh, backend):
 
 
 def test_lattice_field_is_the_same_on_one_thread_and_many(monkeypatch):
-    import forcerig.force
+    import forcerig.field.force
 
     fields = []
     for threads in (1, 2, 3):
-        monkeypatch.setattr(forcerig.force, "THREADS", threads)
+        monkeypatch.setattr(forcerig.field.force, "THREADS", threads)
         fields.append(force_field(DATA / "nut.ply", voxel_size=1 / 40))
     for other in fields[1:]:
         for name in ("vectors", "shortest", "escaped"):

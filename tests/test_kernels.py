@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from forcerig.kernels import stable_order
+from forcerig.core.kernels import stable_order
 
 
 @pytest.mark.parametrize("n, high", [(0, 1), (1, 1), (7, 3), (33, 40), (1000, 2**8),

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import trimesh
 
-from forcerig.errors import ForcerigError, InputError
-from forcerig.model import load
+from forcerig.core.errors import ForcerigError, InputError
+from forcerig.io.model import load
 
 
 def sphere(radius=1.0, subdivisions=3, center=(0.0, 0.0, 0.0)):
@@ -351,7 +351,7 @@ def _random_soups():
 
 
 def test_edge_pairs_match_the_sorted_edge_table():
-    from forcerig.topology import edge_pairs
+    from forcerig.geometry.topology import edge_pairs
 
     for name, faces, n in _random_soups():
         first, second, consistent = edge_pairs(faces, n)
@@ -362,7 +362,7 @@ def test_edge_pairs_match_the_sorted_edge_table():
 
 
 def test_merged_rows_are_numbered_by_first_appearance():
-    from forcerig.topology import merge_rows
+    from forcerig.geometry.topology import merge_rows
 
     rng = np.random.default_rng(0)
     for n, span in ((1, 3), (100, 2), (5000, 5), (5000, 2**40)):
@@ -378,7 +378,7 @@ def test_merged_rows_are_numbered_by_first_appearance():
 
 
 def test_corner_and_cross_round_exactly_as_numpy():
-    from forcerig.topology import _corner_and_cross
+    from forcerig.geometry.topology import _corner_and_cross
 
     rng = np.random.default_rng(0)
     vertices = rng.random((1000, 3))
@@ -392,7 +392,7 @@ def test_corner_and_cross_round_exactly_as_numpy():
 
 
 def test_closed_parts_tell_closed_oriented_and_open_parts_apart():
-    from forcerig.topology import closed_parts
+    from forcerig.geometry.topology import closed_parts
 
     tetra = np.array([[0, 2, 1], [0, 1, 3], [1, 2, 3], [0, 3, 2]])
     flipped = tetra.copy()

@@ -166,7 +166,7 @@ def test_rig_weights_picture_and_pose_picture_from_the_cli(tmp_path, capsys):
 
 
 def test_rig_with_weights_picture_and_view(tmp_path, capsys):
-    from forcerig.examples import WOLF
+    from forcerig.data import WOLF
     from forcerig.viewer import viewer_html
 
     out = tmp_path / "wolf.glb"

@@ -7,7 +7,7 @@ import pytest
 import trimesh
 
 import forcerig
-from forcerig.errors import OptionError
+from forcerig.core.errors import OptionError
 from forcerig.pipeline import RigOptions, make_options
 
 

@@ -7,13 +7,13 @@ import numpy as np
 import pytest
 import trimesh
 
-from forcerig import placement as P
+from forcerig.skeleton import placement as P
 from forcerig.cli import main
-from forcerig.errors import InputError
+from forcerig.core.errors import InputError
 from forcerig.evaluate import surface_tolerance
-from forcerig.force import force_field
+from forcerig.field.force import force_field
 from forcerig.pipeline import rig
-from forcerig.reference import read_reference
+from forcerig.io.reference import read_reference
 from forcerig.skeleton import SkeletonOptions, clean_chains, skeletonize
 
 VOXEL = 0.04

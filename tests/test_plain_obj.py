@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import trimesh
 
-from forcerig.model import load
-from forcerig.objtext import _read_plain_obj
+from forcerig.io.model import load
+from forcerig.io.objtext import _read_plain_obj
 
 PLAIN = """# a tetrahedron
 v 0 0 0
@@ -32,7 +32,7 @@ def write(tmp_path, text, name="m.obj", newline="\n"):
 def coordinate_reader(request, monkeypatch):
     """Small files' coordinates go to np.fromstring, large ones' to the kernels: test both."""
     if request.param == "kernels":
-        monkeypatch.setattr("forcerig.objtext._KERNEL_COORDINATES_MIN_BYTES", 0)
+        monkeypatch.setattr("forcerig.io.objtext._KERNEL_COORDINATES_MIN_BYTES", 0)
     return request.param
 
 
@@ -71,7 +71,7 @@ def test_anything_else_is_left_to_trimesh(tmp_path, text, coordinate_reader):
 def test_load_is_the_same_either_way(tmp_path, monkeypatch):
     path = write(tmp_path, PLAIN)
     fast = load(path)
-    monkeypatch.setattr("forcerig.model.plain_obj_arrays", lambda data: None)
+    monkeypatch.setattr("forcerig.io.model.plain_obj_arrays", lambda data: None)
     slow = load(path)
     for name in ("vertices", "faces", "part", "input_vertices", "input_faces"):
         if hasattr(fast, name):
@@ -80,7 +80,7 @@ def test_load_is_the_same_either_way(tmp_path, monkeypatch):
 
 
 def test_face_indices_read_as_fromstring_reads_them():
-    from forcerig.objtext import _parse_indices
+    from forcerig.io.objtext import _parse_indices
 
     rng = np.random.default_rng(0)
     numbers = [str(x) for x in rng.integers(0, 10**12, 3000)] + ["0007", "0" * 25 + "12"]
@@ -102,7 +102,7 @@ def _bits(values):
 @pytest.mark.parametrize("style", ["%.6f", "%.9g", "%.15g", "%.16g", "%.17g", "%.18g", "%.17e",
                                    "repr"])
 def test_coordinates_read_as_strtod_reads_them(style):
-    from forcerig.objtext import _parse_coordinates
+    from forcerig.io.objtext import _parse_coordinates
 
     rng = np.random.default_rng(0)
     values = rng.normal(size=20000) * 10.0 ** rng.integers(-8, 5, 20000)
@@ -130,7 +130,7 @@ def test_coordinates_read_as_strtod_reads_them(style):
     "2.2250738585072014e-12", "123456789012345678e-30", "1e-30",
 ])
 def test_hard_coordinates_are_correctly_rounded(token):
-    from forcerig.objtext import _parse_coordinates
+    from forcerig.io.objtext import _parse_coordinates
 
     got = _parse_coordinates(token.encode(), 1)
     assert got is not None
@@ -141,7 +141,7 @@ def test_hard_coordinates_are_correctly_rounded(token):
                                    "12345678901234567890", "0.1234567890123456789",
                                    "12345678901234567"])
 def test_coordinates_off_the_fast_path_are_declined(token):
-    from forcerig.objtext import _parse_coordinates
+    from forcerig.io.objtext import _parse_coordinates
 
     assert _parse_coordinates(token.encode(), 1) is None
     assert _parse_coordinates(b"1 2", 1) is None and _parse_coordinates(b"1", 2) is None

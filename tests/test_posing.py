@@ -10,9 +10,9 @@ import trimesh
 from scipy.spatial.transform import Rotation
 
 import forcerig
-from forcerig.errors import OptionError
+from forcerig.core.errors import OptionError
 from forcerig.pipeline import Rig
-from forcerig.posing import (
+from forcerig.motion.posing import (
     axis_angle_matrices,
     axis_angle_matrix,
     forward_kinematics,
@@ -23,7 +23,7 @@ from forcerig.posing import (
     skin,
 )
 from forcerig.skeleton import Skeleton
-from forcerig.skinning import Binding
+from forcerig.binding.skinning import Binding
 
 
 @functools.lru_cache(maxsize=None)

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 import trimesh
 
-from forcerig.errors import OptionError
-from forcerig.rays import DEFAULT_OCTREE_LEVEL, available_backends, build_scene
+from forcerig.core.errors import OptionError
+from forcerig.field.rays import DEFAULT_OCTREE_LEVEL, available_backends, build_scene
 
 DATA = Path(__file__).parent / "data"
 BACKENDS = available_backends()

@@ -1,12 +1,12 @@
-"""Reading artist reference rigs (forcerig.reference), on a tiny hand-made rig."""
+"""Reading artist reference rigs (forcerig.io.reference), on a tiny hand-made rig."""
 
 import json
 
 import numpy as np
 import pytest
 
-from forcerig.errors import InputError
-from forcerig.reference import list_references, read_reference
+from forcerig.core.errors import InputError
+from forcerig.io.reference import list_references, read_reference
 
 # A unit cube, 8 vertices, 12 triangles.
 CUBE_V = np.array(

@@ -1,4 +1,4 @@
-"""Multi-resolution voxelisation (paper §5, ``forcerig.refine``): thin parts the base grid
+"""Multi-resolution voxelisation (paper §5, ``forcerig.voxels.refine``): thin parts the base grid
 misses get curves and joints from finer local grids."""
 
 from __future__ import annotations
@@ -10,9 +10,9 @@ import pytest
 import trimesh
 
 import forcerig
-from forcerig.errors import OptionError
-from forcerig.refine import check_max_refinement, uncovered_vertices
-from forcerig.voxelize import DEFAULT_VOXEL_SIZE, ThinPartWarning
+from forcerig.core.errors import OptionError
+from forcerig.voxels.refine import check_max_refinement, uncovered_vertices
+from forcerig.voxels.voxelize import DEFAULT_VOXEL_SIZE, ThinPartWarning
 
 H = DEFAULT_VOXEL_SIZE
 
@@ -202,7 +202,7 @@ def test_the_paper_method_keeps_one_voxel_size_unless_asked():
 def test_morphology_helpers_are_ndimages_dilation_and_erosion():
     from scipy import ndimage
 
-    from forcerig.refine import _core, _grow, _labels_near
+    from forcerig.voxels.refine import _core, _grow, _labels_near
 
     rng = np.random.default_rng(0)
     for shape in [(1, 4, 5), (2, 2, 2), (9, 7, 11)]:

@@ -15,20 +15,20 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 import forcerig
-from forcerig.errors import InputError, OptionError
+from forcerig.core.errors import InputError, OptionError
 from forcerig.skeleton import steps as skeleton_steps
 from forcerig.skeleton import (
-    SkeletonOptions,
-    build_hierarchy,
-    euler_loops,
-    group_candidates,
-    drop_small_parts,
-    merge_close_joints,
-    mirror_plane,
-    skeletonize,
-    spread_radius,
-)
-from forcerig.winding import winding_numbers
+                               SkeletonOptions,
+                               build_hierarchy,
+                               euler_loops,
+                               group_candidates,
+                               drop_small_parts,
+                               merge_close_joints,
+                               mirror_plane,
+                               skeletonize,
+                               spread_radius,
+                               )
+from forcerig.geometry.winding import winding_numbers
 
 VOXEL = 1 / 40
 HERE = os.path.dirname(__file__)
@@ -888,9 +888,9 @@ def test_bend_cuts_match_a_recursion_over_halves():
 
 def test_interior_parts_are_the_labelled_parts():
     from forcerig.skeleton import thinned_graph
-    from forcerig.thinning import label as label_parts
+    from forcerig.skeleton.thinning import label as label_parts
     from forcerig.skeleton.steps import _interior_parts
-    from forcerig.thinning import KEEP_EVERY_END, thin
+    from forcerig.skeleton.thinning import KEEP_EVERY_END, thin
 
     spheres = trimesh.util.concatenate([
         trimesh.creation.icosphere(subdivisions=2, radius=0.3).apply_translation([x, 0, 0])

@@ -1,14 +1,14 @@
-"""Skin binding (forcerig.skinning.bind), paper §3.4 and the volume / bone variants."""
+"""Skin binding (forcerig.binding.skinning.bind), paper §3.4 and the volume / bone variants."""
 
 import numpy as np
 import pytest
 import trimesh
 
 import forcerig
-from forcerig.errors import InputError, OptionError
+from forcerig.core.errors import InputError, OptionError
 from forcerig.skeleton import Skeleton
-from forcerig.skinning import ALIASES, BINDINGS, DEFAULT_BINDING, Binding, bind
-from forcerig.voxelize import voxelize
+from forcerig.binding.skinning import ALIASES, BINDINGS, DEFAULT_BINDING, Binding, bind
+from forcerig.voxels.voxelize import voxelize
 
 
 def skeleton(positions, parents):
@@ -355,7 +355,7 @@ def test_bad_skeletons():
 # -- kernels against the references they replace -------------------------------------------------
 
 def _grid_and_points(seed=0):
-    from forcerig.model import load
+    from forcerig.io.model import load
 
     model = load(trimesh.creation.torus(major_radius=1.0, minor_radius=0.35))
     grid = voxelize(model, 1 / 24)
@@ -369,7 +369,7 @@ def _grid_and_points(seed=0):
 def test_nearest_centres_are_the_trees_to_the_bit():
     from scipy.spatial import cKDTree
 
-    from forcerig.bone_distance import _nearest_by_shells, _nearest_centres
+    from forcerig.binding.bone_distance import _nearest_by_shells, _nearest_centres
 
     model, grid, points = _grid_and_points()
     node_of = np.full(grid.shape, -1, dtype=np.int64)
@@ -386,7 +386,7 @@ def test_nearest_centres_are_the_trees_to_the_bit():
 
 
 def test_owner_distances_of_chosen_joints_match_the_full_table():
-    from forcerig.bone_distance import _owner_distances, _owner_distances_of
+    from forcerig.binding.bone_distance import _owner_distances, _owner_distances_of
 
     rng = np.random.default_rng(0)
     points = rng.random((300, 3))
@@ -412,7 +412,7 @@ def test_owner_distances_of_chosen_joints_match_the_full_table():
 
 
 def test_volume_search_is_the_same_with_either_table_width():
-    from forcerig.bone_distance import _k_nearest_sources, _tentative_dtype, _tentative_table
+    from forcerig.binding.bone_distance import _k_nearest_sources, _tentative_dtype, _tentative_table
 
     _, grid, _ = _grid_and_points()
     n = grid.n_interior
@@ -432,7 +432,7 @@ def test_volume_search_is_the_same_with_either_table_width():
 
 
 def test_rerank_is_lexsort_row_by_row():
-    from forcerig.bone_distance import _rerank
+    from forcerig.binding.bone_distance import _rerank
 
     rng = np.random.default_rng(0)
     dist = np.round(rng.random((2000, 5)) * 4) / 4  # many ties
@@ -448,7 +448,7 @@ def test_rerank_is_lexsort_row_by_row():
 def _k_nearest_sources_reference(node_of, voxels, seed_node, seed_source, seed_units, k):
     """The volume search in plain Python, as first written (each bucket a list, first in,
     first out). Returns the kernel's two arrays and the most entries any bucket held."""
-    from forcerig.bone_distance import _STEP_UNITS
+    from forcerig.binding.bone_distance import _STEP_UNITS
 
     n = len(voxels)
     shape = node_of.shape
@@ -496,7 +496,7 @@ def _k_nearest_sources_reference(node_of, voxels, seed_node, seed_source, seed_u
 
 
 def test_volume_search_matches_a_plain_reference_through_bucket_regrowth():
-    from forcerig.bone_distance import _k_nearest_sources, _tentative_table
+    from forcerig.binding.bone_distance import _k_nearest_sources, _tentative_table
 
     rng = np.random.default_rng(0)
     inside = rng.random((16, 15, 14)) < 0.85

@@ -18,17 +18,17 @@ import pytest
 
 import forcerig
 from forcerig import pipeline
-from forcerig.refine import binding_grid
+from forcerig.voxels.refine import binding_grid
 
 DATA = pathlib.Path(__file__).parent / "data"
 ROOT = pathlib.Path(__file__).parent.parent
 
 #: Modules that hold numerical stages (or the numba kernels they run).
-STAGE_MODULES = ("forcerig.model", "forcerig.voxelize", "forcerig.force", "forcerig.buried",
-                 "forcerig.refine", "forcerig.candidates", "forcerig.thinning",
-                 "forcerig.skinning", "forcerig.pipeline", "forcerig.rays.octree",
-                 "forcerig.rays.embree", "forcerig.skeleton.steps", "forcerig.skeleton.graph",
-                 "forcerig.placement", "forcerig.topology", "numba", "scipy", "trimesh")
+STAGE_MODULES = ("forcerig.io.model", "forcerig.voxels.voxelize", "forcerig.field.force", "forcerig.field.buried",
+                 "forcerig.voxels.refine", "forcerig.skeleton.candidates", "forcerig.skeleton.thinning",
+                 "forcerig.binding.skinning", "forcerig.pipeline", "forcerig.field.rays.octree",
+                 "forcerig.field.rays.embree", "forcerig.skeleton.steps", "forcerig.skeleton.graph",
+                 "forcerig.skeleton.placement", "forcerig.geometry.topology", "numba", "scipy", "trimesh")
 
 
 def _docstring_stages(function) -> list[tuple[int, str]]:
@@ -62,7 +62,7 @@ def test_rig_calls_every_stage_of_its_docstring_by_name_in_order():
 
 
 def test_the_conveniences_call_the_same_stages_in_the_same_order():
-    from forcerig.force import force_field
+    from forcerig.field.force import force_field
     from forcerig.skeleton.steps import skeletonize
 
     rig_stages = [name for _, name in _docstring_stages(pipeline.rig)]
@@ -84,9 +84,11 @@ def test_the_readme_numbers_the_stages_as_rig_does():
     assert covered == list(range(1, len(_docstring_stages(pipeline.rig)) + 1))
 
 
-@pytest.mark.parametrize("module, number", [("model", 1), ("voxelize", 2), ("directions", 3),
-                                            ("candidates", 7), ("thinning", 8),
-                                            ("skinning", 14)])
+@pytest.mark.parametrize("module, number", [("io.model", 1), ("voxels.voxelize", 2),
+                                            ("field.directions", 3),
+                                            ("skeleton.candidates", 7),
+                                            ("skeleton.thinning", 8),
+                                            ("binding.skinning", 14)])
 def test_each_stage_module_says_its_number(module, number):
     import importlib
 
@@ -128,11 +130,11 @@ def test_without_refinement_nothing_is_timed_as_refine():
 
 
 @pytest.mark.parametrize("statement", [
-    "import forcerig.results",
-    "import forcerig.options",
-    "from forcerig.results import Model, Grid, ForceField, Skeleton, Binding, Rig",
+    "import forcerig.core.results",
+    "import forcerig.core.options",
+    "from forcerig.core.results import Model, Grid, ForceField, Skeleton, Binding, Rig",
     "from forcerig.skeleton import Skeleton, SkeletonOptions",
-    "import numpy as np; from forcerig.results import Rig, Binding, Skeleton;"
+    "import numpy as np; from forcerig.core.results import Rig, Binding, Skeleton;"
     " Rig(None, Skeleton(np.zeros((1, 3)), np.array([-1]), ('root',), np.zeros(1),"
     " np.zeros(1), np.zeros((0, 2), dtype=np.int64)), Binding(np.zeros((1, 1), dtype=np.int64),"
     " np.ones((1, 1)), 'rigid'))",
@@ -147,7 +149,11 @@ def test_the_result_types_import_no_stage(statement):
 
 
 def test_the_stage_modules_use_the_result_types():
-    from forcerig import force, model, results, skinning, voxelize
+    from forcerig.field import force
+    from forcerig.io import model
+    from forcerig.core import results
+    from forcerig.binding import skinning
+    from forcerig.voxels import voxelize
     from forcerig.skeleton import result
 
     assert (model.Model, voxelize.Grid, force.ForceField, result.Skeleton, skinning.Binding,

@@ -8,10 +8,10 @@ import trimesh
 from scipy import ndimage
 
 import forcerig
-from forcerig.candidates import force_minima
-from forcerig.errors import InputError
+from forcerig.skeleton.candidates import force_minima
+from forcerig.core.errors import InputError
 from forcerig.skeleton import euler_loops
-from forcerig.thinning import KEEP_EVERY_END, neighbour_counts, thin
+from forcerig.skeleton.thinning import KEEP_EVERY_END, neighbour_counts, thin
 
 VOXEL = 1 / 40
 
@@ -146,7 +146,7 @@ def test_shapes_must_agree():
 
 def test_shift_growth_matches_the_adjacency_tables():
     # The connectivity tests grow by bit shifts; the tables of _cube_tables are the reference.
-    from forcerig.thinning import _ADJ6, _ADJ26, _N18, _grow6, _grow26
+    from forcerig.skeleton.thinning import _ADJ6, _ADJ26, _N18, _grow6, _grow26
 
     def grow(seed, allowed, adjacency):
         seen = frontier = seed

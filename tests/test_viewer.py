@@ -13,9 +13,9 @@ import shutil
 import numpy as np
 import pytest
 
-from forcerig.errors import InputError, OptionError
+from forcerig.core.errors import InputError, OptionError
 from forcerig.export.gltf import pack_glb, parse_glb, read_glb, write_glb
-from forcerig.posing import axis_angle_matrix, pose
+from forcerig.motion.posing import axis_angle_matrix, pose
 from forcerig.render import WEIGHT_COLOURS
 from forcerig.viewer import THREE_VERSION, viewer_html, write_viewer
 from test_posing import branch_rig

@@ -7,15 +7,15 @@ import numpy as np
 import pytest
 import trimesh
 
-from forcerig.errors import ForcerigError, OptionError
-from forcerig.model import load
-from forcerig.defaults import DEFAULT_VOXEL_SIZE
-from forcerig.memory import MAX_GRID_CELLS, check_voxel_size, grid_shape
-from forcerig.surface import closed_winding_numbers, mark_surface
-from forcerig.topology import used_bounds
-from forcerig.voxelize import (ThinPartWarning, closed_and_consistent, interior_closed,
-                               interior_general, voxelize)
-from forcerig.winding import buried_faces, winding_numbers
+from forcerig.core.errors import ForcerigError, OptionError
+from forcerig.io.model import load
+from forcerig.core.defaults import DEFAULT_VOXEL_SIZE
+from forcerig.core.memory import MAX_GRID_CELLS, check_voxel_size, grid_shape
+from forcerig.geometry.surface import closed_winding_numbers, mark_surface
+from forcerig.geometry.topology import used_bounds
+from forcerig.voxels.voxelize import (ThinPartWarning, closed_and_consistent, interior_closed,
+                                      interior_general, voxelize)
+from forcerig.geometry.winding import buried_faces, winding_numbers
 
 
 def ball(radius=1.0, center=(0.0, 0.0, 0.0), subdivisions=2):

@@ -15,7 +15,7 @@ The public API::
     rig_many(paths, out_dir, ...) -> BatchRun   many models in parallel, with a manifest
 
 Each stage is a function of its own (see :func:`forcerig.rig` for the list); the result types
-live in :mod:`forcerig.results`, which imports no stage. Submodules are imported on first use,
+live in :mod:`forcerig.core.results`, which imports no stage. Submodules are imported on first use,
 so ``import forcerig`` (and the command line's start-up) stays fast.
 """
 
@@ -23,34 +23,33 @@ from __future__ import annotations
 
 import importlib
 
-from .errors import (ForcerigError, InputError, MissingDependencyError, OptionError, OutputError,
-                     UnusableRigError)
+from .core.errors import (ForcerigError, InputError, MissingDependencyError, OptionError,
+                          OutputError, UnusableRigError)
 
 __version__ = "0.1.0"
 
 _LAZY = {
-    "load": ("model", "load"),
-    "Model": ("results", "Model"),
-    "force_field": ("force", "force_field"),
-    "ForceField": ("results", "ForceField"),
-    "voxelize": ("voxelize", "voxelize"),
-    "Grid": ("results", "Grid"),
+    "load": ("io.model", "load"),
+    "Model": ("core.results", "Model"),
+    "force_field": ("field.force", "force_field"),
+    "ForceField": ("core.results", "ForceField"),
+    "voxelize": ("voxels.voxelize", "voxelize"),
+    "Grid": ("core.results", "Grid"),
     "skeletonize": ("skeleton", "skeletonize"),
-    "Skeleton": ("results", "Skeleton"),
+    "Skeleton": ("core.results", "Skeleton"),
     "SkeletonOptions": ("skeleton", "SkeletonOptions"),
-    "bind": ("skinning", "bind"),
-    "Binding": ("results", "Binding"),
-    "pose": ("posing", "pose"),
+    "bind": ("binding.skinning", "bind"),
+    "Binding": ("core.results", "Binding"),
+    "pose": ("motion.posing", "pose"),
     "rig": ("pipeline", "rig"),
-    "Rig": ("results", "Rig"),
-    "RigOptions": ("options", "RigOptions"),
-    "make_options": ("options", "make_options"),
+    "Rig": ("core.results", "Rig"),
+    "RigOptions": ("core.options", "RigOptions"),
+    "make_options": ("core.options", "make_options"),
     "rig_many": ("batch", "rig_many"),
 }
 
-_SUBMODULES = {"batch", "export", "evaluate", "render", "rays", "posing", "skinning", "skeleton",
-               "thinning", "candidates", "voxelize", "force", "model", "directions", "reference",
-               "results", "options", "buried", "refine", "pipeline"}
+_SUBMODULES = {"core", "io", "geometry", "voxels", "field", "skeleton", "body", "binding", "motion",
+               "export", "pipeline", "cli", "batch", "viewer", "render", "evaluate", "data"}
 
 __all__ = sorted(
     ["ForcerigError", "InputError", "MissingDependencyError", "OptionError", "OutputError",

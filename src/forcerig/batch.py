@@ -35,9 +35,9 @@ import uuid
 import warnings
 from collections.abc import Iterable, Iterator
 
-from .defaults import DEFAULT_FORMAT
-from .errors import ForcerigError, InputError, MissingDependencyError, OptionError
-from .jsonable import options_to_dict
+from .core.defaults import DEFAULT_FORMAT
+from .core.errors import ForcerigError, InputError, MissingDependencyError, OptionError
+from .core.jsonable import options_to_dict
 
 __all__ = [
     "MANIFEST_NAME",
@@ -128,7 +128,7 @@ def find_meshes(folder, *, exclude=None) -> list[str]:
     InputError
         ``folder`` is not a folder.
     """
-    from .model import SUPPORTED_SUFFIXES
+    from .io.model import SUPPORTED_SUFFIXES
 
     folder = os.fspath(folder)
     if not os.path.isdir(folder):
@@ -289,9 +289,9 @@ def _process_pool(jobs: int):
 
 
 def _share_cores(threads: int) -> None:
-    """Pool initialiser: cap this worker's ray threads (read when forcerig.force is first
+    """Pool initialiser: cap this worker's ray threads (read when forcerig.field.force is first
     imported, which a worker does in its first task)."""
-    from .defaults import THREADS_VARIABLE
+    from .core.defaults import THREADS_VARIABLE
 
     os.environ.setdefault(THREADS_VARIABLE, str(threads))
 
@@ -437,7 +437,7 @@ class BatchRun:
             return (f"{self.outputs[i]}: the output would overwrite an input; choose another "
                     "output folder")
         if self._hashes[i] is None:
-            from .model import load
+            from .io.model import load
 
             try:
                 load(self.inputs[i])  # names the problem: no such file, a folder, ...
@@ -569,7 +569,7 @@ def rig_many(paths: Iterable, out_dir, *, format: str = DEFAULT_FORMAT, jobs: in
         options, and whose output still exists.
     allow_single_joint : bool
         Write rigs of one joint (no bone) too; by default such a model is recorded as
-        ``failed`` with :class:`~forcerig.errors.UnusableRigError`'s message, as
+        ``failed`` with :class:`~forcerig.core.errors.UnusableRigError`'s message, as
         :func:`forcerig.rig` raises it.
     options : RigOptions, optional
     **overrides

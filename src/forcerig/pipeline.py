@@ -1,27 +1,27 @@
 """The whole pipeline, in the paper's order: ``rig(mesh) -> Rig``, each stage called by name
 (the module is named ``pipeline`` so that ``forcerig.rig`` stays the function).
 
-``Rig`` lives with the other result types in :mod:`forcerig.results`, ``RigOptions`` and
-``make_options`` in :mod:`forcerig.options`; both are importable from here too.
+``Rig`` lives with the other result types in :mod:`forcerig.core.results`, ``RigOptions`` and
+``make_options`` in :mod:`forcerig.core.options`; both are importable from here too.
 """
 
 from __future__ import annotations
 
 import dataclasses
 
-from .defaults import DEFAULT_VOXEL_SIZE, MIN_USABLE_JOINTS
-from .directions import ray_directions
-from .force import (cast_rays, force_field, ray_scene, refine_thin_parts,
-                    voxelize_interior)
-from .memory import check_memory
-from .model import load
-from .options import RigOptions, make_options
-from .refine import binding_grid
-from .results import ForceField, Rig
+from .core.defaults import DEFAULT_VOXEL_SIZE, MIN_USABLE_JOINTS
+from .field.directions import ray_directions
+from .field.force import (cast_rays, force_field, ray_scene, refine_thin_parts,
+                          voxelize_interior)
+from .core.memory import check_memory
+from .io.model import load
+from .core.options import RigOptions, make_options
+from .voxels.refine import binding_grid
+from .core.results import ForceField, Rig
 from .skeleton.steps import (clean_up_chains, finish_skeleton, group_joints, joint_candidates,
                              link_candidates, place_joints, skeletonize, thin_interior)
-from .skinning import bind
-from .timing import StageClock
+from .binding.skinning import bind
+from .core.timing import StageClock
 
 __all__ = ["Rig", "RigOptions", "make_options", "rig", "field_with", "skeleton_with",
            "is_usable", "check_usable", "suggest_voxel_size"]
@@ -33,17 +33,17 @@ def rig(mesh, *, options: RigOptions | None = None, progress=None,
 
     The stages, in the paper's order, each a function of its own:
 
-    1. load the mesh and normalise it into the unit cube (§3; :func:`forcerig.model.load`);
+    1. load the mesh and normalise it into the unit cube (§3; :func:`forcerig.io.model.load`);
     2. voxelise it at *Voxel-Size* and find the interior voxel centres (§3.1;
-       :func:`forcerig.force.voxelize_interior`);
+       :func:`forcerig.field.force.voxelize_interior`);
     3. spread about 100 ray directions over the sphere, weighted by their share of it (§3.1;
-       :func:`forcerig.directions.ray_directions`);
+       :func:`forcerig.field.directions.ray_directions`);
     4. build the ray scene: the octree of §3.2 at *Octree-Level*, or Embree
-       (:func:`forcerig.force.ray_scene`);
+       (:func:`forcerig.field.force.ray_scene`);
     5. cast the rays and sum the repulsive force at every interior point (§3.1;
-       :func:`forcerig.force.cast_rays`);
+       :func:`forcerig.field.force.cast_rays`);
     6. refine the thin parts: where the grid misses them, their force on finer local grids
-       (the paper's multi-resolution future work, §5; :func:`forcerig.force.refine_thin_parts`);
+       (the paper's multi-resolution future work, §5; :func:`forcerig.field.force.refine_thin_parts`);
     7. take the 26-neighbour force minima as joint candidates (§3.3;
        :func:`forcerig.skeleton.joint_candidates`);
     8. thin the interior from high force to low under the two rules (§3.3;
@@ -58,7 +58,7 @@ def rig(mesh, *, options: RigOptions | None = None, progress=None,
         (:func:`forcerig.skeleton.place_joints`);
     13. merge close joints, extend limb ends, make it symmetric and root it into a hierarchy
         (:func:`forcerig.skeleton.finish_skeleton`);
-    14. bind the skin vertices to the joints (§3.4; :func:`forcerig.skinning.bind`).
+    14. bind the skin vertices to the joints (§3.4; :func:`forcerig.binding.skinning.bind`).
 
     Parameters
     ----------
@@ -70,7 +70,7 @@ def rig(mesh, *, options: RigOptions | None = None, progress=None,
         ``scene``, ``rays``, ``skeleton`` (stages 7-13), ``bind``.
     allow_single_joint : bool
         Return a rig whose skeleton has a single joint (nothing to pose) instead of raising
-        :class:`~forcerig.errors.UnusableRigError`.
+        :class:`~forcerig.core.errors.UnusableRigError`.
     **overrides
         Any field of :class:`RigOptions` or :class:`SkeletonOptions`, e.g. ``voxel_size=0.01``.
 
@@ -141,7 +141,7 @@ def rig(mesh, *, options: RigOptions | None = None, progress=None,
 
 def field_with(mesh, options: RigOptions, progress=None) -> ForceField:
     """Stages 1-6 of :func:`rig` (paper §3.1-3.2, §5) with the field options of ``options``,
-    by :func:`forcerig.force.force_field`: the one place those options are handed to it."""
+    by :func:`forcerig.field.force.force_field`: the one place those options are handed to it."""
     return force_field(mesh, voxel_size=options.voxel_size, octree_level=options.octree_level,
                        n_rays=options.n_rays, directions=options.directions,
                        backend=options.backend, max_refinement=options.max_refinement,
@@ -174,7 +174,7 @@ def is_usable(skeleton) -> bool:
 
 def check_usable(result, *, progress=None, flag: str = "allow_single_joint=True",
                  voxel_flag: str = "voxel_size") -> None:
-    """Raise :class:`~forcerig.errors.UnusableRigError` when a rig's skeleton is not usable.
+    """Raise :class:`~forcerig.core.errors.UnusableRigError` when a rig's skeleton is not usable.
 
     The error measures what would work: :func:`suggest_voxel_size` runs the force field and
     the skeleton again at finer voxel sizes and names the coarsest that gives a usable
@@ -194,7 +194,7 @@ def check_usable(result, *, progress=None, flag: str = "allow_single_joint=True"
     ------
     UnusableRigError
     """
-    from .errors import UnusableRigError
+    from .core.errors import UnusableRigError
 
     skeleton = result.skeleton
     if is_usable(skeleton):
@@ -232,7 +232,7 @@ def suggest_voxel_size(model, options: RigOptions | None = None, *,
     the skeleton is usable (:func:`is_usable`) and halving once more finds no more limb ends;
     the coarsest usable size seen is the answer when the ladder ends first. Bounded, so that
     the answer is the same on every machine: the ladder stops one halving below both the
-    given voxel size and the default (:data:`~forcerig.defaults.DEFAULT_VOXEL_SIZE`), so it
+    given voxel size and the default (:data:`~forcerig.core.defaults.DEFAULT_VOXEL_SIZE`), so it
     costs at most about nine times the run at the finer of the two; it stops earlier at the
     first size whose grid does not fit in memory (the voxel-size check refuses it).
 
@@ -250,7 +250,7 @@ def suggest_voxel_size(model, options: RigOptions | None = None, *,
     tried : tuple of (float, int)
         Each voxel size tried and the number of joints its skeleton has, coarse to fine.
     """
-    from .errors import ForcerigError, InputError
+    from .core.errors import ForcerigError, InputError
 
     options = options or RigOptions()
     finest = min(options.voxel_size, DEFAULT_VOXEL_SIZE) / 2

@@ -451,7 +451,7 @@ def render_rig(path, vertices: np.ndarray, faces: np.ndarray, skeletons=(), *,
         return path
     import io
 
-    from .export.atomic import atomic_write
+    from .io.atomic import atomic_write
 
     # Drawn in memory, then written atomically: a failed write leaves no partial PNG.
     path = os.fspath(path)

@@ -20,7 +20,7 @@ ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
 def main(out: str = "docs/viewer.png", joint: str = "joint_18", degrees: int = -35) -> None:
     from playwright.sync_api import sync_playwright
 
-    from forcerig.examples import WOLF
+    from forcerig.data import WOLF
     from forcerig.export import write
     from forcerig.pipeline import rig
     from forcerig.viewer import write_viewer

@@ -1,6 +1,6 @@
 """The ``forcerig`` command line: parses options, calls the library, prints. Nothing else.
 
-Errors caused by the user's input (a :class:`~forcerig.errors.ForcerigError`) are printed as one
+Errors caused by the user's input (a :class:`~forcerig.core.errors.ForcerigError`) are printed as one
 line, ``forcerig: error: ...``, and the process exits with status 2.
 
 :mod:`.parser` builds the parser and names options by their flags, :mod:`.checks` checks what
@@ -26,7 +26,7 @@ __all__ = ["main", "build_parser", "error_text", "COMMANDS", "FLAGS", "TerminalP
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    from ..errors import ForcerigError
+    from ..core.errors import ForcerigError
 
     previous = None
     try:

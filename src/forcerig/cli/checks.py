@@ -7,7 +7,7 @@ import os
 import sys
 import warnings
 
-from ..defaults import DEFAULT_FORMAT, FORMATS
+from ..core.defaults import DEFAULT_FORMAT, FORMATS
 from .terminal import display_name
 
 def pipeline_kwargs(args) -> dict:
@@ -29,24 +29,24 @@ def pipeline_kwargs(args) -> dict:
 
 def options_of(args, kwargs=None):
     """Every option checked at once, before any file is read or any work done."""
-    from ..options import make_options
+    from ..core.options import make_options
 
     options = make_options(**(pipeline_kwargs(args) if kwargs is None else kwargs))
     if hasattr(args, "backend"):
-        from ..rays import resolve_backend
+        from ..field.rays import resolve_backend
 
         resolve_backend(options.backend)  # a backend that is not installed, before the work
-    from ..defaults import PLACEMENTS
+    from ..core.defaults import PLACEMENTS
 
     if options.skeleton.placement not in PLACEMENTS:
-        from ..placement import load_placement
+        from ..skeleton.placement import load_placement
 
         load_placement(options.skeleton.placement)  # a missing or bad file, before the work
     return options
 
 
 def check_output_file(path, *, inputs=(), suffixes=None, what="output", flag="-o"):
-    from ..export.atomic import check_output
+    from ..io.atomic import check_output
 
     return check_output(path, inputs=[p for p in inputs if p], suffixes=suffixes, what=what,
                         flag=flag)
@@ -65,7 +65,7 @@ def output_path(model: str, output: str | None, fmt: str | None, *,
     user is told. An explicit ``-o`` must have the suffix of ``--format`` and may not be an
     input.
     """
-    from ..errors import OutputError, quote_name
+    from ..core.errors import OutputError, quote_name
 
     inputs = [model, *inputs]
     if output is None:
@@ -73,7 +73,7 @@ def output_path(model: str, output: str | None, fmt: str | None, *,
         stem = os.path.splitext(os.path.basename(model))[0]
         suffix = ".skeleton.json" if fmt == "json" else FORMATS[fmt]
         output = stem + suffix
-        from ..export.atomic import same_file
+        from ..io.atomic import same_file
 
         clash = next((p for p in inputs if p and same_file(output, p)), None)
         if clash is not None:
@@ -101,8 +101,8 @@ def output_path(model: str, output: str | None, fmt: str | None, *,
 
 
 def check_picture(path, inputs, output) -> str:
-    from ..errors import OutputError, quote_name
-    from ..export.atomic import same_file
+    from ..core.errors import OutputError, quote_name
+    from ..io.atomic import same_file
 
     picture = check_output_file(path, inputs=inputs, suffixes=(".png",), what="picture",
                                 flag="--picture")
@@ -115,8 +115,8 @@ def check_picture(path, inputs, output) -> str:
 def check_folder(folder: str, what: str) -> None:
     """A folder the command creates if missing: it may not be a file, and the nearest folder
     that exists must be writable."""
-    from ..errors import OutputError, quote_name
-    from ..export import atomic
+    from ..core.errors import OutputError, quote_name
+    from ..io import atomic
 
     if os.path.exists(folder) and not os.path.isdir(folder):
         raise OutputError(f"cannot write the {what} {quote_name(folder)} (-o): it is a file, "
@@ -135,7 +135,7 @@ def check_folder(folder: str, what: str) -> None:
 
 def check_view_options(args, output: str, fmt: str) -> str | None:
     """Refuse --weights/--view misuse before the work; return the viewer page's path, if any."""
-    from ..errors import OptionError
+    from ..core.errors import OptionError
 
     if args.weights is not None and not args.picture:
         raise OptionError("--weights colours the picture: give --picture PNG too")

@@ -25,7 +25,7 @@ def cmd_field(args) -> int:
     if args.output:
         import io
 
-        from ..export.atomic import atomic_write
+        from ..io.atomic import atomic_write
 
         with progress.stage("write"):
             buffer = io.BytesIO()
@@ -106,7 +106,7 @@ def cmd_rig(args) -> int:
     with progress.stage("write"):
         write(result, output, format=fmt)
         if drawn is not None:
-            from ..export.atomic import atomic_write
+            from ..io.atomic import atomic_write
 
             atomic_write(picture, [drawn])
     _summarise_rig(args, result, output)
@@ -151,9 +151,9 @@ def _draw(result, *, weights=None, vertices=None, skeleton=None, title=None) -> 
 
 def cmd_bind(args) -> int:
     from ..export import read_skeleton, write
-    from ..model import load
-    from ..results import Rig
-    from ..skinning import bind
+    from ..io.model import load
+    from ..core.results import Rig
+    from ..binding.skinning import bind
 
     kwargs = {"joints_per_vertex": args.joints_per_vertex}
     if args.binding is not None:
@@ -183,7 +183,7 @@ def cmd_bind(args) -> int:
 def cmd_pose(args) -> int:
     from ..export import write_posed
     from ..export.gltf import read_glb
-    from ..posing import parse_rotation, pose
+    from ..motion.posing import parse_rotation, pose
 
     check_output_file(args.output, inputs=[args.rig], suffixes=(".obj", ".glb"))
     picture = check_picture(args.picture, [args.rig], args.output) if args.picture else None
@@ -198,7 +198,7 @@ def cmd_pose(args) -> int:
     say(args, f"posed:     {len(rotations)} joint(s) of {rig.skeleton.n_joints}",
         f"wrote:     {display_name(args.output)}")
     if picture:
-        from ..export.atomic import atomic_write
+        from ..io.atomic import atomic_write
 
         atomic_write(picture, [_draw_posed(rig, rotations, vertices)])
         say(args, f"picture:   {display_name(picture)}")
@@ -207,19 +207,19 @@ def cmd_pose(args) -> int:
 
 def cmd_eval(args) -> int:
     from .. import evaluate
-    from ..errors import OptionError
+    from ..core.errors import OptionError
 
     if args.dataset:
         options_of(args)
         if not os.path.isdir(args.dataset):
-            from ..errors import InputError
+            from ..core.errors import InputError
 
             raise InputError("no such folder (--dataset)", args.dataset)
         check_folder(args.output, "report folder")
-        from ..export.atomic import same_file
+        from ..io.atomic import same_file
 
         if same_file(args.output, args.dataset):
-            from ..errors import OutputError, quote_name
+            from ..core.errors import OutputError, quote_name
 
             raise OutputError(f"cannot write the report folder {quote_name(args.output)} (-o): "
                               f"it is the --dataset folder {quote_name(args.dataset)}; give "
@@ -240,10 +240,10 @@ def cmd_eval(args) -> int:
 
 
 def cmd_demo(args) -> int:
-    from ..examples import DEMO_MODEL
+    from ..data import DEMO_MODEL
     from ..export import write
-    from ..export.atomic import atomic_write
-    from ..options import RigOptions
+    from ..io.atomic import atomic_write
+    from ..core.options import RigOptions
     from ..pipeline import rig
     from ..viewer import write_viewer
 
@@ -275,7 +275,7 @@ def _weights_of(result, joint):
     """``(joint index, (n,) weights)`` of the joint named by --weights, or None."""
     if joint is None:
         return None
-    from ..posing import find_joint
+    from ..motion.posing import find_joint
 
     index = find_joint(result.skeleton, joint)
     return index, result.binding.dense(result.skeleton.n_joints)[:, index]
@@ -284,12 +284,12 @@ def _weights_of(result, joint):
 def _draw_posed(rig, rotations, vertices) -> bytes:
     import types
 
-    from ..posing import posed_joints
+    from ..motion.posing import posed_joints
 
     skeleton = rig.skeleton
     posed = types.SimpleNamespace(positions=posed_joints(skeleton, rotations),
                                   bones=skeleton.bones, names=skeleton.names)
-    from ..posing import find_joint
+    from ..motion.posing import find_joint
 
     turned = ", ".join(skeleton.names[find_joint(skeleton, j)] for j in rotations)
     return _draw(rig, vertices=vertices, skeleton=posed,
@@ -315,7 +315,7 @@ def cmd_batch(args) -> int:
 
     paths = batch.find_meshes(args.folder, exclude=args.output)
     if not paths:
-        from ..errors import InputError
+        from ..core.errors import InputError
 
         raise InputError("holds no mesh file (OBJ, PLY, STL, OFF, GLB or glTF)", args.folder)
     run = batch.rig_many(paths, args.output, root=args.folder, format=args.format,
@@ -328,8 +328,8 @@ def cmd_batch(args) -> int:
 
 
 def cmd_train(args) -> int:
-    from ..errors import InputError, OutputError, quote_name
-    from ..placement import train_placement
+    from ..core.errors import InputError, OutputError, quote_name
+    from ..skeleton.placement import train_placement
 
     out = args.output
     if not out.lower().endswith(".json"):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import os
 
-from ..defaults import DEFAULT_FORMAT, FORMATS
+from ..core.defaults import DEFAULT_FORMAT, FORMATS
 from .terminal import EXIT_USAGE
 
 #: The flag the user typed for each option's Python name, so that errors speak the user's words.
@@ -29,7 +29,7 @@ def error_text(exc) -> str:
     characters escaped."""
     import re
 
-    from ..errors import OptionError, one_line, quote_name
+    from ..core.errors import OptionError, one_line, quote_name
 
     message = str(exc)
     if isinstance(exc, OptionError):
@@ -46,11 +46,11 @@ def error_text(exc) -> str:
 
 def _add_pipeline_options(parser: argparse.ArgumentParser, *, skeleton: bool = True,
                           binding: bool = False) -> None:
-    from ..defaults import (DEFAULT_BACKEND, DEFAULT_MAX_REFINEMENT, DEFAULT_MEMORY_LIMIT,
-                           DEFAULT_METHOD, DEFAULT_PLACEMENT, DEFAULT_VOXEL_SIZE, MAX_REFINEMENTS,
-                           METHODS)
-    from ..directions import DEFAULT_DIRECTIONS, DEFAULT_N_RAYS, DIRECTION_SETS
-    from ..rays import BACKENDS, DEFAULT_OCTREE_LEVEL
+    from ..core.defaults import (DEFAULT_BACKEND, DEFAULT_MAX_REFINEMENT, DEFAULT_MEMORY_LIMIT,
+                                 DEFAULT_METHOD, DEFAULT_PLACEMENT, DEFAULT_VOXEL_SIZE,
+                                 MAX_REFINEMENTS, METHODS)
+    from ..field.directions import DEFAULT_DIRECTIONS, DEFAULT_N_RAYS, DIRECTION_SETS
+    from ..field.rays import BACKENDS, DEFAULT_OCTREE_LEVEL
 
     parser.add_argument("--voxel-size", type=float, default=DEFAULT_VOXEL_SIZE,
                         help="the paper's Voxel-Size, a fraction of the unit cube (default: %(default).5g)")
@@ -98,8 +98,8 @@ def _add_single_joint_option(parser: argparse.ArgumentParser) -> None:
 
 
 def _add_binding_options(parser: argparse.ArgumentParser, *, method_note: bool = True) -> None:
-    from ..defaults import (BINDINGS, DEFAULT_BINDING, DEFAULT_JOINTS_PER_VERTEX, DISTANCES,
-                           TARGETS, WEIGHTINGS)
+    from ..core.defaults import (BINDINGS, DEFAULT_BINDING, DEFAULT_JOINTS_PER_VERTEX, DISTANCES,
+                                 TARGETS, WEIGHTINGS)
 
     parser.add_argument("--binding", choices=BINDINGS, default=None, metavar="BINDING",
                         help="how skin vertices are bound to joints: rigid or smooth (the "
@@ -137,7 +137,7 @@ class OneLineParser(argparse.ArgumentParser):
     like every other error (argparse prints the whole usage first)."""
 
     def error(self, message):
-        from ..errors import one_line
+        from ..core.errors import one_line
 
         self.exit(EXIT_USAGE, f"forcerig: error: {one_line(message)} (see {self.prog} --help)\n")
 

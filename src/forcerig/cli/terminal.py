@@ -78,7 +78,7 @@ def on_sigterm(signum, frame):
 
 
 def flush_warnings(caught) -> None:
-    from ..errors import one_line
+    from ..core.errors import one_line
 
     seen = set()
     for w in caught:
@@ -97,7 +97,7 @@ def say(args, *lines):
 
 def display_name(path) -> str:
     """A file name for a summary line: as given, quoted if it holds a control character."""
-    from ..errors import quote_name
+    from ..core.errors import quote_name
 
     return quote_name(path)
 
@@ -115,9 +115,9 @@ def first_run_notice(args, progress=None, options=None, until: str = "bind") -> 
     ``compile: STAGE``, so that the half minute of compiling shows progress instead of
     silence. The rig itself is not affected.
     """
-    from .. import compiled
-    from ..defaults import DEFAULT_BACKEND
-    from ..rays import resolve_backend
+    from ..core import compiled
+    from ..core.defaults import DEFAULT_BACKEND
+    from ..field.rays import resolve_backend
 
     skip = ()
     if resolve_backend(getattr(args, "backend", DEFAULT_BACKEND)) != "octree":
@@ -139,7 +139,7 @@ def _compile_kernels(options, progress, until: str) -> None:
 
     import trimesh
 
-    from ..errors import ForcerigError
+    from ..core.errors import ForcerigError
     from ..pipeline import field_with, rig, skeleton_with
 
     def report(stage, done, total):

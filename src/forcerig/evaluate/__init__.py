@@ -13,7 +13,7 @@ Every distance can be divided by a ``scale``, the longest side of the mesh's bou
 none modifies its inputs, and all are deterministic (random poses come from a seed).
 
 The package holds one module a task: :mod:`.metrics` (skeleton metrics), :mod:`.skin`
-(skinning metrics; poses by :mod:`forcerig.posing`), :mod:`.rigs` (every metric of a
+(skinning metrics; poses by :mod:`forcerig.motion.posing`), :mod:`.rigs` (every metric of a
 rig at once), :mod:`.references` (references from rigs, rig files and artists' glTF binaries),
 :mod:`.dataset` (rig files and whole data sets measured) and :mod:`.report` (the figures as
 terminal lines and Markdown); every name is importable from here.

@@ -7,7 +7,7 @@ import json
 import numpy as np
 import os
 
-from ..jsonable import options_to_dict
+from ..core.jsonable import options_to_dict
 from .metrics import DEFAULT_MAX_ANGLE, DEFAULT_N_POSES, PAPER_BINDING
 from .references import read_reference_file, read_rig_file
 from .report import format_report
@@ -36,7 +36,7 @@ def evaluate_files(predicted_path, reference_path, *, mesh=None, **options) -> d
         :func:`evaluate_rig`'s metrics. The skinning metrics are there when the predicted rig
         is bound to the reference's own skeleton (e.g. made by ``forcerig bind --skeleton``).
     """
-    from ..model import load
+    from ..io.model import load
 
     model = load(mesh) if mesh is not None else None
     reference, reference_model = read_reference_file(reference_path, mesh=model)
@@ -111,10 +111,10 @@ def evaluate_dataset(directory, output_dir, *, names=None, progress=None, rig_fu
     """Rig every model of a folder of artist rigs and measure each against its artist's rig.
 
     For every model ``NAME`` of ``directory`` (laid out like the shared rigged data, see
-    :mod:`forcerig.reference`): the mesh ``NAME.bind.obj`` is rigged with
+    :mod:`forcerig.io.reference`): the mesh ``NAME.bind.obj`` is rigged with
     ``forcerig.rig(mesh, **rig_options)``; its skeleton is compared with the artist's deforming
     joints (:func:`evaluate_skeleton`); the rig's binding method is run again on the artist's
-    skeleton (:func:`forcerig.skinning.bind`) and compared with the artist's weights
+    skeleton (:func:`forcerig.binding.skinning.bind`) and compared with the artist's weights
     (:func:`evaluate_skinning`), as is the paper's binding (``baseline_binding``) for
     comparison. Writes to ``output_dir``:
 
@@ -133,7 +133,7 @@ def evaluate_dataset(directory, output_dir, *, names=None, progress=None, rig_fu
     output_dir : str or os.PathLike
         Created if missing.
     names : sequence of str, optional
-        Models to run; default all (:func:`forcerig.reference.list_references`).
+        Models to run; default all (:func:`forcerig.io.reference.list_references`).
     progress : callable, optional
         ``progress(name, done, total)``: ``(NAME, 0, 1)`` before a model, ``(NAME, 1, 1)`` after.
     rig_function : callable, optional
@@ -159,10 +159,10 @@ def evaluate_dataset(directory, output_dir, *, names=None, progress=None, rig_fu
     """
     import time
 
-    from ..errors import ForcerigError
-    from ..model import load
-    from ..reference import list_references, read_reference
-    from ..skinning import bind
+    from ..core.errors import ForcerigError
+    from ..io.model import load
+    from ..io.reference import list_references, read_reference
+    from ..binding.skinning import bind
 
     if rig_function is None:
         import functools
@@ -194,7 +194,7 @@ def evaluate_dataset(directory, output_dir, *, names=None, progress=None, rig_fu
             grid = None
             if getattr(field, "model", None) is model:
                 # The grid rig() binds on: refined thin parts carry their paths (paper §5).
-                from ..refine import binding_grid
+                from ..voxels.refine import binding_grid
 
                 grid = binding_grid(field.grid, getattr(field, "refined", ()))
             kwargs = {}
@@ -238,7 +238,7 @@ def evaluate_dataset(directory, output_dir, *, names=None, progress=None, rig_fu
         "statistics": statistics,
         "targets": _targets(statistics, rows),
     }
-    from ..export.atomic import atomic_write_text
+    from ..io.atomic import atomic_write_text
 
     atomic_write_text(os.path.join(output_dir, "report.json"),
                       json.dumps(report, indent=1, default=_json_default) + "\n")

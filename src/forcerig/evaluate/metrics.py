@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..defaults import PAPER_BINDING  # noqa: F401  (the skinning metrics' baseline)
+from ..core.defaults import PAPER_BINDING  # noqa: F401  (the skinning metrics' baseline)
 
 
 #: A joint influences a vertex when its (row-normalised) weight is above this. Artist weights
@@ -294,7 +294,7 @@ def local_shape_diameter(points: np.ndarray, vertices: np.ndarray, faces: np.nda
     """The local shape diameter at each point: twice the median distance to the surface.
 
     ``n_rays`` rays in evenly spread directions (a spherical Fibonacci lattice,
-    :func:`forcerig.directions.sphere_directions`) are cast from the point; the diameter is
+    :func:`forcerig.field.directions.sphere_directions`) are cast from the point; the diameter is
     twice the median of the first-hit distances of the rays that hit. At the centre of a ball of
     radius ``r`` this is ``2 r``; on the axis of a long tube of radius ``r`` (a limb) it is
     ``2 r / sin 60° ~ 2.31 r``, the limb's thickness and a sixth more (half the directions make
@@ -309,7 +309,7 @@ def local_shape_diameter(points: np.ndarray, vertices: np.ndarray, faces: np.nda
     faces : (m, 3) int
     n_rays : int
     scene : optional
-        A scene from :func:`forcerig.rays.build_scene` over the same mesh, to reuse.
+        A scene from :func:`forcerig.field.rays.build_scene` over the same mesh, to reuse.
 
     Returns
     -------
@@ -323,12 +323,12 @@ def local_shape_diameter(points: np.ndarray, vertices: np.ndarray, faces: np.nda
     .. [2] Shapira, Shamir, Cohen-Or. Consistent mesh partitioning and skeletonisation using the
        shape diameter function. The Visual Computer 24, 2008.
     """
-    from ..directions import sphere_directions
+    from ..field.directions import sphere_directions
 
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     vertices = np.asarray(vertices, dtype=np.float64)
     if scene is None:
-        from ..rays import build_scene
+        from ..field.rays import build_scene
 
         scene = build_scene(vertices, np.asarray(faces, dtype=np.int64))
     directions = sphere_directions(n_rays)
@@ -368,7 +368,7 @@ def surface_tolerance(reference) -> np.ndarray:
     Parameters
     ----------
     reference : Skeleton
-        With ``surface_distance (jr,)`` in the mesh's units (a :class:`forcerig.reference.
+        With ``surface_distance (jr,)`` in the mesh's units (a :class:`forcerig.io.reference.
         Reference`'s skeleton has it).
 
     Returns

@@ -10,7 +10,7 @@ from .skin import depth_order, normalize_weights
 
 
 def reference_from_rig(rig, *, name: str | None = None, model_path: str | None = None):
-    """A :class:`forcerig.reference.Reference` from a rig read from a file.
+    """A :class:`forcerig.io.reference.Reference` from a rig read from a file.
 
     As for the shared data, only the deforming joints count: those with a weight above zero
     on some vertex. Every other joint (helper roots, IK and pole targets) is dropped and its
@@ -32,9 +32,9 @@ def reference_from_rig(rig, *, name: str | None = None, model_path: str | None =
     -------
     Reference
     """
-    from ..model import read_only
-    from ..reference import Reference
-    from ..results import Skeleton
+    from ..io.model import read_only
+    from ..io.reference import Reference
+    from ..core.results import Skeleton
 
     skeleton = rig.skeleton
     n = skeleton.n_joints
@@ -108,7 +108,7 @@ def read_rig_file(path, *, mesh=None):
         Unknown suffix, unreadable file, a RigNet file without a mesh, or skin lines that do not
         fit the mesh's vertices.
     """
-    from ..errors import InputError
+    from ..core.errors import InputError
 
     path = os.fspath(path)
     suffix = os.path.splitext(path)[1].lower()
@@ -118,8 +118,8 @@ def read_rig_file(path, *, mesh=None):
         return read_glb(path)
     if suffix == ".txt":
         from ..export.rignet import read_rignet
-        from ..model import load
-        from ..results import Rig
+        from ..io.model import load
+        from ..core.results import Rig
 
         mesh = mesh if mesh is not None else _default_mesh(path)
         if mesh is None:
@@ -153,8 +153,8 @@ def read_reference_file(path, *, mesh=None):
     model : Model
         The mesh, vertices in the order of ``reference.weights``' rows.
     """
-    from ..model import load
-    from ..reference import JOINTS_SUFFIX, MESH_SUFFIX, SKIN_SUFFIX, read_reference
+    from ..io.model import load
+    from ..io.reference import JOINTS_SUFFIX, MESH_SUFFIX, SKIN_SUFFIX, read_reference
 
     path = os.fspath(path)
     for suffix in (JOINTS_SUFFIX, MESH_SUFFIX, SKIN_SUFFIX):
@@ -184,7 +184,7 @@ def read_reference_glb(path, *, pose: str = "bind"):
         the joint's inverse bind matrix; the first skin naming a joint places it).
     ``rest``
         The scene's rest pose: vertices deformed by linear blend skinning
-        (:func:`forcerig.posing.skin`), ``sum_k w_k G_k IBM_k v`` (``G_k`` the joint's global transform), joints at the
+        (:func:`forcerig.motion.posing.skin`), ``sum_k w_k G_k IBM_k v`` (``G_k`` the joint's global transform), joints at the
         translation of ``G_k``. For files whose inverse bind matrices do not fit their
         skeleton.
 
@@ -207,12 +207,12 @@ def read_reference_glb(path, *, pose: str = "bind"):
     InputError
         Not a glTF binary, no skinned mesh, or a malformed file.
     """
-    from ..errors import InputError
+    from ..core.errors import InputError
     from ..export.gltf import node_matrix, parse_glb, read_accessor
-    from ..formats import read_bytes
-    from ..model import load
-    from .. import posing
-    from ..results import Binding, Rig, Skeleton
+    from ..io.formats import read_bytes
+    from ..io.model import load
+    from ..motion import posing
+    from ..core.results import Binding, Rig, Skeleton
 
     source = os.fspath(path)
     if pose not in ("bind", "rest"):

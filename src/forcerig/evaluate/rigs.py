@@ -48,7 +48,7 @@ def _as_mesh(mesh) -> _Mesh:
                      np.asarray(mesh.input_faces, dtype=np.int64))
     if isinstance(mesh, tuple) and len(mesh) == 2:
         return _Mesh(np.asarray(mesh[0], dtype=np.float64), np.asarray(mesh[1], dtype=np.int64))
-    from ..model import load
+    from ..io.model import load
 
     return _as_mesh(load(mesh))
 
@@ -88,7 +88,7 @@ def evaluate_skeleton(predicted, reference, mesh, *, tolerance=None,
     tolerance_factor : float
         Multiplies the tolerance (0.5: within the local radius instead of the diameter).
     scene : optional
-        A :func:`forcerig.rays.build_scene` scene of the mesh, to reuse.
+        A :func:`forcerig.field.rays.build_scene` scene of the mesh, to reuse.
 
     Returns
     -------
@@ -218,7 +218,7 @@ def evaluate_rig(predicted, reference, mesh=None, *, skin=None, tolerance=None,
     predicted : Rig, (Skeleton, Binding) or Skeleton
         Our rig, in the mesh's coordinates.
     reference : Reference
-        The artist's rig (:func:`forcerig.reference.read_reference`, :func:`read_reference_glb`,
+        The artist's rig (:func:`forcerig.io.reference.read_reference`, :func:`read_reference_glb`,
         :func:`read_reference_rignet`): ``skeleton`` and ``weights (n, jr)``.
     mesh : Model, path or (vertices, faces), optional
         The bind-pose mesh; by default the predicted rig's model, else ``reference.model_path``.

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..posing import axis_angle_matrices, forward_kinematics, skin
+from ..motion.posing import axis_angle_matrices, forward_kinematics, skin
 from .metrics import DEFAULT_MAX_ANGLE, DEFAULT_N_POSES, INFLUENCE_THRESHOLD, scaled
 
 
@@ -150,7 +150,7 @@ def deformation_error(vertices: np.ndarray, positions: np.ndarray, parents: np.n
 
     The reference skeleton is posed ``n_poses`` times, each joint turned by a random rotation
     (:func:`random_rotations`, seeded, up to ``max_angle`` degrees), and the mesh deformed by
-    linear blend skinning (:func:`forcerig.posing.skin`) once with each set of weights. The
+    linear blend skinning (:func:`forcerig.motion.posing.skin`) once with each set of weights. The
     error is the distance between the two deformed positions of each vertex: its mean over
     poses and vertices, and its maximum.
 
@@ -209,9 +209,9 @@ def deformation_error(vertices: np.ndarray, positions: np.ndarray, parents: np.n
 
 
 def _sparse(weights: np.ndarray):
-    """A :class:`~forcerig.skinning.Binding` of ``(n, j)`` weights: each row's weighted joints in
+    """A :class:`~forcerig.binding.skinning.Binding` of ``(n, j)`` weights: each row's weighted joints in
     increasing order, as many slots as the most weighted row needs (unused: joint 0, weight 0)."""
-    from ..results import Binding
+    from ..core.results import Binding
 
     slots = max(1, int((weights > 0).sum(axis=1).max(initial=0)))
     joints = np.argsort(weights <= 0, axis=1, kind="stable")[:, :slots]

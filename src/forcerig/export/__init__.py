@@ -21,9 +21,9 @@ import os
 
 import numpy as np
 
-from ..defaults import FORMATS
-from ..errors import InputError, OptionError
-from .atomic import atomic_write
+from ..core.defaults import FORMATS
+from ..core.errors import InputError, OptionError
+from ..io.atomic import atomic_write
 from .gltf import read_glb, static_glb_bytes, write_glb
 from .rignet import read_rignet, write_rignet
 from .skeleton_json import read_skeleton_json, write_skeleton_json
@@ -163,7 +163,7 @@ def write_posed(path, vertices, faces, *, model=None) -> str:
     path : str or os.PathLike
         ``.obj`` or ``.glb``.
     vertices : (n, 3) array_like
-        Posed vertices, e.g. from :func:`forcerig.posing.pose`.
+        Posed vertices, e.g. from :func:`forcerig.motion.posing.pose`.
     faces : (m, 3) array_like of int
         Triangles over ``vertices`` (0-based).
     model : Model, optional

@@ -26,8 +26,8 @@ import subprocess
 import sys
 import tempfile
 
-from ..errors import ExternalToolError, MissingDependencyError, OptionError
-from .atomic import atomic_write
+from ..core.errors import ExternalToolError, MissingDependencyError, OptionError
+from ..io.atomic import atomic_write
 from .gltf import write_glb
 
 __all__ = ["BLENDER_VARIABLE", "Blender", "find_blender", "write_fbx"]

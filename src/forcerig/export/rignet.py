@@ -17,9 +17,9 @@ import os
 
 import numpy as np
 
-from ..errors import InputError, OptionError
-from ..tree import parents_first
-from .atomic import atomic_write_text
+from ..core.errors import InputError, OptionError
+from ..core.tree import parents_first
+from ..io.atomic import atomic_write_text
 
 
 def rignet_text(skeleton, binding) -> str:
@@ -94,7 +94,7 @@ def read_rignet(path):
         without a parent, a cycle, vertices without ``skin`` lines. The message names the file
         and the line.
     """
-    from ..results import Binding, Skeleton
+    from ..core.results import Binding, Skeleton
 
     source = os.fspath(path)
     if not os.path.exists(source):

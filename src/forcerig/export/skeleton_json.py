@@ -23,9 +23,9 @@ import os
 
 import numpy as np
 
-from ..errors import InputError
-from ..jsonable import finite_floats, options_to_dict
-from .atomic import atomic_write_text
+from ..core.errors import InputError
+from ..core.jsonable import finite_floats, options_to_dict
+from ..io.atomic import atomic_write_text
 
 FORMAT = "forcerig-skeleton"
 FORMAT_VERSION = 1
@@ -64,7 +64,7 @@ def write_skeleton_json(skeleton, path, options=None) -> None:
         leaves no file.
     options : dataclass or dict, optional
         The options that made the skeleton (a :class:`RigOptions`), stored with
-        :func:`forcerig.jsonable.options_to_dict`.
+        :func:`forcerig.core.jsonable.options_to_dict`.
     """
     text = json.dumps(skeleton_dict(skeleton, options), indent=1, allow_nan=False) + "\n"
     atomic_write_text(path, text)
@@ -89,7 +89,7 @@ def read_skeleton_json(path):
         The file is missing, not JSON, or not a valid skeleton (the message names the file and
         what is wrong).
     """
-    from ..results import Skeleton
+    from ..core.results import Skeleton
 
     source = os.fspath(path)
     if not os.path.exists(source):

@@ -3,9 +3,9 @@
 The paper's steps, in its order (each a stage function of :mod:`.steps`, usable on its own):
 
 7. joint candidates: 26-neighbour minima of the force magnitude (:func:`joint_candidates`,
-   :mod:`forcerig.candidates`);
+   :mod:`forcerig.skeleton.candidates`);
 8. the modified thinning in force order with its two rules (:func:`thin_interior`,
-   :mod:`forcerig.thinning`);
+   :mod:`forcerig.skeleton.thinning`);
 9. points of the thinned set with more than two neighbours join the candidates
    (:func:`branch_points`), and a breadth-first search along the thinned points connects the
    candidates (:func:`link_candidates`, :func:`connect_candidates`);
@@ -24,7 +24,7 @@ One module a step: :mod:`.graph` (stages 9-10), :mod:`.chains`, :mod:`.loops`, :
 :mod:`.joints` (placement along the chains), :mod:`.symmetry`, :mod:`.outside` (bones outside
 the mesh) and :mod:`.hierarchy`; :mod:`.steps` holds the stage functions and runs them in order
 (:func:`skeletonize`). The option type :class:`SkeletonOptions` lives in :mod:`.options` and the
-result :class:`Skeleton` in :mod:`forcerig.results`, which import no stage. Every name is
+result :class:`Skeleton` in :mod:`forcerig.core.results`, which import no stage. Every name is
 importable from here, loaded on first use, so ``from forcerig.skeleton import Skeleton`` loads
 no stage.
 
@@ -41,7 +41,7 @@ code that uses them, each measured in ``benchmarks/quality/ablation.md``):
   limb;
 * thin parts leave sheets of points and hundreds of joints: the thinning keeps simple points
   only (so sheets thin to curves), does not keep every noise minimum of a sheet, and keeps
-  only curve ends that stand alone (:data:`forcerig.thinning.END_ISOLATION`, not the ragged
+  only curve ends that stand alone (:data:`forcerig.skeleton.thinning.END_ISOLATION`, not the ragged
   rim of a sheet); a clump of branch points is one candidate and one joint
   (:data:`.pruning.JUNCTION_RATIO`); chains drop the joints that mark only where they are
   thick; and the spur tests (``spur_ratio`` against :func:`spread_radius`, which sees a

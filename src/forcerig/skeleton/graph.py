@@ -12,8 +12,8 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-from ..errors import InputError, OptionError
-from ..topology import link_parts
+from ..core.errors import InputError, OptionError
+from ..geometry.topology import link_parts
 
 #: The candidate groupings of :func:`group_candidates`: ``ball`` for ``method="forcerig"``,
 #: ``transitive`` (the paper read literally, which chains the candidates along a limb or a

@@ -10,7 +10,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
-from ..topology import link_parts
+from ..geometry.topology import link_parts
 from .outside import OUTSIDE_FRACTION
 
 #: Voxels; joints of a part the voxels do not connect to the rest are dropped when the part
@@ -218,7 +218,7 @@ def join_refined(positions: np.ndarray, shortest: np.ndarray, force: np.ndarray,
                  part: np.ndarray):
     """Join the skeletons of finer local grids to the body's (paper §5).
 
-    Each piece is the skeleton of one component of a finer grid (:mod:`forcerig.refine`):
+    Each piece is the skeleton of one component of a finer grid (:mod:`forcerig.voxels.refine`):
     where the component touches the interior the base grid covers, its joint nearest to that
     contact is linked to the body's joint nearest to it, or, when those two lie within
     ``merge_distance``, replaced by it; a piece lying apart (a separate part) is left for

@@ -8,7 +8,7 @@ import math
 import numba
 import numpy as np
 
-from ..topology import link_parts
+from ..geometry.topology import link_parts
 from .chains import JointGraph, arc_lengths, chain_degrees
 from .graph import ThinnedGraph
 from .options import SkeletonOptions

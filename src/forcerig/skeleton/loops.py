@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..thinning import label as label_parts
+from .thinning import label as label_parts
 from .chains import Chain, arc_lengths
 from .graph import ThinnedGraph
 

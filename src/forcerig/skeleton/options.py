@@ -2,7 +2,7 @@
 
 Only what a user would turn is an option. The rules of ``method="forcerig"`` that earn their
 place on the 62 artist-rigged models but need no knob are constants beside the code that
-uses them (the thinning's :data:`forcerig.thinning.END_ISOLATION`, the pruning's
+uses them (the thinning's :data:`forcerig.skeleton.thinning.END_ISOLATION`, the pruning's
 :data:`forcerig.skeleton.pruning.SHEET_RATIO` and its neighbours,
 :data:`forcerig.skeleton.loops.FOLD_LOOPS`, :data:`forcerig.skeleton.symmetry.MIRROR_IOU`,
 :data:`forcerig.skeleton.hierarchy.MIN_PART_EXTENT`), each documented with what turning it
@@ -17,8 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..defaults import DEFAULT_METHOD, DEFAULT_PLACEMENT, METHODS
-from ..errors import OptionError
+from ..core.defaults import DEFAULT_METHOD, DEFAULT_PLACEMENT, METHODS
+from ..core.errors import OptionError
 
 
 @dataclass(frozen=True)
@@ -43,7 +43,7 @@ class SkeletonOptions:
     min_group_radius : float, default 1.5
         (forcerig) Voxels; the smallest grouping radius, so that candidates in parts thinner
         than a voxel or two still group. Off (0): CD-J2J 0.0475, ratio 1.35, prec* 0.619
-        (34 models change, 19 of them for the worse). Refined parts (:mod:`forcerig.refine`)
+        (34 models change, 19 of them for the worse). Refined parts (:mod:`forcerig.voxels.refine`)
         keep it in base voxels.
     spur_ratio : float, default 1.0
         (forcerig) A leaf chain is a spur, and removed, when its length plus the leaf's surface
@@ -106,7 +106,7 @@ class SkeletonOptions:
         :func:`place_chain_joints`), ``even`` (a joint every four voxels along each chain, no
         learning), ``learned`` (the placement model shipped with forcerig, trained on 62
         artists' rigs: which leaf chains an artist rigs, how many joints each chain gets and
-        where; :mod:`forcerig.placement`), or the path of a placement file written by
+        where; :mod:`forcerig.skeleton.placement`), or the path of a placement file written by
         ``forcerig train``. Under grouped 5-fold cross-validation by source pack on the 62
         models (``benchmarks/quality_report.py --cv``), medians: rules CD-J2J 0.047, CD-B2B
         0.031, joint ratio 1.33 (13 models above 2), stricter precision / recall 0.62 / 0.51;

@@ -7,7 +7,7 @@ import warnings
 
 import numpy as np
 
-from ..errors import OptionError
+from ..core.errors import OptionError
 
 
 class BonesOutsideWarning(UserWarning):
@@ -27,7 +27,7 @@ def bones_outside(positions: np.ndarray, bones: np.ndarray, vertices: np.ndarray
 
     Each segment is cut into ``ceil(length / step)`` equal pieces (at least one) and the
     middle of each piece is tested: it is inside when the generalised winding number of the
-    surface there exceeds 1/2 (:func:`forcerig.winding.winding_numbers`, the voxeliser's own
+    surface there exceeds 1/2 (:func:`forcerig.geometry.winding.winding_numbers`, the voxeliser's own
     test), so a segment that runs through a part thinner than a voxel counts as inside, and
     one that crosses air between two limbs as outside. Without ``grid`` every middle is
     evaluated, and the result is exact up to ``step``. With ``grid`` and ``shortest``, a
@@ -61,7 +61,7 @@ def bones_outside(positions: np.ndarray, bones: np.ndarray, vertices: np.ndarray
     winding : callable, optional
         ``winding(points) -> (k,) float``, the winding numbers of this surface at ``points``
         ((k, 3) float), when the caller keeps one tree for several calls
-        (:func:`forcerig.winding.winding_tree`); by default each call builds its own.
+        (:func:`forcerig.geometry.winding.winding_tree`); by default each call builds its own.
 
     Returns
     -------
@@ -74,7 +74,7 @@ def bones_outside(positions: np.ndarray, bones: np.ndarray, vertices: np.ndarray
        Generalized Winding Numbers. SIGGRAPH 2013.
     """
     if winding is None:
-        from ..winding import winding_numbers
+        from ..geometry.winding import winding_numbers
 
         def winding(queries):
             return winding_numbers(vertices, faces, queries)
@@ -121,7 +121,7 @@ def bones_outside(positions: np.ndarray, bones: np.ndarray, vertices: np.ndarray
 def surface_voxels(vertices: np.ndarray, faces: np.ndarray, grid) -> np.ndarray:
     """``(nx, ny, nz) bool``: the voxels of ``grid`` whose closed cube meets a triangle of
     ``(vertices, faces)`` (unit), by the voxeliser's exact triangle-box test."""
-    from ..surface import mark_surface
+    from ..geometry.surface import mark_surface
 
     mask = np.zeros(tuple(grid.shape), dtype=bool)
     mark_surface(np.ascontiguousarray(vertices, dtype=np.float64),

@@ -105,7 +105,7 @@ def spread_radius(interior: np.ndarray, voxels: np.ndarray, voxel_size: float,
     .. [1] Liu et al. 2003, §3.1 (rays shot radially from interior points), §3.3 (grouping by
        distance to the surface); see the module docstring for why sheets need more.
     """
-    from ..directions import sphere_directions
+    from ..field.directions import sphere_directions
 
     interior = np.ascontiguousarray(interior, dtype=np.bool_)
     voxels = np.ascontiguousarray(np.asarray(voxels, dtype=np.int64).reshape(-1, 3))

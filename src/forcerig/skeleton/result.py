@@ -1,6 +1,6 @@
 """The skeleton a rig carries (the result of :func:`forcerig.skeleton.skeletonize`): the class
-lives with the other result types in :mod:`forcerig.results`."""
+lives with the other result types in :mod:`forcerig.core.results`."""
 
-from ..results import Skeleton
+from ..core.results import Skeleton
 
 __all__ = ["Skeleton"]

@@ -10,15 +10,15 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ..candidates import force_minima
-from ..defaults import KEEP_EVERY_END
-from ..errors import InputError, OptionError
-from ..model import read_only
-from ..results import Skeleton
-from ..thinning import END_ISOLATION, thin
-from ..thinning import label as label_parts
-from ..topology import link_parts
-from ..winding import winding_tree
+from .candidates import force_minima
+from ..core.defaults import KEEP_EVERY_END
+from ..core.errors import InputError, OptionError
+from ..io.model import read_only
+from ..core.results import Skeleton
+from .thinning import END_ISOLATION, thin
+from .thinning import label as label_parts
+from ..geometry.topology import link_parts
+from ..geometry.winding import winding_tree
 from .chains import JointGraph, chains_of
 from .graph import (ThinnedGraph, adjacency_links, branch_points, connect_candidates, end_points,
                     group_candidates, merge_groups, thinned_graph)
@@ -258,7 +258,7 @@ def _magnitude_grid(field) -> np.ndarray:
 
 def joint_candidates(field) -> np.ndarray:
     """Stage 7: the joint candidates, the 26-neighbour minima of the force magnitude (paper
-    §3.3, paragraph 1; :func:`forcerig.candidates.force_minima`).
+    §3.3, paragraph 1; :func:`forcerig.skeleton.candidates.force_minima`).
 
     Parameters
     ----------
@@ -282,7 +282,7 @@ def thin_interior(field, minima: np.ndarray,
                   options: SkeletonOptions = SkeletonOptions()) -> ThinnedInterior:
     """Stage 8: the paper's modified thinning, from high force to low, under its two rules
     (rule 1 keeps the candidates for the paper's method) and the border rule, plus the
-    forcerig hole and end rules (paper §3.3, paragraph 2; :func:`forcerig.thinning.thin`).
+    forcerig hole and end rules (paper §3.3, paragraph 2; :func:`forcerig.skeleton.thinning.thin`).
 
     Parameters
     ----------
@@ -465,7 +465,7 @@ def place_joints(field, stage: CleanedChains, options: SkeletonOptions = Skeleto
     """Stage 12, the joint placement: joints along the cleaned chains, by
     the rules of :func:`place_chain_joints` (``placement="rules"``), by even spacing
     (``"even"``) or by a placement model trained on artists' rigs (``"learned"`` or a model
-    file; :mod:`forcerig.placement`). The paper's method keeps its grouped joints.
+    file; :mod:`forcerig.skeleton.placement`). The paper's method keeps its grouped joints.
 
     Parameters
     ----------
@@ -487,7 +487,7 @@ def place_joints(field, stage: CleanedChains, options: SkeletonOptions = Skeleto
     grid = field.grid
     graph, chains = stage.graph, stage.chains
     if opts.placement != "rules":
-        from ..placement import place_learned
+        from .placement import place_learned
 
         return place_learned(field, stage, opts)
     return place_chain_joints(graph, chains, grid, bend_tolerance=opts.bend_tolerance,
@@ -581,7 +581,7 @@ def finish_skeleton(field, stage: CleanedChains, joint_graph: JointGraph,
     joint_part = voxel_part[rows]
     if getattr(field, "refined", ()):
         # Curves of the finer local grids (paper §5) join the body's here.
-        from ..refine import refined_skeletons
+        from ..voxels.refine import refined_skeletons
 
         # Joints of base crumbs (voxel centres a thin part holds here and there) give way to
         # the fine curves that cover them.

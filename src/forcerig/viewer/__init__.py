@@ -22,7 +22,7 @@ import json
 import os
 import sys
 
-from ..errors import InputError
+from ..core.errors import InputError
 
 __all__ = ["THREE_VERSION", "open_in_browser", "summary", "viewer_html", "write_viewer"]
 
@@ -282,7 +282,7 @@ def write_viewer(rig_path, output=None) -> str:
     OptionError
         The output is not an ``.html`` file, is the rig itself, or its folder does not exist.
     """
-    from ..export.atomic import atomic_write, check_output
+    from ..io.atomic import atomic_write, check_output
 
     source = os.fspath(rig_path)
     if output is None:

@@ -1,5 +1,5 @@
 """Skinned glTF 2.0 binary (``.glb``): writing (:mod:`.writer`), reading back (:mod:`.reader`)
-and the binary container both use (:mod:`.glb`).
+and the binary container both use (:mod:`forcerig.io.glb`).
 
 What the file holds (and what the Khronos glTF Validator checks clean):
 
@@ -21,7 +21,7 @@ Vertices are the model's ``input_vertices`` in the input's order and frame; tria
 
 from __future__ import annotations
 
-from .glb import node_matrix, pack_glb, parse_glb, read_accessor
+from ...io.glb import node_matrix, pack_glb, parse_glb, read_accessor
 from .reader import read_glb
 from .writer import (
     DEMO_JOINT_DEGREES, DEMO_LIMB_DEGREES, DEMO_SECONDS_PER_LIMB, demo_keyframes, glb_bytes,

@@ -4,7 +4,7 @@ Ours come back whole (skeleton, binding, options, the force-field values kept in
 ``extras.forcerig``); any other file with one skinned mesh whose joints form one tree comes
 back with its joints, bind pose and weights. Artists' files with several skins or joint forests
 are read by :func:`forcerig.evaluate.read_reference_glb`; both decode the file with
-:mod:`.glb`.
+:mod:`forcerig.io.glb`.
 """
 
 from __future__ import annotations
@@ -15,10 +15,10 @@ import os
 
 import numpy as np
 
-from ...errors import InputError
-from ...jsonable import options_from_dict
-from ...tree import parents_first
-from .glb import parse_glb, read_accessor, unique_names
+from ...core.errors import InputError
+from ...core.jsonable import options_from_dict
+from ...core.tree import parents_first
+from ...io.glb import parse_glb, read_accessor, unique_names
 
 
 def read_glb(path):
@@ -40,9 +40,9 @@ def read_glb(path):
     InputError
         The file is missing, not a glTF binary, or has no skinned mesh.
     """
-    from ...formats import read_bytes
-    from ...model import load
-    from ...results import Binding, Rig, Skeleton
+    from ...io.formats import read_bytes
+    from ...io.model import load
+    from ...core.results import Binding, Rig, Skeleton
 
     source = os.fspath(path)
     if not os.path.exists(source):

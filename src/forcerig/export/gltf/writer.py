@@ -12,10 +12,10 @@ import os
 
 import numpy as np
 
-from ...errors import InputError
-from ...jsonable import finite_floats, json_safe, options_to_dict
-from ..atomic import atomic_write
-from .glb import COMPONENT_DTYPE, TYPE_WIDTH, unique_names
+from ...core.errors import InputError
+from ...core.jsonable import finite_floats, json_safe, options_to_dict
+from ...io.atomic import atomic_write
+from ...io.glb import COMPONENT_DTYPE, TYPE_WIDTH, unique_names
 
 FLOAT = 5126
 UNSIGNED_BYTE = 5121

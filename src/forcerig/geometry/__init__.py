@@ -1,0 +1,1 @@
+"""Geometry helpers over triangle meshes: surface tests, winding numbers, topology."""
