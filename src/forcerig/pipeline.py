@@ -21,6 +21,7 @@ from .core.results import ForceField, Rig
 from .skeleton.steps import (clean_up_chains, finish_skeleton, group_joints, joint_candidates,
                              link_candidates, place_joints, skeletonize, thin_interior)
 from .binding.skinning import bind
+from .body.plan import find_body
 from .core.timing import StageClock
 
 __all__ = ["Rig", "RigOptions", "make_options", "rig", "field_with", "skeleton_with",
@@ -58,6 +59,8 @@ def rig(mesh, *, options: RigOptions | None = None, progress=None,
         (:func:`forcerig.skeleton.place_joints`);
     13. merge close joints, extend limb ends, make it symmetric and root it into a hierarchy
         (:func:`forcerig.skeleton.finish_skeleton`);
+    13b. know the body: up, front and body plan (:func:`forcerig.body.find_body`; options
+        ``body``, ``up``, ``front``);
     14. bind the skin vertices to the joints (§3.4; :func:`forcerig.binding.skinning.bind`).
 
     Parameters
@@ -78,12 +81,14 @@ def rig(mesh, *, options: RigOptions | None = None, progress=None,
     -------
     Rig
         Its ``timings`` hold the seconds of ``load``, ``voxelize``, ``scene``, ``rays``,
-        ``refine`` (when ``max_refinement`` > 1), ``skeleton`` and ``bind``.
+        ``refine`` (when ``max_refinement`` > 1), ``skeleton``, ``body`` and ``bind``; its
+        ``body`` the plan, confidence, up and front.
 
     Raises
     ------
     OptionError
-        An option out of range (before any work).
+        An option out of range (before any work); a ``body`` plan forced on a mesh whose
+        skeleton cannot carry it ("3 limbs found, a humanoid has 4").
     InputError
         The mesh cannot be read or has no interior at this voxel size.
     UnusableRigError
@@ -124,6 +129,10 @@ def rig(mesh, *, options: RigOptions | None = None, progress=None,
         placed = place_joints(field, chains, settings)                             # 12
         skeleton = finish_skeleton(field, chains, placed, settings)                # 13
 
+    with clock("body"):
+        body = find_body(model, field, skeleton, plan=options.body,                # 13b
+                         up=options.up, front=options.front)
+
     # Thin parts refined on finer grids (§5) carry the binding's paths along them.
     walked = binding_grid(field.grid, field.refined)
     # The binding's tables grow with the joints, known now.
@@ -133,7 +142,7 @@ def rig(mesh, *, options: RigOptions | None = None, progress=None,
         binding = bind(model, skeleton, method=options.binding,                    # 14
                        joints_per_vertex=options.joints_per_vertex, grid=walked)
     result = Rig(model=model, skeleton=skeleton, binding=binding, options=options,
-                 field=field, timings=clock.timings)
+                 field=field, timings=clock.timings, body=body)
     if not allow_single_joint:
         check_usable(result, progress=progress, flag="allow_single_joint=True")
     return result

@@ -1,19 +1,20 @@
-"""Orientation: which way is up and which way the model faces, from the shape and its curve
-skeleton (issue "Know the body", item 1), not from a file convention.
+"""Orientation: which way is up and which way the model faces, found from the shape and its
+curve skeleton (issue "Know the body", item 1), never from a file's convention.
 
 Animals, people and most made things are mirror-symmetric about a plane that holds both
-their up and their facing, so the mirror plane is found first (:func:`mirror_normal`: surface
-samples reflected across candidate planes, the plane whose image lies nearest the surface).
-Up and front are then the plane's two axes (the coordinate axes in it when the plane is a
-coordinate plane, otherwise the principal axes of the surface in it), told apart and signed by
-what stands on the floor:
+their up and their facing, so the mirror plane is found first (:func:`mirror_plane_of`: the
+grid-axis plane of the interior voxels that the skeleton stage measured already, else the
+principal plane of highest overlap). Up and front are then the plane's two axes, told apart
+and signed by what stands on the floor:
 
-* the curve skeleton's limb ends (leaves) gather at the bottom (feet, paws) and not at the
-  top (one head);
-* the volume sits higher than the middle of the height (a body carried on thin legs), and the
-  surface lower than the volume (legs, fins and tails are all surface);
-* the front is where the body carries its volume ahead of its surface (a thin tail and tail
-  fin behind, a head in front) and, for an upright body, where the toes point.
+* legs: limb chains of the curve skeleton that leave the mirror plane, run down along the
+  candidate up and end at its floor (:func:`leg_ends`); the up with most legs wins;
+* without legs (fish, snakes, props), up is the plane's shorter axis (a body lies along its
+  length), signed by the paired limbs (fins hang below the body's axis) and by where the
+  volume sits against the surface;
+* the front is where the soles reach ahead of the shins (toes, paws and hooves point
+  forward), or for a body without legs where its volume lies ahead of its surface (a thick
+  head, a thin tail and tail fin).
 
 The result names the nearest signed axis as well (``"+Y"``); ``up`` and ``front`` may be given
 to override either (the other is then found across it).
@@ -25,7 +26,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import OptionError
+from ..core.errors import OptionError
+from ..core.options import parse_axis  # noqa: F401  (re-exported: the body's axes)
+from ..skeleton.symmetry import grid_mirror_plane
 
 #: The six signed axes, by name.
 AXES = {"+X": (1.0, 0.0, 0.0), "-X": (-1.0, 0.0, 0.0), "+Y": (0.0, 1.0, 0.0),
@@ -33,26 +36,31 @@ AXES = {"+X": (1.0, 0.0, 0.0), "-X": (-1.0, 0.0, 0.0), "+Y": (0.0, 1.0, 0.0),
 #: What ``up`` and ``front`` accept: ``auto`` or a signed axis.
 AXIS_CHOICES = ("auto",) + tuple(AXES)
 
-#: Surface samples of the orientation, and how many of them are reflected per candidate plane.
-SAMPLES = 1500
-MIRROR_QUERIES = 200
-#: A mirror normal within this many degrees of a coordinate axis is taken to be that axis (files
+#: A direction within this many degrees of a coordinate axis is taken to be that axis (files
 #: are modelled along their axes).
 SNAP_DEGREES = 8.0
-#: The steps by which the best candidate normal is turned to refine it, in degrees.
-REFINE_DEGREES = (6.0, 2.0)
-#: A limb end counts as touching the floor (or the ceiling) within this fraction of the height,
-#: and as off the mirror plane (a foot, not a head or tail) beyond this fraction of the width.
-FLOOR_BAND = 0.12
-OFF_PLANE = 0.08
-#: Feet on the floor, more than on the ceiling, that make the floor.
-MIN_FEET = 2
-#: The soles: the lowest fraction of the height (the shins are 2-5 times as high).
-SOLE_BAND = 0.04
-#: A body whose height exceeds its depth this many times stands upright.
-UPRIGHT = 1.3
-#: Each front cue's typical size, for the confidence.
-FRONT_SCALE = {"toes": 0.1, "lean": 0.03, "ahead": 0.02}
+#: A grid-axis mirror plane is kept when its voxels overlap their mirror image this much
+#: (intersection over union); below it the principal planes are tried too.
+AXIS_PLANE_IOU = 0.75
+#: Legs (fractions of the model's size, its longest extent): a limb end within
+#: ``FLOOR`` of the floor, ``OFF_PLANE`` off the mirror plane, its chain descending at least
+#: ``LEG_DROP`` mostly along up (its drop at least ``LEG_STEEP`` of its straight length);
+#: limb ends closer than ``FOOT_MERGE`` are one foot (toes).
+FLOOR = 0.08
+OFF_PLANE = 0.03
+LEG_DROP = 0.08
+LEG_STEEP = 0.5
+FOOT_MERGE = 0.06
+#: The feet that make a floor.
+MIN_LEGS = 2
+#: The soles: the lowest fraction of the height; the shins above them up to ``SHIN_BAND``.
+SOLE_BAND = 0.05
+SHIN_BAND = 0.2
+#: Each cue's typical size, for the confidence.
+CUE_SCALE = {"toes": 0.05, "top": 0.1, "ahead": 0.03, "fins": 0.05, "lift": 0.02}
+#: How each front cue votes on a body with legs (its sign) and on one without.
+LEGGED_FRONT = {"toes": 1.0, "top": 1.0, "ahead": -1.0}
+LIMBLESS_FRONT = {"ahead": 1.0}
 
 
 @dataclass(frozen=True, eq=False)
@@ -67,21 +75,28 @@ class Orientation:
         Unit vector orthogonal to ``up``: where the model faces. Its left is ``cross(up, front)``.
     up_axis, front_axis : str
         The signed axes nearest to ``up`` and ``front`` (``"+Y"``, ``"-Z"``, ...).
-    side : (3,) float64
-        The normal of the mirror plane (``cross(up, front)``, the model's left).
+    mirror : (3,) float64
+        The normal of the mirror plane, the model's left: ``cross(up, front)``.
+    mirror_offset : float
+        The plane is ``x . mirror == mirror_offset`` (input coordinates).
     symmetry : float
-        How mirror-symmetric the surface is about that plane, in [0, 1] (1: exactly).
+        How mirror-symmetric the interior is about that plane, in [0, 1] (the voxels'
+        intersection over union with their image; 1 when up and front were given).
     confidence : float
         In [0, 1]: how clearly the cues picked up and front (1 when both were given).
+    legs : int
+        Feet found on the floor below ``up`` (:func:`leg_ends`).
     """
 
     up: np.ndarray
     front: np.ndarray
     up_axis: str
     front_axis: str
-    side: np.ndarray
+    mirror: np.ndarray
+    mirror_offset: float
     symmetry: float
     confidence: float
+    legs: int = 0
 
 
 def nearest_axis(vector) -> str:
@@ -91,306 +106,14 @@ def nearest_axis(vector) -> str:
     return ("+" if v[k] >= 0 else "-") + "XYZ"[k]
 
 
-def parse_axis(value, option: str):
-    """``None`` for ``auto``, else the unit vector of a signed axis name (``"+Y"``, ``"-z"``,
-    ``"y"`` meaning ``+Y``).
-
-    Raises
-    ------
-    OptionError
-        Naming ``option``, for anything else.
-    """
-    if value is None or (isinstance(value, str) and value.strip().lower() == "auto"):
-        return None
-    if isinstance(value, str):
-        text = value.strip().upper()
-        if len(text) == 1:
-            text = "+" + text
-        if text in AXES:
-            return np.array(AXES[text])
-    raise OptionError(f"{option} must be auto or one of {', '.join(AXES)}, got {value!r}",
-                      option=option, problem=f"must be auto or one of {', '.join(AXES)}, "
-                                             f"got {value!r}")
-
-
-def surface_samples(vertices, faces, count: int, rng) -> np.ndarray:
-    """``(count, 3)`` points spread uniformly by area over the triangles (the vertices
-    themselves when the mesh has no area).
-
-    Parameters
-    ----------
-    vertices : (n, 3) float
-    faces : (m, 3) int
-    count : int
-    rng : numpy.random.Generator
-    """
-    vertices = np.asarray(vertices, dtype=np.float64)
-    corners = vertices[np.asarray(faces, dtype=np.int64)]
-    area = np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]),
-                          axis=1)
-    if not len(area) or not np.isfinite(area).all() or area.sum() <= 0:
-        return vertices
-    pick = rng.choice(len(area), size=count, p=area / area.sum())
-    r = rng.random((count, 2))
-    s = np.sqrt(r[:, 0])
-    weights = np.stack([1.0 - s, s * (1.0 - r[:, 1]), s * r[:, 1]], axis=1)
-    return np.einsum("nk,nkd->nd", weights, corners[pick])
-
-
-def mirror_error(tree, points: np.ndarray, normal: np.ndarray, offset: float = 0.0) -> float:
-    """Median distance from ``points`` reflected across the plane ``x . normal = offset`` to
-    the nearest point of ``tree`` (a ``cKDTree`` of the same surface): the median, so that a
-    prop held in one hand (an axe, a shield) does not move the plane."""
-    normal = np.asarray(normal, dtype=np.float64)
-    mirrored = points - 2.0 * np.outer(points @ normal - offset, normal)
-    return float(np.median(tree.query(mirrored)[0]))
-
-
 def _unit(v):
     v = np.asarray(v, dtype=np.float64)
     return v / np.linalg.norm(v)
 
 
-def _perpendicular_pair(n):
-    a = np.eye(3)[int(np.argmin(np.abs(n)))]
-    e1 = _unit(np.cross(n, a))
-    return e1, np.cross(n, e1)
-
-
-def mirror_normal(points: np.ndarray, candidates, *, within=None, queries: int = MIRROR_QUERIES
-                  ) -> tuple[np.ndarray, float]:
-    """The normal of the plane through the centroid about which ``points`` are most nearly
-    mirror-symmetric.
-
-    The candidate normals are scored on ``queries`` of the points, the best refined by turning
-    it by 8, 4, 2 and 1 degrees (about the two axes across it, or only about ``within`` when
-    the normal must stay orthogonal to that vector).
-
-    Parameters
-    ----------
-    points : (k, 3) float
-        Surface samples.
-    candidates : (c, 3) float
-        Normals to try first.
-    within : (3,) float, optional
-        Keep the normal orthogonal to this vector (a known up axis).
-
-    Returns
-    -------
-    normal : (3,) float64
-    error : float
-        :func:`mirror_error` over all points, relative to the points' RMS radius.
-    """
-    from scipy.spatial import cKDTree
-
-    centred = points - points.mean(axis=0)
-    scale = float(np.sqrt((centred ** 2).sum(axis=1).mean())) or 1.0
-    tree = cKDTree(centred)
-    few = centred[:queries]
-    cands = [_unit(c) for c in np.asarray(candidates, dtype=np.float64).reshape(-1, 3)
-             if np.linalg.norm(c) > 0]
-    scores = [mirror_error(tree, few, c) for c in cands]
-    best = cands[int(np.argmin(scores))]
-    score = float(min(scores))
-    for degrees in REFINE_DEGREES:
-        t = np.radians(degrees)
-        axes = [_unit(within)] if within is not None else list(_perpendicular_pair(best))
-        for _ in range(2):
-            improved = False
-            for axis in axes:
-                for sign in (1.0, -1.0):
-                    # Rodrigues: turn ``best`` about ``axis`` by ``sign * t``.
-                    k = axis
-                    turned = (best * np.cos(t) + np.cross(k, best) * np.sin(sign * t)
-                              + k * (k @ best) * (1 - np.cos(t)))
-                    turned = _unit(turned)
-                    s = mirror_error(tree, few, turned)
-                    if s < score - 1e-12:
-                        best, score, improved = turned, s, True
-            if not improved:
-                break
-    return best, mirror_error(tree, centred, best) / scale
-
-
-def _leaves(parents: np.ndarray) -> np.ndarray:
-    parents = np.asarray(parents, dtype=np.int64)
-    degree = np.zeros(len(parents), dtype=np.int64)
-    child = np.flatnonzero(parents >= 0)
-    np.add.at(degree, child, 1)
-    np.add.at(degree, parents[child], 1)
-    return np.flatnonzero(degree == 1)
-
-
-def _feet(ends, points, u, side) -> tuple[int, int]:
-    """Limb ends off the mirror plane (feet come in pairs beside it; a head or a tail lies on
-    it) within :data:`FLOOR_BAND` of the bottom and of the top along ``u``."""
-    if not len(ends):
-        return 0, 0
-    h = points @ u
-    low, high = float(h.min()), float(h.max())
-    he = (ends @ u - low) / max(high - low, 1e-12)
-    w = points @ side
-    centre, width = float(np.median(w)), max(float(w.max() - w.min()), 1e-12)
-    off = np.abs(ends @ side - centre) > OFF_PLANE * width
-    return int((off & (he < FLOOR_BAND)).sum()), int((off & (he > 1.0 - FLOOR_BAND)).sum())
-
-
-def up_score(points, volume, u) -> tuple[float, dict]:
-    """How well ``u`` fits as the up of a model with no feet to stand on: the volume above the
-    middle of the height and above the surface (``mass`` and ``lift``, fractions of the height).
-
-    Returns
-    -------
-    score : float
-    features : dict
-    """
-    h = points @ u
-    low, high = float(h.min()), float(h.max())
-    extent = max(high - low, 1e-12)
-    hv = float((volume @ u).mean())
-    mass = (hv - 0.5 * (low + high)) / extent
-    lift = (hv - float(h.mean())) / extent
-    return mass + lift, {"mass": mass, "lift": lift}
-
-
-def front_features(points, volume, up, f) -> dict:
-    """Cues that ``f`` is the facing of a model whose up is ``up`` (each a fraction of the
-    model's depth along ``f``, positive for ``f``):
-
-    ``toes``
-        the soles (the lowest :data:`SOLE_BAND` of the height) reach ahead of the shins
-        above them;
-    ``lean``
-        the upper half of the surface lies ahead (a head and neck, against a thin tail);
-    ``ahead``
-        the volume lies ahead of the surface (a head in front, thin tail and fins behind).
-    """
-    d = points @ f
-    extent = max(float(d.max() - d.min()), 1e-12)
-    h = points @ up
-    hl, hh = float(h.min()), float(h.max())
-    t = (h - hl) / max(hh - hl, 1e-12)
-    sole, shin = t < SOLE_BAND, (t > 2 * SOLE_BAND) & (t < 5 * SOLE_BAND)
-    toes = (float(d[sole].mean()) - float(d[shin].mean())) / extent \
-        if sole.any() and shin.any() else 0.0
-    upper = t > 0.5
-    lean = (float(d[upper].mean()) - float(d.mean())) / extent if upper.any() else 0.0
-    ahead = (float((volume @ f).mean()) - float(d.mean())) / extent
-    return {"toes": toes, "lean": lean, "ahead": ahead}
-
-
-def orient_points(points, volume, ends, *, up=None, front=None) -> Orientation:
-    """:func:`orient` on arrays (unit vectors in any frame with uniform scale).
-
-    Parameters
-    ----------
-    points : (k, 3) float
-        Surface samples (:func:`surface_samples`).
-    volume : (v, 3) float
-        Interior points; the surface samples when None.
-    ends : (e, 3) float
-        The skeleton's limb ends (its leaves).
-    up, front : (3,) float, optional
-        Given directions (unit vectors); the other is found.
-
-    Returns
-    -------
-    Orientation
-    """
-    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    volume = points if volume is None or len(volume) == 0 else \
-        np.asarray(volume, dtype=np.float64).reshape(-1, 3)
-    ends = np.asarray(ends, dtype=np.float64).reshape(-1, 3)
-    if up is not None and front is not None:
-        up, front = _unit(up), _unit(front)
-        if abs(up @ front) > 1e-6:
-            raise OptionError("up and front must be different axes, got "
-                              f"{nearest_axis(up)} for both", option="front",
-                              problem=f"must differ from up, got {nearest_axis(front)}")
-        return _result(up, front, 1.0, 1.0)
-    centred = points - points.mean(axis=0)
-    cov = centred.T @ centred / max(len(centred), 1)
-    _, pca = np.linalg.eigh(cov)
-    pca = pca.T[::-1]  # rows: principal axes, longest first
-    if up is not None:
-        up = _unit(up)
-        e1, e2 = _perpendicular_pair(up)
-        cands = [e1, e2, _unit(e1 + e2), _unit(e1 - e2)]
-        cands += [a - (a @ up) * up for a in np.eye(3) if np.linalg.norm(a - (a @ up) * up) > 0.5]
-        normal, error = mirror_normal(points, cands, within=up)
-    elif front is not None:
-        front = _unit(front)
-        e1, e2 = _perpendicular_pair(front)
-        cands = [e1, e2, _unit(e1 + e2), _unit(e1 - e2)]
-        cands += [a - (a @ front) * front for a in np.eye(3)
-                  if np.linalg.norm(a - (a @ front) * front) > 0.5]
-        normal, error = mirror_normal(points, cands, within=front)
-    else:
-        cands = list(np.eye(3)) + list(pca)
-        normal, error = mirror_normal(points, cands)
-    normal = _snap(normal)
-    symmetry = float(np.clip(1.0 - 10.0 * error, 0.0, 1.0))
-    # The plane's two axes: coordinate axes when it is a coordinate plane, else the surface's
-    # principal axes within it.
-    in_plane = centred - np.outer(centred @ normal, normal)
-    _, axes = np.linalg.eigh(in_plane.T @ in_plane)
-    a1 = _snap(_unit(axes[:, 2] - (axes[:, 2] @ normal) * normal))
-    a2 = _unit(np.cross(normal, a1))
-    if up is not None:
-        ups = [up]
-    elif front is not None:
-        ups = [s * _unit(np.cross(front, normal)) for s in (1.0, -1.0)]
-    else:
-        ups = [a1, -a1, a2, -a2]
-    best_up, up_margin, legged = _pick_up(points, volume, ends, normal, ups, a1, a2)
-    if front is not None:
-        best_front, front_margin = front, 1.0
-    else:
-        f = _unit(np.cross(normal, best_up))
-        cues = front_features(points, volume, best_up, f)
-        h, d = points @ best_up, points @ f
-        upright = float(h.max() - h.min()) > UPRIGHT * float(d.max() - d.min())
-        # Standing upright, the toes tell; on four legs, the raised head; with no legs, the
-        # thick head against the thin tail.
-        key = "toes" if (legged and upright) else "lean" if legged else "ahead"
-        value = cues[key]
-        best_front = f if value >= 0 else -f
-        front_margin = abs(value) / FRONT_SCALE[key]
-    confidence = float(np.tanh(up_margin) * np.tanh(front_margin))
-    return _result(best_up, best_front, confidence, symmetry)
-
-
-def _pick_up(points, volume, ends, normal, ups, a1, a2):
-    """The up among ``ups``: the end the limb ends stand on (:func:`_feet`), else for a model
-    with no feet the shorter of the plane's axes (a fish, a snake lie along the longer),
-    signed by :func:`up_score`.
-
-    Returns
-    -------
-    up : (3,) float64
-    margin : float
-        How clearly it won, in about [0, 3].
-    legged : bool
-        Whether feet decided it.
-    """
-    feet = [_feet(ends, points, u, normal) for u in ups]
-    evidence = [f[0] - f[1] for f in feet]
-    best = int(np.argmax(evidence))
-    if evidence[best] >= MIN_FEET:
-        rest = sorted(evidence, reverse=True)
-        margin = (rest[0] - rest[1]) / 2.0 if len(rest) > 1 else 1.0
-        return ups[best], max(margin, 0.5), True
-    if len(ups) == 4:
-        e1, e2 = (float(np.ptp(points @ a)) for a in (a1, a2))
-        axis = a2 if e2 < e1 else a1
-        ups = [axis, -axis]
-    scores = [up_score(points, volume, u)[0] for u in ups]
-    k = int(np.argmax(scores))
-    margin = abs(scores[0] - scores[1]) / 0.05 if len(scores) > 1 else 1.0
-    return ups[k], margin, False
-
-
-def _snap(v):
+def snap(v) -> np.ndarray:
+    """``v`` as a unit vector, replaced by the nearest signed axis within
+    :data:`SNAP_DEGREES`."""
     v = _unit(v)
     k = int(np.argmax(np.abs(v)))
     if abs(v[k]) >= np.cos(np.radians(SNAP_DEGREES)):
@@ -400,48 +123,365 @@ def _snap(v):
     return v
 
 
-def _result(up, front, confidence, symmetry) -> Orientation:
+def limb_chains(parents) -> list:
+    """The limbs of a skeleton tree: for each leaf, the joints from the nearest branch joint
+    (or, on a skeleton that is one path, the other end) out to the leaf.
+
+    Parameters
+    ----------
+    parents : (j,) int
+        -1 for the root.
+
+    Returns
+    -------
+    list of (c,) int64 arrays
+        Root of the limb first, leaf last; in leaf order.
+    """
+    parents = np.asarray(parents, dtype=np.int64).reshape(-1)
+    n = len(parents)
+    neighbours: list[list[int]] = [[] for _ in range(n)]
+    for child, parent in enumerate(parents):
+        if parent >= 0:
+            neighbours[child].append(int(parent))
+            neighbours[int(parent)].append(child)
+    chains = []
+    for leaf in range(n):
+        if len(neighbours[leaf]) != 1:
+            continue
+        path, previous, current = [leaf], -1, leaf
+        while True:
+            step = [k for k in neighbours[current] if k != previous]
+            if not step:
+                break
+            previous, current = current, step[0]
+            path.append(current)
+            if len(neighbours[current]) != 2:
+                break
+        chains.append(np.array(path[::-1], dtype=np.int64))
+    return chains
+
+
+def leg_ends(joints, chains, points, up, mirror, offset, size=None) -> np.ndarray:
+    """The feet a model stands on if ``up`` is its up: the ends of limb chains that leave the
+    mirror plane, descend along ``up`` and end at the floor (fractions of the model's size:
+    :data:`FLOOR`, :data:`OFF_PLANE`, :data:`LEG_DROP`, :data:`LEG_STEEP`), limb ends within
+    :data:`FOOT_MERGE` of each other counted once.
+
+    Parameters
+    ----------
+    joints : (j, 3) float
+        Joint positions (unit cube).
+    chains : list of int arrays
+        :func:`limb_chains`.
+    points : (k, 3) float
+        Surface points (unit cube): the floor is their lowest along ``up``.
+    up, mirror : (3,) float
+        Unit vectors.
+    offset : float
+        The mirror plane ``x . mirror == offset``.
+    size : float, optional
+        The model's size (:func:`model_size` of ``points`` when not given).
+
+    Returns
+    -------
+    (f, 3) float64
+        One end per foot.
+    """
+    size = model_size(points) if size is None else size
+    return _leg_ends(joints, chains, points, up, mirror, offset, size)[0]
+
+
+def _leg_ends(joints, chains, points, up, mirror, offset, size):
+    """:func:`leg_ends` and the sum of the legs' drops along ``up``."""
+    floor = float((points @ up).min())
+    ends, drops = [], []
+    for chain in chains:
+        if len(chain) < 2:
+            continue
+        end, root = joints[chain[-1]], joints[chain[0]]
+        drop = float((root - end) @ up)
+        if (end @ up - floor < FLOOR * size and abs(end @ mirror - offset) > OFF_PLANE * size
+                and drop > LEG_DROP * size
+                and drop >= LEG_STEEP * float(np.linalg.norm(root - end))):
+            ends.append(end)
+            drops.append(drop)
+    feet: list[np.ndarray] = []
+    for end in ends:
+        if all(np.linalg.norm(end - f) > FOOT_MERGE * size for f in feet):
+            feet.append(end)
+    return np.array(feet).reshape(-1, 3), float(sum(drops))
+
+
+def model_size(points) -> float:
+    """The longest side of the points' bounding box."""
+    return max(float((points.max(axis=0) - points.min(axis=0)).max()), 1e-12)
+
+
+#: The surface and interior points the cues read at most (evenly strided, deterministic).
+MAX_POINTS = 6000
+
+
+def _strided(points, limit: int = MAX_POINTS):
+    step = -(-len(points) // limit)
+    return points[::step] if step > 1 else points
+
+
+def mirror_plane_of(grid, interior: np.ndarray) -> tuple[np.ndarray, float, float]:
+    """The model's plane of mirror symmetry (unit cube).
+
+    The grid-axis plane of the interior voxels (:func:`forcerig.skeleton.symmetry.grid_mirror_plane`,
+    measured once per grid and shared with the skeleton's symmetry rule) when it overlaps its
+    image by :data:`AXIS_PLANE_IOU`; otherwise the best of it and the interior's principal
+    planes through its centroid (a model turned off the grid's axes).
+
+    Parameters
+    ----------
+    grid : Grid
+    interior : (k, 3) float
+        The interior voxel centres.
+
+    Returns
+    -------
+    normal : (3,) float64
+    offset : float
+        The plane is ``x . normal == offset``.
+    iou : float
+        The voxels' overlap with their mirror image.
+    """
+    known = grid_mirror_plane(grid, min_iou=0.0)
+    best = (np.eye(3)[0], float(interior[:, 0].mean()), 0.0)
+    if known is not None:
+        axis, m, iou = known
+        # Voxel i reflects to m - i: the plane passes through the centre of index m / 2.
+        offset = float(grid.origin[axis] + (m / 2.0 + 0.5) * grid.voxel_size)
+        best = (np.eye(3)[axis], offset, float(iou))
+        if iou >= AXIS_PLANE_IOU:
+            return best
+    centroid = interior.mean(axis=0)
+    centred = interior - centroid
+    _, axes = np.linalg.eigh(centred.T @ centred)
+    for normal in axes.T:
+        normal = snap(normal)
+        if np.max(np.abs(normal)) == 1.0:
+            continue  # a grid axis: measured above with its best offset
+        offset = float(centroid @ normal)
+        iou = _mirror_iou(grid, interior, normal, offset)
+        if iou > best[2]:
+            best = (normal, offset, iou)
+    return best
+
+
+def _mirror_iou(grid, interior, normal, offset) -> float:
+    """The share of interior voxel centres whose mirror image is an interior voxel too."""
+    image = interior - 2.0 * np.outer(interior @ normal - offset, normal)
+    index = np.floor((image - grid.origin) / grid.voxel_size).astype(np.int64)
+    inside = np.all((index >= 0) & (index < np.asarray(grid.shape)), axis=1)
+    hit = np.zeros(len(interior), dtype=bool)
+    i = index[inside]
+    hit[inside] = grid.interior[i[:, 0], i[:, 1], i[:, 2]]
+    share = float(hit.mean()) if len(hit) else 0.0
+    return share / (2.0 - share) if share > 0 else 0.0  # |A & B| / |A | B| for |A| == |B|
+
+
+def front_cues(points, interior, up, front, size=None) -> dict:
+    """Cues that ``front`` (not ``-front``) is the facing of a model whose up is ``up``, each
+    a fraction of the model's size, positive for ``front``:
+
+    ``toes``
+        the soles (the lowest :data:`SOLE_BAND` of the height) reach ahead of the shins
+        above them (up to :data:`SHIN_BAND`);
+    ``top``
+        the top quarter of the surface lies ahead of the whole (a head raised on a neck);
+    ``ahead``
+        the volume lies ahead of the surface's vertices (a thick head in front, a thin tail,
+        tail fin and flat fins behind; negative on a body whose face and hands carry the
+        detail, its vertices, in front).
+    """
+    size = model_size(points) if size is None else size
+    h = points @ up
+    d = points @ front
+    low, high = float(h.min()), float(h.max())
+    t = (h - low) / max(high - low, 1e-12)
+    sole = t < SOLE_BAND
+    shin = (t >= SOLE_BAND) & (t < SHIN_BAND)
+    toes = (float(d[sole].mean()) - float(d[shin].mean())) / size \
+        if sole.any() and shin.any() else 0.0
+    top = float(d[t > 0.75].mean() - d.mean()) / size if (t > 0.75).any() else 0.0
+    ahead = (float((interior @ front).mean()) - float(d.mean())) / size
+    return {"toes": toes, "top": top, "ahead": ahead}
+
+
+def up_cues(points, interior, joints, chains, up, mirror, offset, size=None) -> dict:
+    """Cues that ``up`` (not ``-up``) is up for a model without legs, each a fraction of the
+    model's size, positive for ``up``:
+
+    ``fins``
+        the limbs that leave the mirror plane (fins, flippers) end below the body's middle;
+    ``lift``
+        the volume lies above the surface (thin parts, fins and tails, hang lower than the
+        body's bulk).
+    """
+    size = model_size(points) if size is None else size
+    middle = float((interior @ up).mean())
+    paired = [joints[c[-1]] @ up - middle for c in chains
+              if len(c) >= 2 and abs(joints[c[-1]] @ mirror - offset) > OFF_PLANE * size]
+    fins = -float(np.mean(paired)) / size if paired else 0.0
+    lift = (middle - float((points @ up).mean())) / size
+    return {"fins": fins, "lift": lift}
+
+
+def orient_arrays(points, interior, joints, parents, grid, *, up=None, front=None
+                  ) -> Orientation:
+    """:func:`find_orientation` on arrays, all in the unit cube.
+
+    Parameters
+    ----------
+    points : (k, 3) float
+        Surface points (the model's vertices).
+    interior : (v, 3) float
+        Interior voxel centres of ``grid``.
+    joints : (j, 3) float
+        The curve skeleton's joints.
+    parents : (j,) int
+    grid : Grid
+        The voxel grid (its interior is mirrored to find the plane).
+    up, front : (3,) float, optional
+        Given directions (unit vectors); the other is found across it.
+
+    Returns
+    -------
+    Orientation
+        In the unit cube's frame (which only scales and shifts the input's).
+    """
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    interior = np.asarray(interior, dtype=np.float64).reshape(-1, 3)
+    if not len(interior):
+        interior = points
+    joints = np.asarray(joints, dtype=np.float64).reshape(-1, 3)
+    chains = limb_chains(parents)
+    points, interior = _strided(points), _strided(interior)
+    size = model_size(points)
+    if up is not None and front is not None:
+        up, front = _unit(up), _unit(front)
+        if abs(up @ front) > 1e-6:
+            problem = f"must differ from up and be orthogonal to it, got {nearest_axis(front)}"
+            raise OptionError(f"front {problem}", option="front", problem=problem)
+        mirror = np.cross(up, front)
+        offset = float(interior.mean(axis=0) @ mirror)
+        legs = len(leg_ends(joints, chains, points, up, mirror, offset, size))
+        return _result(up, front, offset, 1.0, 1.0, legs)
+    if up is not None or front is not None:
+        given = _unit(up if up is not None else front)
+        # The plane holds the given axis: its normal is the grid axis (or the interior's
+        # principal axis) across it that mirrors the interior best.
+        centred = interior - interior.mean(axis=0)
+        across = [a - (a @ given) * given for a in list(np.eye(3)) + list(
+            np.linalg.eigh(centred.T @ centred)[1].T)]
+        across = [snap(a) for a in across if np.linalg.norm(a) > 0.5]
+        scored = [(_mirror_iou(grid, interior, a, float(interior.mean(axis=0) @ a)), k)
+                  for k, a in enumerate(across)]
+        iou, k = max(scored)
+        mirror = across[k]
+        offset = float(interior.mean(axis=0) @ mirror)
+        other = _unit(np.cross(mirror, given))
+        if up is not None:
+            ups = [given]
+        else:
+            ups = [other, -other]
+    else:
+        mirror, offset, iou = mirror_plane_of(grid, interior)
+        # The plane's two axes: grid axes when it is a grid plane, else the interior's
+        # principal axes within it.
+        if np.max(np.abs(mirror)) == 1.0:
+            k = int(np.argmax(np.abs(mirror)))
+            a1 = np.eye(3)[(k + 1) % 3]
+        else:
+            centred = interior - interior.mean(axis=0)
+            in_plane = centred - np.outer(centred @ mirror, mirror)
+            _, axes = np.linalg.eigh(in_plane.T @ in_plane)
+            a1 = snap(axes[:, 2] - (axes[:, 2] @ mirror) * mirror)
+        a2 = _unit(np.cross(mirror, a1))
+        ups = [a1, -a1, a2, -a2]
+    # Up: where the legs stand.
+    found = [_leg_ends(joints, chains, points, u, mirror, offset, size) for u in ups]
+    feet = [f for f, _ in found]
+    drops = [d for _, d in found]
+    standing = [len(f) for f in feet]
+    ranked = sorted(range(len(ups)), key=lambda k: (-standing[k], -drops[k], k))
+    best = ranked[0]
+    legged = standing[best] >= MIN_LEGS
+    if legged:
+        second = standing[ranked[1]] if len(ranked) > 1 else 0
+        up_margin = 1.0 + standing[best] - second if len(ranked) > 1 else 3.0
+        chosen_up = ups[best]
+    elif len(ups) == 1:
+        chosen_up, up_margin = ups[0], 3.0
+    else:
+        if len(ups) == 4:
+            # No legs: a body lies along its length, so up is the plane's shorter axis.
+            e1, e2 = (float(np.ptp(interior @ a)) for a in (a1, a2))
+            axis = a2 if e2 < e1 else a1
+        else:
+            axis = ups[0]
+        cues = up_cues(points, interior, joints, chains, axis, mirror, offset, size)
+        vote = sum(cues[k] / CUE_SCALE[k] for k in cues)
+        chosen_up = axis if vote >= 0 else -axis
+        up_margin = abs(vote)
+    # Front: across the plane, signed by the toes, else by the volume ahead.
+    if front is not None:
+        chosen_front, front_margin = _unit(front), 3.0
+    else:
+        f = _unit(np.cross(mirror, chosen_up))
+        cues = front_cues(points, interior, chosen_up, f, size)
+        votes = LEGGED_FRONT if legged else LIMBLESS_FRONT
+        value = sum(w * cues[k] / CUE_SCALE[k] for k, w in votes.items())
+        chosen_front = f if value >= 0 else -f
+        front_margin = abs(value)
+    confidence = float(np.tanh(up_margin) * np.tanh(front_margin))
+    return _result(chosen_up, chosen_front, offset if np.cross(chosen_up, chosen_front) @ mirror
+                   > 0 else -offset, float(iou), confidence, len(feet[best]) if legged else 0)
+
+
+def _result(up, front, offset, symmetry, confidence, legs) -> Orientation:
     up = _unit(up)
     front = _unit(front - (front @ up) * up)
-    side = np.cross(up, front)
-    for v in (up, front, side):
+    mirror = np.cross(up, front)
+    for v in (up, front, mirror):
         v[np.abs(v) < 1e-12] = 0.0
+        v += 0.0  # no negative zeros
         v.setflags(write=False)
     return Orientation(up=up, front=front, up_axis=nearest_axis(up),
-                       front_axis=nearest_axis(front), side=side, symmetry=float(symmetry),
-                       confidence=float(np.clip(confidence, 0.0, 1.0)))
+                       front_axis=nearest_axis(front), mirror=mirror,
+                       mirror_offset=float(offset), symmetry=float(np.clip(symmetry, 0.0, 1.0)),
+                       confidence=float(np.clip(confidence, 0.0, 1.0)), legs=int(legs))
 
 
-def limb_ends(positions, parents) -> np.ndarray:
-    """``(e, 3)``: the skeleton's leaves (joints with one neighbour), its limb ends."""
-    positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
-    return positions[_leaves(parents)] if len(positions) > 1 else positions[:0]
-
-
-def orient(model, skeleton, *, interior=None, up="auto", front="auto") -> Orientation:
+def find_orientation(model, field, skeleton, *, up=None, front=None) -> Orientation:
     """Find a model's up and facing from its shape and curve skeleton.
 
     Parameters
     ----------
     model : Model
-        The mesh (:func:`forcerig.model.load`).
+    field : ForceField
+        Its force field: the grid's interior voxels are the volume mirrored.
     skeleton : Skeleton
         Its curve skeleton (stages 7-13), in the input's coordinates.
-    interior : (v, 3) float, optional
-        Interior points in the unit cube (the voxel centres of the force field's grid): the
-        volume. The surface stands in for it when not given.
-    up, front : str or (3,) float
-        ``auto`` or a signed axis (``+X`` ... ``-Z``) or a vector: given, it is kept and the
+    up, front : str, (3,) float or None
+        ``auto``/None, a signed axis (``+X`` ... ``-Z``) or a vector: given, it is kept and the
         other is found across it.
 
     Returns
     -------
     Orientation
-        In the input's frame (the unit cube only scales and shifts it). Deterministic: the
-        surface is sampled with a fixed seed.
+        In the input's frame (the unit cube only scales and shifts it; the plane's offset is
+        in input units). Deterministic: no sampling.
     """
-    up_v = up if not isinstance(up, str) else parse_axis(up, "up")
-    front_v = front if not isinstance(front, str) else parse_axis(front, "front")
-    points = surface_samples(model.vertices, model.faces, SAMPLES, np.random.default_rng(0))
-    ends = model.to_unit(limb_ends(skeleton.positions, skeleton.parents))
-    return orient_points(points, interior, ends, up=up_v, front=front_v)
+    up_v, front_v = parse_axis(up, "up"), parse_axis(front, "front")
+    joints = model.to_unit(skeleton.positions)
+    found = orient_arrays(model.vertices, field.grid.centers, joints, skeleton.parents,
+                          field.grid, up=up_v, front=front_v)
+    # x_unit = (x - offset) * scale, so the plane x_unit . n = c is x . n = c / scale + offset . n
+    offset = found.mirror_offset / model.scale + float(np.asarray(model.offset) @ found.mirror)
+    return Orientation(up=found.up, front=found.front, up_axis=found.up_axis,
+                       front_axis=found.front_axis, mirror=found.mirror, mirror_offset=offset,
+                       symmetry=found.symmetry, confidence=found.confidence, legs=found.legs)

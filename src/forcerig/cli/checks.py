@@ -20,6 +20,9 @@ def pipeline_kwargs(args) -> dict:
         kwargs["method"] = args.method
     if getattr(args, "placement", None) is not None:
         kwargs["placement"] = args.placement
+    for option in ("body", "up", "front"):
+        if getattr(args, option, None) is not None:
+            kwargs[option] = getattr(args, option)
     if getattr(args, "binding", None) is not None:
         kwargs["binding"] = args.binding
     if hasattr(args, "joints_per_vertex"):

@@ -21,6 +21,9 @@ FLAGS = {
     "allow_single_joint=True": "--allow-single-joint",
     "memory_limit": "--memory-limit",
     "placement": "--placement",
+    "body": "--body",
+    "up": "--up",
+    "front": "--front",
 }
 
 
@@ -88,6 +91,22 @@ def _add_pipeline_options(parser: argparse.ArgumentParser, *, skeleton: bool = T
     if binding:
         _add_binding_options(parser)
     parser.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
+
+
+def _add_body_options(parser: argparse.ArgumentParser) -> None:
+    from ..core.defaults import BODY_CHOICES, DEFAULT_AXIS, DEFAULT_BODY
+
+    parser.add_argument("--body", default=DEFAULT_BODY, metavar="PLAN",
+                        help=f"the body plan: {'|'.join(BODY_CHOICES)}; auto recognises it from "
+                             "the skeleton and shape and falls back to generic (today's "
+                             "skeleton); a plan the mesh cannot carry is refused "
+                             "(default: %(default)s)")
+    parser.add_argument("--up", default=DEFAULT_AXIS, metavar="AXIS",
+                        help="the model's up: auto (found from the shape and skeleton) or a "
+                             "signed axis +X, -X, +Y, -Y, +Z, -Z (default: %(default)s)")
+    parser.add_argument("--front", default=DEFAULT_AXIS, metavar="AXIS",
+                        help="the direction the model faces: auto or a signed axis, across "
+                             "--up (default: %(default)s)")
 
 
 def _add_single_joint_option(parser: argparse.ArgumentParser) -> None:
@@ -174,6 +193,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="also draw the mesh and skeleton from three sides into this .png file")
     _add_view_options(rig)
     _add_pipeline_options(rig, binding=True)
+    _add_body_options(rig)
     _add_single_joint_option(rig)
 
     batch = commands.add_parser(
@@ -197,6 +217,7 @@ def build_parser() -> argparse.ArgumentParser:
     batch.add_argument("--redo", action="store_true",
                        help="rig every model again, even those the manifest has as done")
     _add_pipeline_options(batch, binding=True)
+    _add_body_options(batch)
     batch.add_argument("--allow-single-joint", action="store_true",
                        help="write rigs whose skeleton has a single joint (no bone to pose) "
                             "too; without it such a model is recorded as failed, with a voxel "

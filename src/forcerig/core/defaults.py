@@ -134,3 +134,13 @@ def ray_threads() -> int:
     if value.strip().isdigit() and int(value) > 0:
         return int(value)
     return max(1, min(8, os.cpu_count() or 1))
+
+#: The body stage (issue "Know the body"): ``auto`` recognises the body plan (falling back to
+#: ``generic``, today's pipeline); a plan forces it. The same plans as
+#: :data:`forcerig.body.roles.PLANS`.
+DEFAULT_BODY = "auto"
+BODY_CHOICES = (DEFAULT_BODY, "humanoid", "quadruped", "winged", "multilegged", "limbless",
+                "generic")
+#: Up and front: ``auto`` (found from the shape and skeleton) or a signed axis.
+DEFAULT_AXIS = "auto"
+SIGNED_AXES = ("+X", "-X", "+Y", "-Y", "+Z", "-Z")

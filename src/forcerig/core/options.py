@@ -14,7 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .defaults import (BINDINGS, DEFAULT_BACKEND, DEFAULT_BINDING, DEFAULT_DIRECTIONS,
+from .defaults import (BINDINGS, BODY_CHOICES, DEFAULT_AXIS, DEFAULT_BACKEND, DEFAULT_BODY,
+                       SIGNED_AXES, DEFAULT_BINDING, DEFAULT_DIRECTIONS,
                        DEFAULT_JOINTS_PER_VERTEX, DEFAULT_MAX_REFINEMENT, DEFAULT_MEMORY_LIMIT,
                        DEFAULT_METHOD, DEFAULT_N_RAYS, DEFAULT_OCTREE_LEVEL, DEFAULT_VOXEL_SIZE,
                        DIRECTION_SETS, MAX_REFINEMENTS, METHODS, N_RAYS_RANGE,
@@ -54,6 +55,36 @@ def parse_memory_limit(value) -> int:
                       f"'500MB', got {value!r}")
 
 
+def parse_axis(value, option: str):
+    """``None`` for ``auto`` (or None), else the unit vector, ``(3,) float64``, of a signed
+    axis (``"+Y"``, ``"-z"``; ``"y"`` means ``+Y``) or of a non-zero 3-vector.
+
+    Raises
+    ------
+    OptionError
+        Naming ``option``, for anything else.
+    """
+    if value is None or (isinstance(value, str) and value.strip().lower() == DEFAULT_AXIS):
+        return None
+    if isinstance(value, str):
+        text = value.strip().upper()
+        if len(text) == 1:
+            text = "+" + text
+        if text in SIGNED_AXES:
+            out = np.zeros(3)
+            out["XYZ".index(text[1])] = 1.0 if text[0] == "+" else -1.0
+            return out
+    elif not isinstance(value, (bool, np.bool_)):
+        try:
+            v = np.asarray(value, dtype=np.float64).reshape(-1)
+        except (TypeError, ValueError):
+            v = np.zeros(0)
+        if v.shape == (3,) and np.isfinite(v).all() and np.linalg.norm(v) > 0:
+            return v / np.linalg.norm(v)
+    problem = f"must be auto, one of {', '.join(SIGNED_AXES)} or a 3-vector, got {value!r}"
+    raise OptionError(f"{option} {problem}", option=option, problem=problem)
+
+
 @dataclass(frozen=True)
 class RigOptions:
     """Every option of the pipeline, with its default.
@@ -90,6 +121,13 @@ class RigOptions:
         Memory budget of the run in bytes, or a size such as ``"4GiB"`` (default 2 GiB): a
         voxel size whose estimated peak (:func:`forcerig.core.memory.estimate_memory`) exceeds
         it is refused before the work, naming the smallest voxel size that fits.
+    body : str
+        The body plan (:func:`forcerig.body.find_body`): ``auto`` (recognised; ``generic``,
+        today's pipeline, when none fits) or one of ``humanoid``, ``quadruped``, ``winged``,
+        ``multilegged``, ``limbless``, ``generic`` to force it.
+    up, front : str or tuple of float
+        The model's up and facing: ``auto`` (found from the shape and skeleton), a signed
+        axis (``+Y``, ``-Z``...) or a 3-vector (kept as a tuple of floats).
 
     Raises
     ------
@@ -109,6 +147,9 @@ class RigOptions:
     joints_per_vertex: int = DEFAULT_JOINTS_PER_VERTEX
     skeleton: SkeletonOptions = dataclasses.field(default_factory=SkeletonOptions)
     memory_limit: int | str = DEFAULT_MEMORY_LIMIT
+    body: str = DEFAULT_BODY
+    up: str | tuple = DEFAULT_AXIS
+    front: str | tuple = DEFAULT_AXIS
 
     def __post_init__(self):
         # Every option is checked here, once, before any work: a bad value found by the stage
@@ -125,6 +166,19 @@ class RigOptions:
         parse_memory_limit(self.memory_limit)
         if not _is_integer(self.max_refinement) or self.max_refinement not in MAX_REFINEMENTS:
             _refuse("max_refinement", f"must be 1 (off), 2, 4, 8 or 16, got {self.max_refinement!r}")
+        _check_choice("body", self.body, BODY_CHOICES)
+        directions = {}
+        for option in ("up", "front"):
+            value = getattr(self, option)
+            vector = parse_axis(value, option)
+            directions[option] = vector
+            if vector is not None and not isinstance(value, str):
+                # A vector is kept as a tuple, so that the options stay hashable.
+                object.__setattr__(self, option, tuple(float(x) for x in value))
+        if directions["up"] is not None and directions["front"] is not None \
+                and abs(float(directions["up"] @ directions["front"])) > 1e-6:
+            _refuse("front", f"must be orthogonal to up, got up {self.up!r} and front "
+                             f"{self.front!r}")
         if not isinstance(self.skeleton, SkeletonOptions):
             _refuse("skeleton", f"must be a SkeletonOptions, got {type(self.skeleton).__name__}")
 
