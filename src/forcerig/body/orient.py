@@ -42,6 +42,8 @@ SNAP_DEGREES = 8.0
 #: A grid-axis mirror plane is kept when its voxels overlap their mirror image this much
 #: (intersection over union); below it the principal planes are tried too.
 AXIS_PLANE_IOU = 0.75
+#: A body this many times longer than it is wide lies in its mirror plane.
+ELONGATED = 2.0
 #: Legs (fractions of the model's size, its longest extent): a limb end within
 #: ``FLOOR`` of the floor, ``OFF_PLANE`` off the mirror plane, its chain descending at least
 #: ``LEG_DROP`` mostly along up (its drop at least ``LEG_STEEP`` of its straight length);
@@ -249,12 +251,35 @@ def mirror_plane_of(grid, interior: np.ndarray) -> tuple[np.ndarray, float, floa
         The voxels' overlap with their mirror image.
     """
     known = grid_mirror_plane(grid, min_iou=0.0)
-    best = (np.eye(3)[0], float(interior[:, 0].mean()), 0.0)
+    centroid = interior.mean(axis=0)
+    best = (np.eye(3)[0], float(centroid[0]), 0.0)
     if known is not None:
         axis, m, iou = known
         # Voxel i reflects to m - i: the plane passes through the centre of index m / 2.
         offset = float(grid.origin[axis] + (m / 2.0 + 0.5) * grid.voxel_size)
         best = (np.eye(3)[axis], offset, float(iou))
+        # A long body mirrored across its length (a capsule, a snake: symmetric both ways)
+        # is mirrored across its length's other grid plane instead, so that its length lies
+        # in the plane.
+        extent = np.ptp(interior, axis=0)
+        if axis == int(np.argmax(extent)) and extent[axis] >= ELONGATED * np.sort(extent)[1]:
+            across = []
+            for other in range(3):
+                if other == axis:
+                    continue
+                normal = np.eye(3)[other]
+                # The planes of half-voxel steps about the centroid (voxels map onto voxels
+                # across one of them).
+                base = grid.origin[other] + grid.voxel_size * (
+                    np.round((centroid[other] - grid.origin[other]) / grid.voxel_size * 2) / 2)
+                for k in (-1, 0, 1):
+                    offset = float(base + k * grid.voxel_size / 2)
+                    across.append((_mirror_iou(grid, interior, normal, offset), -other,
+                                   normal, offset))
+            other_iou, _, normal, offset = max(across, key=lambda t: (t[0], t[1]))
+            if other_iou >= 0.5:
+                best = (normal, offset, other_iou)
+                iou = other_iou
         if iou >= AXIS_PLANE_IOU:
             return best
     centroid = interior.mean(axis=0)
