@@ -49,7 +49,8 @@ sys.path.insert(0, os.path.join(HERE, "..", "src"))
 
 #: The thresholds' grid of the cross-validation.
 GRID = {"long": (0.25, 0.3, 0.35), "many": (6, 7, 8), "wing": (0.6, 0.7, 0.8),
-        "spread": (0.15, 0.2, 0.3), "low": (0.33, 0.38, 0.45), "elongation": (1.8, 2.0, 2.5)}
+        "spread": (0.15, 0.2, 0.3), "low": (0.33, 0.38, 0.45), "elongation": (1.8, 2.0, 2.5),
+        "spine": (1.3, 1.5, 1.8)}
 #: Rules the census depends on (the rest only the classification).
 CENSUS_KEYS = ("long", "wing")
 
@@ -170,9 +171,10 @@ def evaluate(entries: dict, truth: dict) -> dict:
             rules = dict(zip(CENSUS_KEYS, combo))
             census[combo] = limb_census(model.vertices, field.grid.centers,
                                         model.to_unit(skeleton.positions), skeleton.parents,
-                                        unit, rules)
+                                        unit, rules, edges=skeleton.edges)
         shipped = limb_census(model.vertices, field.grid.centers,
-                              model.to_unit(skeleton.positions), skeleton.parents, unit)
+                              model.to_unit(skeleton.positions), skeleton.parents, unit,
+                              edges=skeleton.edges)
         seconds = time.perf_counter() - t0
         plans = [classify(census[tuple(s[k] for k in CENSUS_KEYS)], s)[0] for s in grid]
         out[key] = {"orientation": found, "plans": plans, "shipped": classify(shipped)[0],

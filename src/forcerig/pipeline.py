@@ -129,7 +129,8 @@ def rig(mesh, *, options: RigOptions | None = None, progress=None,
         placed = place_joints(field, chains, settings)                             # 12
         skeleton = finish_skeleton(field, chains, placed, settings)                # 13
 
-    with clock("body"):
+    # Timed, not reported: a few milliseconds, no stage of its own for the user to wait on.
+    with clock("body", report=False):
         body = find_body(model, field, skeleton, plan=options.body,                # 13b
                          up=options.up, front=options.front)
 

@@ -55,6 +55,13 @@ LEG_STEEP = 0.5
 FOOT_MERGE = 0.06
 #: The feet that make a floor.
 MIN_LEGS = 2
+#: Feet apart (:func:`feet_apart`): in the lowest ``GAP_BAND`` of the interior (a fraction of
+#: the size), voxels on both sides of the mirror plane and under ``GAP_SHARE`` of them within
+#: ``OFF_PLANE`` of it.
+GAP_BAND = 0.04
+GAP_SHARE = 0.05
+#: ... and that band holds at most this share of the interior's widest slice of that height.
+GAP_FOOTPRINT = 0.5
 #: The soles: the lowest fraction of the height; the shins above them up to ``SHIN_BAND``.
 SOLE_BAND = 0.05
 SHIN_BAND = 0.2
@@ -212,6 +219,26 @@ def _leg_ends(joints, chains, points, up, mirror, offset, size):
         if all(np.linalg.norm(end - f) > FOOT_MERGE * size for f in feet):
             feet.append(end)
     return np.array(feet).reshape(-1, 3), float(sum(drops))
+
+
+def feet_apart(interior, up, mirror, offset, size) -> bool:
+    """Whether the interior stands on separate feet either side of the mirror plane when
+    ``up`` is up (legs the curve skeleton merged or stopped short of the floor): its lowest
+    :data:`GAP_BAND` has voxels on both sides, in like numbers, almost none
+    (:data:`GAP_SHARE`) on the plane, and few against the widest slice of the body
+    (:data:`GAP_FOOTPRINT`)."""
+    h = interior @ up
+    low = h < h.min() + GAP_BAND * size
+    band = interior[low]
+    # Feet are small against the body above them (a ring or a slab lying flat is not).
+    slices = np.bincount(((h - h.min()) / (GAP_BAND * size)).astype(np.int64))
+    if len(band) < 4 or len(band) > GAP_FOOTPRINT * slices.max():
+        return False
+    side = band @ mirror - offset
+    near = np.abs(side) <= OFF_PLANE * size
+    left, right = int((side > 0).sum()), int((side < 0).sum())
+    return bool(left and right and near.mean() < GAP_SHARE
+                and min(left, right) >= 0.25 * max(left, right))
 
 
 def model_size(points) -> float:
@@ -432,6 +459,10 @@ def orient_arrays(points, interior, joints, parents, grid, *, up=None, front=Non
     feet = [f for f, _ in found]
     drops = [d for _, d in found]
     standing = [len(f) for f in feet]
+    if max(standing) < MIN_LEGS:
+        # No legs in the skeleton: feet apart on the floor still stand.
+        standing = [MIN_LEGS if feet_apart(interior, u, mirror, offset, size) else n
+                    for u, n in zip(ups, standing)]
     ranked = sorted(range(len(ups)), key=lambda k: (-standing[k], -drops[k], k))
     best = ranked[0]
     legged = standing[best] >= MIN_LEGS
@@ -464,7 +495,7 @@ def orient_arrays(points, interior, joints, parents, grid, *, up=None, front=Non
         front_margin = abs(value)
     confidence = float(np.tanh(up_margin) * np.tanh(front_margin))
     return _result(chosen_up, chosen_front, offset if np.cross(chosen_up, chosen_front) @ mirror
-                   > 0 else -offset, float(iou), confidence, len(feet[best]) if legged else 0)
+                   > 0 else -offset, float(iou), confidence, standing[best] if legged else 0)
 
 
 def _result(up, front, offset, symmetry, confidence, legs) -> Orientation:

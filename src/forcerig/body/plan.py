@@ -9,8 +9,9 @@ fingers), and the body's extents along up, front and across say how it lies. The
 the order they are tried (:func:`classify`):
 
 ``multilegged``
-    six or more legs, or legs and long limbs together :data:`PLAN_RULES` ``many`` or more
-    (legs that do not all reach the floor: spiders, octopus arms);
+    six or more legs, or fewer than four and legs and long limbs together
+    :data:`PLAN_RULES` ``many`` or more (legs that do not all reach the floor: spiders,
+    octopus arms);
 ``quadruped``
     four or five legs; or two legs spread far along the front (one front, one hind leg
     seen);
@@ -18,7 +19,7 @@ the order they are tried (:func:`classify`):
     two legs and a pair of limbs longer than ``wing`` of the model's size;
 ``limbless``
     at most one leg or two short ones under a low body (flippers), and a body lying along its
-    length (``elongation``);
+    length (``elongation``) or a long spine (``spine``: a coiled snake);
 ``humanoid``
     two or three legs otherwise;
 ``generic``
@@ -37,8 +38,8 @@ import numpy as np
 
 from ..core.errors import OptionError
 from ..core.results import Body
-from .orient import (OFF_PLANE, Orientation, _leg_ends, _strided, find_orientation,
-                     limb_chains, model_size)
+from .orient import (MIN_LEGS, OFF_PLANE, Orientation, _leg_ends, _strided, feet_apart,
+                     find_orientation, limb_chains, model_size)
 from ..core.defaults import BODY_CHOICES
 from .roles import PLANS
 
@@ -51,9 +52,9 @@ assert PLAN_CHOICES[1:] == PLANS  # the options (in core) name the plans of the 
 #: ``many``; wings are a pair of limbs from ``wing`` long; two legs spread along the front
 #: by ``spread`` are a quadruped's; a body whose extent along up is under ``low`` of its size
 #: with only two legs swims on flippers; a limbless body's length is ``elongation`` times its
-#: height and width.
+#: height and width, or its skeleton's longest path ``spine`` times its size (a coiled snake).
 PLAN_RULES = {"long": 0.3, "many": 7, "wing": 0.7, "spread": 0.2, "low": 0.38,
-              "elongation": 2.0}
+              "elongation": 2.0, "spine": 1.5}
 
 #: How many limbs each plan needs (legs and long limbs together; a limbless body needs its
 #: one chain of joints), for a plan forced on a mesh.
@@ -81,6 +82,10 @@ class LimbCensus:
         The interior's extents along up, front and across, fractions of the size.
     chain_joints : int
         Joints on the longest path of the skeleton (a limbless body's spine).
+    spine : float
+        The length of the skeleton's longest path, a fraction of the size.
+    loops : int
+        Independent loops of the skeleton's own graph (``Skeleton.edges``: handles, rings).
     """
 
     legs: int
@@ -93,6 +98,8 @@ class LimbCensus:
     length: float
     width: float
     chain_joints: int
+    spine: float = 0.0
+    loops: int = 0
 
     @property
     def limbs(self) -> int:
@@ -101,7 +108,7 @@ class LimbCensus:
 
 
 def limb_census(points, interior, joints, parents, orientation: Orientation,
-                rules: dict | None = None) -> LimbCensus:
+                rules: dict | None = None, *, edges=None) -> LimbCensus:
     """Count a skeleton's legs and long limbs in the frame of ``orientation``.
 
     Parameters
@@ -118,6 +125,8 @@ def limb_census(points, interior, joints, parents, orientation: Orientation,
         cube).
     rules : dict, optional
         :data:`PLAN_RULES` with any of its keys replaced.
+    edges : (e, 2) int, optional
+        The skeleton's own graph (``Skeleton.edges``), for its loops.
 
     Returns
     -------
@@ -153,37 +162,70 @@ def limb_census(points, interior, joints, parents, orientation: Orientation,
             wings_right += length >= rules["wing"]
     extent = [float(np.ptp(interior @ a)) / size for a in (up, front, mirror)]
     spread = float(np.ptp(feet @ front)) / size if len(feet) else 0.0
-    return LimbCensus(legs=len(feet), long_limbs=long_left + long_right, left=long_left,
+    legs = len(feet)
+    if legs < MIN_LEGS and feet_apart(interior, up, mirror, offset, size):
+        legs = MIN_LEGS  # legs the skeleton merged: the feet stand apart on the floor
+    return LimbCensus(legs=legs, long_limbs=long_left + long_right, left=long_left,
                       right=long_right, wing_pairs=min(wings_left, wings_right),
                       feet_spread=spread, height=extent[0], length=extent[1],
-                      width=extent[2], chain_joints=_longest_path(parents))
+                      width=extent[2], chain_joints=_longest_path(parents),
+                      spine=_longest_path(parents, joints) / size,
+                      loops=_loops(edges, len(joints)))
 
 
-def _longest_path(parents) -> int:
-    """Joints on the longest path of a tree (two breadth-first sweeps)."""
+def _loops(edges, n: int) -> int:
+    """Independent cycles of a graph of ``n`` joints: edges - joints + components."""
+    if edges is None or n == 0:
+        return 0
+    edges = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
+    root = list(range(n))
+
+    def find(a):
+        while root[a] != a:
+            root[a] = root[root[a]]
+            a = root[a]
+        return a
+
+    components = n
+    for a, b in edges:
+        ra, rb = find(int(a)), find(int(b))
+        if ra != rb:
+            root[ra] = rb
+            components -= 1
+    return int(len(edges) - n + components)
+
+
+def _longest_path(parents, joints=None):
+    """Joints on the longest path of a tree (two sweeps from a leaf), or with ``joints``
+    (``(j, 3)`` positions) the length of the longest path."""
     parents = np.asarray(parents, dtype=np.int64).reshape(-1)
     n = len(parents)
     if n == 0:
-        return 0
+        return 0 if joints is None else 0.0
     neighbours: list[list[int]] = [[] for _ in range(n)]
     for child, parent in enumerate(parents):
         if parent >= 0:
             neighbours[child].append(int(parent))
             neighbours[int(parent)].append(child)
 
+    def step(a, b):
+        return 1.0 if joints is None else float(np.linalg.norm(joints[a] - joints[b]))
+
     def farthest(start):
-        depth = {start: 1}
+        # A tree: the first visit of a joint is along its only path.
+        reach = {start: 1.0 if joints is None else 0.0}
         queue = [start]
         for node in queue:
             for k in neighbours[node]:
-                if k not in depth:
-                    depth[k] = depth[node] + 1
+                if k not in reach:
+                    reach[k] = reach[node] + step(node, k)
                     queue.append(k)
-        far = max(depth, key=lambda k: (depth[k], -k))
-        return far, depth[far]
+        far = max(reach, key=lambda k: (reach[k], -k))
+        return far, reach[far]
 
     end, _ = farthest(0)
-    return farthest(end)[1]
+    total = farthest(end)[1]
+    return int(round(total)) if joints is None else float(total)
 
 
 def classify(census: LimbCensus, rules: dict | None = None) -> tuple[str, float]:
@@ -205,7 +247,8 @@ def classify(census: LimbCensus, rules: dict | None = None) -> tuple[str, float]
     rules = {**PLAN_RULES, **(rules or {})}
     c = census
     lying = c.length / max(c.height, c.width, 1e-9)
-    if c.legs >= 6 or c.limbs >= rules["many"]:
+    # Four legs and more long limbs (ears, horns, a tail) stay a quadruped.
+    if c.legs >= 6 or (c.legs < 4 and c.limbs >= rules["many"]):
         return "multilegged", _clear(max(c.legs / 6.0, c.limbs / rules["many"]) - 1.0 + 0.5)
     if c.legs >= 4:
         return "quadruped", _clear(0.5 + (c.legs - 4) * 0.0)
@@ -217,8 +260,12 @@ def classify(census: LimbCensus, rules: dict | None = None) -> tuple[str, float]
         if c.height < rules["low"] and lying >= rules["elongation"]:
             return "limbless", _clear(1.0 - c.height / rules["low"])
         return "humanoid", _clear(min(c.height / rules["low"] - 1.0 + 0.3, 1.0))
-    if lying >= rules["elongation"] and c.chain_joints >= 3:
-        return "limbless", _clear(lying / rules["elongation"] - 1.0)
+    # A long spine: one chain with at most a pair of limbs beside it, and no loop (a ring,
+    # a handle is a thing, not a body).
+    coiled = c.spine >= rules["spine"] and c.long_limbs <= 2 and c.loops == 0
+    if (lying >= rules["elongation"] or coiled) and c.chain_joints >= 3:
+        return "limbless", _clear(max(lying / rules["elongation"], c.spine / rules["spine"])
+                                  - 1.0)
     return "generic", _clear(0.5)
 
 
@@ -305,7 +352,8 @@ def find_body(model, field, skeleton, *, plan: str = "auto", up="auto", front="a
     plan = parse_plan(plan)
     found = find_orientation(model, field, skeleton, up=up, front=front)
     census = limb_census(model.vertices, field.grid.centers, model.to_unit(skeleton.positions),
-                         skeleton.parents, _unit_orientation(found, model), rules)
+                         skeleton.parents, _unit_orientation(found, model), rules,
+                         edges=skeleton.edges)
     if plan == "auto":
         chosen, confidence = classify(census, rules)
     else:
