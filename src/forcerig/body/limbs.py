@@ -1,0 +1,434 @@
+"""Limbs of a body: the interior's medial paths, its limb ends, and which limb is which.
+
+The body stage does not read the limbs off the cleaned curve skeleton (a skeleton that missed a
+limb end, as chibi and blocky bodies often do, has nothing to place that limb on). It works on
+the interior voxels themselves (the grid the skin binding walks, with the thin parts the
+refinement found, :func:`forcerig.refine.binding_grid`):
+
+1. a graph of the interior voxels, 26-neighbours, each step costing its length over the local
+   depth (distance to the surface), so that cheapest paths run along the medial axis;
+   disconnected pieces (parts modelled apart) are bridged at their closest voxels;
+2. cheapest paths from a *core* voxel deep in the body near its centre of mass (one
+   shortest-path tree, :func:`scipy.sparse.csgraph.dijkstra`);
+3. *limb ends*: the tree's far ends, kept when the branch that leads to them (from where it
+   leaves a longer branch) is long enough to be a limb;
+4. for a body plan and an orientation (up, front), which end is which limb
+   (:func:`assign_ends`), and each limb's medial path from where it meets its mirror limb (the
+   branch point of the two paths) to its end (:func:`limb_paths`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components, dijkstra
+from scipy.spatial import cKDTree
+
+#: A limb end is kept when the branch leading to it is at least this long, as a fraction of the
+#: body's size (the longest side of its box in the body frame).
+MIN_BRANCH = 0.06
+
+#: Local maxima of the path length tried as limb ends, longest first.
+MAX_CANDIDATES = 400
+
+_OFFSETS = np.array([(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)
+                     if (i, j, k) > (0, 0, 0)], dtype=np.int64)
+
+
+@dataclass(frozen=True, eq=False)
+class Interior:
+    """The interior voxels of a body in the body frame, and their cheapest-path tree.
+
+    Attributes
+    ----------
+    points : (n, 3) float64
+        Voxel centres in the input's coordinates.
+    frame : (n, 3) float64
+        The same in the body frame: ``x`` along the character's left, ``y`` up, ``z`` front,
+        measured from the mirror plane (``x = 0``), the lowest voxel (``y = 0``) and the
+        centre of the box along the front.
+    depth : (n,) float64
+        Distance to the outside, input units.
+    size : float
+        Longest side of the voxels' box in the body frame (input units).
+    core : int
+        The tree's root.
+    predecessor : (n,) int64
+        Each voxel's parent in the tree (-9999 at the root, as scipy gives).
+    arclength : (n,) float64
+        Length of the tree path from the core (input units).
+    axes : (3, 3) float64
+        Rows: left, up, front (unit vectors of the input's frame).
+    origin : (3,) float64
+        The frame's origin in input coordinates.
+    symmetric : bool
+        Whether the voxels are mirror symmetric about ``x = 0``.
+    """
+
+    points: np.ndarray
+    frame: np.ndarray
+    depth: np.ndarray
+    size: float
+    core: int
+    predecessor: np.ndarray
+    arclength: np.ndarray
+    axes: np.ndarray
+    origin: np.ndarray
+    symmetric: bool
+
+    def to_input(self, frame_points: np.ndarray) -> np.ndarray:
+        """``(k, 3)`` body-frame points to input coordinates."""
+        return self.origin + np.asarray(frame_points, dtype=np.float64) @ self.axes
+
+    def to_frame(self, points: np.ndarray) -> np.ndarray:
+        """``(k, 3)`` input points to body-frame coordinates."""
+        return (np.asarray(points, dtype=np.float64) - self.origin) @ self.axes.T
+
+    def path(self, end: int) -> np.ndarray:
+        """Voxel indices of the tree path from ``end`` to the core, ``end`` first."""
+        out = [int(end)]
+        pred = self.predecessor
+        while pred[out[-1]] >= 0:
+            out.append(int(pred[out[-1]]))
+        return np.asarray(out, dtype=np.int64)
+
+
+def body_axes(up, front) -> np.ndarray:
+    """``(3, 3)``: rows left, up, front (unit, orthogonal); left is ``cross(up, front)``, the
+    character's own left."""
+    up = np.asarray(up, dtype=np.float64)
+    up = up / np.linalg.norm(up)
+    front = np.asarray(front, dtype=np.float64)
+    front = front - up * (front @ up)
+    front = front / np.linalg.norm(front)
+    return np.stack([np.cross(up, front), up, front])
+
+
+def interior_of(grid, model, up, front, *, mirror=None) -> Interior:
+    """The interior voxels of ``grid`` in the body frame and their cheapest-path tree.
+
+    Parameters
+    ----------
+    grid : Grid
+        Unit-cube voxel grid (the binding grid, with refined thin parts marked).
+    model : Model
+        For the unit-cube to input mapping.
+    up, front : (3,) float
+        The body's up and facing directions, in the input's frame.
+    mirror : (axis, m, iou) or None
+        The grid's mirror plane (:func:`forcerig.skeleton.symmetry.grid_mirror_plane`); used
+        when its axis is the body's left axis.
+
+    Returns
+    -------
+    Interior
+    """
+    axes = body_axes(up, front)
+    voxels = np.asarray(grid.voxels, dtype=np.int64)
+    points = model.to_input(grid.centers_of(voxels))
+    h = float(model.length_to_input(grid.voxel_size))
+    padded = np.pad(np.asarray(grid.interior, dtype=bool), 1)
+    depth = ndimage.distance_transform_edt(padded)[tuple((voxels + 1).T)] * h
+    # The mirror plane: the grid's, when it is normal to the body's left.
+    plane_x = None
+    symmetric = False
+    if mirror is not None:
+        axis, m, _ = mirror
+        normal = np.zeros(3)
+        normal[axis] = 1.0
+        if abs(axes[0] @ normal) > 0.99:
+            unit = np.zeros(3)
+            unit[axis] = grid.origin[axis] + 0.5 * (m + 1) * grid.voxel_size
+            plane_x = float((model.to_input(unit[None])[0]) @ axes[0])
+            symmetric = True
+    local = points @ axes.T
+    lo, hi = local.min(axis=0), local.max(axis=0)
+    origin_local = np.array([float(np.median(local[:, 0])) if plane_x is None else plane_x,
+                             lo[1], 0.5 * (lo[2] + hi[2])])
+    origin = origin_local @ axes
+    frame = local - origin_local
+    size = float((hi - lo).max()) + h
+
+    n = len(voxels)
+    lookup = np.full(np.asarray(grid.shape) + 2, -1, dtype=np.int64)
+    lookup[tuple((voxels + 1).T)] = np.arange(n)
+    rows, cols, costs = [], [], []
+    for offset in _OFFSETS:
+        other = lookup[tuple((voxels + 1 + offset).T)]
+        ok = other >= 0
+        a, b = np.flatnonzero(ok), other[ok]
+        length = h * float(np.linalg.norm(offset))
+        rows.append(a)
+        cols.append(b)
+        costs.append(length / (0.5 * (depth[a] + depth[b])))
+    rows = np.concatenate(rows)
+    cols = np.concatenate(cols)
+    costs = np.concatenate(costs)
+    rows, cols, costs = _bridge(points, rows, cols, costs, n, h)
+    graph = coo_matrix((costs, (rows, cols)), shape=(n, n)).tocsr()
+
+    centre = points.mean(axis=0)
+    deep = np.flatnonzero(depth >= 0.5 * depth.max())
+    core = int(deep[np.argmin(np.linalg.norm(points[deep] - centre, axis=1))])
+    _, predecessor = dijkstra(graph, directed=False, indices=core, return_predecessors=True)
+    predecessor = np.asarray(predecessor, dtype=np.int64)
+    arclength = _arclength(points, predecessor, core)
+    return Interior(points=points, frame=frame, depth=depth, size=size, core=core,
+                    predecessor=predecessor, arclength=arclength, axes=axes, origin=origin,
+                    symmetric=symmetric)
+
+
+def _bridge(points, rows, cols, costs, n, h):
+    """Edges joining the graph's pieces: each piece to the rest at its closest voxel pair,
+    costed as a step through one voxel's depth per voxel of gap."""
+    graph = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n))
+    count, label = connected_components(graph, directed=False)
+    if count == 1:
+        return rows, cols, costs
+    sizes = np.bincount(label, minlength=count)
+    main = int(np.argmax(sizes))
+    joined = label == main
+    extra_r, extra_c, extra_w = [], [], []
+    order = np.argsort(-sizes)
+    for piece in order:
+        if piece == main:
+            continue
+        inside = np.flatnonzero(label == piece)
+        rest = np.flatnonzero(joined)
+        gap, nearest = cKDTree(points[rest]).query(points[inside])
+        k = int(np.argmin(gap))
+        extra_r.append(int(inside[k]))
+        extra_c.append(int(rest[nearest[k]]))
+        extra_w.append(float(gap[k]) / h)
+        joined[inside] = True
+    return (np.concatenate([rows, extra_r]), np.concatenate([cols, extra_c]),
+            np.concatenate([costs, extra_w]))
+
+
+def _arclength(points, predecessor, core):
+    """Euclidean length of each voxel's tree path from the core."""
+    n = len(points)
+    out = np.full(n, np.nan)
+    out[core] = 0.0
+    parent = predecessor.copy()
+    parent[core] = core
+    reached = parent >= 0
+    step = np.zeros(n)
+    step[reached] = np.linalg.norm(points[reached] - points[parent[reached]], axis=1)
+    # Resolve by pointer jumping: length to the root = own step + parent's length.
+    total = step.copy()
+    anc = np.where(reached, parent, core)
+    for _ in range(64):
+        done = anc == core
+        if done.all():
+            break
+        total = np.where(done, total, total + total[anc])
+        anc = np.where(done, anc, anc[anc])
+    out = np.where(reached, total, np.inf)
+    out[core] = 0.0
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class End:
+    """A limb end: its voxel, where its branch leaves a longer one, and the branch's length."""
+
+    voxel: int
+    joint: int
+    length: float
+
+
+def limb_ends(interior: Interior, min_branch: float = MIN_BRANCH) -> list:
+    """The tree's far ends whose branches are at least ``min_branch`` of the body's size,
+    longest path first.
+
+    Returns
+    -------
+    list of End
+    """
+    arc = interior.arclength
+    finite = np.isfinite(arc)
+    pred = interior.predecessor
+    n = len(arc)
+    # Tree leaves with the longest paths: a voxel no other voxel has as parent.
+    has_child = np.zeros(n, dtype=bool)
+    has_child[pred[pred >= 0]] = True
+    leaves = np.flatnonzero(~has_child & finite)
+    leaves = leaves[np.argsort(-arc[leaves], kind="stable")][:MAX_CANDIDATES]
+    marked = np.zeros(n, dtype=bool)
+    marked[interior.core] = True
+    pred_list = pred.tolist()
+    ends = []
+    limit = min_branch * interior.size
+    for leaf in leaves.tolist():
+        walk = [leaf]
+        v = leaf
+        while not marked[v]:
+            v = pred_list[v]
+            if v < 0:
+                break
+            walk.append(v)
+        if v < 0:
+            continue
+        length = float(arc[leaf] - arc[v])
+        if length >= limit:
+            marked[walk] = True
+            ends.append(End(voxel=int(leaf), joint=int(v), length=length))
+    return ends
+
+
+def meeting(interior: Interior, a: int, b: int) -> int:
+    """The voxel where the tree paths of ``a`` and ``b`` to the core meet."""
+    on_a = set(interior.path(a).tolist())
+    for v in interior.path(b).tolist():
+        if v in on_a:
+            return int(v)
+    return interior.core
+
+
+def between(interior: Interior, start: int, end: int) -> np.ndarray:
+    """Voxel indices of the tree path from ``start`` to ``end``, in order."""
+    pa = interior.path(start).tolist()
+    pb = interior.path(end).tolist()
+    index_a = {v: k for k, v in enumerate(pa)}
+    for k, v in enumerate(pb):
+        if v in index_a:
+            return np.asarray(pa[:index_a[v] + 1] + pb[:k][::-1], dtype=np.int64)
+    return np.asarray(pa + pb[::-1], dtype=np.int64)
+
+
+def assign_ends(interior: Interior, ends: list, plan: str) -> dict:
+    """Which limb end is which, for a body plan.
+
+    Humanoid: ``foot.L/R`` the lowest end on each side, ``head`` the highest of the rest near
+    the mirror plane, ``hand.L/R`` the longest branch of the rest on each side. Quadruped:
+    the lowest ends off the plane, the frontmost and hindmost on each side the ``front_foot``
+    and ``back_foot``, ``head`` the frontmost of the rest, ``tail`` the hindmost central one.
+    Winged: ``foot`` as a humanoid's, ``wing`` the longest of the rest per side, then head and
+    tail as a quadruped's. Multilegged: ``leg{k}`` the low side ends paired front to back.
+    Limbless: ``head`` and ``tail``, the two ends of the longest path along the front axis.
+
+    Returns
+    -------
+    dict of str to End
+        Keys such as ``foot.L``, ``hand.R``, ``head``, ``tail``, ``front_foot.L``; a limb not
+        found has no key.
+    """
+    frame = interior.frame
+    size = interior.size
+    tips = [frame[e.voxel] for e in ends]
+    central = 0.04 * size
+    out: dict = {}
+    free = list(range(len(ends)))
+
+    def side(k):
+        x = tips[k][0]
+        return "L" if x > central else ("R" if x < -central else None)
+
+    def take(key, k):
+        out[key] = ends[k]
+        free.remove(k)
+
+    if plan in ("humanoid", "winged"):
+        low = 0.35 * frame[:, 1].max()
+        for s in ("L", "R"):
+            cands = [k for k in free if side(k) == s and tips[k][1] < low]
+            if cands:
+                take(f"foot.{s}", min(cands, key=lambda k: tips[k][1]))
+        if plan == "humanoid":
+            heads = [k for k in free if abs(tips[k][0]) < 0.15 * size]
+            if heads:
+                take("head", max(heads, key=lambda k: tips[k][1]))
+            feet_y = max([tips[ends.index(out[f"foot.{s}"])][1] for s in "LR"
+                          if f"foot.{s}" in out] or [0.0])
+            for s in ("L", "R"):
+                cands = [k for k in free if side(k) == s and tips[k][1] > feet_y + 0.1 * size]
+                if cands:
+                    take(f"hand.{s}", max(cands, key=lambda k: ends[k].length))
+            return out
+        for s in ("L", "R"):
+            cands = [k for k in free if side(k) == s]
+            if cands:
+                take(f"wing.{s}", max(cands, key=lambda k: ends[k].length))
+    if plan == "quadruped":
+        low = 0.4 * frame[:, 1].max()
+        for s in ("L", "R"):
+            cands = [k for k in free if side(k) == s and tips[k][1] < low]
+            if len(cands) >= 2:
+                front = max(cands, key=lambda k: tips[k][2])
+                back = min(cands, key=lambda k: tips[k][2])
+                take(f"front_foot.{s}", front)
+                take(f"back_foot.{s}", back)
+    if plan in ("quadruped", "winged"):
+        mid = [k for k in free if abs(tips[k][0]) < 0.15 * size]
+        if mid:
+            take("head", max(mid, key=lambda k: tips[k][2] + 0.5 * tips[k][1]))
+        mid = [k for k in free if abs(tips[k][0]) < 0.15 * size and tips[k][2] < 0]
+        if mid:
+            take("tail", min(mid, key=lambda k: tips[k][2]))
+        return out
+    if plan == "multilegged":
+        low = 0.5 * frame[:, 1].max()
+        per_side = {s: sorted([k for k in free if side(k) == s and tips[k][1] < low],
+                              key=lambda k: -tips[k][2]) for s in "LR"}
+        pairs = min(len(per_side["L"]), len(per_side["R"]))
+        for s in "LR":
+            for pair, k in enumerate(per_side[s][:pairs]):
+                take(f"leg{pair + 1}.{s}", k)
+        mid = [k for k in free if abs(tips[k][0]) < 0.15 * size]
+        if mid:
+            take("head", max(mid, key=lambda k: tips[k][2]))
+        return out
+    if plan == "limbless" and ends:
+        head = max(free, key=lambda k: tips[k][2])
+        take("head", head)
+        if free:
+            take("tail", min(free, key=lambda k: tips[k][2]))
+    return out
+
+
+def polyline_at(points: np.ndarray, t: float) -> np.ndarray:
+    """The point at arc-length fraction ``t`` (clipped to [0, 1]) of a ``(k, 3)`` polyline."""
+    points = np.asarray(points, dtype=np.float64)
+    if len(points) == 1:
+        return points[0].copy()
+    seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    if cum[-1] <= 0:
+        return points[0].copy()
+    s = float(np.clip(t, 0.0, 1.0)) * cum[-1]
+    k = int(np.clip(np.searchsorted(cum, s, side="right") - 1, 0, len(seg) - 1))
+    u = (s - cum[k]) / seg[k] if seg[k] > 0 else 0.0
+    return points[k] + u * (points[k + 1] - points[k])
+
+
+def project(points: np.ndarray, q: np.ndarray) -> tuple[float, np.ndarray]:
+    """Arc-length fraction of the polyline point nearest ``q``, and that point."""
+    points = np.asarray(points, dtype=np.float64)
+    q = np.asarray(q, dtype=np.float64)
+    if len(points) == 1:
+        return 0.0, points[0].copy()
+    a, b = points[:-1], points[1:]
+    d = b - a
+    seg2 = np.einsum("ij,ij->i", d, d)
+    u = np.clip(np.einsum("ij,ij->i", q - a, d) / np.where(seg2 > 0, seg2, 1.0), 0.0, 1.0)
+    near = a + u[:, None] * d
+    k = int(np.argmin(np.linalg.norm(near - q, axis=1)))
+    seg = np.sqrt(seg2)
+    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    total = cum[-1]
+    return (float((cum[k] + u[k] * seg[k]) / total) if total > 0 else 0.0), near[k]
+
+
+def smooth(points: np.ndarray, passes: int = 2) -> np.ndarray:
+    """A voxel path's ``(k, 3)`` points with each interior point averaged with its neighbours
+    ``passes`` times (ends kept): a staircase of voxel centres to a curve."""
+    out = np.asarray(points, dtype=np.float64).copy()
+    for _ in range(passes):
+        if len(out) < 3:
+            break
+        out[1:-1] = 0.25 * out[:-2] + 0.5 * out[1:-1] + 0.25 * out[2:]
+    return out
