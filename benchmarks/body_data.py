@@ -1,11 +1,11 @@
 """The rigged models of ``../shared/data`` for the body stage's training and scoring.
 
-    python benchmarks/body_data.py            # build the cache (out/body_cache/), one line a model
+    python benchmarks/body_data.py            # build the cache ($TMPDIR/forcerig_body_cache/), one line a model
 
 Every artist-rigged model (``rigged``, ``rigged_cc0``, ``rigged_more``, ``rigged_named``) is
 rigged once up to its skeleton at the library's defaults (:func:`forcerig.pipeline.skeleton_with`:
-the force field and today's rules skeleton); that part is cached in ``out/body_cache/`` (one
-pickle per model, rebuilt when missing), so the body stage is measured by re-running it alone.
+the force field and today's rules skeleton); that part is cached in ``$TMPDIR/forcerig_body_cache/`` (or
+``$FORCERIG_BODY_CACHE``; one pickle per model, rebuilt when missing), so the body stage is measured by re-running it alone.
 Each model's body plan and source pack come from ``benchmarks/body_plans.json`` (the kinds of
 each folder's ``SOURCES.md``).
 """
@@ -16,21 +16,27 @@ import json
 import os
 import pickle
 import sys
+import tempfile
 import time
 
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
 DATA = os.path.normpath(os.path.join(HERE, "..", "..", "shared", "data"))
 FOLDERS = ("rigged", "rigged_cc0", "rigged_more", "rigged_named")
-CACHE = os.path.normpath(os.path.join(HERE, "..", "out", "body_cache"))
+CACHE = os.environ.get("FORCERIG_BODY_CACHE",
+                       os.path.join(tempfile.gettempdir(), "forcerig_body_cache"))
 CACHE_VERSION = 1
 PLANS = os.path.join(HERE, "body_plans.json")
 
 
 def model_list(data: str = DATA) -> list:
-    """``(folder, name, pack, plan)`` of every rigged model, in folder then name order."""
-    from forcerig.reference import list_references
+    """``(folder, name, pack, plan)`` of every rigged model, in folder then name order: the
+    pack as ``benchmarks/crossval.py`` defines it (:func:`crossval.source_packs`), the plan from
+    ``benchmarks/body_plans.json``."""
+    from crossval import source_packs
+    from forcerig.io.reference import list_references
 
     with open(PLANS, encoding="utf-8") as handle:
         known = json.load(handle)["models"]
@@ -39,15 +45,16 @@ def model_list(data: str = DATA) -> list:
         directory = os.path.join(data, folder)
         if not os.path.isdir(directory):
             continue
+        packs = source_packs(directory)
         for name in list_references(directory):
             entry = known.get(f"{folder}/{name}", {})
-            out.append((folder, name, entry.get("pack", f"{folder}/{name}"),
+            out.append((folder, name, packs.get(name, f"{folder}/{name}"),
                         entry.get("plan", "generic")))
     return out
 
 
 def cached(folder: str, name: str, data: str = DATA) -> dict:
-    """The expensive part of one model, from ``out/body_cache`` or computed and stored:
+    """The expensive part of one model, from the cache or computed and stored:
     ``field``, ``skeleton`` (today's rules), ``reference`` (the artist's deforming skeleton),
     ``names`` (the artist's), ``vertices``, ``faces``, ``diameter``."""
     os.makedirs(CACHE, exist_ok=True)
@@ -58,9 +65,9 @@ def cached(folder: str, name: str, data: str = DATA) -> dict:
         if entry.get("version") == CACHE_VERSION:
             return entry
     from forcerig.evaluate import local_shape_diameter
-    from forcerig.model import load
+    from forcerig.io.model import load
     from forcerig.pipeline import make_options, skeleton_with
-    from forcerig.reference import read_reference
+    from forcerig.io.reference import read_reference
 
     reference = read_reference(os.path.join(data, folder), name, allow_unweighted=True)
     model = load(reference.model_path)

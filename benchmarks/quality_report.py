@@ -4,6 +4,12 @@
     python benchmarks/quality_report.py --no-paper   # defaults only
     python benchmarks/quality_report.py --models fox quaternius_cow -o out/q
     python benchmarks/quality_report.py --cv         # cross-validated, all 62 models
+    python benchmarks/quality_report.py --body       # the body stage, leave one pack out, 93
+
+``--body`` prints the body stage's quality against today's rules over all 93 artist-rigged
+models, cross-validated by source pack, per body plan and overall (:mod:`body_quality`: body
+plan accuracy, role accuracy, CD-J2J, CD-B2B, strict precision and recall, joint ratio, and
+the issue's targets met or not).
 
 ``--cv`` prints (and writes to ``benchmarks/quality/crossval.md``) the quality of every joint
 placement over the 62 artist-rigged models of ``../shared/data/rigged*``, per folder and
@@ -49,7 +55,16 @@ def main(argv=None) -> int:
     parser.add_argument("--cv", action="store_true",
                         help="the cross-validated report over all 62 rigged models instead")
     parser.add_argument("--folds", type=int, default=5, help="folds of --cv (default: 5)")
+    parser.add_argument("--body", action="store_true",
+                        help="the body stage against today's rules, leave one pack out "
+                             "(benchmarks/body_quality.py)")
+    parser.add_argument("--json", metavar="FILE", help="with --body: per-model figures")
     args = parser.parse_args(argv)
+    if args.body:
+        sys.path.insert(0, HERE)
+        import body_quality
+
+        return body_quality.main(["--json", args.json] if args.json else [])
     if args.cv:
         return crossvalidated_report(args.output, args.folds, pictures=not args.no_pictures)
 

@@ -21,6 +21,7 @@ from .core.results import ForceField, Rig
 from .skeleton.steps import (clean_up_chains, finish_skeleton, group_joints, joint_candidates,
                              link_candidates, place_joints, skeletonize, thin_interior)
 from .binding.skinning import bind
+from .body.placing import place_by_anatomy
 from .core.timing import StageClock
 
 __all__ = ["Rig", "RigOptions", "make_options", "rig", "field_with", "skeleton_with",
@@ -123,6 +124,10 @@ def rig(mesh, *, options: RigOptions | None = None, progress=None,
         chains = clean_up_chains(field, thinned, joints, settings)                 # 11
         placed = place_joints(field, chains, settings)                             # 12
         skeleton = finish_skeleton(field, chains, placed, settings)                # 13
+    with clock("body"):
+        body = None  # orient's find_body (issue 19) sets the body; None is today's pipeline
+        skeleton = place_by_anatomy(model, field, skeleton, body,                  # anatomy
+                                    tables=options.body_tables)
 
     # Thin parts refined on finer grids (§5) carry the binding's paths along them.
     walked = binding_grid(field.grid, field.refined)
@@ -133,7 +138,7 @@ def rig(mesh, *, options: RigOptions | None = None, progress=None,
         binding = bind(model, skeleton, method=options.binding,                    # 14
                        joints_per_vertex=options.joints_per_vertex, grid=walked)
     result = Rig(model=model, skeleton=skeleton, binding=binding, options=options,
-                 field=field, timings=clock.timings)
+                 field=field, timings=clock.timings, body=body)
     if not allow_single_joint:
         check_usable(result, progress=progress, flag="allow_single_joint=True")
     return result

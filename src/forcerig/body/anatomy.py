@@ -17,8 +17,9 @@ plane, central roles lie on it, and every joint is kept inside the body.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
-from scipy.spatial import cKDTree
 
 from .limbs import Interior, assign_ends, between, limb_ends, meeting, polyline_at, project, \
     smooth
@@ -30,6 +31,53 @@ N_TAIL = 3
 
 #: Body joints of a limbless body.
 N_LIMBLESS = 6
+
+
+#: The roles of a limb's middle joint (elbow, knee): placed at the limb's bend when it has one.
+BEND_ROLES = ("forearm", "shin", "front_lower_leg", "back_lower_leg", "wing2", "leg1_2",
+              "leg2_2", "leg3_2", "leg4_2")
+
+#: A bend is a turn of the limb's medial path of at least this many degrees, measured between
+#: chords of :data:`BEND_CHORD` of the limb's length on either side, within
+#: :data:`BEND_WINDOW` (a fraction of the limb's length) of the learned proportion and inside
+#: :data:`BEND_RANGE` of the limb past its entry into the body (its root's turn out of the
+#: body and the hand's or foot's turn at its end are not elbows or knees).
+BEND_DEGREES = 25.0
+BEND_CHORD = 0.12
+BEND_WINDOW = 0.2
+BEND_RANGE = (0.25, 0.8)
+
+
+def _bend(path: np.ndarray, t: float, knots=()):
+    """The point of the sharpest turn of ``path`` within :data:`BEND_WINDOW` of fraction ``t``,
+    when it turns by at least :data:`BEND_DEGREES`; else None. Only the stretch past the
+    limb's entry into the body (its first landmark) counts, in :data:`BEND_RANGE` of it."""
+    path = np.asarray(path, dtype=np.float64)
+    if len(path) < 5:
+        return None
+    seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
+    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    total = cum[-1]
+    if total <= 0:
+        return None
+    chord = BEND_CHORD * total
+    entry = knots[0] if len(knots) else 0.0
+    best, best_angle = None, np.radians(BEND_DEGREES)
+    for i in range(1, len(path) - 1):
+        frac = cum[i] / total
+        past = (frac - entry) / (1.0 - entry) if entry < 1.0 else 0.0
+        if abs(frac - t) > BEND_WINDOW or not BEND_RANGE[0] <= past <= BEND_RANGE[1]:
+            continue
+        a = polyline_at(path, (cum[i] - chord) / total)
+        b = polyline_at(path, (cum[i] + chord) / total)
+        u, v = path[i] - a, b - path[i]
+        nu, nv = np.linalg.norm(u), np.linalg.norm(v)
+        if nu <= 0 or nv <= 0:
+            continue
+        angle = float(np.arccos(np.clip(u @ v / (nu * nv), -1.0, 1.0)))
+        if angle > best_angle:
+            best, best_angle = path[i].copy(), angle
+    return best
 
 
 def _side_roles(names, side):
@@ -84,25 +132,112 @@ def structure(plan: str, roles: set, *, pairs: int = 3) -> tuple:
     raise ValueError(f"no structure for plan {plan!r}")
 
 
+#: A limb enters the body where the depth along its path, from its end inward, first exceeds
+#: this many times the median depth of its outer half (an arm at the armpit, a leg at the
+#: groin).
+ENTRY_RATIO = 1.8
+
+#: The stretch of a limb (fractions of its length from the root) whose median depth is the
+#: limb's own.
+ENTRY_SPAN = (0.3, 0.8)
+
+#: A limb's entry at no such point: this fraction of its length from the root.
+ENTRY_DEFAULT = 0.3
+
+
+@dataclass(frozen=True, eq=False)
+class LimbPath:
+    """A limb's smoothed medial path and its landmarks.
+
+    Attributes
+    ----------
+    points : (k, 3) float64
+        Body-frame points from the limb's root to its end.
+    knots : tuple of float
+        Increasing arc-length fractions in (0, 1) of the limb's landmarks: for a sided limb
+        where it enters the body (:data:`ENTRY_RATIO`); for a torso where the front limbs
+        join it and its narrowest place beyond (the neck). Roles are placed by their
+        coordinate between landmarks (:func:`to_knots`), so a figure with short legs and a
+        long torso keeps its hips at the pelvis.
+    """
+
+    points: np.ndarray
+    knots: tuple
+
+
+def to_knots(t: float, knots) -> float:
+    """Arc-length fraction ``t`` as a landmark coordinate: ``j + s`` on the ``j``-th stretch
+    between landmarks (0 the root, 1 the end), ``s`` in [0, 1]."""
+    bounds = [0.0, *knots, 1.0]
+    for j in range(len(bounds) - 1):
+        if t <= bounds[j + 1] or j == len(bounds) - 2:
+            width = bounds[j + 1] - bounds[j]
+            return j + (float(t) - bounds[j]) / width if width > 0 else float(j)
+    return float(len(bounds) - 1)
+
+
+def from_knots(u: float, knots) -> float:
+    """The inverse of :func:`to_knots`."""
+    bounds = [0.0, *knots, 1.0]
+    j = int(np.clip(np.floor(u), 0, len(bounds) - 2))
+    return float(np.clip(bounds[j] + (u - j) * (bounds[j + 1] - bounds[j]), 0.0, 1.0))
+
+
+def _fractions(points: np.ndarray) -> np.ndarray:
+    seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    return cum / cum[-1] if cum[-1] > 0 else np.linspace(0.0, 1.0, len(points))
+
+
+def _entry(fractions: np.ndarray, depth: np.ndarray) -> float:
+    """Where a limb enters the body (see :data:`ENTRY_RATIO`): scanned inward from
+    :data:`ENTRY_SPAN`'s outer end, against the median depth over the span (so a big hand or
+    foot at the end is not taken for the body)."""
+    lo, hi = ENTRY_SPAN
+    span = depth[(fractions >= lo) & (fractions <= hi)]
+    if not len(span):
+        return ENTRY_DEFAULT
+    limit = ENTRY_RATIO * float(np.median(span))
+    for i in range(len(depth) - 1, -1, -1):
+        if fractions[i] <= hi and depth[i] > limit:
+            return float(np.clip(fractions[i], 0.02, hi))
+    return ENTRY_DEFAULT
+
+
+def _torso_knots(points, fractions, depth, join) -> tuple:
+    """A torso's landmarks: where the front limbs join it (the point nearest ``join``, a
+    body-frame point, or 0.6 without one) and its narrowest place between there and 0.95
+    (the neck)."""
+    if join is None:
+        first = 0.6
+    else:
+        first = float(fractions[int(np.argmin(np.linalg.norm(points - join, axis=1)))])
+    first = float(np.clip(first, 0.05, 0.9))
+    beyond = np.flatnonzero((fractions > first) & (fractions < 0.95))
+    neck = float(fractions[beyond[np.argmin(depth[beyond])]]) if len(beyond) else \
+        0.5 * (first + 1.0)
+    return (first, max(neck, first + 1e-6))
+
+
 def limb_paths(interior: Interior, plan: str) -> dict:
-    """Each limb's medial path for a body plan: limb name to ``(k, 3)`` body-frame points,
-    from the limb's root (where it meets its mirror limb, or the body) to its end.
+    """Each limb's medial path for a body plan, from the limb's root (where it meets its
+    mirror limb, or the body) to its end, with its landmarks.
 
     Returns
     -------
-    dict of str to ndarray
+    dict of str to LimbPath
         Only the limbs found.
     """
     ends = limb_ends(interior)
     found = assign_ends(interior, ends, plan)
     frame = interior.frame
-    out: dict = {}
+    voxel_paths: dict = {}
 
     def voxel(key):
         return found[key].voxel if key in found else None
 
-    def path(a, b):
-        return smooth(frame[between(interior, a, b)])
+    def path(limb, a, b):
+        voxel_paths[limb] = between(interior, a, b)
 
     def pair_root(key):
         a, b = voxel(f"{key}.L"), voxel(f"{key}.R")
@@ -116,29 +251,31 @@ def limb_paths(interior: Interior, plan: str) -> dict:
         for s in SIDES:
             tip = voxel(f"{key}.{s}")
             if tip is not None and root is not None:
-                out[f"{limb}.{s}"] = path(root, tip)
+                path(f"{limb}.{s}", root, tip)
 
+    join = None
     if plan in ("humanoid", "winged"):
         crotch = pair_root("foot")
         sided("leg", "foot", crotch)
+        front = pair_root("hand" if plan == "humanoid" else "wing")
+        sided("arm" if plan == "humanoid" else "wing", "hand" if plan == "humanoid" else "wing",
+              front)
+        join = front
         head = voxel("head")
         if crotch is not None and head is not None:
-            out["torso"] = path(crotch, head)
-        if plan == "humanoid":
-            sided("arm", "hand", pair_root("hand"))
-        else:
-            sided("wing", "wing", pair_root("wing"))
+            path("torso", crotch, head)
         if voxel("tail") is not None and crotch is not None:
-            out["tail"] = path(crotch, voxel("tail"))
+            path("tail", crotch, voxel("tail"))
     elif plan == "quadruped":
         front, back = pair_root("front_foot"), pair_root("back_foot")
         sided("front_leg", "front_foot", front)
         sided("back_leg", "back_foot", back)
+        join = front
         head = voxel("head")
         if back is not None and head is not None:
-            out["torso"] = path(back, head)
+            path("torso", back, head)
         if voxel("tail") is not None and back is not None:
-            out["tail"] = path(back, voxel("tail"))
+            path("tail", back, voxel("tail"))
     elif plan == "multilegged":
         pair = 1
         while f"leg{pair}.L" in found:
@@ -149,10 +286,30 @@ def limb_paths(interior: Interior, plan: str) -> dict:
             tails = [e for e in ends if e.voxel != head]
             start = min(tails, key=lambda e: frame[e.voxel][2]).voxel if tails else \
                 interior.core
-            out["torso"] = path(start, head)
+            path("torso", start, head)
     elif plan == "limbless":
         if voxel("head") is not None and voxel("tail") is not None:
-            out["torso"] = path(voxel("head"), voxel("tail"))
+            path("torso", voxel("head"), voxel("tail"))
+    out: dict = {}
+    flip = np.array([-1.0, 1.0, 1.0])
+    for limb, voxels in voxel_paths.items():
+        if interior.symmetric and side_of(limb) == "R" and mirror_role(limb) in out:
+            # A mirror-symmetric body: the right limb is the left one's mirror image (the
+            # voxels, on a grid not centred on the plane, would pick other leaf voxels).
+            left = out[mirror_role(limb)]
+            out[limb] = LimbPath(points=left.points * flip, knots=left.knots)
+            continue
+        points = smooth(frame[voxels])
+        fractions = _fractions(points)
+        depth = interior.depth[voxels]
+        if side_of(limb) is not None:
+            knots = (_entry(fractions, depth),)
+        elif limb == "torso" and plan in ("humanoid", "winged", "quadruped"):
+            knots = _torso_knots(points, fractions, depth,
+                                 None if join is None else frame[join])
+        else:
+            knots = ()
+        out[limb] = LimbPath(points=points, knots=knots)
     return out
 
 
@@ -202,8 +359,8 @@ def role_rows(interior: Interior, paths: dict, plan: str, roles, positions) -> d
         place = _outward(q / size, side)
         limb = where[role]
         if limb in paths:
-            t, near = project(paths[limb], q)
-            row = (t, _outward((q - near) / size, side), place)
+            t, near = project(paths[limb].points, q)
+            row = (to_knots(t, paths[limb].knots), _outward((q - near) / size, side), place)
         else:
             row = (None, None, place)
         out.setdefault(key, []).append(row)
@@ -226,7 +383,7 @@ def place_roles(interior: Interior, plan: str, table: dict) -> tuple:
     plan : str
     table : dict
         The plan's table (:func:`forcerig.body.tables.plan_table`): role (left-side name for
-        sided roles) to ``{"t", "offset", "place"}``.
+        sided roles) to ``{"u", "offset", "place"}``.
 
     Returns
     -------
@@ -241,27 +398,24 @@ def place_roles(interior: Interior, plan: str, table: dict) -> tuple:
     size = interior.size
     placed: dict = {}
     for limb, names in limb_roles(plan, pairs=pairs).items():
-        path = paths.get(limb)
+        limb_path = paths.get(limb)
         for role in names:
             side = side_of(role)
             key = role if side != "R" else mirror_role(role)
-            entry = table.get(key) or _prior(plan, key, names.index(role), len(names))
-            if path is not None and entry.get("t") is not None:
-                base = polyline_at(path, entry["t"])
-                placed[role] = base + _outward(entry["offset"], side) * size
+            entry = table.get(key)
+            if entry is None or (limb_path is not None and entry.get("u") is None):
+                entry = _prior(names.index(role), len(names), limb_path)
+            if limb_path is not None:
+                path = limb_path.points
+                t = from_knots(entry["u"], limb_path.knots)
+                bend = _bend(path, t, limb_path.knots) if role.split(".")[0] in BEND_ROLES \
+                    else None
+                if bend is not None:
+                    placed[role] = bend
+                else:
+                    placed[role] = polyline_at(path, t) + _outward(entry["offset"], side) * size
             else:
                 placed[role] = _outward(entry["place"], side) * size
-    if interior.symmetric:
-        for role in list(placed):
-            side = side_of(role)
-            if side == "L" and mirror_role(role) in placed:
-                a, b = placed[role], placed[mirror_role(role)].copy()
-                b[0] = -b[0]
-                mean = 0.5 * (a + b)
-                placed[role] = mean
-                placed[mirror_role(role)] = mean * np.array([-1.0, 1.0, 1.0])
-            elif side is None:
-                placed[role][0] = 0.0
     if "tail" not in paths:
         placed = {r: p for r, p in placed.items() if not r.startswith("tail")}
     order = structure(plan, set(placed), pairs=pairs)
@@ -271,25 +425,50 @@ def place_roles(interior: Interior, plan: str, table: dict) -> tuple:
     parents = np.array([index.get(p, -1) if p is not None else -1 for _, p in order],
                        dtype=np.int64)
     parents[1:][parents[1:] < 0] = 0
-    positions = np.array([placed[r] for r in roles], dtype=np.float64)
-    positions = _inside(interior, positions)
+    positions = _inside(interior, np.array([placed[r] for r in roles], dtype=np.float64))
+    if interior.symmetric:
+        positions = _mirrored(interior, roles, positions)
     return roles, parents, interior.to_input(positions)
 
 
-def _prior(plan, key, k, n):
+def _mirrored(interior: Interior, roles, positions: np.ndarray) -> np.ndarray:
+    """Body-frame positions with each left/right pair the exact mirror image of their mean
+    about the mirror plane (``x = 0``), and central roles on it (when that keeps them inside
+    the body)."""
+    out = positions.copy()
+    index = {r: k for k, r in enumerate(roles)}
+    flip = np.array([-1.0, 1.0, 1.0])
+    for k, role in enumerate(roles):
+        side = side_of(role)
+        if side is None:
+            central = out[k] * np.array([0.0, 1.0, 1.0])
+            if _is_inside(interior, central):
+                out[k] = central
+        elif side == "L" and mirror_role(role) in index:
+            j = index[mirror_role(role)]
+            mean = _inside(interior, (0.5 * (out[k] + out[j] * flip))[None])[0]
+            out[k] = mean
+            out[j] = mean * flip
+    return out
+
+
+def _is_inside(interior: Interior, point: np.ndarray) -> bool:
+    """Whether a body-frame point lies within reach of an interior voxel centre."""
+    return bool((_inside(interior, point[None])[0] == point).all())
+
+
+def _prior(k: int, n: int, limb_path) -> dict:
     """A role no training rig had: evenly along its limb, on the path."""
-    return {"t": (k + 1) / (n + 1) if n > 1 else 0.5, "offset": [0.0, 0.0, 0.0],
-            "place": [0.0, 0.5, 0.0]}
+    t = (k + 1) / (n + 1) if n > 1 else 0.5
+    u = to_knots(t, limb_path.knots) if limb_path is not None else None
+    return {"u": u, "offset": [0.0, 0.0, 0.0], "place": [0.0, 0.5, 0.0]}
 
 
 def _inside(interior: Interior, frame_points: np.ndarray) -> np.ndarray:
-    """Points outside the interior voxels moved to the nearest voxel centre (points within
-    half a voxel of a centre stay)."""
-    tree = cKDTree(interior.frame)
-    gap, nearest = tree.query(frame_points)
-    spacing = float(np.min(tree.query(interior.frame[:2], k=2)[0][:, 1])) if \
-        len(interior.frame) > 1 else 0.0
-    out = frame_points.copy()
-    far = gap > 0.75 * spacing
+    """Points farther than 0.75 voxel from every interior voxel centre moved to the nearest
+    centre (the others stay)."""
+    gap, nearest = interior.tree.query(frame_points)
+    out = np.array(frame_points, dtype=np.float64)
+    far = gap > 0.75 * interior.spacing
     out[far] = interior.frame[nearest[far]]
     return out

@@ -34,6 +34,11 @@ MIN_BRANCH = 0.06
 #: Local maxima of the path length tried as limb ends, longest first.
 MAX_CANDIDATES = 400
 
+#: Vertices whose mirror images test the mirror symmetry, and the median gap (a fraction of the
+#: body's size) up to which the mesh counts as mirror symmetric.
+MIRROR_SAMPLES = 2000
+MIRROR_TOLERANCE = 0.01
+
 _OFFSETS = np.array([(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)
                      if (i, j, k) > (0, 0, 0)], dtype=np.int64)
 
@@ -65,7 +70,9 @@ class Interior:
     origin : (3,) float64
         The frame's origin in input coordinates.
     symmetric : bool
-        Whether the voxels are mirror symmetric about ``x = 0``.
+        Whether the mesh is mirror symmetric about ``x = 0`` (:func:`mirror_plane_of`).
+    spacing : float
+        The voxel size, input units.
     """
 
     points: np.ndarray
@@ -78,6 +85,16 @@ class Interior:
     axes: np.ndarray
     origin: np.ndarray
     symmetric: bool
+    spacing: float
+
+    @property
+    def tree(self) -> cKDTree:
+        """A k-d tree of :attr:`frame`, built once."""
+        known = self.__dict__.get("_tree")
+        if known is None:
+            known = cKDTree(self.frame)
+            object.__setattr__(self, "_tree", known)  # a cache, not a field
+        return known
 
     def to_input(self, frame_points: np.ndarray) -> np.ndarray:
         """``(k, 3)`` body-frame points to input coordinates."""
@@ -107,7 +124,23 @@ def body_axes(up, front) -> np.ndarray:
     return np.stack([np.cross(up, front), up, front])
 
 
-def interior_of(grid, model, up, front, *, mirror=None) -> Interior:
+def mirror_plane_of(vertices, left) -> tuple[float, bool]:
+    """The body's mirror plane normal to ``left``: its offset along ``left`` (the middle of the
+    vertices' extent) and whether the mesh is mirror symmetric about it (the mirror images of
+    up to :data:`MIRROR_SAMPLES` vertices lie, in the median, within :data:`MIRROR_TOLERANCE`
+    of the body's size from a vertex)."""
+    vertices = np.asarray(vertices, dtype=np.float64)
+    x = vertices @ left
+    plane = 0.5 * (float(x.min()) + float(x.max()))
+    size = float((vertices.max(axis=0) - vertices.min(axis=0)).max())
+    step = max(1, len(vertices) // MIRROR_SAMPLES)
+    sample = vertices[::step]
+    mirrored = sample - 2.0 * ((sample @ left) - plane)[:, None] * left[None, :]
+    gap, _ = cKDTree(vertices).query(mirrored)
+    return plane, bool(size > 0 and np.median(gap) <= MIRROR_TOLERANCE * size)
+
+
+def interior_of(grid, model, up, front) -> Interior:
     """The interior voxels of ``grid`` in the body frame and their cheapest-path tree.
 
     Parameters
@@ -115,12 +148,10 @@ def interior_of(grid, model, up, front, *, mirror=None) -> Interior:
     grid : Grid
         Unit-cube voxel grid (the binding grid, with refined thin parts marked).
     model : Model
-        For the unit-cube to input mapping.
+        For the unit-cube to input mapping, and its vertices for the mirror plane
+        (:func:`mirror_plane_of`).
     up, front : (3,) float
         The body's up and facing directions, in the input's frame.
-    mirror : (axis, m, iou) or None
-        The grid's mirror plane (:func:`forcerig.skeleton.symmetry.grid_mirror_plane`); used
-        when its axis is the body's left axis.
 
     Returns
     -------
@@ -130,24 +161,11 @@ def interior_of(grid, model, up, front, *, mirror=None) -> Interior:
     voxels = np.asarray(grid.voxels, dtype=np.int64)
     points = model.to_input(grid.centers_of(voxels))
     h = float(model.length_to_input(grid.voxel_size))
-    padded = np.pad(np.asarray(grid.interior, dtype=bool), 1)
-    depth = ndimage.distance_transform_edt(padded)[tuple((voxels + 1).T)] * h
-    # The mirror plane: the grid's, when it is normal to the body's left.
-    plane_x = None
-    symmetric = False
-    if mirror is not None:
-        axis, m, _ = mirror
-        normal = np.zeros(3)
-        normal[axis] = 1.0
-        if abs(axes[0] @ normal) > 0.99:
-            unit = np.zeros(3)
-            unit[axis] = grid.origin[axis] + 0.5 * (m + 1) * grid.voxel_size
-            plane_x = float((model.to_input(unit[None])[0]) @ axes[0])
-            symmetric = True
+    depth = _depth(grid, voxels) * h
+    plane_x, symmetric = mirror_plane_of(model.input_vertices, axes[0])
     local = points @ axes.T
     lo, hi = local.min(axis=0), local.max(axis=0)
-    origin_local = np.array([float(np.median(local[:, 0])) if plane_x is None else plane_x,
-                             lo[1], 0.5 * (lo[2] + hi[2])])
+    origin_local = np.array([plane_x, lo[1], 0.5 * (lo[2] + hi[2])])
     origin = origin_local @ axes
     frame = local - origin_local
     size = float((hi - lo).max()) + h
@@ -178,7 +196,17 @@ def interior_of(grid, model, up, front, *, mirror=None) -> Interior:
     arclength = _arclength(points, predecessor, core)
     return Interior(points=points, frame=frame, depth=depth, size=size, core=core,
                     predecessor=predecessor, arclength=arclength, axes=axes, origin=origin,
-                    symmetric=symmetric)
+                    symmetric=symmetric, spacing=h)
+
+
+def _depth(grid, voxels) -> np.ndarray:
+    """Each interior voxel's distance to the nearest outside voxel centre, in voxels (the
+    Euclidean distance transform over the interior's box, one voxel of outside around it)."""
+    lo = voxels.min(axis=0)
+    hi = voxels.max(axis=0) + 1
+    box = np.zeros(tuple(hi - lo + 2), dtype=bool)
+    box[tuple((voxels - lo + 1).T)] = True
+    return ndimage.distance_transform_edt(box)[tuple((voxels - lo + 1).T)]
 
 
 def _bridge(points, rows, cols, costs, n, h):
@@ -280,13 +308,22 @@ def limb_ends(interior: Interior, min_branch: float = MIN_BRANCH) -> list:
     return ends
 
 
+#: Two limbs' paths meet where one comes within this many voxels of the other or of the mirror
+#: plane.
+MEET_GAP = 1.5
+
+
 def meeting(interior: Interior, a: int, b: int) -> int:
-    """The voxel where the tree paths of ``a`` and ``b`` to the core meet."""
-    on_a = set(interior.path(a).tolist())
-    for v in interior.path(b).tolist():
-        if v in on_a:
-            return int(v)
-    return interior.core
+    """Where the tree paths of the mirror limbs ending at ``a`` and ``b`` meet: the first voxel
+    of ``a``'s path to the core within :data:`MEET_GAP` voxels of ``b``'s path or of the
+    mirror plane (the crotch of two legs, the chest between two arms), not the voxel where
+    the tree joins them (paths through a wide body run side by side to the core)."""
+    path_a, path_b = interior.path(a), interior.path(b)
+    gap = MEET_GAP * interior.spacing
+    near, _ = cKDTree(interior.frame[path_b]).query(interior.frame[path_a])
+    close = (near <= gap) | (np.abs(interior.frame[path_a, 0]) <= gap)
+    hit = np.flatnonzero(close)
+    return int(path_a[hit[0]]) if len(hit) else interior.core
 
 
 def between(interior: Interior, start: int, end: int) -> np.ndarray:
@@ -300,11 +337,29 @@ def between(interior: Interior, start: int, end: int) -> np.ndarray:
     return np.asarray(pa + pb[::-1], dtype=np.int64)
 
 
+#: The top of the head is the highest interior voxel within this fraction of the body's size
+#: of the mirror plane.
+HEAD_BAND = 0.1
+
+
+def top_of_head(interior: Interior) -> End:
+    """The highest interior voxel near the mirror plane (within :data:`HEAD_BAND`), as an end:
+    the head's end whether or not the tree has a long branch into it (a big head holds the
+    tree's core)."""
+    frame = interior.frame
+    near = np.flatnonzero(np.abs(frame[:, 0]) <= HEAD_BAND * interior.size)
+    if not len(near):
+        near = np.arange(len(frame))
+    voxel = int(near[np.argmax(frame[near, 1])])
+    return End(voxel=voxel, joint=interior.core, length=float(interior.arclength[voxel]))
+
+
 def assign_ends(interior: Interior, ends: list, plan: str) -> dict:
     """Which limb end is which, for a body plan.
 
-    Humanoid: ``foot.L/R`` the lowest end on each side, ``head`` the highest of the rest near
-    the mirror plane, ``hand.L/R`` the longest branch of the rest on each side. Quadruped:
+    Humanoid: ``foot.L/R`` the lowest end on each side, ``head`` the top of the head
+    (:func:`top_of_head`), ``hand.L/R`` the end farthest from the mirror plane of the rest
+    on each side above the feet. Quadruped:
     the lowest ends off the plane, the frontmost and hindmost on each side the ``front_foot``
     and ``back_foot``, ``head`` the frontmost of the rest, ``tail`` the hindmost central one.
     Winged: ``foot`` as a humanoid's, ``wing`` the longest of the rest per side, then head and
@@ -339,15 +394,13 @@ def assign_ends(interior: Interior, ends: list, plan: str) -> dict:
             if cands:
                 take(f"foot.{s}", min(cands, key=lambda k: tips[k][1]))
         if plan == "humanoid":
-            heads = [k for k in free if abs(tips[k][0]) < 0.15 * size]
-            if heads:
-                take("head", max(heads, key=lambda k: tips[k][1]))
+            out["head"] = top_of_head(interior)
             feet_y = max([tips[ends.index(out[f"foot.{s}"])][1] for s in "LR"
                           if f"foot.{s}" in out] or [0.0])
             for s in ("L", "R"):
                 cands = [k for k in free if side(k) == s and tips[k][1] > feet_y + 0.1 * size]
                 if cands:
-                    take(f"hand.{s}", max(cands, key=lambda k: ends[k].length))
+                    take(f"hand.{s}", max(cands, key=lambda k: abs(tips[k][0])))
             return out
         for s in ("L", "R"):
             cands = [k for k in free if side(k) == s]

@@ -1,75 +1,80 @@
 """The body stage's placement: a skeleton of the plan's structure, placed by anatomy.
 
 :func:`place_by_anatomy` runs after the body plan and orientation are known (a
-:class:`forcerig.results.Body`) and replaces the curve skeleton's joints by the plan's roles
-(:mod:`forcerig.body.anatomy`); ``generic`` keeps the skeleton it is given. Bone names are
-placeholders (the role itself, unique per skeleton) for the naming stage to replace.
+:class:`forcerig.core.results.Body`) and replaces the curve skeleton's joints by the plan's
+roles (:mod:`forcerig.body.anatomy`); ``generic`` keeps the skeleton it is given, bit for bit.
+Bone names are placeholders (the role itself, unique per skeleton) for the naming stage to
+replace. :func:`training_rows` and :func:`train_tables` learn the tables
+(:mod:`forcerig.body.tables`) from artists' rigs.
 """
 
 from __future__ import annotations
 
-import numpy as np
+import os
 
-from ..results import Skeleton, read_only
-from .anatomy import place_roles
+import numpy as np
+from scipy.spatial import cKDTree
+
+from ..core.errors import InputError
+from ..core.options import make_options
+from ..core.results import Body, Skeleton, read_only
+from ..field.force import force_field, voxelize_interior
+from ..io.model import load
+from ..io.reference import list_references, read_reference
+from ..voxels.refine import binding_grid
+from .anatomy import limb_paths, place_roles, role_rows
 from .limbs import interior_of
-from .tables import load_tables, plan_table
+from .names import read_plan, roles_of
+from .tables import fit_tables, load_tables, plan_table
 
 #: Plans the stage places; the others keep the curve skeleton.
 PLACED_PLANS = ("humanoid", "quadruped", "winged", "multilegged", "limbless")
 
 
-def body_interior(model, body, field=None):
+def body_interior(model, field, body):
     """The body's interior voxels in its frame (:func:`forcerig.body.limbs.interior_of`), on
-    the grid the binding walks (the field's base grid with its refined thin parts); a model
-    without a field is voxelised at the default voxel size."""
-    from ..refine import binding_grid
-    from ..skeleton.symmetry import grid_mirror_plane
-
+    the grid the binding walks (the field's base grid with its refined thin parts); with no
+    field the model is voxelised at the default voxel size."""
     if field is None:
-        from ..force import voxelize_interior
-
         grid = voxelize_interior(model, warn=False)
-        base = grid
     else:
-        base = field.grid
         grid = binding_grid(field.grid, field.refined)
-    return interior_of(grid, model, body.up, body.front, mirror=grid_mirror_plane(base))
+    return interior_of(grid, model, body.up, body.front)
 
 
-def place_by_anatomy(model, skeleton: Skeleton, body, *, tables=None, field=None,
+def place_by_anatomy(model, field, skeleton: Skeleton, body, *, tables=None,
                      interior=None) -> Skeleton:
     """Joints where the anatomy puts them, in the structure of the body's plan.
 
     Parameters
     ----------
     model : Model
+    field : ForceField or None
+        The rig's force field (its grid and refined thin parts); None voxelises the model.
     skeleton : Skeleton
         Today's curve skeleton (returned as is for a plan not in :data:`PLACED_PLANS`).
-    body : Body
-        Plan and orientation (``up``, ``front`` in the input's frame).
-    tables : dict, optional
-        Learned tables (:func:`forcerig.body.tables.load_tables`); default the shipped ones.
-    field : ForceField, optional
-        The rig's force field (its grid and refined thin parts); without one the model is
-        voxelised.
+    body : Body or None
+        Plan and orientation (``up``, ``front`` in the input's frame); None or ``generic``
+        returns ``skeleton`` unchanged.
+    tables : dict or str, optional
+        Learned tables (:func:`forcerig.body.tables.load_tables`) or the path of a table
+        file; default the shipped ones.
     interior : Interior, optional
-        Already computed by :func:`body_interior` (the training reuses it).
+        Already computed by :func:`body_interior` (the training and the benchmarks reuse it).
 
     Returns
     -------
     Skeleton
         Positions in the input's coordinates, parents following the plan's structure (root
         first), ``roles`` one per joint, ``names`` the roles (placeholders), ``edges`` the
-        bones, ``surface_distance`` the depth of each joint's voxel, ``force`` NaN.
+        bones (lower index first), ``surface_distance`` the depth of each joint's voxel,
+        ``force`` NaN.
     """
     if body is None or body.plan not in PLACED_PLANS:
         return skeleton
-    tables = load_tables() if tables is None else tables
-    interior = interior if interior is not None else body_interior(model, body, field)
+    tables = load_tables(tables) if tables is None or isinstance(tables, str) else tables
+    interior = interior if interior is not None else body_interior(model, field, body)
     roles, parents, positions = place_roles(interior, body.plan, plan_table(tables, body.plan))
-    from scipy.spatial import cKDTree
-
     _, nearest = cKDTree(interior.points).query(positions)
     depth = interior.depth[nearest]
     child = np.flatnonzero(parents >= 0)
@@ -78,3 +83,118 @@ def place_by_anatomy(model, skeleton: Skeleton, body, *, tables=None, field=None
                     names=tuple(roles), surface_distance=read_only(depth),
                     force=read_only(np.full(len(roles), np.nan)),
                     edges=read_only(edges.reshape(-1, 2)), roles=tuple(roles))
+
+
+def training_rows(interior, plan: str, roles, positions) -> dict:
+    """One rig's training rows (:func:`forcerig.body.anatomy.role_rows`) on its own limbs.
+
+    Parameters
+    ----------
+    interior : Interior
+        The rig's body (:func:`body_interior`).
+    plan : str
+    roles : sequence of (str or None), (j,)
+        The artist's joints' roles (:func:`forcerig.body.names.roles_of`).
+    positions : (j, 3) float
+        The artist's joints, input coordinates.
+    """
+    return role_rows(interior, limb_paths(interior, plan), plan, roles, positions)
+
+
+def rig_body(reference, plan: str, *, up=(0.0, 1.0, 0.0)) -> tuple:
+    """An artist rig's roles and body: roles read from its names, the facing from its sides.
+
+    Parameters
+    ----------
+    reference : Reference
+        :func:`forcerig.io.reference.read_reference`.
+    plan : str
+    up : (3,) float
+        The rig's up direction (every glTF rig's is +Y).
+
+    Returns
+    -------
+    roles : tuple of (str or None)
+    body : Body
+        ``front = cross(left, up)``, ``left`` from the mean of the right-side joints to the
+        mean of the left-side ones (+Z when the names give no sides).
+    """
+    skeleton = reference.skeleton
+    up = np.asarray(up, dtype=np.float64)
+    up = up / np.linalg.norm(up)
+    roles = roles_of(reference.names, skeleton.parents, skeleton.positions, plan, up=up)
+    pos = np.asarray(skeleton.positions, dtype=np.float64)
+    left = [p for r, p in zip(roles, pos) if r and r.endswith(".L")]
+    right = [p for r, p in zip(roles, pos) if r and r.endswith(".R")]
+    front = np.cross(up, np.cross(np.array([0.0, 0.0, 1.0]), up))
+    if not np.linalg.norm(front):
+        front = np.cross(up, np.array([1.0, 0.0, 0.0]))
+    if left and right:
+        side = np.mean(left, axis=0) - np.mean(right, axis=0)
+        side -= up * (side @ up)
+        if np.linalg.norm(side) > 0:
+            front = np.cross(side / np.linalg.norm(side), up)
+    front = front / np.linalg.norm(front)
+    return roles, Body(plan=plan, confidence=1.0, up=up, front=front)
+
+
+def train_tables(folders, *, options=None, plan=None, progress=None) -> dict:
+    """The body tables learned from the artist rigs in ``folders`` (``forcerig train --body``).
+
+    Each rig (``NAME.glb`` or the extracted ``NAME.bind.obj`` / ``.joints.json`` /
+    ``.skin.npz``, :func:`forcerig.io.reference.list_references`) is voxelised with the
+    field options of ``options`` (the force field's grid and refined thin parts, as a rig
+    would have), its deforming joints' names read into roles and its plan read from them
+    (:func:`forcerig.body.names.read_plan`) unless ``plan`` is given; rigs of ``generic`` are
+    skipped.
+
+    Parameters
+    ----------
+    folders : sequence of str
+    options : RigOptions, optional
+        Field options (voxel size, refinement ...); default the library's.
+    plan : str, optional
+        Every rig's plan.
+    progress : callable, optional
+        ``progress(name, done, total)`` after each rig.
+
+    Returns
+    -------
+    dict
+        :func:`forcerig.body.tables.fit_tables`'s tables, ``meta`` naming the rigs used.
+
+    Raises
+    ------
+    InputError
+        A folder holds no rig, or no rig has a placed plan.
+    """
+    options = make_options(options)
+    listed = []
+    for folder in folders:
+        names = list_references(folder)
+        if not names:
+            raise InputError("no artist rigs in this folder", folder)
+        listed += [(folder, name) for name in names]
+    by_plan: dict = {}
+    used = []
+    for done, (folder, name) in enumerate(listed, 1):
+        reference = read_reference(folder, name, allow_unweighted=True)
+        skeleton = reference.skeleton
+        rig_plan = plan or read_plan(reference.names, skeleton.parents, skeleton.positions)
+        if rig_plan in PLACED_PLANS:
+            roles, body = rig_body(reference, rig_plan)
+            model = load(reference.model_path)
+            field = force_field(model, voxel_size=options.voxel_size,
+                                octree_level=options.octree_level, n_rays=options.n_rays,
+                                directions=options.directions, backend=options.backend,
+                                max_refinement=options.max_refinement)
+            interior = body_interior(field.model, field, body)
+            by_plan.setdefault(rig_plan, []).append(
+                training_rows(interior, rig_plan, roles, skeleton.positions))
+            used.append(f"{os.path.basename(os.path.normpath(folder))}/{name} ({rig_plan})")
+        if progress is not None:
+            progress(name, done, len(listed))
+    if not by_plan:
+        raise InputError("no rig with a body plan (humanoid, quadruped, winged, multilegged, "
+                         "limbless) among the rigs", folders[0])
+    return fit_tables(by_plan, meta={"rigs": len(used), "models": used})

@@ -1,15 +1,16 @@
 """The learned proportions of the body stage: where artists put each role on its limb.
 
 A table holds, per body plan and role (sided roles under their left-side name), the medians
-over the training rigs of: ``t``, the fraction of the role's limb path (root to end,
-:func:`forcerig.body.anatomy.limb_paths`) nearest the artist's joint; ``offset``, the artist's
+over the training rigs of: ``u``, the landmark coordinate (:func:`forcerig.body.anatomy.to_knots`)
+of the point of the role's limb path (root to end, :func:`forcerig.body.anatomy.limb_paths`)
+nearest the artist's joint; ``offset``, the artist's
 joint minus that path point, in the body frame (left, up, front; the left component pointing
 away from the mirror plane) as a fraction of the body's size; and ``place``, the joint in the
 body's box (the fallback for a limb not found). Medians, not means: one rig with a limb the
 limb search got wrong moves a mean, not a median.
 
-Shipped as ``forcerig/data/body.json`` (plain arrays), rebuilt by ``benchmarks/train_body.py``
-and by ``forcerig train`` from a studio's own rigs.
+Shipped as ``forcerig/data/body.json`` (plain lists), rebuilt by ``benchmarks/train_body.py``
+and by ``forcerig train --body`` from a studio's own rigs.
 """
 
 from __future__ import annotations
@@ -18,6 +19,9 @@ import json
 import os
 
 import numpy as np
+
+from ..core.errors import InputError
+from ..io.atomic import atomic_write_text
 
 FORMAT = "forcerig-body-1"
 SHIPPED = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "data",
@@ -37,7 +41,7 @@ def fit_tables(rows_by_plan: dict, meta: dict | None = None) -> dict:
     Returns
     -------
     dict
-        ``{"format", "meta", "plans": {plan: {role: {"t", "offset", "place", "n"}}}}``; ``t``
+        ``{"format", "meta", "plans": {plan: {role: {"u", "offset", "place", "n"}}}}``; ``u``
         and ``offset`` are None for a role never found on its limb.
     """
     plans: dict = {}
@@ -54,23 +58,21 @@ def fit_tables(rows_by_plan: dict, meta: dict | None = None) -> dict:
                      "place": [round(float(v), 6) for v in
                                np.median(np.array([r[2] for r in rows]), axis=0)]}
             if on_limb:
-                entry["t"] = round(float(np.median([r[0] for r in on_limb])), 6)
+                entry["u"] = round(float(np.median([r[0] for r in on_limb])), 6)
                 entry["offset"] = [round(float(v), 6) for v in
                                    np.median(np.array([r[1] for r in on_limb]), axis=0)]
             else:
-                entry["t"], entry["offset"] = None, None
+                entry["u"], entry["offset"] = None, None
             table[role] = entry
         plans[plan] = table
     return {"format": FORMAT, "meta": meta or {}, "plans": plans}
 
 
 def save_tables(tables: dict, path) -> None:
-    """Write ``tables`` as JSON (written whole to a temporary file, then moved into place)."""
-    text = json.dumps(tables, indent=1, sort_keys=True)
-    tmp = f"{path}.tmp"
-    with open(tmp, "w", encoding="utf-8") as handle:
-        handle.write(text + "\n")
-    os.replace(tmp, path)
+    """Write ``tables`` as JSON (:func:`forcerig.io.atomic.atomic_write_text`: whole or not at
+    all); :func:`load_tables` reads it back equal."""
+    atomic_write_text(path, json.dumps(tables, indent=1, sort_keys=True) + "\n")
+    _LOADED.pop(os.path.abspath(path), None)
 
 
 _LOADED: dict = {}
@@ -80,8 +82,6 @@ def load_tables(path=None) -> dict:
     """The tables at ``path`` (default: the shipped ones), read once per path."""
     path = os.path.abspath(path or SHIPPED)
     if path not in _LOADED:
-        from ..errors import InputError
-
         try:
             with open(path, encoding="utf-8") as handle:
                 data = json.load(handle)

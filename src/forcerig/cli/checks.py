@@ -20,6 +20,8 @@ def pipeline_kwargs(args) -> dict:
         kwargs["method"] = args.method
     if getattr(args, "placement", None) is not None:
         kwargs["placement"] = args.placement
+    if getattr(args, "body_tables", None) is not None:
+        kwargs["body_tables"] = args.body_tables
     if getattr(args, "binding", None) is not None:
         kwargs["binding"] = args.binding
     if hasattr(args, "joints_per_vertex"):
@@ -42,6 +44,10 @@ def options_of(args, kwargs=None):
         from ..skeleton.placement import load_placement
 
         load_placement(options.skeleton.placement)  # a missing or bad file, before the work
+    if options.body_tables is not None:
+        from ..body.tables import load_tables
+
+        load_tables(options.body_tables)  # a missing or bad file, before the work
     return options
 
 

@@ -328,12 +328,13 @@ def cmd_batch(args) -> int:
 
 
 def cmd_train(args) -> int:
-    from ..core.errors import InputError, OutputError, quote_name
+    from ..core.errors import InputError, OptionError, OutputError, quote_name
     from ..skeleton.placement import train_placement
 
     out = args.output
     if not out.lower().endswith(".json"):
-        raise OutputError(f"a placement file ends in .json, got -o {quote_name(out)}")
+        raise OutputError(f"a {'body table' if args.body else 'placement'} file ends in .json, "
+                          f"got -o {quote_name(out)}")
     if os.path.isdir(out):
         raise OutputError(f"cannot write {quote_name(out)} (-o): it is a folder")
     parent = os.path.dirname(os.path.abspath(out))
@@ -342,8 +343,20 @@ def cmd_train(args) -> int:
     for folder in args.dataset:
         if not os.path.isdir(folder):
             raise InputError("no such folder", folder)
+    if args.plan is not None and not args.body:
+        raise OptionError("--plan goes with --body (the body stage's tables)")
     options = options_of(args)
     progress = TerminalProgress(not args.quiet)
+    if args.body:
+        from ..body.placing import train_tables
+        from ..body.tables import save_tables
+
+        tables = train_tables(args.dataset, options=options, plan=args.plan,
+                              progress=lambda name, done, total: progress("train", done, total))
+        save_tables(tables, out)
+        say(args, f"wrote {out} (body tables of {tables['meta']['rigs']} rigs: "
+                  f"{', '.join(sorted(tables['plans']))})")
+        return 0
     placement = train_placement(args.dataset, seed=args.seed, options=options,
                                 progress=lambda name, done, total: progress("train", done,
                                                                              total))

@@ -85,6 +85,10 @@ def _add_pipeline_options(parser: argparse.ArgumentParser, *, skeleton: bool = T
                                  "even (every 4 voxels), learned (the model shipped, trained on "
                                  "62 artists' rigs) or a file written by forcerig train "
                                  "(default: %(default)s)")
+        parser.add_argument("--body-tables", metavar="TABLES",
+                            help="the body stage's proportions: a file written by forcerig "
+                                 "train --body (default: the tables shipped, learned from 91 "
+                                 "artists' rigs)")
     if binding:
         _add_binding_options(parser)
     parser.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
@@ -277,11 +281,21 @@ def build_parser() -> argparse.ArgumentParser:
                                             "which chains of the skeleton get joints, how many "
                                             "and where, and write a placement file for "
                                             "forcerig rig --placement. Needs scikit-learn "
-                                            "(pip install 'forcerig[train]').")
+                                            "(pip install 'forcerig[train]'). With --body, "
+                                            "learn instead where the body stage puts each "
+                                            "role (hips, knees, elbows ...) on its limb, from "
+                                            "the rigs' bone names, and write a table file for "
+                                            "forcerig rig --body-tables.")
     train.add_argument("dataset", nargs="+", metavar="DIR", help="folder(s) of artist rigs")
     train.add_argument("-o", "--output", required=True, metavar="PLACEMENT",
                        help="placement file to write (.json)")
     train.add_argument("--seed", type=int, default=0, help="random seed (default: %(default)s)")
+    train.add_argument("--body", action="store_true",
+                       help="learn the body stage's tables (rig --body-tables) instead")
+    train.add_argument("--plan", choices=("humanoid", "quadruped", "winged", "multilegged",
+                                          "limbless"),
+                       help="with --body: every rig's body plan (default: read from its "
+                            "bone names)")
     _add_pipeline_options(train, skeleton=False)
 
     demo = commands.add_parser("demo", help="rig a bundled model and draw it",

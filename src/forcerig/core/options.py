@@ -90,6 +90,10 @@ class RigOptions:
         Memory budget of the run in bytes, or a size such as ``"4GiB"`` (default 2 GiB): a
         voxel size whose estimated peak (:func:`forcerig.core.memory.estimate_memory`) exceeds
         it is refused before the work, naming the smallest voxel size that fits.
+    body_tables : str or None
+        The body stage's learned proportions (:mod:`forcerig.body.tables`): None for the
+        tables shipped with forcerig, or the path of a file written by
+        ``forcerig train --body`` from a studio's own rigs.
 
     Raises
     ------
@@ -109,6 +113,7 @@ class RigOptions:
     joints_per_vertex: int = DEFAULT_JOINTS_PER_VERTEX
     skeleton: SkeletonOptions = dataclasses.field(default_factory=SkeletonOptions)
     memory_limit: int | str = DEFAULT_MEMORY_LIMIT
+    body_tables: str | None = None
 
     def __post_init__(self):
         # Every option is checked here, once, before any work: a bad value found by the stage
@@ -125,6 +130,10 @@ class RigOptions:
         parse_memory_limit(self.memory_limit)
         if not _is_integer(self.max_refinement) or self.max_refinement not in MAX_REFINEMENTS:
             _refuse("max_refinement", f"must be 1 (off), 2, 4, 8 or 16, got {self.max_refinement!r}")
+        if self.body_tables is not None and (not isinstance(self.body_tables, str)
+                                             or not self.body_tables):
+            _refuse("body_tables", f"must be None or the path of a body table file, got "
+                                   f"{self.body_tables!r}")
         if not isinstance(self.skeleton, SkeletonOptions):
             _refuse("skeleton", f"must be a SkeletonOptions, got {type(self.skeleton).__name__}")
 
