@@ -62,22 +62,33 @@ def _bend(path: np.ndarray, t: float, knots=()):
         return None
     chord = BEND_CHORD * total
     entry = knots[0] if len(knots) else 0.0
-    best, best_angle = None, np.radians(BEND_DEGREES)
-    for i in range(1, len(path) - 1):
-        frac = cum[i] / total
-        past = (frac - entry) / (1.0 - entry) if entry < 1.0 else 0.0
-        if abs(frac - t) > BEND_WINDOW or not BEND_RANGE[0] <= past <= BEND_RANGE[1]:
-            continue
-        a = polyline_at(path, (cum[i] - chord) / total)
-        b = polyline_at(path, (cum[i] + chord) / total)
-        u, v = path[i] - a, b - path[i]
-        nu, nv = np.linalg.norm(u), np.linalg.norm(v)
-        if nu <= 0 or nv <= 0:
-            continue
-        angle = float(np.arccos(np.clip(u @ v / (nu * nv), -1.0, 1.0)))
-        if angle > best_angle:
-            best, best_angle = path[i].copy(), angle
+    frac = cum / total
+    past = (frac - entry) / (1.0 - entry) if entry < 1.0 else np.zeros_like(frac)
+    inner = np.flatnonzero((np.abs(frac - t) <= BEND_WINDOW) & (past >= BEND_RANGE[0])
+                           & (past <= BEND_RANGE[1]))
+    inner = inner[(inner > 0) & (inner < len(path) - 1)]
+    if not len(inner):
+        return None
+    a = _along(path, cum, cum[inner] - chord)
+    b = _along(path, cum, cum[inner] + chord)
+    u, v = path[inner] - a, b - path[inner]
+    nu, nv = np.linalg.norm(u, axis=1), np.linalg.norm(v, axis=1)
+    ok = (nu > 0) & (nv > 0)
+    cos = np.einsum("ij,ij->i", u, v) / np.where(ok, nu * nv, 1.0)
+    angle = np.where(ok, np.arccos(np.clip(cos, -1.0, 1.0)), 0.0)
+    k = int(np.argmax(angle))
+    best = path[inner[k]].copy() if angle[k] > np.radians(BEND_DEGREES) else None
     return best
+
+
+def _along(path: np.ndarray, cum: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+    """Points of a polyline at arc lengths ``lengths`` (clipped to its length), ``cum`` its
+    cumulative arc length."""
+    s = np.clip(lengths, 0.0, cum[-1])
+    k = np.clip(np.searchsorted(cum, s, side="right") - 1, 0, len(path) - 2)
+    seg = cum[k + 1] - cum[k]
+    w = np.where(seg > 0, (s - cum[k]) / np.where(seg > 0, seg, 1.0), 0.0)
+    return path[k] + w[:, None] * (path[k + 1] - path[k])
 
 
 def _side_roles(names, side):

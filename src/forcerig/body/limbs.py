@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components, dijkstra
+from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
 #: A limb end is kept when the branch leading to it is at least this long, as a fraction of the
@@ -161,7 +161,12 @@ def interior_of(grid, model, up, front) -> Interior:
     voxels = np.asarray(grid.voxels, dtype=np.int64)
     points = model.to_input(grid.centers_of(voxels))
     h = float(model.length_to_input(grid.voxel_size))
-    depth = _depth(grid, voxels) * h
+    # The interior's box, one voxel of outside around it: depths, pieces and neighbours.
+    lo = voxels.min(axis=0)
+    cells = voxels - lo + 1
+    box = np.zeros(tuple(cells.max(axis=0) + 2), dtype=bool)
+    box[tuple(cells.T)] = True
+    depth = ndimage.distance_transform_edt(box)[tuple(cells.T)] * h
     plane_x, symmetric = mirror_plane_of(model.input_vertices, axes[0])
     local = points @ axes.T
     lo, hi = local.min(axis=0), local.max(axis=0)
@@ -171,21 +176,20 @@ def interior_of(grid, model, up, front) -> Interior:
     size = float((hi - lo).max()) + h
 
     n = len(voxels)
-    lookup = np.full(np.asarray(grid.shape) + 2, -1, dtype=np.int64)
-    lookup[tuple((voxels + 1).T)] = np.arange(n)
-    rows, cols, costs = [], [], []
-    for offset in _OFFSETS:
-        other = lookup[tuple((voxels + 1 + offset).T)]
-        ok = other >= 0
-        a, b = np.flatnonzero(ok), other[ok]
-        length = h * float(np.linalg.norm(offset))
-        rows.append(a)
-        cols.append(b)
-        costs.append(length / (0.5 * (depth[a] + depth[b])))
-    rows = np.concatenate(rows)
-    cols = np.concatenate(cols)
-    costs = np.concatenate(costs)
-    rows, cols, costs = _bridge(points, rows, cols, costs, n, h)
+    lookup = np.full(box.size, -1, dtype=np.int64)
+    flat = np.ravel_multi_index(tuple(cells.T), box.shape)
+    lookup[flat] = np.arange(n)
+    steps = np.ravel_multi_index(tuple((_OFFSETS + 1).T), box.shape) - \
+        np.ravel_multi_index((1, 1, 1), box.shape)
+    other = lookup[flat[:, None] + steps[None, :]]                  # (n, 13)
+    lengths = h * np.linalg.norm(_OFFSETS, axis=1)
+    rows, which = np.nonzero(other >= 0)
+    cols = other[rows, which]
+    costs = lengths[which] / (0.5 * (depth[rows] + depth[cols]))
+    pieces, count = ndimage.label(box, structure=np.ones((3, 3, 3), dtype=bool))
+    if count > 1:
+        rows, cols, costs = _bridge(points, rows, cols, costs, pieces[tuple(cells.T)] - 1,
+                                    count, h)
     graph = coo_matrix((costs, (rows, cols)), shape=(n, n)).tocsr()
 
     centre = points.mean(axis=0)
@@ -199,28 +203,15 @@ def interior_of(grid, model, up, front) -> Interior:
                     symmetric=symmetric, spacing=h)
 
 
-def _depth(grid, voxels) -> np.ndarray:
-    """Each interior voxel's distance to the nearest outside voxel centre, in voxels (the
-    Euclidean distance transform over the interior's box, one voxel of outside around it)."""
-    lo = voxels.min(axis=0)
-    hi = voxels.max(axis=0) + 1
-    box = np.zeros(tuple(hi - lo + 2), dtype=bool)
-    box[tuple((voxels - lo + 1).T)] = True
-    return ndimage.distance_transform_edt(box)[tuple((voxels - lo + 1).T)]
-
-
-def _bridge(points, rows, cols, costs, n, h):
-    """Edges joining the graph's pieces: each piece to the rest at its closest voxel pair,
-    costed as a step through one voxel's depth per voxel of gap."""
-    graph = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n))
-    count, label = connected_components(graph, directed=False)
-    if count == 1:
-        return rows, cols, costs
+def _bridge(points, rows, cols, costs, label, count, h):
+    """Edges joining the graph's pieces (``label``, ``count`` of them, 26-connected): each
+    piece to the rest at its closest voxel pair, costed as a step through one voxel's depth
+    per voxel of gap."""
     sizes = np.bincount(label, minlength=count)
     main = int(np.argmax(sizes))
     joined = label == main
     extra_r, extra_c, extra_w = [], [], []
-    order = np.argsort(-sizes)
+    order = np.argsort(-sizes, kind="stable")
     for piece in order:
         if piece == main:
             continue

@@ -13,7 +13,6 @@ from __future__ import annotations
 import os
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from ..core.errors import InputError
 from ..core.options import make_options
@@ -75,7 +74,7 @@ def place_by_anatomy(model, field, skeleton: Skeleton, body, *, tables=None,
     tables = load_tables(tables) if tables is None or isinstance(tables, str) else tables
     interior = interior if interior is not None else body_interior(model, field, body)
     roles, parents, positions = place_roles(interior, body.plan, plan_table(tables, body.plan))
-    _, nearest = cKDTree(interior.points).query(positions)
+    _, nearest = interior.tree.query(interior.to_frame(positions))
     depth = interior.depth[nearest]
     child = np.flatnonzero(parents >= 0)
     edges = np.sort(np.stack([parents[child], child], axis=1), axis=1).astype(np.int64)
