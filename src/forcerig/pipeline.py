@@ -22,6 +22,7 @@ from .skeleton.steps import (clean_up_chains, finish_skeleton, group_joints, joi
                              link_candidates, place_joints, skeletonize, thin_interior)
 from .binding.skinning import bind
 from .body.plan import find_body
+from .body.placing import place_by_anatomy
 from .core.timing import StageClock
 
 __all__ = ["Rig", "RigOptions", "make_options", "rig", "field_with", "skeleton_with",
@@ -128,11 +129,13 @@ def rig(mesh, *, options: RigOptions | None = None, progress=None,
         chains = clean_up_chains(field, thinned, joints, settings)                 # 11
         placed = place_joints(field, chains, settings)                             # 12
         skeleton = finish_skeleton(field, chains, placed, settings)                # 13
-
-    # Timed, not reported: a few milliseconds, no stage of its own for the user to wait on.
+    # The body stage (issue 19): the plan and orientation, then the plan's joints placed by
+    # anatomy; ``generic`` keeps the curve skeleton, bit for bit.
     with clock("body", report=False):
-        body = find_body(model, field, skeleton, plan=options.body,                # 13b
+        body = find_body(model, field, skeleton, plan=options.body,                # 14
                          up=options.up, front=options.front)
+        skeleton = place_by_anatomy(model, field, skeleton, body,                  # 15
+                                    tables=options.body_tables)
 
     # Thin parts refined on finer grids (§5) carry the binding's paths along them.
     walked = binding_grid(field.grid, field.refined)

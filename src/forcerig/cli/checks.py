@@ -23,6 +23,8 @@ def pipeline_kwargs(args) -> dict:
     for option in ("body", "up", "front"):
         if getattr(args, option, None) is not None:
             kwargs[option] = getattr(args, option)
+    if getattr(args, "body_tables", None) is not None:
+        kwargs["body_tables"] = args.body_tables
     if getattr(args, "binding", None) is not None:
         kwargs["binding"] = args.binding
     if hasattr(args, "joints_per_vertex"):
@@ -45,6 +47,10 @@ def options_of(args, kwargs=None):
         from ..skeleton.placement import load_placement
 
         load_placement(options.skeleton.placement)  # a missing or bad file, before the work
+    if options.body_tables is not None:
+        from ..body.tables import load_tables
+
+        load_tables(options.body_tables)  # a missing or bad file, before the work
     return options
 
 

@@ -128,6 +128,10 @@ class RigOptions:
     up, front : str or tuple of float
         The model's up and facing: ``auto`` (found from the shape and skeleton), a signed
         axis (``+Y``, ``-Z``...) or a 3-vector (kept as a tuple of floats).
+    body_tables : str or None
+        The body stage's learned proportions (:mod:`forcerig.body.tables`): None for the
+        tables shipped with forcerig, or the path of a file written by
+        ``forcerig train --body`` from a studio's own rigs.
 
     Raises
     ------
@@ -150,6 +154,7 @@ class RigOptions:
     body: str = DEFAULT_BODY
     up: str | tuple = DEFAULT_AXIS
     front: str | tuple = DEFAULT_AXIS
+    body_tables: str | None = None
 
     def __post_init__(self):
         # Every option is checked here, once, before any work: a bad value found by the stage
@@ -179,6 +184,10 @@ class RigOptions:
                 and abs(float(directions["up"] @ directions["front"])) > 1e-6:
             _refuse("front", f"must be orthogonal to up, got up {self.up!r} and front "
                              f"{self.front!r}")
+        if self.body_tables is not None and (not isinstance(self.body_tables, str)
+                                             or not self.body_tables):
+            _refuse("body_tables", f"must be None or the path of a body table file, got "
+                                   f"{self.body_tables!r}")
         if not isinstance(self.skeleton, SkeletonOptions):
             _refuse("skeleton", f"must be a SkeletonOptions, got {type(self.skeleton).__name__}")
 
