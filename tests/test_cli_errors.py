@@ -519,8 +519,8 @@ def test_progress_off_a_terminal_is_one_line_per_stage(work, capsys, monkeypatch
     assert main(["rig", "capsule.obj", "-o", "x.glb", "--picture", "x.png"]) == 0
     err = capsys.readouterr().err
     assert err.splitlines() == [f"  {stage} ..." for stage in
-                                ("load", "voxelize", "scene", "rays", "skeleton", "bind",
-                                 "picture", "write")]
+                                ("load", "voxelize", "scene", "rays", "skeleton", "body",
+                                 "bind", "picture", "write")]
 
 
 def test_progress_on_a_terminal_is_a_bar_redrawn_in_place(monkeypatch):

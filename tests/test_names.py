@@ -14,7 +14,7 @@ from forcerig.body.names import read_plan, role_of, roles_of
     ("RightHandThumb3", "thumb3.R"), ("Spine", "spine"), ("Spine1", "chest"),
     ("Spine2", "upper_chest"), ("HeadTop_End", None), ("LeftToe_End", None),
     # Unity HumanBodyBones
-    ("LeftLowerArm", "forearm.L"), ("UpperChest", "spine"), ("LeftToes", "toe.L"),
+    ("LeftLowerArm", "forearm.L"), ("UpperChest", "upper_chest"), ("LeftToes", "toe.L"),
     ("LeftUpperLeg", "thigh.L"), ("RightLowerLeg", "shin.R"), ("LeftIndexProximal", "index1.L"),
     ("LeftThumbProximal", "thumb1.L"), ("LeftLittleDistal", "little3.L"),
     # VRM 1.0 (thumb proximal is the second thumb joint)

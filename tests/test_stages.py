@@ -112,13 +112,13 @@ def test_rig_is_force_field_then_skeletonize_then_bind_bit_for_bit():
         np.testing.assert_array_equal(a, b)
     assert len(result.field.refined) == len(field.refined)
     stages = list(dict.fromkeys(stage for stage, _, _ in seen))
-    assert stages == ["load", "voxelize", "scene", "rays", "skeleton", "bind"]
+    assert stages == ["load", "voxelize", "scene", "rays", "skeleton", "body", "bind"]
     # Every stage is reported as starting and, at its last report, as done.
     for stage in stages:
         reports = [(done, total) for s, done, total in seen if s == stage]
         assert reports[0][0] == 0 and reports[-1][0] == reports[-1][1]
     assert list(result.timings) == ["load", "voxelize", "scene", "rays", "refine", "skeleton",
-                                    "bind"]
+                                    "body", "bind"]
     assert list(result.field.timings) == ["load", "voxelize", "scene", "rays", "refine"]
     assert list(field.timings) == list(result.field.timings)
 

@@ -21,6 +21,8 @@ from .core.results import ForceField, Rig
 from .skeleton.steps import (clean_up_chains, finish_skeleton, group_joints, joint_candidates,
                              link_candidates, place_joints, skeletonize, thin_interior)
 from .binding.skinning import bind
+from .body.frames import describe_body
+from .body.names import name_bones, naming_for
 from .core.timing import StageClock
 
 __all__ = ["Rig", "RigOptions", "make_options", "rig", "field_with", "skeleton_with",
@@ -58,6 +60,8 @@ def rig(mesh, *, options: RigOptions | None = None, progress=None,
         (:func:`forcerig.skeleton.place_joints`);
     13. merge close joints, extend limb ends, make it symmetric and root it into a hierarchy
         (:func:`forcerig.skeleton.finish_skeleton`);
+    body: name the bones from their roles in the chosen convention, or by chain and side
+        without roles (:func:`forcerig.body.names.name_bones`);
     14. bind the skin vertices to the joints (§3.4; :func:`forcerig.binding.skinning.bind`).
 
     Parameters
@@ -124,6 +128,12 @@ def rig(mesh, *, options: RigOptions | None = None, progress=None,
         placed = place_joints(field, chains, settings)                             # 12
         skeleton = finish_skeleton(field, chains, placed, settings)                # 13
 
+    with clock("body"):
+        body = None                      # orient's find_body and anatomy's placement go here
+        skeleton = name_bones(skeleton, body, options.names)                       # names
+        body = describe_body(body, skeleton, naming_for(getattr(body, "plan", None),
+                                                        options.names))
+
     # Thin parts refined on finer grids (§5) carry the binding's paths along them.
     walked = binding_grid(field.grid, field.refined)
     # The binding's tables grow with the joints, known now.
@@ -133,7 +143,7 @@ def rig(mesh, *, options: RigOptions | None = None, progress=None,
         binding = bind(model, skeleton, method=options.binding,                    # 14
                        joints_per_vertex=options.joints_per_vertex, grid=walked)
     result = Rig(model=model, skeleton=skeleton, binding=binding, options=options,
-                 field=field, timings=clock.timings)
+                 field=field, timings=clock.timings, body=body)
     if not allow_single_joint:
         check_usable(result, progress=progress, flag="allow_single_joint=True")
     return result

@@ -95,9 +95,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .roles import FINGERS, PLANS
+from ..core.defaults import NAMINGS
+from .roles import FINGERS, PLANS, side_of
 
-__all__ = ["role_of", "roles_of", "read_plan"]
+__all__ = ["role_of", "roles_of", "read_plan", "CONVENTIONS", "name_for", "naming_for",
+           "name_bones", "chain_names", "joint_chains"]
 
 # Limb segments: 0 girdle (clavicle / pelvis side), 1 upper, 2 lower, 3 end (hand, foot), 4 toe.
 GIRDLE, UPPER, LOWER, END, TOE = 0, 1, 2, 3, 4
@@ -177,6 +179,7 @@ class _Reading:
     pair: str | None = None
     index: int | None = None
     explicit: bool = True
+    level: int | None = None
 
 
 def _split_words(text: str) -> list[str]:
@@ -286,6 +289,11 @@ def _read(name: str) -> _Reading | None:
     compact = "".join(words)
     if p.rigify and compact == "spine" and not p.numbers:
         return _Reading("central", "hips")
+    if p.rigify and compact == "spine" and p.numbers and p.numbers[0] in (4, 5, 6):
+        # Rigify's human: DEF-spine.004 and .005 are the neck, DEF-spine.006 the head.
+        k = p.numbers[0]
+        return _Reading("central", "head") if k == 6 else _Reading("central", "neck",
+                                                                    index=k - 3)
     if words[-1] in _END_WORDS and len(words) > 1 or compact.startswith("headtop"):
         return None                                    # HeadTop_End, Tail_Tip, index_04_leaf
     if compact == "root" and p.side is None:
@@ -366,7 +374,9 @@ def _read(name: str) -> _Reading | None:
         return _Reading("limb", side=p.side, front=pair == "front", seg=seg, pair=pair,
                         index=index, explicit=seg is not None)
     if compact in _CENTRAL and p.side is None:
-        return _Reading("central", _CENTRAL[compact], index=index)
+        # Unity's and VRM's Chest / UpperChest name their level of a humanoid's spine.
+        level = {"chest": 1, "upperchest": 2}.get(compact) if index is None else None
+        return _Reading("central", _CENTRAL[compact], index=index, level=level)
     if compact == "headtop" or compact.startswith("headtop"):
         return None
     if p.side is None:
@@ -462,7 +472,7 @@ def _render(r: _Reading | None, plan: str, p: _Parsed | None = None) -> str | No
             if plan == "humanoid":
                 k = r.index
                 if k is None:
-                    return "spine"
+                    return _HUMAN_SPINE[r.level or 0]
                 zero_based = p is not None and not p.separated and not p.rigify
                 pos = k if zero_based else k - 1
                 return _HUMAN_SPINE[pos] if 0 <= pos < 3 else None
@@ -934,3 +944,309 @@ def _limb_segments(members, readings, parents, height, depth):
         previous = current
         segs.append(current if current <= TOE else None)
     return members, segs
+
+
+# ---------------------------------------------------------------------------------------------
+# Roles into names
+
+
+def _pascal(words: str) -> str:
+    return "".join(w[:1].upper() + w[1:] for w in words.split("_") if w)
+
+
+def _scheme_name(role: str) -> str:
+    """The package's own scheme (``forcerig``): the role's words in PascalCase, a chain's
+    number after ``_`` in two digits, the side as ``.L``/``.R``: ``FrontUpperLeg.L``,
+    ``Tail_01``, ``Wing_02.R``, ``Leg3_02.L``, ``Thumb_01.L``, ``UpperChest``."""
+    base, side = (role.rsplit(".", 1) + [None])[:2] if "." in role else (role, None)
+    m = re.fullmatch(r"leg(\d+)_(\d+)", base)
+    if m:
+        text = f"Leg{int(m.group(1))}_{int(m.group(2)):02d}"
+    else:
+        m = re.fullmatch(r"([a-z_]*[a-z])(\d+)", base)
+        text = f"{_pascal(m.group(1))}_{int(m.group(2)):02d}" if m else _pascal(base)
+    return f"{text}.{side}" if side else text
+
+
+_UNITY_FINGER = {"thumb": "Thumb", "index": "Index", "middle": "Middle", "ring": "Ring",
+                 "little": "Little"}
+_SEGMENT_WORDS = ("Proximal", "Intermediate", "Distal")
+_VRM_THUMB = ("Metacarpal", "Proximal", "Distal")
+_MIXAMO_FINGER = {"thumb": "Thumb", "index": "Index", "middle": "Middle", "ring": "Ring",
+                  "little": "Pinky"}
+_UE_FINGER = {"thumb": "thumb", "index": "index", "middle": "middle", "ring": "ring",
+              "little": "pinky"}
+_RIGIFY_FINGER = {"thumb": "thumb", "index": "f_index", "middle": "f_middle",
+                  "ring": "f_ring", "little": "f_pinky"}
+
+
+def _humanoid_tables():
+    """Per convention, the humanoid roles' names (sided roles given for the left side, with
+    ``{S}`` where the side goes)."""
+    mixamo = {"hips": "Hips", "spine": "Spine", "chest": "Spine1", "upper_chest": "Spine2",
+              "neck": "Neck", "head": "Head",
+              "shoulder": "{S}Shoulder", "upper_arm": "{S}Arm", "forearm": "{S}ForeArm",
+              "hand": "{S}Hand", "thigh": "{S}UpLeg", "shin": "{S}Leg", "foot": "{S}Foot",
+              "toe": "{S}ToeBase"}
+    unity = {"hips": "Hips", "spine": "Spine", "chest": "Chest", "upper_chest": "UpperChest",
+             "neck": "Neck", "head": "Head", "jaw": "Jaw",
+             "shoulder": "{S}Shoulder", "upper_arm": "{S}UpperArm", "forearm": "{S}LowerArm",
+             "hand": "{S}Hand", "thigh": "{S}UpperLeg", "shin": "{S}LowerLeg",
+             "foot": "{S}Foot", "toe": "{S}Toes"}
+    vrm = {"hips": "hips", "spine": "spine", "chest": "chest", "upper_chest": "upperChest",
+           "neck": "neck", "head": "head", "jaw": "jaw",
+           "shoulder": "{s}Shoulder", "upper_arm": "{s}UpperArm", "forearm": "{s}LowerArm",
+           "hand": "{s}Hand", "thigh": "{s}UpperLeg", "shin": "{s}LowerLeg", "foot": "{s}Foot",
+           "toe": "{s}Toes"}
+    ue = {"hips": "pelvis", "spine": "spine_01", "chest": "spine_02", "upper_chest": "spine_03",
+          "neck": "neck_01", "head": "head", "jaw": "jaw",
+          "shoulder": "clavicle_{l}", "upper_arm": "upperarm_{l}", "forearm": "lowerarm_{l}",
+          "hand": "hand_{l}", "thigh": "thigh_{l}", "shin": "calf_{l}", "foot": "foot_{l}",
+          "toe": "ball_{l}"}
+    blender = {"hips": "DEF-spine", "spine": "DEF-spine.001", "chest": "DEF-spine.002",
+               "upper_chest": "DEF-spine.003", "neck": "DEF-spine.004", "head": "DEF-spine.006",
+               "jaw": "DEF-jaw",
+               "shoulder": "DEF-shoulder.{L}", "upper_arm": "DEF-upper_arm.{L}",
+               "forearm": "DEF-forearm.{L}", "hand": "DEF-hand.{L}", "thigh": "DEF-thigh.{L}",
+               "shin": "DEF-shin.{L}", "foot": "DEF-foot.{L}", "toe": "DEF-toe.{L}"}
+    for finger in FINGERS:
+        for k in (1, 2, 3):
+            role = f"{finger}{k}"
+            mixamo[role] = f"{{S}}Hand{_MIXAMO_FINGER[finger]}{k}"
+            unity[role] = f"{{S}}{_UNITY_FINGER[finger]}{_SEGMENT_WORDS[k - 1]}"
+            words = _VRM_THUMB if finger == "thumb" else _SEGMENT_WORDS
+            vrm[role] = f"{{s}}{_UNITY_FINGER[finger]}{words[k - 1]}"
+            ue[role] = f"{_UE_FINGER[finger]}_{k:02d}_{{l}}"
+            blender[role] = f"DEF-{_RIGIFY_FINGER[finger]}.{k:02d}.{{L}}"
+    return {"mixamo": mixamo, "unity": unity, "vrm": vrm, "ue": ue, "blender": blender}
+
+
+_HUMANOID_NAMES = _humanoid_tables()
+
+#: The naming conventions :func:`name_for` writes: the humanoid ones (Mixamo, Unity's
+#: HumanBodyBones, VRM 1.0, Unreal's mannequin, Blender's Rigify deform bones), then the
+#: package's own scheme for every plan.
+CONVENTIONS = tuple(n for n in NAMINGS if n != "auto")
+
+_SIDE_FORMS = {"L": {"S": "Left", "s": "left", "l": "l", "L": "L"},
+               "R": {"S": "Right", "s": "right", "l": "r", "L": "R"}}
+
+
+def name_for(role: str, convention: str = "mixamo") -> str:
+    """The bone name of a role in a naming convention.
+
+    Parameters
+    ----------
+    role : str
+        A role of :mod:`forcerig.body.roles` (``hips``, ``forearm.L``, ``tail2``, ``leg3_1.R``).
+    convention : str
+        One of :data:`CONVENTIONS`. The humanoid conventions name the humanoid's roles as
+        their tools expect them:
+
+        ==========  ==============================================================
+        ``mixamo``  Hips, Spine, Spine1, Spine2, Neck, Head, LeftShoulder, LeftArm,
+                    LeftForeArm, LeftHand, LeftUpLeg, LeftLeg, LeftFoot, LeftToeBase,
+                    LeftHandThumb1 .. LeftHandPinky3 (without the ``mixamorig:`` prefix)
+        ``unity``   HumanBodyBones: Hips, Spine, Chest, UpperChest, Neck, Head, Jaw,
+                    LeftShoulder, LeftUpperArm, LeftLowerArm, LeftHand, LeftUpperLeg,
+                    LeftLowerLeg, LeftFoot, LeftToes, LeftThumbProximal ..
+                    LeftLittleDistal
+        ``vrm``     VRM 1.0 humanoid bones: hips, spine, chest, upperChest, neck, head,
+                    jaw, leftShoulder, leftUpperArm, leftLowerArm, leftHand,
+                    leftUpperLeg, leftLowerLeg, leftFoot, leftToes, leftThumbMetacarpal,
+                    leftThumbProximal, leftThumbDistal, leftIndexProximal ..
+        ``ue``      Unreal mannequin: pelvis, spine_01..03, neck_01, head, clavicle_l,
+                    upperarm_l, lowerarm_l, hand_l, thigh_l, calf_l, foot_l, ball_l,
+                    thumb_01_l .. pinky_03_l
+        ``blender`` Rigify's deform bones: DEF-spine (hips), DEF-spine.001..003,
+                    DEF-spine.004 (neck), DEF-spine.006 (head), DEF-shoulder.L,
+                    DEF-upper_arm.L, DEF-forearm.L, DEF-hand.L, DEF-thigh.L, DEF-shin.L,
+                    DEF-foot.L, DEF-toe.L, DEF-thumb.01.L, DEF-f_index.01.L ..
+        ==========  ==============================================================
+
+        Every other role (tails, ears, wings, the other plans' roles; a jaw in Mixamo) and
+        every role in ``forcerig`` takes the package's own scheme: the role's words in
+        PascalCase, a chain's number after ``_`` in two digits, the side as ``.L``/``.R``:
+        ``Hips``, ``Spine_01``, ``Neck_02``, ``Tail_01``, ``FrontUpperLeg.L``,
+        ``BackFoot.R``, ``Wing_02.R``, ``Leg3_02.L``, ``Body_04``, ``Fin_01.L``, ``Ear.L``;
+        a humanoid's ``UpperArm.L``, ``Forearm.L``, ``Spine``, ``Chest``, ``UpperChest``,
+        ``Thumb_01.L``. "Left" is always the character's own left.
+
+    Returns
+    -------
+    str
+        Read back by :func:`role_of` (with the role's plan) as ``role``.
+    """
+    if convention not in CONVENTIONS:
+        raise ValueError(f"unknown naming convention {convention!r}; expected one of "
+                         f"{', '.join(CONVENTIONS)}")
+    side = side_of(role)
+    base = role[:-2] if side else role
+    table = _HUMANOID_NAMES.get(convention, {})
+    if base in table and (side is not None) == ("{" in table[base]):
+        return table[base].format(**_SIDE_FORMS[side]) if side else table[base]
+    return _scheme_name(role)
+
+
+def naming_for(plan: str | None, naming: str = "auto") -> str:
+    """The convention a rig of ``plan`` is named in: ``naming`` itself, or with ``auto``
+    Mixamo's for a humanoid and the package's scheme (``forcerig``) for every other plan;
+    ``generic`` for a rig without roles."""
+    if plan is None or plan == "generic":
+        return "generic"
+    if naming == "auto":
+        return "mixamo" if plan == "humanoid" else "forcerig"
+    if naming not in CONVENTIONS:
+        raise ValueError(f"unknown naming convention {naming!r}; expected auto or one of "
+                         f"{', '.join(CONVENTIONS)}")
+    return naming
+
+
+def _body_axes(body):
+    up = np.array([0.0, 1.0, 0.0]) if body is None else np.asarray(body.up, dtype=np.float64)
+    front = np.array([0.0, 0.0, 1.0]) if body is None else np.asarray(body.front,
+                                                                        dtype=np.float64)
+    up = up / np.linalg.norm(up)
+    front = front - (front @ up) * up
+    front = front / np.linalg.norm(front)
+    return up, front
+
+
+def joint_chains(parents, central=None) -> list[list[int]]:
+    """The skeleton cut into chains: the first from the root, each continuing through one
+    child (a ``central`` one first, then the one with the most descendants, then the lowest
+    index) down to a leaf; every other child starts a chain of its own. Chains are listed by
+    their first joint, joints from the body outward.
+
+    Parameters
+    ----------
+    parents : (j,) int
+        Parents before children, -1 for a root.
+    central : (j,) bool, optional
+        Joints on the body's plane of symmetry: the trunk follows them.
+    """
+    parents = np.asarray(parents, dtype=np.int64).reshape(-1)
+    n = len(parents)
+    central = np.zeros(n, dtype=bool) if central is None else np.asarray(central, dtype=bool)
+    children: list[list[int]] = [[] for _ in range(n)]
+    for child, parent in enumerate(parents):
+        if parent >= 0:
+            children[int(parent)].append(child)
+    size = np.ones(n, dtype=np.int64)
+    for j in range(n - 1, -1, -1):          # parents come before children
+        if parents[j] >= 0:
+            size[parents[j]] += size[j]
+    chains, starts = [], [j for j in range(n) if parents[j] < 0]
+    while starts:
+        start = min(starts)
+        starts.remove(start)
+        chain, j = [start], start
+        while children[j]:
+            best = max(children[j], key=lambda c: (bool(central[c]), size[c], -c))
+            starts += [c for c in children[j] if c != best]
+            chain.append(best)
+            j = best
+        chains.append(chain)
+    chains.sort(key=lambda c: c[0])
+    return chains
+
+
+def chain_names(skeleton, body=None, *, trunk: str = "Spine", limb: str = "Limb") -> tuple:
+    """Names by chain and side for a skeleton without roles: ``Spine_01`` ... along the
+    trunk, ``Limb1_01.L`` ... along the other chains (:func:`joint_chains`).
+
+    The plane of symmetry is taken half way across the joints' extent along the character's
+    left (``cross(up, front)``); joints within 2% of the skeleton's extent of it are central,
+    and the trunk runs from the root through central joints. A chain whose joints lie on
+    average beyond that distance to the left is ``.L``, to the right ``.R``, otherwise
+    central. Chains are numbered in the order of their first joint, the k-th left and k-th
+    right chain (ordered by the height, then the frontness, of their first joint) sharing a
+    number (mirrored limbs: ``Limb1_03.L`` and ``Limb1_03.R``); joints count from 1 from the
+    body outward.
+    """
+    positions = np.asarray(skeleton.positions, dtype=np.float64).reshape(-1, 3)
+    up, front = _body_axes(body)
+    left = np.cross(up, front)
+    lateral = positions @ left
+    lateral = lateral - (lateral.min() + lateral.max()) / 2 if len(lateral) else lateral
+    extent = np.ptp(positions, axis=0).max() if len(positions) else 0.0
+    tolerance = 0.02 * extent
+    chains = joint_chains(skeleton.parents, np.abs(lateral) <= tolerance)
+    sides = [None]
+    for chain in chains[1:]:
+        offset = lateral[chain].mean()
+        sides.append(None if abs(offset) <= tolerance else ("L" if offset > 0 else "R"))
+    names = [""] * len(positions)
+    for k, j in enumerate(chains[0], 1):
+        names[j] = f"{trunk}_{k:02d}"
+    rest = list(range(1, len(chains)))
+
+    def rank(c):
+        start = positions[chains[c][0]]
+        return (-round(float(start @ up), 6), -round(float(start @ front), 6), chains[c][0])
+
+    lefts = sorted((c for c in rest if sides[c] == "L"), key=rank)
+    rights = sorted((c for c in rest if sides[c] == "R"), key=rank)
+    groups = [[lf, rt] for lf, rt in zip(lefts, rights)]
+    groups += [[c] for c in lefts[len(rights):]] + [[c] for c in rights[len(lefts):]]
+    groups += [[c] for c in rest if sides[c] is None]
+    groups.sort(key=lambda g: min(chains[c][0] for c in g))
+    for number, group in enumerate(groups, 1):
+        for c in group:
+            suffix = f".{sides[c]}" if sides[c] else ""
+            for k, j in enumerate(chains[c], 1):
+                names[j] = f"{limb}{number}_{k:02d}{suffix}"
+    return tuple(names)
+
+
+def name_bones(skeleton, body=None, naming: str = "auto"):
+    """The skeleton with its bones named from their roles.
+
+    Parameters
+    ----------
+    skeleton : Skeleton
+        With ``roles`` (one per joint, None where none), or ``roles`` None.
+    body : Body or None
+        Its ``plan`` picks the convention for ``auto``; its ``up`` and ``front`` give the
+        sides of unnamed chains (None: +Y up, facing +Z).
+    naming : str
+        ``auto`` (Mixamo's names for a humanoid, :func:`name_for`'s ``forcerig`` scheme for
+        the other plans) or one of :data:`CONVENTIONS`.
+
+    Returns
+    -------
+    Skeleton
+        Only ``names`` differ. Joints with a role are named by :func:`name_for`; without any
+        role (the ``generic`` plan), by :func:`chain_names` (``Spine_02``, ``Limb1_03.L``);
+        role-less joints of a rig with roles, by chain as ``Extra1_01.L`` (``Extra_01`` on the trunk). Names are
+        unique (a repeated one gets ``_2``, ``_3`` ...).
+    """
+    import dataclasses
+
+    n = skeleton.n_joints
+    roles = tuple(skeleton.roles) if skeleton.roles is not None else (None,) * n
+    if len(roles) != n:
+        raise ValueError(f"{len(roles)} roles for {n} joints")
+    plan = getattr(body, "plan", None)
+    if all(r is None for r in roles):
+        names = list(chain_names(skeleton, body))
+    else:
+        convention = naming_for(plan or "humanoid", naming)
+        extra = chain_names(skeleton, body, trunk="Extra", limb="Extra")
+        names = [name_for(r, convention) if r is not None else extra[j]
+                 for j, r in enumerate(roles)]
+    return dataclasses.replace(skeleton, names=_unique(names))
+
+
+def _unique(names) -> tuple:
+    seen, out = set(names), []
+    used = set()
+    for name in names:
+        if name in used:
+            k = 2
+            while f"{name}_{k}" in seen or f"{name}_{k}" in used:
+                k += 1
+            name = f"{name}_{k}"
+        used.add(name)
+        out.append(name)
+    return tuple(out)

@@ -24,6 +24,8 @@ def pipeline_kwargs(args) -> dict:
         kwargs["binding"] = args.binding
     if hasattr(args, "joints_per_vertex"):
         kwargs["joints_per_vertex"] = args.joints_per_vertex
+    if getattr(args, "names", None) is not None:
+        kwargs["names"] = args.names
     return kwargs
 
 

@@ -21,6 +21,7 @@ FLAGS = {
     "allow_single_joint=True": "--allow-single-joint",
     "memory_limit": "--memory-limit",
     "placement": "--placement",
+    "names": "--names",
 }
 
 
@@ -87,7 +88,20 @@ def _add_pipeline_options(parser: argparse.ArgumentParser, *, skeleton: bool = T
                                  "(default: %(default)s)")
     if binding:
         _add_binding_options(parser)
+        _add_naming_option(parser)
     parser.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
+
+
+def _add_naming_option(parser: argparse.ArgumentParser) -> None:
+    from ..core.defaults import DEFAULT_NAMING, NAMINGS
+
+    parser.add_argument("--names", choices=NAMINGS, default=DEFAULT_NAMING,
+                        help="bone names: mixamo (Hips, LeftForeArm...), unity (HumanBodyBones), "
+                             "vrm (VRM 1.0), ue (Unreal mannequin: pelvis, lowerarm_l...), "
+                             "blender (Rigify DEF- bones, .L/.R) or forcerig (FrontUpperLeg.L, "
+                             "Tail_01...); auto: mixamo for a humanoid, forcerig for the other "
+                             "body plans, chains and sides (Spine_02, Limb1_03.L) for a generic "
+                             "one (default: %(default)s)")
 
 
 def _add_single_joint_option(parser: argparse.ArgumentParser) -> None:

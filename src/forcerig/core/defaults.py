@@ -134,3 +134,8 @@ def ray_threads() -> int:
     if value.strip().isdigit() and int(value) > 0:
         return int(value)
     return max(1, min(8, os.cpu_count() or 1))
+
+#: Bone naming conventions (``names`` / ``--names``): ``auto`` is Mixamo's for a humanoid and
+#: the package's own scheme for the other plans (:func:`forcerig.body.names.name_for`).
+NAMINGS = ("auto", "mixamo", "unity", "vrm", "ue", "blender", "forcerig")
+DEFAULT_NAMING = "auto"

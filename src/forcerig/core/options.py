@@ -16,7 +16,7 @@ import numpy as np
 
 from .defaults import (BINDINGS, DEFAULT_BACKEND, DEFAULT_BINDING, DEFAULT_DIRECTIONS,
                        DEFAULT_JOINTS_PER_VERTEX, DEFAULT_MAX_REFINEMENT, DEFAULT_MEMORY_LIMIT,
-                       DEFAULT_METHOD, DEFAULT_N_RAYS, DEFAULT_OCTREE_LEVEL, DEFAULT_VOXEL_SIZE,
+                       DEFAULT_METHOD, DEFAULT_N_RAYS, DEFAULT_NAMING, NAMINGS, DEFAULT_OCTREE_LEVEL, DEFAULT_VOXEL_SIZE,
                        DIRECTION_SETS, MAX_REFINEMENTS, METHODS, N_RAYS_RANGE,
                        OCTREE_LEVEL_RANGE, PAPER_BINDING, RAY_BACKENDS)
 from .errors import OptionError
@@ -90,6 +90,10 @@ class RigOptions:
         Memory budget of the run in bytes, or a size such as ``"4GiB"`` (default 2 GiB): a
         voxel size whose estimated peak (:func:`forcerig.core.memory.estimate_memory`) exceeds
         it is refused before the work, naming the smallest voxel size that fits.
+    names : str
+        How bones are named (:func:`forcerig.body.names.name_bones`): ``auto`` (Mixamo's
+        names for a humanoid, the package's scheme for the other plans, chains and sides for
+        ``generic``), ``mixamo``, ``unity``, ``vrm``, ``ue``, ``blender`` or ``forcerig``.
 
     Raises
     ------
@@ -109,6 +113,7 @@ class RigOptions:
     joints_per_vertex: int = DEFAULT_JOINTS_PER_VERTEX
     skeleton: SkeletonOptions = dataclasses.field(default_factory=SkeletonOptions)
     memory_limit: int | str = DEFAULT_MEMORY_LIMIT
+    names: str = DEFAULT_NAMING
 
     def __post_init__(self):
         # Every option is checked here, once, before any work: a bad value found by the stage
@@ -122,6 +127,7 @@ class RigOptions:
         _check_choice("method", self.method, METHODS)
         _check_choice("binding", self.binding, BINDINGS)
         _check_integer("joints_per_vertex", self.joints_per_vertex, 1, None)
+        _check_choice("names", self.names, NAMINGS)
         parse_memory_limit(self.memory_limit)
         if not _is_integer(self.max_refinement) or self.max_refinement not in MAX_REFINEMENTS:
             _refuse("max_refinement", f"must be 1 (off), 2, 4, 8 or 16, got {self.max_refinement!r}")
