@@ -17,6 +17,7 @@ from scipy.spatial.transform import Rotation
 
 import forcerig
 from forcerig import export
+from forcerig.body.frames import bone_frames
 from forcerig.core.errors import InputError, OptionError
 from forcerig.export import gltf as gltf_module
 from forcerig.export.gltf import writer as gltf_writer
@@ -217,18 +218,27 @@ def test_glb_structure_read_back_independently(tmp_path):
         for child in nodes[k].get("children", []):
             parents[joint_nodes.index(child)] = slot
     np.testing.assert_array_equal(parents, skeleton.parents)
-    world = np.zeros((n, 3))
+    # Each node's rest: its translation and rotation in its parent's frame; composed, the
+    # joints' positions and their rest frames (+Y toward the child, forcerig.body.frames).
+    world = np.zeros((n, 4, 4))
     for slot, k in enumerate(joint_nodes):
-        assert "rotation" not in nodes[k] and "scale" not in nodes[k] and "matrix" not in nodes[k]
-        local = np.array(nodes[k].get("translation", [0, 0, 0]))
-        world[slot] = local + (world[parents[slot]] if parents[slot] >= 0 else 0)
-    np.testing.assert_allclose(world, skeleton.positions, atol=1e-6)
+        assert "scale" not in nodes[k] and "matrix" not in nodes[k]
+        local = np.eye(4)
+        local[:3, :3] = Rotation.from_quat(nodes[k]["rotation"]).as_matrix()
+        local[:3, 3] = nodes[k].get("translation", [0, 0, 0])
+        world[slot] = (world[parents[slot]] if parents[slot] >= 0 else np.eye(4)) @ local
+    np.testing.assert_allclose(world[:, :3, 3], skeleton.positions, atol=1e-6)
+    frames = bone_frames(skeleton.positions, skeleton.parents)
+    np.testing.assert_allclose(world[:, :3, :3], frames, atol=1e-6)
+    for child, parent in enumerate(skeleton.parents):
+        if parent >= 0 and len(skeleton.children[parent]) == 1:
+            bone = skeleton.positions[child] - skeleton.positions[parent]
+            np.testing.assert_allclose(world[parent, :3, 1], bone / np.linalg.norm(bone),
+                                       atol=1e-6)
 
-    # Inverse bind matrices, column-major: translation in elements 12..14.
+    # Inverse bind matrices, column-major: the inverse of each joint's rest transform.
     ibm = read_accessor(document, blob, skin["inverseBindMatrices"]).reshape(n, 4, 4)
-    expected = np.tile(np.eye(4), (n, 1, 1))
-    expected[:, :3, 3] = -skeleton.positions
-    np.testing.assert_allclose(ibm.transpose(0, 2, 1), expected, atol=1e-6)
+    np.testing.assert_allclose(ibm.transpose(0, 2, 1), np.linalg.inv(world), atol=1e-6)
 
     # The skinned mesh node is a scene root with no transform of its own.
     scene = document["scenes"][document.get("scene", 0)]
@@ -282,7 +292,9 @@ def test_demo_animation_bends_each_limb_in_turn(tmp_path):
         assert times_accessor["max"] == [float(times.max())]
         quaternions = read_accessor(document, blob, sampler["output"]).astype(np.float64)
         np.testing.assert_allclose(np.linalg.norm(quaternions, axis=1), 1.0, atol=1e-6)
-        angles = np.degrees(Rotation.from_quat(quaternions).magnitude())
+        # Keys are the node's rest rotation turned by the bend: measure the bend.
+        rest = Rotation.from_quat(document["nodes"][channel["target"]["node"]]["rotation"])
+        angles = np.degrees((rest.inv() * Rotation.from_quat(quaternions)).magnitude())
         assert angles[0] == pytest.approx(0, abs=1e-4) and angles[-1] == pytest.approx(0, abs=1e-4)
         peaks[names[channel["target"]["node"]]] = angles.max()
         windows[names[channel["target"]["node"]]] = (float(times.min()), float(times.max()))

@@ -35,8 +35,10 @@ import numpy as np
 
 from .roles import side_of
 
-__all__ = ["bone_frames", "rest_pose_of", "describe_body", "T_POSE_DEGREES", "A_POSE_DEGREES"]
+__all__ = ["BONE_AXES", "bone_frames", "rest_pose_of", "describe_body", "T_POSE_DEGREES", "A_POSE_DEGREES"]
 
+#: The convention, in the words the written files state it in.
+BONE_AXES = "+Y along the bone toward its child, +Z toward the front, rolls mirrored"
 #: Largest angle between a T-posed upper arm and the horizontal.
 T_POSE_DEGREES = 20.0
 #: Largest angle below the horizontal of an A-posed upper arm.

@@ -12,7 +12,8 @@ import math
 
 import numpy as np
 
-__all__ = ["finite_floats", "json_safe", "options_from_dict", "options_to_dict"]
+__all__ = ["body_from_dict", "body_to_dict", "finite_floats", "json_safe", "options_from_dict",
+           "options_to_dict"]
 
 
 def json_safe(value):
@@ -106,3 +107,32 @@ def options_from_dict(data):
         return RigOptions(**kwargs)
     except (TypeError, ValueError, OptionError):
         return RigOptions()
+
+
+def body_to_dict(body) -> dict | None:
+    """A :class:`~forcerig.core.results.Body` as JSON: ``plan``, ``confidence``, ``up``,
+    ``front``, ``rest_pose``, ``naming`` (None for None)."""
+    if body is None:
+        return None
+    return {"plan": str(body.plan), "confidence": float(body.confidence),
+            "up": finite_floats(body.up), "front": finite_floats(body.front),
+            "rest_pose": str(body.rest_pose), "naming": str(body.naming)}
+
+
+def body_from_dict(data):
+    """The :class:`~forcerig.core.results.Body` of :func:`body_to_dict`'s object; None for
+    anything that is not one."""
+    from .results import Body  # here, as the options above: no stage loaded with this module
+
+    if not isinstance(data, dict):
+        return None
+    try:
+        up = np.array(data["up"], dtype=np.float64).reshape(3)
+        front = np.array(data["front"], dtype=np.float64).reshape(3)
+        if not (np.isfinite(up).all() and np.isfinite(front).all()):
+            return None
+        return Body(plan=str(data["plan"]), confidence=float(data["confidence"]), up=up,
+                    front=front, rest_pose=str(data.get("rest_pose", "other")),
+                    naming=str(data.get("naming", "")))
+    except (KeyError, TypeError, ValueError):
+        return None

@@ -95,7 +95,8 @@ def write(rig, path, format: str | None = None) -> str:
 
         write_fbx(rig, path)
     elif key == "json":
-        write_skeleton_json(rig.skeleton, path, options=getattr(rig, "options", None))
+        write_skeleton_json(rig.skeleton, path, options=getattr(rig, "options", None),
+                            body=getattr(rig, "body", None))
     else:
         write_rignet(rig, path)
     return key

@@ -7,8 +7,17 @@ The file is one JSON object::
       "names": [...], "positions": [[x, y, z], ...], "parents": [-1, 0, ...],
       "bones": [[parent, child], ...], "edges": [[a, b], ...],
       "surface_distance": [...], "force": [...],
+      "roles": ["hips", null, "forearm.L", ...] or null,
+      "body_plan": "humanoid" or null, "up": [x, y, z] or null, "front": [x, y, z] or null,
+      "body": {"plan", "confidence", "up", "front", "rest_pose", "naming"} or null,
+      "bone_axes": "...",
       "options": {...} or null
     }
+
+``roles`` holds one role per joint (:mod:`forcerig.body.roles`), null where a joint has none,
+and is null when no body stage ran; ``body_plan``, ``up`` and ``front`` repeat the body's
+plan and axes for tools that read no more. ``bone_axes`` states the convention of the joints'
+rest frames that the ``.glb`` carries (:mod:`forcerig.body.frames`).
 
 Positions and surface distances are in the input mesh's units and frame; forces in unit-cube
 units (paper §3.1). ``parents`` lists the root first (-1) and parents before children. Numbers
@@ -24,18 +33,21 @@ import os
 import numpy as np
 
 from ..core.errors import InputError
-from ..core.jsonable import finite_floats, options_to_dict
+from ..core.jsonable import body_to_dict, finite_floats, options_to_dict
+from ..body.frames import BONE_AXES
 from ..io.atomic import atomic_write_text
 
 FORMAT = "forcerig-skeleton"
 FORMAT_VERSION = 1
 
 
-def skeleton_dict(skeleton, options=None) -> dict:
-    """The JSON object of a skeleton (see the module docstring)."""
+def skeleton_dict(skeleton, options=None, body=None) -> dict:
+    """The JSON object of a skeleton and its body (see the module docstring)."""
     from .. import __version__
 
     positions = np.asarray(skeleton.positions, dtype=np.float64).reshape(-1, 3)
+    roles = getattr(skeleton, "roles", None)
+    described = body_to_dict(body)
     return {
         "format": FORMAT,
         "format_version": FORMAT_VERSION,
@@ -47,11 +59,17 @@ def skeleton_dict(skeleton, options=None) -> dict:
         "edges": np.asarray(skeleton.edges, dtype=np.int64).reshape(-1, 2).tolist(),
         "surface_distance": finite_floats(skeleton.surface_distance),
         "force": finite_floats(skeleton.force),
+        "roles": [None if r is None else str(r) for r in roles] if roles is not None else None,
+        "body_plan": described["plan"] if described else None,
+        "up": described["up"] if described else None,
+        "front": described["front"] if described else None,
+        "body": described,
+        "bone_axes": BONE_AXES,
         "options": options_to_dict(options),
     }
 
 
-def write_skeleton_json(skeleton, path, options=None) -> None:
+def write_skeleton_json(skeleton, path, options=None, body=None) -> None:
     """Write a skeleton as JSON, atomically.
 
     Parameters
@@ -65,8 +83,10 @@ def write_skeleton_json(skeleton, path, options=None) -> None:
     options : dataclass or dict, optional
         The options that made the skeleton (a :class:`RigOptions`), stored with
         :func:`forcerig.core.jsonable.options_to_dict`.
+    body : Body, optional
+        The rig's body plan, axes, rest pose and naming.
     """
-    text = json.dumps(skeleton_dict(skeleton, options), indent=1, allow_nan=False) + "\n"
+    text = json.dumps(skeleton_dict(skeleton, options, body), indent=1, allow_nan=False) + "\n"
     atomic_write_text(path, text)
 
 
@@ -81,7 +101,7 @@ def read_skeleton_json(path):
     -------
     Skeleton
         ``null`` surface distances or forces read as NaN; a file without ``edges`` gets the
-        bones.
+        bones; ``roles`` as written (None without).
 
     Raises
     ------
@@ -130,6 +150,12 @@ def read_skeleton_json(path):
         )
     surface = _optional_floats(data.get("surface_distance"), n, source, "surface_distance")
     force = _optional_floats(data.get("force"), n, source, "force")
+    roles = data.get("roles")
+    if roles is not None:
+        if not (isinstance(roles, list) and len(roles) == n
+                and all(r is None or isinstance(r, str) for r in roles)):
+            raise InputError(f"'roles' must be a list of {n} role names or nulls", source)
+        roles = tuple(roles)
     bones = np.stack([parents[1:], np.arange(1, n)], axis=1).astype(np.int64)
     if data.get("edges") is None:
         edges = np.sort(bones, axis=1)
@@ -144,6 +170,7 @@ def read_skeleton_json(path):
         surface_distance=surface,
         force=force,
         edges=edges.reshape(-1, 2),
+        roles=roles,
     )
 
 

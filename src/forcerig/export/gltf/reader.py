@@ -16,7 +16,7 @@ import os
 import numpy as np
 
 from ...core.errors import InputError
-from ...core.jsonable import options_from_dict
+from ...core.jsonable import body_from_dict, options_from_dict
 from ...core.tree import parents_first
 from ...io.glb import parse_glb, read_accessor, unique_names
 
@@ -32,8 +32,9 @@ def read_glb(path):
     -------
     Rig
         ``field`` is None. The skeleton's joints are the skin's joints (bind positions from the
-        inverse bind matrices), parents before children; surface distances, forces, graph edges
-        and options come from our ``extras`` (NaN, the bones and the defaults for other files).
+        inverse bind matrices), parents before children; surface distances, forces, graph edges,
+        roles, the body and options come from our ``extras`` (NaN, the bones, None and the
+        defaults for other files).
 
     Raises
     ------
@@ -148,6 +149,10 @@ def _rig_from_gltf(gltf, blob, source, load, Rig, Skeleton, Binding):
         candidate = np.array(extras["edges"], dtype=np.int64).reshape(-1, 2)
         if len(candidate) == 0 or (candidate.min() >= 0 and candidate.max() < n_joints):
             edges = candidate
+    roles = extras.get("roles") if ours else None
+    if not (isinstance(roles, list) and len(roles) == n_joints
+            and all(r is None or isinstance(r, str) for r in roles)):
+        roles = None
     skeleton = Skeleton(
         positions=file_positions[order].copy(),
         parents=parents.astype(np.int64),
@@ -155,6 +160,7 @@ def _rig_from_gltf(gltf, blob, source, load, Rig, Skeleton, Binding):
         surface_distance=_floats("surface_distance"),
         force=_floats("force"),
         edges=edges.astype(np.int64),
+        roles=tuple(roles) if roles is not None else None,
     )
 
     # Binding: file joint slots to skeleton indices, rows normalised in float64.
@@ -180,7 +186,9 @@ def _rig_from_gltf(gltf, blob, source, load, Rig, Skeleton, Binding):
     if uv is not None:
         model = dataclasses.replace(model, uv=_readonly(uv), visual=_visual(gltf, blob, mesh, uv))
     options = options_from_dict(extras.get("options") if ours else None)
-    return Rig(model=model, skeleton=skeleton, binding=binding, options=options, field=None)
+    body = body_from_dict(extras.get("body")) if ours else None
+    return Rig(model=model, skeleton=skeleton, binding=binding, options=options, field=None,
+               body=body)
 
 
 def _readonly(array):

@@ -11,11 +11,13 @@ import math
 import os
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from ...core.errors import InputError
-from ...core.jsonable import finite_floats, json_safe, options_to_dict
+from ...core.jsonable import body_to_dict, finite_floats, json_safe, options_to_dict
 from ...io.atomic import atomic_write
 from ...io.glb import COMPONENT_DTYPE, TYPE_WIDTH, unique_names
+from ...body.frames import BONE_AXES, bone_frames
 
 FLOAT = 5126
 UNSIGNED_BYTE = 5121
@@ -410,13 +412,20 @@ def demo_keyframes(skeleton) -> list[tuple[np.ndarray, dict[int, np.ndarray]]]:
     return out
 
 
-def _add_animation(builder: _Builder, skeleton, node_of_joint) -> None:
+def _add_animation(builder: _Builder, skeleton, node_of_joint, frames) -> None:
     lib = builder.lib
     samplers, channels = [], []
+    parents = np.asarray(skeleton.parents)
     for times, keys in demo_keyframes(skeleton):
         time_accessor = builder.accessor(times, "SCALAR", FLOAT, minmax=True)
         for joint, quaternions in keys.items():
-            output = builder.accessor(quaternions, "VEC4", FLOAT)
+            # A bend D about the rest pose, in a node whose rest frame is W_j under a parent
+            # of rest frame W_p: the node's rotation W_p^T D W_j.
+            parent = int(parents[joint])
+            above = frames[parent].T if parent >= 0 else np.eye(3)
+            bends = Rotation.from_quat(quaternions.astype(np.float64)).as_matrix()
+            local = _canonical(Rotation.from_matrix(above @ bends @ frames[joint]).as_quat())
+            output = builder.accessor(local.astype(np.float32), "VEC4", FLOAT)
             samplers.append(
                 lib.AnimationSampler(input=time_accessor, output=output, interpolation="LINEAR")
             )
@@ -430,6 +439,34 @@ def _add_animation(builder: _Builder, skeleton, node_of_joint) -> None:
         builder.gltf.animations.append(
             lib.Animation(name="demo", samplers=samplers, channels=channels)
         )
+
+
+
+
+def rest_frames(rig) -> np.ndarray:
+    """``(j, 3, 3)``: each joint's rest frame (columns +X, +Y, +Z in the input's frame), by
+    :func:`forcerig.body.frames.bone_frames` from the rig's body (+Y up, +Z front without)."""
+    body = getattr(rig, "body", None)
+    up = (0.0, 1.0, 0.0) if body is None else body.up
+    front = (0.0, 0.0, 1.0) if body is None else body.front
+    return bone_frames(rig.skeleton.positions, rig.skeleton.parents, up, front,
+                       rig.skeleton.roles)
+
+
+def local_rest_rotations(frames: np.ndarray, parents) -> np.ndarray:
+    """``(j, 4)`` xyzw unit quaternions (``w >= 0``): each joint's rest frame in its parent's,
+    ``W_p^T W_j`` (the root's ``W_j``)."""
+    parents = np.asarray(parents, dtype=np.int64)
+    local = np.array([frames[p].T @ frames[j] if p >= 0 else frames[j]
+                      for j, p in enumerate(parents)])
+    return _canonical(Rotation.from_matrix(local).as_quat())
+
+
+def _canonical(quaternions: np.ndarray) -> np.ndarray:
+    """Unit xyzw quaternions with ``w >= 0`` (one of the two for each rotation)."""
+    quaternions = np.atleast_2d(np.asarray(quaternions, dtype=np.float64))
+    quaternions = quaternions / np.linalg.norm(quaternions, axis=1, keepdims=True)
+    return np.where(quaternions[:, 3:4] < 0, -quaternions, quaternions)
 
 
 def glb_bytes(rig, *, animation: bool = True) -> bytes:
@@ -470,24 +507,31 @@ def glb_bytes(rig, *, animation: bool = True) -> bytes:
     children = skeleton.children
     gltf = lib_builder.gltf
     names = unique_names([str(n) for n in skeleton.names], n_joints)
+    frames = rest_frames(rig)
+    rest = local_rest_rotations(frames, parents)
     for j in range(n_joints):
         parent = int(parents[j])
-        local = positions[j] - (positions[parent] if parent >= 0 else 0.0)
+        offset = positions[j] - (positions[parent] if parent >= 0 else 0.0)
+        local = frames[parent].T @ offset if parent >= 0 else offset
         gltf.nodes.append(
             lib.Node(
                 name=names[j],
                 translation=[float(v) for v in local.astype(np.float32)],
+                rotation=[float(v) for v in rest[j].astype(np.float32)],
                 children=list(children[j]) or None,
             )
         )
     mesh_name = "mesh" if "mesh" not in names else "forcerig_mesh"
     gltf.nodes.append(lib.Node(name=mesh_name, mesh=mesh, skin=0))
     mesh_node = n_joints
+    # The inverse of each joint's rest transform [W_j | p_j].
     inverse_bind = np.broadcast_to(np.eye(4), (n_joints, 4, 4)).copy()
-    inverse_bind[:, :3, 3] = -positions
+    inverse_bind[:, :3, :3] = frames.transpose(0, 2, 1)
+    inverse_bind[:, :3, 3] = -np.einsum("jki,jk->ji", frames, positions)
     # glTF matrices are column-major: the transpose of each, flattened row by row.
     ibm = np.ascontiguousarray(inverse_bind.transpose(0, 2, 1)).reshape(n_joints, 16)
     ibm_accessor = lib_builder.accessor(ibm.astype(np.float32), "MAT4", FLOAT)
+    body = getattr(rig, "body", None)
     extras = {
         "forcerig": json_safe(
             {
@@ -497,6 +541,9 @@ def glb_bytes(rig, *, animation: bool = True) -> bytes:
                 "surface_distance": finite_floats(skeleton.surface_distance),
                 "force": finite_floats(skeleton.force),
                 "edges": np.asarray(skeleton.edges, dtype=np.int64).reshape(-1, 2).tolist(),
+                "roles": list(skeleton.roles) if skeleton.roles is not None else None,
+                "body": body_to_dict(body),
+                "bone_axes": BONE_AXES,
                 "options": options_to_dict(getattr(rig, "options", None)),
                 "source": os.path.basename(str(getattr(model, "source", ""))),
             }
@@ -512,7 +559,7 @@ def glb_bytes(rig, *, animation: bool = True) -> bytes:
         )
     )
     if animation:
-        _add_animation(lib_builder, skeleton, list(range(n_joints)))
+        _add_animation(lib_builder, skeleton, list(range(n_joints)), frames)
     gltf.scenes.append(lib.Scene(name="forcerig", nodes=[0, mesh_node]))
     return lib_builder.finish()
 
