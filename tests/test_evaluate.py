@@ -252,7 +252,7 @@ def test_a_reference_against_itself():
                 "joint_ratio"):
         assert metrics[key] == 1.0, key
     assert metrics["n_joints"] == metrics["n_joints_reference"] == 3
-    assert list(metrics) == list(E.METRICS)
+    assert list(metrics) == list(E.METRICS) + list(E.ROLE_METRICS)
 
 
 def test_a_shifted_skeleton_on_a_box():

@@ -99,7 +99,7 @@ from ..core.defaults import NAMINGS
 from .roles import FINGERS, PLANS, side_of
 
 __all__ = ["role_of", "roles_of", "read_plan", "CONVENTIONS", "name_for", "naming_for",
-           "name_bones", "chain_names", "joint_chains"]
+           "name_bones", "chain_names", "joint_chains", "is_chain_name"]
 
 # Limb segments: 0 girdle (clavicle / pelvis side), 1 upper, 2 lower, 3 end (hand, foot), 4 toe.
 GIRDLE, UPPER, LOWER, END, TOE = 0, 1, 2, 3, 4
@@ -1197,6 +1197,15 @@ def chain_names(skeleton, body=None, *, trunk: str = "Spine", limb: str = "Limb"
             for k, j in enumerate(chains[c], 1):
                 names[j] = f"{limb}{number}_{k:02d}{suffix}"
     return tuple(names)
+
+
+_CHAIN_NAME = re.compile(r"^(?:Spine|Extra|(?:Limb|Extra)\d+)_\d{2,}(?:\.[LR])?(?:_\d+)?$")
+
+
+def is_chain_name(name: str) -> bool:
+    """True for the names :func:`chain_names` gives (``Spine_02``, ``Limb1_03.L``,
+    ``Extra2_01.R``): names that say a joint's place in the tree, not its role."""
+    return bool(_CHAIN_NAME.match(str(name)))
 
 
 def name_bones(skeleton, body=None, naming: str = "auto"):

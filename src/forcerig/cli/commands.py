@@ -117,11 +117,38 @@ def cmd_rig(args) -> int:
     return 0
 
 
+def axis_label(vector) -> str:
+    """``+Y``, ``-Z`` ... for a unit vector along an axis, else its rounded components."""
+    import numpy as np  # here, not at the top: the command line starts without numpy
+
+    vector = np.asarray(vector, dtype=float).reshape(3)
+    k = int(np.argmax(np.abs(vector)))
+    if abs(vector[k]) >= 0.999:
+        return ("+" if vector[k] > 0 else "-") + "XYZ"[k]
+    return "(" + ", ".join(f"{v:.2f}" for v in vector) + ")"
+
+
+def body_line(body, skeleton) -> str:
+    """``body: humanoid (0.96), up +Y, facing +Z, 22 bones (mixamo), T-pose``: what the rig
+    is, in one line (the bones are the joints: each is a bone of the exported armature)."""
+    from ..body.names import naming_for  # here: its numpy is not loaded at start-up
+
+    bones = f"{skeleton.n_joints} bones"
+    if body is None:
+        return f"body:      generic, {bones} ({naming_for(None)})"
+    text = (f"body:      {body.plan} ({body.confidence:.2f}), up {axis_label(body.up)}, "
+            f"facing {axis_label(body.front)}, {bones} ({body.naming or naming_for(body.plan)})")
+    if body.plan == "humanoid":
+        text += f", {body.rest_pose}-pose" if body.rest_pose in ("T", "A") else ", other pose"
+    return text
+
+
 def _summarise_rig(args, result, output):
     skeleton = result.skeleton
     model = result.model
     say(args, f"model:     {display_name(model.source)} ({len(model.input_faces)} triangles, "
               f"{model.n_parts} part(s))",
+        body_line(getattr(result, "body", None), skeleton),
         f"skeleton:  {skeleton.n_joints} joints, {len(skeleton.bones)} bones, "
         f"{_count_leaves(skeleton)} limb ends",
         f"binding:   {result.binding.method}, {result.binding.joints.shape[1]} joints per vertex",

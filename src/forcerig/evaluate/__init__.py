@@ -15,7 +15,7 @@ none modifies its inputs, and all are deterministic (random poses come from a se
 The package holds one module a task: :mod:`.metrics` (skeleton metrics), :mod:`.skin`
 (skinning metrics; poses by :mod:`forcerig.motion.posing`), :mod:`.rigs` (every metric of a
 rig at once), :mod:`.references` (references from rigs, rig files and artists' glTF binaries),
-:mod:`.dataset` (rig files and whole data sets measured) and :mod:`.report` (the figures as
+:mod:`.roles` (body plan and role accuracy), :mod:`.dataset` (rig files and whole data sets measured) and :mod:`.report` (the figures as
 terminal lines and Markdown); every name is importable from here.
 
 References
@@ -38,7 +38,8 @@ from .skin import (
     normalize_weights, skin_l1, influence_precision_recall, random_rotations, depth_order,
     deformation_error,
 )
-from .rigs import METRICS, evaluate_skeleton, evaluate_skinning, skin_on_reference, evaluate_rig
+from .roles import ROLE_TOLERANCE, role_accuracy, evaluate_roles
+from .rigs import METRICS, ROLE_METRICS, evaluate_skeleton, evaluate_skinning, skin_on_reference, evaluate_rig
 from .report import METRIC_WORDS, metric_lines, format_report, summary_text, format_comparison
 from .dataset import evaluate_files, TARGETS, evaluate_dataset
 from .references import reference_from_rig, read_rig_file, read_reference_file, read_reference_glb
@@ -70,6 +71,10 @@ __all__ = [
     "depth_order",
     "deformation_error",
     "METRICS",
+    "ROLE_METRICS",
+    "ROLE_TOLERANCE",
+    "role_accuracy",
+    "evaluate_roles",
     "METRIC_WORDS",
     "metric_lines",
     "evaluate_skeleton",

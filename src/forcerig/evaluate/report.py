@@ -29,6 +29,13 @@ METRIC_WORDS = {
     "skin_recall": ("skin recall", "share", "reference influences that we have too"),
     "deform_mean": ("deform mean", "box", "mean vertex distance between the two rigs' poses"),
     "deform_max": ("deform max", "box", "largest vertex distance between the two rigs' poses"),
+    "body_plan": ("body plan", "", "ours"),
+    "body_plan_reference": ("artist's plan", "", "read from the artist's bone names"),
+    "role_accuracy": ("role accuracy", "share",
+                      "artist's core joints (hips, head, limbs) our joint of the same role "
+                      "lies within 0.05 of"),
+    "roles_scored": ("roles scored", "", "artist's core joints whose names give their role"),
+    "side_swaps": ("side swaps", "", "left and right swapped (0 = never)"),
 }
 
 

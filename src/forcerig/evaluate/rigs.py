@@ -9,7 +9,12 @@ import numpy as np
 from .metrics import (DEFAULT_MAX_ANGLE, DEFAULT_N_POSES, INFLUENCE_THRESHOLD, bbox_scale, cd_b2b,
                       cd_j2b, cd_j2j, joint_precision_recall, local_shape_diameter, match_joints,
                       pair_distances)
+from .roles import evaluate_roles
 from .skin import deformation_error, influence_precision_recall, skin_l1
+
+#: The body-plan and role metrics :func:`evaluate_rig` adds (:func:`evaluate_roles`).
+ROLE_METRICS = ("body_plan", "body_plan_reference", "role_accuracy", "roles_scored",
+                "side_swaps")
 
 
 #: The metrics of :func:`evaluate_rig`, in report order, with their column headings.
@@ -237,7 +242,10 @@ def evaluate_rig(predicted, reference, mesh=None, *, skin=None, tolerance=None,
     -------
     dict
         The keys of :data:`METRICS` (the skinning ones only when weights over the reference
-        skeleton are known); see :func:`evaluate_skeleton` and :func:`evaluate_skinning`.
+        skeleton are known); see :func:`evaluate_skeleton` and :func:`evaluate_skinning`;
+        then :data:`ROLE_METRICS`: both body plans and the role accuracy
+        (:func:`forcerig.evaluate.roles.evaluate_roles`; NaN when the artist's names give no
+        core role).
 
     References
     ----------
@@ -257,4 +265,8 @@ def evaluate_rig(predicted, reference, mesh=None, *, skin=None, tolerance=None,
     if skin is not None and getattr(reference, "weights", None) is not None:
         out.update(evaluate_skinning(skin, reference, (m.vertices, m.faces), n_poses=n_poses,
                                      max_angle=max_angle, seed=seed))
+    body = getattr(predicted, "body", None)
+    roles = evaluate_roles(skeleton, reference.skeleton, bbox_scale(m.vertices),
+                           predicted_plan=getattr(body, "plan", None))
+    out.update({key: roles[key] for key in ROLE_METRICS})
     return out
