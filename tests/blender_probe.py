@@ -6,7 +6,7 @@ Run with the Blender venv's Python (not forcerig's: bpy pins its own numpy)::
 
 Prints one line ``FORCERIG_PROBE {json}`` with: the number of armatures; bone names and their
 parents; for the skinned mesh, each vertex's rest position and its vertex-group weights; and
-the vertex positions after rotating bone ``BONE`` by ``DEGREES`` about the axis ``(AX, AY, AZ)``
+each bone's rest axes; the vertex positions after rotating bone ``BONE`` by ``DEGREES`` about the axis ``(AX, AY, AZ)``
 through the bone's head. Positions and the axis are in glTF's frame (Y up), converted from and
 to Blender's (Z up), so they compare directly with forcerig's own ``pose``.
 """
@@ -76,6 +76,11 @@ def main(argv):
         pose_bone.matrix_basis = Matrix.Identity(4)
     bpy.context.view_layer.update()
     report["bones"] = [b.name for b in armature.data.bones]
+    # Each bone's rest axes (columns X, Y, Z) in glTF's frame: Blender's bones point down Y.
+    report["bone_axes"] = {}
+    for b in armature.data.bones:
+        rotation = (BLENDER_TO_GLTF @ armature.matrix_world @ b.matrix_local).to_3x3()
+        report["bone_axes"][b.name] = [list(row) for row in rotation]
     report["bone_parents"] = {
         b.name: (b.parent.name if b.parent else None) for b in armature.data.bones
     }

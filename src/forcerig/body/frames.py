@@ -73,7 +73,7 @@ def _aim_targets(positions, parents, roles):
             continue
         if roles is not None and len(kids) > 1:
             own = side_of(roles[j])
-            same = [c for c in kids if roles[c] is not None and side_of(roles[c]) == own]
+            same = [c for c in kids if side_of(roles[c]) == own]
             kids = same or kids
         targets.append(positions[kids].mean(axis=0))
     return targets

@@ -313,6 +313,11 @@ def _read(name: str) -> _Reading | None:
         words = [m.group(1), m.group(2)] + words[1:]
         compact = "".join(words)
     index = p.numbers[0] if p.numbers else None
+    # This package's numbered legs of many-legged bodies: Leg3_02.L (pair 3, segment 2).
+    m = re.search(r"(?:^|[^A-Za-z])[Ll]eg(\d+)_(\d{2})(?=[._]|$)", name)
+    if m and words == ["leg"] and p.side is not None and 1 <= int(m.group(2)) <= 3:
+        return _Reading("limb", side=p.side, front=m.group(1) == "1", seg=int(m.group(2)),
+                        pair=str(int(m.group(1))), index=int(m.group(2)))
     # Chains.
     if words[0] == "tail" or compact in ("sting",):
         return _Reading("tail", index=index)
@@ -724,10 +729,12 @@ def roles_of(names, parents, positions, plan: str | None = None, *, up=None,
             key = (r.side, r.front, r.pair if plan == "multilegged" else None, dup)
             groups.setdefault(key, []).append(i)
     pair_names = sorted({k[2] for k in groups if k[2] is not None},
-                        key=lambda p: ("front", "mid", "back").index(p))
+                        key=lambda p: (1, int(p)) if p.isdigit()
+                        else (0, ("front", "mid", "back").index(p)))
     for key, members in groups.items():
         members, segs = _limb_segments(members, readings, parents, height, depth)
-        pair_number = (pair_names.index(key[2]) + 1) if key[2] is not None else None
+        pair_number = (None if key[2] is None else int(key[2]) if key[2].isdigit()
+                       else pair_names.index(key[2]) + 1)
         for i, seg in zip(members, segs):
             roles[i] = _limb_role(readings[i], plan, seg, pair_number=pair_number,
                                   n_pairs=len(pair_names))
@@ -1113,9 +1120,10 @@ def _body_axes(body):
 
 
 def joint_chains(parents, central=None) -> list[list[int]]:
-    """The skeleton cut into chains: the first from the root, each continuing through one
-    child (a ``central`` one first, then the one with the most descendants, then the lowest
-    index) down to a leaf; every other child starts a chain of its own. Chains are listed by
+    """The skeleton cut into chains: the first (the trunk) from the root, each continuing
+    through the child with the most descendants (the lowest index on a tie) down to a leaf,
+    except that the trunk goes on through ``central`` children only and ends where there is
+    none; every other child starts a chain of its own. Chains are listed by
     their first joint, joints from the body outward.
 
     Parameters
@@ -1123,11 +1131,11 @@ def joint_chains(parents, central=None) -> list[list[int]]:
     parents : (j,) int
         Parents before children, -1 for a root.
     central : (j,) bool, optional
-        Joints on the body's plane of symmetry: the trunk follows them.
+        Joints on the body's plane of symmetry: the trunk follows them (default: all).
     """
     parents = np.asarray(parents, dtype=np.int64).reshape(-1)
     n = len(parents)
-    central = np.zeros(n, dtype=bool) if central is None else np.asarray(central, dtype=bool)
+    central = np.ones(n, dtype=bool) if central is None else np.asarray(central, dtype=bool)
     children: list[list[int]] = [[] for _ in range(n)]
     for child, parent in enumerate(parents):
         if parent >= 0:
@@ -1142,7 +1150,12 @@ def joint_chains(parents, central=None) -> list[list[int]]:
         starts.remove(start)
         chain, j = [start], start
         while children[j]:
-            best = max(children[j], key=lambda c: (bool(central[c]), size[c], -c))
+            # The trunk goes on through central joints only.
+            going = [c for c in children[j] if central[c] or chains]
+            if not going:
+                starts += children[j]
+                break
+            best = max(going, key=lambda c: (size[c], -c))
             starts += [c for c in children[j] if c != best]
             chain.append(best)
             j = best
@@ -1155,26 +1168,36 @@ def chain_names(skeleton, body=None, *, trunk: str = "Spine", limb: str = "Limb"
     """Names by chain and side for a skeleton without roles: ``Spine_01`` ... along the
     trunk, ``Limb1_01.L`` ... along the other chains (:func:`joint_chains`).
 
-    The plane of symmetry is taken half way across the joints' extent along the character's
-    left (``cross(up, front)``); joints within 2% of the skeleton's extent of it are central,
-    and the trunk runs from the root through central joints. A chain whose joints lie on
-    average beyond that distance to the left is ``.L``, to the right ``.R``, otherwise
-    central. Chains are numbered in the order of their first joint, the k-th left and k-th
-    right chain (ordered by the height, then the frontness, of their first joint) sharing a
-    number (mirrored limbs: ``Limb1_03.L`` and ``Limb1_03.R``); joints count from 1 from the
+    The plane of symmetry is taken through the median of the joints along the character's
+    left (``cross(up, front)``: mirrored pairs balance, central joints lie on it). Joints
+    within 2% of the skeleton's extent of the plane are central, and the trunk runs from the
+    root through central joints. A chain
+    whose first joint's subtree lies beyond that distance to the left is ``.L``, to the right
+    ``.R``, otherwise central. Chains are numbered in the order of their first joint, the k-th
+    left and k-th right chain (ordered by the height, then the frontness, of their first joint)
+    sharing a number (mirrored limbs: ``Limb1_03.L`` and ``Limb1_03.R``); joints count from 1 from the
     body outward.
     """
     positions = np.asarray(skeleton.positions, dtype=np.float64).reshape(-1, 3)
     up, front = _body_axes(body)
     left = np.cross(up, front)
     lateral = positions @ left
-    lateral = lateral - (lateral.min() + lateral.max()) / 2 if len(lateral) else lateral
+    lateral = lateral - np.median(lateral) if len(lateral) else lateral
     extent = np.ptp(positions, axis=0).max() if len(positions) else 0.0
     tolerance = 0.02 * extent
-    chains = joint_chains(skeleton.parents, np.abs(lateral) <= tolerance)
+    # Where a joint and everything below it lie, on average: a leg's top joint beside the
+    # hips is on its leg's side, the chest with both arms on the plane.
+    parents = np.asarray(skeleton.parents, dtype=np.int64).reshape(-1)
+    total, count = lateral.astype(np.float64).copy(), np.ones(len(lateral))
+    for j in range(len(parents) - 1, 0, -1):
+        if parents[j] >= 0:
+            total[parents[j]] += total[j]
+            count[parents[j]] += count[j]
+    below = total / count
+    chains = joint_chains(parents, np.abs(lateral) <= tolerance)
     sides = [None]
     for chain in chains[1:]:
-        offset = lateral[chain].mean()
+        offset = below[chain[0]]
         sides.append(None if abs(offset) <= tolerance else ("L" if offset > 0 else "R"))
     names = [""] * len(positions)
     for k, j in enumerate(chains[0], 1):
