@@ -23,6 +23,8 @@ from .skeleton.steps import (clean_up_chains, finish_skeleton, group_joints, joi
 from .binding.skinning import bind
 from .body.plan import find_body
 from .body.placing import place_by_anatomy
+from .body.frames import describe_body
+from .body.names import name_bones, naming_for
 from .core.timing import StageClock
 
 __all__ = ["Rig", "RigOptions", "make_options", "rig", "field_with", "skeleton_with",
@@ -60,9 +62,12 @@ def rig(mesh, *, options: RigOptions | None = None, progress=None,
         (:func:`forcerig.skeleton.place_joints`);
     13. merge close joints, extend limb ends, make it symmetric and root it into a hierarchy
         (:func:`forcerig.skeleton.finish_skeleton`);
-    13b. know the body: up, front and body plan (:func:`forcerig.body.find_body`; options
+    14. know the body: up, front and body plan (:func:`forcerig.body.find_body`; options
         ``body``, ``up``, ``front``);
-    14. bind the skin vertices to the joints (§3.4; :func:`forcerig.binding.skinning.bind`).
+    15. place the plan's joints by anatomy (:func:`forcerig.body.placing.place_by_anatomy`);
+    16. name the bones from their roles in the chosen convention, or by chain and side
+        without roles (:func:`forcerig.body.names.name_bones`);
+    17. bind the skin vertices to the joints (§3.4; :func:`forcerig.binding.skinning.bind`).
 
     Parameters
     ----------
@@ -136,6 +141,8 @@ def rig(mesh, *, options: RigOptions | None = None, progress=None,
                          up=options.up, front=options.front)
         skeleton = place_by_anatomy(model, field, skeleton, body,                  # 15
                                     tables=options.body_tables)
+        skeleton = name_bones(skeleton, body, options.names)                       # 16
+        body = describe_body(body, skeleton, naming_for(body.plan, options.names))
 
     # Thin parts refined on finer grids (§5) carry the binding's paths along them.
     walked = binding_grid(field.grid, field.refined)
@@ -143,7 +150,7 @@ def rig(mesh, *, options: RigOptions | None = None, progress=None,
     check_memory(model, walked.voxel_size, options.memory_limit, interior=walked.n_interior,
                  joints=skeleton.n_joints)
     with clock("bind"):
-        binding = bind(model, skeleton, method=options.binding,                    # 14
+        binding = bind(model, skeleton, method=options.binding,                    # 17
                        joints_per_vertex=options.joints_per_vertex, grid=walked)
     result = Rig(model=model, skeleton=skeleton, binding=binding, options=options,
                  field=field, timings=clock.timings, body=body)

@@ -24,6 +24,7 @@ FLAGS = {
     "body": "--body",
     "up": "--up",
     "front": "--front",
+    "names": "--names",
 }
 
 
@@ -94,6 +95,7 @@ def _add_pipeline_options(parser: argparse.ArgumentParser, *, skeleton: bool = T
                                  "artists' rigs)")
     if binding:
         _add_binding_options(parser)
+        _add_naming_option(parser)
     parser.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
 
 
@@ -111,6 +113,16 @@ def _add_body_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--front", default=DEFAULT_AXIS, metavar="AXIS",
                         help="the direction the model faces: auto or a signed axis, across "
                              "--up (default: %(default)s)")
+def _add_naming_option(parser: argparse.ArgumentParser) -> None:
+    from ..core.defaults import DEFAULT_NAMING, NAMINGS
+
+    parser.add_argument("--names", choices=NAMINGS, default=DEFAULT_NAMING,
+                        help="bone names: mixamo (Hips, LeftForeArm...), unity (HumanBodyBones), "
+                             "vrm (VRM 1.0), ue (Unreal mannequin: pelvis, lowerarm_l...), "
+                             "blender (Rigify DEF- bones, .L/.R) or forcerig (FrontUpperLeg.L, "
+                             "Tail_01...); auto: mixamo for a humanoid, forcerig for the other "
+                             "body plans, chains and sides (Spine_02, Limb1_03.L) for a generic "
+                             "one (default: %(default)s)")
 
 
 def _add_single_joint_option(parser: argparse.ArgumentParser) -> None:

@@ -144,3 +144,7 @@ BODY_CHOICES = (DEFAULT_BODY, "humanoid", "quadruped", "winged", "multilegged", 
 #: Up and front: ``auto`` (found from the shape and skeleton) or a signed axis.
 DEFAULT_AXIS = "auto"
 SIGNED_AXES = ("+X", "-X", "+Y", "-Y", "+Z", "-Z")
+#: Bone naming conventions (``names`` / ``--names``): ``auto`` is Mixamo's for a humanoid and
+#: the package's own scheme for the other plans (:func:`forcerig.body.names.name_for`).
+NAMINGS = ("auto", "mixamo", "unity", "vrm", "ue", "blender", "forcerig")
+DEFAULT_NAMING = "auto"

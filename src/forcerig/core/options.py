@@ -15,9 +15,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from .defaults import (BINDINGS, BODY_CHOICES, DEFAULT_AXIS, DEFAULT_BACKEND, DEFAULT_BODY,
-                       SIGNED_AXES, DEFAULT_BINDING, DEFAULT_DIRECTIONS,
-                       DEFAULT_JOINTS_PER_VERTEX, DEFAULT_MAX_REFINEMENT, DEFAULT_MEMORY_LIMIT,
-                       DEFAULT_METHOD, DEFAULT_N_RAYS, DEFAULT_OCTREE_LEVEL, DEFAULT_VOXEL_SIZE,
+                       DEFAULT_BINDING, DEFAULT_DIRECTIONS, DEFAULT_JOINTS_PER_VERTEX,
+                       DEFAULT_MAX_REFINEMENT, DEFAULT_MEMORY_LIMIT, DEFAULT_METHOD,
+                       DEFAULT_N_RAYS, DEFAULT_NAMING, DEFAULT_OCTREE_LEVEL, DEFAULT_VOXEL_SIZE,
+                       NAMINGS, SIGNED_AXES,
                        DIRECTION_SETS, MAX_REFINEMENTS, METHODS, N_RAYS_RANGE,
                        OCTREE_LEVEL_RANGE, PAPER_BINDING, RAY_BACKENDS)
 from .errors import OptionError
@@ -132,6 +133,10 @@ class RigOptions:
         The body stage's learned proportions (:mod:`forcerig.body.tables`): None for the
         tables shipped with forcerig, or the path of a file written by
         ``forcerig train --body`` from a studio's own rigs.
+    names : str
+        How bones are named (:func:`forcerig.body.names.name_bones`): ``auto`` (Mixamo's
+        names for a humanoid, the package's scheme for the other plans, chains and sides for
+        ``generic``), ``mixamo``, ``unity``, ``vrm``, ``ue``, ``blender`` or ``forcerig``.
 
     Raises
     ------
@@ -155,6 +160,7 @@ class RigOptions:
     up: str | tuple = DEFAULT_AXIS
     front: str | tuple = DEFAULT_AXIS
     body_tables: str | None = None
+    names: str = DEFAULT_NAMING
 
     def __post_init__(self):
         # Every option is checked here, once, before any work: a bad value found by the stage
@@ -168,6 +174,7 @@ class RigOptions:
         _check_choice("method", self.method, METHODS)
         _check_choice("binding", self.binding, BINDINGS)
         _check_integer("joints_per_vertex", self.joints_per_vertex, 1, None)
+        _check_choice("names", self.names, NAMINGS)
         parse_memory_limit(self.memory_limit)
         if not _is_integer(self.max_refinement) or self.max_refinement not in MAX_REFINEMENTS:
             _refuse("max_refinement", f"must be 1 (off), 2, 4, 8 or 16, got {self.max_refinement!r}")
