@@ -8,7 +8,7 @@ The rigs are those of :mod:`body_data` (the four ``rigged*`` folders, their fiel
 roles of the artist's joints read from their names (:func:`forcerig.body.names.roles_of`), the
 plans those of ``benchmarks/body_plans.json`` and the orientation the rigs' own (as in
 :mod:`body_quality`, which scores tables fitted the same way on the other packs only).
-``forcerig train --body`` does the same from a studio's folder of rigs.
+``forcerig train --body-tables`` does the same from a studio's folder of rigs.
 """
 
 from __future__ import annotations

@@ -224,7 +224,9 @@ def test_generic_rig_is_todays_pipeline_bit_for_bit():
                  grid=binding_grid(rig.field.grid, rig.field.refined))
     assert rig.skeleton.positions.tobytes() == made.skeleton.positions.tobytes()
     assert rig.skeleton.parents.tobytes() == made.skeleton.parents.tobytes()
-    assert rig.skeleton.names == made.skeleton.names
+    # Only the names change: chains and sides (issue 19), never joint_NN.
+    assert len(rig.skeleton.names) == len(made.skeleton.names)
+    assert not any(name.startswith("joint_") for name in rig.skeleton.names)
     assert rig.binding.joints.tobytes() == today.joints.tobytes()
     assert rig.binding.weights.tobytes() == today.weights.tobytes()
     auto = forcerig.rig(source)

@@ -280,7 +280,7 @@ def test_forcerig_train_body_learns_the_tables_of_a_studios_rigs(tmp_path, monke
     vertices, faces = figure(HUMAN_CENTRAL, HUMAN_LEFT)
     write_rig(studio, "capsule_human", vertices, faces)
     monkeypatch.chdir(tmp_path)
-    assert main(["train", "--body", "studio", "-o", "tables.json", "--voxel-size", "0.03125",
+    assert main(["train", "--body-tables", "studio", "-o", "tables.json", "--voxel-size", "0.03125",
                  "-q"]) == 0
     tables = load_tables(tmp_path / "tables.json")
     assert tables["meta"]["models"] == ["studio/capsule_human (humanoid)"]

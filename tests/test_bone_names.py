@@ -268,7 +268,7 @@ def test_rest_pose_t_a_or_other(angle, forward, pose):
 
 @pytest.fixture(scope="module")
 def generic_rig():
-    return forcerig.rig(forcerig.data.MALE_CASUAL)
+    return forcerig.rig(forcerig.data.MALE_CASUAL, body="generic")
 
 
 def _assign_roles(skeleton):
@@ -449,10 +449,11 @@ def test_cli_rig_prints_the_body_line_and_names_bones(tmp_path, capsys, monkeypa
 
     monkeypatch.chdir(tmp_path)
     trimesh.creation.capsule(height=2.0, radius=0.4, count=[16, 16]).export("capsule.obj")
-    assert main(["rig", "capsule.obj", "-o", "capsule.json", "--names", "ue"]) == 0
+    assert main(["rig", "capsule.obj", "-o", "capsule.json", "--names", "ue",
+                 "--body", "generic"]) == 0
     out = capsys.readouterr().out
     data = json.loads((tmp_path / "capsule.json").read_text())
-    assert f"body:      generic, {len(data['names'])} bones (generic)" in out.splitlines()
+    assert f"body:      generic (1.00), {len(data['names'])} bones (generic)" in out.splitlines()
     assert data["names"][0] == "Spine_01" and data["options"]["names"] == "ue"
 
 

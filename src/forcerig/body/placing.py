@@ -138,7 +138,7 @@ def rig_body(reference, plan: str, *, up=(0.0, 1.0, 0.0)) -> tuple:
 
 
 def train_tables(folders, *, options=None, plan=None, progress=None) -> dict:
-    """The body tables learned from the artist rigs in ``folders`` (``forcerig train --body``).
+    """The body tables learned from the artist rigs in ``folders`` (``forcerig train --body-tables``).
 
     Each rig (``NAME.glb`` or the extracted ``NAME.bind.obj`` / ``.joints.json`` /
     ``.skin.npz``, :func:`forcerig.io.reference.list_references`) is voxelised with the

@@ -10,7 +10,7 @@ body's box (the fallback for a limb not found). Medians, not means: one rig with
 limb search got wrong moves a mean, not a median.
 
 Shipped as ``forcerig/data/body.json`` (plain lists), rebuilt by ``benchmarks/train_body.py``
-and by ``forcerig train --body`` from a studio's own rigs.
+and by ``forcerig train --body-tables`` from a studio's own rigs.
 """
 
 from __future__ import annotations

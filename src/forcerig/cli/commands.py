@@ -360,7 +360,7 @@ def cmd_train(args) -> int:
 
     out = args.output
     if not out.lower().endswith(".json"):
-        raise OutputError(f"a {'body table' if args.body else 'placement'} file ends in .json, "
+        raise OutputError(f"a {'body table' if args.learn_body else 'placement'} file ends in .json, "
                           f"got -o {quote_name(out)}")
     if os.path.isdir(out):
         raise OutputError(f"cannot write {quote_name(out)} (-o): it is a folder")
@@ -370,11 +370,11 @@ def cmd_train(args) -> int:
     for folder in args.dataset:
         if not os.path.isdir(folder):
             raise InputError("no such folder", folder)
-    if args.plan is not None and not args.body:
-        raise OptionError("--plan goes with --body (the body stage's tables)")
+    if args.plan is not None and not args.learn_body:
+        raise OptionError("--plan goes with --body-tables (the body stage's tables)")
     options = options_of(args)
     progress = TerminalProgress(not args.quiet)
-    if args.body:
+    if args.learn_body:
         from ..body.placing import train_tables
         from ..body.tables import save_tables
 

@@ -91,7 +91,7 @@ def _add_pipeline_options(parser: argparse.ArgumentParser, *, skeleton: bool = T
                                  "(default: %(default)s)")
         parser.add_argument("--body-tables", metavar="TABLES",
                             help="the body stage's proportions: a file written by forcerig "
-                                 "train --body (default: the tables shipped, learned from 91 "
+                                 "train --body-tables (default: the tables shipped, learned from 91 "
                                  "artists' rigs)")
     if binding:
         _add_binding_options(parser)
@@ -323,11 +323,11 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("-o", "--output", required=True, metavar="PLACEMENT",
                        help="placement file to write (.json)")
     train.add_argument("--seed", type=int, default=0, help="random seed (default: %(default)s)")
-    train.add_argument("--body", action="store_true",
-                       help="learn the body stage's tables (rig --body-tables) instead")
+    train.add_argument("--body-tables", dest="learn_body", action="store_true",
+                       help="learn the body stage's tables (for rig --body-tables) instead")
     train.add_argument("--plan", choices=("humanoid", "quadruped", "winged", "multilegged",
                                           "limbless"),
-                       help="with --body: every rig's body plan (default: read from its "
+                       help="with --body-tables: every rig's body plan (default: read from its "
                             "bone names)")
     _add_pipeline_options(train, skeleton=False)
 

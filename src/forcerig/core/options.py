@@ -132,7 +132,7 @@ class RigOptions:
     body_tables : str or None
         The body stage's learned proportions (:mod:`forcerig.body.tables`): None for the
         tables shipped with forcerig, or the path of a file written by
-        ``forcerig train --body`` from a studio's own rigs.
+        ``forcerig train --body-tables`` from a studio's own rigs.
     names : str
         How bones are named (:func:`forcerig.body.names.name_bones`): ``auto`` (Mixamo's
         names for a humanoid, the package's scheme for the other plans, chains and sides for
