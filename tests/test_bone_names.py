@@ -453,7 +453,9 @@ def test_cli_rig_prints_the_body_line_and_names_bones(tmp_path, capsys, monkeypa
                  "--body", "generic"]) == 0
     out = capsys.readouterr().out
     data = json.loads((tmp_path / "capsule.json").read_text())
-    assert f"body:      generic (1.00), {len(data['names'])} bones (generic)" in out.splitlines()
+    line = next(line for line in out.splitlines() if line.startswith("body:"))
+    assert line.startswith("body:      generic (1.00), up ")
+    assert line.endswith(f", {len(data['names'])} bones (generic)")
     assert data["names"][0] == "Spine_01" and data["options"]["names"] == "ue"
 
 

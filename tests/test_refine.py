@@ -37,6 +37,8 @@ def _rod(a, b, side):
 
 
 def _rig(mesh, **options):
+    # The curve skeleton of the thin parts is under test: the generic plan (no body stage).
+    options.setdefault("body", "generic")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         result = forcerig.rig((mesh.vertices, mesh.faces), **options)

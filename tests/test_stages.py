@@ -51,7 +51,7 @@ def _calls_in_order(function) -> list[str]:
 
 def test_rig_calls_every_stage_of_its_docstring_by_name_in_order():
     stages = _docstring_stages(pipeline.rig)
-    assert [n for n, _ in stages] == list(range(1, 15))
+    assert [n for n, _ in stages] == list(range(1, 18))
     names = [name for _, name in stages]
     assert None not in names
     called = [name for name in _calls_in_order(pipeline.rig) if name in names]
@@ -88,7 +88,7 @@ def test_the_readme_numbers_the_stages_as_rig_does():
                                             ("field.directions", 3),
                                             ("skeleton.candidates", 7),
                                             ("skeleton.thinning", 8),
-                                            ("binding.skinning", 14)])
+                                            ("binding.skinning", 17)])
 def test_each_stage_module_says_its_number(module, number):
     import importlib
 
@@ -99,7 +99,8 @@ def test_rig_is_force_field_then_skeletonize_then_bind_bit_for_bit():
     seen = []
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # thin parts, bones outside: both runs warn alike
-        result = forcerig.rig(DATA / "ant.ply", voxel_size=1 / 32,
+        # The generic plan: the body stage keeps the curve skeleton as it is.
+        result = forcerig.rig(DATA / "ant.ply", voxel_size=1 / 32, body="generic",
                               progress=lambda *report: seen.append(report))
         field = forcerig.force_field(DATA / "ant.ply", voxel_size=1 / 32)
         skeleton = forcerig.skeletonize(field)

@@ -5,11 +5,11 @@ Repulsive Force Field* (Pacific Graphics 2003), and goes beyond it where real me
 
 The public API::
 
-    rig(mesh, **options) -> Rig                 the whole pipeline, stages 1-14
+    rig(mesh, **options) -> Rig                 the whole pipeline, stages 1-17
     load(mesh) -> Model                         stage 1 (§3)
     force_field(mesh, ...) -> ForceField        stages 1-6 (§3.1-3.2, §5)
     skeletonize(field, options) -> Skeleton     stages 7-13 (§3.3)
-    bind(model, skeleton, ...) -> Binding       stage 14 (§3.4)
+    bind(model, skeleton, ...) -> Binding       stage 17 (§3.4)
     pose(rig, rotations) -> vertices            forward kinematics + skinning (§3.4)
     export.write(rig, path)                     .glb, skeleton .json, RigNet .txt, .fbx
     rig_many(paths, out_dir, ...) -> BatchRun   many models in parallel, with a manifest

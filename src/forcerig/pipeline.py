@@ -136,7 +136,7 @@ def rig(mesh, *, options: RigOptions | None = None, progress=None,
         skeleton = finish_skeleton(field, chains, placed, settings)                # 13
     # The body stage (issue 19): the plan and orientation, then the plan's joints placed by
     # anatomy; ``generic`` keeps the curve skeleton, bit for bit.
-    with clock("body", report=False):
+    with clock("body"):
         body = find_body(model, field, skeleton, plan=options.body,                # 14
                          up=options.up, front=options.front)
         skeleton = place_by_anatomy(model, field, skeleton, body,                  # 15

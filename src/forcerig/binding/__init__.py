@@ -1,1 +1,1 @@
-"""Stage 14 (§3.4): skin weights binding the mesh to the skeleton."""
+"""Stage 17 (§3.4): skin weights binding the mesh to the skeleton."""

@@ -1,4 +1,4 @@
-"""Stage 14: binding skin vertices to the skeleton (paper §3.4).
+"""Stage 17: binding skin vertices to the skeleton (paper §3.4).
 
 A binding is three independent choices, named together ``WEIGHTING-DISTANCE-TARGET`` (for
 instance ``shepard-volume-bones``):

@@ -1,7 +1,7 @@
 """The pipeline's result types, in one module that imports no stage.
 
 :class:`Model` (stage 1, §3), :class:`Grid` (stage 2, §3.1), :class:`ForceField` (stages 5-6,
-§3.1-3.2, §5), :class:`Skeleton` (stages 7-13, §3.3), :class:`Binding` (stage 14, §3.4) and
+§3.1-3.2, §5), :class:`Skeleton` (stages 7-13, §3.3), :class:`Binding` (stage 17, §3.4) and
 :class:`Rig`, all frozen dataclasses of read-only numpy arrays. Export, reference reading and
 evaluation import them from here without loading any numerical stage; the stage modules
 import them from here too, so ``forcerig.io.model.Model``, ``forcerig.field.force.ForceField`` and the
