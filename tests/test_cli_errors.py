@@ -632,13 +632,13 @@ def test_four_writers_of_one_output_leave_one_complete_file(tmp_path):
 # The README's API example runs
 
 def test_readme_api_example_runs(tmp_path, monkeypatch):
-    from forcerig.data import DEMO_MODEL
+    from forcerig.data import MALE_CASUAL
 
     with open(os.path.join(REPO, "README.md"), encoding="utf-8") as handle:
         text = handle.read()
     block = text.split("## Python API", 1)[1].split("```python\n", 1)[1].split("```", 1)[0]
     monkeypatch.chdir(tmp_path)
-    os.symlink(DEMO_MODEL, "character.obj")
+    os.symlink(MALE_CASUAL, "character.obj")  # a humanoid: the example bends LeftForeArm
     namespace: dict = {}
     exec(compile(block, "README.md", "exec"), namespace)
     posed = namespace["posed"]
