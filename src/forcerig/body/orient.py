@@ -243,7 +243,8 @@ def feet_apart(interior, up, mirror, offset, size) -> bool:
 
 def model_size(points) -> float:
     """The longest side of the points' bounding box."""
-    return max(float((points.max(axis=0) - points.min(axis=0)).max()), 1e-12)
+    columns = np.ascontiguousarray(np.asarray(points, dtype=np.float64).T)  # fast row reductions
+    return max(float((columns.max(axis=1) - columns.min(axis=1)).max()), 1e-12)
 
 
 #: The surface and interior points the cues read at most (evenly strided, deterministic).
@@ -252,7 +253,7 @@ MAX_POINTS = 6000
 
 def _strided(points, limit: int = MAX_POINTS):
     step = -(-len(points) // limit)
-    return points[::step] if step > 1 else points
+    return np.ascontiguousarray(points[::step] if step > 1 else points, dtype=np.float64)
 
 
 def mirror_plane_of(grid, interior: np.ndarray) -> tuple[np.ndarray, float, float]:

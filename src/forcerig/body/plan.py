@@ -203,13 +203,23 @@ def _longest_path(parents, joints=None):
     if n == 0:
         return 0 if joints is None else 0.0
     neighbours: list[list[int]] = [[] for _ in range(n)]
-    for child, parent in enumerate(parents):
+    for child, parent in enumerate(parents.tolist()):
         if parent >= 0:
-            neighbours[child].append(int(parent))
-            neighbours[int(parent)].append(child)
+            neighbours[child].append(parent)
+            neighbours[parent].append(child)
+    if joints is None:
+        lengths = np.ones(n)
+    else:
+        joints = np.asarray(joints, dtype=np.float64)
+        lengths = np.zeros(n)
+        child = np.flatnonzero(parents >= 0)
+        lengths[child] = np.linalg.norm(joints[child] - joints[parents[child]], axis=1)
+    lengths = lengths.tolist()
+    parents = parents.tolist()
 
     def step(a, b):
-        return 1.0 if joints is None else float(np.linalg.norm(joints[a] - joints[b]))
+        # The edge between a joint and its parent, whichever of the two is the child.
+        return lengths[a] if parents[a] == b else lengths[b]
 
     def farthest(start):
         # A tree: the first visit of a joint is along its only path.
