@@ -118,7 +118,7 @@ def test_rig_is_force_field_then_skeletonize_then_bind_bit_for_bit():
         reports = [(done, total) for s, done, total in seen if s == stage]
         assert reports[0][0] == 0 and reports[-1][0] == reports[-1][1]
     assert list(result.timings) == ["load", "voxelize", "scene", "rays", "refine", "skeleton",
-                                    "bind"]
+                                    "body", "bind"]
     assert list(result.field.timings) == ["load", "voxelize", "scene", "rays", "refine"]
     assert list(field.timings) == list(result.field.timings)
 
