@@ -13,7 +13,8 @@ Ground truth:
 
 * plan: ``benchmarks/body_plans.json`` (read from each ``SOURCES.md``'s kind);
 * up and front of the rigged models, from the artist's deforming skeleton, its joints' roles
-  read from their names (:func:`forcerig.body.names.roles_of`): up from the feet to the hips when the names give both, else the glTF file's +Y; the character's left
+  read from their names (:func:`forcerig.body.names.roles_of`): up from the feet to the hips
+  when the names give both, else the glTF file's +Y; the character's left
   from its ``.R`` joints to its ``.L`` ones, front = left x up; without sides, from the hips to
   the head across up; models whose names give neither have no front truth (counted apart).
   Right means our signed axis is the artist's.
@@ -155,6 +156,7 @@ def settings():
 
 def evaluate(entries: dict, truth: dict) -> dict:
     """Per model: the orientation, the plan of every grid setting."""
+    from forcerig.body import find_body
     from forcerig.body.orient import find_orientation
     from forcerig.body.plan import PLAN_RULES, _unit_orientation, classify, limb_census
 
@@ -164,6 +166,8 @@ def evaluate(entries: dict, truth: dict) -> dict:
         field, skeleton = entry["field"], entry["skeleton"]
         model = field.model
         t0 = time.perf_counter()
+        find_body(model, field, skeleton)
+        seconds = time.perf_counter() - t0
         found = find_orientation(model, field, skeleton)
         unit = _unit_orientation(found, model)
         census = {}
@@ -175,7 +179,6 @@ def evaluate(entries: dict, truth: dict) -> dict:
         shipped = limb_census(model.vertices, field.grid.centers,
                               model.to_unit(skeleton.positions), skeleton.parents, unit,
                               edges=skeleton.edges)
-        seconds = time.perf_counter() - t0
         plans = [classify(census[tuple(s[k] for k in CENSUS_KEYS)], s)[0] for s in grid]
         out[key] = {"orientation": found, "plans": plans, "shipped": classify(shipped)[0],
                     "census": shipped, "seconds": seconds,
@@ -254,7 +257,8 @@ def main(argv=None) -> int:
     print(f"  up:    {share(up_known, lambda k: ori[k].up_axis == frames[k][0])}")
     print(f"  front: {share(front_known, lambda k: ori[k].front_axis == frames[k][1])} "
           f"(of those whose names give a front; {len(rigged) - len(front_known)} do not)")
-    print(f"  both:  {share(front_known, lambda k: ori[k].up_axis == frames[k][0] and ori[k].front_axis == frames[k][1])}")
+    both = share(front_known, lambda k: (ori[k].up_axis, ori[k].front_axis) == frames[k][:2])
+    print(f"  both:  {both}")
     by_plan = collections.defaultdict(list)
     for k in rigged:
         by_plan[truth[k]["plan"]].append(k)
@@ -264,7 +268,8 @@ def main(argv=None) -> int:
               f"   front {share(known, lambda k: ori[k].front_axis == frames[k][1]):>14s}")
     seconds = [results[k]["seconds"] for k in entries]
     print(f"find_body on the cache: median {1000 * np.median(seconds):.1f} ms, max "
-          f"{1000 * np.max(seconds):.1f} ms per model (orientation and 9 censuses)")
+          f"{1000 * np.max(seconds):.1f} ms per model (load average "
+          f"{os.getloadavg()[0]:.1f}; benchmarks/bench_body.py times it inside rig())")
     if args.models:
         for k in entries:
             o, c = ori[k], results[k]["census"]

@@ -259,10 +259,13 @@ def _strided(points, limit: int = MAX_POINTS):
 def mirror_plane_of(grid, interior: np.ndarray) -> tuple[np.ndarray, float, float]:
     """The model's plane of mirror symmetry (unit cube).
 
-    The grid-axis plane of the interior voxels (:func:`forcerig.skeleton.symmetry.grid_mirror_plane`,
+    The grid-axis plane of the interior voxels
+    (:func:`forcerig.skeleton.symmetry.grid_mirror_plane`,
     measured once per grid and shared with the skeleton's symmetry rule) when it overlaps its
     image by :data:`AXIS_PLANE_IOU`; otherwise the best of it and the interior's principal
-    planes through its centroid (a model turned off the grid's axes).
+    planes through its centroid (a model turned off the grid's axes). A body
+    :data:`ELONGATED` times longer than wide that the grid mirrors across its length (a
+    capsule, a snake) takes the best grid plane along its length instead.
 
     Parameters
     ----------
