@@ -50,8 +50,10 @@ ELONGATED = 2.0
 #: limb ends closer than ``FOOT_MERGE`` are one foot (toes).
 FLOOR = 0.08
 OFF_PLANE = 0.03
+#: ... or, on a narrow body, ``OFF_PLANE_WIDTH`` of its width across the plane.
+OFF_PLANE_WIDTH = 0.15
 LEG_DROP = 0.08
-LEG_STEEP = 0.5
+LEG_STEEP = 0.4
 FOOT_MERGE = 0.06
 #: The feet that make a floor.
 MIN_LEGS = 2
@@ -203,13 +205,15 @@ def leg_ends(joints, chains, points, up, mirror, offset, size=None) -> np.ndarra
 def _leg_ends(joints, chains, points, up, mirror, offset, size):
     """:func:`leg_ends` and the sum of the legs' drops along ``up``."""
     floor = float((points @ up).min())
+    across = points @ mirror
+    off_plane = min(OFF_PLANE * size, OFF_PLANE_WIDTH * float(across.max() - across.min()))
     ends, drops = [], []
     for chain in chains:
         if len(chain) < 2:
             continue
         end, root = joints[chain[-1]], joints[chain[0]]
         drop = float((root - end) @ up)
-        if (end @ up - floor < FLOOR * size and abs(end @ mirror - offset) > OFF_PLANE * size
+        if (end @ up - floor < FLOOR * size and abs(end @ mirror - offset) > off_plane
                 and drop > LEG_DROP * size
                 and drop >= LEG_STEEP * float(np.linalg.norm(root - end))):
             ends.append(end)

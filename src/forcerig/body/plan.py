@@ -13,8 +13,8 @@ the order they are tried (:func:`classify`):
     :data:`PLAN_RULES` ``many`` or more (legs that do not all reach the floor: spiders,
     octopus arms);
 ``quadruped``
-    four or five legs; or two legs spread far along the front (one front, one hind leg
-    seen);
+    four or five legs; or two or three legs spread far along the front (front and hind
+    legs, some not seen);
 ``winged``
     two legs and a pair of limbs longer than ``wing`` of the model's size;
 ``limbless``
@@ -265,7 +265,7 @@ def classify(census: LimbCensus, rules: dict | None = None) -> tuple[str, float]
     if c.legs >= 2:
         if c.wing_pairs >= 1:
             return "winged", _clear(0.5)
-        if c.legs == 2 and c.feet_spread >= rules["spread"]:
+        if c.feet_spread >= rules["spread"]:
             return "quadruped", _clear(c.feet_spread / rules["spread"] - 1.0)
         if c.height < rules["low"] and lying >= rules["elongation"]:
             return "limbless", _clear(1.0 - c.height / rules["low"])
