@@ -50,8 +50,10 @@ ELONGATED = 2.0
 #: limb ends closer than ``FOOT_MERGE`` are one foot (toes).
 FLOOR = 0.08
 OFF_PLANE = 0.03
+#: ... or, on a narrow body, ``OFF_PLANE_WIDTH`` of its width across the plane.
+OFF_PLANE_WIDTH = 0.15
 LEG_DROP = 0.08
-LEG_STEEP = 0.5
+LEG_STEEP = 0.4
 FOOT_MERGE = 0.06
 #: The feet that make a floor.
 MIN_LEGS = 2
@@ -203,13 +205,15 @@ def leg_ends(joints, chains, points, up, mirror, offset, size=None) -> np.ndarra
 def _leg_ends(joints, chains, points, up, mirror, offset, size):
     """:func:`leg_ends` and the sum of the legs' drops along ``up``."""
     floor = float((points @ up).min())
+    across = points @ mirror
+    off_plane = min(OFF_PLANE * size, OFF_PLANE_WIDTH * float(across.max() - across.min()))
     ends, drops = [], []
     for chain in chains:
         if len(chain) < 2:
             continue
         end, root = joints[chain[-1]], joints[chain[0]]
         drop = float((root - end) @ up)
-        if (end @ up - floor < FLOOR * size and abs(end @ mirror - offset) > OFF_PLANE * size
+        if (end @ up - floor < FLOOR * size and abs(end @ mirror - offset) > off_plane
                 and drop > LEG_DROP * size
                 and drop >= LEG_STEEP * float(np.linalg.norm(root - end))):
             ends.append(end)
@@ -243,7 +247,8 @@ def feet_apart(interior, up, mirror, offset, size) -> bool:
 
 def model_size(points) -> float:
     """The longest side of the points' bounding box."""
-    return max(float((points.max(axis=0) - points.min(axis=0)).max()), 1e-12)
+    columns = np.ascontiguousarray(np.asarray(points, dtype=np.float64).T)  # fast row reductions
+    return max(float((columns.max(axis=1) - columns.min(axis=1)).max()), 1e-12)
 
 
 #: The surface and interior points the cues read at most (evenly strided, deterministic).
@@ -252,16 +257,19 @@ MAX_POINTS = 6000
 
 def _strided(points, limit: int = MAX_POINTS):
     step = -(-len(points) // limit)
-    return points[::step] if step > 1 else points
+    return np.ascontiguousarray(points[::step] if step > 1 else points, dtype=np.float64)
 
 
 def mirror_plane_of(grid, interior: np.ndarray) -> tuple[np.ndarray, float, float]:
     """The model's plane of mirror symmetry (unit cube).
 
-    The grid-axis plane of the interior voxels (:func:`forcerig.skeleton.symmetry.grid_mirror_plane`,
+    The grid-axis plane of the interior voxels
+    (:func:`forcerig.skeleton.symmetry.grid_mirror_plane`,
     measured once per grid and shared with the skeleton's symmetry rule) when it overlaps its
     image by :data:`AXIS_PLANE_IOU`; otherwise the best of it and the interior's principal
-    planes through its centroid (a model turned off the grid's axes).
+    planes through its centroid (a model turned off the grid's axes). A body
+    :data:`ELONGATED` times longer than wide that the grid mirrors across its length (a
+    capsule, a snake) takes the best grid plane along its length instead.
 
     Parameters
     ----------

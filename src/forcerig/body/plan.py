@@ -13,8 +13,8 @@ the order they are tried (:func:`classify`):
     :data:`PLAN_RULES` ``many`` or more (legs that do not all reach the floor: spiders,
     octopus arms);
 ``quadruped``
-    four or five legs; or two legs spread far along the front (one front, one hind leg
-    seen);
+    four or five legs; or two or three legs spread far along the front (front and hind
+    legs, some not seen);
 ``winged``
     two legs and a pair of limbs longer than ``wing`` of the model's size;
 ``limbless``
@@ -203,13 +203,23 @@ def _longest_path(parents, joints=None):
     if n == 0:
         return 0 if joints is None else 0.0
     neighbours: list[list[int]] = [[] for _ in range(n)]
-    for child, parent in enumerate(parents):
+    for child, parent in enumerate(parents.tolist()):
         if parent >= 0:
-            neighbours[child].append(int(parent))
-            neighbours[int(parent)].append(child)
+            neighbours[child].append(parent)
+            neighbours[parent].append(child)
+    if joints is None:
+        lengths = np.ones(n)
+    else:
+        joints = np.asarray(joints, dtype=np.float64)
+        lengths = np.zeros(n)
+        child = np.flatnonzero(parents >= 0)
+        lengths[child] = np.linalg.norm(joints[child] - joints[parents[child]], axis=1)
+    lengths = lengths.tolist()
+    parents = parents.tolist()
 
     def step(a, b):
-        return 1.0 if joints is None else float(np.linalg.norm(joints[a] - joints[b]))
+        # The edge between a joint and its parent, whichever of the two is the child.
+        return lengths[a] if parents[a] == b else lengths[b]
 
     def farthest(start):
         # A tree: the first visit of a joint is along its only path.
@@ -255,7 +265,7 @@ def classify(census: LimbCensus, rules: dict | None = None) -> tuple[str, float]
     if c.legs >= 2:
         if c.wing_pairs >= 1:
             return "winged", _clear(0.5)
-        if c.legs == 2 and c.feet_spread >= rules["spread"]:
+        if c.feet_spread >= rules["spread"]:
             return "quadruped", _clear(c.feet_spread / rules["spread"] - 1.0)
         if c.height < rules["low"] and lying >= rules["elongation"]:
             return "limbless", _clear(1.0 - c.height / rules["low"])
