@@ -69,8 +69,8 @@ def _bend(path: np.ndarray, t: float, knots=()):
     inner = inner[(inner > 0) & (inner < len(path) - 1)]
     if not len(inner):
         return None
-    a = _along(path, cum, cum[inner] - chord)
-    b = _along(path, cum, cum[inner] + chord)
+    a = along(path, cum, cum[inner] - chord)
+    b = along(path, cum, cum[inner] + chord)
     u, v = path[inner] - a, b - path[inner]
     nu, nv = np.linalg.norm(u, axis=1), np.linalg.norm(v, axis=1)
     ok = (nu > 0) & (nv > 0)
@@ -81,7 +81,7 @@ def _bend(path: np.ndarray, t: float, knots=()):
     return best
 
 
-def _along(path: np.ndarray, cum: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+def along(path: np.ndarray, cum: np.ndarray, lengths: np.ndarray) -> np.ndarray:
     """Points of a polyline at arc lengths ``lengths`` (clipped to its length), ``cum`` its
     cumulative arc length."""
     s = np.clip(lengths, 0.0, cum[-1])
@@ -215,6 +215,32 @@ def _entry(fractions: np.ndarray, depth: np.ndarray) -> float:
     return ENTRY_DEFAULT
 
 
+#: The end of a limb proper (wrist, ankle) lies in this stretch past its entry into the body
+#: (fractions of the stretch from the entry to the limb's end).
+END_SPAN = (0.5, 0.95)
+
+
+def _end_landmark(limb: str, points, fractions, depth, entry: float) -> float:
+    """Where a leg proper ends and its foot begins, past its entry: the first point from which
+    the path runs more along the ground than down (the ankle, where the foot turns forward),
+    within :data:`END_SPAN` of the stretch from the entry to the end. Other limbs (arms,
+    wings) have no such turn in a rest pose, and their narrowest place is not reliably the
+    wrist (gloves, big hands): their second landmark is the middle of that span, which keeps
+    their coordinates linear between the entry and the end."""
+    lo = entry + END_SPAN[0] * (1.0 - entry)
+    hi = entry + END_SPAN[1] * (1.0 - entry)
+    span = np.flatnonzero((fractions >= lo) & (fractions <= hi))
+    if not len(span):
+        return 0.5 * (lo + hi)
+    if "leg" in limb.split(".")[0]:
+        step = np.diff(points, axis=0)
+        for i in span:
+            if i < len(step) and abs(step[i, 1]) < np.hypot(step[i, 0], step[i, 2]):
+                return float(fractions[i])
+        return float(fractions[span[-1]])
+    return 0.5 * (lo + hi)
+
+
 def _torso_knots(points, fractions, depth, join) -> tuple:
     """A torso's landmarks: where the front limbs join it (the point nearest ``join``, a
     body-frame point, or 0.6 without one) and its narrowest place between there and 0.95
@@ -314,7 +340,8 @@ def limb_paths(interior: Interior, plan: str) -> dict:
         fractions = _fractions(points)
         depth = interior.depth[voxels]
         if side_of(limb) is not None:
-            knots = (_entry(fractions, depth),)
+            entry = _entry(fractions, depth)
+            knots = (entry, _end_landmark(limb, points, fractions, depth, entry))
         elif limb == "torso" and plan in ("humanoid", "winged", "quadruped"):
             knots = _torso_knots(points, fractions, depth,
                                  None if join is None else frame[join])
@@ -351,9 +378,13 @@ def role_rows(interior: Interior, paths: dict, plan: str, roles, positions) -> d
 
     Returns
     -------
-    dict of str to (t or None, (3,) offset or None, (3,) box place)
+    dict of str to list of (u, offset, place)
         Keyed by role; sided roles under their left-side name (``forearm.L`` holds both
-        sides, each as rows of a list).
+        sides, each a row of the list): ``u`` the landmark coordinate (:func:`to_knots`) of
+        the path point nearest the artist's joint, ``offset`` (3,) the joint minus that point
+        and ``place`` (3,) the joint, both in the body frame over the body's size with the
+        left component pointing away from the mirror plane. ``u`` and ``offset`` are None
+        when the limb was not found.
     """
     size = interior.size
     frame = interior.to_frame(np.asarray(positions, dtype=np.float64).reshape(-1, 3))

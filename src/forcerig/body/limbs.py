@@ -351,8 +351,8 @@ def assign_ends(interior: Interior, ends: list, plan: str) -> dict:
     Humanoid: ``foot.L/R`` the lowest end on each side, ``head`` the top of the head
     (:func:`top_of_head`), ``hand.L/R`` the end farthest from the mirror plane of the rest
     on each side above the feet. Quadruped:
-    the lowest ends off the plane, the frontmost and hindmost on each side the ``front_foot``
-    and ``back_foot``, ``head`` the frontmost of the rest, ``tail`` the hindmost central one.
+    on each side the lowest end off the plane in the front half of the body's box the
+    ``front_foot``, in the back half the ``back_foot``, ``head`` the frontmost of the rest, ``tail`` the hindmost central one.
     Winged: ``foot`` as a humanoid's, ``wing`` the longest of the rest per side, then head and
     tail as a quadruped's. Multilegged: ``leg{k}`` the low side ends paired front to back.
     Limbless: ``head`` and ``tail``, the two ends of the longest path along the front axis.
@@ -401,9 +401,13 @@ def assign_ends(interior: Interior, ends: list, plan: str) -> dict:
         low = 0.4 * frame[:, 1].max()
         for s in ("L", "R"):
             cands = [k for k in free if side(k) == s and tips[k][1] < low]
-            if len(cands) >= 2:
-                front = max(cands, key=lambda k: tips[k][2])
-                back = min(cands, key=lambda k: tips[k][2])
+            # The lowest end of a side in the front half of the body and in the back half
+            # (of its box along the front): its feet (not two tips of one hoof or paw).
+            fore = [k for k in cands if tips[k][2] >= 0.0]
+            hind = [k for k in cands if tips[k][2] < 0.0]
+            if fore and hind:
+                front = min(fore, key=lambda k: (tips[k][1], k))
+                back = min(hind, key=lambda k: (tips[k][1], k))
                 take(f"front_foot.{s}", front)
                 take(f"back_foot.{s}", back)
     if plan in ("quadruped", "winged"):
