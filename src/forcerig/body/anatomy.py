@@ -241,16 +241,22 @@ def _end_landmark(limb: str, points, fractions, depth, entry: float) -> float:
     return 0.5 * (lo + hi)
 
 
+#: The neck lies in this first fraction of a torso's stretch from the front limbs to its end.
+NECK_SPAN = 0.6
+
+
 def _torso_knots(points, fractions, depth, join) -> tuple:
     """A torso's landmarks: where the front limbs join it (the point nearest ``join``, a
-    body-frame point, or 0.6 without one) and its narrowest place between there and 0.95
-    (the neck)."""
+    body-frame point, or 0.6 without one) and its narrowest place in the first
+    :data:`NECK_SPAN` of the stretch from there to the torso's end (the neck: beyond it the
+    skull narrows to its top)."""
     if join is None:
         first = 0.6
     else:
         first = float(fractions[int(np.argmin(np.linalg.norm(points - join, axis=1)))])
     first = float(np.clip(first, 0.05, 0.9))
-    beyond = np.flatnonzero((fractions > first) & (fractions < 0.95))
+    beyond = np.flatnonzero((fractions > first)
+                            & (fractions < first + NECK_SPAN * (1.0 - first)))
     neck = float(fractions[beyond[np.argmin(depth[beyond])]]) if len(beyond) else \
         0.5 * (first + 1.0)
     return (first, max(neck, first + 1e-6))

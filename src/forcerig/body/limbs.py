@@ -31,9 +31,6 @@ from scipy.spatial import cKDTree
 #: body's size (the longest side of its box in the body frame).
 MIN_BRANCH = 0.06
 
-#: Local maxima of the path length tried as limb ends, longest first.
-MAX_CANDIDATES = 400
-
 #: Vertices whose mirror images test the mirror symmetry, and the median gap (a fraction of the
 #: body's size) up to which the mesh counts as mirror symmetric.
 MIRROR_SAMPLES = 2000
@@ -264,38 +261,40 @@ def limb_ends(interior: Interior, min_branch: float = MIN_BRANCH) -> list:
     """The tree's far ends whose branches are at least ``min_branch`` of the body's size,
     longest path first.
 
+    The tree is cut into branches by its longest paths: every voxel passes on, towards the
+    core, the farthest leaf below it; where two meet, the nearer leaf's branch ends there
+    (its ``joint``) and the farther one's goes on. So every leaf is weighed, however many
+    small ones (the folds of a shoe) lie farther out.
+
     Returns
     -------
     list of End
     """
     arc = interior.arclength
-    finite = np.isfinite(arc)
-    pred = interior.predecessor
-    n = len(arc)
-    # Tree leaves with the longest paths: a voxel no other voxel has as parent.
-    has_child = np.zeros(n, dtype=bool)
-    has_child[pred[pred >= 0]] = True
-    leaves = np.flatnonzero(~has_child & finite)
-    leaves = leaves[np.argsort(-arc[leaves], kind="stable")][:MAX_CANDIDATES]
-    marked = np.zeros(n, dtype=bool)
-    marked[interior.core] = True
-    pred_list = pred.tolist()
-    ends = []
-    limit = min_branch * interior.size
-    for leaf in leaves.tolist():
-        walk = [leaf]
-        v = leaf
-        while not marked[v]:
-            v = pred_list[v]
-            if v < 0:
-                break
-            walk.append(v)
-        if v < 0:
+    pred = interior.predecessor.tolist()
+    order = np.flatnonzero(np.isfinite(arc))
+    order = order[np.argsort(-arc[order], kind="stable")].tolist()
+    arc_list = arc.tolist()
+    best = [-1] * len(arc_list)
+    branches = []
+    for v in order:
+        if best[v] < 0:
+            best[v] = v
+        p = pred[v]
+        if p < 0:
+            branches.append((best[v], v))
             continue
-        length = float(arc[leaf] - arc[v])
-        if length >= limit:
-            marked[walk] = True
-            ends.append(End(voxel=int(leaf), joint=int(v), length=length))
+        if best[p] < 0:
+            best[p] = best[v]
+        elif arc_list[best[v]] > arc_list[best[p]]:
+            branches.append((best[p], p))
+            best[p] = best[v]
+        else:
+            branches.append((best[v], p))
+    limit = min_branch * interior.size
+    ends = [End(voxel=int(leaf), joint=int(joint), length=float(arc_list[leaf] - arc_list[joint]))
+            for leaf, joint in branches if arc_list[leaf] - arc_list[joint] >= limit]
+    ends.sort(key=lambda e: (-arc_list[e.voxel], e.voxel))
     return ends
 
 
@@ -345,6 +344,14 @@ def top_of_head(interior: Interior) -> End:
     return End(voxel=voxel, joint=interior.core, length=float(interior.arclength[voxel]))
 
 
+def _toe(cands, tips, spacing) -> int:
+    """Of limb ends at a foot, the toe: the frontmost of those within two voxels of the
+    lowest (a shoe's or a paw's folds make ends of their own)."""
+    low = min(tips[k][1] for k in cands)
+    near = [k for k in cands if tips[k][1] <= low + 2.0 * spacing]
+    return max(near, key=lambda k: (tips[k][2], -k))
+
+
 def assign_ends(interior: Interior, ends: list, plan: str) -> dict:
     """Which limb end is which, for a body plan.
 
@@ -383,7 +390,7 @@ def assign_ends(interior: Interior, ends: list, plan: str) -> dict:
         for s in ("L", "R"):
             cands = [k for k in free if side(k) == s and tips[k][1] < low]
             if cands:
-                take(f"foot.{s}", min(cands, key=lambda k: tips[k][1]))
+                take(f"foot.{s}", _toe(cands, tips, interior.spacing))
         if plan == "humanoid":
             out["head"] = top_of_head(interior)
             feet_y = max([tips[ends.index(out[f"foot.{s}"])][1] for s in "LR"
@@ -406,8 +413,8 @@ def assign_ends(interior: Interior, ends: list, plan: str) -> dict:
             fore = [k for k in cands if tips[k][2] >= 0.0]
             hind = [k for k in cands if tips[k][2] < 0.0]
             if fore and hind:
-                front = min(fore, key=lambda k: (tips[k][1], k))
-                back = min(hind, key=lambda k: (tips[k][1], k))
+                front = _toe(fore, tips, interior.spacing)
+                back = _toe(hind, tips, interior.spacing)
                 take(f"front_foot.{s}", front)
                 take(f"back_foot.{s}", back)
     if plan in ("quadruped", "winged"):
