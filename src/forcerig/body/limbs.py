@@ -344,6 +344,10 @@ def top_of_head(interior: Interior) -> End:
     return End(voxel=voxel, joint=interior.core, length=float(interior.arclength[voxel]))
 
 
+#: Leg pairs of a many-legged body, at most (a spider's four).
+MAX_LEG_PAIRS = 4
+
+
 def _toe(cands, tips, spacing) -> int:
     """Of limb ends at a foot, the toe: the frontmost of those within two voxels of the
     lowest (a shoe's or a paw's folds make ends of their own)."""
@@ -355,13 +359,14 @@ def _toe(cands, tips, spacing) -> int:
 def assign_ends(interior: Interior, ends: list, plan: str) -> dict:
     """Which limb end is which, for a body plan.
 
-    Humanoid: ``foot.L/R`` the lowest end on each side, ``head`` the top of the head
-    (:func:`top_of_head`), ``hand.L/R`` the end farthest from the mirror plane of the rest
-    on each side above the feet. Quadruped:
-    on each side the lowest end off the plane in the front half of the body's box the
-    ``front_foot``, in the back half the ``back_foot``, ``head`` the frontmost of the rest, ``tail`` the hindmost central one.
-    Winged: ``foot`` as a humanoid's, ``wing`` the longest of the rest per side, then head and
-    tail as a quadruped's. Multilegged: ``leg{k}`` the low side ends paired front to back.
+    Humanoid: ``foot.L/R`` the toe (:func:`_toe`) of the low ends on each side, ``head`` the
+    top of the head (:func:`top_of_head`), ``hand.L/R`` the end farthest from the mirror
+    plane of the rest on each side above the feet. Quadruped: on each side the toe (:func:`_toe`) of the ends off the plane in the front half of the
+    body's box the ``front_foot``, of those in the back half the ``back_foot``, ``head`` the
+    frontmost of the rest, ``tail`` the hindmost central one. Winged: ``foot`` as a
+    humanoid's, ``wing`` the longest of the rest per side, then head and tail as a
+    quadruped's. Multilegged: ``leg{k}`` the longest low side branches (up to
+    :data:`MAX_LEG_PAIRS` per side) paired front to back.
     Limbless: ``head`` and ``tail``, the two ends of the longest path along the front axis.
 
     Returns
@@ -427,8 +432,12 @@ def assign_ends(interior: Interior, ends: list, plan: str) -> dict:
         return out
     if plan == "multilegged":
         low = 0.5 * frame[:, 1].max()
-        per_side = {s: sorted([k for k in free if side(k) == s and tips[k][1] < low],
-                              key=lambda k: -tips[k][2]) for s in "LR"}
+        # The longest low branches of a side are its legs (at most MAX_LEG_PAIRS), front first.
+        per_side = {}
+        for s in "LR":
+            legs = sorted([k for k in free if side(k) == s and tips[k][1] < low],
+                          key=lambda k: (-ends[k].length, k))[:MAX_LEG_PAIRS]
+            per_side[s] = sorted(legs, key=lambda k: (-tips[k][2], k))
         pairs = min(len(per_side["L"]), len(per_side["R"]))
         for s in "LR":
             for pair, k in enumerate(per_side[s][:pairs]):
