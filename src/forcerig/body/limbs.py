@@ -377,14 +377,15 @@ def assign_ends(interior: Interior, ends: list, plan: str) -> dict:
     """
     frame = interior.frame
     size = interior.size
-    tips = [frame[e.voxel] for e in ends]
+    tips = frame[[e.voxel for e in ends]].tolist() if ends else []
     central = 0.04 * size
     out: dict = {}
     free = list(range(len(ends)))
 
+    sides = ["L" if t[0] > central else ("R" if t[0] < -central else None) for t in tips]
+
     def side(k):
-        x = tips[k][0]
-        return "L" if x > central else ("R" if x < -central else None)
+        return sides[k]
 
     def take(key, k):
         out[key] = ends[k]
