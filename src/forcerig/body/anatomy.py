@@ -5,14 +5,22 @@ carry roles: a humanoid's torso runs from where the legs meet (the crotch) to th
 head and carries ``hips``, ``spine``, ``chest``, ``upper_chest``, ``neck`` and ``head``; each
 arm runs from where the two arms' paths meet (the upper chest) to the hand's end and carries
 ``shoulder``, ``upper_arm``, ``forearm`` and ``hand``; each leg runs from the crotch to the
-foot's end and carries ``thigh``, ``shin``, ``foot`` and ``toe``. A role sits at the fraction
-of its limb's length and at the offset from that point (in the body frame, as a fraction of
-the body's size) that the artists' rigs put it at (:mod:`forcerig.body.tables`: the medians
-over the training rigs). So joints leave the medial curve where the anatomy does: the hip
-joints sit beside the crotch, not on it, the shoulder at the root of the arm. A limb not found
-(a skeleton whose hand is fused to the body) places its roles where the training rigs put them
-in the body's box. Mirrored roles are then made exact mirror images about the body's mirror
-plane, central roles lie on it, and every joint is kept inside the body.
+foot's end and carries ``thigh``, ``shin``, ``foot`` and ``toe`` (a quadruped's torso runs
+from its back legs' root to the head, its legs and tail alike; :func:`limb_roles`).
+
+Each limb path has landmarks (:class:`LimbPath`): a sided limb where it enters the body (its
+depth jumps: the armpit, the groin) and, for a leg, the ankle (where the path turns to run
+along the ground); a torso where the front limbs join it and the neck (its narrowest place
+above them). A role sits at its *landmark coordinate* (:func:`to_knots`: which stretch between
+landmarks, and how far along it) and at the offset from that path point (in the body frame,
+as a fraction of the body's size) that the artists' rigs put it at (:mod:`forcerig.body.tables`:
+medians over the training rigs), so a chibi's short legs and a tall figure's long ones both
+get their knees between hip and ankle. The elbow and knee go to the limb's bend instead when
+it has one (:data:`BEND_DEGREES`). Joints thus leave the medial curve where the anatomy does:
+the hip joints sit beside the crotch, not on it. A limb not found places its roles where the
+training rigs put them in the body's box. On a mirror-symmetric mesh the right limbs are the
+mirror images of the left ones, mirrored roles exact mirror images about the plane, central
+roles on it; every joint is kept inside the body.
 """
 
 from __future__ import annotations
