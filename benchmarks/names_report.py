@@ -2,6 +2,7 @@
 
     python benchmarks/names_report.py            # every model of ../shared/data/rigged*/
     python benchmarks/names_report.py --models   # plus one line per model
+    python benchmarks/names_report.py --rename   # plus every rig renamed in each convention
 
 Per source pack (folder + pack or creator, from each folder's ``SOURCES.md``): how many
 deforming joints got which role and which names got none; then, per humanoid and quadruped
@@ -9,6 +10,12 @@ model (the kind ``SOURCES.md`` gives), the share of the plan's 14 core roles
 (:data:`forcerig.body.roles.CORE_ROLES`) found, and the plan the names read as. Only
 ``deforming`` joints count, re-linked to their nearest deforming ancestor, as the evaluation
 reads them (:func:`forcerig.reference.read_reference`).
+
+With ``--rename``, every model's joints with a role are renamed in each naming convention
+(:func:`forcerig.body.names.name_for`; the others keep the artist's names) and the whole
+skeleton read back by :func:`roles_of` with the model's plan: the share of joints whose role
+comes back the same, per convention (a round trip on the artists' own hierarchies and
+positions, nothing tuned).
 """
 
 from __future__ import annotations
@@ -27,7 +34,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 DATA = os.path.normpath(os.path.join(HERE, "..", "..", "shared", "data"))
 sys.path.insert(0, os.path.join(HERE, "..", "src"))
 
-from forcerig.body.names import read_plan, roles_of  # noqa: E402
+from forcerig.body.names import CONVENTIONS, name_for, read_plan, roles_of  # noqa: E402
 from forcerig.body.roles import CORE_ROLES  # noqa: E402
 
 
@@ -85,6 +92,8 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", default=DATA)
     parser.add_argument("--models", action="store_true", help="one line per model")
+    parser.add_argument("--rename", action="store_true",
+                        help="rename every rig in each convention and read it back")
     args = parser.parse_args(argv)
     folders = sorted(glob.glob(os.path.join(args.data, "rigged*")))
     if not folders:
@@ -94,6 +103,7 @@ def main(argv=None) -> int:
                                                 "unmapped": collections.Counter()})
     core_rows = []
     n_models = 0
+    renamed = {c: [0, 0, set()] for c in CONVENTIONS}   # same, with a role, models differing
     for folder in folders:
         info = sources(folder)
         for path in sorted(glob.glob(os.path.join(folder, "*.joints.json"))):
@@ -115,6 +125,18 @@ def main(argv=None) -> int:
             if truth:
                 found = set(roles) & set(CORE_ROLES[truth])
                 core_rows.append((name, pack, truth, plan, len(found) / 14, sorted(set(CORE_ROLES[truth]) - found)))
+            if args.rename and plan != "generic":
+                for convention in CONVENTIONS:
+                    new = [name_for(r, convention) if r is not None else n
+                           for n, r in zip(names, roles)]
+                    back = roles_of(new, parents, positions, plan)
+                    kept = sum(r is not None and b == r for r, b in zip(roles, back))
+                    total = sum(r is not None for r in roles)
+                    renamed[convention][0] += kept
+                    renamed[convention][1] += total
+                    if kept != total or any(b is not None and r is None
+                                            for r, b in zip(roles, back)):
+                        renamed[convention][2].add(name)
             if args.models:
                 mapped = sum(r is not None for r in roles)
                 print(f"{name:34s} {plan:11s} {mapped:3d}/{len(names):3d} roles  [{kind}]")
@@ -138,6 +160,11 @@ def main(argv=None) -> int:
               f"{truth} on {right}")
         for name, pack, _, plan, share, missing in rows:
             print(f"   {name:34s} {share:5.0%}  plan {plan:10s} missing: {' '.join(missing) or '-'}")
+    if args.rename:
+        print("\n# renamed in each convention and read back (joints with a role)")
+        for convention, (kept, total, differ) in renamed.items():
+            print(f"   {convention:9s} {kept}/{total} roles back ({kept / max(total, 1):.1%}); "
+                  f"models differing: {', '.join(sorted(differ)) or 'none'}")
     return 0
 
 

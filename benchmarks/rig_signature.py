@@ -10,7 +10,11 @@ rigged by default; ``--all`` rigs the 62 artist-rigged models of ``rigged/``, ``
 
 Usage::
 
-    python benchmarks/rig_signature.py [--all] [--data DIR] [--save FILE | --check FILE]
+    python benchmarks/rig_signature.py [--all] [--data DIR] [--without-names]
+                                       [--save FILE | --check FILE]
+
+``--without-names`` leaves the joint names out of the hash: a change that only renames bones
+(the body stage's names for generic rigs) keeps those signatures.
 
 ``--save FILE`` writes the signatures as JSON; ``--check FILE`` compares with a saved file and
 exits 1 when any model differs (or is missing). Without ``../shared/data`` (or ``--data``) it
@@ -58,15 +62,17 @@ def models(data: str, everything: bool) -> list:
     return out
 
 
-def signature(rig) -> str:
-    """The sha256 of a rig's positions, parents, names, binding joints and weights."""
+def signature(rig, names: bool = True) -> str:
+    """The sha256 of a rig's positions, parents, names (unless ``names`` is False), binding
+    joints and weights."""
     digest = hashlib.sha256()
     skeleton, binding = rig.skeleton, rig.binding
     for array in (skeleton.positions, skeleton.parents, binding.joints, binding.weights):
         digest.update(str(array.dtype).encode())
         digest.update(repr(array.shape).encode())
         digest.update(array.tobytes())
-    digest.update("\0".join(skeleton.names).encode())
+    if names:
+        digest.update("\0".join(skeleton.names).encode())
     return digest.hexdigest()
 
 
@@ -74,6 +80,8 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--all", action="store_true", help="the 62 artist-rigged models")
     parser.add_argument("--data", default=DEFAULT_DATA, help="the shared data folder")
+    parser.add_argument("--without-names", action="store_true",
+                        help="hash positions, parents and binding only")
     group = parser.add_mutually_exclusive_group()
     group.add_argument("--save", metavar="FILE", help="write the signatures to FILE (JSON)")
     group.add_argument("--check", metavar="FILE", help="compare with the signatures in FILE")
@@ -90,7 +98,7 @@ def main(argv=None) -> int:
             print(f"{name}: missing ({path})")
             continue
         start = time.perf_counter()
-        signatures[name] = signature(forcerig.rig(path))
+        signatures[name] = signature(forcerig.rig(path), names=not args.without_names)
         print(f"{name:40s} {signatures[name]}  {time.perf_counter() - start:6.1f} s", flush=True)
 
     if args.save:

@@ -172,17 +172,17 @@ def test_rig_with_weights_picture_and_view(tmp_path, capsys):
     out = tmp_path / "wolf.glb"
     picture = tmp_path / "wolf.png"
     status = main(["rig", WOLF, "-o", str(out), "--picture", str(picture), "--weights",
-                   "joint_18", "--view", "--no-open", "-q"])
+                   "18", "--view", "--no-open", "-q"])
     assert status == 0, capsys.readouterr().err
     assert (tmp_path / "wolf.html").read_text(encoding="utf-8") == viewer_html(out)
     image = _read_png(picture)
     blue = (image[:, :, 2] > 0.5) & (image[:, :, 0] < 0.35)
     assert blue.sum() > 10000                        # the grey wolf has no blue: it is coloured
     rig = read_glb(out)
-    assert "joint_18" in rig.skeleton.names
+    assert rig.skeleton.n_joints > 18          # --weights takes a joint's index as well as its name
     # A joint that is not there, or --weights without a picture: one line, status 2.
     for argv in (["--picture", str(tmp_path / "p.png"), "--weights", "nope"],
-                 ["--weights", "joint_18"], ["--view", "--format", "json"]):
+                 ["--weights", "18"], ["--view", "--format", "json"]):
         assert main(["rig", WOLF, "-o", str(tmp_path / "w2.glb"), "-q", *argv]) == 2
         assert "forcerig: error:" in capsys.readouterr().err
     assert not (tmp_path / "w2.glb").exists() and not (tmp_path / "p.png").exists()

@@ -243,7 +243,9 @@ class Skeleton:
     parents : (j,) int64
         Parent of each joint, -1 for the root (joint 0). Parents come before children.
     names : tuple of str
-        Stable joint names: ``root``, ``joint_01``, ...
+        Unique joint names: ``root``, ``joint_01``, ... from the skeleton stages; named by
+        their roles or, without roles, by chain and side (``Spine_02``, ``Limb1_03.L``) by
+        the body stage (:func:`forcerig.body.names.name_bones`).
     surface_distance : (j,) float64
         Shortest distance from each joint to the surface (input units), from the force field.
     force : (j,) float64
