@@ -12,7 +12,8 @@ model (the kind ``SOURCES.md`` gives), the share of the plan's 14 core roles
 reads them (:func:`forcerig.reference.read_reference`).
 
 With ``--rename``, every model's joints with a role are renamed in each naming convention
-(:func:`forcerig.body.names.name_for`; the others keep the artist's names) and the whole
+(:func:`forcerig.body.names.name_for`; the others become ``Bone000`` ..., which read as no
+role) and the whole
 skeleton read back by :func:`roles_of` with the model's plan: the share of joints whose role
 comes back the same, per convention (a round trip on the artists' own hierarchies and
 positions, nothing tuned).
@@ -127,8 +128,8 @@ def main(argv=None) -> int:
                 core_rows.append((name, pack, truth, plan, len(found) / 14, sorted(set(CORE_ROLES[truth]) - found)))
             if args.rename and plan != "generic":
                 for convention in CONVENTIONS:
-                    new = [name_for(r, convention) if r is not None else n
-                           for n, r in zip(names, roles)]
+                    new = [name_for(r, convention) if r is not None else f"Bone{k:03d}"
+                           for k, r in enumerate(roles)]
                     back = roles_of(new, parents, positions, plan)
                     kept = sum(r is not None and b == r for r, b in zip(roles, back))
                     total = sum(r is not None for r in roles)
