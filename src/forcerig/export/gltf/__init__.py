@@ -7,12 +7,17 @@ What the file holds (and what the Khronos glTF Validator checks clean):
   ``TEXCOORD_0`` and base-colour texture/material where the model keeps them, vertex colours
   as ``COLOR_0``, and ``JOINTS_n``/``WEIGHTS_n`` (sets of four: unsigned byte or short joints,
   float weights summing to 1 in float32; unused slots joint 0 weight 0);
-- one node per joint, parents before children, with the bind-pose translation relative to the
-  parent and no rotation; the root joint node and the skinned mesh node are the scene's roots,
-  the mesh node with no transform of its own;
-- a skin whose ``inverseBindMatrices`` are ``T(-p_j)``, stored column-major;
+- one node per joint, named as the skeleton names it (:func:`forcerig.body.names.name_bones`:
+  ``Hips``, ``LeftForeArm`` ... or ``Spine_02``, ``Limb1_03.L``), parents before children, its
+  rest the joint's frame (:func:`forcerig.body.frames.bone_frames`: +Y along the bone toward
+  its child, +Z toward the front, rolls mirrored between the sides) as a rotation and a
+  translation in its parent's frame; the root joint node and the skinned mesh node are the
+  scene's roots, the mesh node with no transform of its own;
+- a skin whose ``inverseBindMatrices`` are the inverses of the joints' rest transforms
+  ``[W_j | p_j]``, stored column-major;
 - an animation ``demo`` that bends each limb in turn (joint rotations about the bind pose);
-- the skeleton's surface distances, forces, graph edges, the binding method and the options
+- the skeleton's surface distances, forces, graph edges, roles, the body (plan, confidence,
+  up, front, rest pose, naming), the bone-axes convention, the binding method and the options
   used, in the skin's ``extras.forcerig``, so :func:`read_glb` gets the rig back.
 
 Vertices are the model's ``input_vertices`` in the input's order and frame; triangles are its
