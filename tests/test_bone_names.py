@@ -482,7 +482,7 @@ def test_role_accuracy_counts_hits_misses_and_swaps():
         np.linalg.norm(moved[core.index("hand.L")] - reference[core.index("hand.L")]) / scale)
     # Roles we lack are misses; an artist rig without roles scores nothing.
     assert role_accuracy([None] * 14, ours, core, reference, scale)["role_accuracy"] == 0.0
-    assert np.isnan(role_accuracy(core, ours, [None] * 14, reference, scale)["role_accuracy"])
+    assert role_accuracy(core, ours, [None] * 14, reference, scale)["role_accuracy"] is None
 
 
 def test_evaluate_roles_reads_any_convention():

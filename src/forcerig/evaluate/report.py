@@ -75,6 +75,8 @@ _COLUMNS = (
     ("skin_l1", "skin L1", ".3f"), ("skin_l1_paper", "L1 paper", ".3f"),
     ("skin_precision", "skin P", ".2f"), ("skin_recall", "skin R", ".2f"),
     ("deform_mean", "deform", ".4f"), ("deform_max", "deform max", ".4f"),
+    ("body_plan_reference", "artist's plan", "s"), ("body_plan", "plan", "s"),
+    ("role_accuracy", "roles", ".2f"), ("side_swaps", "swaps", "d"),
     ("seconds", "s", ".1f"),
 )
 
@@ -140,7 +142,8 @@ def format_report(report: dict) -> str:
         lines.append(f"| {name} | " + " | ".join(_cell(row.get(k), f) for k, _, f in columns) + " |")
     for statistic in ("mean", "median"):
         values = report["statistics"].get(statistic, {})
-        cells = [_cell(values.get(k), ".2f" if f == "d" else f) for k, _, f in columns]
+        cells = [_cell(values.get(k), ".2f" if f == "d" else f) if f != "s" else ""
+                 for k, _, f in columns]
         lines.append(f"| **{statistic}** | " + " | ".join(cells) + " |")
     lines += ["", "## Quality goals", "",
               "What forcerig aims for on artists' rigs (distances as above):", ""]

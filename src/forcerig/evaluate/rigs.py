@@ -244,7 +244,7 @@ def evaluate_rig(predicted, reference, mesh=None, *, skin=None, tolerance=None,
         The keys of :data:`METRICS` (the skinning ones only when weights over the reference
         skeleton are known); see :func:`evaluate_skeleton` and :func:`evaluate_skinning`;
         then :data:`ROLE_METRICS`: both body plans and the role accuracy
-        (:func:`forcerig.evaluate.roles.evaluate_roles`; NaN when the artist's names give no
+        (:func:`forcerig.evaluate.roles.evaluate_roles`; None when the artist's names give no
         core role).
 
     References

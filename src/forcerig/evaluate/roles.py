@@ -50,7 +50,7 @@ def role_accuracy(predicted_roles, predicted_positions, reference_roles, referen
     Returns
     -------
     dict
-        ``role_accuracy`` (hits / scored; NaN when nothing is scored), ``roles_scored`` (the
+        ``role_accuracy`` (hits / scored; None when nothing is scored), ``roles_scored`` (the
         artist's core joints), ``role_hits``, ``side_swaps`` (sided roles whose artist joint
         our joint of the *mirrored* role reaches while our joint of the role does not: left
         and right swapped), ``role_misses`` (the roles scored and not reached, sorted) and
@@ -89,7 +89,7 @@ def role_accuracy(predicted_roles, predicted_positions, reference_roles, referen
         if side_of(role) is not None and mirrored in ours and np.linalg.norm(
                 predicted_positions[ours[mirrored]] - target) <= limit:
             swaps += 1
-    return {"role_accuracy": hits / scored if scored else float("nan"),
+    return {"role_accuracy": hits / scored if scored else None,
             "roles_scored": scored, "role_hits": hits, "side_swaps": swaps,
             "role_misses": sorted(misses), "role_errors": errors}
 
