@@ -20,7 +20,8 @@ from scipy.spatial.transform import Rotation
 import forcerig
 from forcerig.body.frames import bone_frames, describe_body, rest_pose_of
 from forcerig.body.names import (CONVENTIONS, chain_names, is_chain_name, joint_chains,
-                                 name_bones, name_for, naming_for, role_of, roles_of)
+                                 name_bones, name_for, naming_for, naming_of, role_of,
+                                 roles_of)
 from forcerig.body.roles import (CORE_ROLES, humanoid_structure, limbless_structure,
                                  mirror_role, multilegged_structure, quadruped_structure,
                                  side_of, winged_structure)
@@ -193,6 +194,8 @@ def test_roles_name_bones_and_role_less_joints_get_extra_chain_names():
                                                 "Extra1_02.L")
     assert name_bones(skeleton, body, "ue").names[:4] == ("pelvis", "spine_01", "upperarm_l",
                                                          "upperarm_r")
+    assert naming_of(skeleton, body) == "mixamo" and naming_of(skeleton, body, "vrm") == "vrm"
+    assert naming_of(dataclasses.replace(skeleton, roles=(None,) * 5), body) == "generic"
     # The same role twice (a stage's mistake) still gives unique names.
     twice = dataclasses.replace(skeleton, roles=("hips", "spine", "spine", None, None))
     names = name_bones(twice, body).names

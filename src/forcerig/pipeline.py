@@ -22,7 +22,7 @@ from .skeleton.steps import (clean_up_chains, finish_skeleton, group_joints, joi
                              link_candidates, place_joints, skeletonize, thin_interior)
 from .binding.skinning import bind
 from .body.frames import describe_body
-from .body.names import name_bones, naming_for
+from .body.names import name_bones, naming_of
 from .core.timing import StageClock
 
 __all__ = ["Rig", "RigOptions", "make_options", "rig", "field_with", "skeleton_with",
@@ -131,8 +131,7 @@ def rig(mesh, *, options: RigOptions | None = None, progress=None,
     with clock("body"):
         body = None                      # orient's find_body and anatomy's placement go here
         skeleton = name_bones(skeleton, body, options.names)                       # names
-        body = describe_body(body, skeleton, naming_for(getattr(body, "plan", None),
-                                                        options.names))
+        body = describe_body(body, skeleton, naming_of(skeleton, body, options.names))
 
     # Thin parts refined on finer grids (§5) carry the binding's paths along them.
     walked = binding_grid(field.grid, field.refined)

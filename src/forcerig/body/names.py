@@ -99,7 +99,7 @@ from ..core.defaults import NAMINGS
 from .roles import FINGERS, PLANS, side_of
 
 __all__ = ["role_of", "roles_of", "read_plan", "CONVENTIONS", "name_for", "naming_for",
-           "name_bones", "chain_names", "joint_chains", "is_chain_name"]
+           "name_bones", "naming_of", "chain_names", "joint_chains", "is_chain_name"]
 
 # Limb segments: 0 girdle (clavicle / pelvis side), 1 upper, 2 lower, 3 end (hand, foot), 4 toe.
 GIRDLE, UPPER, LOWER, END, TOE = 0, 1, 2, 3, 4
@@ -1109,6 +1109,15 @@ def naming_for(plan: str | None, naming: str = "auto") -> str:
     return naming
 
 
+def naming_of(skeleton, body=None, naming: str = "auto") -> str:
+    """The convention :func:`name_bones` names ``skeleton`` in: ``generic`` when no joint has a
+    role, else :func:`naming_for` of the body's plan."""
+    roles = skeleton.roles
+    if roles is None or all(r is None for r in roles):
+        return "generic"
+    return naming_for(getattr(body, "plan", None) or "humanoid", naming)
+
+
 def _body_axes(body):
     up = np.array([0.0, 1.0, 0.0]) if body is None else np.asarray(body.up, dtype=np.float64)
     front = np.array([0.0, 0.0, 1.0]) if body is None else np.asarray(body.front,
@@ -1259,11 +1268,10 @@ def name_bones(skeleton, body=None, naming: str = "auto"):
     roles = tuple(skeleton.roles) if skeleton.roles is not None else (None,) * n
     if len(roles) != n:
         raise ValueError(f"{len(roles)} roles for {n} joints")
-    plan = getattr(body, "plan", None)
-    if all(r is None for r in roles):
+    convention = naming_of(skeleton, body, naming)
+    if convention == "generic":
         names = list(chain_names(skeleton, body))
     else:
-        convention = naming_for(plan or "humanoid", naming)
         extra = chain_names(skeleton, body, trunk="Extra", limb="Extra")
         names = [name_for(r, convention) if r is not None else extra[j]
                  for j, r in enumerate(roles)]
