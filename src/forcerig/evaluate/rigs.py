@@ -267,6 +267,7 @@ def evaluate_rig(predicted, reference, mesh=None, *, skin=None, tolerance=None,
                                      max_angle=max_angle, seed=seed))
     body = getattr(predicted, "body", None)
     roles = evaluate_roles(skeleton, reference.skeleton, bbox_scale(m.vertices),
-                           predicted_plan=getattr(body, "plan", None))
+                           predicted_plan=getattr(body, "plan", None),
+                           up=getattr(body, "up", None))     # both rigs share the mesh's frame
     out.update({key: roles[key] for key in ROLE_METRICS})
     return out
