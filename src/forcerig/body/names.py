@@ -1,7 +1,10 @@
-"""Bone names read into roles, in any of the common conventions.
+"""Bone names read into roles, in any of the common conventions, and roles written as names.
 
 :func:`role_of` reads one name; :func:`roles_of` reads a whole skeleton and uses its hierarchy
-and positions where names alone do not say enough. Roles are those of
+and positions where names alone do not say enough. The other way, :func:`name_for` names a
+role in a convention (Mixamo, Unity, VRM 1.0, Unreal, Rigify, or the package's own scheme for
+every plan) so that :func:`role_of` reads it back, and :func:`name_bones` names a skeleton:
+from its roles, or by chain and side where it has none (:func:`chain_names`). Roles are those of
 :mod:`forcerig.body.roles`; sides are the character's own (``.L`` is its left).
 
 How a name is read
@@ -90,6 +93,7 @@ Mixamo's for a humanoid (``Spine`` = ``spine``, ``Spine1`` = ``chest``, ``Spine2
 
 from __future__ import annotations
 
+import dataclasses
 import re
 from dataclasses import dataclass
 
@@ -1259,11 +1263,9 @@ def name_bones(skeleton, body=None, naming: str = "auto"):
     Skeleton
         Only ``names`` differ. Joints with a role are named by :func:`name_for`; without any
         role (the ``generic`` plan), by :func:`chain_names` (``Spine_02``, ``Limb1_03.L``);
-        role-less joints of a rig with roles, by chain as ``Extra1_01.L`` (``Extra_01`` on the trunk). Names are
-        unique (a repeated one gets ``_2``, ``_3`` ...).
+        role-less joints of a rig with roles, by chain as ``Extra1_01.L`` (``Extra_01`` on
+        the trunk). Names are unique (a repeated one gets ``_2``, ``_3`` ...).
     """
-    import dataclasses
-
     n = skeleton.n_joints
     roles = tuple(skeleton.roles) if skeleton.roles is not None else (None,) * n
     if len(roles) != n:
