@@ -24,7 +24,7 @@ from .binding.skinning import bind
 from .body.plan import find_body
 from .body.placing import place_by_anatomy
 from .body.frames import describe_body
-from .body.names import name_bones, naming_for
+from .body.names import name_bones, naming_of
 from .core.timing import StageClock
 
 __all__ = ["Rig", "RigOptions", "make_options", "rig", "field_with", "skeleton_with",
@@ -142,7 +142,7 @@ def rig(mesh, *, options: RigOptions | None = None, progress=None,
         skeleton = place_by_anatomy(model, field, skeleton, body,                  # 15
                                     tables=options.body_tables)
         skeleton = name_bones(skeleton, body, options.names)                       # 16
-        body = describe_body(body, skeleton, naming_for(body.plan, options.names))
+        body = describe_body(body, skeleton, naming_of(skeleton, body, options.names))
 
     # Thin parts refined on finer grids (§5) carry the binding's paths along them.
     walked = binding_grid(field.grid, field.refined)

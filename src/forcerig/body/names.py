@@ -1,7 +1,10 @@
-"""Bone names read into roles, in any of the common conventions.
+"""Bone names read into roles, in any of the common conventions, and roles written as names.
 
 :func:`role_of` reads one name; :func:`roles_of` reads a whole skeleton and uses its hierarchy
-and positions where names alone do not say enough. Roles are those of
+and positions where names alone do not say enough. The other way, :func:`name_for` names a
+role in a convention (Mixamo, Unity, VRM 1.0, Unreal, Rigify, or the package's own scheme for
+every plan) so that :func:`role_of` reads it back, and :func:`name_bones` names a skeleton:
+from its roles, or by chain and side where it has none (:func:`chain_names`). Roles are those of
 :mod:`forcerig.body.roles`; sides are the character's own (``.L`` is its left).
 
 How a name is read
@@ -90,6 +93,7 @@ Mixamo's for a humanoid (``Spine`` = ``spine``, ``Spine1`` = ``chest``, ``Spine2
 
 from __future__ import annotations
 
+import dataclasses
 import re
 from dataclasses import dataclass
 
@@ -99,7 +103,7 @@ from ..core.defaults import NAMINGS
 from .roles import FINGERS, PLANS, side_of
 
 __all__ = ["role_of", "roles_of", "read_plan", "CONVENTIONS", "name_for", "naming_for",
-           "name_bones", "chain_names", "joint_chains", "is_chain_name"]
+           "name_bones", "naming_of", "chain_names", "joint_chains", "is_chain_name"]
 
 # Limb segments: 0 girdle (clavicle / pelvis side), 1 upper, 2 lower, 3 end (hand, foot), 4 toe.
 GIRDLE, UPPER, LOWER, END, TOE = 0, 1, 2, 3, 4
@@ -1109,6 +1113,15 @@ def naming_for(plan: str | None, naming: str = "auto") -> str:
     return naming
 
 
+def naming_of(skeleton, body=None, naming: str = "auto") -> str:
+    """The convention :func:`name_bones` names ``skeleton`` in: ``generic`` when no joint has a
+    role, else :func:`naming_for` of the body's plan."""
+    roles = skeleton.roles
+    if roles is None or all(r is None for r in roles):
+        return "generic"
+    return naming_for(getattr(body, "plan", None) or "humanoid", naming)
+
+
 def _body_axes(body):
     up = np.array([0.0, 1.0, 0.0]) if body is None else np.asarray(body.up, dtype=np.float64)
     front = np.array([0.0, 0.0, 1.0]) if body is None else np.asarray(body.front,
@@ -1250,20 +1263,17 @@ def name_bones(skeleton, body=None, naming: str = "auto"):
     Skeleton
         Only ``names`` differ. Joints with a role are named by :func:`name_for`; without any
         role (the ``generic`` plan), by :func:`chain_names` (``Spine_02``, ``Limb1_03.L``);
-        role-less joints of a rig with roles, by chain as ``Extra1_01.L`` (``Extra_01`` on the trunk). Names are
-        unique (a repeated one gets ``_2``, ``_3`` ...).
+        role-less joints of a rig with roles, by chain as ``Extra1_01.L`` (``Extra_01`` on
+        the trunk). Names are unique (a repeated one gets ``_2``, ``_3`` ...).
     """
-    import dataclasses
-
     n = skeleton.n_joints
     roles = tuple(skeleton.roles) if skeleton.roles is not None else (None,) * n
     if len(roles) != n:
         raise ValueError(f"{len(roles)} roles for {n} joints")
-    plan = getattr(body, "plan", None)
-    if all(r is None for r in roles):
+    convention = naming_of(skeleton, body, naming)
+    if convention == "generic":
         names = list(chain_names(skeleton, body))
     else:
-        convention = naming_for(plan or "humanoid", naming)
         extra = chain_names(skeleton, body, trunk="Extra", limb="Extra")
         names = [name_for(r, convention) if r is not None else extra[j]
                  for j, r in enumerate(roles)]
