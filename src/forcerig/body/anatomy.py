@@ -458,7 +458,10 @@ def place_roles(interior: Interior, plan: str, table: dict) -> tuple:
         for role in names:
             side = side_of(role)
             key = role if side != "R" else mirror_role(role)
-            entry = table.get(key)
+            # A limbless body is one even tube: its chain spreads evenly along the medial
+            # path (the tables' limbless rows, from eleven fish and snakes, placed it worse
+            # than the rules did).
+            entry = table.get(key) if plan != "limbless" else None
             if entry is None or (limb_path is not None and entry.get("u") is None):
                 entry = _prior(names.index(role), len(names), limb_path)
             if limb_path is not None:
