@@ -228,7 +228,7 @@ def test_auto_diffusion_stops_at_the_size_cap_and_an_explicit_one_does_not(two_b
 
 def test_memory_counts_the_diffusion_only_where_it_runs():
     from forcerig.core.defaults import MAX_DIFFUSED_ENTRIES
-    from forcerig.core.memory import estimate_memory
+    from forcerig.voxels.memory import estimate_memory
 
     joints = 32
     under = MAX_DIFFUSED_ENTRIES // joints

@@ -14,7 +14,7 @@ from bad_inputs import CUBE_FACES, CUBE_VERTICES
 from forcerig.cli import main
 from forcerig.core.errors import OptionError
 from forcerig.core.defaults import DEFAULT_MEMORY_LIMIT
-from forcerig.core.memory import (ASSUMED_JOINTS, MAX_GRID_CELLS, _grid_counts, check_memory,
+from forcerig.voxels.memory import (ASSUMED_JOINTS, MAX_GRID_CELLS, _grid_counts, check_memory,
                                   check_voxel_size, estimate_memory, parse_memory_limit)
 from forcerig.voxels.voxelize import voxelize
 

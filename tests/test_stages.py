@@ -133,7 +133,7 @@ def test_without_refinement_nothing_is_timed_as_refine():
     "import forcerig.core.results",
     "import forcerig.core.options",
     "from forcerig.core.results import Model, Grid, ForceField, Skeleton, Binding, Rig",
-    "from forcerig.skeleton import Skeleton, SkeletonOptions",
+    "from forcerig.core.options import RigOptions, SkeletonOptions",
     "import numpy as np; from forcerig.core.results import Rig, Binding, Skeleton;"
     " Rig(None, Skeleton(np.zeros((1, 3)), np.array([-1]), ('root',), np.zeros(1),"
     " np.zeros(1), np.zeros((0, 2), dtype=np.int64)), Binding(np.zeros((1, 1), dtype=np.int64),"
@@ -154,8 +154,8 @@ def test_the_stage_modules_use_the_result_types():
     from forcerig.core import results
     from forcerig.binding import skinning
     from forcerig.voxels import voxelize
-    from forcerig.skeleton import result
+    from forcerig import skeleton
 
-    assert (model.Model, voxelize.Grid, force.ForceField, result.Skeleton, skinning.Binding,
+    assert (model.Model, voxelize.Grid, force.ForceField, skeleton.Skeleton, skinning.Binding,
             pipeline.Rig) == (results.Model, results.Grid, results.ForceField, results.Skeleton,
                               results.Binding, results.Rig)

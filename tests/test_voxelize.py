@@ -10,7 +10,7 @@ import trimesh
 from forcerig.core.errors import ForcerigError, OptionError
 from forcerig.io.model import load
 from forcerig.core.defaults import DEFAULT_VOXEL_SIZE
-from forcerig.core.memory import MAX_GRID_CELLS, check_voxel_size, grid_shape
+from forcerig.voxels.memory import MAX_GRID_CELLS, check_voxel_size, grid_shape
 from forcerig.geometry.surface import closed_winding_numbers, mark_surface
 from forcerig.geometry.topology import used_bounds
 from forcerig.voxels.voxelize import (ThinPartWarning, closed_and_consistent, interior_closed,

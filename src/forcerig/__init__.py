@@ -26,7 +26,7 @@ import importlib
 from .core.errors import (ForcerigError, InputError, MissingDependencyError, OptionError,
                           OutputError, UnusableRigError)
 
-__version__ = "0.1.0"
+from .core import __version__
 
 _LAZY = {
     "load": ("io.model", "load"),
@@ -37,7 +37,7 @@ _LAZY = {
     "Grid": ("core.results", "Grid"),
     "skeletonize": ("skeleton", "skeletonize"),
     "Skeleton": ("core.results", "Skeleton"),
-    "SkeletonOptions": ("skeleton", "SkeletonOptions"),
+    "SkeletonOptions": ("core.options", "SkeletonOptions"),
     "bind": ("binding.skinning", "bind"),
     "Binding": ("core.results", "Binding"),
     "pose": ("motion.posing", "pose"),

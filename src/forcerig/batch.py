@@ -35,6 +35,7 @@ import uuid
 import warnings
 from collections.abc import Iterable, Iterator
 
+from .core import __version__
 from .core.defaults import DEFAULT_FORMAT
 from .core.errors import ForcerigError, InputError, MissingDependencyError, OptionError
 from .core.jsonable import options_to_dict
@@ -170,7 +171,6 @@ def options_hash(options, format: str, *, allow_single_joint: bool = False) -> s
         Whether one-joint rigs are written (counted only when set, so that the hashes of
         batches that refuse them stay as they were).
     """
-    from . import __version__
 
     settings = {"options": options_to_dict(options), "format": format,
                 "forcerig": __version__}

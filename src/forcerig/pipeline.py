@@ -13,7 +13,7 @@ from .core.defaults import DEFAULT_VOXEL_SIZE, MIN_USABLE_JOINTS
 from .field.directions import ray_directions
 from .field.force import (cast_rays, force_field, ray_scene, refine_thin_parts,
                           voxelize_interior)
-from .core.memory import check_memory
+from .voxels.memory import check_memory
 from .io.model import load
 from .core.options import RigOptions, make_options
 from .voxels.refine import binding_grid

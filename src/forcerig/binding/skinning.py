@@ -333,7 +333,7 @@ def _check_skeleton(skeleton) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _check_grid_options(model, grid, voxel_size) -> None:
-    from ..core.memory import check_voxel_size
+    from ..voxels.memory import check_voxel_size
     from ..voxels.voxelize import Grid
 
     if grid is not None:

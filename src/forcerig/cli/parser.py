@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import os
 
+from ..core import __version__
 from ..core.defaults import DEFAULT_FORMAT, FORMATS
 from .terminal import EXIT_USAGE
 
@@ -143,7 +144,6 @@ class OneLineParser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .. import __version__
 
     parser = OneLineParser(
         prog="forcerig",

@@ -12,7 +12,7 @@ from __future__ import annotations
 DEFAULT_VOXEL_SIZE = 1.0 / 64.0
 
 #: The default memory budget of a run, in bytes (2 GiB): a voxel size whose estimated peak
-#: (forcerig.core.memory.estimate_memory) exceeds it is refused before the work; raise it with
+#: (forcerig.voxels.memory.estimate_memory) exceeds it is refused before the work; raise it with
 #: ``memory_limit`` / ``--memory-limit``.
 DEFAULT_MEMORY_LIMIT = 2 * 2**30
 

@@ -87,8 +87,7 @@ def options_from_dict(data):
     RigOptions
     """
     from .errors import OptionError
-    from .options import RigOptions
-    from ..skeleton import SkeletonOptions
+    from .options import RigOptions, SkeletonOptions
 
     if not isinstance(data, dict):
         return RigOptions()

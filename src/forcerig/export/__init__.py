@@ -21,6 +21,7 @@ import os
 
 import numpy as np
 
+from ..core import __version__
 from ..core.defaults import FORMATS
 from ..core.errors import InputError, OptionError
 from ..io.atomic import atomic_write
@@ -205,7 +206,6 @@ def _lazy_glb(vertices, faces, model):
 
 def _obj_chunks(vertices, faces, block: int = 65536):
     """Wavefront OBJ text, in blocks (``v`` with 9 significant digits, 1-based ``f``)."""
-    from .. import __version__
 
     yield f"# forcerig {__version__} posed mesh: {len(vertices)} vertices, {len(faces)} faces\n".encode()
     for start in range(0, len(vertices), block):

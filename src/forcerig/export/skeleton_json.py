@@ -23,6 +23,7 @@ import os
 
 import numpy as np
 
+from ..core import __version__
 from ..core.errors import InputError
 from ..core.jsonable import finite_floats, options_to_dict
 from ..io.atomic import atomic_write_text
@@ -33,7 +34,6 @@ FORMAT_VERSION = 1
 
 def skeleton_dict(skeleton, options=None) -> dict:
     """The JSON object of a skeleton (see the module docstring)."""
-    from .. import __version__
 
     positions = np.asarray(skeleton.positions, dtype=np.float64).reshape(-1, 3)
     return {

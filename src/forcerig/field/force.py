@@ -23,7 +23,7 @@ from ..core.defaults import (DEFAULT_BACKEND, DEFAULT_DIRECTIONS, DEFAULT_MAX_RE
                              DEFAULT_VOXEL_SIZE, ray_threads)
 from .directions import ray_directions
 from ..core.errors import InputError, OptionError
-from ..core.memory import check_memory
+from ..voxels.memory import check_memory
 from ..io.model import load, read_only
 from .rays import build_scene
 from ..core.results import ForceField, Grid
@@ -98,7 +98,7 @@ def force_field(mesh, *, voxel_size: float = DEFAULT_VOXEL_SIZE,
         timed as ``refine`` in ``timings``, not reported.
     memory_limit : int or str
         Memory budget in bytes, or a size such as ``"4GiB"`` (default 2 GiB). The estimated
-        peak of the run (:func:`forcerig.core.memory.estimate_memory`) is checked against it
+        peak of the run (:func:`forcerig.voxels.memory.estimate_memory`) is checked against it
         before voxelising and again, with the interior's real size, before the rays.
 
     Returns

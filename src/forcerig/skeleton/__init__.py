@@ -67,11 +67,12 @@ from __future__ import annotations
 
 import importlib
 
+from ..core.options import SkeletonOptions
+from ..core.results import Skeleton
+
 #: Where each name lives: loaded on first use, so that importing the result or option
 #: types (``from forcerig.skeleton import Skeleton``) loads no stage.
 _HOMES = {
-    "Skeleton": "result",
-    "SkeletonOptions": "options",
     "GROUPINGS": "graph",
     "ThinnedGraph": "graph",
     "thinned_graph": "graph",

@@ -11,7 +11,7 @@ import numpy as np
 from ..geometry.topology import link_parts
 from .chains import JointGraph, arc_lengths, chain_degrees
 from .graph import ThinnedGraph
-from .options import SkeletonOptions
+from ..core.options import SkeletonOptions
 from .outside import OUTSIDE_FRACTION
 
 

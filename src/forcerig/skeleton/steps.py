@@ -25,7 +25,7 @@ from .graph import (ThinnedGraph, adjacency_links, branch_points, connect_candid
 from .hierarchy import MIN_PART_EXTENT, build_hierarchy, drop_small_parts, join_refined
 from .joints import extend_leaves, merge_close_joints, place_chain_joints
 from .loops import FOLD_LOOPS, fold_flat_loops
-from .options import SkeletonOptions
+from ..core.options import SkeletonOptions
 from .outside import bones_outside, surface_voxels, warn_bones_outside
 from .pruning import (JUNCTION_RATIO, LIMB_PROTRUSION, MIN_LIMB_LENGTH, MIN_LIMB_THICKNESS,
                       SHEET_FORK_BALANCE, SHEET_FORK_RATIO, SHEET_RATIO, merge_junctions,

@@ -22,6 +22,7 @@ import json
 import os
 import sys
 
+from ..core import __version__
 from ..core.errors import InputError
 
 __all__ = ["THREE_VERSION", "open_in_browser", "summary", "viewer_html", "write_viewer"]
@@ -217,7 +218,6 @@ def viewer_html(rig_path) -> str:
     InputError
         The file is missing, not a glTF binary, or has no skinned mesh.
     """
-    from .. import __version__
     from ..export.gltf import parse_glb, read_glb
 
     source = os.fspath(rig_path)

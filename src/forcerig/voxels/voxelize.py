@@ -21,7 +21,7 @@ import numpy as np
 from scipy import ndimage
 
 from ..core.defaults import DEFAULT_MEMORY_LIMIT, DEFAULT_VOXEL_SIZE
-from ..core.memory import check_voxel_size, grid_shape
+from .memory import check_voxel_size, grid_shape
 from ..io.model import read_only
 from ..core.results import Grid, Model
 from ..geometry.surface import closed_winding_numbers, mark_surface

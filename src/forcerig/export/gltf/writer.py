@@ -12,6 +12,7 @@ import os
 
 import numpy as np
 
+from ...core import __version__
 from ...core.errors import InputError
 from ...core.jsonable import finite_floats, json_safe, options_to_dict
 from ...io.atomic import atomic_write
@@ -99,7 +100,6 @@ def _json_number(value):
 
 
 def _generator() -> str:
-    from ... import __version__
 
     return f"forcerig {__version__}"
 

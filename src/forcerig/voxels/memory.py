@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .defaults import DEFAULT_MEMORY_LIMIT, MAX_DIFFUSED_ENTRIES
-from .errors import OptionError
-from .options import parse_memory_limit
-from .results import Model
+from ..core.defaults import DEFAULT_MEMORY_LIMIT, MAX_DIFFUSED_ENTRIES
+from ..core.errors import OptionError
+from ..core.options import parse_memory_limit
+from ..core.results import Model
 from ..geometry.topology import used_bounds
 
 
