@@ -82,7 +82,7 @@ def main() -> int:
         child(args.child[0], float(args.child[1]))
         return 0
 
-    from forcerig.core.memory import ASSUMED_JOINTS, estimate_memory
+    from forcerig.voxels.memory import ASSUMED_JOINTS, estimate_memory
 
     folder = tempfile.mkdtemp(prefix="bench_memory_")
     models = {"cube": _solid(folder, "cube", (1, 1, 1)), "bar": _solid(folder, "bar", (3, 1, 1)),
