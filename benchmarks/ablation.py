@@ -79,7 +79,9 @@ def same(a, b) -> bool:
 
 def main(argv=None) -> int:
     import crossval as cv
-    from forcerig.skeleton import SkeletonOptions, clean_chains, finish_skeleton, place_joints
+    from forcerig.core.options import SkeletonOptions
+    from forcerig.pipeline import clean_chains, skeletonize
+    from forcerig.skeleton import finish_skeleton, place_joints
     from forcerig.skeleton import steps
 
     only = set(argv if argv is not None else sys.argv[1:])
@@ -107,7 +109,8 @@ def main(argv=None) -> int:
                 else:
                     stage = clean_chains(e["field"], options)
                     skeleton = finish_skeleton(e["field"], stage,
-                                               place_joints(e["field"], stage, options), options)
+                                               place_joints(e["field"], stage, options), options,
+                                               skeletonize=skeletonize)
                 rows.append(cv.measure(skeleton, e))
                 if not same(skeleton, defaults[k]):
                     moved.append((models[k][1], default_rows[k], rows[-1]))

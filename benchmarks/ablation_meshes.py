@@ -28,7 +28,7 @@ MESHES = os.path.normpath(os.path.join(HERE, "..", "..", "shared", "data", "mesh
 
 def field_of(name: str):
     """The force field of one mesh at the rig defaults."""
-    from forcerig.field.force import force_field
+    from forcerig.pipeline import force_field
     from forcerig.io.model import load
     from forcerig.pipeline import make_options
 
@@ -45,7 +45,8 @@ def field_of(name: str):
 def describe(field, options, constant=None) -> tuple:
     """``(skeleton, joints, loops, outside warning or "")``, with ``constant`` (a name and a
     value) set on :mod:`forcerig.skeleton.steps` meanwhile."""
-    from forcerig.skeleton import skeletonize, steps
+    from forcerig.pipeline import skeletonize
+    from forcerig.skeleton import steps
 
     saved = None
     if constant is not None:
@@ -92,7 +93,7 @@ def picture(mesh: str, field, option: str, value, ref, changed) -> str:
 
 
 def main(argv=None) -> int:
-    from forcerig.skeleton import SkeletonOptions
+    from forcerig.core.options import SkeletonOptions
 
     args = list(argv if argv is not None else sys.argv[1:])
     drawn = None

@@ -31,7 +31,9 @@ def main(argv=None) -> int:
         return 0
     import forcerig
     from forcerig.skeleton import placement as P
-    from forcerig.skeleton import SkeletonOptions, clean_chains, place_joints
+    from forcerig.core.options import SkeletonOptions
+    from forcerig.pipeline import clean_chains
+    from forcerig.skeleton import place_joints
 
     clock = time.perf_counter()
     P.load_placement()

@@ -98,11 +98,12 @@ def cached(data: str, folder: str, name: str) -> dict:
         if entry.get("version") == CACHE_VERSION:
             return entry
     from forcerig.evaluate import evaluate_skeleton, local_shape_diameter
-    from forcerig.field.force import force_field
+    from forcerig.pipeline import force_field
     from forcerig.io.model import load
     from forcerig.pipeline import make_options
     from forcerig.io.reference import read_reference
-    from forcerig.skeleton import SkeletonOptions, clean_chains, skeletonize
+    from forcerig.core.options import SkeletonOptions
+    from forcerig.pipeline import clean_chains, skeletonize
 
     reference = read_reference(os.path.join(data, folder), name, allow_unweighted=True)
     model = load(reference.model_path)
@@ -147,7 +148,9 @@ def skeleton_with(entry: dict, placement: str, options=None, trained=None):
     """The skeleton of a cached model with a placement (``rules``, ``even`` or a trained
     :class:`forcerig.skeleton.placement.Placement` given as ``trained``)."""
     from forcerig.skeleton.placement import chain_table, place_with
-    from forcerig.skeleton import SkeletonOptions, finish_skeleton, place_joints
+    from forcerig.core.options import SkeletonOptions
+    from forcerig.pipeline import skeletonize
+    from forcerig.skeleton import finish_skeleton, place_joints
 
     options = options or SkeletonOptions()
     field, stage = entry["field"], entry["stage"]
@@ -157,7 +160,7 @@ def skeleton_with(entry: dict, placement: str, options=None, trained=None):
         import dataclasses
 
         joints = place_joints(field, stage, dataclasses.replace(options, placement=placement))
-    return finish_skeleton(field, stage, joints, options)
+    return finish_skeleton(field, stage, joints, options, skeletonize=skeletonize)
 
 
 def crossvalidate(entries: list, groups: list, folds: int = 5, options=None, seed: int = 0,

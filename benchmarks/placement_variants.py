@@ -359,7 +359,9 @@ def summarise(label: str, rows: list, models: list) -> str:
 
 def run(data: str = crossval.DATA) -> str:
     """Every variant's medians over the 62 models, as a markdown table."""
-    from forcerig.skeleton import SkeletonOptions, finish_skeleton
+    from forcerig.core.options import SkeletonOptions
+    from forcerig.pipeline import skeletonize
+    from forcerig.skeleton import finish_skeleton
 
     warnings.simplefilter("ignore")  # the bones-outside warnings of 62 rigs, many times over
     models = crossval.model_list(data)
@@ -378,7 +380,8 @@ def run(data: str = crossval.DATA) -> str:
 
     def placed(pick):
         return [crossval.measure(finish_skeleton(e["field"], e["stage"],
-                                                 joint_graph(tables[i], pick(i)), options), e)
+                                                 joint_graph(tables[i], pick(i)), options,
+                                                 skeletonize=skeletonize), e)
                 for i, e in enumerate(entries)]
 
     def learned(i, how, scale=1.0):
@@ -427,7 +430,8 @@ def run(data: str = crossval.DATA) -> str:
         if pick is None:  # the shipped placement's own selection, exactly
             rows = [crossval.measure(finish_skeleton(
                 e["field"], e["stage"], place_from_table(tables[i], folds.counts[i],
-                                                         folds.scores[i], h[i]), options), e)
+                                                         folds.scores[i], h[i]), options,
+                skeletonize=skeletonize), e)
                 for i, e in enumerate(entries)]
         else:
             rows = placed(pick)
@@ -446,7 +450,9 @@ def worst_models(data: str = crossval.DATA, count: int = 10) -> str:
     from scipy.spatial import cKDTree
 
     from forcerig.skeleton.placement import SNAP_REACH, chain_table
-    from forcerig.skeleton import SkeletonOptions, finish_skeleton
+    from forcerig.core.options import SkeletonOptions
+    from forcerig.pipeline import skeletonize
+    from forcerig.skeleton import finish_skeleton
 
     warnings.simplefilter("ignore")
     models = crossval.model_list(data)
@@ -463,7 +469,7 @@ def worst_models(data: str = crossval.DATA, count: int = 10) -> str:
         h = float(e["field"].grid.voxel_size)
         got = artist_points(e, table)
         oracle = crossval.measure(finish_skeleton(e["field"], e["stage"], joint_graph(
-            table, got), SkeletonOptions()), e)
+            table, got), SkeletonOptions(), skeletonize=skeletonize), e)
         on_rules = rules_points(e, table, h)
         limbs = [c for c in range(len(table.paths)) if int(table.kinds[c]) == 1]
         unrigged = [c for c in limbs if not got[c]]

@@ -129,7 +129,7 @@ def main(argv=None) -> int:
     from forcerig.pipeline import field_with, make_options
     from forcerig.voxels.refine import part_sizes
     from forcerig.voxels.unrefined import parts_without_curve
-    from forcerig.skeleton import skeletonize
+    from forcerig.pipeline import skeletonize
     from forcerig.io.reference import list_references, read_reference
 
     results = {level: [] for level in args.levels}

@@ -31,7 +31,8 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 import forcerig
-from forcerig.skeleton import SkeletonOptions, skeletonize
+from forcerig.core.options import SkeletonOptions
+from forcerig.pipeline import skeletonize
 
 RIGGED = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data", "rigged")
 

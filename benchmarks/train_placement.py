@@ -3,7 +3,7 @@
     python benchmarks/train_placement.py            # train on the 62 rigs, write the file
     python benchmarks/train_placement.py --check    # train twice, compare the bytes, write nothing
 
-Trains :func:`forcerig.skeleton.placement.train_placement` on every artist rig of ``../shared/data/rigged``,
+Trains :func:`forcerig.evaluate.training.train_placement` on every artist rig of ``../shared/data/rigged``,
 ``rigged_cc0`` and ``rigged_more`` at the default options, with seed 0. The result depends
 only on the data, the options and the scikit-learn version (recorded in the file), so the same
 run gives the same bytes; ``--check`` shows it. Quality is measured under grouped
@@ -31,7 +31,7 @@ def main(argv=None) -> int:
     parser.add_argument("--check", action="store_true",
                         help="train twice and compare the bytes; write nothing")
     args = parser.parse_args(argv)
-    from forcerig.skeleton.placement import train_placement
+    from forcerig.evaluate.training import train_placement
 
     folders = [os.path.join(args.data, f) for f in FOLDERS
                if os.path.isdir(os.path.join(args.data, f))]

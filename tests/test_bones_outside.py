@@ -11,14 +11,14 @@ import trimesh
 from scipy import ndimage
 
 import forcerig
+from forcerig.core.options import SkeletonOptions
+from forcerig.pipeline import skeletonize
 from forcerig.skeleton import (
                                OUTSIDE_FRACTION,
                                BonesOutsideWarning,
-                               SkeletonOptions,
                                bones_outside,
                                build_hierarchy,
                                merge_close_joints,
-                               skeletonize,
                                surface_voxels,
                                )
 

@@ -96,7 +96,7 @@ def _no_work(monkeypatch):
     monkeypatch.setattr(forcerig.pipeline, "rig", must_not_run)
     monkeypatch.setattr(forcerig.pipeline, "field_with", must_not_run)
     monkeypatch.setattr(forcerig.pipeline, "skeleton_with", must_not_run)
-    monkeypatch.setattr(forcerig.field.force, "force_field", must_not_run)
+    monkeypatch.setattr(forcerig.pipeline, "force_field", must_not_run)
     monkeypatch.setattr(forcerig.io.model, "load", must_not_run)
 
 
@@ -444,8 +444,8 @@ def test_suggestion_rule(monkeypatch):
                                  edges=np.zeros((0, 2), dtype=np.int64))
 
     def run(table):
-        monkeypatch.setattr(forcerig.pipeline, "force_field",
-                            lambda model, voxel_size, **kw: Field(voxel_size))
+        monkeypatch.setattr(forcerig.pipeline, "field_with",
+                            lambda model, options, *args, **kw: Field(options.voxel_size))
         monkeypatch.setattr(forcerig.pipeline, "skeletonize",
                             lambda field, options: fake_skeleton(*table[field.size]))
         return suggest_voxel_size(None, RigOptions(voxel_size=0.5))

@@ -10,7 +10,8 @@ from scipy.stats import spearmanr
 import forcerig
 from forcerig.field.directions import DIRECTION_SETS, sphere_directions
 from forcerig.core.errors import ForcerigError, InputError, OptionError
-from forcerig.field.force import ForceField, cast_force_rays, force_field
+from forcerig.field.force import ForceField, cast_force_rays
+from forcerig.pipeline import force_field
 from forcerig.io.model import load
 from forcerig.field.rays import available_backends, build_scene
 from forcerig.voxels.voxelize import ThinPartWarning

@@ -11,10 +11,10 @@ from forcerig.skeleton import placement as P
 from forcerig.cli import main
 from forcerig.core.errors import InputError
 from forcerig.evaluate import surface_tolerance
-from forcerig.field.force import force_field
-from forcerig.pipeline import rig
+from forcerig.pipeline import clean_chains, force_field, rig, skeletonize
 from forcerig.io.reference import read_reference
-from forcerig.skeleton import SkeletonOptions, clean_chains, skeletonize
+from forcerig.core.options import SkeletonOptions
+from forcerig.evaluate.training import train_placement
 
 VOXEL = 0.04
 
@@ -112,8 +112,8 @@ def test_training_is_deterministic(dataset):
     options = {"voxel_size": VOXEL}
     from forcerig.pipeline import make_options
 
-    a = P.train_placement(dataset, options=make_options(**options)).to_json()
-    b = P.train_placement(dataset, options=make_options(**options)).to_json()
+    a = train_placement(dataset, options=make_options(**options)).to_json()
+    b = train_placement(dataset, options=make_options(**options)).to_json()
     assert a == b
     data = json.loads(a)
     assert data["format"] == P.FORMAT

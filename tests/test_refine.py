@@ -11,7 +11,8 @@ import trimesh
 
 import forcerig
 from forcerig.core.errors import OptionError
-from forcerig.voxels.refine import check_max_refinement, uncovered_vertices
+from forcerig.core.options import check_max_refinement
+from forcerig.voxels.refine import uncovered_vertices
 from forcerig.voxels.voxelize import DEFAULT_VOXEL_SIZE, ThinPartWarning
 
 H = DEFAULT_VOXEL_SIZE

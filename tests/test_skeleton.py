@@ -16,16 +16,16 @@ from scipy.sparse.csgraph import connected_components
 
 import forcerig
 from forcerig.core.errors import InputError, OptionError
+from forcerig.core.options import SkeletonOptions
+from forcerig.pipeline import skeletonize
 from forcerig.skeleton import steps as skeleton_steps
 from forcerig.skeleton import (
-                               SkeletonOptions,
                                build_hierarchy,
                                euler_loops,
                                group_candidates,
                                drop_small_parts,
                                merge_close_joints,
                                mirror_plane,
-                               skeletonize,
                                spread_radius,
                                )
 from forcerig.geometry.winding import winding_numbers

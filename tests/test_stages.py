@@ -41,12 +41,25 @@ def _docstring_stages(function) -> list[tuple[int, str]]:
     return [(n, next((name for name in names if name in called), None)) for n, names in named]
 
 
+#: The pipeline's functions that run a stretch of the stage sequence, which is written once
+#: across them: a call to one stands for the calls it makes.
+STAGE_RUNNERS = ("field_with", "clean_chains", "skeletonize", "bind_with")
+
+
 def _calls_in_order(function) -> list[str]:
-    """Names of the functions ``function``'s body calls, in the order the calls appear."""
+    """Names of the functions ``function``'s body calls, in the order the calls appear, with a
+    call to one of the pipeline's :data:`STAGE_RUNNERS` replaced by the calls it makes."""
     tree = ast.parse(textwrap.dedent(inspect.getsource(function)))
     calls = [node for node in ast.walk(tree) if isinstance(node, ast.Call)
              and isinstance(node.func, ast.Name)]
-    return [call.func.id for call in sorted(calls, key=lambda c: (c.lineno, c.col_offset))]
+    names = []
+    for call in sorted(calls, key=lambda c: (c.lineno, c.col_offset)):
+        name = call.func.id
+        if name in STAGE_RUNNERS and name != function.__name__:
+            names += _calls_in_order(getattr(pipeline, name))
+        else:
+            names.append(name)
+    return names
 
 
 def test_rig_calls_every_stage_of_its_docstring_by_name_in_order():
@@ -62,17 +75,23 @@ def test_rig_calls_every_stage_of_its_docstring_by_name_in_order():
 
 
 def test_the_conveniences_call_the_same_stages_in_the_same_order():
-    from forcerig.field.force import force_field
-    from forcerig.skeleton.steps import skeletonize
+    from forcerig.pipeline import field_with, force_field, skeletonize
 
     rig_stages = [name for _, name in _docstring_stages(pipeline.rig)]
-    field_stages = [name for _, name in _docstring_stages(force_field)]
+    field_stages = [name for _, name in _docstring_stages(field_with)]
     skeleton_stages = [name for _, name in _docstring_stages(skeletonize)]
-    assert [n for n, _ in _docstring_stages(force_field)] == list(range(1, 7))
+    assert [n for n, _ in _docstring_stages(field_with)] == list(range(1, 7))
     assert [n for n, _ in _docstring_stages(skeletonize)] == list(range(7, 14))
     assert field_stages + skeleton_stages == rig_stages[:13]
-    for function, names in ((force_field, field_stages), (skeletonize, skeleton_stages)):
+    for function, names in ((field_with, field_stages), (skeletonize, skeleton_stages)):
         assert [c for c in _calls_in_order(function) if c in names] == names
+    # The stage sequence is written once: force_field runs field_with's, rig all four runners.
+    assert [c for c in _calls_in_order(force_field) if c in field_stages] == field_stages
+    tree = ast.parse(textwrap.dedent(inspect.getsource(pipeline.rig)))
+    direct = [n.func.id for n in sorted(ast.walk(tree), key=lambda n: getattr(n, "lineno", 0))
+              if isinstance(n, ast.Call) and isinstance(n.func, ast.Name)
+              and n.func.id in STAGE_RUNNERS]
+    assert direct == ["field_with", "skeletonize", "bind_with"]
 
 
 def test_the_readme_numbers_the_stages_as_rig_does():

@@ -31,11 +31,11 @@ from .core import __version__
 _LAZY = {
     "load": ("io.model", "load"),
     "Model": ("core.results", "Model"),
-    "force_field": ("field.force", "force_field"),
+    "force_field": ("pipeline", "force_field"),
     "ForceField": ("core.results", "ForceField"),
     "voxelize": ("voxels.voxelize", "voxelize"),
     "Grid": ("core.results", "Grid"),
-    "skeletonize": ("skeleton", "skeletonize"),
+    "skeletonize": ("pipeline", "skeletonize"),
     "Skeleton": ("core.results", "Skeleton"),
     "SkeletonOptions": ("core.options", "SkeletonOptions"),
     "bind": ("binding.skinning", "bind"),

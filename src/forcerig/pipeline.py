@@ -1,6 +1,11 @@
 """The whole pipeline, in the paper's order: ``rig(mesh) -> Rig``, each stage called by name
 (the module is named ``pipeline`` so that ``forcerig.rig`` stays the function).
 
+The order of the stages is written here and nowhere else: :func:`field_with` runs stages 1-6,
+:func:`clean_chains` stages 7-11, :func:`skeletonize` stages 7-13 (and, passed down, the
+skeletons of the thin parts' finer grids), :func:`bind_with` stage 14; :func:`rig` runs all
+four. The batch runner, the evaluation and the placement training call these, not the stages.
+
 ``Rig`` lives with the other result types in :mod:`forcerig.core.results`, ``RigOptions`` and
 ``make_options`` in :mod:`forcerig.core.options`; both are importable from here too.
 """
@@ -9,22 +14,25 @@ from __future__ import annotations
 
 import dataclasses
 
-from .core.defaults import DEFAULT_VOXEL_SIZE, MIN_USABLE_JOINTS
-from .field.directions import ray_directions
-from .field.force import (cast_rays, force_field, ray_scene, refine_thin_parts,
-                          voxelize_interior)
-from .voxels.memory import check_memory
-from .io.model import load
-from .core.options import RigOptions, make_options
-from .voxels.refine import binding_grid
-from .core.results import ForceField, Rig
-from .skeleton.steps import (clean_up_chains, finish_skeleton, group_joints, joint_candidates,
-                             link_candidates, place_joints, skeletonize, thin_interior)
 from .binding.skinning import bind
+from .core.defaults import (DEFAULT_BACKEND, DEFAULT_DIRECTIONS, DEFAULT_MAX_REFINEMENT,
+                            DEFAULT_MEMORY_LIMIT, DEFAULT_N_RAYS, DEFAULT_OCTREE_LEVEL,
+                            DEFAULT_VOXEL_SIZE, MIN_USABLE_JOINTS)
+from .core.errors import ForcerigError, InputError, OptionError, UnusableRigError
+from .core.options import RigOptions, SkeletonOptions, make_options
+from .core.results import Binding, ForceField, Rig, Skeleton
 from .core.timing import StageClock
+from .field.directions import ray_directions
+from .field.force import cast_rays, ray_scene, refine_thin_parts, voxelize_interior
+from .io.model import load
+from .skeleton.steps import (CleanedChains, clean_up_chains, finish_skeleton, group_joints,
+                             joint_candidates, link_candidates, place_joints, thin_interior)
+from .voxels.memory import check_memory
+from .voxels.refine import binding_grid
 
-__all__ = ["Rig", "RigOptions", "make_options", "rig", "field_with", "skeleton_with",
-           "is_usable", "check_usable", "suggest_voxel_size"]
+__all__ = ["Rig", "RigOptions", "make_options", "rig", "force_field", "field_with", "skeletonize",
+           "clean_chains", "bind_with", "skeleton_with", "is_usable", "check_usable",
+           "suggest_voxel_size"]
 
 
 def rig(mesh, *, options: RigOptions | None = None, progress=None,
@@ -97,6 +105,50 @@ def rig(mesh, *, options: RigOptions | None = None, progress=None,
     """
     options = make_options(options, **overrides)
     clock = StageClock(progress)
+    field = field_with(mesh, options, progress, clock=clock)                      # 1-6
+    with clock("skeleton"):
+        skeleton = skeletonize(field, options.skeleton)                           # 7-13
+    binding = bind_with(field.model, skeleton, options, field, clock=clock)       # 14
+    result = Rig(model=field.model, skeleton=skeleton, binding=binding, options=options,
+                 field=field, timings=clock.timings)
+    if not allow_single_joint:
+        check_usable(result, progress=progress, flag="allow_single_joint=True")
+    return result
+
+
+def field_with(mesh, options: RigOptions, progress=None, *,
+               clock: StageClock | None = None) -> ForceField:
+    """Stages 1-6 of :func:`rig` (paper §3.1-3.2, §5) with the field options of ``options``.
+
+    1. :func:`forcerig.io.model.load`: load and normalise the mesh into the unit cube (§3);
+    2. :func:`forcerig.field.force.voxelize_interior`: voxelise it and find the interior voxel
+       centres (§3.1);
+    3. :func:`forcerig.field.directions.ray_directions`: about ``n_rays`` directions over the
+       sphere, each weighted by its share of it (§3.1);
+    4. :func:`forcerig.field.force.ray_scene`: the ray scene (the octree of §3.2, or Embree)
+       and the faces whose hits must be followed on;
+    5. :func:`forcerig.field.force.cast_rays`: the repulsive force at every interior point
+       (§3.1);
+    6. :func:`forcerig.field.force.refine_thin_parts`: where the grid misses thin parts, their
+       force on finer local grids (§5).
+
+    Parameters
+    ----------
+    mesh : path, trimesh.Trimesh, (vertices, faces) or Model
+    options : RigOptions
+    progress : callable, optional
+        ``progress(stage, done, total)`` as ``load``, ``voxelize``, ``scene`` and ``rays``
+        start and end (and while the rays are cast).
+    clock : StageClock, optional
+        Times the stages (default a fresh one reporting to ``progress``).
+
+    Returns
+    -------
+    ForceField
+        Its ``timings`` hold the seconds of ``load``, ``voxelize``, ``scene``, ``rays`` and
+        ``refine`` (when ``max_refinement`` > 1).
+    """
+    clock = clock or StageClock(progress)
     with clock("load"):
         model = load(mesh)                                                         # 1
     with clock("voxelize"):
@@ -112,40 +164,211 @@ def rig(mesh, *, options: RigOptions | None = None, progress=None,
         with clock("refine", report=False):
             field = refine_thin_parts(field, scene, rays, options.max_refinement,  # 6
                                       clock=clock)
-    field = dataclasses.replace(field, timings=dict(clock.timings))
+    return dataclasses.replace(field, timings=dict(clock.timings))
 
-    settings = options.skeleton
-    with clock("skeleton"):
-        minima = joint_candidates(field)                                           # 7
-        thinned = thin_interior(field, minima, settings)                           # 8
-        links = link_candidates(field, thinned, minima, settings)                  # 9
-        joints = group_joints(field, thinned, links, settings)                     # 10
-        chains = clean_up_chains(field, thinned, joints, settings)                 # 11
-        placed = place_joints(field, chains, settings)                             # 12
-        skeleton = finish_skeleton(field, chains, placed, settings)                # 13
 
-    # Thin parts refined on finer grids (§5) carry the binding's paths along them.
-    walked = binding_grid(field.grid, field.refined)
-    # The binding's tables grow with the joints, known now.
-    check_memory(model, walked.voxel_size, options.memory_limit, interior=walked.n_interior,
-                 joints=skeleton.n_joints)
+def force_field(mesh, *, voxel_size: float = DEFAULT_VOXEL_SIZE,
+                octree_level: int = DEFAULT_OCTREE_LEVEL, n_rays: int = DEFAULT_N_RAYS,
+                directions: str = DEFAULT_DIRECTIONS, backend: str = DEFAULT_BACKEND,
+                max_refinement: int = DEFAULT_MAX_REFINEMENT, progress=None,
+                memory_limit=DEFAULT_MEMORY_LIMIT) -> ForceField:
+    """Compute the repulsive force field inside a mesh (paper §3.1-3.2): :func:`field_with`
+    with these options, checked as :class:`RigOptions` checks them.
+
+    Stages 1-6 of :func:`forcerig.rig`, each a function of its own:
+
+    1. :func:`forcerig.io.model.load`: load and normalise the mesh into the unit cube (§3);
+    2. :func:`forcerig.field.force.voxelize_interior`: voxelise it at ``voxel_size`` and find the interior voxel
+       centres (§3.1);
+    3. :func:`forcerig.field.directions.ray_directions`: spread about ``n_rays`` directions over
+       the sphere (§3.1, ref. [1]), each weighted by its share of the sphere;
+    4. :func:`forcerig.field.force.ray_scene`: build the ray scene over every face but those certainly buried
+       inside the solid (the octree of §3.2, or Embree), and mark the faces that may be
+       buried (where parts overlap; none on a single closed part);
+    5. :func:`forcerig.field.force.cast_rays`: from every interior point shoot the rays and sum
+       ``w_i |r_i - p|^-2 s_i`` over the hits where they leave the solid, recording the
+       shortest hit distance (§3.1): a ray whose first hit is on a face that may be buried is
+       followed on through the solid. Along lattice directions a ray's hit also serves the
+       interior points that lie on it before the hit, which then cast no ray of their own;
+    6. :func:`forcerig.field.force.refine_thin_parts`: where the grid misses thin parts, their force on finer
+       local grids (§5).
+
+    Parameters
+    ----------
+    mesh : path, trimesh.Trimesh, (vertices, faces) or Model
+    voxel_size : float
+        The paper's *Voxel-Size*, a fraction of the unit cube.
+    octree_level : int
+        The paper's *Octree-Level* (used by the ``octree`` backend).
+    n_rays : int
+        About how many ray directions per interior point (the paper's "about 100").
+    directions : {"lattice", "fibonacci"}
+        The direction set (:func:`forcerig.field.directions.ray_directions`): ``lattice``, integer
+        steps of the voxel grid (98 for ``n_rays=100``; several times fewer rays cast, see
+        :func:`forcerig.field.force.cast_lattice_force_rays`), or ``fibonacci``, exactly ``n_rays`` directions of
+        equal area, every point casting all of them.
+    backend : {"auto", "embree", "octree"}
+    max_refinement : int
+        Where the grid misses thin parts (a finger, a separate leg thinner than a voxel),
+        voxelise them again up to this many times finer and compute their force in local
+        grids with the same rays (:func:`forcerig.voxels.refine.refine_field`, paper §5): 1, 2, 4,
+        8 or 16; 1 turns it off.
+    progress : callable, optional
+        Called as ``progress(stage, done, total)`` as the stages ``load``, ``voxelize``,
+        ``scene`` and ``rays`` start and end (and while the rays are cast); the refinement is
+        timed as ``refine`` in ``timings``, not reported.
+    memory_limit : int or str
+        Memory budget in bytes, or a size such as ``"4GiB"`` (default 2 GiB). The estimated
+        peak of the run (:func:`forcerig.voxels.memory.estimate_memory`) is checked against it
+        before voxelising and again, with the interior's real size, before the rays.
+
+    Returns
+    -------
+    ForceField
+
+    Raises
+    ------
+    InputError
+        The mesh cannot be read or has no interior at this voxel size.
+    OptionError
+        An option is out of range, or the run would not fit in ``memory_limit``.
+
+    References
+    ----------
+    .. [1] Liu et al. 2003, §3.1 (force field), §3.2 (octree).
+    """
+    options = RigOptions(voxel_size=voxel_size, octree_level=octree_level, n_rays=n_rays,
+                         directions=directions, backend=backend,
+                         max_refinement=max_refinement, memory_limit=memory_limit)
+    return field_with(mesh, options, progress)
+
+
+def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton:
+    """Build the animation skeleton from a force field (paper §3.3): stages 7-13 of
+    :func:`forcerig.rig`, in the paper's order, each a function of its own.
+
+    7. :func:`~forcerig.skeleton.steps.joint_candidates`: 26-neighbour minima of the force magnitude (§3.3,
+       paragraph 1);
+    8. :func:`~forcerig.skeleton.steps.thin_interior`: modified thinning from high to low force with rules 1 (paper;
+       forcerig moves the minima onto the thinned points instead) and 2, border points only,
+       plus (forcerig) the hole and end rules (§3.3, paragraph 2);
+    9. :func:`~forcerig.skeleton.steps.link_candidates`: branch points (more than two neighbours) join the candidates,
+       with (forcerig) curve ends; candidates are connected along the thinned
+       points (§3.3, paragraph 3);
+    10. :func:`~forcerig.skeleton.steps.group_joints`: candidates are grouped by surface distance, connections merged,
+        and the lowest-force candidate of each group is the joint (§3.3, paragraph 3);
+    11. :func:`~forcerig.skeleton.steps.clean_up_chains` (forcerig): chains joined, spurs,
+        sheet twigs and the twigs of too thin parts removed, clumps of branch joints
+        contracted, flat loops folded, limbs mirrored;
+    12. :func:`~forcerig.skeleton.steps.place_joints` (forcerig): joints placed along the chains, at limb roots,
+        narrowings, bends and regular spacing (:func:`place_chain_joints`), or by a learned
+        placement;
+    13. :func:`~forcerig.skeleton.steps.finish_skeleton`: for both methods, joints closer than ``min_joint_spacing``
+        voxels merged (:func:`merge_close_joints`; forcerig: into a joint whose bones stay
+        inside the mesh when one does) and every joint checked to lie in an interior voxel;
+        (forcerig) limb ends moved out towards the tips (:func:`extend_leaves`) and, on a
+        mirror-symmetric interior, joints made mirror-symmetric (:func:`symmetrize_joints`);
+        then the hierarchy: a root by :func:`build_hierarchy`'s rule, bones oriented away
+        from it, loops kept in ``edges`` and opened in ``parents``; unconnected parts joined
+        under one root, (forcerig) each by a link through the mesh where one of its ends has
+        one.
+
+    Parameters
+    ----------
+    field : ForceField
+    options : SkeletonOptions
+
+    Returns
+    -------
+    Skeleton
+        In the input's coordinates, with names ``root``, ``joint_01``, ...
+
+    Raises
+    ------
+    InputError
+        The field has no interior point, a single one, or no two that touch (the model is
+        thinner than a voxel): the message says to use a smaller voxel size.
+
+    Warns
+    -----
+    BonesOutsideWarning
+        When bones of the result run outside the mesh for more than
+        :data:`~forcerig.skeleton.outside.OUTSIDE_FRACTION` of their length (:func:`~forcerig.skeleton.outside.bones_outside`), with their count.
+
+    References
+    ----------
+    .. [1] Liu et al. 2003, §3.3.
+    """
+    if not isinstance(options, SkeletonOptions):
+        raise OptionError(f"options must be a SkeletonOptions, got {type(options).__name__}")
+    chains = clean_chains(field, options)                                          # 7-11
+    placed = place_joints(field, chains, options)                                  # 12
+    # The thin parts' finer grids (§5) are skeletonised by these same stages.
+    return finish_skeleton(field, chains, placed, options, skeletonize=skeletonize)  # 13
+
+
+def clean_chains(field, options: SkeletonOptions = SkeletonOptions()) -> CleanedChains:
+    """Stages 7-11 of :func:`forcerig.rig` at once, up to the joint placement: candidates
+    (:func:`~forcerig.skeleton.steps.joint_candidates`), thinning (:func:`~forcerig.skeleton.steps.thin_interior`), connection
+    (:func:`~forcerig.skeleton.steps.link_candidates`), grouping (:func:`~forcerig.skeleton.steps.group_joints`) and (forcerig) the chain
+    clean-up passes (:func:`~forcerig.skeleton.steps.clean_up_chains`).
+
+    Parameters
+    ----------
+    field : ForceField
+    options : SkeletonOptions
+
+    Returns
+    -------
+    CleanedChains
+
+    References
+    ----------
+    .. [1] Liu et al. 2003, §3.3.
+    """
+    minima = joint_candidates(field)                                               # 7
+    thinned = thin_interior(field, minima, options)                                # 8
+    links = link_candidates(field, thinned, minima, options)                       # 9
+    joints = group_joints(field, thinned, links, options)                          # 10
+    return clean_up_chains(field, thinned, joints, options)                        # 11
+
+
+def bind_with(model, skeleton: Skeleton, options: RigOptions, field: ForceField | None = None,
+              *, clock: StageClock | None = None) -> Binding:
+    """Stage 14 of :func:`rig` (paper §3.4): bind ``model``'s skin to ``skeleton`` with the
+    binding options of ``options``, as :func:`rig` does.
+
+    With the model's ``field``, the binding walks its grid, on which the thin parts refined on
+    finer grids (§5) carry their paths (:func:`forcerig.voxels.refine.binding_grid`), once the
+    memory its tables need for these joints is checked; without it, a grid at
+    ``options.voxel_size`` is made for it.
+
+    Parameters
+    ----------
+    model : Model
+    skeleton : Skeleton
+        Ours, or any other of the same mesh (an artist's, for the evaluation).
+    options : RigOptions
+    field : ForceField, optional
+        The force field of ``model``.
+    clock : StageClock, optional
+        Times the binding as ``bind``.
+
+    Returns
+    -------
+    Binding
+    """
+    clock = clock or StageClock()
+    kwargs = {"method": options.binding, "joints_per_vertex": options.joints_per_vertex}
+    if field is None:
+        kwargs["voxel_size"] = options.voxel_size
+    else:
+        kwargs["grid"] = walked = binding_grid(field.grid, field.refined)
+        # The binding's tables grow with the joints, known now.
+        check_memory(model, walked.voxel_size, options.memory_limit,
+                     interior=walked.n_interior, joints=skeleton.n_joints)
     with clock("bind"):
-        binding = bind(model, skeleton, method=options.binding,                    # 14
-                       joints_per_vertex=options.joints_per_vertex, grid=walked)
-    result = Rig(model=model, skeleton=skeleton, binding=binding, options=options,
-                 field=field, timings=clock.timings)
-    if not allow_single_joint:
-        check_usable(result, progress=progress, flag="allow_single_joint=True")
-    return result
-
-
-def field_with(mesh, options: RigOptions, progress=None) -> ForceField:
-    """Stages 1-6 of :func:`rig` (paper §3.1-3.2, §5) with the field options of ``options``,
-    by :func:`forcerig.field.force.force_field`: the one place those options are handed to it."""
-    return force_field(mesh, voxel_size=options.voxel_size, octree_level=options.octree_level,
-                       n_rays=options.n_rays, directions=options.directions,
-                       backend=options.backend, max_refinement=options.max_refinement,
-                       progress=progress, memory_limit=options.memory_limit)
+        return bind(model, skeleton, **kwargs)
 
 
 def skeleton_with(mesh, options: RigOptions, progress=None) -> Rig:
@@ -194,8 +417,6 @@ def check_usable(result, *, progress=None, flag: str = "allow_single_joint=True"
     ------
     UnusableRigError
     """
-    from .core.errors import UnusableRigError
-
     skeleton = result.skeleton
     if is_usable(skeleton):
         return
@@ -250,8 +471,6 @@ def suggest_voxel_size(model, options: RigOptions | None = None, *,
     tried : tuple of (float, int)
         Each voxel size tried and the number of joints its skeleton has, coarse to fine.
     """
-    from .core.errors import ForcerigError, InputError
-
     options = options or RigOptions()
     finest = min(options.voxel_size, DEFAULT_VOXEL_SIZE) / 2
     ladder = []

@@ -329,7 +329,7 @@ def cmd_batch(args) -> int:
 
 def cmd_train(args) -> int:
     from ..core.errors import InputError, OutputError, quote_name
-    from ..skeleton.placement import train_placement
+    from ..evaluate.training import train_placement
 
     out = args.output
     if not out.lower().endswith(".json"):

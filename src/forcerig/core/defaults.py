@@ -119,6 +119,20 @@ DEFAULT_MAX_REFINEMENT = 8
 #: The refinement caps ``max_refinement`` takes.
 MAX_REFINEMENTS = (1, 2, 4, 8, 16)
 
+# What the skeleton keeps, which the refinement (forcerig.voxels.refine) needs too: it refines
+# no part the skeleton would drop. Measured by turning each off: benchmarks/RESULTS.md.
+
+#: Voxels; joints of a part the voxels do not connect to the rest are dropped when the part
+#: spans fewer voxels than this along every grid axis
+#: (forcerig.skeleton.hierarchy.drop_small_parts); a base-grid piece that small covers nothing
+#: for the refinement.
+MIN_PART_EXTENT = 3
+
+#: Unit; forcerig.skeleton.pruning.remove_spurs' ``min_length`` and ``prune_sheet_forks``'
+#: ``min_lobe``: leaf chains shorter than this are spurs, which prunes the twigs a thin sheet
+#: thins into; the refinement gives no shorter component a skeleton.
+MIN_LIMB_LENGTH = 0.06
+
 
 #: Environment variable that caps the threads one rig casts rays with (default: the cores,
 #: at most 8); ``forcerig batch`` gives each of its workers its share of the cores with it.

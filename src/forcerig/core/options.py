@@ -262,10 +262,17 @@ class RigOptions:
         _check_choice("binding", self.binding, BINDINGS)
         _check_integer("joints_per_vertex", self.joints_per_vertex, 1, None)
         parse_memory_limit(self.memory_limit)
-        if not _is_integer(self.max_refinement) or self.max_refinement not in MAX_REFINEMENTS:
-            _refuse("max_refinement", f"must be 1 (off), 2, 4, 8 or 16, got {self.max_refinement!r}")
+        check_max_refinement(self.max_refinement)
         if not isinstance(self.skeleton, SkeletonOptions):
             _refuse("skeleton", f"must be a SkeletonOptions, got {type(self.skeleton).__name__}")
+
+
+def check_max_refinement(value) -> int:
+    """``max_refinement`` as an int, once it is one of the caps the refinement takes: 1 (off),
+    2, 4, 8 or 16 (:data:`~forcerig.core.defaults.MAX_REFINEMENTS`)."""
+    if not _is_integer(value) or value not in MAX_REFINEMENTS:
+        _refuse("max_refinement", f"must be 1 (off), 2, 4, 8 or 16, got {value!r}")
+    return int(value)
 
 
 def _refuse(option: str, problem: str):

@@ -3,11 +3,22 @@ rigged and measured, with its statistics and quality goals (written out by :mod:
 
 from __future__ import annotations
 
+import functools
 import json
-import numpy as np
 import os
+import time
 
+import numpy as np
+
+from ..binding.skinning import bind
+from ..core.errors import ForcerigError
 from ..core.jsonable import options_to_dict
+from ..export.skeleton_json import read_skeleton_json
+from ..io.atomic import atomic_write_text
+from ..io.model import load
+from ..io.reference import list_references, read_reference
+from ..pipeline import bind_with, rig
+from ..render import render_rig
 from .metrics import DEFAULT_MAX_ANGLE, DEFAULT_N_POSES, PAPER_BINDING
 from .references import read_reference_file, read_rig_file
 from .report import format_report
@@ -36,14 +47,10 @@ def evaluate_files(predicted_path, reference_path, *, mesh=None, **options) -> d
         :func:`evaluate_rig`'s metrics. The skinning metrics are there when the predicted rig
         is bound to the reference's own skeleton (e.g. made by ``forcerig bind --skeleton``).
     """
-    from ..io.model import load
-
     model = load(mesh) if mesh is not None else None
     reference, reference_model = read_reference_file(reference_path, mesh=model)
     model = model or reference_model
     if os.fspath(predicted_path).lower().endswith(".json"):
-        from ..export.skeleton_json import read_skeleton_json
-
         return evaluate_rig(read_skeleton_json(predicted_path), reference, model, **options)
     predicted = read_rig_file(predicted_path, mesh=model)
     skin = skin_on_reference(predicted.skeleton, predicted.binding, reference)
@@ -157,18 +164,7 @@ def evaluate_dataset(directory, output_dir, *, names=None, progress=None, rig_fu
         ``seconds`` of rigging, ``picture``; or ``error``), ``statistics`` (``mean``,
         ``median``, ``max``), ``targets``.
     """
-    import time
-
-    from ..core.errors import ForcerigError
-    from ..io.model import load
-    from ..io.reference import list_references, read_reference
-    from ..binding.skinning import bind
-
     if rig_function is None:
-        import functools
-
-        from ..pipeline import rig
-
         # A one-joint rig is measured like any other (it scores what it is worth), not left
         # out of the statistics as a failure.
         rig_function = functools.partial(rig, allow_single_joint=True)
@@ -191,29 +187,25 @@ def evaluate_dataset(directory, output_dir, *, names=None, progress=None, rig_fu
             if effective is None and options is not None:
                 effective = options_to_dict(options)
             field = getattr(result, "field", None)
-            grid = None
-            if getattr(field, "model", None) is model:
-                # The grid rig() binds on: refined thin parts carry their paths (paper §5).
-                from ..voxels.refine import binding_grid
-
-                grid = binding_grid(field.grid, getattr(field, "refined", ()))
-            kwargs = {}
+            joints_per_vertex = 4
             if options is not None:
-                kwargs = {"method": options.binding, "joints_per_vertex": options.joints_per_vertex}
-                if grid is None:
-                    kwargs["voxel_size"] = options.voxel_size
-            ours_on_artist = bind(model, reference.skeleton, grid=grid, **kwargs)
+                # Our binding, as rig() binds (on its grid, where refined thin parts carry
+                # their paths, paper §5), on the artist's skeleton.
+                ours_on_artist = bind_with(model, reference.skeleton, options,
+                                           field if getattr(field, "model", None) is model
+                                           else None)
+                joints_per_vertex = options.joints_per_vertex
+            else:
+                ours_on_artist = bind(model, reference.skeleton)
             mesh = (np.asarray(model.input_vertices), np.asarray(model.input_faces))
             row = evaluate_rig(result, reference, mesh, skin=ours_on_artist, n_poses=n_poses,
                                max_angle=max_angle, seed=seed, tolerance_factor=tolerance_factor)
             if baseline_binding:
                 paper = bind(model, reference.skeleton, method=baseline_binding,
-                             joints_per_vertex=kwargs.get("joints_per_vertex", 4))
+                             joints_per_vertex=joints_per_vertex)
                 row["skin_l1_paper"] = skin_l1(paper.dense(reference.n_joints), reference.weights)
             row["seconds"] = seconds
             if pictures:
-                from ..render import render_rig
-
                 picture = f"{name}.png"
                 render_rig(os.path.join(output_dir, picture), *mesh,
                            skeletons=[(reference.skeleton, "tab:blue", "artist"),
@@ -238,8 +230,6 @@ def evaluate_dataset(directory, output_dir, *, names=None, progress=None, rig_fu
         "statistics": statistics,
         "targets": _targets(statistics, rows),
     }
-    from ..io.atomic import atomic_write_text
-
     atomic_write_text(os.path.join(output_dir, "report.json"),
                       json.dumps(report, indent=1, default=_json_default) + "\n")
     atomic_write_text(os.path.join(output_dir, "report.md"), format_report(report))

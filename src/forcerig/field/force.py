@@ -1,9 +1,9 @@
 """Stages 4-6: the ray scene and the repulsive force field over the model's interior (paper §3.1,
 §3.2), refined where the grid misses thin parts (§5).
 
-:func:`force_field` runs stages 1-6 at once; :func:`voxelize_interior` (stage 2),
-:func:`ray_scene` (4), :func:`cast_rays` (5) and :func:`refine_thin_parts` (6) are the stages
-:func:`forcerig.rig` calls one by one. Rays whose first hit may be on a face buried inside the
+:func:`voxelize_interior` (stage 2), :func:`ray_scene` (4), :func:`cast_rays` (5) and
+:func:`refine_thin_parts` (6) are the stages the pipeline calls one by one
+(:func:`forcerig.pipeline.field_with`; :func:`forcerig.force_field` runs stages 1-6 at once). Rays whose first hit may be on a face buried inside the
 solid are followed on by :mod:`forcerig.field.buried`.
 """
 
@@ -18,16 +18,17 @@ import numpy as np
 
 from .buried import (BURIED_RAYS_PER_PASS, Solid, buried_check, follow_buried,
                      maybe_buried_faces)
-from ..core.defaults import (DEFAULT_BACKEND, DEFAULT_DIRECTIONS, DEFAULT_MAX_REFINEMENT,
-                             DEFAULT_MEMORY_LIMIT, DEFAULT_N_RAYS, DEFAULT_OCTREE_LEVEL,
-                             DEFAULT_VOXEL_SIZE, ray_threads)
-from .directions import ray_directions
-from ..core.errors import InputError, OptionError
+from ..core.defaults import (DEFAULT_BACKEND, DEFAULT_MAX_REFINEMENT, DEFAULT_MEMORY_LIMIT,
+                             DEFAULT_OCTREE_LEVEL, DEFAULT_VOXEL_SIZE, ray_threads)
+from ..core.errors import InputError
+from ..core.options import check_max_refinement
 from ..voxels.memory import check_memory
-from ..io.model import load, read_only
+from ..io.model import read_only
 from .rays import build_scene
 from ..core.results import ForceField, Grid
 from ..core.timing import StageClock
+from ..voxels.refine import refine_field
+from ..voxels.unrefined import warn_unrefined
 from ..voxels.voxelize import voxelize
 
 #: Rays cast per batch: the per-batch arrays (origins, distances, inverse squares) stay near
@@ -45,104 +46,6 @@ THREADS = ray_threads()
 
 #: Below this many items a kernel runs on one thread: a pool costs more than it saves.
 ITEMS_PER_THREAD = 1 << 14
-
-
-def force_field(mesh, *, voxel_size: float = DEFAULT_VOXEL_SIZE,
-                octree_level: int = DEFAULT_OCTREE_LEVEL, n_rays: int = DEFAULT_N_RAYS,
-                directions: str = DEFAULT_DIRECTIONS, backend: str = DEFAULT_BACKEND,
-                max_refinement: int = DEFAULT_MAX_REFINEMENT, progress=None,
-                memory_limit=DEFAULT_MEMORY_LIMIT) -> ForceField:
-    """Compute the repulsive force field inside a mesh (paper §3.1-3.2).
-
-    Stages 1-6 of :func:`forcerig.rig`, each a function of its own:
-
-    1. :func:`forcerig.io.model.load`: load and normalise the mesh into the unit cube (§3);
-    2. :func:`voxelize_interior`: voxelise it at ``voxel_size`` and find the interior voxel
-       centres (§3.1);
-    3. :func:`forcerig.field.directions.ray_directions`: spread about ``n_rays`` directions over
-       the sphere (§3.1, ref. [1]), each weighted by its share of the sphere;
-    4. :func:`ray_scene`: build the ray scene over every face but those certainly buried
-       inside the solid (the octree of §3.2, or Embree), and mark the faces that may be
-       buried (where parts overlap; none on a single closed part);
-    5. :func:`cast_rays`: from every interior point shoot the rays and sum
-       ``w_i |r_i - p|^-2 s_i`` over the hits where they leave the solid, recording the
-       shortest hit distance (§3.1): a ray whose first hit is on a face that may be buried is
-       followed on through the solid. Along lattice directions a ray's hit also serves the
-       interior points that lie on it before the hit, which then cast no ray of their own;
-    6. :func:`refine_thin_parts`: where the grid misses thin parts, their force on finer
-       local grids (§5).
-
-    Parameters
-    ----------
-    mesh : path, trimesh.Trimesh, (vertices, faces) or Model
-    voxel_size : float
-        The paper's *Voxel-Size*, a fraction of the unit cube.
-    octree_level : int
-        The paper's *Octree-Level* (used by the ``octree`` backend).
-    n_rays : int
-        About how many ray directions per interior point (the paper's "about 100").
-    directions : {"lattice", "fibonacci"}
-        The direction set (:func:`forcerig.field.directions.ray_directions`): ``lattice``, integer
-        steps of the voxel grid (98 for ``n_rays=100``; several times fewer rays cast, see
-        :func:`cast_lattice_force_rays`), or ``fibonacci``, exactly ``n_rays`` directions of
-        equal area, every point casting all of them.
-    backend : {"auto", "embree", "octree"}
-    max_refinement : int
-        Where the grid misses thin parts (a finger, a separate leg thinner than a voxel),
-        voxelise them again up to this many times finer and compute their force in local
-        grids with the same rays (:func:`forcerig.voxels.refine.refine_field`, paper §5): 1, 2, 4,
-        8 or 16; 1 turns it off.
-    progress : callable, optional
-        Called as ``progress(stage, done, total)`` as the stages ``load``, ``voxelize``,
-        ``scene`` and ``rays`` start and end (and while the rays are cast); the refinement is
-        timed as ``refine`` in ``timings``, not reported.
-    memory_limit : int or str
-        Memory budget in bytes, or a size such as ``"4GiB"`` (default 2 GiB). The estimated
-        peak of the run (:func:`forcerig.voxels.memory.estimate_memory`) is checked against it
-        before voxelising and again, with the interior's real size, before the rays.
-
-    Returns
-    -------
-    ForceField
-
-    Raises
-    ------
-    InputError
-        The mesh cannot be read or has no interior at this voxel size.
-    OptionError
-        An option is out of range, or the run would not fit in ``memory_limit``.
-
-    References
-    ----------
-    .. [1] Liu et al. 2003, §3.1 (force field), §3.2 (octree).
-    """
-    from ..core.defaults import N_RAYS_RANGE, OCTREE_LEVEL_RANGE
-    from ..voxels.refine import check_max_refinement
-
-    _check_range("n_rays", n_rays, N_RAYS_RANGE)
-    _check_range("octree_level", octree_level, OCTREE_LEVEL_RANGE)
-    max_refinement = check_max_refinement(max_refinement)
-    clock = StageClock(progress)
-    with clock("load"):
-        model = load(mesh)
-    with clock("voxelize"):
-        grid = voxelize_interior(model, voxel_size, memory_limit, warn=max_refinement == 1)
-    rays = ray_directions(directions, n_rays)
-    with clock("scene"):
-        scene = ray_scene(model, grid, backend=backend, octree_level=octree_level)
-    with clock("rays", reports_progress=True):
-        field = cast_rays(model, grid, rays, scene, progress=progress)
-    if max_refinement > 1:
-        with clock("refine", report=False):
-            field = refine_thin_parts(field, scene, rays, max_refinement, clock=clock)
-    return dataclasses.replace(field, timings=clock.timings)
-
-
-def _check_range(option: str, value, span) -> None:
-    low, high = span
-    if not isinstance(value, (int, np.integer)) or not low <= value <= high:
-        problem = f"must be an integer in [{low}, {high}], got {value!r}"
-        raise OptionError(f"{option} {problem}", option=option, problem=problem)
 
 
 def voxelize_interior(model, voxel_size: float = DEFAULT_VOXEL_SIZE,
@@ -316,9 +219,6 @@ def refine_thin_parts(field: ForceField, scene: RayScene, rays,
     ----------
     .. [1] Liu et al. 2003, §5 (multi-resolution voxelisation).
     """
-    from ..voxels.refine import check_max_refinement, refine_field
-    from ..voxels.unrefined import warn_unrefined
-
     if check_max_refinement(max_refinement) == 1:
         return field
     model, grid = field.model, field.grid

@@ -1,6 +1,7 @@
 """Stages 7-13: the animation skeleton from the force field (paper §3.3).
 
-The paper's steps, in its order (each a stage function of :mod:`.steps`, usable on its own):
+The paper's steps, in its order (each a stage function of :mod:`.steps`, usable on its own;
+:func:`forcerig.pipeline.skeletonize` runs them all):
 
 7. joint candidates: 26-neighbour minima of the force magnitude (:func:`joint_candidates`,
    :mod:`forcerig.skeleton.candidates`);
@@ -20,13 +21,13 @@ bend, so three stages follow: clean-up of the chains (:func:`clean_up_chains`: :
 (:func:`finish_skeleton`: :func:`merge_close_joints`, :func:`extend_leaves`,
 :func:`build_hierarchy`). ``SkeletonOptions(method="paper")`` runs the literal steps instead.
 
-One module a step: :mod:`.graph` (stages 9-10), :mod:`.chains`, :mod:`.loops`, :mod:`.pruning`,
-:mod:`.joints` (placement along the chains), :mod:`.symmetry`, :mod:`.outside` (bones outside
-the mesh) and :mod:`.hierarchy`; :mod:`.steps` holds the stage functions and runs them in order
-(:func:`skeletonize`). The option type :class:`SkeletonOptions` lives in :mod:`.options` and the
-result :class:`Skeleton` in :mod:`forcerig.core.results`, which import no stage. Every name is
-importable from here, loaded on first use, so ``from forcerig.skeleton import Skeleton`` loads
-no stage.
+One module a step: :mod:`.candidates` (stage 7), :mod:`.thinning` (8), :mod:`.graph` (stages
+9-10), :mod:`.chains`, :mod:`.loops`, :mod:`.pruning`, :mod:`.joints` (placement along the
+chains), :mod:`.placement` (the learned placement), :mod:`.symmetry`, :mod:`.outside` (bones
+outside the mesh) and :mod:`.hierarchy`; :mod:`.steps` holds the stage functions, which the
+pipeline runs in order (:func:`forcerig.pipeline.skeletonize`). The option type
+:class:`SkeletonOptions` lives in :mod:`forcerig.core.options` and the result
+:class:`Skeleton` in :mod:`forcerig.core.results`, which import no stage.
 
 What the literal method gets wrong, and what fixes it here (``method="forcerig"``; a rule a
 user would turn is an option of :class:`SkeletonOptions`, the others are constants beside the
@@ -65,124 +66,68 @@ code that uses them, each measured in ``benchmarks/quality/ablation.md``):
 
 from __future__ import annotations
 
-import importlib
-
 from ..core.options import SkeletonOptions
 from ..core.results import Skeleton
-
-#: Where each name lives: loaded on first use, so that importing the result or option
-#: types (``from forcerig.skeleton import Skeleton``) loads no stage.
-_HOMES = {
-    "GROUPINGS": "graph",
-    "ThinnedGraph": "graph",
-    "thinned_graph": "graph",
-    "voxel_adjacency": "graph",
-    "branch_points": "graph",
-    "end_points": "graph",
-    "connect_candidates": "graph",
-    "group_candidates": "graph",
-    "merge_groups": "graph",
-    "link_parts": "graph",
-    "JointGraph": "chains",
-    "Chain": "chains",
-    "chains_of": "chains",
-    "arc_lengths": "chains",
-    "chain_degrees": "chains",
-    "remove_spurs": "pruning",
-    "spread_radius": "pruning",
-    "merge_junctions": "pruning",
-    "prune_sheet_forks": "pruning",
-    "euler_loops": "loops",
-    "fold_flat_loops": "loops",
-    "bones_outside": "outside",
-    "surface_voxels": "outside",
-    "BonesOutsideWarning": "outside",
-    "OUTSIDE_FRACTION": "outside",
-    "place_chain_joints": "joints",
-    "merge_close_joints": "joints",
-    "extend_leaves": "joints",
-    "build_hierarchy": "hierarchy",
-    "drop_small_parts": "hierarchy",
-    "join_refined": "hierarchy",
-    "mirror_plane": "symmetry",
-    "symmetrize_joints": "symmetry",
-    "mirror_limbs": "symmetry",
-    "grid_mirror_plane": "symmetry",
-    "skeletonize": "steps",
-    "CleanedChains": "steps",
-    "clean_chains": "steps",
-    "joint_candidates": "steps",
-    "thin_interior": "steps",
-    "ThinnedInterior": "steps",
-    "link_candidates": "steps",
-    "CandidateLinks": "steps",
-    "group_joints": "steps",
-    "clean_up_chains": "steps",
-    "place_joints": "steps",
-    "finish_skeleton": "steps",
-}
+from .chains import Chain, JointGraph, arc_lengths, chain_degrees, chains_of
+from .graph import (GROUPINGS, ThinnedGraph, branch_points, connect_candidates, end_points,
+                    group_candidates, link_parts, merge_groups, thinned_graph, voxel_adjacency)
+from .hierarchy import build_hierarchy, drop_small_parts, join_refined
+from .joints import extend_leaves, merge_close_joints, place_chain_joints
+from .loops import euler_loops, fold_flat_loops
+from .outside import BonesOutsideWarning, OUTSIDE_FRACTION, bones_outside, surface_voxels
+from .pruning import merge_junctions, prune_sheet_forks, remove_spurs, spread_radius
+from .steps import (CandidateLinks, CleanedChains, ThinnedInterior, clean_up_chains,
+                    finish_skeleton, group_joints, joint_candidates, link_candidates,
+                    place_joints, refined_skeletons, thin_interior)
+from .symmetry import grid_mirror_plane, mirror_limbs, mirror_plane, symmetrize_joints
 
 __all__ = [
+    "BonesOutsideWarning",
+    "CandidateLinks",
+    "Chain",
+    "CleanedChains",
+    "GROUPINGS",
+    "JointGraph",
+    "OUTSIDE_FRACTION",
     "Skeleton",
     "SkeletonOptions",
-    "JointGraph",
-    "Chain",
     "ThinnedGraph",
+    "ThinnedInterior",
+    "arc_lengths",
+    "bones_outside",
+    "branch_points",
+    "build_hierarchy",
+    "chain_degrees",
+    "chains_of",
+    "clean_up_chains",
+    "connect_candidates",
+    "drop_small_parts",
+    "end_points",
+    "euler_loops",
+    "extend_leaves",
+    "finish_skeleton",
+    "fold_flat_loops",
+    "grid_mirror_plane",
+    "group_candidates",
+    "group_joints",
+    "join_refined",
+    "joint_candidates",
+    "link_candidates",
+    "link_parts",
+    "merge_close_joints",
+    "merge_groups",
+    "merge_junctions",
+    "mirror_limbs",
+    "mirror_plane",
+    "place_chain_joints",
+    "place_joints",
+    "refined_skeletons",
+    "prune_sheet_forks",
+    "remove_spurs",
+    "spread_radius",
+    "surface_voxels",
+    "symmetrize_joints",
+    "thin_interior",
     "thinned_graph",
     "voxel_adjacency",
-    "skeletonize",
-    "branch_points",
-    "end_points",
-    "connect_candidates",
-    "group_candidates",
-    "merge_groups",
-    "chains_of",
-    "remove_spurs",
-    "place_chain_joints",
-    "merge_close_joints",
-    "build_hierarchy",
-    "euler_loops",
-    "spread_radius",
-    "merge_junctions",
-    "extend_leaves",
-    "mirror_plane",
-    "symmetrize_joints",
-    "drop_small_parts",
-    "CleanedChains",
-    "clean_chains",
-    "joint_candidates",
-    "thin_interior",
-    "ThinnedInterior",
-    "link_candidates",
-    "CandidateLinks",
-    "group_joints",
-    "clean_up_chains",
-    "place_joints",
-    "finish_skeleton",
-    "join_refined",
-    "mirror_limbs",
-    "bones_outside",
-    "surface_voxels",
-    "BonesOutsideWarning",
-    "OUTSIDE_FRACTION",
-    "arc_lengths",
-    "chain_degrees",
-    "grid_mirror_plane",
-    "prune_sheet_forks",
-    "fold_flat_loops",
-    "link_parts",
-    "GROUPINGS",
 ]
-
-
-def __getattr__(name: str):
-    home = _HOMES.get(name)
-    if home is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(f".{home}", __name__), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list:
-    return sorted(set(globals()) | set(_HOMES))

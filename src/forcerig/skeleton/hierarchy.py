@@ -10,15 +10,9 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
+from ..core.defaults import MIN_PART_EXTENT
 from ..geometry.topology import link_parts
 from .outside import OUTSIDE_FRACTION
-
-#: Voxels; joints of a part the voxels do not connect to the rest are dropped when the part
-#: spans fewer voxels than this along every grid axis (:func:`drop_small_parts`). Off (1), on
-#: the 62 artist-rigged models (``benchmarks/ablation.py``): six models change, four for the
-#: worse (quaternius_fish2 CD-J2J 0.073 -> 0.078, dwarf 0.058 -> 0.060), medians unchanged;
-#: on the unrigged meshes the octopus gets two more joints and one more bone outside the mesh.
-MIN_PART_EXTENT = 3
 
 
 def _attach_parts(positions: np.ndarray, part: np.ndarray, main: int, outside=None,

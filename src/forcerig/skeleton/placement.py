@@ -18,7 +18,9 @@ points of the chains become joints. Here that is learned from artists' rigs, in 
 Both are gradient-boosted trees (scikit-learn's ``GradientBoostingRegressor`` and
 ``GradientBoostingRegressor`` twice, only at training time), exported to plain arrays in a JSON
 file and evaluated here with numpy (:class:`Placement`), so rigging never needs scikit-learn
-or pickle. ``forcerig train`` (:func:`train_placement`) fits them on any folder of artist rigs
+or pickle. ``forcerig train`` (:func:`forcerig.evaluate.training.train_placement`, which runs
+the pipeline up to the cleaned chains and hands :func:`training_rows` and :func:`fit_placement`
+what they learn from) fits them on any folder of artist rigs
 laid out like the shared data; the model shipped in ``forcerig/data/placement.json`` is
 rebuilt, bit for bit, by ``benchmarks/train_placement.py``.
 
@@ -48,16 +50,20 @@ import functools
 import json
 import math
 import os
-import warnings
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from ..core.errors import InputError, MissingDependencyError
 from ..data import PLACEMENT
+from ..io.atomic import atomic_write_text
+from .chains import JointGraph, arc_lengths, chain_degrees
+from .joints import place_chain_joints
+from .symmetry import grid_mirror_plane
 
 __all__ = ["Placement", "ChainTable", "chain_table", "chain_features", "point_features",
-           "place_learned", "place_even", "load_placement", "train_placement",
+           "place_learned", "place_even", "load_placement", "fit_placement",
            "training_rows", "FORMAT", "EVEN_SPACING"]
 
 #: The format tag of a placement file.
@@ -160,8 +166,6 @@ def chain_table(field, stage) -> ChainTable:
     ----------
     .. [1] Liu et al. 2003, §3.3.
     """
-    from . import arc_lengths, chain_degrees, grid_mirror_plane
-
     graph = stage.graph
     grid = field.grid
     h = float(grid.voxel_size)
@@ -239,8 +243,6 @@ def chain_table(field, stage) -> ChainTable:
     depth = _chain_depths(paths, shortest)
     # Where today's rules put joints (place_chain_joints at its defaults): a prior the trees
     # may follow or not.
-    from . import place_chain_joints
-
     ruled = np.zeros(len(positions), dtype=bool)
     if chains:
         ruled[place_chain_joints(graph, chains, grid).joints] = True
@@ -432,8 +434,6 @@ class Placement:
                           sort_keys=True, separators=(",", ":")) + "\n"
 
     def save(self, path) -> None:
-        from ..io.atomic import atomic_write_text
-
         atomic_write_text(os.fspath(path), self.to_json())
 
 
@@ -491,8 +491,6 @@ def _suppress(scores: np.ndarray, s: np.ndarray, eligible: np.ndarray, k: int,
 
 
 def _joint_graph(pieces: list):
-    from . import JointGraph
-
     joints, edges = set(), set()
     for seq in pieces:
         joints.update(seq)
@@ -571,8 +569,6 @@ def place_even(field, stage, spacing: float = EVEN_SPACING):
     -------
     JointGraph
     """
-    from . import arc_lengths
-
     h = float(field.grid.voxel_size)
     pieces = []
     for c in stage.chains or []:
@@ -660,8 +656,6 @@ def training_rows(field, stage, reference_positions: np.ndarray,
             for i, node in enumerate(path.tolist()):
                 where.setdefault(node, []).append((c, i))
         nodes = np.array(sorted(where), dtype=np.int64)
-        from scipy.spatial import cKDTree
-
         gap, near = cKDTree(graph.positions[nodes]).query(unit)
         snapped: dict = {}
         for g, n, r in zip(gap.tolist(), near.tolist(), reach.tolist()):
@@ -715,72 +709,3 @@ def fit_placement(chain_x, counts, point_x, point_y, meta: dict | None = None,
                  "count_trees": COUNT_TREES, "point_trees": POINT_TREES,
                  "n_chains": int(len(chain_x)), "n_points": int(len(point_x))})
     return Placement(_Forest.from_sklearn(counter), _Forest.from_sklearn(scorer), info)
-
-
-def train_placement(directories, *, progress=None, seed: int = 0, options=None) -> Placement:
-    """Train a placement on folders of artist rigs laid out like the shared data
-    (``NAME.bind.obj`` and ``NAME.joints.json``; :mod:`forcerig.io.reference`).
-
-    Every model is rigged up to its cleaned chains with ``options`` (default
-    :class:`forcerig.pipeline.RigOptions`), and its artist's deforming joints label them
-    (:func:`training_rows`).
-
-    Parameters
-    ----------
-    directories : str or sequence of str
-    progress : callable, optional
-        ``progress(name, done, total)``.
-    seed : int
-    options : RigOptions, optional
-
-    Returns
-    -------
-    Placement
-
-    Raises
-    ------
-    InputError
-        A folder holds no rigged model, or too few to learn from.
-    MissingDependencyError
-        scikit-learn is missing.
-    """
-    from ..field.force import force_field
-    from ..io.model import load
-    from ..pipeline import make_options
-    from ..io.reference import list_references, read_reference
-    from . import clean_chains
-    from ..voxels.voxelize import ThinPartWarning
-
-    if isinstance(directories, (str, os.PathLike)):
-        directories = [directories]
-    options = make_options(options)
-    jobs = []
-    for directory in directories:
-        names = list_references(directory)
-        if not names:
-            raise InputError("no rigged model (NAME.bind.obj with NAME.joints.json) here",
-                             os.fspath(directory))
-        jobs += [(os.fspath(directory), n) for n in names]
-    report = progress or (lambda name, done, total: None)
-    cx, cy, px, py = [], [], [], []
-    for done, (directory, name) in enumerate(jobs):
-        report(name, done, len(jobs))
-        reference = read_reference(directory, name, allow_unweighted=True)
-        model = load(reference.model_path)
-        with warnings.catch_warnings():
-            # Parts too thin for a voxel only lack curves; they teach nothing either way.
-            warnings.simplefilter("ignore", ThinPartWarning)
-            # The base grid's chains only: the refinement's local grids are not needed.
-            field = force_field(model, voxel_size=options.voxel_size,
-                                octree_level=options.octree_level, n_rays=options.n_rays,
-                                directions=options.directions, backend=options.backend,
-                                max_refinement=1, memory_limit=options.memory_limit)
-        stage = clean_chains(field, options.skeleton)
-        a, b, c, d = training_rows(field, stage, reference.skeleton.positions,
-                                   reference.skeleton.surface_distance)
-        cx.append(a), cy.append(b), px.append(c), py.append(d)
-    report("", len(jobs), len(jobs))
-    meta = {"models": [n for _, n in jobs],
-            "folders": sorted({os.path.basename(os.path.normpath(d)) for d, _ in jobs})}
-    return fit_placement(np.vstack(cx), np.concatenate(cy), np.vstack(px), np.concatenate(py),
-                         meta=meta, seed=seed)

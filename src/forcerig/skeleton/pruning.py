@@ -8,6 +8,7 @@ import numpy as np
 
 from .chains import Chain, chain_degrees, join_links
 from .graph import ThinnedGraph
+from ..core.defaults import MIN_LIMB_LENGTH
 
 # The clean-up's constants. Each is measured on the 62 artist-rigged models by turning it off
 # (``benchmarks/ablation.py``, ``benchmarks/quality/ablation.md``; at the defaults the medians
@@ -22,14 +23,6 @@ from .graph import ThinnedGraph
 #: ratios 1.60 -> 2.05 and 1.45 -> 1.90), worst CD-J2J 0.103 -> 0.106; on the meshes
 #: rocker_arm 19 -> 29 joints, spot 19 -> 25, stanford_bunny 15 -> 20, ogre 36 -> 39.
 SHEET_RATIO = 6.0
-
-#: Unit; :func:`remove_spurs`' ``min_length`` and :func:`prune_sheet_forks`' ``min_lobe``: leaf
-#: chains shorter than this are spurs, which prunes the twigs a thin sheet thins into. Off:
-#: three of the 62 change (quaternius_snake and quaternius_velociraptor a little better,
-#: quaternius_bird worse), medians unchanged; but the airplane of the meshes gets fans of
-#: twigs in both wings, 21 -> 27 joints (``ablation_airplane_min_limb_length.png`` in
-#: ``benchmarks/quality``).
-MIN_LIMB_LENGTH = 0.06
 
 #: :func:`remove_spurs`' ``protrusion``: a leaf chain (out of sheets) off a thick branch joint
 #: is a limb when it reaches more than this many times as far as the body goes the other way

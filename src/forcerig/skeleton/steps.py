@@ -1,10 +1,12 @@
 """The skeleton stages in the paper's order (§3.3), stages 7-13 of :func:`forcerig.rig`:
 :func:`joint_candidates`, :func:`thin_interior`, :func:`link_candidates`, :func:`group_joints`,
-:func:`clean_up_chains`, :func:`place_joints` and :func:`finish_skeleton`; :func:`skeletonize`
-runs them all, :func:`clean_chains` stages 7-11."""
+:func:`clean_up_chains`, :func:`place_joints` and :func:`finish_skeleton`, with
+:func:`refined_skeletons` for the thin parts' finer grids; the pipeline runs them in order
+(:func:`forcerig.pipeline.skeletonize`, :func:`forcerig.pipeline.clean_chains`)."""
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -12,7 +14,7 @@ from scipy.spatial import cKDTree
 
 from .candidates import force_minima
 from ..core.defaults import KEEP_EVERY_END
-from ..core.errors import InputError, OptionError
+from ..core.errors import InputError
 from ..io.model import read_only
 from ..core.results import Skeleton
 from .thinning import END_ISOLATION, thin
@@ -27,6 +29,7 @@ from .joints import extend_leaves, merge_close_joints, place_chain_joints
 from .loops import FOLD_LOOPS, fold_flat_loops
 from ..core.options import SkeletonOptions
 from .outside import bones_outside, surface_voxels, warn_bones_outside
+from .placement import place_learned
 from .pruning import (JUNCTION_RATIO, LIMB_PROTRUSION, MIN_LIMB_LENGTH, MIN_LIMB_THICKNESS,
                       SHEET_FORK_BALANCE, SHEET_FORK_RATIO, SHEET_RATIO, merge_junctions,
                       prune_sheet_forks, remove_spurs, spread_radius)
@@ -86,78 +89,6 @@ def _interior_parts(field, graph: ThinnedGraph) -> tuple[np.ndarray, np.ndarray]
     return voxel_part, sizes
 
 
-def skeletonize(field, options: SkeletonOptions = SkeletonOptions()) -> Skeleton:
-    """Build the animation skeleton from a force field (paper §3.3): stages 7-13 of
-    :func:`forcerig.rig`, in the paper's order, each a function of its own.
-
-    7. :func:`joint_candidates`: 26-neighbour minima of the force magnitude (§3.3,
-       paragraph 1);
-    8. :func:`thin_interior`: modified thinning from high to low force with rules 1 (paper;
-       forcerig moves the minima onto the thinned points instead) and 2, border points only,
-       plus (forcerig) the hole and end rules (§3.3, paragraph 2);
-    9. :func:`link_candidates`: branch points (more than two neighbours) join the candidates,
-       with (forcerig) curve ends; candidates are connected along the thinned
-       points (§3.3, paragraph 3);
-    10. :func:`group_joints`: candidates are grouped by surface distance, connections merged,
-        and the lowest-force candidate of each group is the joint (§3.3, paragraph 3);
-    11. :func:`clean_up_chains` (forcerig): chains joined, spurs,
-        sheet twigs and the twigs of too thin parts removed, clumps of branch joints
-        contracted, flat loops folded, limbs mirrored;
-    12. :func:`place_joints` (forcerig): joints placed along the chains, at limb roots,
-        narrowings, bends and regular spacing (:func:`place_chain_joints`), or by a learned
-        placement;
-    13. :func:`finish_skeleton`: for both methods, joints closer than ``min_joint_spacing``
-        voxels merged (:func:`merge_close_joints`; forcerig: into a joint whose bones stay
-        inside the mesh when one does) and every joint checked to lie in an interior voxel;
-        (forcerig) limb ends moved out towards the tips (:func:`extend_leaves`) and, on a
-        mirror-symmetric interior, joints made mirror-symmetric (:func:`symmetrize_joints`);
-        then the hierarchy: a root by :func:`build_hierarchy`'s rule, bones oriented away
-        from it, loops kept in ``edges`` and opened in ``parents``; unconnected parts joined
-        under one root, (forcerig) each by a link through the mesh where one of its ends has
-        one.
-
-    Parameters
-    ----------
-    field : ForceField
-    options : SkeletonOptions
-
-    Returns
-    -------
-    Skeleton
-        In the input's coordinates, with names ``root``, ``joint_01``, ...
-
-    Raises
-    ------
-    InputError
-        The field has no interior point, a single one, or no two that touch (the model is
-        thinner than a voxel): the message says to use a smaller voxel size.
-
-    Warns
-    -----
-    BonesOutsideWarning
-        When bones of the result run outside the mesh for more than
-        :data:`OUTSIDE_FRACTION` of their length (:func:`bones_outside`), with their count.
-
-    References
-    ----------
-    .. [1] Liu et al. 2003, §3.3.
-    """
-    _check_options(options)
-    minima = joint_candidates(field)
-    thinned = thin_interior(field, minima, options)
-    links = link_candidates(field, thinned, minima, options)
-    joints = group_joints(field, thinned, links, options)
-    chains = clean_up_chains(field, thinned, joints, options)
-    placed = place_joints(field, chains, options)
-    return finish_skeleton(field, chains, placed, options)
-
-
-def _check_options(options) -> None:
-    """Refuse skeleton options of the wrong type (the fields check themselves)."""
-    if not isinstance(options, SkeletonOptions):
-        raise OptionError(f"options must be a SkeletonOptions, got {type(options).__name__}")
-
-
 @dataclass(frozen=True, eq=False)
 class CleanedChains:
     """What the skeleton stages hold just before joints are placed along the chains.
@@ -183,32 +114,6 @@ class CleanedChains:
     spread: np.ndarray | None
     voxel_part: np.ndarray
     part_sizes: np.ndarray
-
-
-def clean_chains(field, options: SkeletonOptions = SkeletonOptions()) -> CleanedChains:
-    """Stages 7-11 of :func:`forcerig.rig` at once, up to the joint placement: candidates
-    (:func:`joint_candidates`), thinning (:func:`thin_interior`), connection
-    (:func:`link_candidates`), grouping (:func:`group_joints`) and (forcerig) the chain
-    clean-up passes (:func:`clean_up_chains`).
-
-    Parameters
-    ----------
-    field : ForceField
-    options : SkeletonOptions
-
-    Returns
-    -------
-    CleanedChains
-
-    References
-    ----------
-    .. [1] Liu et al. 2003, §3.3.
-    """
-    minima = joint_candidates(field)
-    thinned = thin_interior(field, minima, options)
-    links = link_candidates(field, thinned, minima, options)
-    joints = group_joints(field, thinned, links, options)
-    return clean_up_chains(field, thinned, joints, options)
 
 
 @dataclass(frozen=True, eq=False)
@@ -487,8 +392,6 @@ def place_joints(field, stage: CleanedChains, options: SkeletonOptions = Skeleto
     grid = field.grid
     graph, chains = stage.graph, stage.chains
     if opts.placement != "rules":
-        from .placement import place_learned
-
         return place_learned(field, stage, opts)
     return place_chain_joints(graph, chains, grid, bend_tolerance=opts.bend_tolerance,
                               limb_root=opts.limb_root,
@@ -497,7 +400,7 @@ def place_joints(field, stage: CleanedChains, options: SkeletonOptions = Skeleto
 
 
 def finish_skeleton(field, stage: CleanedChains, joint_graph: JointGraph,
-                    options: SkeletonOptions = SkeletonOptions()) -> Skeleton:
+                    options: SkeletonOptions = SkeletonOptions(), *, skeletonize) -> Skeleton:
     """Stage 13, after the joint placement: close joints merged, limb ends extended,
     symmetry, small parts dropped, the refined parts' curves joined, and the hierarchy.
 
@@ -507,6 +410,10 @@ def finish_skeleton(field, stage: CleanedChains, joint_graph: JointGraph,
     stage : CleanedChains
     joint_graph : JointGraph
     options : SkeletonOptions
+    skeletonize : callable
+        ``skeletonize(field, options) -> Skeleton``, the pipeline's skeleton stages
+        (:func:`forcerig.pipeline.skeletonize`), passed in: they skeletonise the thin parts'
+        finer grids (:func:`refined_skeletons`).
 
     Returns
     -------
@@ -581,8 +488,6 @@ def finish_skeleton(field, stage: CleanedChains, joint_graph: JointGraph,
     joint_part = voxel_part[rows]
     if getattr(field, "refined", ()):
         # Curves of the finer local grids (paper §5) join the body's here.
-        from ..voxels.refine import refined_skeletons
-
         # Joints of base crumbs (voxel centres a thin part holds here and there) give way to
         # the fine curves that cover them.
         replaced = np.concatenate([r.replaces for r in field.refined])
@@ -596,7 +501,8 @@ def finish_skeleton(field, stage: CleanedChains, joint_graph: JointGraph,
             joint_part = joint_part[kept_joints]
         positions, joint_shortest, joint_force, edges, size, joint_part = join_refined(
             positions, joint_shortest, joint_force, edges, size,
-            refined_skeletons(field, options), opts.min_joint_spacing * h, part=joint_part)
+            refined_skeletons(field, options, skeletonize), opts.min_joint_spacing * h,
+            part=joint_part)
     order, parents, final_edges = build_hierarchy(positions, joint_shortest, edges, size,
                                                   outside=outside(positions)
                                                   if opts.method == "forcerig" else None)
@@ -610,3 +516,43 @@ def finish_skeleton(field, stage: CleanedChains, joint_graph: JointGraph,
         force=read_only(joint_force[order]),
         edges=read_only(final_edges.astype(np.int64)),
     )
+
+
+def refined_skeletons(field, options: SkeletonOptions, skeletonize) -> list:
+    """The skeleton of each fine component of ``field`` (paper §5), as pieces for
+    :func:`forcerig.skeleton.join_refined` (the ``refined`` of :func:`finish_skeleton`).
+
+    Each component is skeletonised on its own grid by the same stages and options as the
+    base grid (``skeletonize``, the pipeline's :func:`forcerig.pipeline.skeletonize`, passed
+    in): candidates, thinning, grouping, clean-up and joint placement, in fine voxels; only
+    the joint spacing and the smallest grouping radius stay in base voxels.
+
+    Parameters
+    ----------
+    field : ForceField
+    options : SkeletonOptions
+    skeletonize : callable
+        ``skeletonize(field, options) -> Skeleton``.
+
+    Returns
+    -------
+    list of (positions (k, 3), shortest (k,), force (k,), edges (f, 2), contact (c, 3))
+        Unit-cube positions and lengths.
+    """
+    model = field.model
+    pieces = []
+    for refined in getattr(field, "refined", ()):
+        # Joints are spaced and grouped as far apart as on the base grid (those two options
+        # are in voxels): a finer grid resolves a thin part, it does not ask for more joints.
+        local = dataclasses.replace(
+            options, min_joint_spacing=options.min_joint_spacing * refined.factor,
+            min_group_radius=options.min_group_radius * refined.factor)
+        try:
+            skeleton = skeletonize(refined.field, local)
+        except InputError:
+            continue  # too few voxels touch for a skeleton
+        pieces.append((model.to_unit(skeleton.positions),
+                       np.asarray(skeleton.surface_distance) * model.scale,
+                       np.asarray(skeleton.force), np.asarray(skeleton.edges),
+                       np.asarray(refined.contact)))
+    return pieces

@@ -29,16 +29,14 @@ from scipy import ndimage
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from ..core.defaults import DEFAULT_MAX_REFINEMENT, MAX_REFINEMENTS
-from ..core.errors import OptionError
+from ..core.defaults import DEFAULT_MAX_REFINEMENT, MIN_LIMB_LENGTH, MIN_PART_EXTENT
+from ..core.options import check_max_refinement
 from ..io.model import read_only
-from ..skeleton.hierarchy import MIN_PART_EXTENT
-from ..skeleton.pruning import MIN_LIMB_LENGTH
 from .voxelize import (Grid, centres_of,
                        closed_and_consistent, interior_closed, interior_general)
 
 __all__ = ["ThinRegion", "RefinedField", "find_thin_regions", "refine_field",
-           "check_max_refinement", "uncovered_vertices", "binding_grid",
+           "uncovered_vertices", "binding_grid",
            "DEFAULT_MAX_REFINEMENT"]
 
 #: A skin vertex farther than this many voxels from every interior voxel centre is not
@@ -63,14 +61,14 @@ MIN_REGION_VOXELS = 2.0
 REGION_PADDING = 2.0
 
 #: Interior pieces spanning fewer voxels than this along every axis get no curve of the base
-#: skeleton (:data:`forcerig.skeleton.hierarchy.MIN_PART_EXTENT`) and cover nothing.
+#: skeleton (:data:`forcerig.core.defaults.MIN_PART_EXTENT`) and cover nothing.
 MIN_COVERING_EXTENT = MIN_PART_EXTENT
 
 #: Fewest fine voxels a component needs to get a skeleton of its own.
 MIN_COMPONENT_VOXELS = 8
 
 #: Shortest component (its box's longest side, unit cube) that gets a skeleton: the
-#: skeleton's own shortest limb (:data:`forcerig.skeleton.pruning.MIN_LIMB_LENGTH`); a shorter
+#: skeleton's own shortest limb (:data:`forcerig.core.defaults.MIN_LIMB_LENGTH`); a shorter
 #: bit (a horn's tip, an ear's rim) would add joints no artist puts there.
 MIN_COMPONENT_LENGTH = MIN_LIMB_LENGTH
 
@@ -147,14 +145,6 @@ class RefinedField:
     factor: int
     contact: np.ndarray
     replaces: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, np.int64))
-
-
-def check_max_refinement(value) -> int:
-    """Refuse a refinement cap that is not a power of two in [1, 16]."""
-    if (isinstance(value, bool) or not isinstance(value, (int, np.integer))
-            or value not in MAX_REFINEMENTS):
-        raise OptionError(f"max_refinement must be 1 (off), 2, 4, 8 or 16, got {value!r}")
-    return int(value)
 
 
 def _offsets(radius: int) -> np.ndarray:
@@ -686,42 +676,6 @@ def _component_grid(grid: Grid, origin, fine, idx) -> Grid:
                 shape=shape, interior=read_only(interior), voxels=read_only(voxels),
                 centers=read_only(centres_of(voxels, local_origin, fine)),
                 skin_faces=grid.skin_faces, empty_parts=())
-
-
-def refined_skeletons(field, options) -> list:
-    """The skeleton of each fine component of ``field``, as pieces for
-    :func:`forcerig.skeleton.join_refined`.
-
-    Each component is skeletonised on its own grid by the same stages and options as the
-    base grid (:func:`forcerig.skeleton.skeletonize`): candidates, thinning, grouping,
-    clean-up and joint placement, in fine voxels; only the joint spacing and the smallest
-    grouping radius stay in base voxels.
-
-    Returns
-    -------
-    list of (positions (k, 3), shortest (k,), force (k,), edges (f, 2), contact (c, 3))
-        Unit-cube positions and lengths.
-    """
-    from ..core.errors import InputError
-    from ..skeleton import skeletonize
-
-    model = field.model
-    pieces = []
-    for refined in getattr(field, "refined", ()):
-        # Joints are spaced and grouped as far apart as on the base grid (those two options
-        # are in voxels): a finer grid resolves a thin part, it does not ask for more joints.
-        local = dataclasses.replace(
-            options, min_joint_spacing=options.min_joint_spacing * refined.factor,
-            min_group_radius=options.min_group_radius * refined.factor)
-        try:
-            skeleton = skeletonize(refined.field, local)
-        except InputError:
-            continue  # too few voxels touch for a skeleton
-        pieces.append((model.to_unit(skeleton.positions),
-                       np.asarray(skeleton.surface_distance) * model.scale,
-                       np.asarray(skeleton.force), np.asarray(skeleton.edges),
-                       np.asarray(refined.contact)))
-    return pieces
 
 
 def binding_grid(grid: Grid, refined) -> Grid:

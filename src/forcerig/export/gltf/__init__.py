@@ -1,5 +1,6 @@
-"""Skinned glTF 2.0 binary (``.glb``): writing (:mod:`.writer`), reading back (:mod:`.reader`)
-and the binary container both use (:mod:`forcerig.io.glb`).
+"""Skinned glTF 2.0 binary (``.glb``): writing (:mod:`.writer`); reading back
+(:mod:`forcerig.io.gltf_rig`) and the binary container both use (:mod:`forcerig.io.glb`) live
+with the other readers in :mod:`forcerig.io`.
 
 What the file holds (and what the Khronos glTF Validator checks clean):
 
@@ -22,7 +23,7 @@ Vertices are the model's ``input_vertices`` in the input's order and frame; tria
 from __future__ import annotations
 
 from ...io.glb import node_matrix, pack_glb, parse_glb, read_accessor
-from .reader import read_glb
+from ...io.gltf_rig import read_glb
 from .writer import (
     DEMO_JOINT_DEGREES, DEMO_LIMB_DEGREES, DEMO_SECONDS_PER_LIMB, demo_keyframes, glb_bytes,
     static_glb_bytes, write_glb,

@@ -15,10 +15,10 @@ import os
 
 import numpy as np
 
-from ...core.errors import InputError
-from ...core.jsonable import options_from_dict
-from ...core.tree import parents_first
-from ...io.glb import parse_glb, read_accessor, unique_names
+from ..core.errors import InputError
+from ..core.jsonable import options_from_dict
+from ..core.tree import parents_first
+from .glb import parse_glb, read_accessor, unique_names
 
 
 def read_glb(path):
@@ -40,9 +40,9 @@ def read_glb(path):
     InputError
         The file is missing, not a glTF binary, or has no skinned mesh.
     """
-    from ...io.formats import read_bytes
-    from ...io.model import load
-    from ...core.results import Binding, Rig, Skeleton
+    from .formats import read_bytes
+    from .model import load
+    from ..core.results import Binding, Rig, Skeleton
 
     source = os.fspath(path)
     if not os.path.exists(source):
