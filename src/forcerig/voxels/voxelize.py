@@ -144,12 +144,37 @@ def interior_closed(vertices, faces, origin, h, shape):
     interior = w > 0
     doubled = w > 1
     if unsure.any():
-        idx = np.argwhere(unsure)
-        value = winding_numbers(vertices, faces, origin + (idx + 0.5) * h)
-        where = tuple(idx.T)
-        interior[where] = value > 0.5
-        doubled[where] = value > 1.5
+        settle_by_winding(vertices, faces, origin, h, np.argwhere(unsure), interior, doubled)
     return interior, doubled
+
+
+def settle_by_winding(vertices, faces, origin, h, idx, interior, doubled) -> np.ndarray:
+    """Settle voxels the cheaper tests leave unsure by the generalized winding number at their
+    centres (:func:`forcerig.geometry.winding.winding_numbers`): interior where it exceeds
+    1/2, doubly covered where it exceeds 3/2 (§3.1; every voxeliser's last word).
+
+    Parameters
+    ----------
+    vertices : (n, 3) float64
+    faces : (m, 3) int
+    origin : (3,) float64
+    h : float
+        The grid's lowest corner and voxel size.
+    idx : (k, 3) int
+        The voxels to settle.
+    interior, doubled : (nx, ny, nz) bool
+        Written at ``idx``: ``interior`` set to w > 1/2, ``doubled`` raised where w > 3/2.
+
+    Returns
+    -------
+    (k,) float64
+        The winding numbers, for callers that decide more from them.
+    """
+    w = winding_numbers(vertices, faces, origin + (idx + 0.5) * h)
+    where = tuple(idx.T)
+    interior[where] = w > 0.5
+    doubled[where] |= w > 1.5
+    return w
 
 
 def interior_general(vertices, faces, origin, h, shape, *, local: bool = False):
@@ -165,10 +190,6 @@ def interior_general(vertices, faces, origin, h, shape, *, local: bool = False):
     -------
     interior, doubled : (nx, ny, nz) bool
     """
-
-    def centres(idx):
-        return origin + (idx + 0.5) * h
-
     # Voxels whose closed cube meets a triangle: the winding number may jump inside them.
     surface = np.zeros(shape, dtype=np.bool_)
     mark_surface(vertices, faces, origin, h, surface)
@@ -184,13 +205,12 @@ def interior_general(vertices, faces, origin, h, shape, *, local: bool = False):
         boundary |= free & layer
     surface_idx = np.argwhere(surface)
     boundary_idx = np.argwhere(boundary)
-    w = winding_numbers(vertices, faces, centres(np.concatenate([surface_idx, boundary_idx])))
     interior = np.zeros(shape, dtype=np.bool_)
-    interior[tuple(surface_idx.T)] = w[:len(surface_idx)] > 0.5
     # Where the solid is covered twice (w near 2): overlapping parts, or a part through itself.
     doubled = np.zeros(shape, dtype=np.bool_)
-    doubled[tuple(surface_idx.T)] = w[:len(surface_idx)] > 1.5
-    doubled[tuple(boundary_idx.T)] = w[len(surface_idx):] > 1.5
+    # The boundary's interior is set again below, after the regions it bounds are filled.
+    w = settle_by_winding(vertices, faces, origin, h,
+                          np.concatenate([surface_idx, boundary_idx]), interior, doubled)
 
     if n_regions:
         w_boundary = w[len(surface_idx):]
@@ -258,11 +278,8 @@ def _resolve_mixed(vertices, faces, origin, h, mixed, interior, doubled, known) 
     def evaluate(mask):
         idx = np.argwhere(mask)
         if len(idx):
-            w = winding_numbers(vertices, faces, origin + (idx + 0.5) * h)
             where = tuple(idx.T)
-            interior[where] = w > 0.5
-            doubled[where] |= w > 1.5
-            known[where] = w
+            known[where] = settle_by_winding(vertices, faces, origin, h, idx, interior, doubled)
             undecided[where] = False
 
     block = 1 << int(np.ceil(np.log2(max(shape.max(), 2))))
