@@ -48,7 +48,7 @@ bench-batch: $(STAMP)
 	$(BIN)/python benchmarks/bench_batch.py --repeat 2
 
 # three.js for the viewer page, bundled from the npm package `three` (version pinned in
-# tools/viewer/package.json) into src/forcerig/viewer/three.bundle.min.js, which is committed:
+# tools/viewer/package.json) into src/forcerig/viewer/vendor/three.bundle.min.js, which is committed:
 # installing forcerig needs no node.
 viewer-assets:
 	cd tools/viewer && npm install --no-audit --no-fund --silent && npm run build

@@ -11,7 +11,7 @@ from forcerig.core.errors import ForcerigError, OptionError
 from forcerig.io.model import load
 from forcerig.core.defaults import DEFAULT_VOXEL_SIZE
 from forcerig.voxels.memory import MAX_GRID_CELLS, check_voxel_size, grid_shape
-from forcerig.geometry.surface import closed_winding_numbers, mark_surface
+from forcerig.voxels.surface import closed_winding_numbers, mark_surface
 from forcerig.geometry.topology import used_bounds
 from forcerig.voxels.voxelize import (ThinPartWarning, closed_and_consistent, interior_closed,
                                       interior_general, voxelize)

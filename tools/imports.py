@@ -8,7 +8,7 @@ Two questions, for ``docs/ARCHITECTURE.md``'s rules:
   same top floor that do not say so in :data:`FLOORS`) and exits 1 when there is one.
 * **How many imports sit inside functions, and why?** Every ``import`` statement inside a
   function (or a method) is counted; each must say why it is there, in a comment on its line
-  or the line above it: ``optional dependency`` (bpy, embreex, scikit-learn, dask, ...) or
+  or on a comment line above the block of imports it opens: ``optional dependency`` (bpy, embreex, scikit-learn, dask, ...) or
   ``start-up time`` (the command line and ``import forcerig`` load the numerical modules only
   when a command needs them).
 
@@ -98,17 +98,24 @@ def imports(module: str, path: str):
     found = []
 
     def comment(line: int) -> str:
+        # The import's own line, else the comment line above the block of imports it is in.
         said = []
-        for number in (line - 1, line):
-            if 0 < number <= len(lines) and "#" in lines[number - 1]:
-                said.append(lines[number - 1].split("#", 1)[1].strip())
+        if "#" in lines[line - 1]:
+            said.append(lines[line - 1].split("#", 1)[1].strip())
+        number = line - 1
+        while number > 0 and lines[number - 1].lstrip().startswith(("from ", "import ")):
+            number -= 1
+        if number > 0 and lines[number - 1].lstrip().startswith("#"):
+            said.append(lines[number - 1].split("#", 1)[1].strip())
         return " ".join(said)
 
     def visit(node, inside: bool):
         for child in ast.iter_child_nodes(node):
             if isinstance(child, ast.Import):
-                for alias in child.names:
-                    found.append((child.lineno, alias.name, (), inside, comment(child.lineno)))
+                # One statement, one row (``import a, b`` is one statement), for the count;
+                # every module it names, for the floors.
+                found.append((child.lineno, child.names[0].name, (), inside,
+                              comment(child.lineno), [a.name for a in child.names]))
             elif isinstance(child, ast.ImportFrom):
                 target = _target(child, module, is_package)
                 names = tuple(a.name for a in child.names)
@@ -126,12 +133,14 @@ def imports(module: str, path: str):
     return found
 
 
-def _resolve(target: str, subs, known: set) -> list:
+def _resolve(target: str, subs, known: set, is_from: bool) -> list:
     """The package modules an import statement loads."""
     hits = [s for s in (subs or ()) if s in known]
     if hits:
         return hits
-    return [target] if target.startswith("forcerig") else []
+    if is_from:
+        return [target] if target.startswith("forcerig") else []
+    return [s for s in (subs or ()) if s == "forcerig" or s.startswith("forcerig.")]
 
 
 def measure(package: str = PACKAGE) -> dict:
@@ -147,7 +156,7 @@ def measure(package: str = PACKAGE) -> dict:
             subs = row[5] if len(row) > 5 else None
             if in_function:
                 inside.append((module, line, target, said))
-            for loaded in _resolve(target, subs, known):
+            for loaded in _resolve(target, subs, known, bool(names)):
                 there = room_of(loaded) if loaded != "forcerig" else "__init__"
                 if there == here or here not in FLOOR_OF or there not in FLOOR_OF:
                     continue

@@ -33,12 +33,21 @@ import os
 import time
 import uuid
 import warnings
+import glob
+import sys
 from collections.abc import Iterable, Iterator
 
+from pebble import ProcessExpired, ProcessPool
+from tqdm import tqdm
+
 from .core import __version__
-from .core.defaults import DEFAULT_FORMAT
+from .core.defaults import DEFAULT_FORMAT, THREADS_VARIABLE
 from .core.errors import ForcerigError, InputError, MissingDependencyError, OptionError
 from .core.jsonable import options_to_dict
+from .export import FORMATS, format_for, write
+from .export.fbx import find_blender
+from .io.model import SUPPORTED_SUFFIXES, load
+from .pipeline import make_options, rig
 
 __all__ = [
     "MANIFEST_NAME",
@@ -129,8 +138,6 @@ def find_meshes(folder, *, exclude=None) -> list[str]:
     InputError
         ``folder`` is not a folder.
     """
-    from .io.model import SUPPORTED_SUFFIXES
-
     folder = os.fspath(folder)
     if not os.path.isdir(folder):
         raise InputError("no such folder" if not os.path.exists(folder) else "not a folder",
@@ -210,9 +217,6 @@ def _rig_task(task: dict) -> dict:
     clock = time.perf_counter()
     caught = []
     try:
-        from .export import write
-        from .pipeline import rig
-
         os.makedirs(os.path.dirname(task["output"]) or ".", exist_ok=True)
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
@@ -247,8 +251,6 @@ def _one_line(text: str) -> str:
 
 def _outcome_of(future, timeout: float | None) -> dict:
     """The outcome of a task run in a pebble pool, turning timeouts and deaths into records."""
-    from pebble import ProcessExpired
-
     try:
         return future.result()
     except concurrent.futures.TimeoutError:
@@ -265,8 +267,6 @@ def _outcome_of(future, timeout: float | None) -> dict:
 
 def _remove_partial(output: str) -> None:
     """Remove the temporary file of an atomic write that a killed worker left behind."""
-    import glob
-
     folder, name = os.path.split(output)
     for temp in glob.glob(os.path.join(glob.escape(folder or "."),
                                        "." + glob.escape(name) + ".*.tmp")):
@@ -277,8 +277,6 @@ def _remove_partial(output: str) -> None:
 
 
 def _process_pool(jobs: int):
-    from pebble import ProcessPool
-
     # spawn: a clean interpreter per worker (no forked numba, Embree or thread state); each
     # loads forcerig's compiled kernels from numba's cache once.
     # Each worker casts its rays on its share of the cores: jobs workers that each thread over
@@ -291,8 +289,6 @@ def _process_pool(jobs: int):
 def _share_cores(threads: int) -> None:
     """Pool initialiser: cap this worker's ray threads (read when forcerig.field.force is first
     imported, which a worker does in its first task)."""
-    from .core.defaults import THREADS_VARIABLE
-
     os.environ.setdefault(THREADS_VARIABLE, str(threads))
 
 
@@ -437,8 +433,6 @@ class BatchRun:
             return (f"{self.outputs[i]}: the output would overwrite an input; choose another "
                     "output folder")
         if self._hashes[i] is None:
-            from .io.model import load
-
             try:
                 load(self.inputs[i])  # names the problem: no such file, a folder, ...
             except ForcerigError as error:
@@ -493,7 +487,7 @@ class BatchRun:
 def _import_distributed():
     """``dask.distributed``, the one place forcerig imports it."""
     try:
-        import distributed
+        import distributed  # optional dependency: the dask extra
     except ImportError:
         raise MissingDependencyError(
             "--dask needs Dask's distributed scheduler: pip install 'forcerig[dask]'"
@@ -506,7 +500,7 @@ def _dask_client(distributed, dask, jobs):
     if isinstance(dask, distributed.Client):
         return dask, lambda: None
     if dask == "local":
-        import dask as dask_module
+        import dask as dask_module  # optional dependency: the dask extra
 
         # Workers that may start processes: the time limit runs each model in a child. The
         # nanny reads the setting whenever it (re)starts a worker, so it stays set throughout.
@@ -599,9 +593,6 @@ def rig_many(paths: Iterable, out_dir, *, format: str = DEFAULT_FORMAT, jobs: in
     >>> for result in forcerig.rig_many(forcerig.batch.find_meshes("meshes"), "rigs"):
     ...     print(result.status, result.input, result.joints)
     """
-    from .export import FORMATS, format_for
-    from .pipeline import make_options
-
     options = make_options(options, **overrides)
     format = format_for("", format)
     if jobs is None:
@@ -615,8 +606,6 @@ def rig_many(paths: Iterable, out_dir, *, format: str = DEFAULT_FORMAT, jobs: in
     if dask is not None:
         _import_distributed()
     if format == "fbx":
-        from .export.fbx import find_blender
-
         find_blender()
     paths = [os.fspath(p) for p in paths]
     seen = set()
@@ -684,15 +673,11 @@ def report(run: BatchRun, *, quiet: bool = False, out=None, err=None) -> dict[st
     dict of str to int
         How many models ended in each status (``ok``, ``failed``, ``timeout``, ``skipped``).
     """
-    import sys
-
     out = out or sys.stdout
     err = err or sys.stderr
     counts = {"ok": 0, "failed": 0, "timeout": 0, "skipped": 0}
     bar = None
     if not quiet and err.isatty():
-        from tqdm import tqdm
-
         bar = tqdm(total=len(run) - run.n_skipped, file=err, unit="model", desc="rigging",
                    dynamic_ncols=True)
     clock = time.perf_counter()

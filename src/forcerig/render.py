@@ -9,8 +9,14 @@ The same inputs always give the same picture.
 
 from __future__ import annotations
 
+import io
+import os
+
 import numba
 import numpy as np
+from scipy.spatial import cKDTree
+
+from .io.atomic import atomic_write
 
 #: Each view's image right and image up, in a frame where the model's up is +Y and its front
 #: faces +Z; the camera looks along ``-(right x up)``. ``front`` looks at the model's face,
@@ -116,8 +122,6 @@ def facing(vertices, faces, up: str = "y") -> np.ndarray:
         A unit vector perpendicular to the up axis; the conventional front for an empty or flat
         mesh. Deterministic (seeded sampling).
     """
-    from scipy.spatial import cKDTree
-
     if up not in _UP:
         raise ValueError(f"unknown up axis {up!r}; use x, y or z")
     vertices = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
@@ -317,8 +321,7 @@ def render_rig(path, vertices: np.ndarray, faces: np.ndarray, skeletons=(), *,
     str
         ``path``.
     """
-    import os
-
+    # start-up time: matplotlib loads only when a picture is drawn
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.collections import LineCollection
     from matplotlib.figure import Figure
@@ -440,6 +443,7 @@ def render_rig(path, vertices: np.ndarray, faces: np.ndarray, skeletons=(), *,
         _weight_bar(fig, bottom_margin)
     labelled = [(c, l) for _, c, l in skeletons if l]
     if labelled:
+        # start-up time: matplotlib loads only when a picture is drawn
         from matplotlib.lines import Line2D
 
         handles = [Line2D([], [], color=c, marker="o", markeredgecolor="white", linewidth=2.0)
@@ -449,9 +453,6 @@ def render_rig(path, vertices: np.ndarray, faces: np.ndarray, skeletons=(), *,
     if hasattr(path, "write"):  # a file object, e.g. io.BytesIO
         fig.savefig(path, format="png", dpi=dpi, facecolor="white", metadata={"Software": None})
         return path
-    import io
-
-    from .io.atomic import atomic_write
 
     # Drawn in memory, then written atomically: a failed write leaves no partial PNG.
     path = os.fspath(path)
@@ -483,6 +484,7 @@ def _interpolated_colours(corners, face_at, faces, colours) -> np.ndarray:
 def _label_joints(ax, projected, names, view_size, xmin, xmax) -> None:
     """Each joint's name in small type beside it, outlined in white to read over the mesh;
     left of the joint in the right-hand fifth of the panel, so that it stays inside."""
+    # start-up time: matplotlib loads only when a picture is drawn
     import matplotlib.patheffects as effects
 
     if names is None:
@@ -498,6 +500,7 @@ def _label_joints(ax, projected, names, view_size, xmin, xmax) -> None:
 
 def _weight_bar(fig, bottom_margin) -> None:
     """A small colour bar, weight 0 to 1, at the bottom right."""
+    # start-up time: matplotlib loads only when a picture is drawn
     from matplotlib.colors import LinearSegmentedColormap
     from matplotlib.cm import ScalarMappable
 

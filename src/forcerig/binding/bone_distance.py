@@ -25,6 +25,7 @@ import numpy as np
 from llvmlite import ir
 from numba.core import cgutils, types
 from numba.extending import intrinsic
+from scipy.spatial import cKDTree
 
 from ..core.errors import OptionError
 
@@ -171,8 +172,6 @@ def volume_nearest(points, a, b, owner, n_joints, k, grid):
     OptionError
         The table of tentative lengths would exceed :data:`MAX_TABLE_BYTES`.
     """
-    from scipy.spatial import cKDTree
-
     n_nodes = grid.n_interior
     if n_nodes == 0:
         return euclidean_nearest(points, a, b, owner, n_joints, k)

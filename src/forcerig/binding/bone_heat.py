@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import numba
 import numpy as np
+import scipy.sparse as sp
 
 #: Conjugate gradients stop where the residual (over all joints) is at most this share of the
 #: first one, from ``X = W``, or after MAX_STEPS.
@@ -62,8 +63,6 @@ def cotangent_weights(vertices: np.ndarray, faces: np.ndarray):
     areas : (n,) float64
         A third of the area of the triangles around each vertex.
     """
-    import scipy.sparse as sp
-
     n = len(vertices)
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64)

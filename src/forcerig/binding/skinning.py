@@ -46,10 +46,15 @@ import numpy as np
 from .bone_distance import euclidean_nearest, volume_nearest
 # The binding names and defaults live in a light module so the command line starts fast; the
 # choices are re-exported here beside the function that takes them.
-from ..core.defaults import (ALIASES, BINDINGS, DEFAULT_BINDING, DEFAULT_JOINTS_PER_VERTEX,  # noqa: F401
-                             DISTANCES, MAX_DIFFUSED_ENTRIES, TARGETS, WEIGHTINGS)
+from ..core.defaults import (ALIASES, BINDINGS, DEFAULT_BINDING, DEFAULT_JOINTS_PER_VERTEX,
+                             DEFAULT_VOXEL_SIZE, DISTANCES, MAX_DIFFUSED_ENTRIES, TARGETS,
+                             WEIGHTINGS)
 from ..core.errors import InputError, OptionError
 from ..core.results import Binding  # the result type lives with the others
+from .bone_heat import diffuse
+from ..io.model import load
+from ..voxels.memory import check_voxel_size
+from ..voxels.voxelize import Grid, voxelize
 
 #: p, the exponent of the shepard weighting ``w_j ∝ d_j^-p``. Larger is sharper (infinity is
 #: rigid); where the nearest bone is at distance r (about the limb's radius), a bone at 1.1 r
@@ -190,8 +195,6 @@ def bind(
     .. [6] Baran, Popović. Automatic Rigging and Animation of 3D Characters. SIGGRAPH 2007, §4
        (bone heat: weights diffused along the surface).
     """
-    from ..io.model import load
-
     weighting, distance, target = _parse_method(method)
     s = _check_joints_per_vertex(joints_per_vertex)
     power = _check_power(power)
@@ -229,8 +232,6 @@ def bind(
     if automatic and not diffuses_automatically(len(points), n_joints):
         diffusion = None
     if diffusion is not None and n_joints > 1:
-        from .bone_heat import diffuse
-
         index, weights = diffuse(points, model.faces, index, weights, dist[:, 0], n_joints,
                                  min(s, n_joints), diffusion)
         weights = _sparse(weights)
@@ -333,9 +334,6 @@ def _check_skeleton(skeleton) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _check_grid_options(model, grid, voxel_size) -> None:
-    from ..voxels.memory import check_voxel_size
-    from ..voxels.voxelize import Grid
-
     if grid is not None:
         if not isinstance(grid, Grid):
             raise OptionError(f"grid must be a forcerig.voxels.voxelize.Grid, got {type(grid).__name__}")
@@ -348,9 +346,6 @@ def _check_grid_options(model, grid, voxel_size) -> None:
 
 
 def _grid_for(model, grid, voxel_size):
-    from ..core.defaults import DEFAULT_VOXEL_SIZE
-    from ..voxels.voxelize import voxelize
-
     if grid is not None:
         return grid
     return voxelize(model, DEFAULT_VOXEL_SIZE if voxel_size is None else voxel_size)

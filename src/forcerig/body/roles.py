@@ -82,13 +82,9 @@ def humanoid_structure(*, fingers: bool = False) -> tuple[tuple[str, str | None]
     return tuple(out)
 
 
-def quadruped_structure(*, n_spine: int = 2, n_neck: int = 1, n_tail: int = 0,
-                        jaw: bool = False, ears: bool = False
-                        ) -> tuple[tuple[str, str | None], ...]:
-    """The quadruped's roles: hips, ``spine1..n_spine`` to the chest, ``neck1..n_neck``, head,
-    optional jaw and ears, ``tail1..n_tail`` from the hips, and per side a front leg
-    (``shoulder``, ``front_upper_leg``, ``front_lower_leg``, ``front_foot``, ``front_toe``) from
-    the last spine joint and a back leg (``back_upper_leg`` ... ``back_toe``) from the hips."""
+def _trunk(n_spine: int, n_neck: int, n_tail: int, head=()) -> tuple[list, str]:
+    """The trunk of a legged plan: hips, ``spine1..n_spine`` to the chest, ``neck1..n_neck``,
+    head (then ``head``'s own roles), ``tail1..n_tail`` from the hips; and the chest's role."""
     out: list[tuple[str, str | None]] = [("hips", None)]
     parent = "hips"
     for k in range(1, n_spine + 1):
@@ -99,14 +95,24 @@ def quadruped_structure(*, n_spine: int = 2, n_neck: int = 1, n_tail: int = 0,
         out.append((f"neck{k}", parent))
         parent = f"neck{k}"
     out.append(("head", parent))
-    if jaw:
-        out.append(("jaw", "head"))
-    if ears:
-        out += [("ear.L", "head"), ("ear.R", "head")]
+    out += list(head)
     parent = "hips"
     for k in range(1, n_tail + 1):
         out.append((f"tail{k}", parent))
         parent = f"tail{k}"
+    return out, chest
+
+
+def quadruped_structure(*, n_spine: int = 2, n_neck: int = 1, n_tail: int = 0,
+                        jaw: bool = False, ears: bool = False
+                        ) -> tuple[tuple[str, str | None], ...]:
+    """The quadruped's roles: hips, ``spine1..n_spine`` to the chest, ``neck1..n_neck``, head,
+    optional jaw and ears, ``tail1..n_tail`` from the hips, and per side a front leg
+    (``shoulder``, ``front_upper_leg``, ``front_lower_leg``, ``front_foot``, ``front_toe``) from
+    the last spine joint and a back leg (``back_upper_leg`` ... ``back_toe``) from the hips."""
+    head = ([("jaw", "head")] if jaw else []) + ([("ear.L", "head"), ("ear.R", "head")]
+                                                 if ears else [])
+    out, chest = _trunk(n_spine, n_neck, n_tail, head)
     for side in SIDES:
         out += [(f"shoulder.{side}", chest), (f"front_upper_leg.{side}", f"shoulder.{side}"),
                 (f"front_lower_leg.{side}", f"front_upper_leg.{side}"),
@@ -124,20 +130,7 @@ def winged_structure(*, n_spine: int = 2, n_neck: int = 1, n_tail: int = 0
     """Legs and two wings (birds, bats, dragons): hips, ``spine1..``, ``neck1..``, head,
     ``tail1..``, per side thigh, shin, foot, toe from the hips, and a wing of four joints
     (``wing1`` shoulder, ``wing2`` elbow, ``wing3`` wrist, ``wing4`` tip) from the chest."""
-    out: list[tuple[str, str | None]] = [("hips", None)]
-    parent = "hips"
-    for k in range(1, n_spine + 1):
-        out.append((f"spine{k}", parent))
-        parent = f"spine{k}"
-    chest = parent
-    for k in range(1, n_neck + 1):
-        out.append((f"neck{k}", parent))
-        parent = f"neck{k}"
-    out.append(("head", parent))
-    parent = "hips"
-    for k in range(1, n_tail + 1):
-        out.append((f"tail{k}", parent))
-        parent = f"tail{k}"
+    out, chest = _trunk(n_spine, n_neck, n_tail)
     for side in SIDES:
         out += [(f"thigh.{side}", "hips"), (f"shin.{side}", f"thigh.{side}"),
                 (f"foot.{side}", f"shin.{side}"), (f"toe.{side}", f"foot.{side}"),

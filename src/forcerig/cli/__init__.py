@@ -14,19 +14,20 @@ import signal
 import sys
 import warnings
 
-from .commands import COMMANDS
+from ..core.errors import ForcerigError
 from .parser import FLAGS, build_parser, error_text
 from .terminal import (EXIT_TERMINATED, EXIT_USAGE, Terminated, TerminalProgress,
                        flush_warnings, on_sigterm)
 
-__all__ = ["main", "build_parser", "error_text", "COMMANDS", "FLAGS", "TerminalProgress",
+__all__ = ["main", "build_parser", "error_text", "FLAGS", "TerminalProgress",
            "EXIT_USAGE", "EXIT_TERMINATED"]
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    from ..core.errors import ForcerigError
+    # start-up time: the commands load the numerical modules; --help and a usage error do not.
+    from .commands import COMMANDS
 
     previous = None
     try:

@@ -7,8 +7,15 @@ import os
 import sys
 import warnings
 
-from ..core.defaults import DEFAULT_FORMAT, FORMATS
+from ..core.defaults import DEFAULT_FORMAT, FORMATS, PLACEMENTS
 from .terminal import display_name
+from ..core.errors import OptionError, OutputError, quote_name
+from ..core.options import make_options
+from ..field.rays import resolve_backend
+from ..io import atomic
+from ..io.atomic import check_output, same_file
+from ..pipeline import check_usable, is_usable
+from ..skeleton.placement import load_placement
 
 def pipeline_kwargs(args) -> dict:
     kwargs = {"voxel_size": args.voxel_size, "octree_level": args.octree_level,
@@ -29,25 +36,16 @@ def pipeline_kwargs(args) -> dict:
 
 def options_of(args, kwargs=None):
     """Every option checked at once, before any file is read or any work done."""
-    from ..core.options import make_options
-
     options = make_options(**(pipeline_kwargs(args) if kwargs is None else kwargs))
     if hasattr(args, "backend"):
-        from ..field.rays import resolve_backend
-
         resolve_backend(options.backend)  # a backend that is not installed, before the work
-    from ..core.defaults import PLACEMENTS
 
     if options.skeleton.placement not in PLACEMENTS:
-        from ..skeleton.placement import load_placement
-
         load_placement(options.skeleton.placement)  # a missing or bad file, before the work
     return options
 
 
 def check_output_file(path, *, inputs=(), suffixes=None, what="output", flag="-o"):
-    from ..io.atomic import check_output
-
     return check_output(path, inputs=[p for p in inputs if p], suffixes=suffixes, what=what,
                         flag=flag)
 
@@ -65,15 +63,12 @@ def output_path(model: str, output: str | None, fmt: str | None, *,
     user is told. An explicit ``-o`` must have the suffix of ``--format`` and may not be an
     input.
     """
-    from ..core.errors import OutputError, quote_name
-
     inputs = [model, *inputs]
     if output is None:
         fmt = fmt or DEFAULT_FORMAT
         stem = os.path.splitext(os.path.basename(model))[0]
         suffix = ".skeleton.json" if fmt == "json" else FORMATS[fmt]
         output = stem + suffix
-        from ..io.atomic import same_file
 
         clash = next((p for p in inputs if p and same_file(output, p)), None)
         if clash is not None:
@@ -101,9 +96,6 @@ def output_path(model: str, output: str | None, fmt: str | None, *,
 
 
 def check_picture(path, inputs, output) -> str:
-    from ..core.errors import OutputError, quote_name
-    from ..io.atomic import same_file
-
     picture = check_output_file(path, inputs=inputs, suffixes=(".png",), what="picture",
                                 flag="--picture")
     if output is not None and same_file(picture, output):
@@ -115,9 +107,6 @@ def check_picture(path, inputs, output) -> str:
 def check_folder(folder: str, what: str) -> None:
     """A folder the command creates if missing: it may not be a file, and the nearest folder
     that exists must be writable."""
-    from ..core.errors import OutputError, quote_name
-    from ..io import atomic
-
     if os.path.exists(folder) and not os.path.isdir(folder):
         raise OutputError(f"cannot write the {what} {quote_name(folder)} (-o): it is a file, "
                           "not a folder")
@@ -135,8 +124,6 @@ def check_folder(folder: str, what: str) -> None:
 
 def check_view_options(args, output: str, fmt: str) -> str | None:
     """Refuse --weights/--view misuse before the work; return the viewer page's path, if any."""
-    from ..core.errors import OptionError
-
     if args.weights is not None and not args.picture:
         raise OptionError("--weights colours the picture: give --picture PNG too")
     if not args.view:
@@ -149,8 +136,6 @@ def check_view_options(args, output: str, fmt: str) -> str | None:
 
 def unusable_check(args, result, progress) -> None:
     """Refuse a one-joint rig unless --allow-single-joint (then say what it is)."""
-    from ..pipeline import check_usable, is_usable
-
     if getattr(args, "allow_single_joint", False):
         if not is_usable(result.skeleton):
             warnings.warn(f"the skeleton has {result.skeleton.n_joints} joint(s) and no bone; "

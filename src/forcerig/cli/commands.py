@@ -3,18 +3,41 @@ library and prints a summary."""
 
 from __future__ import annotations
 
+import dataclasses
+import io
 import os
+import sys
 import time
+import types
+
+import numpy as np
 
 from .checks import (check_folder, check_output_file, check_picture, check_view_options,
                      options_of, output_path, pipeline_kwargs, unusable_check)
-from .terminal import TerminalProgress, display_name, first_run_notice, say, timing_line
+from .terminal import TerminalProgress, display_name, say, timing_line
+from .. import batch, evaluate
+from ..binding.skinning import bind
+from ..core import compiled
+from ..core.defaults import DEFAULT_BACKEND
+from ..core.errors import ForcerigError, InputError, OptionError, OutputError, quote_name
+from ..core.options import RigOptions
+from ..core.results import Rig
+from ..data import DEMO_MODEL
+from ..evaluate.training import train_placement
+from ..export import read_skeleton, write, write_posed
+from ..export.fbx import find_blender
+from ..export.gltf import read_glb
+from ..export.skeleton_json import write_skeleton_json
+from ..field.rays import resolve_backend
+from ..io.atomic import atomic_write, same_file
+from ..io.model import load
+from ..motion.posing import find_joint, parse_rotation, pose, posed_joints
+from ..pipeline import field_with, rig, skeleton_with
+from ..render import facing, render_rig
+from ..viewer import open_in_browser, write_viewer
+
 
 def cmd_field(args) -> int:
-    import numpy as np
-
-    from ..pipeline import field_with
-
     options = options_of(args)
     if args.output:
         check_output_file(args.output, inputs=[args.model], suffixes=(".npz",))
@@ -23,10 +46,6 @@ def cmd_field(args) -> int:
     field = field_with(args.model, options, progress)
     grid, model = field.grid, field.model
     if args.output:
-        import io
-
-        from ..io.atomic import atomic_write
-
         with progress.stage("write"):
             buffer = io.BytesIO()
             np.savez_compressed(
@@ -55,9 +74,6 @@ def cmd_field(args) -> int:
 
 
 def cmd_skeleton(args) -> int:
-    from ..export.skeleton_json import write_skeleton_json
-    from ..pipeline import skeleton_with
-
     options = options_of(args)
     if args.output:
         output = check_output_file(args.output, inputs=[args.model], suffixes=(".json",))
@@ -82,15 +98,11 @@ def _count_leaves(skeleton) -> int:
 
 
 def cmd_rig(args) -> int:
-    from ..export import write
-    from ..pipeline import rig
-
     options = options_of(args)
     output, fmt = output_path(args.model, args.output, args.format)
     picture = check_picture(args.picture, [args.model], output) if args.picture else None
     page = check_view_options(args, output, fmt)
     if fmt == "fbx":  # find Blender before the work, not after it
-        from ..export.fbx import find_blender
 
         find_blender()
     progress = TerminalProgress(not args.quiet)
@@ -106,8 +118,6 @@ def cmd_rig(args) -> int:
     with progress.stage("write"):
         write(result, output, format=fmt)
         if drawn is not None:
-            from ..io.atomic import atomic_write
-
             atomic_write(picture, [drawn])
     _summarise_rig(args, result, output)
     if picture:
@@ -130,10 +140,6 @@ def _summarise_rig(args, result, output):
 
 def _draw(result, *, weights=None, vertices=None, skeleton=None, title=None) -> bytes:
     """The PNG of the mesh and its skeleton from three sides, following the model's facing."""
-    import io
-
-    from ..render import facing, render_rig
-
     model = result.model
     title = title or os.path.basename(model.source)
     values = None
@@ -150,11 +156,6 @@ def _draw(result, *, weights=None, vertices=None, skeleton=None, title=None) -> 
 
 
 def cmd_bind(args) -> int:
-    from ..export import read_skeleton, write
-    from ..io.model import load
-    from ..core.results import Rig
-    from ..binding.skinning import bind
-
     kwargs = {"joints_per_vertex": args.joints_per_vertex}
     if args.binding is not None:
         kwargs["binding"] = args.binding
@@ -181,10 +182,6 @@ def cmd_bind(args) -> int:
 
 
 def cmd_pose(args) -> int:
-    from ..export import write_posed
-    from ..export.gltf import read_glb
-    from ..motion.posing import parse_rotation, pose
-
     check_output_file(args.output, inputs=[args.rig], suffixes=(".obj", ".glb"))
     picture = check_picture(args.picture, [args.rig], args.output) if args.picture else None
     rotations = {}
@@ -198,29 +195,19 @@ def cmd_pose(args) -> int:
     say(args, f"posed:     {len(rotations)} joint(s) of {rig.skeleton.n_joints}",
         f"wrote:     {display_name(args.output)}")
     if picture:
-        from ..io.atomic import atomic_write
-
         atomic_write(picture, [_draw_posed(rig, rotations, vertices)])
         say(args, f"picture:   {display_name(picture)}")
     return 0
 
 
 def cmd_eval(args) -> int:
-    from .. import evaluate
-    from ..core.errors import OptionError
-
     if args.dataset:
         options_of(args)
         if not os.path.isdir(args.dataset):
-            from ..core.errors import InputError
-
             raise InputError("no such folder (--dataset)", args.dataset)
         check_folder(args.output, "report folder")
-        from ..io.atomic import same_file
 
         if same_file(args.output, args.dataset):
-            from ..core.errors import OutputError, quote_name
-
             raise OutputError(f"cannot write the report folder {quote_name(args.output)} (-o): "
                               f"it is the --dataset folder {quote_name(args.dataset)}; give "
                               "the report a folder of its own")
@@ -240,13 +227,6 @@ def cmd_eval(args) -> int:
 
 
 def cmd_demo(args) -> int:
-    from ..data import DEMO_MODEL
-    from ..export import write
-    from ..io.atomic import atomic_write
-    from ..core.options import RigOptions
-    from ..pipeline import rig
-    from ..viewer import write_viewer
-
     check_folder(args.output, "output folder")
     stem = os.path.join(args.output, os.path.splitext(os.path.basename(DEMO_MODEL))[0])
     if os.path.isdir(args.output):
@@ -275,21 +255,15 @@ def _weights_of(result, joint):
     """``(joint index, (n,) weights)`` of the joint named by --weights, or None."""
     if joint is None:
         return None
-    from ..motion.posing import find_joint
 
     index = find_joint(result.skeleton, joint)
     return index, result.binding.dense(result.skeleton.n_joints)[:, index]
 
 
 def _draw_posed(rig, rotations, vertices) -> bytes:
-    import types
-
-    from ..motion.posing import posed_joints
-
     skeleton = rig.skeleton
     posed = types.SimpleNamespace(positions=posed_joints(skeleton, rotations),
                                   bones=skeleton.bones, names=skeleton.names)
-    from ..motion.posing import find_joint
 
     turned = ", ".join(skeleton.names[find_joint(skeleton, j)] for j in rotations)
     return _draw(rig, vertices=vertices, skeleton=posed,
@@ -297,8 +271,6 @@ def _draw_posed(rig, rotations, vertices) -> bytes:
 
 
 def _write_view(args, rig_path: str, page: str | None) -> None:
-    from ..viewer import open_in_browser, write_viewer
-
     page = write_viewer(rig_path, page)
     say(args, f"viewer:    {display_name(page)}")
     if not args.no_open and not open_in_browser(page):
@@ -311,12 +283,8 @@ def cmd_view(args) -> int:
 
 
 def cmd_batch(args) -> int:
-    from .. import batch
-
     paths = batch.find_meshes(args.folder, exclude=args.output)
     if not paths:
-        from ..core.errors import InputError
-
         raise InputError("holds no mesh file (OBJ, PLY, STL, OFF, GLB or glTF)", args.folder)
     run = batch.rig_many(paths, args.output, root=args.folder, format=args.format,
                          jobs=args.jobs, timeout=args.timeout, dask=args.dask,
@@ -328,9 +296,6 @@ def cmd_batch(args) -> int:
 
 
 def cmd_train(args) -> int:
-    from ..core.errors import InputError, OutputError, quote_name
-    from ..evaluate.training import train_placement
-
     out = args.output
     if not out.lower().endswith(".json"):
         raise OutputError(f"a placement file ends in .json, got -o {quote_name(out)}")
@@ -351,6 +316,48 @@ def cmd_train(args) -> int:
     say(args, f"wrote {out} ({placement.meta['n_chains']} chains of "
               f"{len(placement.meta['models'])} models)")
     return 0
+
+
+def first_run_notice(args, progress=None, options=None, until: str = "bind") -> None:
+    """numba compiles forcerig's kernels once; say so, and compile them as a stage of its own.
+
+    With ``progress`` and ``options``, the kernels are compiled by running the stages up to
+    ``until`` (``field``, ``skeleton`` or ``bind``) on a small capsule, each reported as
+    ``compile: STAGE``, so that the half minute of compiling shows progress instead of
+    silence. The rig itself is not affected.
+    """
+    skip = ()
+    if resolve_backend(getattr(args, "backend", DEFAULT_BACKEND)) != "octree":
+        skip += ("octree",)
+    else:
+        skip += ("embree",)
+    if not getattr(args, "picture", None) and args.command != "demo":
+        skip += ("render",)
+    if getattr(args, "quiet", False) or compiled.cache_is_warm(skip):
+        return
+    print("forcerig: first run: compiling forcerig's numba kernels once (up to half a minute); "
+          "later runs load them from the cache", file=sys.stderr)
+    if progress is not None and options is not None:
+        _compile_kernels(options, progress, until)
+
+
+def _compile_kernels(options, progress, until: str) -> None:
+    import trimesh  # start-up time: trimesh loads only when there are kernels to compile
+
+    def report(stage, done, total):
+        progress(f"compile: {stage}", done, total)
+
+    capsule = trimesh.creation.capsule(height=1.0, radius=0.3, count=[8, 8])
+    small = dataclasses.replace(options, voxel_size=1.0 / 16.0)
+    try:
+        if until == "bind":
+            rig(capsule, options=small, progress=report, allow_single_joint=True)
+        elif until == "skeleton":
+            skeleton_with(capsule, small, report)
+        else:
+            field_with(capsule, small, report)
+    except ForcerigError:
+        pass  # the real run reports its own errors; this one only compiles
 
 
 COMMANDS = {

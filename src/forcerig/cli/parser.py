@@ -4,9 +4,17 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 
 from ..core import __version__
-from ..core.defaults import DEFAULT_FORMAT, FORMATS
+from ..core.defaults import (BINDINGS, DEFAULT_BACKEND, DEFAULT_BINDING, DEFAULT_DIRECTIONS,
+                             DEFAULT_FORMAT, DEFAULT_JOINTS_PER_VERTEX, DEFAULT_MAX_REFINEMENT,
+                             DEFAULT_MEMORY_LIMIT, DEFAULT_METHOD, DEFAULT_N_RAYS,
+                             DEFAULT_OCTREE_LEVEL, DEFAULT_PLACEMENT, DEFAULT_VOXEL_SIZE,
+                             DIRECTION_SETS, DISTANCES, FORMATS, MAX_REFINEMENTS, METHODS,
+                             TARGETS, WEIGHTINGS)
+from ..core.defaults import RAY_BACKENDS as BACKENDS
+from ..core.errors import OptionError, one_line, quote_name
 from .terminal import EXIT_USAGE
 
 #: The flag the user typed for each option's Python name, so that errors speak the user's words.
@@ -28,10 +36,6 @@ FLAGS = {
 def error_text(exc) -> str:
     """The one line the CLI prints for a ForcerigError: options named by their flags, control
     characters escaped."""
-    import re
-
-    from ..core.errors import OptionError, one_line, quote_name
-
     message = str(exc)
     if isinstance(exc, OptionError):
         if exc.option in FLAGS and exc.problem:
@@ -47,12 +51,6 @@ def error_text(exc) -> str:
 
 def _add_pipeline_options(parser: argparse.ArgumentParser, *, skeleton: bool = True,
                           binding: bool = False) -> None:
-    from ..core.defaults import (DEFAULT_BACKEND, DEFAULT_MAX_REFINEMENT, DEFAULT_MEMORY_LIMIT,
-                                 DEFAULT_METHOD, DEFAULT_PLACEMENT, DEFAULT_VOXEL_SIZE,
-                                 MAX_REFINEMENTS, METHODS)
-    from ..field.directions import DEFAULT_DIRECTIONS, DEFAULT_N_RAYS, DIRECTION_SETS
-    from ..field.rays import BACKENDS, DEFAULT_OCTREE_LEVEL
-
     parser.add_argument("--voxel-size", type=float, default=DEFAULT_VOXEL_SIZE,
                         help="the paper's Voxel-Size, a fraction of the unit cube (default: %(default).5g)")
     parser.add_argument("--memory-limit", default=f"{DEFAULT_MEMORY_LIMIT / 2**30:g}GiB",
@@ -99,9 +97,6 @@ def _add_single_joint_option(parser: argparse.ArgumentParser) -> None:
 
 
 def _add_binding_options(parser: argparse.ArgumentParser, *, method_note: bool = True) -> None:
-    from ..core.defaults import (BINDINGS, DEFAULT_BINDING, DEFAULT_JOINTS_PER_VERTEX, DISTANCES,
-                                 TARGETS, WEIGHTINGS)
-
     parser.add_argument("--binding", choices=BINDINGS, default=None, metavar="BINDING",
                         help="how skin vertices are bound to joints: rigid or smooth (the "
                              "paper's), or WEIGHTING-DISTANCE-TARGET with WEIGHTING one of "
@@ -138,8 +133,6 @@ class OneLineParser(argparse.ArgumentParser):
     like every other error (argparse prints the whole usage first)."""
 
     def error(self, message):
-        from ..core.errors import one_line
-
         self.exit(EXIT_USAGE, f"forcerig: error: {one_line(message)} (see {self.prog} --help)\n")
 
 

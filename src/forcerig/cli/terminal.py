@@ -6,6 +6,9 @@ from __future__ import annotations
 import signal
 import sys
 import time
+import contextlib
+
+from ..core.errors import one_line, quote_name
 
 EXIT_USAGE = 2
 EXIT_TERMINATED = 128 + signal.SIGTERM
@@ -57,8 +60,6 @@ class TerminalProgress:
 
     def stage(self, name: str):
         """A block of work reported as one stage (the CLI's own: ``write``, ``picture``)."""
-        import contextlib
-
         @contextlib.contextmanager
         def block():
             self(name, 0, 1)
@@ -78,8 +79,6 @@ def on_sigterm(signum, frame):
 
 
 def flush_warnings(caught) -> None:
-    from ..core.errors import one_line
-
     seen = set()
     for w in caught:
         text = one_line(str(w.message))
@@ -97,62 +96,9 @@ def say(args, *lines):
 
 def display_name(path) -> str:
     """A file name for a summary line: as given, quoted if it holds a control character."""
-    from ..core.errors import quote_name
-
     return quote_name(path)
 
 
 def timing_line(timings: dict) -> str:
     parts = [f"{name} {seconds:.3f}s" for name, seconds in timings.items()]
     return f"time:      {sum(timings.values()):.3f}s ({', '.join(parts)})"
-
-
-def first_run_notice(args, progress=None, options=None, until: str = "bind") -> None:
-    """numba compiles forcerig's kernels once; say so, and compile them as a stage of its own.
-
-    With ``progress`` and ``options``, the kernels are compiled by running the stages up to
-    ``until`` (``field``, ``skeleton`` or ``bind``) on a small capsule, each reported as
-    ``compile: STAGE``, so that the half minute of compiling shows progress instead of
-    silence. The rig itself is not affected.
-    """
-    from ..core import compiled
-    from ..core.defaults import DEFAULT_BACKEND
-    from ..field.rays import resolve_backend
-
-    skip = ()
-    if resolve_backend(getattr(args, "backend", DEFAULT_BACKEND)) != "octree":
-        skip += ("octree",)
-    else:
-        skip += ("embree",)
-    if not getattr(args, "picture", None) and args.command != "demo":
-        skip += ("render",)
-    if getattr(args, "quiet", False) or compiled.cache_is_warm(skip):
-        return
-    print("forcerig: first run: compiling forcerig's numba kernels once (up to half a minute); "
-          "later runs load them from the cache", file=sys.stderr)
-    if progress is not None and options is not None:
-        _compile_kernels(options, progress, until)
-
-
-def _compile_kernels(options, progress, until: str) -> None:
-    import dataclasses
-
-    import trimesh
-
-    from ..core.errors import ForcerigError
-    from ..pipeline import field_with, rig, skeleton_with
-
-    def report(stage, done, total):
-        progress(f"compile: {stage}", done, total)
-
-    capsule = trimesh.creation.capsule(height=1.0, radius=0.3, count=[8, 8])
-    small = dataclasses.replace(options, voxel_size=1.0 / 16.0)
-    try:
-        if until == "bind":
-            rig(capsule, options=small, progress=report, allow_single_joint=True)
-        elif until == "skeleton":
-            skeleton_with(capsule, small, report)
-        else:
-            field_with(capsule, small, report)
-    except ForcerigError:
-        pass  # the real run reports its own errors; this one only compiles

@@ -6,6 +6,8 @@ stage modules import them from here so each default is written once.
 
 from __future__ import annotations
 
+import os
+
 #: Default *Voxel-Size* (paper §3.1) as a fraction of the unit cube: 1/64 gives a 64-cell grid
 #: along the model's longest side, fine enough for the legs of the shared quadrupeds and the
 #: fingers of the shared hand to hold interior voxels, coarse enough for well under a second.
@@ -142,8 +144,6 @@ THREADS_VARIABLE = "FORCERIG_THREADS"
 def ray_threads() -> int:
     """Threads one rig casts rays and sums forces with: ``$FORCERIG_THREADS`` when it is a
     positive whole number, else the number of cores, at most 8."""
-    import os
-
     value = os.environ.get(THREADS_VARIABLE, "")
     if value.strip().isdigit() and int(value) > 0:
         return int(value)

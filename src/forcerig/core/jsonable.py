@@ -12,6 +12,9 @@ import math
 
 import numpy as np
 
+from .errors import OptionError
+from .options import RigOptions, SkeletonOptions
+
 __all__ = ["finite_floats", "json_safe", "options_from_dict", "options_to_dict"]
 
 
@@ -86,9 +89,6 @@ def options_from_dict(data):
     -------
     RigOptions
     """
-    from .errors import OptionError
-    from .options import RigOptions, SkeletonOptions
-
     if not isinstance(data, dict):
         return RigOptions()
     known = {f.name for f in dataclasses.fields(RigOptions)}

@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+import re
 
 import numpy as np
 
@@ -33,8 +34,6 @@ def parse_memory_limit(value) -> int:
     OptionError
         For anything else, or a value that is not positive.
     """
-    import re
-
     if isinstance(value, bool):
         value = None
     if isinstance(value, (int, float, np.integer, np.floating)) and np.isfinite(value) \
@@ -58,12 +57,11 @@ def parse_memory_limit(value) -> int:
 class SkeletonOptions:
     """Options of the skeleton stages (paper §3.3), one set of defaults for every model.
 
-    Lengths marked *voxels* are multiples of the grid's voxel size; lengths marked *unit* are
-    fractions of the unit cube the model is scaled into (its longest side is 1). The measured
-    effects are medians over the 62 artist-rigged models of ``../shared/data/rigged*`` with
-    this one option turned off (``benchmarks/ablation.py``, ``benchmarks/quality/ablation.md``;
-    the rules are not trained, so no fold is needed): CD-J2J, the joint ratio (joints over the
-    artist's) and the stricter precision prec*; at the defaults 0.0470, 1.33 and 0.625.
+    Only what a user would turn is an option; the rules of ``method="forcerig"`` that need no
+    knob are constants beside the code that uses them. Lengths marked *voxels* are multiples of
+    the grid's voxel size; lengths marked *unit* are fractions of the unit cube the model is
+    scaled into (its longest side is 1). What each option does to the 62 artist-rigged models
+    when turned off (``benchmarks/ablation.py``) is in ``benchmarks/RESULTS.md``.
 
     Attributes
     ----------
@@ -71,81 +69,69 @@ class SkeletonOptions:
         ``forcerig`` runs the paper's steps with every fix of this project; ``paper`` runs the
         literal steps (rules 1 and 2 of the thinning, border points only, transitive
         grouping, no clean-up but ``min_joint_spacing``) and ignores the fields marked
-        (forcerig), see :meth:`paper`. The plain pipeline under grouped cross-validation
-        (``benchmarks/quality_report.py --cv``): CD-J2J 0.048 at a joint ratio 1.9.
+        (forcerig), see :meth:`paper`.
     min_group_radius : float, default 1.5
         (forcerig) Voxels; the smallest grouping radius, so that candidates in parts thinner
-        than a voxel or two still group. Off (0): CD-J2J 0.0475, ratio 1.35, prec* 0.619
-        (34 models change, 19 of them for the worse). Refined parts (:mod:`forcerig.voxels.refine`)
-        keep it in base voxels.
+        than a voxel or two still group. Refined parts (:mod:`forcerig.voxels.refine`) keep it
+        in base voxels.
     spur_ratio : float, default 1.0
         (forcerig) A leaf chain is a spur, and removed, when its length plus the leaf's surface
         distance is less than ``spur_ratio`` times the body's extent at the branch joint it
-        hangs from (:func:`spread_radius`, about 2.2 radii on a tube): it then ends inside or
-        just outside the body there (:func:`remove_spurs`). Higher prunes more of the short
-        limbs, 0 keeps every spur. Off: CD-J2J 0.0483, ratio 1.40, 18 models above twice the
-        artist's joint count instead of 13; on the unrigged meshes nut gets 23 -> 68 joints,
-        rocker_arm 19 -> 35.
+        hangs from (:func:`~forcerig.skeleton.pruning.spread_radius`, about 2.2 radii on a
+        tube): it then ends inside or just outside the body there
+        (:func:`~forcerig.skeleton.pruning.remove_spurs`). Higher prunes more of the short
+        limbs, 0 keeps every spur.
     bend_tolerance : float, default 0.15
         (forcerig) A chain gets a joint at its farthest point from the straight bone when that
         distance exceeds ``bend_tolerance`` times the bone's length (and one voxel), repeated on
         the halves; also wherever the straight bone would leave the mesh. 0 disables both.
-        Off: CD-J2J 0.0516, ratio 0.98, prec* 0.577.
     limb_root : float, default 1.0
         (forcerig) Each chain gets a joint where it leaves a branch joint, this many times the
         branch's surface distance along it: hips, shoulders, the base of a neck or tail
-        (:func:`place_chain_joints`). 0 disables. Off: CD-J2J 0.0485, prec* 0.581.
+        (:func:`~forcerig.skeleton.joints.place_chain_joints`). 0 disables.
     link_roots : bool, default False
         (forcerig) ``limb_root`` joints also on chains between two branch joints, such as a
         spine between the hips and the shoulders, at both ends. A limb leaves the body where
         it leaves the branch joint's ball, but a link of the torso leaves one hub only to enter
         the next: its joints are placed by the spacing and bend rules, as an animator spaces a
-        spine. On: CD-J2J 0.0469, ratio 1.35, prec* 0.633, 14 models above twice the
-        artist's count (41 change, 26 of them for the better on CD-J2J).
+        spine.
     constriction : float, default 0.3
         (forcerig) Chains get a joint at each narrowing of the body, where the surface
         distance dips by at least this fraction below the widest point on both sides (a wrist,
-        an ankle, a neck; :func:`place_chain_joints`). 0 disables. Off: CD-J2J 0.0459,
-        ratio 1.31, prec* 0.630.
+        an ankle, a neck; :func:`~forcerig.skeleton.joints.place_chain_joints`). 0 disables.
     bone_length : float, default 0.2
         (forcerig) Unit; the bone length a long chain is cut to: a chain (between the joints
         the other rules placed) of length ``L`` is cut into ``round(L / bone_length)`` equal
         bones, so a spine or a tail gets joints at a regular spacing relative to its own
         length (a chain 1.4 times ``bone_length`` long keeps one bone rather than getting two
         short ones); a limb's last bone, lengthened to its tip by ``tip_ratio``, is cut to at
-        most this length (:func:`extend_leaves`). Smaller gives more joints. 0 disables.
-        Off: CD-J2J 0.0536, ratio 1.18, worst CD-J2J 0.103 -> 0.138 (quaternius_slime), 50
-        of the 60 models it changes for the worse.
+        most this length (:func:`~forcerig.skeleton.joints.extend_leaves`). Smaller gives more
+        joints. 0 disables.
     tip_ratio : float, default 0.7
         (forcerig) Limb end joints move out along their bone while the surface distance stays
-        above this fraction of theirs (:func:`extend_leaves`), so a limb's last joint reaches
-        its cap instead of stopping a radius short; smaller goes further out. 0 disables.
-        Off: CD-J2J 0.0496, CD-B2B 0.0306 -> 0.0295, ratio 1.22.
+        above this fraction of theirs (:func:`~forcerig.skeleton.joints.extend_leaves`), so a
+        limb's last joint reaches its cap instead of stopping a radius short; smaller goes
+        further out. 0 disables.
     min_joint_spacing : float, default 1.5
         Voxels; bones shorter than this are contracted into their lower-force joint
-        (:func:`merge_close_joints`); joints are distinct voxel centres, so no two are closer
-        than a voxel. Off: CD-J2J 0.0478, ratio 1.55, prec* 0.549, 20 models above twice the
-        artist's count.
+        (:func:`~forcerig.skeleton.joints.merge_close_joints`); joints are distinct voxel
+        centres, so no two are closer than a voxel.
     mirror_limbs : bool, default False
         (forcerig) On a mirror-symmetric interior, a limb the clean-up kept on one side gets
-        back its mirror image where that was pruned (:func:`mirror_limbs`): spot's second
-        horn. Off by default: on, six models change and the medians go CD-J2J 0.0470 ->
-        0.0476, ratio 1.33 -> 1.35, prec* 0.625 -> 0.615 (quaternius_manta_ray 0.068 ->
-        0.051, kaykit_rogue_hooded 0.059 -> 0.069): artists often leave the restored twig
-        unrigged on both sides.
+        back its mirror image where that was pruned
+        (:func:`~forcerig.skeleton.symmetry.mirror_limbs`): spot's second horn. Off by
+        default: artists often leave the restored twig unrigged on both sides.
     placement : str, default "rules"
-        (forcerig) How joints are placed along the cleaned chains (:func:`place_joints`):
-        ``rules`` (``limb_root``, ``constriction``, ``bend_tolerance`` and ``bone_length``,
-        :func:`place_chain_joints`), ``even`` (a joint every four voxels along each chain, no
-        learning), ``learned`` (the placement model shipped with forcerig, trained on 62
-        artists' rigs: which leaf chains an artist rigs, how many joints each chain gets and
-        where; :mod:`forcerig.skeleton.placement`), or the path of a placement file written by
-        ``forcerig train``. Under grouped 5-fold cross-validation by source pack on the 62
-        models (``benchmarks/quality_report.py --cv``), medians: rules CD-J2J 0.047, CD-B2B
-        0.031, joint ratio 1.33 (13 models above 2), stricter precision / recall 0.62 / 0.51;
-        learned 0.050, 0.032, 1.08 (5 above 2), 0.65 / 0.50; even 0.042, 0.030, 2.11 (34
-        above 2), 0.60 / 0.54. The learned placement does not beat the rules on CD-J2J, so
-        the rules stay the default.
+        (forcerig) How joints are placed along the cleaned chains
+        (:func:`~forcerig.skeleton.steps.place_joints`): ``rules`` (``limb_root``,
+        ``constriction``, ``bend_tolerance`` and ``bone_length``,
+        :func:`~forcerig.skeleton.joints.place_chain_joints`), ``even`` (a joint every four
+        voxels along each chain, no learning), ``learned`` (the placement model shipped with
+        forcerig, trained on 62 artists' rigs: which leaf chains an artist rigs, how many
+        joints each chain gets and where; :mod:`forcerig.skeleton.placement`), or the path of
+        a placement file written by ``forcerig train``. The learned placement does not beat
+        the rules under cross-validation (``benchmarks/RESULTS.md``), so the rules stay the
+        default.
     """
 
     method: str = DEFAULT_METHOD

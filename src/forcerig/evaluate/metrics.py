@@ -4,8 +4,11 @@ joint precision and recall within the local shape diameter, and the IoU of a joi
 from __future__ import annotations
 
 import numpy as np
+from scipy.optimize import linear_sum_assignment
 
 from ..core.defaults import PAPER_BINDING  # noqa: F401  (the skinning metrics' baseline)
+from ..field.directions import sphere_directions
+from ..field.rays import build_scene
 
 
 #: A joint influences a vertex when its (row-normalised) weight is above this. Artist weights
@@ -323,13 +326,9 @@ def local_shape_diameter(points: np.ndarray, vertices: np.ndarray, faces: np.nda
     .. [2] Shapira, Shamir, Cohen-Or. Consistent mesh partitioning and skeletonisation using the
        shape diameter function. The Visual Computer 24, 2008.
     """
-    from ..field.directions import sphere_directions
-
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     vertices = np.asarray(vertices, dtype=np.float64)
     if scene is None:
-        from ..field.rays import build_scene
-
         scene = build_scene(vertices, np.asarray(faces, dtype=np.int64))
     directions = sphere_directions(n_rays)
     origins = np.repeat(points, len(directions), axis=0)
@@ -430,8 +429,6 @@ def match_joints(predicted: np.ndarray, reference: np.ndarray, tolerance) -> np.
     (k, 2) int64
         (predicted index, reference index) of each matched pair, by predicted index.
     """
-    from scipy.optimize import linear_sum_assignment
-
     d = pair_distances(predicted, reference)
     if d.size == 0:
         return np.zeros((0, 2), dtype=np.int64)

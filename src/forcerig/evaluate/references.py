@@ -3,10 +3,19 @@ glTF binaries (their joints, bind pose and weights)."""
 
 from __future__ import annotations
 
-import numpy as np
 import os
 
+import numpy as np
+
 from .skin import depth_order, normalize_weights
+from ..core.errors import InputError
+from ..core.results import Binding, Rig, Skeleton
+from ..export.gltf import node_matrix, parse_glb, read_accessor, read_glb
+from ..export.rignet import read_rignet
+from ..io.formats import read_bytes
+from ..io.model import load, read_only
+from ..io.reference import JOINTS_SUFFIX, MESH_SUFFIX, Reference, SKIN_SUFFIX, read_reference
+from ..motion import posing
 
 
 def reference_from_rig(rig, *, name: str | None = None, model_path: str | None = None):
@@ -32,10 +41,6 @@ def reference_from_rig(rig, *, name: str | None = None, model_path: str | None =
     -------
     Reference
     """
-    from ..io.model import read_only
-    from ..io.reference import Reference
-    from ..core.results import Skeleton
-
     skeleton = rig.skeleton
     n = skeleton.n_joints
     weights = rig.binding.dense(n)
@@ -108,19 +113,11 @@ def read_rig_file(path, *, mesh=None):
         Unknown suffix, unreadable file, a RigNet file without a mesh, or skin lines that do not
         fit the mesh's vertices.
     """
-    from ..core.errors import InputError
-
     path = os.fspath(path)
     suffix = os.path.splitext(path)[1].lower()
     if suffix == ".glb":
-        from ..export.gltf import read_glb
-
         return read_glb(path)
     if suffix == ".txt":
-        from ..export.rignet import read_rignet
-        from ..io.model import load
-        from ..core.results import Rig
-
         mesh = mesh if mesh is not None else _default_mesh(path)
         if mesh is None:
             raise InputError("a RigNet rig file holds no mesh: give the mesh too", path)
@@ -153,9 +150,6 @@ def read_reference_file(path, *, mesh=None):
     model : Model
         The mesh, vertices in the order of ``reference.weights``' rows.
     """
-    from ..io.model import load
-    from ..io.reference import JOINTS_SUFFIX, MESH_SUFFIX, SKIN_SUFFIX, read_reference
-
     path = os.fspath(path)
     for suffix in (JOINTS_SUFFIX, MESH_SUFFIX, SKIN_SUFFIX):
         if path.endswith(suffix):
@@ -207,13 +201,6 @@ def read_reference_glb(path, *, pose: str = "bind"):
     InputError
         Not a glTF binary, no skinned mesh, or a malformed file.
     """
-    from ..core.errors import InputError
-    from ..export.gltf import node_matrix, parse_glb, read_accessor
-    from ..io.formats import read_bytes
-    from ..io.model import load
-    from ..motion import posing
-    from ..core.results import Binding, Rig, Skeleton
-
     source = os.fspath(path)
     if pose not in ("bind", "rest"):
         raise ValueError(f"pose must be 'bind' or 'rest', got {pose!r}")

@@ -10,6 +10,7 @@ from .metrics import (DEFAULT_MAX_ANGLE, DEFAULT_N_POSES, INFLUENCE_THRESHOLD, b
                       cd_j2b, cd_j2j, joint_precision_recall, local_shape_diameter, match_joints,
                       pair_distances)
 from .skin import deformation_error, influence_precision_recall, skin_l1
+from ..io.model import load
 
 
 #: The metrics of :func:`evaluate_rig`, in report order, with their column headings.
@@ -48,7 +49,6 @@ def _as_mesh(mesh) -> _Mesh:
                      np.asarray(mesh.input_faces, dtype=np.int64))
     if isinstance(mesh, tuple) and len(mesh) == 2:
         return _Mesh(np.asarray(mesh[0], dtype=np.float64), np.asarray(mesh[1], dtype=np.int64))
-    from ..io.model import load
 
     return _as_mesh(load(mesh))
 

@@ -7,6 +7,7 @@ import numpy as np
 
 from ..motion.posing import axis_angle_matrices, forward_kinematics, skin
 from .metrics import DEFAULT_MAX_ANGLE, DEFAULT_N_POSES, INFLUENCE_THRESHOLD, scaled
+from ..core.results import Binding
 
 
 def normalize_weights(weights: np.ndarray) -> np.ndarray:
@@ -211,8 +212,6 @@ def deformation_error(vertices: np.ndarray, positions: np.ndarray, parents: np.n
 def _sparse(weights: np.ndarray):
     """A :class:`~forcerig.binding.skinning.Binding` of ``(n, j)`` weights: each row's weighted joints in
     increasing order, as many slots as the most weighted row needs (unused: joint 0, weight 0)."""
-    from ..core.results import Binding
-
     slots = max(1, int((weights > 0).sum(axis=1).max(initial=0)))
     joints = np.argsort(weights <= 0, axis=1, kind="stable")[:, :slots]
     return Binding(joints.astype(np.int64), np.take_along_axis(weights, joints, axis=1), "dense")

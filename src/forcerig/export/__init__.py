@@ -28,6 +28,7 @@ from ..io.atomic import atomic_write
 from .gltf import read_glb, static_glb_bytes, write_glb
 from .rignet import read_rignet, write_rignet
 from .skeleton_json import read_skeleton_json, write_skeleton_json
+from .fbx import write_fbx
 
 __all__ = [
     "FORMATS",
@@ -92,8 +93,6 @@ def write(rig, path, format: str | None = None) -> str:
     if key == "glb":
         write_glb(rig, path)
     elif key == "fbx":
-        from .fbx import write_fbx
-
         write_fbx(rig, path)
     elif key == "json":
         write_skeleton_json(rig.skeleton, path, options=getattr(rig, "options", None))

@@ -39,7 +39,7 @@ def _make_deterministic():
     # Blender's FBX exporter derives object ids from hash() of names (salted per process) and
     # stamps the header with datetime.now(): a stable hash and a fixed time give the same bytes
     # for the same rig. The exporter reads hash as a module global, so shadowing it suffices.
-    from io_scene_fbx import export_fbx_bin, fbx_utils
+    from io_scene_fbx import export_fbx_bin, fbx_utils  # optional dependency: in Blender
 
     fbx_utils.hash = _stable_hash
 
@@ -54,7 +54,7 @@ def _make_deterministic():
 
 def main(argv):
     source, target = _arguments(argv)
-    import bpy
+    import bpy  # optional dependency: runs inside Blender
 
     bpy.ops.wm.read_factory_settings(use_empty=True)
     result = bpy.ops.import_scene.gltf(filepath=source)

@@ -20,6 +20,7 @@ import numpy as np
 from ..core.errors import InputError, OptionError
 from ..core.tree import parents_first
 from ..io.atomic import atomic_write_text
+from ..core.results import Binding, Skeleton
 
 
 def rignet_text(skeleton, binding) -> str:
@@ -94,8 +95,6 @@ def read_rignet(path):
         without a parent, a cycle, vertices without ``skin`` lines. The message names the file
         and the line.
     """
-    from ..core.results import Binding, Skeleton
-
     source = os.fspath(path)
     if not os.path.exists(source):
         raise InputError("no such file", source)

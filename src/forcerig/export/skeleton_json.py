@@ -27,6 +27,7 @@ from ..core import __version__
 from ..core.errors import InputError
 from ..core.jsonable import finite_floats, options_to_dict
 from ..io.atomic import atomic_write_text
+from ..core.results import Skeleton
 
 FORMAT = "forcerig-skeleton"
 FORMAT_VERSION = 1
@@ -89,8 +90,6 @@ def read_skeleton_json(path):
         The file is missing, not JSON, or not a valid skeleton (the message names the file and
         what is wrong).
     """
-    from ..core.results import Skeleton
-
     source = os.fspath(path)
     if not os.path.exists(source):
         raise InputError("no such file", source)

@@ -4,6 +4,7 @@ ref. [1])."""
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial import SphericalVoronoi
 
 from ..core.defaults import DEFAULT_DIRECTIONS, DEFAULT_N_RAYS, DIRECTION_SETS
 from ..core.errors import OptionError
@@ -109,8 +110,6 @@ def solid_angle_weights(directions: np.ndarray) -> np.ndarray:
     .. [1] Caroli et al. Robust and efficient Delaunay triangulations of points on or close to
        a sphere. SEA 2010 (the spherical Voronoi diagram of ``scipy.spatial``).
     """
-    from scipy.spatial import SphericalVoronoi
-
     directions = np.asarray(directions, dtype=np.float64)
     areas = SphericalVoronoi(directions).calculate_areas()
     _, shape, count = np.unique(np.sort(np.round(np.abs(directions), 12), axis=1), axis=0,

@@ -1,1 +1,2 @@
-"""Geometry helpers over triangle meshes: surface tests, winding numbers, topology."""
+"""Geometry helpers over triangle meshes, knowing no grid: winding numbers and topology (parts,
+orientation, edges)."""

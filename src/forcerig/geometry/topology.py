@@ -168,7 +168,7 @@ def orient_outward(vertices: np.ndarray, faces: np.ndarray, part: np.ndarray,
     needs each closed part oriented outward.
     """
     if not _winding_consistent(faces, len(vertices), edges):
-        import trimesh
+        import trimesh  # start-up time: only an inconsistent winding needs trimesh
 
         mesh = trimesh.Trimesh(vertices, faces.copy(), process=False, validate=False)
         trimesh.repair.fix_winding(mesh)

@@ -31,7 +31,7 @@ def winding_numbers(vertices: np.ndarray, faces: np.ndarray, queries: np.ndarray
     .. [1] Barill, Dickson, Schmidt, Levin, Jacobson. Fast Winding Numbers for Soups and Clouds.
        SIGGRAPH 2018.
     """
-    import igl
+    import igl  # start-up time: libigl loads at the first winding number asked for
 
     queries = np.ascontiguousarray(queries, dtype=np.float64).reshape(-1, 3)
     if len(queries) == 0:
@@ -50,8 +50,8 @@ def winding_tree(vertices: np.ndarray,
                  faces: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
     """``winding(queries)``: :func:`winding_numbers` of the surface ``(vertices, faces)`` at
     ``(k, 3)`` query points, bit for bit, from one tree built at the first call and kept by the
-    function (about 70-90 ms of CPU and 19 MB at 100k triangles, where answering a few hundred
-    points costs under a millisecond), for a caller that asks several times.
+    function, for a caller that asks several times (building the tree costs far more than
+    answering a few hundred points: ``benchmarks/RESULTS.md``).
 
     Parameters
     ----------
@@ -71,7 +71,7 @@ def winding_tree(vertices: np.ndarray,
     tree = []
 
     def winding(queries: np.ndarray) -> np.ndarray:
-        import igl
+        import igl  # start-up time: libigl loads at the first winding number asked for
 
         queries = np.ascontiguousarray(queries, dtype=np.float64).reshape(-1, 3)
         if len(queries) == 0:

@@ -14,16 +14,14 @@ naming the problem in words, with the line where there is one.
 from __future__ import annotations
 
 import io
-import json
 import os
 import re
 import struct
+from urllib.parse import unquote
 
-from ..core.errors import InputError
-
-#: Bytes a text mesh file may hold: tab, line feed, vertical tab, form feed, carriage return,
-#: and everything from the space up (UTF-8 and Latin-1 text). Anything else is binary data.
-_TEXT_BYTES = bytes([9, 10, 11, 12, 13]) + bytes(range(32, 256))
+from ..core.errors import InputError, MissingDependencyError
+from .glb import parse_glb
+from .text import decode_text, parse_gltf_json, strip_bom
 
 
 def read_bytes(path: str, source: str) -> bytes:
@@ -40,41 +38,6 @@ def read_bytes(path: str, source: str) -> bytes:
         raise InputError("no such file", source) from None
     except OSError as exc:
         raise InputError(f"cannot be read: {exc.strerror or exc}", source) from None
-
-
-def _line_of(data: bytes, offset: int) -> int:
-    return data.count(b"\n", 0, offset) + 1
-
-
-def decode_text(data: bytes, kind: str, source: str) -> str:
-    """Text of a text-format mesh file: UTF-8 (a byte-order mark dropped), else Latin-1.
-
-    Raises
-    ------
-    InputError
-        For UTF-16/32 text and for binary data (NUL or other control bytes), with the line.
-    """
-    if data.startswith((b"\xff\xfe", b"\xfe\xff")):
-        raise InputError(f"is UTF-16 text; {kind} files are read as ASCII, UTF-8 or Latin-1: "
-                         "save it as UTF-8", source)
-    if data.startswith(b"\xef\xbb\xbf"):
-        data = data[3:]
-    binary = data.translate(None, _TEXT_BYTES)
-    if binary:
-        at = data.find(binary[:1])
-        what = "a NUL byte" if binary[:1] == b"\0" else f"the control byte 0x{binary[0]:02x}"
-        raise InputError(f"has {what} on line {_line_of(data, at)}: binary data, not a text "
-                         f"{kind} file", source)
-    try:
-        return data.decode("utf-8")
-    except UnicodeDecodeError:
-        # Every byte is a Latin-1 character; mesh syntax is ASCII, so only comments and names
-        # (object, group, material names) can hold the others.
-        return data.decode("latin-1")
-
-
-def strip_bom(data: bytes) -> bytes:
-    return data[3:] if data.startswith(b"\xef\xbb\xbf") else data
 
 
 # --------------------------------------------------------------------------------------------
@@ -376,27 +339,6 @@ def _check_ascii_stl(text: str, source: str) -> None:
 # --------------------------------------------------------------------------------------------
 # glTF
 
-def parse_gltf_json(text: str, source: str, chunk: bool) -> dict:
-    """The glTF JSON document of ``text`` (a ``.gltf`` file, or a ``.glb``'s JSON chunk when
-    ``chunk``), once it parses and names glTF 2.0 in its ``asset``."""
-    where = "its JSON chunk" if chunk else "its JSON"
-    try:
-        document = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{'its JSON chunk is' if chunk else 'is'} not valid JSON (line "
-                         f"{exc.lineno} column {exc.colno}: {exc.msg}): the file is damaged or "
-                         "not glTF", source) from None
-    except RecursionError:
-        raise InputError(f"{where} nests too deeply to be glTF", source) from None
-    if not isinstance(document, dict) or not isinstance(document.get("asset"), dict):
-        raise InputError(f"is not a glTF file ({where} has no 'asset' object)", source)
-    version = str(document["asset"].get("version", ""))
-    if not version.startswith("2"):
-        raise InputError(f"is glTF version {version or '(none)'!r}; forcerig reads glTF 2.0",
-                         source)
-    return document
-
-
 def _check_uris(document: dict, folder: str, source: str) -> None:
     """Refuse a glTF whose buffer files (the geometry) are missing; a missing image only
     loses a texture, which trimesh reads past."""
@@ -406,7 +348,6 @@ def _check_uris(document: dict, folder: str, source: str) -> None:
             uri = entry.get("uri") if isinstance(entry, dict) else None
             if not isinstance(uri, str) or uri.startswith("data:"):
                 continue
-            from urllib.parse import unquote
 
             target = os.path.join(folder, unquote(uri))
             if not os.path.isfile(target):
@@ -462,8 +403,6 @@ def _check_views(document: dict, buffer_bytes: dict, source: str) -> None:
 
 
 def _external_buffer_sizes(document: dict, folder: str) -> dict:
-    from urllib.parse import unquote
-
     sizes = {}
     buffers = document.get("buffers", [])
     for b, buffer in enumerate(buffers if isinstance(buffers, list) else []):
@@ -487,9 +426,7 @@ def check_gltf(data: bytes, path: str, source: str) -> bytes:
 
 def check_glb(data: bytes, path: str, source: str) -> bytes:
     """A binary glTF's bytes, once its header, chunk lengths and JSON are consistent
-    (:func:`forcerig.export.gltf.parse_glb`) and its buffers hold what its accessors read."""
-    from ..export.gltf import parse_glb
-
+    (:func:`forcerig.io.glb.parse_glb`) and its buffers hold what its accessors read."""
     document, blob = parse_glb(data, source)
     folder = os.path.dirname(os.path.abspath(path))
     _check_uris(document, folder, source)
@@ -509,6 +446,7 @@ def check_glb(data: bytes, path: str, source: str) -> bytes:
 def trimesh_load(data: bytes, file_type: str, path: str, source: str, **kwargs):
     """trimesh's reading of ``data`` (already checked), with files it refers to (materials,
     textures, buffers) resolved next to ``path`` and material text decoded as above."""
+    # start-up time: trimesh loads only for the formats forcerig does not read itself
     import trimesh
     from trimesh.resolvers import FilePathResolver
 
@@ -528,8 +466,6 @@ def trimesh_load(data: bytes, file_type: str, path: str, source: str, **kwargs):
     except FileNotFoundError as exc:
         raise InputError(f"refers to a file that is missing ({exc})", source) from None
     except ModuleNotFoundError as exc:
-        from ..core.errors import MissingDependencyError
-
         raise MissingDependencyError(f"reading it needs the Python package {exc.name!r}: "
                                      f"pip install {exc.name}", source) from None
     except InputError:

@@ -3,9 +3,9 @@
 Every reader of ``.glb`` bytes in forcerig goes through :func:`parse_glb` and
 :func:`read_accessor`: our own rigs (:func:`forcerig.export.read_glb`), artists' rigs
 (:func:`forcerig.evaluate.read_reference_glb`) and the viewer's page. The JSON chunk is parsed
-with the standard ``json`` module rather than pygltflib's dataclass decoding: over the 56
-``.glb`` files of ``../shared/data/rigged*`` that takes 0.8 ms a file against pygltflib's
-220 ms (``python benchmarks/bench_glb_read.py``). pygltflib builds the files we write.
+with the standard ``json`` module rather than pygltflib's dataclass decoding, which is two
+orders of magnitude slower (``benchmarks/bench_glb_read.py``, ``benchmarks/RESULTS.md``).
+pygltflib builds the files we write.
 
 References
 ----------
@@ -21,6 +21,7 @@ import struct
 import numpy as np
 
 from ..core.errors import InputError
+from .text import decode_text, parse_gltf_json
 
 __all__ = ["COMPONENT_DTYPE", "TYPE_WIDTH", "node_matrix", "pack_glb", "parse_glb",
            "read_accessor", "unique_names"]
@@ -64,8 +65,6 @@ def parse_glb(data: bytes, source: str) -> tuple[dict, bytes]:
         Not a glTF 2.0 binary, truncated, its first chunk not JSON, or JSON that does not
         parse or name glTF 2.0 in its ``asset``; the message says which, with the sizes.
     """
-    from .formats import decode_text, parse_gltf_json
-
     if data[:4] != b"glTF":
         raise InputError("is not a binary glTF file (it does not start with 'glTF')", source)
     if len(data) < 20:

@@ -19,6 +19,9 @@ from ..core.errors import InputError
 from ..core.jsonable import options_from_dict
 from ..core.tree import parents_first
 from .glb import parse_glb, read_accessor, unique_names
+from ..core.results import Binding, Rig, Skeleton
+from .formats import read_bytes
+from .model import load
 
 
 def read_glb(path):
@@ -40,10 +43,6 @@ def read_glb(path):
     InputError
         The file is missing, not a glTF binary, or has no skinned mesh.
     """
-    from .formats import read_bytes
-    from .model import load
-    from ..core.results import Binding, Rig, Skeleton
-
     source = os.fspath(path)
     if not os.path.exists(source):
         raise InputError("no such file", source)
@@ -192,8 +191,8 @@ def _readonly(array):
 def _visual(gltf, blob, mesh, uv):
     """A trimesh TextureVisuals with the first primitive's base colour texture, if any."""
     try:
-        import trimesh
-        from PIL import Image
+        import trimesh  # start-up time: trimesh loads only for a textured rig
+        from PIL import Image  # start-up time: the texture, with trimesh
     except ImportError:  # pragma: no cover
         return None
     primitive = mesh["primitives"][0]

@@ -17,6 +17,7 @@ from ..core.errors import InputError
 from .objtext import PLAIN_OBJ_MAX_BYTES, obj_faces_clean, plain_obj_arrays
 from ..core.results import Model, read_only
 from ..geometry.topology import edge_pairs, face_parts, merge_rows, orient_outward, used_bounds
+from . import formats
 
 
 SUPPORTED_SUFFIXES = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")
@@ -77,7 +78,6 @@ def read_mesh(mesh, source):
                 f"unsupported file type {suffix!r}; use one of {', '.join(SUPPORTED_SUFFIXES)}",
                 source,
             )
-        from . import formats
 
         data = formats.read_bytes(path, source)
         if not data:
@@ -88,7 +88,7 @@ def read_mesh(mesh, source):
     else:
         loaded = mesh
         source = source or f"<{type(mesh).__name__}>"
-    import trimesh
+    import trimesh  # start-up time: only what the OBJ scanner does not read
 
     if isinstance(loaded, (tuple, list)) and len(loaded) == 2:
         try:
@@ -133,8 +133,6 @@ def read_mesh(mesh, source):
 def _read_file(path: str, suffix: str, data: bytes, source: str):
     """The mesh in the bytes of ``path``: ``(vertices, faces)`` for a plain OBJ, else what
     trimesh reads, once :mod:`forcerig.io.formats` has checked the bytes against the format."""
-    from . import formats
-
     kwargs = {"process": False}
     if suffix == ".obj":
         data = formats.strip_bom(data)
@@ -188,7 +186,7 @@ def _fan(polygons: np.ndarray) -> np.ndarray:
 
 
 def _scene_meshes(scene):
-    import trimesh
+    import trimesh  # start-up time: only what the OBJ scanner does not read
 
     for node in scene.graph.nodes_geometry:
         transform, name = scene.graph[node]
@@ -198,7 +196,7 @@ def _scene_meshes(scene):
 
 
 def _concatenate(meshes):
-    import trimesh
+    import trimesh  # start-up time: only what the OBJ scanner does not read
 
     return trimesh.util.concatenate(meshes)
 

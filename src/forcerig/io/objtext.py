@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import math
 import os
+import re
+import warnings
 
 import numba
 import numpy as np
@@ -120,9 +122,6 @@ def _read_plain_obj(path: str):
 
 def plain_obj_arrays(data: bytes):
     """:func:`_read_plain_obj` of the file's bytes."""
-    import re
-    import warnings
-
     if b"#" in data:
         data = re.sub(rb"#[^\n]*", b"", data)
     n_v, n_f, split = _plain_obj_layout(np.frombuffer(data, dtype=np.uint8))

@@ -30,6 +30,7 @@ import numpy as np
 from ..core.errors import InputError
 from ..core.results import Skeleton, read_only
 from ..core.tree import parents_first
+from .model import read_mesh
 
 MESH_SUFFIX = ".bind.obj"
 JOINTS_SUFFIX = ".joints.json"
@@ -270,8 +271,6 @@ def _read_weights(path, names):
 def _read_mesh(path):
     """The mesh's vertices and faces in the file's order, read as :func:`forcerig.load` reads
     (strictly: headers checked, text decoded explicitly), without its normalisation."""
-    from .model import read_mesh
-
     vertices, faces, *_ = read_mesh(path, None)
     if len(vertices) == 0 or len(faces) == 0:
         raise InputError("has no triangles", path)
@@ -290,7 +289,7 @@ def _deforming_parents(parents: np.ndarray, deforming: np.ndarray) -> np.ndarray
 
 
 def _squared_distance_to_mesh(points, vertices, faces) -> np.ndarray:
-    import igl
+    import igl  # start-up time: libigl loads only when a reference needs distances
 
     sq, _, _ = igl.point_mesh_squared_distance(
         np.ascontiguousarray(points, dtype=np.float64),

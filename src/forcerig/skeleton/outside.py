@@ -8,6 +8,8 @@ import warnings
 import numpy as np
 
 from ..core.errors import OptionError
+from ..geometry.winding import winding_numbers
+from ..voxels.surface import mark_surface
 
 
 class BonesOutsideWarning(UserWarning):
@@ -74,8 +76,6 @@ def bones_outside(positions: np.ndarray, bones: np.ndarray, vertices: np.ndarray
        Generalized Winding Numbers. SIGGRAPH 2013.
     """
     if winding is None:
-        from ..geometry.winding import winding_numbers
-
         def winding(queries):
             return winding_numbers(vertices, faces, queries)
 
@@ -121,8 +121,6 @@ def bones_outside(positions: np.ndarray, bones: np.ndarray, vertices: np.ndarray
 def surface_voxels(vertices: np.ndarray, faces: np.ndarray, grid) -> np.ndarray:
     """``(nx, ny, nz) bool``: the voxels of ``grid`` whose closed cube meets a triangle of
     ``(vertices, faces)`` (unit), by the voxeliser's exact triangle-box test."""
-    from ..geometry.surface import mark_surface
-
     mask = np.zeros(tuple(grid.shape), dtype=bool)
     mark_surface(np.ascontiguousarray(vertices, dtype=np.float64),
                   np.ascontiguousarray(faces, dtype=np.int64),

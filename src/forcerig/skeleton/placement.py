@@ -2,8 +2,7 @@
 
 The curve skeleton of the paper (§3.3: field, candidates, thinning, connection, grouping) and
 forcerig's chain clean-up give the chains along which an animator's joints lie; snapping the
-artists' joints onto them loses little (median CD-J2J 0.02 on the 62 rigged models of the
-shared data). What the rules of :func:`forcerig.skeleton.place_chain_joints` get wrong is which
+artists' joints onto them loses little. What the rules of :func:`forcerig.skeleton.place_chain_joints` get wrong is which
 points of the chains become joints. Here that is learned from artists' rigs, in two decisions:
 
 1. per chain (:func:`chain_features`: length and thickness relative to the body, taper,
@@ -24,17 +23,11 @@ what they learn from) fits them on any folder of artist rigs
 laid out like the shared data; the model shipped in ``forcerig/data/placement.json`` is
 rebuilt, bit for bit, by ``benchmarks/train_placement.py``.
 
-Measured under grouped 5-fold cross-validation by source pack on the 62 rigged models
-(``benchmarks/placement_variants.py``, medians): the learned counts are off by 1.2 joints a
-chain on average, but the per-point scores place a chain's joints no better than even spacing
-does (with the artists' counts, CD-J2J 0.0445 either way, against 0.0306 at the artists' own
-positions; with the learned counts, 0.050 against 0.049, at a strict precision 0.02 higher).
-Nor did an exact dynamic programme over the scores, an even-spacing prior, learned offsets
-from even slots, the nearest training limbs' fractions or the rules' joints trimmed to the
-count do better (CD-J2J 0.049-0.054 with the learned counts, at 1.00-1.06 times the artist's
-joints; 0.048 with the counts scaled by 1.3, at 1.22; the rules 0.047 at 1.33). The shipped model scored on the models it was trained on gets 0.040:
-what it learns of where joints go are the packs' conventions, which do not carry over to
-unseen packs, so ``forcerig train`` on a studio's own rigs is where it pays.
+Under grouped cross-validation by source pack the per-point scores place a chain's joints no
+better than even spacing does, and the learned counts do not beat the rules
+(``benchmarks/placement_variants.py``; the figures are in ``benchmarks/RESULTS.md``): what the
+trees learn of where joints go are the packs' conventions, so ``forcerig train`` on a studio's
+own rigs is where it pays.
 
 References
 ----------
@@ -688,6 +681,8 @@ def fit_placement(chain_x, counts, point_x, point_y, meta: dict | None = None,
         scikit-learn is not installed (``pip install forcerig[train]``).
     """
     try:
+        # optional dependency: scikit-learn, the train extra
+        from sklearn import __version__ as sklearn_version
         from sklearn.ensemble import GradientBoostingRegressor
     except ImportError:
         raise MissingDependencyError(
@@ -702,10 +697,8 @@ def fit_placement(chain_x, counts, point_x, point_y, meta: dict | None = None,
     counter.fit(chain_x, np.asarray(counts, dtype=np.float64) / voxels, sample_weight=voxels)
     scorer = GradientBoostingRegressor(random_state=seed, init="zero", **POINT_TREES)
     scorer.fit(point_x, point_y)
-    import sklearn
-
     info = dict(meta or {})
-    info.update({"library": f"scikit-learn {sklearn.__version__}", "seed": seed,
+    info.update({"library": f"scikit-learn {sklearn_version}", "seed": seed,
                  "count_trees": COUNT_TREES, "point_trees": POINT_TREES,
                  "n_chains": int(len(chain_x)), "n_points": int(len(point_x))})
     return Placement(_Forest.from_sklearn(counter), _Forest.from_sklearn(scorer), info)

@@ -9,6 +9,7 @@ import numpy as np
 from .chains import Chain, chain_degrees, join_links
 from .graph import ThinnedGraph
 from ..core.defaults import MIN_LIMB_LENGTH
+from ..field.directions import sphere_directions
 
 # The clean-up's constants. Each is measured on the 62 artist-rigged models by turning it off
 # (``benchmarks/ablation.py``, ``benchmarks/quality/ablation.md``; at the defaults the medians
@@ -98,8 +99,6 @@ def spread_radius(interior: np.ndarray, voxels: np.ndarray, voxel_size: float,
     .. [1] Liu et al. 2003, §3.1 (rays shot radially from interior points), §3.3 (grouping by
        distance to the surface); see the module docstring for why sheets need more.
     """
-    from ..field.directions import sphere_directions
-
     interior = np.ascontiguousarray(interior, dtype=np.bool_)
     voxels = np.ascontiguousarray(np.asarray(voxels, dtype=np.int64).reshape(-1, 3))
     exits = _exit_steps(interior, voxels, sphere_directions(n_directions))

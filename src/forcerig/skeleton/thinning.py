@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import numba
 import numpy as np
+from scipy import ndimage
 
 from .candidates import neighbour_offsets
 from ..core.defaults import KEEP_EVERY_END
@@ -175,8 +176,6 @@ def neighbour_counts(points: np.ndarray) -> np.ndarray:
     (nx, ny, nz) int64
         The count at each voxel of ``points``; 0 elsewhere.
     """
-    from scipy import ndimage
-
     points = np.asarray(points, dtype=np.bool_)
     kernel = np.ones((3, 3, 3), dtype=np.int64)
     kernel[1, 1, 1] = 0
@@ -370,7 +369,6 @@ def label(mask: np.ndarray, connectivity: int = 26) -> tuple[np.ndarray, int]:
     """
     if connectivity not in (6, 26):
         raise ValueError(f"connectivity must be 6 or 26, got {connectivity!r}")
-    from scipy import ndimage
 
     structure = ndimage.generate_binary_structure(3, 3 if connectivity == 26 else 1)
     labels, n = ndimage.label(np.asarray(mask, dtype=np.bool_), structure=structure)

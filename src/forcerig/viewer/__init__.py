@@ -2,7 +2,7 @@
 
 The page holds everything it needs, so it opens from ``file://`` with no network: the rig (the
 ``.glb`` as base64), three.js (:data:`THREE_VERSION`, MIT licence; its renderer, glTF loader and
-orbit controls bundled into ``three.bundle.min.js`` from the npm package by ``make
+orbit controls bundled into ``vendor/three.bundle.min.js`` from the npm package by ``make
 viewer-assets``), the viewer's own script (``viewer.js``) and a summary of the rig. It shows the
 mesh with the skeleton drawn over it (joint names on hover), the skin weights of the clicked
 joint as a heat map (the colours of :data:`forcerig.render.WEIGHT_COLOURS`), the demo animation
@@ -21,9 +21,19 @@ import base64
 import json
 import os
 import sys
+import html
+import pathlib
+import re
+import webbrowser
+from urllib.parse import unquote
+
+import numpy as np
 
 from ..core import __version__
 from ..core.errors import InputError
+from ..export.gltf import pack_glb, parse_glb, read_glb
+from ..io.atomic import atomic_write, check_output
+from ..render import WEIGHT_COLOURS, facing
 
 __all__ = ["THREE_VERSION", "open_in_browser", "summary", "viewer_html", "write_viewer"]
 
@@ -59,10 +69,6 @@ def summary(rig, gltf: dict | None = None, *, source: str = "") -> dict:
         ``joint_names``, ``front`` (the model's facing, :func:`forcerig.render.facing`),
         ``up_vector``, ``ramp`` (weight colours), ``note``.
     """
-    import numpy as np
-
-    from ..render import WEIGHT_COLOURS, facing
-
     gltf = gltf or {}
     skins = gltf.get("skins") or [{}]
     extras = ((skins[0].get("extras") or {}).get("forcerig") or {}) if skins else {}
@@ -113,10 +119,6 @@ def _self_contained(data: bytes, source: str) -> tuple[bytes, list[str]]:
     InputError
         A buffer the file needs is not there.
     """
-    from urllib.parse import unquote
-
-    from ..export.gltf import pack_glb, parse_glb
-
     gltf, blob = parse_glb(data, source)
     folder = os.path.dirname(os.path.abspath(source))
     changed, missing = False, []
@@ -148,9 +150,6 @@ def _plain_summary(source: str, error: InputError) -> dict:
 
     Re-raises ``error`` unless the file is a glTF binary with a node that has a mesh and a skin.
     """
-    from ..export.gltf import parse_glb
-    from ..render import WEIGHT_COLOURS
-
     try:
         with open(source, "rb") as handle:
             gltf, _ = parse_glb(handle.read(), source)
@@ -194,8 +193,6 @@ def _script_safe(text: str) -> str:
     Only ``</script`` (any case) and ``<!--`` do; in JavaScript source they can stand only in
     strings, regular expressions and comments, where ``<\\/`` and ``<\\!--`` mean the same.
     """
-    import re
-
     text = re.sub(r"</(script)", r"<\\/\1", text, flags=re.IGNORECASE)
     return text.replace("<!--", "<\\!--")
 
@@ -218,8 +215,6 @@ def viewer_html(rig_path) -> str:
     InputError
         The file is missing, not a glTF binary, or has no skinned mesh.
     """
-    from ..export.gltf import parse_glb, read_glb
-
     source = os.fspath(rig_path)
     try:
         rig = read_glb(source)
@@ -244,19 +239,16 @@ def viewer_html(rig_path) -> str:
         "summary": json.dumps(info, ensure_ascii=True, allow_nan=False).replace("<", "\\u003c"),
         "glb": base64.b64encode(data).decode("ascii"),
         "three_version": THREE_VERSION,
-        "three": _script_safe(_read_asset("three.bundle.min.js")),
+        "three": _script_safe(_read_asset(os.path.join("vendor", "three.bundle.min.js"))),
         "viewer": _script_safe(_read_asset("viewer.js")),
     }
     page = _read_asset("page.html")
     # One pass over the template, so that no field's text is read as another placeholder.
-    import re
 
     return re.sub(r"\{\{(\w+)\}\}", lambda m: fields[m.group(1)], page)
 
 
 def _html_text(text: str) -> str:
-    import html
-
     return html.escape(str(text), quote=True)
 
 
@@ -282,8 +274,6 @@ def write_viewer(rig_path, output=None) -> str:
     OptionError
         The output is not an ``.html`` file, is the rig itself, or its folder does not exist.
     """
-    from ..io.atomic import atomic_write, check_output
-
     source = os.fspath(rig_path)
     if output is None:
         output = os.path.splitext(source)[0] + ".html"
@@ -299,9 +289,6 @@ def open_in_browser(path) -> bool:
     On Linux without a display (``DISPLAY`` / ``WAYLAND_DISPLAY``) nothing is tried: Python's
     :mod:`webbrowser` would fall back to a text browser in the terminal.
     """
-    import pathlib
-    import webbrowser
-
     if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY")
                                                  or os.environ.get("WAYLAND_DISPLAY")):
         return False

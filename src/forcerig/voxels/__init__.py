@@ -1,2 +1,3 @@
-"""Stage 2 (§3.1): the interior voxels, what a voxel size costs in memory, and the
-multi-resolution grids of thin parts."""
+"""Stage 2 (§3.1): the interior voxels (the surface in the grid, the winding numbers that
+settle what it leaves unsure), what a voxel size costs in memory, and the multi-resolution
+grids of thin parts."""

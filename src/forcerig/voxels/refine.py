@@ -28,6 +28,7 @@ import numpy as np
 from scipy import ndimage
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
 
 from ..core.defaults import DEFAULT_MAX_REFINEMENT, MIN_LIMB_LENGTH, MIN_PART_EXTENT
 from ..core.options import check_max_refinement
@@ -417,8 +418,6 @@ def _links(vertices, skin_faces, long_edges, count, far, h):
 
 def distance_to_cover(points, grid: Grid, coverage) -> np.ndarray:
     """``(k,) float64``: each point's distance to the nearest covering voxel centre."""
-    from scipy.spatial import cKDTree
-
     if not coverage.any():
         return np.full(len(points), np.inf)
     return cKDTree(grid.centers_of(np.argwhere(coverage))).query(points)[0]

@@ -24,7 +24,7 @@ from ..core.defaults import DEFAULT_MEMORY_LIMIT, DEFAULT_VOXEL_SIZE
 from .memory import check_voxel_size, grid_shape
 from ..io.model import read_only
 from ..core.results import Grid, Model
-from ..geometry.surface import closed_winding_numbers, mark_surface
+from .surface import closed_winding_numbers, mark_surface
 from ..geometry.topology import closed_parts
 from ..geometry.winding import winding_numbers
 

@@ -11,6 +11,8 @@ import math
 import os
 
 import numpy as np
+from PIL import Image
+import pygltflib
 
 from ...core import __version__
 from ...core.errors import InputError
@@ -37,8 +39,6 @@ class _Builder:
     """Accumulates one binary buffer with 4-byte aligned bufferViews, and the glTF objects."""
 
     def __init__(self):
-        import pygltflib
-
         self.lib = pygltflib
         self.gltf = pygltflib.GLTF2(
             asset=pygltflib.Asset(version="2.0", generator=_generator()),
@@ -202,10 +202,6 @@ def _material(builder: _Builder, model) -> int:
 
 def _png_bytes(image) -> bytes | None:
     """PNG bytes of a PIL image (deterministic: no time or text chunks)."""
-    try:
-        from PIL import Image
-    except ImportError:  # pragma: no cover - trimesh textures need PIL
-        return None
     if not isinstance(image, Image.Image):
         return None
     if image.mode not in ("1", "L", "LA", "P", "RGB", "RGBA"):

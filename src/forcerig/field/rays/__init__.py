@@ -19,13 +19,14 @@ import numpy as np
 from ...core.defaults import DEFAULT_BACKEND, DEFAULT_OCTREE_LEVEL
 from ...core.defaults import RAY_BACKENDS as BACKENDS
 from ...core.errors import MissingDependencyError, OptionError
+from .octree import OctreeScene
 
 
 def available_backends() -> list[str]:
     """The concrete backends that can run here (``octree`` always can)."""
     found = ["octree"]
     try:
-        import embreex  # noqa: F401
+        import embreex  # noqa: F401  optional dependency
 
         found.insert(0, "embree")
     except ImportError:
@@ -69,10 +70,8 @@ def build_scene(vertices: np.ndarray, faces: np.ndarray, *, backend: str = DEFAU
     vertices = np.ascontiguousarray(vertices, dtype=np.float64)
     faces = np.ascontiguousarray(faces, dtype=np.int64)
     if backend == "embree":
-        from .embree import EmbreeScene
+        from .embree import EmbreeScene  # optional dependency: embree.py needs embreex
 
         return EmbreeScene(vertices, faces)
-    from .octree import OctreeScene
-
     return OctreeScene(vertices, faces,
                        level=DEFAULT_OCTREE_LEVEL if octree_level is None else octree_level)

@@ -25,6 +25,7 @@ from numba import types
 from numba.extending import intrinsic
 
 from ...core.errors import MissingDependencyError
+from ...core.defaults import ray_threads
 
 #: Rays per task of the thread pool: small enough that a busy core does not hold the others
 #: up at the end of a call, large enough that Python's share (a few microseconds) is nothing.
@@ -50,8 +51,8 @@ _SCENE_FLAG_ROBUST = 1 << 2  # embreex's EmbreeScene() is robust by default
 def _embree_library():
     """Embree's shared library as loaded by embreex (ctypes handle), or None."""
     try:
-        import embreex
-        from embreex import rtcore_scene  # noqa: F401  (loads libembree4 into the process)
+        import embreex  # optional dependency
+        from embreex import rtcore_scene  # noqa: F401  optional dependency (loads libembree4)
     except ImportError:
         return None
     root = os.path.dirname(os.path.dirname(os.path.abspath(embreex.__file__)))
@@ -109,13 +110,11 @@ class EmbreeScene:
 
     def __init__(self, vertices: np.ndarray, faces: np.ndarray):
         try:
-            import embreex  # noqa: F401
+            import embreex  # noqa: F401  optional dependency
         except ImportError:  # pragma: no cover - depends on the install
             raise MissingDependencyError(
                 "the 'embree' ray backend needs the embreex package: pip install embreex"
             ) from None
-        from ...core.defaults import ray_threads
-
         self._threads = ray_threads()
         vertices = np.ascontiguousarray(vertices, dtype=np.float32)
         faces = np.ascontiguousarray(faces, dtype=np.int32)
@@ -124,8 +123,8 @@ class EmbreeScene:
         if self._lib is not None:
             self._build(vertices, faces)
         else:  # pragma: no cover - embreex without a findable libembree4
-            from embreex import rtcore_scene
-            from embreex.mesh_construction import TriangleMesh
+            from embreex import rtcore_scene  # optional dependency
+            from embreex.mesh_construction import TriangleMesh  # optional dependency
 
             self._scene = rtcore_scene.EmbreeScene()
             self._mesh = TriangleMesh(self._scene, vertices, faces)

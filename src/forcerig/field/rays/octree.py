@@ -204,37 +204,22 @@ def _trace_block(origins, directions, start, stop, nodes, leaf_tris, leaf_data, 
         cx, cy, cz, h = nodes[0, 0], nodes[0, 1], nodes[0, 2], nodes[0, 3]
         t0 = 0.0
         t1 = np.inf
-        if dx == 0.0:
-            if abs(ox - cx) > h:
-                out_t[r] = np.inf
-                out_f[r] = -1
-                continue
-        else:
-            ta = (cx - h - ox) / dx
-            tb = (cx + h - ox) / dx
-            t0 = max(t0, min(ta, tb))
-            t1 = min(t1, max(ta, tb))
-        if dy == 0.0:
-            if abs(oy - cy) > h:
-                out_t[r] = np.inf
-                out_f[r] = -1
-                continue
-        else:
-            ta = (cy - h - oy) / dy
-            tb = (cy + h - oy) / dy
-            t0 = max(t0, min(ta, tb))
-            t1 = min(t1, max(ta, tb))
-        if dz == 0.0:
-            if abs(oz - cz) > h:
-                out_t[r] = np.inf
-                out_f[r] = -1
-                continue
-        else:
-            ta = (cz - h - oz) / dz
-            tb = (cz + h - oz) / dz
-            t0 = max(t0, min(ta, tb))
-            t1 = min(t1, max(ta, tb))
-        if not t0 <= t1:
+        origin = (ox, oy, oz)
+        direction = (dx, dy, dz)
+        centre = (cx, cy, cz)
+        outside = False
+        for axis in range(3):
+            o, d, c = origin[axis], direction[axis], centre[axis]
+            if d == 0.0:
+                if abs(o - c) > h:
+                    outside = True
+                    break
+            else:
+                ta = (c - h - o) / d
+                tb = (c + h - o) / d
+                t0 = max(t0, min(ta, tb))
+                t1 = min(t1, max(ta, tb))
+        if outside or not t0 <= t1:
             out_t[r] = np.inf
             out_f[r] = -1
             continue
