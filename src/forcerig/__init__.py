@@ -26,18 +26,18 @@ import importlib
 from .core.errors import (ForcerigError, InputError, MissingDependencyError, OptionError,
                           OutputError, UnusableRigError)
 
-__version__ = "0.1.0"
+from .core import __version__
 
 _LAZY = {
     "load": ("io.model", "load"),
     "Model": ("core.results", "Model"),
-    "force_field": ("field.force", "force_field"),
+    "force_field": ("pipeline", "force_field"),
     "ForceField": ("core.results", "ForceField"),
     "voxelize": ("voxels.voxelize", "voxelize"),
     "Grid": ("core.results", "Grid"),
-    "skeletonize": ("skeleton", "skeletonize"),
+    "skeletonize": ("pipeline", "skeletonize"),
     "Skeleton": ("core.results", "Skeleton"),
-    "SkeletonOptions": ("skeleton", "SkeletonOptions"),
+    "SkeletonOptions": ("core.options", "SkeletonOptions"),
     "bind": ("binding.skinning", "bind"),
     "Binding": ("core.results", "Binding"),
     "pose": ("motion.posing", "pose"),

@@ -4,8 +4,18 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 
-from ..core.defaults import DEFAULT_FORMAT, FORMATS
+from ..core import __version__
+from ..core.defaults import (BINDINGS, DEFAULT_BACKEND, DEFAULT_BINDING, DEFAULT_DIRECTIONS,
+                             DEFAULT_FORMAT, DEFAULT_JOINTS_PER_VERTEX, DEFAULT_MAX_REFINEMENT,
+                             DEFAULT_MEMORY_LIMIT, DEFAULT_METHOD, DEFAULT_N_RAYS,
+                             DEFAULT_OCTREE_LEVEL, DEFAULT_PLACEMENT, DEFAULT_VOXEL_SIZE,
+                             DIRECTION_SETS, DISTANCES, FORMATS, MAX_REFINEMENTS, METHODS,
+                             TARGETS, WEIGHTINGS)
+from ..core.defaults import BODY_CHOICES, DEFAULT_AXIS, DEFAULT_BODY, DEFAULT_NAMING, NAMINGS
+from ..core.defaults import RAY_BACKENDS as BACKENDS
+from ..core.errors import OptionError, one_line, quote_name
 from .terminal import EXIT_USAGE
 
 #: The flag the user typed for each option's Python name, so that errors speak the user's words.
@@ -31,10 +41,6 @@ FLAGS = {
 def error_text(exc) -> str:
     """The one line the CLI prints for a ForcerigError: options named by their flags, control
     characters escaped."""
-    import re
-
-    from ..core.errors import OptionError, one_line, quote_name
-
     message = str(exc)
     if isinstance(exc, OptionError):
         if exc.option in FLAGS and exc.problem:
@@ -50,12 +56,6 @@ def error_text(exc) -> str:
 
 def _add_pipeline_options(parser: argparse.ArgumentParser, *, skeleton: bool = True,
                           binding: bool = False) -> None:
-    from ..core.defaults import (DEFAULT_BACKEND, DEFAULT_MAX_REFINEMENT, DEFAULT_MEMORY_LIMIT,
-                                 DEFAULT_METHOD, DEFAULT_PLACEMENT, DEFAULT_VOXEL_SIZE,
-                                 MAX_REFINEMENTS, METHODS)
-    from ..field.directions import DEFAULT_DIRECTIONS, DEFAULT_N_RAYS, DIRECTION_SETS
-    from ..field.rays import BACKENDS, DEFAULT_OCTREE_LEVEL
-
     parser.add_argument("--voxel-size", type=float, default=DEFAULT_VOXEL_SIZE,
                         help="the paper's Voxel-Size, a fraction of the unit cube (default: %(default).5g)")
     parser.add_argument("--memory-limit", default=f"{DEFAULT_MEMORY_LIMIT / 2**30:g}GiB",
@@ -100,8 +100,6 @@ def _add_pipeline_options(parser: argparse.ArgumentParser, *, skeleton: bool = T
 
 
 def _add_body_options(parser: argparse.ArgumentParser) -> None:
-    from ..core.defaults import BODY_CHOICES, DEFAULT_AXIS, DEFAULT_BODY
-
     parser.add_argument("--body", default=DEFAULT_BODY, metavar="PLAN",
                         help=f"the body plan: {'|'.join(BODY_CHOICES)}; auto recognises it from "
                              "the skeleton and shape and falls back to generic (today's "
@@ -114,8 +112,6 @@ def _add_body_options(parser: argparse.ArgumentParser) -> None:
                         help="the direction the model faces: auto or a signed axis, across "
                              "--up (default: %(default)s)")
 def _add_naming_option(parser: argparse.ArgumentParser) -> None:
-    from ..core.defaults import DEFAULT_NAMING, NAMINGS
-
     parser.add_argument("--names", choices=NAMINGS, default=DEFAULT_NAMING,
                         help="bone names: mixamo (Hips, LeftForeArm...), unity (HumanBodyBones), "
                              "vrm (VRM 1.0), ue (Unreal mannequin: pelvis, lowerarm_l...), "
@@ -133,9 +129,6 @@ def _add_single_joint_option(parser: argparse.ArgumentParser) -> None:
 
 
 def _add_binding_options(parser: argparse.ArgumentParser, *, method_note: bool = True) -> None:
-    from ..core.defaults import (BINDINGS, DEFAULT_BINDING, DEFAULT_JOINTS_PER_VERTEX, DISTANCES,
-                                 TARGETS, WEIGHTINGS)
-
     parser.add_argument("--binding", choices=BINDINGS, default=None, metavar="BINDING",
                         help="how skin vertices are bound to joints: rigid or smooth (the "
                              "paper's), or WEIGHTING-DISTANCE-TARGET with WEIGHTING one of "
@@ -172,13 +165,10 @@ class OneLineParser(argparse.ArgumentParser):
     like every other error (argparse prints the whole usage first)."""
 
     def error(self, message):
-        from ..core.errors import one_line
-
         self.exit(EXIT_USAGE, f"forcerig: error: {one_line(message)} (see {self.prog} --help)\n")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .. import __version__
 
     parser = OneLineParser(
         prog="forcerig",

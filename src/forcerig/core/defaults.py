@@ -6,13 +6,15 @@ stage modules import them from here so each default is written once.
 
 from __future__ import annotations
 
+import os
+
 #: Default *Voxel-Size* (paper §3.1) as a fraction of the unit cube: 1/64 gives a 64-cell grid
 #: along the model's longest side, fine enough for the legs of the shared quadrupeds and the
 #: fingers of the shared hand to hold interior voxels, coarse enough for well under a second.
 DEFAULT_VOXEL_SIZE = 1.0 / 64.0
 
 #: The default memory budget of a run, in bytes (2 GiB): a voxel size whose estimated peak
-#: (forcerig.core.memory.estimate_memory) exceeds it is refused before the work; raise it with
+#: (forcerig.voxels.memory.estimate_memory) exceeds it is refused before the work; raise it with
 #: ``memory_limit`` / ``--memory-limit``.
 DEFAULT_MEMORY_LIMIT = 2 * 2**30
 
@@ -119,6 +121,20 @@ DEFAULT_MAX_REFINEMENT = 8
 #: The refinement caps ``max_refinement`` takes.
 MAX_REFINEMENTS = (1, 2, 4, 8, 16)
 
+# What the skeleton keeps, which the refinement (forcerig.voxels.refine) needs too: it refines
+# no part the skeleton would drop. Measured by turning each off: benchmarks/RESULTS.md.
+
+#: Voxels; joints of a part the voxels do not connect to the rest are dropped when the part
+#: spans fewer voxels than this along every grid axis
+#: (forcerig.skeleton.hierarchy.drop_small_parts); a base-grid piece that small covers nothing
+#: for the refinement.
+MIN_PART_EXTENT = 3
+
+#: Unit; forcerig.skeleton.pruning.remove_spurs' ``min_length`` and ``prune_sheet_forks``'
+#: ``min_lobe``: leaf chains shorter than this are spurs, which prunes the twigs a thin sheet
+#: thins into; the refinement gives no shorter component a skeleton.
+MIN_LIMB_LENGTH = 0.06
+
 
 #: Environment variable that caps the threads one rig casts rays with (default: the cores,
 #: at most 8); ``forcerig batch`` gives each of its workers its share of the cores with it.
@@ -128,8 +144,6 @@ THREADS_VARIABLE = "FORCERIG_THREADS"
 def ray_threads() -> int:
     """Threads one rig casts rays and sums forces with: ``$FORCERIG_THREADS`` when it is a
     positive whole number, else the number of cores, at most 8."""
-    import os
-
     value = os.environ.get(THREADS_VARIABLE, "")
     if value.strip().isdigit() and int(value) > 0:
         return int(value)

@@ -12,6 +12,10 @@ import math
 
 import numpy as np
 
+from .errors import OptionError
+from .options import RigOptions, SkeletonOptions
+from .results import Body
+
 __all__ = ["body_from_dict", "body_to_dict", "finite_floats", "json_safe", "options_from_dict",
            "options_to_dict"]
 
@@ -87,10 +91,6 @@ def options_from_dict(data):
     -------
     RigOptions
     """
-    from .errors import OptionError
-    from .options import RigOptions
-    from ..skeleton import SkeletonOptions
-
     if not isinstance(data, dict):
         return RigOptions()
     known = {f.name for f in dataclasses.fields(RigOptions)}
@@ -122,8 +122,6 @@ def body_to_dict(body) -> dict | None:
 def body_from_dict(data):
     """The :class:`~forcerig.core.results.Body` of :func:`body_to_dict`'s object; None for
     anything that is not one."""
-    from .results import Body  # here, as the options above: no stage loaded with this module
-
     if not isinstance(data, dict):
         return None
     try:

@@ -1,5 +1,6 @@
-"""The options of the whole pipeline, :class:`RigOptions`, and :func:`make_options`, which builds
-them from keywords.
+"""The options of the whole pipeline, :class:`RigOptions` with the skeleton stages'
+:class:`SkeletonOptions`, and :func:`make_options`, which builds them from keywords: every option
+is made and checked here, one way (a bad value raises :class:`OptionError` naming the field).
 
 This module imports no stage: every default comes from :mod:`forcerig.core.defaults`, so the result
 types (:mod:`forcerig.core.results`) and the command line can use the options without loading the
@@ -11,18 +12,18 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+import re
 
 import numpy as np
 
 from .defaults import (BINDINGS, BODY_CHOICES, DEFAULT_AXIS, DEFAULT_BACKEND, DEFAULT_BODY,
                        DEFAULT_BINDING, DEFAULT_DIRECTIONS, DEFAULT_JOINTS_PER_VERTEX,
                        DEFAULT_MAX_REFINEMENT, DEFAULT_MEMORY_LIMIT, DEFAULT_METHOD,
-                       DEFAULT_N_RAYS, DEFAULT_NAMING, DEFAULT_OCTREE_LEVEL, DEFAULT_VOXEL_SIZE,
-                       NAMINGS, SIGNED_AXES,
+                       DEFAULT_N_RAYS, DEFAULT_NAMING, DEFAULT_OCTREE_LEVEL, DEFAULT_PLACEMENT,
+                       DEFAULT_VOXEL_SIZE, NAMINGS, SIGNED_AXES,
                        DIRECTION_SETS, MAX_REFINEMENTS, METHODS, N_RAYS_RANGE,
                        OCTREE_LEVEL_RANGE, PAPER_BINDING, RAY_BACKENDS)
 from .errors import OptionError
-from ..skeleton.options import SkeletonOptions
 
 
 def parse_memory_limit(value) -> int:
@@ -35,8 +36,6 @@ def parse_memory_limit(value) -> int:
     OptionError
         For anything else, or a value that is not positive.
     """
-    import re
-
     if isinstance(value, bool):
         value = None
     if isinstance(value, (int, float, np.integer, np.floating)) and np.isfinite(value) \
@@ -87,6 +86,132 @@ def parse_axis(value, option: str):
 
 
 @dataclass(frozen=True)
+class SkeletonOptions:
+    """Options of the skeleton stages (paper §3.3), one set of defaults for every model.
+
+    Only what a user would turn is an option; the rules of ``method="forcerig"`` that need no
+    knob are constants beside the code that uses them. Lengths marked *voxels* are multiples of
+    the grid's voxel size; lengths marked *unit* are fractions of the unit cube the model is
+    scaled into (its longest side is 1). What each option does to the 62 artist-rigged models
+    when turned off (``benchmarks/ablation.py``) is in ``benchmarks/RESULTS.md``.
+
+    Attributes
+    ----------
+    method : {"forcerig", "paper"}
+        ``forcerig`` runs the paper's steps with every fix of this project; ``paper`` runs the
+        literal steps (rules 1 and 2 of the thinning, border points only, transitive
+        grouping, no clean-up but ``min_joint_spacing``) and ignores the fields marked
+        (forcerig), see :meth:`paper`.
+    min_group_radius : float, default 1.5
+        (forcerig) Voxels; the smallest grouping radius, so that candidates in parts thinner
+        than a voxel or two still group. Refined parts (:mod:`forcerig.voxels.refine`) keep it
+        in base voxels.
+    spur_ratio : float, default 1.0
+        (forcerig) A leaf chain is a spur, and removed, when its length plus the leaf's surface
+        distance is less than ``spur_ratio`` times the body's extent at the branch joint it
+        hangs from (:func:`~forcerig.skeleton.pruning.spread_radius`, about 2.2 radii on a
+        tube): it then ends inside or just outside the body there
+        (:func:`~forcerig.skeleton.pruning.remove_spurs`). Higher prunes more of the short
+        limbs, 0 keeps every spur.
+    bend_tolerance : float, default 0.15
+        (forcerig) A chain gets a joint at its farthest point from the straight bone when that
+        distance exceeds ``bend_tolerance`` times the bone's length (and one voxel), repeated on
+        the halves; also wherever the straight bone would leave the mesh. 0 disables both.
+    limb_root : float, default 1.0
+        (forcerig) Each chain gets a joint where it leaves a branch joint, this many times the
+        branch's surface distance along it: hips, shoulders, the base of a neck or tail
+        (:func:`~forcerig.skeleton.joints.place_chain_joints`). 0 disables.
+    link_roots : bool, default False
+        (forcerig) ``limb_root`` joints also on chains between two branch joints, such as a
+        spine between the hips and the shoulders, at both ends. A limb leaves the body where
+        it leaves the branch joint's ball, but a link of the torso leaves one hub only to enter
+        the next: its joints are placed by the spacing and bend rules, as an animator spaces a
+        spine.
+    constriction : float, default 0.3
+        (forcerig) Chains get a joint at each narrowing of the body, where the surface
+        distance dips by at least this fraction below the widest point on both sides (a wrist,
+        an ankle, a neck; :func:`~forcerig.skeleton.joints.place_chain_joints`). 0 disables.
+    bone_length : float, default 0.2
+        (forcerig) Unit; the bone length a long chain is cut to: a chain (between the joints
+        the other rules placed) of length ``L`` is cut into ``round(L / bone_length)`` equal
+        bones, so a spine or a tail gets joints at a regular spacing relative to its own
+        length (a chain 1.4 times ``bone_length`` long keeps one bone rather than getting two
+        short ones); a limb's last bone, lengthened to its tip by ``tip_ratio``, is cut to at
+        most this length (:func:`~forcerig.skeleton.joints.extend_leaves`). Smaller gives more
+        joints. 0 disables.
+    tip_ratio : float, default 0.7
+        (forcerig) Limb end joints move out along their bone while the surface distance stays
+        above this fraction of theirs (:func:`~forcerig.skeleton.joints.extend_leaves`), so a
+        limb's last joint reaches its cap instead of stopping a radius short; smaller goes
+        further out. 0 disables.
+    min_joint_spacing : float, default 1.5
+        Voxels; bones shorter than this are contracted into their lower-force joint
+        (:func:`~forcerig.skeleton.joints.merge_close_joints`); joints are distinct voxel
+        centres, so no two are closer than a voxel.
+    mirror_limbs : bool, default False
+        (forcerig) On a mirror-symmetric interior, a limb the clean-up kept on one side gets
+        back its mirror image where that was pruned
+        (:func:`~forcerig.skeleton.symmetry.mirror_limbs`): spot's second horn. Off by
+        default: artists often leave the restored twig unrigged on both sides.
+    placement : str, default "rules"
+        (forcerig) How joints are placed along the cleaned chains
+        (:func:`~forcerig.skeleton.steps.place_joints`): ``rules`` (``limb_root``,
+        ``constriction``, ``bend_tolerance`` and ``bone_length``,
+        :func:`~forcerig.skeleton.joints.place_chain_joints`), ``even`` (a joint every four
+        voxels along each chain, no learning), ``learned`` (the placement model shipped with
+        forcerig, trained on 62 artists' rigs: which leaf chains an artist rigs, how many
+        joints each chain gets and where; :mod:`forcerig.skeleton.placement`), or the path of
+        a placement file written by ``forcerig train``. The learned placement does not beat
+        the rules under cross-validation (``benchmarks/RESULTS.md``), so the rules stay the
+        default.
+    """
+
+    method: str = DEFAULT_METHOD
+    min_group_radius: float = 1.5
+    spur_ratio: float = 1.0
+    bend_tolerance: float = 0.15
+    limb_root: float = 1.0
+    link_roots: bool = False
+    constriction: float = 0.3
+    bone_length: float = 0.2
+    tip_ratio: float = 0.7
+    min_joint_spacing: float = 1.5
+    mirror_limbs: bool = False
+    placement: str = DEFAULT_PLACEMENT
+
+    def __post_init__(self):
+        # Checked as RigOptions checks its fields: once, at construction, naming the field.
+        for name in ("mirror_limbs", "link_roots"):
+            value = getattr(self, name)
+            if not isinstance(value, (bool, np.bool_)):
+                _refuse(name, f"must be True or False, got {value!r}")
+        if not isinstance(self.placement, str) or not self.placement:
+            _refuse("placement", f"must be rules, even, learned or the path of a placement "
+                                 f"file, got {self.placement!r}")
+        _check_choice("method", self.method, METHODS)
+        for name in ("min_group_radius", "spur_ratio", "tip_ratio", "limb_root",
+                     "bend_tolerance", "min_joint_spacing", "constriction", "bone_length"):
+            value = getattr(self, name)
+            if not isinstance(value, (int, float)) or not np.isfinite(value) or value < 0:
+                _refuse(name, f"must be a finite number >= 0, got {value!r}")
+
+    @classmethod
+    def paper(cls) -> "SkeletonOptions":
+        """The literal steps of the paper (what ``method="paper"`` runs)."""
+        return cls(method="paper").effective()
+
+    def effective(self) -> "SkeletonOptions":
+        """These options with the (forcerig) fields set to the paper's literal steps when
+        ``method == "paper"``; unchanged otherwise."""
+        if self.method != "paper":
+            return self
+        return dataclasses.replace(
+            self, min_group_radius=0.0, spur_ratio=0.0, bend_tolerance=0.0, limb_root=0.0,
+            link_roots=False, constriction=0.0, bone_length=0.0, tip_ratio=0.0,
+            mirror_limbs=False)
+
+
+@dataclass(frozen=True)
 class RigOptions:
     """Every option of the pipeline, with its default.
 
@@ -120,7 +245,7 @@ class RigOptions:
         Options of the skeleton stages (§3.3).
     memory_limit : int or str
         Memory budget of the run in bytes, or a size such as ``"4GiB"`` (default 2 GiB): a
-        voxel size whose estimated peak (:func:`forcerig.core.memory.estimate_memory`) exceeds
+        voxel size whose estimated peak (:func:`forcerig.voxels.memory.estimate_memory`) exceeds
         it is refused before the work, naming the smallest voxel size that fits.
     body : str
         The body plan (:func:`forcerig.body.find_body`): ``auto`` (recognised; ``generic``,
@@ -176,8 +301,7 @@ class RigOptions:
         _check_integer("joints_per_vertex", self.joints_per_vertex, 1, None)
         _check_choice("names", self.names, NAMINGS)
         parse_memory_limit(self.memory_limit)
-        if not _is_integer(self.max_refinement) or self.max_refinement not in MAX_REFINEMENTS:
-            _refuse("max_refinement", f"must be 1 (off), 2, 4, 8 or 16, got {self.max_refinement!r}")
+        check_max_refinement(self.max_refinement)
         _check_choice("body", self.body, BODY_CHOICES)
         directions = {}
         for option in ("up", "front"):
@@ -197,6 +321,14 @@ class RigOptions:
                                    f"{self.body_tables!r}")
         if not isinstance(self.skeleton, SkeletonOptions):
             _refuse("skeleton", f"must be a SkeletonOptions, got {type(self.skeleton).__name__}")
+
+
+def check_max_refinement(value) -> int:
+    """``max_refinement`` as an int, once it is one of the caps the refinement takes: 1 (off),
+    2, 4, 8 or 16 (:data:`~forcerig.core.defaults.MAX_REFINEMENTS`)."""
+    if not _is_integer(value) or value not in MAX_REFINEMENTS:
+        _refuse("max_refinement", f"must be 1 (off), 2, 4, 8 or 16, got {value!r}")
+    return int(value)
 
 
 def _refuse(option: str, problem: str):

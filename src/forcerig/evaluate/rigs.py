@@ -11,6 +11,7 @@ from .metrics import (DEFAULT_MAX_ANGLE, DEFAULT_N_POSES, INFLUENCE_THRESHOLD, b
                       pair_distances)
 from .roles import evaluate_roles
 from .skin import deformation_error, influence_precision_recall, skin_l1
+from ..io.model import load
 
 #: The body-plan and role metrics :func:`evaluate_rig` adds (:func:`evaluate_roles`).
 ROLE_METRICS = ("body_plan", "body_plan_reference", "role_accuracy", "roles_scored",
@@ -53,7 +54,6 @@ def _as_mesh(mesh) -> _Mesh:
                      np.asarray(mesh.input_faces, dtype=np.int64))
     if isinstance(mesh, tuple) and len(mesh) == 2:
         return _Mesh(np.asarray(mesh[0], dtype=np.float64), np.asarray(mesh[1], dtype=np.int64))
-    from ..io.model import load
 
     return _as_mesh(load(mesh))
 

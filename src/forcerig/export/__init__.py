@@ -21,12 +21,14 @@ import os
 
 import numpy as np
 
+from ..core import __version__
 from ..core.defaults import FORMATS
 from ..core.errors import InputError, OptionError
 from ..io.atomic import atomic_write
 from .gltf import read_glb, static_glb_bytes, write_glb
 from .rignet import read_rignet, write_rignet
 from .skeleton_json import read_skeleton_json, write_skeleton_json
+from .fbx import write_fbx
 
 __all__ = [
     "FORMATS",
@@ -91,8 +93,6 @@ def write(rig, path, format: str | None = None) -> str:
     if key == "glb":
         write_glb(rig, path)
     elif key == "fbx":
-        from .fbx import write_fbx
-
         write_fbx(rig, path)
     elif key == "json":
         write_skeleton_json(rig.skeleton, path, options=getattr(rig, "options", None),
@@ -206,7 +206,6 @@ def _lazy_glb(vertices, faces, model):
 
 def _obj_chunks(vertices, faces, block: int = 65536):
     """Wavefront OBJ text, in blocks (``v`` with 9 significant digits, 1-based ``f``)."""
-    from .. import __version__
 
     yield f"# forcerig {__version__} posed mesh: {len(vertices)} vertices, {len(faces)} faces\n".encode()
     for start in range(0, len(vertices), block):

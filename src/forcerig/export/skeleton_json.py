@@ -32,10 +32,12 @@ import os
 
 import numpy as np
 
+from ..core import __version__
 from ..core.errors import InputError
 from ..core.jsonable import body_to_dict, finite_floats, options_to_dict
 from ..body.frames import BONE_AXES
 from ..io.atomic import atomic_write_text
+from ..core.results import Skeleton
 
 FORMAT = "forcerig-skeleton"
 FORMAT_VERSION = 1
@@ -43,7 +45,6 @@ FORMAT_VERSION = 1
 
 def skeleton_dict(skeleton, options=None, body=None) -> dict:
     """The JSON object of a skeleton and its body (see the module docstring)."""
-    from .. import __version__
 
     positions = np.asarray(skeleton.positions, dtype=np.float64).reshape(-1, 3)
     roles = getattr(skeleton, "roles", None)
@@ -109,8 +110,6 @@ def read_skeleton_json(path):
         The file is missing, not JSON, or not a valid skeleton (the message names the file and
         what is wrong).
     """
-    from ..core.results import Skeleton
-
     source = os.fspath(path)
     if not os.path.exists(source):
         raise InputError("no such file", source)

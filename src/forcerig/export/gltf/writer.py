@@ -11,8 +11,11 @@ import math
 import os
 
 import numpy as np
+from PIL import Image
+import pygltflib
 from scipy.spatial.transform import Rotation
 
+from ...core import __version__
 from ...core.errors import InputError
 from ...core.jsonable import body_to_dict, finite_floats, json_safe, options_to_dict
 from ...io.atomic import atomic_write
@@ -38,8 +41,6 @@ class _Builder:
     """Accumulates one binary buffer with 4-byte aligned bufferViews, and the glTF objects."""
 
     def __init__(self):
-        import pygltflib
-
         self.lib = pygltflib
         self.gltf = pygltflib.GLTF2(
             asset=pygltflib.Asset(version="2.0", generator=_generator()),
@@ -101,7 +102,6 @@ def _json_number(value):
 
 
 def _generator() -> str:
-    from ... import __version__
 
     return f"forcerig {__version__}"
 
@@ -204,10 +204,6 @@ def _material(builder: _Builder, model) -> int:
 
 def _png_bytes(image) -> bytes | None:
     """PNG bytes of a PIL image (deterministic: no time or text chunks)."""
-    try:
-        from PIL import Image
-    except ImportError:  # pragma: no cover - trimesh textures need PIL
-        return None
     if not isinstance(image, Image.Image):
         return None
     if image.mode not in ("1", "L", "LA", "P", "RGB", "RGBA"):
