@@ -86,11 +86,9 @@ def true_body(entry: dict, plan: str, roles):
 
 
 def found_body(entry: dict):
-    """orient's :func:`find_body` on the cached rig, or None when it is not installed."""
-    try:
-        from forcerig.body.orient import find_body
-    except ImportError:
-        return None
+    """:func:`forcerig.body.plan.find_body` on the cached rig."""
+    from forcerig.body.plan import find_body
+
     field = entry["field"]
     return find_body(field.model, field, entry["skeleton"])
 

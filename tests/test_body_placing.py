@@ -273,7 +273,7 @@ def write_rig(folder, name, vertices, faces):
 def test_forcerig_train_body_learns_the_tables_of_a_studios_rigs(tmp_path, monkeypatch):
     from forcerig.cli import main
     from forcerig.core.options import make_options
-    from forcerig.field.force import force_field
+    from forcerig.pipeline import force_field
 
     studio = tmp_path / "studio"
     studio.mkdir()

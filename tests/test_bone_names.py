@@ -308,7 +308,7 @@ def humanoid_rig(generic_rig):
 
 def test_the_pipeline_names_a_generic_rig_by_chains_and_keeps_the_rest(generic_rig):
     from forcerig.binding.skinning import bind
-    from forcerig.skeleton import skeletonize
+    from forcerig.pipeline import skeletonize
     from forcerig.voxels.refine import binding_grid
 
     skeleton = generic_rig.skeleton

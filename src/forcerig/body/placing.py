@@ -4,8 +4,8 @@
 :class:`forcerig.core.results.Body`) and replaces the curve skeleton's joints by the plan's
 roles (:mod:`forcerig.body.anatomy`); ``generic`` keeps the skeleton it is given, bit for bit.
 Bone names are placeholders (the role itself, unique per skeleton) for the naming stage to
-replace. :func:`training_rows` and :func:`train_tables` learn the tables
-(:mod:`forcerig.body.tables`) from artists' rigs.
+replace. :func:`training_rows` gives an artist rig's rows, from which
+:func:`forcerig.evaluate.training.train_tables` learns the tables (:mod:`forcerig.body.tables`).
 """
 
 from __future__ import annotations
@@ -14,12 +14,8 @@ import os
 
 import numpy as np
 
-from ..core.errors import InputError
-from ..core.options import make_options
 from ..core.results import Body, Skeleton, read_only
-from ..field.force import force_field, voxelize_interior
-from ..io.model import load
-from ..io.reference import list_references, read_reference
+from ..field.force import voxelize_interior
 from ..voxels.refine import binding_grid
 from .anatomy import limb_paths, place_roles, role_rows
 from .limbs import interior_of
@@ -135,65 +131,3 @@ def rig_body(reference, plan: str, *, up=(0.0, 1.0, 0.0)) -> tuple:
             front = np.cross(side / np.linalg.norm(side), up)
     front = front / np.linalg.norm(front)
     return roles, Body(plan=plan, confidence=1.0, up=up, front=front)
-
-
-def train_tables(folders, *, options=None, plan=None, progress=None) -> dict:
-    """The body tables learned from the artist rigs in ``folders`` (``forcerig train --body-tables``).
-
-    Each rig (``NAME.glb`` or the extracted ``NAME.bind.obj`` / ``.joints.json`` /
-    ``.skin.npz``, :func:`forcerig.io.reference.list_references`) is voxelised with the
-    field options of ``options`` (the force field's grid and refined thin parts, as a rig
-    would have), its deforming joints' names read into roles and its plan read from them
-    (:func:`forcerig.body.names.read_plan`) unless ``plan`` is given; rigs of ``generic`` are
-    skipped.
-
-    Parameters
-    ----------
-    folders : sequence of str
-    options : RigOptions, optional
-        Field options (voxel size, refinement ...); default the library's.
-    plan : str, optional
-        Every rig's plan.
-    progress : callable, optional
-        ``progress(name, done, total)`` after each rig.
-
-    Returns
-    -------
-    dict
-        :func:`forcerig.body.tables.fit_tables`'s tables, ``meta`` naming the rigs used.
-
-    Raises
-    ------
-    InputError
-        A folder holds no rig, or no rig has a placed plan.
-    """
-    options = make_options(options)
-    listed = []
-    for folder in folders:
-        names = list_references(folder)
-        if not names:
-            raise InputError("no artist rigs in this folder", folder)
-        listed += [(folder, name) for name in names]
-    by_plan: dict = {}
-    used = []
-    for done, (folder, name) in enumerate(listed, 1):
-        reference = read_reference(folder, name, allow_unweighted=True)
-        skeleton = reference.skeleton
-        rig_plan = plan or read_plan(reference.names, skeleton.parents, skeleton.positions)
-        if rig_plan in PLACED_PLANS:
-            roles, body = rig_body(reference, rig_plan)
-            model = load(reference.model_path)
-            field = force_field(model, voxel_size=options.voxel_size,
-                                octree_level=options.octree_level, n_rays=options.n_rays,
-                                directions=options.directions, backend=options.backend,
-                                max_refinement=options.max_refinement)
-            interior = body_interior(field.model, field, body)
-            by_plan.setdefault(rig_plan, []).append(
-                training_rows(interior, rig_plan, roles, skeleton.positions))
-            used.append(f"{os.path.basename(os.path.normpath(folder))}/{name} ({rig_plan})")
-        if progress is not None:
-            progress(name, done, len(listed))
-    if not by_plan:
-        raise InputError("no rig with a body plan (humanoid, quadruped, winged, multilegged, "
-                         "limbless) among the rigs", folders[0])
-    return fit_tables(by_plan, meta={"rigs": len(used), "models": used})

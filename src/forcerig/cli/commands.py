@@ -18,7 +18,7 @@ from .terminal import TerminalProgress, display_name, say, timing_line
 from .. import batch, evaluate
 from ..binding.skinning import bind
 from ..body.names import naming_for
-from ..body.placing import train_tables
+from ..evaluate.training import train_placement, train_tables
 from ..body.tables import save_tables
 from ..core import compiled
 from ..core.defaults import DEFAULT_BACKEND
@@ -26,7 +26,6 @@ from ..core.errors import ForcerigError, InputError, OptionError, OutputError, q
 from ..core.options import RigOptions
 from ..core.results import Rig
 from ..data import DEMO_MODEL
-from ..evaluate.training import train_placement
 from ..export import read_skeleton, write, write_posed
 from ..export.fbx import find_blender
 from ..export.gltf import read_glb
