@@ -70,7 +70,7 @@ def format_for(path, format: str | None = None) -> str:
     )
 
 
-def write(rig, path, format: str | None = None) -> str:
+def write(rig, path, format: str | None = None, *, clips=()) -> str:
     """Write a rig in the format chosen by ``format`` or the suffix of ``path``, atomically.
 
     Parameters
@@ -81,6 +81,8 @@ def write(rig, path, format: str | None = None) -> str:
         Overrides the suffix: ``.glb`` skinned glTF, ``.json`` skeleton JSON (with the options
         used), ``.txt`` RigNet rig text, ``.fbx`` FBX through Blender
         (:func:`forcerig.export.fbx.write_fbx`).
+    clips : sequence of Clip
+        Motion clips retargeted onto the rig as named animations (glb and fbx).
 
     Returns
     -------
@@ -89,11 +91,11 @@ def write(rig, path, format: str | None = None) -> str:
     """
     key = format_for(path, format)
     if key == "glb":
-        write_glb(rig, path)
+        write_glb(rig, path, clips=clips)
     elif key == "fbx":
         from .fbx import write_fbx
 
-        write_fbx(rig, path)
+        write_fbx(rig, path, clips=clips)
     elif key == "json":
         write_skeleton_json(rig.skeleton, path, options=getattr(rig, "options", None))
     else:

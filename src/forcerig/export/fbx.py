@@ -115,7 +115,8 @@ def _chunks(path: str, size: int = 1 << 20):
             yield block
 
 
-def write_fbx(rig, path, *, blender: Blender | None = None, timeout: float = 600.0) -> None:
+def write_fbx(rig, path, *, blender: Blender | None = None, timeout: float = 600.0,
+              clips=()) -> None:
     """Write ``rig`` as a binary FBX through Blender, atomically.
 
     Parameters
@@ -128,6 +129,9 @@ def write_fbx(rig, path, *, blender: Blender | None = None, timeout: float = 600
         Default: :func:`find_blender`.
     timeout : float
         Seconds Blender may take.
+    clips : sequence of Clip
+        Motion clips written as animations (one baked action each), as in
+        :func:`forcerig.export.gltf.writer.glb_bytes`.
 
     Raises
     ------
@@ -147,7 +151,7 @@ def write_fbx(rig, path, *, blender: Blender | None = None, timeout: float = 600
     blender = blender or find_blender()
     with tempfile.TemporaryDirectory(prefix="forcerig-fbx-") as work:
         source, target = os.path.join(work, "rig.glb"), os.path.join(work, "rig.fbx")
-        write_glb(rig, source)
+        write_glb(rig, source, clips=clips)
         command = blender.command(SCRIPT, source, target)
         try:
             done = subprocess.run(command, capture_output=True, text=True, timeout=timeout,

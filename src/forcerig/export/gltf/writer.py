@@ -432,7 +432,7 @@ def _add_animation(builder: _Builder, skeleton, node_of_joint) -> None:
         )
 
 
-def glb_bytes(rig, *, animation: bool = True) -> bytes:
+def glb_bytes(rig, *, animation: bool = True, clips=(), feet: bool = True) -> bytes:
     """The skinned ``.glb`` of a rig, as bytes (see the module docstring for its content).
 
     Parameters
@@ -441,12 +441,25 @@ def glb_bytes(rig, *, animation: bool = True) -> bytes:
         Model (``input_vertices (n, 3)``, ``input_faces (m, 3)``), skeleton (``j`` joints) and
         binding (``(n, S)``).
     animation : bool
-        Add the ``demo`` animation that bends each limb in turn.
+        Add the ``demo`` animation that bends each limb in turn (when no clip is given).
+    clips : sequence of Clip
+        Motion clips (:mod:`forcerig.motion`), each retargeted onto the rig by the roles of its
+        joints and written as a glTF animation of the clip's name, in place of the demo.
+    feet : bool
+        Plant the feet of the clips (see :func:`forcerig.motion.retarget.retarget`).
 
     Returns
     -------
     bytes
     """
+    if clips:
+        from .animation import animate_document
+        from .glb import pack_glb, parse_glb
+
+        document, blob = parse_glb(glb_bytes(rig, animation=False), "rig")
+        document, blob, _ = animate_document(document, blob, "rig", clips, feet=feet,
+                                             plan=getattr(rig.body, "plan", None))
+        return pack_glb(document, blob)
     lib_builder = _Builder()
     lib = lib_builder.lib
     skeleton, binding, model = rig.skeleton, rig.binding, rig.model
@@ -499,6 +512,7 @@ def glb_bytes(rig, *, animation: bool = True) -> bytes:
                 "edges": np.asarray(skeleton.edges, dtype=np.int64).reshape(-1, 2).tolist(),
                 "options": options_to_dict(getattr(rig, "options", None)),
                 "source": os.path.basename(str(getattr(model, "source", ""))),
+                **_body_extras(rig),
             }
         )
     }
@@ -517,7 +531,21 @@ def glb_bytes(rig, *, animation: bool = True) -> bytes:
     return lib_builder.finish()
 
 
-def write_glb(rig, path, *, animation: bool = True) -> None:
+def _body_extras(rig) -> dict:
+    """The joints' roles and the body (plan, up, front) where the rig has them."""
+    out = {}
+    roles = getattr(rig.skeleton, "roles", None)
+    if roles is not None:
+        out["roles"] = [r if r else None for r in roles]
+    body = getattr(rig, "body", None)
+    if body is not None:
+        out["body"] = {"plan": body.plan, "up": [float(v) for v in body.up],
+                       "front": [float(v) for v in body.front], "rest_pose": body.rest_pose,
+                       "naming": body.naming, "confidence": float(body.confidence)}
+    return out
+
+
+def write_glb(rig, path, *, animation: bool = True, clips=(), feet: bool = True) -> None:
     """Write a rig as a skinned, animated glTF binary, atomically.
 
     Parameters
@@ -528,9 +556,12 @@ def write_glb(rig, path, *, animation: bool = True) -> None:
         Destination ``.glb``. Written to a temporary file in the same folder, then renamed:
         an error midway leaves no file (and an existing file untouched).
     animation : bool
-        Include the ``demo`` animation that bends each limb in turn.
+        Include the ``demo`` animation that bends each limb in turn (when no clip is given).
+    clips, feet
+        See :func:`glb_bytes`.
     """
-    atomic_write(path, _lazy(lambda: glb_bytes(rig, animation=animation)))
+    atomic_write(path, _lazy(lambda: glb_bytes(rig, animation=animation, clips=clips,
+                                               feet=feet)))
 
 
 def _lazy(make):

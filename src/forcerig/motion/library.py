@@ -1,0 +1,79 @@
+"""The clips shipped with forcerig (``forcerig/data/clips``): walk, run, idle, jump, wave and
+cheer for humanoids, walk and gallop for quadrupeds.
+
+``index.json`` lists each clip's name, body plan, file, animation, licence and source, and for
+each naming convention of the files the role of every bone, so that the shipped clips never
+depend on reading names.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+
+from ..errors import InputError
+
+__all__ = ["LibraryEntry", "library_entries", "library_clip", "LIBRARY"]
+
+#: The shipped clips' folder.
+LIBRARY = os.path.join(os.path.dirname(os.path.dirname(__file__)), "data", "clips")
+
+
+@dataclass(frozen=True)
+class LibraryEntry:
+    name: str
+    plan: str
+    file: str
+    animation: str
+    naming: str
+    source: str
+    licence: str
+    loop: bool
+    roles: dict
+
+
+def _index(folder):
+    path = os.path.join(folder, "index.json")
+    try:
+        with open(path, encoding="utf-8") as handle:
+            return json.load(handle)
+    except (OSError, ValueError) as exc:
+        raise InputError(f"the clip library's index cannot be read ({exc})", path) from None
+
+
+def library_entries(folder=None) -> list[LibraryEntry]:
+    """Every clip of the library, in the index's order."""
+    folder = folder or LIBRARY
+    index = _index(folder)
+    namings = index.get("namings", {})
+    return [LibraryEntry(name=c["name"], plan=c["plan"], file=os.path.join(folder, c["file"]),
+                         animation=c["animation"], naming=c["naming"], source=c["source"],
+                         licence=c["licence"], loop=bool(c.get("loop")),
+                         roles=dict(namings.get(c["naming"], {})))
+            for c in index["clips"]]
+
+
+def library_clip(name: str, *, plan: str | None = None, folder=None):
+    """The shipped clip called ``name``, for ``plan`` where clips of several plans share it
+    (default: the first listed, the humanoid's).
+
+    Raises
+    ------
+    InputError
+        No clip of that name (the message lists the names there are).
+    """
+    from .gltf_clip import read_gltf_clip
+
+    entries = library_entries(folder)
+    found = [e for e in entries if e.name == name]
+    if not found:
+        names = sorted({e.name for e in entries})
+        raise InputError(f"is neither a clip file nor a shipped clip (shipped: {', '.join(names)})",
+                         name)
+    entry = next((e for e in found if e.plan == plan), found[0])
+    clip = read_gltf_clip(entry.file, entry.animation)
+    import dataclasses
+
+    roles = tuple(entry.roles.get(bone) for bone in clip.names)
+    return dataclasses.replace(clip, name=entry.name, roles=roles, plan=entry.plan)

@@ -1,0 +1,533 @@
+"""Retargeting a clip onto a rig: bones matched by role, rest poses aligned, rotations carried.
+
+For a clip bone ``c`` and the rig joint ``j`` of the same role, with ``W`` world rotations,
+``G`` the rotation taking the clip's frame (up, left, front) to the rig's, and ``O_j`` the
+rest alignment (the rotation taking the rig joint's rest bone vectors onto the clip bone's,
+found by :meth:`scipy.spatial.transform.Rotation.align_vectors`)::
+
+    D_j(t) = G · W_c(t) · W_c(ref)^-1 · G^-1 · O_j
+
+is the joint's world rotation relative to its bind pose. Unmapped joints turn with their
+parent (their local rotation stays at rest). Joint positions follow from the rotations along
+the rig's bones; the hips travel as the clip's hips do, scaled by the ratio of hip heights.
+Feet: where the clip holds a foot still on the floor, the rig's leg is solved (two-bone IK,
+in the plane of the knee) so that its foot stays where it landed and on the rig's floor.
+
+Rotations are :class:`scipy.spatial.transform.Rotation` throughout.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from ..body.roles import LEG_CHAINS, humanoid_structure, quadruped_structure, side_of
+from ..errors import InputError
+from .clip import Clip, rotation_part
+
+__all__ = ["Target", "Motion", "retarget", "plan_of_roles"]
+
+#: A foot is in contact where it is this close to its lowest height (fraction of the height).
+CONTACT_HEIGHT = 0.03
+#: ... and moves less than this per frame (fraction of the height).
+CONTACT_SPEED = 0.01
+#: Feet are moved only where they slide or sink by more than this (fraction of the height).
+FOOT_BAND = 0.005
+
+
+@dataclass(frozen=True, eq=False)
+class Target:
+    """The rig side of retargeting: joints, their bind pose and roles.
+
+    Attributes
+    ----------
+    names : tuple of str
+    parents : (j,) int64
+        Parents first, -1 for roots.
+    roles : tuple of (str or None)
+    bind : (j, 4, 4) float64
+        World matrix of each joint in the bind pose (the inverse of its inverse bind matrix).
+    plan : str or None
+    up, front : (3,) float64 or None
+        The rig's orientation where known (``Rig.body``); else found from the roles.
+    source : str
+    """
+
+    names: tuple
+    parents: np.ndarray
+    roles: tuple
+    bind: np.ndarray
+    plan: str | None = None
+    up: np.ndarray | None = None
+    front: np.ndarray | None = None
+    source: str = "rig"
+
+    @property
+    def positions(self) -> np.ndarray:
+        return self.bind[:, :3, 3]
+
+
+@dataclass(frozen=True, eq=False)
+class Motion:
+    """A clip retargeted onto a rig.
+
+    Attributes
+    ----------
+    name : str
+    fps : float
+    rotations : (f, j, 4) float64
+        World rotation of every joint relative to its bind pose (``xyzw``).
+    positions : (f, j, 3) float64
+        World position of every joint.
+    contact : (f, k) bool
+        Whether each of the ``k`` feet (``feet``) is in contact, from the clip.
+    feet : tuple of int
+        The rig joints of the feet ``contact`` is about.
+    mapped : tuple of (int, int)
+        (rig joint, clip bone) pairs of the same role.
+    offsets : (j, 4) float64
+        Rest alignment ``O_j`` of each rig joint (``xyzw``).
+    frame : (3, 3) float64
+        ``G``, the rotation from the clip's world frame into the rig's.
+    scale : float
+        Rig hip height over clip hip height.
+    loop : bool
+        The clip's first and last frames hold the same pose.
+    """
+
+    name: str
+    fps: float
+    rotations: np.ndarray
+    positions: np.ndarray
+    contact: np.ndarray
+    feet: tuple
+    mapped: tuple
+    offsets: np.ndarray
+    frame: np.ndarray
+    scale: float
+    loop: bool
+
+    @property
+    def n_frames(self) -> int:
+        return int(self.rotations.shape[0])
+
+    def skinning(self, bind: np.ndarray) -> np.ndarray:
+        """``(f, j, 3, 4)`` skinning transforms: vertex ``v`` bound to joint ``j`` goes to
+        ``M[t, j] @ (v, 1)``, with ``bind`` the ``(j, 4, 4)`` bind matrices."""
+        rot = Rotation.from_quat(self.rotations.reshape(-1, 4)).as_matrix().reshape(
+            self.rotations.shape[:2] + (3, 3))
+        out = np.empty(rot.shape[:2] + (3, 4))
+        out[..., :3] = rot
+        out[..., 3] = self.positions - np.einsum("fjab,jb->fja", rot, bind[:, :3, 3])
+        return out
+
+
+def plan_of_roles(roles) -> str | None:
+    """The body plan a set of roles belongs to (None when it says nothing)."""
+    roles = {r for r in roles if r}
+    if any(r.startswith(("front_", "back_")) for r in roles):
+        return "quadruped"
+    if any(r.startswith(("upper_arm", "forearm", "thigh")) for r in roles):
+        return "humanoid"
+    return None
+
+
+def _structure(plan):
+    if plan == "quadruped":
+        return dict(quadruped_structure(n_spine=6, n_neck=4, n_tail=10, jaw=True, ears=True))
+    return dict(humanoid_structure(fingers=True))
+
+
+def _frame(positions: dict, up=None, front=None) -> np.ndarray:
+    """``(3, 3)`` columns left, up, front of a body, from its role positions (or given)."""
+    pairs = [(positions[r], positions[r[:-1] + "R"]) for r in positions
+             if r.endswith(".L") and r[:-1] + "R" in positions]
+    left = np.mean([a - b for a, b in pairs], axis=0) if pairs else None
+    if up is None:
+        top = [positions[r] for r in ("hips", "spine", "chest", "head", "neck") if r in positions]
+        feet = [positions[r] for r in positions if "foot" in r or "shin" in r or "lower_leg" in r]
+        if not top or not feet:
+            raise InputError("cannot tell which way is up: the hips/head or the feet have no "
+                             "role", "rig")
+        up = np.mean(top, axis=0) - np.mean(feet, axis=0)
+    up = np.asarray(up, dtype=np.float64)
+    up = up / np.linalg.norm(up)
+    if front is not None:
+        front = np.asarray(front, dtype=np.float64)
+        front = front - up * (front @ up)
+        front /= np.linalg.norm(front)
+        left = np.cross(up, front)
+    else:
+        if left is None:
+            raise InputError("cannot tell left from right: no bone pair has .L/.R roles", "rig")
+        left = left - up * (left @ up)
+        left /= np.linalg.norm(left)
+        front = np.cross(left, up)
+    return _snap(np.stack([left, up, front], axis=1))
+
+
+def _snap(frame, degrees=20.0):
+    """``frame`` with its up and left columns snapped to the nearest coordinate axes where each
+    is within ``degrees`` of one (most files are axis-aligned; a leaning head should not tilt
+    the body's frame)."""
+    out = frame.copy()
+    for col in (1, 0):
+        axis = np.zeros(3)
+        k = int(np.argmax(np.abs(out[:, col])))
+        axis[k] = np.sign(out[k, col])
+        if np.degrees(np.arccos(np.clip(out[:, col] @ axis, -1, 1))) < degrees:
+            out[:, col] = axis
+    left = out[:, 0] - out[:, 1] * (out[:, 0] @ out[:, 1])
+    if np.linalg.norm(left) < 1e-9:
+        return frame
+    left /= np.linalg.norm(left)
+    return np.stack([left, out[:, 1], np.cross(left, out[:, 1])], axis=1)
+
+
+def retarget(clip: Clip, target: Target, *, feet: bool = True, name: str | None = None) -> Motion:
+    """Retarget ``clip`` onto ``target``.
+
+    Parameters
+    ----------
+    clip : Clip
+        With roles (at least the hips and some limbs).
+    target : Target
+        With roles.
+    feet : bool
+        Plant the feet the clip holds on the floor (two-bone IK); off, the legs carry the
+        clip's rotations unchanged.
+    name : str, optional
+        The motion's name (default the clip's).
+
+    Returns
+    -------
+    Motion
+
+    Raises
+    ------
+    InputError
+        The clip is for another body plan than the rig (naming both), or fewer than two roles
+        are shared.
+    """
+    clip_plan = clip.plan or plan_of_roles(clip.roles)
+    rig_plan = target.plan or plan_of_roles(target.roles)
+    if clip_plan and rig_plan and clip_plan != rig_plan:
+        raise InputError(f"clip {clip.name!r} is for a {clip_plan} and the rig "
+                         f"({target.source}) is a {rig_plan}", clip.source)
+    plan = rig_plan or clip_plan or "humanoid"
+    clip_of = {r: k for k, r in enumerate(clip.roles) if r}
+    rig_of = {r: k for k, r in enumerate(target.roles) if r}
+    shared = [r for r in rig_of if r in clip_of]
+    if "hips" not in shared or len(shared) < 3:
+        raise InputError(f"clip {clip.name!r} and the rig share {len(shared)} bone roles "
+                         f"({', '.join(shared) or 'none'}); retargeting needs the hips and at least "
+                         "two more (give a --map)", clip.source)
+    structure = _structure(plan)
+
+    world = clip.world()                                     # (f, n, 4, 4)
+    c_pos = world[..., :3, 3]
+    c_rot = rotation_part(world)
+    ref_world, ref_pos = clip.rest_world()
+    ref_rot = rotation_part(ref_world)
+    r_pos = target.positions
+    r_bind_rot = rotation_part(target.bind)
+
+    rig_frame = _frame({r: r_pos[k] for r, k in rig_of.items()}, target.up, target.front)
+    clip_frame = _frame({r: ref_pos[k] for r, k in clip_of.items()}, clip.up)
+    G = rig_frame @ clip_frame.T
+
+    # Hip heights above each one's floor (its lowest joint in the reference pose).
+    up_rig, up_clip = rig_frame[:, 1], clip_frame[:, 1]
+    rig_floor = float(np.min(r_pos @ up_rig))
+    clip_floor = float(np.min(ref_pos @ up_clip))
+    rig_hip = float(r_pos[rig_of["hips"]] @ up_rig) - rig_floor
+    clip_hip = float(ref_pos[clip_of["hips"]] @ up_clip) - clip_floor
+    if not (rig_hip > 0 and clip_hip > 0):
+        raise InputError("the hips are not above the feet in the rest pose", clip.source)
+    scale = rig_hip / clip_hip
+    clip_height = float(np.ptp(ref_pos @ up_clip)) or 1.0
+
+    # Rest alignment per shared role: the rig's bone vectors onto the clip's.
+    def child_roles(role):
+        out = []
+        for child, parent in structure.items():
+            if parent != role:
+                continue
+            if child in rig_of and child in clip_of:
+                out.append(child)
+            else:
+                out.extend(child_roles(child))
+        return out
+
+    n_j = len(target.names)
+    offsets = [None] * n_j
+    parents = np.asarray(target.parents)
+    order = _parents_first(parents)
+    mapped = {}
+    for r in shared:
+        mapped[rig_of[r]] = clip_of[r]
+    leaves = []
+    for j in order:
+        if j not in mapped:
+            continue
+        kids = child_roles(target.roles[j])
+        rig_vec = np.array([r_pos[rig_of[k]] - r_pos[j] for k in kids]).reshape(-1, 3)
+        clip_vec = (np.array([ref_pos[clip_of[k]] - ref_pos[mapped[j]] for k in kids]).reshape(-1, 3)
+                    @ G.T)
+        keep = (np.linalg.norm(rig_vec, axis=1) > 0) & (np.linalg.norm(clip_vec, axis=1) > 0)
+        if not keep.any():
+            leaves.append(j)
+            continue
+        weights = np.ones(int(keep.sum()))
+        if len(weights) > 1:
+            weights[0] = np.inf  # the chain's own child (spine, neck) exactly
+        offsets[j] = Rotation.align_vectors(clip_vec[keep], rig_vec[keep], weights=weights)[0]
+    for j in leaves:  # no bone vector: turned as the nearest aligned ancestor role
+        anc = _mapped_ancestor(target.roles[j], structure, mapped, rig_of)
+        offsets[j] = offsets[anc] if anc is not None and offsets[anc] is not None else None
+    for j in order:  # unmapped joints, and leaves without an aligned ancestor: as the parent
+        if offsets[j] is None:
+            offsets[j] = offsets[parents[j]] if parents[j] >= 0 else Rotation.identity()
+
+    # Per frame: world rotations relative to bind.
+    n_f = clip.n_frames
+    G_rot = Rotation.from_matrix(G)
+    rot = np.empty((n_f, n_j, 4))
+    for j in order:
+        if j in mapped:
+            c = mapped[j]
+            delta = Rotation.from_matrix(np.einsum("fab,cb->fac", c_rot[:, c], ref_rot[c]))
+            rot[:, j] = (G_rot * delta * G_rot.inv() * offsets[j]).as_quat()
+        elif parents[j] >= 0:
+            rot[:, j] = rot[:, parents[j]]
+        else:
+            rot[:, j] = Rotation.identity().as_quat()
+    kin = _kinematic_parents(target, structure, rig_of)
+    # Root motion: the hips go where the clip's go, scaled; so do the other mapped roots.
+    hips_r = rig_of["hips"]
+    clip_anc = _ancestors(clip.parents, clip_of["hips"])
+    travel = {j: (c_pos[:, c] - ref_pos[c]) @ G.T * scale for j, c in mapped.items()
+              if j == hips_r or kin[j] < 0}
+    top = hips_r
+    j = int(kin[hips_r])
+    while j >= 0:
+        if j in mapped and mapped[j] not in clip_anc:
+            top = j
+        j = int(kin[j])
+    # Bones the clip moves by translation (Quaternius fingers, IK helpers): the same
+    # displacement, scaled, where the rig joint hangs from the joint of the clip bone's parent.
+    extra = {}
+    for j, c in mapped.items():
+        pc, pj = int(clip.parents[c]), int(kin[j])
+        if pc < 0 or pj < 0 or mapped.get(pj) != pc or j == hips_r:
+            continue
+        turned = np.einsum("fab,b->fa", np.einsum("fab,cb->fac", c_rot[:, pc], ref_rot[pc]),
+                           ref_pos[c] - ref_pos[pc])
+        moved = c_pos[:, c] - c_pos[:, pc] - turned
+        if np.abs(moved).max() > 1e-9 * clip_height:
+            extra[j] = moved @ G.T * scale
+    place = _Placer(r_pos, kin, order, hips_r, top, travel, extra)
+    positions = place(rot)
+
+    # Feet: contact from the clip; planted by two-bone IK on the rig.
+    legs = [chain for chain in LEG_CHAINS.get(plan, ())
+            if all(r in rig_of for r in chain[:3]) and chain[2] in clip_of]
+    contact = np.zeros((n_f, len(legs)), dtype=bool)
+    for k, chain in enumerate(legs):
+        foot_c = clip_of[chain[2]]
+        h = c_pos[:, foot_c] @ up_clip
+        speed = np.zeros(n_f)
+        if n_f > 1:
+            step = np.linalg.norm(np.diff(c_pos[:, foot_c], axis=0), axis=1)
+            speed = np.minimum(np.r_[step, step[-1]], np.r_[step[0], step])
+        contact[:, k] = (h - h.min() < CONTACT_HEIGHT * clip_height) & (
+            speed < CONTACT_SPEED * clip_height)
+    if feet and legs:
+        lowest = np.stack([float(r_pos[rig_of[c[2]]] @ up_rig) + scale * (
+            c_pos[:, clip_of[c[2]]] @ up_clip - float(ref_pos[clip_of[c[2]]] @ up_clip))
+            for c in legs], axis=1)
+        band = FOOT_BAND * float(np.ptp(r_pos @ up_rig))
+        rot, positions = _plant_feet(rot, positions, r_pos, legs, rig_of, contact, up_rig,
+                                     place, lowest, band)
+    loop = bool(n_f > 2 and _same_pose(clip, 0, n_f - 1))
+    return Motion(name=name or clip.name, fps=clip.fps, rotations=rot, positions=positions,
+                  contact=contact, feet=tuple(rig_of[c[2]] for c in legs),
+                  mapped=tuple(sorted(mapped.items())),
+                  offsets=np.array([o.as_quat() for o in offsets]), frame=G, scale=scale,
+                  loop=loop)
+
+
+def _ancestors(parents, j):
+    out = set()
+    while j >= 0:
+        out.add(int(j))
+        j = int(parents[j])
+    return out
+
+
+def _subtree(kin, top):
+    inside = np.zeros(len(kin), dtype=bool)
+    for j in range(len(kin)):
+        k = j
+        while k >= 0 and k != top:
+            k = int(kin[k])
+        inside[j] = k == top
+    return inside
+
+
+class _Placer:
+    """Joint positions of rotations: along the bones from the rest pose, then the subtree of
+    ``top`` (the hips, or the hips' highest mapped ancestor below the clip's hips) moved so
+    that the hips reach their ``travel``, and every other mapped root moved by its own."""
+
+    def __init__(self, rest, kin, order, hips, top, travel, extra):
+        self.rest, self.kin, self.order, self.hips = rest, kin, order, hips
+        self.extra = extra
+        self.travel = travel
+        self.moved = np.flatnonzero(_subtree(kin, top))
+        self.others = [(np.flatnonzero(_subtree(kin, j) & ~_subtree(kin, top)), t)
+                       for j, t in travel.items() if j != hips and kin[j] < 0]
+
+    def __call__(self, rot):
+        out = _positions(rot, self.rest, self.kin, self.order, self.extra)
+        for joints, t in self.others:
+            out[:, joints] += t[:, None, :]
+        shift = self.rest[self.hips] + self.travel[self.hips] - out[:, self.hips]
+        out[:, self.moved] += shift[:, None, :]
+        return out
+
+
+def _parents_first(parents):
+    order, seen = [], set()
+    parents = np.asarray(parents)
+    def visit(j):
+        if j in seen:
+            return
+        if parents[j] >= 0:
+            visit(int(parents[j]))
+        seen.add(j)
+        order.append(j)
+    for j in range(len(parents)):
+        visit(j)
+    return order
+
+
+def _mapped_ancestor(role, structure, mapped, rig_of):
+    parent = structure.get(role)
+    while parent is not None:
+        if parent in rig_of and rig_of[parent] in mapped:
+            return rig_of[parent]
+        parent = structure.get(parent)
+    return None
+
+
+def _kinematic_parents(target, structure, rig_of):
+    """Each joint's parent for positions: its tree parent, except a mapped joint whose role's
+    parent lies on another branch of the rig's tree (Quaternius' feet under ``Root``)."""
+    parents = np.asarray(target.parents)
+    out = parents.copy()
+
+    def ancestors(j):
+        seen = set()
+        while j >= 0:
+            seen.add(j)
+            j = int(parents[j])
+        return seen
+
+    for role, j in rig_of.items():
+        parent = structure.get(role)
+        while parent is not None and parent not in rig_of:
+            parent = structure.get(parent)
+        if parent is None:
+            continue
+        q = rig_of[parent]
+        if q in ancestors(j) or j in ancestors(q):
+            continue
+        out[j] = q
+    return out
+
+
+def _positions(rot, rest, kin, order, extra=None):
+    """World positions ``(f, j, 3)`` of the joints rotated by ``rot`` along ``kin`` parents,
+    plus each joint's ``extra`` ``(f, 3)`` displacement where given."""
+    extra = extra or {}
+    n_f, n_j = rot.shape[:2]
+    out = np.empty((n_f, n_j, 3))
+    done = set()
+
+    def place(j):
+        if j in done:
+            return
+        p = int(kin[j])
+        if p < 0:
+            out[:, j] = rest[j]
+        else:
+            place(p)
+            out[:, j] = out[:, p] + Rotation.from_quat(rot[:, p]).apply(rest[j] - rest[p])
+            if j in extra:
+                out[:, j] += extra[j]
+        done.add(j)
+
+    for j in order:
+        place(j)
+    return out
+
+
+def _plant_feet(rot, positions, rest, legs, rig_of, contact, up, place, lowest, band):
+    """Two-bone IK on the legs, frame by frame: a foot the clip holds in contact stays within
+    ``band`` of its mean place over the contact, and no foot goes below ``lowest`` (its
+    height the clip asks for, scaled), within ``band``."""
+    rot = rot.copy()
+    positions = positions.copy()
+    for k, chain in enumerate(legs):
+        hip, knee, ankle = (rig_of[r] for r in chain[:3])
+        foot = positions[:, ankle]
+        goal = foot.copy()
+        frames = np.flatnonzero(contact[:, k])
+        if len(frames):
+            for span in np.split(frames, np.flatnonzero(np.diff(frames) > 1) + 1):
+                held = foot[span].mean(axis=0)
+                off = foot[span] - held
+                dist = np.linalg.norm(off, axis=1)
+                far = dist > band
+                goal[span[far]] = held + off[far] * (band / dist[far])[:, None]
+        depth = lowest[:, k] - band - goal @ up
+        goal[depth > 0] += np.outer(depth[depth > 0], up)
+        change = np.flatnonzero(np.linalg.norm(goal - foot, axis=1) > 1e-12)
+        for t in change:
+            _two_bone(rot, positions, t, hip, knee, ankle, goal[t], rest)
+    return rot, place(rot)
+
+
+def _two_bone(rot, positions, t, hip, knee, ankle, goal, rest):
+    """Rotate the thigh and shin of frame ``t`` (in place) so the ankle reaches ``goal``,
+    keeping the knee's bend plane; the foot's world rotation is kept."""
+    a, b, c = positions[t, hip], positions[t, knee], positions[t, ankle]
+    la, lb = np.linalg.norm(rest[knee] - rest[hip]), np.linalg.norm(rest[ankle] - rest[knee])
+    reach = np.clip(np.linalg.norm(goal - a), abs(la - lb) + 1e-9, (la + lb) * 0.9999)
+    ab, ac = b - a, c - a
+    normal = np.cross(ac, ab)  # turning a->c about it by a positive angle moves it towards b
+    if np.linalg.norm(normal) < 1e-9 * (la + lb) ** 2:
+        return
+    normal /= np.linalg.norm(normal)
+    # knee angle at the hip for the new reach (law of cosines)
+    cos_hip = np.clip((la ** 2 + reach ** 2 - lb ** 2) / (2 * la * reach), -1, 1)
+    direction = (goal - a) / max(np.linalg.norm(goal - a), 1e-12)
+    knee_dir = Rotation.from_rotvec(normal * np.arccos(cos_hip)).apply(direction)
+    new_b = a + knee_dir * la
+    new_c = new_b + (goal - new_b) / max(np.linalg.norm(goal - new_b), 1e-12) * lb
+    turn_hip = Rotation.align_vectors([new_b - a], [ab])[0]
+    turn_knee = Rotation.align_vectors([new_c - new_b], [turn_hip.apply(c - b)])[0]
+    r_hip = Rotation.from_quat(rot[t, hip])
+    r_knee = Rotation.from_quat(rot[t, knee])
+    rot[t, hip] = (turn_hip * r_hip).as_quat()
+    rot[t, knee] = (turn_knee * turn_hip * r_knee).as_quat()
+    positions[t, knee], positions[t, ankle] = new_b, new_c
+
+
+def _same_pose(clip, a, b, tolerance_degrees=1.0):
+    ra = Rotation.from_quat(clip.rotations[a])
+    rb = Rotation.from_quat(clip.rotations[b])
+    return bool(np.degrees((ra.inv() * rb).magnitude()).max() < tolerance_degrees)
