@@ -1,5 +1,2 @@
-"""Motion: clips (BVH, glTF, FBX, the shipped library) and retargeting them onto rigs."""
-
-from .clip import Clip, read_clip
-
-__all__ = ["Clip", "read_clip"]
+"""Motion: posing (forward kinematics and linear blend skinning, §3.4), clips (BVH, glTF, FBX,
+the shipped library) and retargeting them onto rigs."""

@@ -19,7 +19,7 @@ import os
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from ..errors import InputError
+from ..core.errors import InputError
 
 __all__ = ["read_bvh", "parse_bvh"]
 
@@ -44,7 +44,7 @@ def read_bvh(path) -> "Clip":
     InputError
         Missing, unreadable or malformed (the message names the line and what was expected).
     """
-    from ..formats import decode_text, read_bytes
+    from ..io.formats import decode_text, read_bytes
 
     source = os.fspath(path)
     text = decode_text(read_bytes(source, source), "BVH", source)

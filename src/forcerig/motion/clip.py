@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from ..errors import InputError
+from ..core.errors import InputError
 
 __all__ = ["Clip", "read_clip", "CLIP_SUFFIXES"]
 

@@ -19,15 +19,15 @@ import os
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
-from ..errors import InputError
-from ..export.gltf.glb import node_matrix, parse_glb, read_accessor
+from ..core.errors import InputError
+from ..io.glb import node_matrix, parse_glb, read_accessor
 
 __all__ = ["read_gltf_clip", "gltf_animation_names", "load_gltf"]
 
 
 def load_gltf(path) -> tuple[dict, bytes, str]:
     """The JSON document and first buffer of a ``.glb`` or ``.gltf`` file, and its name."""
-    from ..formats import decode_text, parse_gltf_json, read_bytes
+    from ..io.formats import decode_text, parse_gltf_json, read_bytes
 
     source = os.fspath(path)
     data = read_bytes(source, source)
@@ -204,7 +204,7 @@ def _clip(document, blob, source, animation):
 
 
 def _unique(names):
-    from ..export.gltf.glb import unique_names
+    from ..io.glb import unique_names
 
     return tuple(unique_names(names, len(names)))
 

@@ -12,7 +12,7 @@ import json
 import os
 from dataclasses import dataclass
 
-from ..errors import InputError
+from ..core.errors import InputError
 
 __all__ = ["LibraryEntry", "library_entries", "library_clip", "LIBRARY"]
 

@@ -24,7 +24,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ..body.roles import LEG_CHAINS, humanoid_structure, quadruped_structure, side_of
-from ..errors import InputError
+from ..core.errors import InputError
 from .clip import Clip, rotation_part
 
 __all__ = ["Target", "Motion", "retarget", "plan_of_roles"]

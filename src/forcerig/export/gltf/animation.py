@@ -15,8 +15,8 @@ import copy
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from ...errors import InputError
-from .glb import node_matrix, read_accessor
+from ...core.errors import InputError
+from ...io.glb import node_matrix, read_accessor
 
 __all__ = ["target_from_document", "motion_channels", "add_animations", "animate_document"]
 
