@@ -1,25 +1,23 @@
 """A motion clip: a skeleton with its reference pose and per-frame local transforms.
 
 Every reader (:mod:`.bvh`, :mod:`.gltf_clip`, :mod:`.fbx_clip`) returns a :class:`Clip`;
-:func:`read_clip` picks the reader by the file's suffix, or the shipped clip by name
-(:mod:`.library`). Rotations are :class:`scipy.spatial.transform.Rotation` quaternions in
+:func:`forcerig.motion.read.read_clip` picks the reader by the file's suffix, or the shipped
+clip by name (:mod:`.library`). Rotations are :class:`scipy.spatial.transform.Rotation` quaternions in
 scipy's ``xyzw`` order, as glTF stores them.
 """
 
 from __future__ import annotations
 
-import os
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from ..body.names import read_plan, roles_of
 from ..core.errors import InputError
 
-__all__ = ["Clip", "read_clip", "CLIP_SUFFIXES"]
-
-#: File suffixes :func:`read_clip` reads.
-CLIP_SUFFIXES = (".bvh", ".glb", ".gltf", ".fbx")
+__all__ = ["Clip", "trs_matrices", "forward_kinematics", "rotation_part"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -103,9 +101,68 @@ class Clip:
 
     def with_roles(self, roles, plan=None) -> "Clip":
         """This clip with ``roles`` (one per bone) and ``plan``."""
-        import dataclasses
-
         return dataclasses.replace(self, roles=tuple(roles), plan=plan if plan else self.plan)
+
+    def renamed(self, name: str) -> "Clip":
+        """This clip under another name."""
+        return dataclasses.replace(self, name=name)
+
+    def read_roles(self, plan: str | None = None, bone_map: dict | None = None) -> "Clip":
+        """This clip with roles read from its bone names (:func:`forcerig.body.names.roles_of`,
+        in the reference pose) and its plan (``plan``, else :func:`~forcerig.body.names.
+        read_plan`).
+
+        Parameters
+        ----------
+        plan : str, optional
+        bone_map : dict, optional
+            ``{bone name: role}`` given by the user: these bones get these roles (and no other
+            bone keeps a role the map gives).
+
+        Raises
+        ------
+        InputError
+            ``bone_map`` names a bone the clip does not have.
+        """
+        _, positions = self.rest_world()
+        up = self.up
+        if up is None:  # BVH: Y-up by the format, Z-up from Blender; read from the body
+            first = roles_of(self.names, self.parents, positions,
+                             plan if plan not in (None, "generic") else None)
+            up = _up_of(first, positions)
+        if plan is None:
+            plan = read_plan(self.names, self.parents, positions, up=up)
+        roles = list(roles_of(self.names, self.parents, positions,
+                              plan if plan != "generic" else None, up=up))
+        if bone_map:
+            missing = sorted(set(bone_map) - set(self.names))
+            if missing:
+                raise InputError(f"the bone map names bones the clip does not have: "
+                                 f"{', '.join(missing[:5])}", self.source)
+            given = set(bone_map.values())
+            roles = [None if r in given else r for r in roles]
+            for k, bone in enumerate(self.names):
+                if bone in bone_map:
+                    roles[k] = bone_map[bone]
+        return dataclasses.replace(self, roles=tuple(roles), plan=plan, up=up)
+
+
+def _up_of(roles, positions: np.ndarray) -> np.ndarray:
+    """The up axis of a skeleton whose file does not state it (BVH): the coordinate axis
+    nearest to the direction from the feet (or lower legs) to the hips and head, read from
+    the roles; where they are missing, the axis along which the skeleton is tallest."""
+    top = [positions[k] for k, r in enumerate(roles) if r in ("hips", "head", "neck", "chest")]
+    low = [positions[k] for k, r in enumerate(roles)
+           if r and r.split(".")[0] in ("foot", "shin", "back_foot", "front_foot")]
+    if top and low:
+        direction = np.mean(top, axis=0) - np.mean(low, axis=0)
+    else:
+        extent = np.ptp(positions, axis=0)
+        direction = np.eye(3)[int(np.argmax(extent))]
+    axis = int(np.argmax(np.abs(direction)))
+    up = np.zeros(3)
+    up[axis] = 1.0 if direction[axis] >= 0 else -1.0
+    return up
 
 
 def trs_matrices(translations, rotations, scales) -> np.ndarray:
@@ -134,52 +191,3 @@ def rotation_part(matrices: np.ndarray) -> np.ndarray:
     positive scale (each column divided by its length)."""
     linear = np.asarray(matrices)[..., :3, :3]
     return linear / np.linalg.norm(linear, axis=-2, keepdims=True)
-
-
-def read_clip(spec, *, library=None, plan=None) -> Clip:
-    """Read a clip from a file (BVH, glTF/GLB, FBX through Blender) or a shipped clip's name.
-
-    Parameters
-    ----------
-    spec : str or os.PathLike
-        A path, or the name of a clip of the shipped library (``walk``, ``run`` ...).
-    library : str, optional
-        The library's folder (default: the package's ``data/clips``).
-    plan : str, optional
-        For a shipped clip's name: the body plan it is wanted for (``walk`` exists for
-        humanoids and quadrupeds).
-
-    Returns
-    -------
-    Clip
-
-    Raises
-    ------
-    InputError
-        No such file or clip, an unknown suffix, or a file that cannot be read (the message
-        says what is wrong in it).
-    """
-    text = os.fspath(spec)
-    suffix = os.path.splitext(text)[1].lower()
-    if not os.path.exists(text) and suffix not in CLIP_SUFFIXES:
-        from .library import library_clip
-
-        return library_clip(text, plan=plan, folder=library)
-    if not os.path.exists(text):
-        raise InputError("no such clip file", text)
-    if os.path.isdir(text):
-        raise InputError("is a folder, not a clip file", text)
-    if suffix == ".bvh":
-        from .bvh import read_bvh
-
-        return read_bvh(text)
-    if suffix in (".glb", ".gltf"):
-        from .gltf_clip import read_gltf_clip
-
-        return read_gltf_clip(text)
-    if suffix == ".fbx":
-        from .fbx_clip import read_fbx_clip
-
-        return read_fbx_clip(text)
-    raise InputError(f"is not a clip forcerig reads (suffix {suffix or 'none'}; it reads "
-                     f"{', '.join(CLIP_SUFFIXES)} or a shipped clip's name)", text)

@@ -1,9 +1,8 @@
 """The clips shipped with forcerig (``forcerig/data/clips``): walk, run, idle, jump, wave and
 cheer for humanoids, walk and gallop for quadrupeds.
 
-``index.json`` lists each clip's name, body plan, file, animation, licence and source, and for
-each naming convention of the files the role of every bone, so that the shipped clips never
-depend on reading names.
+``index.json`` lists each clip's name, body plan, file, animation, licence and source; the
+bones' roles are read from their names (:func:`forcerig.body.names.roles_of`) as for any clip.
 """
 
 from __future__ import annotations
@@ -13,6 +12,7 @@ import os
 from dataclasses import dataclass
 
 from ..core.errors import InputError
+from .gltf_clip import read_gltf_clip
 
 __all__ = ["LibraryEntry", "library_entries", "library_clip", "LIBRARY"]
 
@@ -22,6 +22,26 @@ LIBRARY = os.path.join(os.path.dirname(os.path.dirname(__file__)), "data", "clip
 
 @dataclass(frozen=True)
 class LibraryEntry:
+    """One shipped clip, as ``index.json`` lists it.
+
+    Attributes
+    ----------
+    name : str
+        The name a user asks for (``walk``); names repeat across plans.
+    plan : str
+        The body plan it is for.
+    file : str
+        Its ``.glb``, an absolute path.
+    animation : str
+        The animation's name inside the file.
+    naming : str
+        The bone naming convention of its skeleton.
+    source, licence : str
+        Where it comes from (repository @ commit, path) and its licence, as stated there.
+    loop : bool
+        Whether it is made to loop.
+    """
+
     name: str
     plan: str
     file: str
@@ -30,7 +50,6 @@ class LibraryEntry:
     source: str
     licence: str
     loop: bool
-    roles: dict
 
 
 def _index(folder):
@@ -45,26 +64,21 @@ def _index(folder):
 def library_entries(folder=None) -> list[LibraryEntry]:
     """Every clip of the library, in the index's order."""
     folder = folder or LIBRARY
-    index = _index(folder)
-    namings = index.get("namings", {})
     return [LibraryEntry(name=c["name"], plan=c["plan"], file=os.path.join(folder, c["file"]),
                          animation=c["animation"], naming=c["naming"], source=c["source"],
-                         licence=c["licence"], loop=bool(c.get("loop")),
-                         roles=dict(namings.get(c["naming"], {})))
-            for c in index["clips"]]
+                         licence=c["licence"], loop=bool(c.get("loop")))
+            for c in _index(folder)["clips"]]
 
 
 def library_clip(name: str, *, plan: str | None = None, folder=None):
-    """The shipped clip called ``name``, for ``plan`` where clips of several plans share it
-    (default: the first listed, the humanoid's).
+    """The shipped clip called ``name``, for ``plan`` where clips of several plans share the
+    name (default: the first listed, the humanoid's), with roles and plan set.
 
     Raises
     ------
     InputError
         No clip of that name (the message lists the names there are).
     """
-    from .gltf_clip import read_gltf_clip
-
     entries = library_entries(folder)
     found = [e for e in entries if e.name == name]
     if not found:
@@ -73,7 +87,4 @@ def library_clip(name: str, *, plan: str | None = None, folder=None):
                          name)
     entry = next((e for e in found if e.plan == plan), found[0])
     clip = read_gltf_clip(entry.file, entry.animation)
-    import dataclasses
-
-    roles = tuple(entry.roles.get(bone) for bone in clip.names)
-    return dataclasses.replace(clip, name=entry.name, roles=roles, plan=entry.plan)
+    return clip.read_roles(plan=entry.plan).renamed(entry.name)

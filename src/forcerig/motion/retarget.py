@@ -33,8 +33,10 @@ __all__ = ["Target", "Motion", "retarget", "plan_of_roles"]
 CONTACT_HEIGHT = 0.03
 #: ... and moves less than this per frame (fraction of the height).
 CONTACT_SPEED = 0.01
-#: Feet are moved only where they slide or sink by more than this (fraction of the height).
+#: Feet may sink below the clip's (scaled) foot by this much (fraction of the height).
 FOOT_BAND = 0.005
+#: Seconds over which a foot eases into and out of its planted place.
+CONTACT_RAMP = 0.1
 
 
 @dataclass(frozen=True, eq=False)
@@ -268,24 +270,44 @@ def retarget(clip: Clip, target: Target, *, feet: bool = True, name: str | None 
     mapped = {}
     for r in shared:
         mapped[rig_of[r]] = clip_of[r]
+    # Bones no role names but that carry the same name on both sides (a clip made for this very
+    # skeleton, Mixamo onto Mixamo): matched by name, so that nothing of such a clip is lost.
+    clip_by_name = {n: c for c, n in enumerate(clip.names)}
+    taken = set(mapped.values())
+    by_name = {}
+    for j, name in enumerate(target.names):
+        c = clip_by_name.get(name)
+        if j not in mapped and c is not None and c not in taken and clip.roles[c] is None:
+            mapped[j] = by_name[j] = c
+    rig_children = [[] for _ in range(n_j)]
+    for j in range(n_j):
+        if parents[j] >= 0:
+            rig_children[parents[j]].append(j)
     leaves = []
     for j in order:
         if j not in mapped:
             continue
-        kids = child_roles(target.roles[j])
-        rig_vec = np.array([r_pos[rig_of[k]] - r_pos[j] for k in kids]).reshape(-1, 3)
-        clip_vec = (np.array([ref_pos[clip_of[k]] - ref_pos[mapped[j]] for k in kids]).reshape(-1, 3)
-                    @ G.T)
+        if j in by_name:  # bone vectors to the tree children matched the same way
+            kids = [k for k in rig_children[j] if k in mapped
+                    and clip.parents[mapped[k]] == mapped[j]]
+            rig_vec = np.array([r_pos[k] - r_pos[j] for k in kids]).reshape(-1, 3)
+            clip_vec = np.array([ref_pos[mapped[k]] - ref_pos[mapped[j]] for k in kids])
+        else:
+            kids = child_roles(target.roles[j])
+            rig_vec = np.array([r_pos[rig_of[k]] - r_pos[j] for k in kids]).reshape(-1, 3)
+            clip_vec = np.array([ref_pos[clip_of[k]] - ref_pos[mapped[j]] for k in kids])
+        clip_vec = clip_vec.reshape(-1, 3) @ G.T
         keep = (np.linalg.norm(rig_vec, axis=1) > 0) & (np.linalg.norm(clip_vec, axis=1) > 0)
         if not keep.any():
             leaves.append(j)
             continue
         weights = np.ones(int(keep.sum()))
-        if len(weights) > 1:
+        if len(weights) > 1 and j not in by_name:
             weights[0] = np.inf  # the chain's own child (spine, neck) exactly
-        offsets[j] = Rotation.align_vectors(clip_vec[keep], rig_vec[keep], weights=weights)[0]
+        offsets[j] = _align(clip_vec[keep], rig_vec[keep], weights)
     for j in leaves:  # no bone vector: turned as the nearest aligned ancestor role
-        anc = _mapped_ancestor(target.roles[j], structure, mapped, rig_of)
+        anc = (_mapped_ancestor(target.roles[j], structure, mapped, rig_of) if j not in by_name
+               else next((a for a in _ancestor_list(parents, j) if a in mapped), None))
         offsets[j] = offsets[anc] if anc is not None and offsets[anc] is not None else None
     for j in order:  # unmapped joints, and leaves without an aligned ancestor: as the parent
         if offsets[j] is None:
@@ -304,7 +326,7 @@ def retarget(clip: Clip, target: Target, *, feet: bool = True, name: str | None 
             rot[:, j] = rot[:, parents[j]]
         else:
             rot[:, j] = Rotation.identity().as_quat()
-    kin = _kinematic_parents(target, structure, rig_of)
+    kin = _kinematic_parents(target, structure, rig_of, mapped)
     # Root motion: the hips go where the clip's go, scaled; so do the other mapped roots.
     hips_r = rig_of["hips"]
     clip_anc = _ancestors(clip.parents, clip_of["hips"])
@@ -333,7 +355,9 @@ def retarget(clip: Clip, target: Target, *, feet: bool = True, name: str | None 
 
     # Feet: contact from the clip; planted by two-bone IK on the rig.
     legs = [chain for chain in LEG_CHAINS.get(plan, ())
-            if all(r in rig_of for r in chain[:3]) and chain[2] in clip_of]
+            if all(r in rig_of for r in chain[:3]) and chain[2] in clip_of
+            and kin[rig_of[chain[2]]] == rig_of[chain[1]]
+            and kin[rig_of[chain[1]]] == rig_of[chain[0]]]  # a foot hanging from its shin
     contact = np.zeros((n_f, len(legs)), dtype=bool)
     for k, chain in enumerate(legs):
         foot_c = clip_of[chain[2]]
@@ -345,18 +369,31 @@ def retarget(clip: Clip, target: Target, *, feet: bool = True, name: str | None 
         contact[:, k] = (h - h.min() < CONTACT_HEIGHT * clip_height) & (
             speed < CONTACT_SPEED * clip_height)
     if feet and legs:
-        lowest = np.stack([float(r_pos[rig_of[c[2]]] @ up_rig) + scale * (
-            c_pos[:, clip_of[c[2]]] @ up_clip - float(ref_pos[clip_of[c[2]]] @ up_clip))
-            for c in legs], axis=1)
+        # Where the clip's foot is, in the rig's frame and scale, from the rig foot's rest place.
+        planted = np.stack([r_pos[rig_of[c[2]]] + scale * (c_pos[:, clip_of[c[2]]]
+                            - ref_pos[clip_of[c[2]]]) @ G.T for c in legs], axis=1)
+        ramp = max(1, int(round(CONTACT_RAMP * clip.fps)))
+        weight = np.stack([_contact_weight(contact[:, k], ramp) for k in range(len(legs))],
+                          axis=1)
         band = FOOT_BAND * float(np.ptp(r_pos @ up_rig))
-        rot, positions = _plant_feet(rot, positions, r_pos, legs, rig_of, contact, up_rig,
-                                     place, lowest, band)
+        rot, positions = _plant_feet(rot, positions, r_pos, legs, rig_of, planted, weight,
+                                     up_rig, place, band)
     loop = bool(n_f > 2 and _same_pose(clip, 0, n_f - 1))
     return Motion(name=name or clip.name, fps=clip.fps, rotations=rot, positions=positions,
                   contact=contact, feet=tuple(rig_of[c[2]] for c in legs),
                   mapped=tuple(sorted(mapped.items())),
                   offsets=np.array([o.as_quat() for o in offsets]), frame=G, scale=scale,
                   loop=loop)
+
+
+def _ancestor_list(parents, j):
+    """The ancestors of ``j``, nearest first."""
+    out = []
+    j = int(parents[j])
+    while j >= 0:
+        out.append(j)
+        j = int(parents[j])
+    return out
 
 
 def _ancestors(parents, j):
@@ -423,9 +460,10 @@ def _mapped_ancestor(role, structure, mapped, rig_of):
     return None
 
 
-def _kinematic_parents(target, structure, rig_of):
-    """Each joint's parent for positions: its tree parent, except a mapped joint whose role's
-    parent lies on another branch of the rig's tree (Quaternius' feet under ``Root``)."""
+def _kinematic_parents(target, structure, rig_of, mapped):
+    """Each joint's parent for positions: its tree parent, except a joint whose role's parent
+    lies on another branch of the rig's tree and whose tree parent the clip does not drive
+    (Quaternius' feet under ``Root``, their IK roots unmatched: they follow the shin)."""
     parents = np.asarray(target.parents)
     out = parents.copy()
 
@@ -437,6 +475,8 @@ def _kinematic_parents(target, structure, rig_of):
         return seen
 
     for role, j in rig_of.items():
+        if parents[j] >= 0 and int(parents[j]) in mapped:
+            continue
         parent = structure.get(role)
         while parent is not None and parent not in rig_of:
             parent = structure.get(parent)
@@ -475,56 +515,91 @@ def _positions(rot, rest, kin, order, extra=None):
     return out
 
 
-def _plant_feet(rot, positions, rest, legs, rig_of, contact, up, place, lowest, band):
-    """Two-bone IK on the legs, frame by frame: a foot the clip holds in contact stays within
-    ``band`` of its mean place over the contact, and no foot goes below ``lowest`` (its
-    height the clip asks for, scaled), within ``band``."""
+def _align(onto, vectors, weights):
+    """The rotation turning ``vectors`` ``(k, 3)`` onto ``onto`` best (Kabsch, scipy's
+    ``align_vectors``); where they all lie on one line (one bone, or children in a row) the
+    turn about that line is not determined: the smallest rotation of the first pair then."""
+    unit = vectors / np.linalg.norm(vectors, axis=1, keepdims=True)
+    if len(unit) == 1 or np.linalg.norm(np.cross(unit[0], unit[1:]), axis=1).max() < 1e-6:
+        return _turn_between(vectors[:1], onto[:1])[0] if len(unit) else Rotation.identity()
+    return Rotation.align_vectors(onto, vectors, weights=weights)[0]
+
+
+def _contact_weight(contact, ramp):
+    """``(f,)`` weight of a foot's planted place: 1 in contact, falling linearly to 0 over
+    ``ramp`` frames on either side, so that the foot eases into and out of its plant."""
+    frames = np.flatnonzero(contact)
+    if not len(frames):
+        return np.zeros(len(contact))
+    t = np.arange(len(contact))
+    at = np.clip(np.searchsorted(frames, t), 1, len(frames)) - 1
+    nearest = np.minimum(np.abs(t - frames[at]),
+                         np.abs(t - frames[np.minimum(at + 1, len(frames) - 1)]))
+    return np.clip(1.0 - nearest / (ramp + 1.0), 0.0, 1.0)
+
+
+def _plant_feet(rot, positions, rest, legs, rig_of, planted, weight, up, place, band):
+    """Two-bone IK on the legs (all frames of a leg at once): each foot goes to its ``planted``
+    place ``(f, k, 3)`` (the clip's foot, scaled into the rig) by ``weight`` ``(f, k)``: in
+    contact the rig's foot stands and stays where the clip's does; and no foot goes lower
+    than the clip's, by more than ``band``. Frames whose foot is within a millionth of the
+    rig's size of its goal are left as they are (a clip on its own skeleton is unchanged)."""
     rot = rot.copy()
-    positions = positions.copy()
+    size = float(np.ptp(rest, axis=0).max()) or 1.0
     for k, chain in enumerate(legs):
         hip, knee, ankle = (rig_of[r] for r in chain[:3])
         foot = positions[:, ankle]
-        goal = foot.copy()
-        frames = np.flatnonzero(contact[:, k])
-        if len(frames):
-            for span in np.split(frames, np.flatnonzero(np.diff(frames) > 1) + 1):
-                held = foot[span].mean(axis=0)
-                off = foot[span] - held
-                dist = np.linalg.norm(off, axis=1)
-                far = dist > band
-                goal[span[far]] = held + off[far] * (band / dist[far])[:, None]
-        depth = lowest[:, k] - band - goal @ up
+        goal = foot + weight[:, k, None] * (planted[:, k] - foot)
+        depth = planted[:, k] @ up - band - goal @ up
         goal[depth > 0] += np.outer(depth[depth > 0], up)
-        change = np.flatnonzero(np.linalg.norm(goal - foot, axis=1) > 1e-12)
-        for t in change:
-            _two_bone(rot, positions, t, hip, knee, ankle, goal[t], rest)
+        change = np.flatnonzero(np.linalg.norm(goal - foot, axis=1) > 1e-6 * size)
+        if len(change):
+            _two_bone(rot, positions, change, hip, knee, ankle, goal[change], rest)
     return rot, place(rot)
 
 
-def _two_bone(rot, positions, t, hip, knee, ankle, goal, rest):
-    """Rotate the thigh and shin of frame ``t`` (in place) so the ankle reaches ``goal``,
-    keeping the knee's bend plane; the foot's world rotation is kept."""
-    a, b, c = positions[t, hip], positions[t, knee], positions[t, ankle]
+def _turn_between(u, v):
+    """``Rotation`` of each ``(k, 3)`` vector ``u`` onto ``v`` about their common normal (the
+    smallest turn; a half turn about any normal where they are opposite)."""
+    u = u / np.linalg.norm(u, axis=1, keepdims=True)
+    v = v / np.linalg.norm(v, axis=1, keepdims=True)
+    axis = np.cross(u, v)
+    sine = np.linalg.norm(axis, axis=1)
+    angle = np.arctan2(sine, np.einsum("ka,ka->k", u, v))
+    flat = sine < 1e-12
+    if flat.any():  # parallel or opposite: any axis normal to u
+        other = np.where(np.abs(u[flat, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+        axis[flat] = np.cross(u[flat], other)
+        sine[flat] = np.linalg.norm(axis[flat], axis=1)
+    return Rotation.from_rotvec(axis / sine[:, None] * angle[:, None])
+
+
+def _two_bone(rot, positions, frames, hip, knee, ankle, goals, rest):
+    """Rotate the thigh and shin of ``frames`` (in place) so the ankle reaches ``goals``
+    ``(k, 3)``, keeping the knee's bend plane; the foot's world rotation is kept."""
+    a, b, c = positions[frames, hip], positions[frames, knee], positions[frames, ankle]
     la, lb = np.linalg.norm(rest[knee] - rest[hip]), np.linalg.norm(rest[ankle] - rest[knee])
-    reach = np.clip(np.linalg.norm(goal - a), abs(la - lb) + 1e-9, (la + lb) * 0.9999)
-    ab, ac = b - a, c - a
-    normal = np.cross(ac, ab)  # turning a->c about it by a positive angle moves it towards b
-    if np.linalg.norm(normal) < 1e-9 * (la + lb) ** 2:
+    normal = np.cross(c - a, b - a)  # turning a->c about it by a positive angle moves it to b
+    size = np.linalg.norm(normal, axis=1)
+    bent = size > 1e-9 * (la + lb) ** 2   # a straight leg has no bend plane: left as it is
+    if not bent.any():
         return
-    normal /= np.linalg.norm(normal)
-    # knee angle at the hip for the new reach (law of cosines)
+    frames, a, b, c, goals = frames[bent], a[bent], b[bent], c[bent], goals[bent]
+    normal = normal[bent] / size[bent, None]
+    to_goal = goals - a
+    distance = np.maximum(np.linalg.norm(to_goal, axis=1), 1e-12)
+    reach = np.clip(distance, abs(la - lb) + 1e-9, (la + lb) * 0.9999)
+    # the angle at the hip between hip->goal and hip->knee (law of cosines)
     cos_hip = np.clip((la ** 2 + reach ** 2 - lb ** 2) / (2 * la * reach), -1, 1)
-    direction = (goal - a) / max(np.linalg.norm(goal - a), 1e-12)
-    knee_dir = Rotation.from_rotvec(normal * np.arccos(cos_hip)).apply(direction)
+    direction = to_goal / distance[:, None]
+    knee_dir = Rotation.from_rotvec(normal * np.arccos(cos_hip)[:, None]).apply(direction)
     new_b = a + knee_dir * la
-    new_c = new_b + (goal - new_b) / max(np.linalg.norm(goal - new_b), 1e-12) * lb
-    turn_hip = Rotation.align_vectors([new_b - a], [ab])[0]
-    turn_knee = Rotation.align_vectors([new_c - new_b], [turn_hip.apply(c - b)])[0]
-    r_hip = Rotation.from_quat(rot[t, hip])
-    r_knee = Rotation.from_quat(rot[t, knee])
-    rot[t, hip] = (turn_hip * r_hip).as_quat()
-    rot[t, knee] = (turn_knee * turn_hip * r_knee).as_quat()
-    positions[t, knee], positions[t, ankle] = new_b, new_c
+    shin = goals - new_b
+    new_c = new_b + shin / np.maximum(np.linalg.norm(shin, axis=1), 1e-12)[:, None] * lb
+    turn_hip = _turn_between(b - a, new_b - a)
+    turn_knee = _turn_between(turn_hip.apply(c - b), new_c - new_b)
+    rot[frames, hip] = (turn_hip * Rotation.from_quat(rot[frames, hip])).as_quat()
+    rot[frames, knee] = (turn_knee * turn_hip * Rotation.from_quat(rot[frames, knee])).as_quat()
 
 
 def _same_pose(clip, a, b, tolerance_degrees=1.0):
