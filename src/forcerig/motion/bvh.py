@@ -21,7 +21,7 @@ from scipy.spatial.transform import Rotation
 
 from ..core.errors import InputError
 
-__all__ = ["read_bvh", "parse_bvh"]
+__all__ = ["read_bvh", "parse_bvh", "bvh_text"]
 
 _ROTATION = {"xrotation": "X", "yrotation": "Y", "zrotation": "Z"}
 _POSITION = {"xposition": 0, "yposition": 1, "zposition": 2}
@@ -221,8 +221,15 @@ def parse_bvh(text: str, source: str, *, name: str = "clip"):
     return Clip(name=name, names=tuple(names), parents=np.array(parents, dtype=np.int64),
                 rest_translations=offsets, rest_rotations=identity, rest_scales=np.ones((n, 3)),
                 rotations=rotations, translations=translations,
-                scales=np.ones((frames, n, 3)), fps=float(1.0 / frame_time),
-                roles=(None,) * n, plan=None, source=source, up=None)
+                scales=np.ones((frames, n, 3)), fps=_rate(frame_time),
+                roles=(None,) * n, plan=None, source=source, up=None, grounded=False)
+
+
+def _rate(frame_time):
+    """Frames per second of a ``Frame Time``: files write ``0.0333333`` for 30 fps and
+    ``0.00833333`` for 120; a rate within 0.01% of a whole number is that number."""
+    rate = 1.0 / frame_time
+    return float(round(rate)) if abs(rate - round(rate)) < 1e-4 * rate else float(rate)
 
 
 def _is_number(word):
@@ -242,3 +249,91 @@ def _header_value(header, k, label, source, line):
         return float(text)
     except ValueError:
         raise InputError(f"BVH line {line}: {label} {text!r} is not a number", source) from None
+
+
+def bvh_text(clip, *, order: str = "ZXY", scale: float = 1.0, end_sites: bool = True,
+             root_channels: int = 6) -> str:
+    """A clip as BVH text, in the form motion-capture files take.
+
+    Every joint's rest orientation becomes the world's (BVH has no rest rotations: offsets
+    are world-axis vectors and channels turn away from them); joints other than the roots carry
+    three rotation channels in ``order``, and three position channels before them where the
+    clip moves them by translation (KayKit's hips); leaf bones become ``End Site`` blocks
+    where ``end_sites`` (a reader names them ``<parent>_end``).
+
+    Parameters
+    ----------
+    clip : Clip
+    order : str
+        Euler channel order, e.g. ``ZXY`` (CMU's), ``ZYX``, ``XYZ`` (Blender's).
+    scale : float
+        Length unit: positions and offsets are multiplied by it (39.37 for inches from metres).
+    end_sites : bool
+    root_channels : {6, 3}
+        Channels of a root joint: position and rotation, or rotation only.
+
+    Returns
+    -------
+    str
+    """
+    from .clip import rotation_part
+
+    order = order.upper()
+    if sorted(order) != ["X", "Y", "Z"]:
+        raise ValueError(f"order must hold X, Y and Z once each, not {order!r}")
+    world = clip.world()
+    rest, rest_pos = clip.rest_world()
+    n_f, n = world.shape[:2]
+    parents = np.asarray(clip.parents)
+    turn = rotation_part(world) @ np.swapaxes(rotation_part(rest), -1, -2)[None]
+    children = [[] for _ in range(n)]
+    for j in range(n):
+        if parents[j] >= 0:
+            children[parents[j]].append(j)
+    end = [end_sites and parents[j] >= 0 and not children[j] for j in range(n)]
+    # Local translation of each joint in its parent's BVH frame, frame by frame.
+    moved = world[:, :, :3, 3].copy()
+    inner = parents >= 0
+    moved[:, inner] = np.einsum("fjba,fjb->fja", turn[:, parents[inner]],
+                                moved[:, inner] - world[..., :3, 3][:, parents[inner]])
+    rest_offset = rest_pos - np.where(inner[:, None], rest_pos[np.maximum(parents, 0)], 0.0)
+    size = float(np.ptp(rest_pos, axis=0).max()) or 1.0
+    slides = np.abs(moved - rest_offset[None]).max(axis=(0, 2)) > 1e-6 * size
+    lines, columns = ["HIERARCHY"], []
+    axis_name = {"X": "Xrotation", "Y": "Yrotation", "Z": "Zrotation"}
+
+    def write(j, depth):
+        pad = "  " * depth
+        offset = (rest_pos[j] - (rest_pos[parents[j]] if parents[j] >= 0 else 0.0)) * scale
+        if parents[j] < 0:
+            offset = np.zeros(3)
+        numbers = " ".join(f"{v:.6f}" for v in offset)
+        if end[j]:
+            lines.extend([f"{pad}End Site", f"{pad}{{", f"{pad}  OFFSET {numbers}", f"{pad}}}"])
+            return
+        head = "ROOT" if parents[j] < 0 else "JOINT"
+        lines.extend([f"{pad}{head} {clip.names[j]}", f"{pad}{{", f"{pad}  OFFSET {numbers}"])
+        chans = [axis_name[a] for a in order]
+        if (parents[j] < 0 and root_channels == 6) or (parents[j] >= 0 and slides[j]):
+            chans = ["Xposition", "Yposition", "Zposition"] + chans
+        lines.append(f"{pad}  CHANNELS {len(chans)} {' '.join(chans)}")
+        columns.append(j)
+        for k in children[j]:
+            write(k, depth + 1)
+        lines.append(f"{pad}}}")
+
+    for j in range(n):
+        if parents[j] < 0:
+            write(j, 0)
+    local = turn.copy()
+    local[:, inner] = np.swapaxes(turn[:, parents[inner]], -1, -2) @ turn[:, inner]
+    blocks = []
+    for j in columns:
+        angles = Rotation.from_matrix(local[:, j]).as_euler(order, degrees=True)
+        if (parents[j] < 0 and root_channels == 6) or (parents[j] >= 0 and slides[j]):
+            blocks.append(moved[:, j] * scale)
+        blocks.append(angles)
+    values = np.concatenate(blocks, axis=1) if blocks else np.zeros((n_f, 0))
+    lines.extend(["MOTION", f"Frames: {n_f}", f"Frame Time: {1.0 / clip.fps:.8f}"])
+    lines.extend(" ".join(f"{v:.6f}" for v in row) for row in values)
+    return "\n".join(lines) + "\n"

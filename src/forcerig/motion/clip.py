@@ -12,7 +12,7 @@ import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.transform import Rotation
+from scipy.spatial.transform import Rotation, Slerp
 
 from ..body.names import read_plan, roles_of
 from ..core.errors import InputError
@@ -53,6 +53,11 @@ class Clip:
         The body plan the clip is for (``humanoid``, ``quadruped`` ...), None when unknown.
     source : str
         The file it came from.
+    grounded : bool
+        Whether the reference pose stands where the motion does (glTF's bind pose); a BVH
+        file's ``OFFSET`` pose puts the root at its offset, usually the origin, while the
+        frames put it at hip height: :meth:`read_roles` then moves the reference pose onto the
+        motion's floor, under the first frame's root.
     up : (3,) float64 or None
         The clip's up axis where the file states it (Y for glTF), else None (found from the
         skeleton when retargeting).
@@ -72,6 +77,7 @@ class Clip:
     plan: str | None
     source: str
     up: np.ndarray | None = None
+    grounded: bool = True
 
     @property
     def n_frames(self) -> int:
@@ -103,6 +109,26 @@ class Clip:
         """This clip with ``roles`` (one per bone) and ``plan``."""
         return dataclasses.replace(self, roles=tuple(roles), plan=plan if plan else self.plan)
 
+    def resampled(self, fps: float) -> "Clip":
+        """This clip at another frame rate, over the same time span: rotations by spherical
+        interpolation (scipy's ``Slerp``), translations and scales linearly."""
+        if self.n_frames < 2:
+            return dataclasses.replace(self, fps=float(fps))
+        times = np.arange(self.n_frames) / self.fps
+        n_new = int(round(self.duration * fps)) + 1
+        new = np.minimum(np.arange(n_new) / fps, times[-1])
+        rotations = np.empty((n_new, self.n_bones, 4))
+        for j in range(self.n_bones):
+            rotations[:, j] = Slerp(times, Rotation.from_quat(self.rotations[:, j]))(new).as_quat()
+
+        def linear(values):
+            flat = values.reshape(self.n_frames, -1)
+            out = np.stack([np.interp(new, times, flat[:, c]) for c in range(flat.shape[1])], 1)
+            return out.reshape((n_new,) + values.shape[1:])
+
+        return dataclasses.replace(self, rotations=rotations, translations=linear(self.translations),
+                                   scales=linear(self.scales), fps=float(fps))
+
     def renamed(self, name: str) -> "Clip":
         """This clip under another name."""
         return dataclasses.replace(self, name=name)
@@ -130,10 +156,12 @@ class Clip:
             first = roles_of(self.names, self.parents, positions,
                              plan if plan not in (None, "generic") else None)
             up = _up_of(first, positions)
+        clip = self if self.grounded else self._ground(up)
         if plan is None:
             plan = read_plan(self.names, self.parents, positions, up=up)
         roles = list(roles_of(self.names, self.parents, positions,
                               plan if plan != "generic" else None, up=up))
+        roles = _skip_hip_offset_joints(roles, self.parents, positions)
         if bone_map:
             missing = sorted(set(bone_map) - set(self.names))
             if missing:
@@ -144,7 +172,55 @@ class Clip:
             for k, bone in enumerate(self.names):
                 if bone in bone_map:
                     roles[k] = bone_map[bone]
-        return dataclasses.replace(self, roles=tuple(roles), plan=plan, up=up)
+        return dataclasses.replace(clip, roles=tuple(roles), plan=plan, up=up)
+
+    def _ground(self, up) -> "Clip":
+        """The clip with its reference pose moved (root translations) so that its lowest joint
+        is on the motion's floor (the lowest any joint reaches over the frames) and its roots
+        stand under the first frame's (see ``grounded``)."""
+        up = np.asarray(up, dtype=np.float64)
+        _, rest = self.rest_world()
+        moving = self.world()[..., :3, 3]
+        floor = float((moving @ up).min())
+        roots = np.flatnonzero(np.asarray(self.parents) < 0)
+        rest_t = self.rest_translations.copy()
+        for r in roots:
+            first = moving[0, r]
+            start = first - up * float(first @ up)                   # under the first frame
+            lift = floor - float((rest @ up).min())                 # feet onto the floor
+            rest_t[r] = start + up * (float(rest[r] @ up) + lift)
+        return dataclasses.replace(self, rest_translations=rest_t, grounded=True)
+
+
+def _skip_hip_offset_joints(roles, parents, positions):
+    """CMU's legs start with a hip offset joint at the pelvis centre (``LHipJoint``, a bone of
+    no length at the hips) before the thigh (``LeftUpLeg``): where the joint read as a thigh sits
+    on its parent, the leg's roles move one joint down the chain (the offset joint gets none)."""
+    roles = list(roles)
+    parents = np.asarray(parents)
+    size = float(np.ptp(positions, axis=0).max()) or 1.0
+    children = [[] for _ in roles]
+    for j, p in enumerate(parents):
+        if p >= 0:
+            children[p].append(j)
+    for upper in ("thigh", "back_upper_leg"):
+        for side in ("L", "R"):
+            role = f"{upper}.{side}"
+            if role not in roles:
+                continue
+            j = roles.index(role)
+            p = int(parents[j])
+            if p < 0 or np.linalg.norm(positions[j] - positions[p]) > 1e-4 * size:
+                continue
+            chain = [j]
+            while len(children[chain[-1]]) == 1:
+                chain.append(children[chain[-1]][0])
+            if len(chain) < 3:
+                continue
+            shifted = [None] + [roles[k] for k in chain[:-1]]
+            for k, r in zip(chain, shifted):
+                roles[k] = r
+    return roles
 
 
 def _up_of(roles, positions: np.ndarray) -> np.ndarray:

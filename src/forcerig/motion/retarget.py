@@ -27,7 +27,7 @@ from ..body.roles import LEG_CHAINS, humanoid_structure, quadruped_structure, si
 from ..core.errors import InputError
 from .clip import Clip, rotation_part
 
-__all__ = ["Target", "Motion", "retarget", "plan_of_roles"]
+__all__ = ["Target", "Motion", "retarget", "retarget_joints", "plan_of_roles"]
 
 #: A foot is in contact where it is this close to its lowest height (fraction of the height).
 CONTACT_HEIGHT = 0.03
@@ -114,6 +114,63 @@ class Motion:
     @property
     def n_frames(self) -> int:
         return int(self.rotations.shape[0])
+
+    def local(self, parents, bind_rotations=None) -> tuple[np.ndarray, np.ndarray]:
+        """Each joint's transform relative to its parent, frame by frame: what a bone of an
+        armature is keyed with.
+
+        Parameters
+        ----------
+        parents : (j,) int
+            The rig's parents (-1 for roots).
+        bind_rotations : (j, 4) float, optional
+            World rotation (``xyzw``) of each joint in the bind pose; default identity, as
+            forcerig's joints have (a bone whose rest frame is the world's).
+
+        Returns
+        -------
+        rotations : (f, j, 4) float64
+            Local rotation ``W_parent^-1 W_joint`` (``xyzw``), world rotations ``W`` being the
+            motion's turn of the bind rotation; a root's is its world rotation.
+        translations : (f, j, 3) float64
+            Local translation: the joint's position in its parent's frame.
+        """
+        parents = np.asarray(parents, dtype=np.int64)
+        n_f, n_j = self.rotations.shape[:2]
+        turn = Rotation.from_quat(self.rotations.reshape(-1, 4))
+        if bind_rotations is not None:
+            turn = turn * Rotation.from_quat(np.tile(np.asarray(bind_rotations, float), (n_f, 1)))
+        world = turn.as_quat().reshape(n_f, n_j, 4)
+        rotations = world.copy()
+        translations = self.positions.copy()
+        inner = np.flatnonzero(parents >= 0)
+        if len(inner):
+            up = Rotation.from_quat(world[:, parents[inner]].reshape(-1, 4)).inv()
+            rotations[:, inner] = (up * Rotation.from_quat(world[:, inner].reshape(-1, 4))
+                                   ).as_quat().reshape(n_f, len(inner), 4)
+            offset = (self.positions[:, inner] - self.positions[:, parents[inner]]).reshape(-1, 3)
+            translations[:, inner] = up.apply(offset).reshape(n_f, len(inner), 3)
+        return rotations, translations
+
+    def as_clip(self, target: "Target") -> Clip:
+        """This motion as a :class:`Clip` on the target's skeleton (its bind pose the clip's
+        reference pose): to write it out (:func:`forcerig.motion.bvh.bvh_text`) or retarget it
+        again."""
+        bind_rot = Rotation.from_matrix(rotation_part(target.bind))
+        rotations, translations = self.local(target.parents, bind_rot.as_quat())
+        parents = np.asarray(target.parents)
+        rest_r = bind_rot.as_quat()
+        rest_t = target.positions.copy()
+        inner = np.flatnonzero(parents >= 0)
+        up = bind_rot[parents[inner]].inv()
+        rest_r[inner] = (up * bind_rot[inner]).as_quat()
+        rest_t[inner] = up.apply(target.positions[inner] - target.positions[parents[inner]])
+        n = len(target.names)
+        return Clip(name=self.name, names=tuple(target.names), parents=parents.copy(),
+                    rest_translations=rest_t, rest_rotations=rest_r, rest_scales=np.ones((n, 3)),
+                    rotations=rotations, translations=translations,
+                    scales=np.ones(translations.shape), fps=self.fps, roles=tuple(target.roles),
+                    plan=target.plan, source=target.source, up=target.up)
 
     def skinning(self, bind: np.ndarray) -> np.ndarray:
         """``(f, j, 3, 4)`` skinning transforms: vertex ``v`` bound to joint ``j`` goes to
@@ -240,10 +297,14 @@ def retarget(clip: Clip, target: Target, *, feet: bool = True, name: str | None 
     clip_frame = _frame({r: ref_pos[k] for r, k in clip_of.items()}, clip.up)
     G = rig_frame @ clip_frame.T
 
-    # Hip heights above each one's floor (its lowest joint in the reference pose).
+    # Hip heights above the ankles (the feet both sides have; else each one's lowest joint):
+    # the legs' length, which the root's travel scales by.
     up_rig, up_clip = rig_frame[:, 1], clip_frame[:, 1]
-    rig_floor = float(np.min(r_pos @ up_rig))
-    clip_floor = float(np.min(ref_pos @ up_clip))
+    ankles = [r for r in shared if r.split(".")[0] in ("foot", "back_foot")]
+    rig_floor = (float(np.mean([r_pos[rig_of[r]] @ up_rig for r in ankles])) if ankles
+                 else float(np.min(r_pos @ up_rig)))
+    clip_floor = (float(np.mean([ref_pos[clip_of[r]] @ up_clip for r in ankles])) if ankles
+                  else float(np.min(ref_pos @ up_clip)))
     rig_hip = float(r_pos[rig_of["hips"]] @ up_rig) - rig_floor
     clip_hip = float(ref_pos[clip_of["hips"]] @ up_clip) - clip_floor
     if not (rig_hip > 0 and clip_hip > 0):
@@ -358,32 +419,81 @@ def retarget(clip: Clip, target: Target, *, feet: bool = True, name: str | None 
             if all(r in rig_of for r in chain[:3]) and chain[2] in clip_of
             and kin[rig_of[chain[2]]] == rig_of[chain[1]]
             and kin[rig_of[chain[1]]] == rig_of[chain[0]]]  # a foot hanging from its shin
+    # A looping clip (last frame the pose of the first) is treated as a cycle: its feet's speeds
+    # and contacts wrap around, so the retargeted first and last frames are the same again.
+    loop = bool(n_f > 2 and _same_pose(clip, 0, n_f - 1))
     contact = np.zeros((n_f, len(legs)), dtype=bool)
     for k, chain in enumerate(legs):
-        foot_c = clip_of[chain[2]]
-        h = c_pos[:, foot_c] @ up_clip
+        foot = c_pos[:, clip_of[chain[2]]]
+        h = foot @ up_clip
         speed = np.zeros(n_f)
         if n_f > 1:
-            step = np.linalg.norm(np.diff(c_pos[:, foot_c], axis=0), axis=1)
-            speed = np.minimum(np.r_[step, step[-1]], np.r_[step[0], step])
+            step = np.linalg.norm(np.diff(foot, axis=0), axis=1)
+            before, after = np.r_[step[-1] if loop else step[0], step], np.r_[step, step[0] if loop else step[-1]]
+            speed = np.minimum(before, after)
         contact[:, k] = (h - h.min() < CONTACT_HEIGHT * clip_height) & (
             speed < CONTACT_SPEED * clip_height)
+        if loop:
+            contact[-1, k] = contact[0, k]
     if feet and legs:
         # Where the clip's foot is, in the rig's frame and scale, from the rig foot's rest place.
         planted = np.stack([r_pos[rig_of[c[2]]] + scale * (c_pos[:, clip_of[c[2]]]
                             - ref_pos[clip_of[c[2]]]) @ G.T for c in legs], axis=1)
         ramp = max(1, int(round(CONTACT_RAMP * clip.fps)))
-        weight = np.stack([_contact_weight(contact[:, k], ramp) for k in range(len(legs))],
+        weight = np.stack([_contact_weight(contact[:, k], ramp, loop) for k in range(len(legs))],
                           axis=1)
         band = FOOT_BAND * float(np.ptp(r_pos @ up_rig))
         rot, positions = _plant_feet(rot, positions, r_pos, legs, rig_of, planted, weight,
                                      up_rig, place, band)
-    loop = bool(n_f > 2 and _same_pose(clip, 0, n_f - 1))
     return Motion(name=name or clip.name, fps=clip.fps, rotations=rot, positions=positions,
                   contact=contact, feet=tuple(rig_of[c[2]] for c in legs),
                   mapped=tuple(sorted(mapped.items())),
                   offsets=np.array([o.as_quat() for o in offsets]), frame=G, scale=scale,
                   loop=loop)
+
+
+def retarget_joints(names, parents, roles, rest_positions, clip: Clip, *, plan=None, up=None,
+                    front=None, feet: bool = True, bind_rotations=None) -> Motion:
+    """Retarget ``clip`` onto a skeleton given as plain arrays (what an add-on or a game engine
+    holds): :func:`retarget` on a :class:`Target` made of them.
+
+    Parameters
+    ----------
+    names : sequence of str, (j,)
+    parents : (j,) int
+        Parents first, -1 for roots.
+    roles : sequence of (str or None), (j,)
+        Roles of :mod:`forcerig.body.roles` (e.g. from
+        :func:`forcerig.body.names.roles_of`).
+    rest_positions : (j, 3) float
+        Joint positions in the rest (bind) pose, in the rig's world frame.
+    clip : Clip
+        With roles (:func:`forcerig.motion.read.read_clip` reads them).
+    plan : str, optional
+        The rig's body plan (default: read from the roles).
+    up, front : (3,) float, optional
+        The rig's up and facing directions (default: found from the roles).
+    feet : bool
+        Plant the feet (two-bone IK where the clip's feet are in contact).
+    bind_rotations : (j, 4) float, optional
+        World rotations (``xyzw``) of the joints at rest (identity when omitted).
+
+    Returns
+    -------
+    Motion
+        Per frame world rotations relative to rest and positions; ``motion.local(parents,
+        bind_rotations)`` gives the local rotations and translations to key.
+    """
+    rest_positions = np.asarray(rest_positions, dtype=np.float64).reshape(-1, 3)
+    bind = np.repeat(np.eye(4)[None], len(rest_positions), axis=0)
+    if bind_rotations is not None:
+        bind[:, :3, :3] = Rotation.from_quat(np.asarray(bind_rotations, float)).as_matrix()
+    bind[:, :3, 3] = rest_positions
+    target = Target(names=tuple(str(n) for n in names),
+                    parents=np.asarray(parents, dtype=np.int64), roles=tuple(roles), bind=bind,
+                    plan=plan, up=None if up is None else np.asarray(up, float),
+                    front=None if front is None else np.asarray(front, float))
+    return retarget(clip, target, feet=feet)
 
 
 def _ancestor_list(parents, j):
@@ -525,9 +635,15 @@ def _align(onto, vectors, weights):
     return Rotation.align_vectors(onto, vectors, weights=weights)[0]
 
 
-def _contact_weight(contact, ramp):
+def _contact_weight(contact, ramp, loop=False):
     """``(f,)`` weight of a foot's planted place: 1 in contact, falling linearly to 0 over
-    ``ramp`` frames on either side, so that the foot eases into and out of its plant."""
+    ``ramp`` frames on either side, so that the foot eases into and out of its plant; for a
+    looping clip the ramps wrap around (its last frame is its first)."""
+    if loop:
+        cycle = contact[:-1]
+        tiled = _contact_weight(np.concatenate([cycle, cycle, cycle]), ramp)
+        middle = tiled[len(cycle):2 * len(cycle)]
+        return np.r_[middle, middle[:1]]
     frames = np.flatnonzero(contact)
     if not len(frames):
         return np.zeros(len(contact))

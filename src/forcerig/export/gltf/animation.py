@@ -15,8 +15,10 @@ import copy
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from ...body.names import roles_of
 from ...core.errors import InputError
 from ...io.glb import node_matrix, read_accessor
+from ...motion.retarget import Target, retarget
 
 __all__ = ["target_from_document", "motion_channels", "add_animations", "animate_document"]
 
@@ -34,7 +36,8 @@ def _skin_of(document, source):
     return int(skinned[0]["skin"]) if skinned else 0
 
 
-def target_from_document(document: dict, blob: bytes, source: str, roles=None, plan=None):
+def target_from_document(document: dict, blob: bytes, source: str, roles=None, plan=None,
+                         up=None, front=None):
     """The rig of a glTF document as a retargeting :class:`~forcerig.motion.retarget.Target`.
 
     Parameters
@@ -46,8 +49,12 @@ def target_from_document(document: dict, blob: bytes, source: str, roles=None, p
     roles : sequence or dict, optional
         One role per skin joint, or ``{joint name: role}``; default the roles kept in the
         skin's ``extras.forcerig.roles``, else read from the joint names
-        (:func:`forcerig.body.names.roles_of`, where available).
+        (:func:`forcerig.body.names.roles_of`).
     plan : str, optional
+        The rig's body plan (default: the skin's ``extras.forcerig.body.plan``, else read
+        from the roles).
+    up, front : (3,) float, optional
+        The rig's orientation (default: ``extras.forcerig.body``, else found from the roles).
 
     Returns
     -------
@@ -55,8 +62,6 @@ def target_from_document(document: dict, blob: bytes, source: str, roles=None, p
     joint_nodes : list of int
         The node of each target joint.
     """
-    from ...motion.retarget import Target
-
     skin = document["skins"][_skin_of(document, source)]
     joint_nodes = [int(k) for k in skin.get("joints") or []]
     if not joint_nodes:
@@ -82,8 +87,7 @@ def target_from_document(document: dict, blob: bytes, source: str, roles=None, p
     extras = skin.get("extras") if isinstance(skin.get("extras"), dict) else {}
     ours = extras.get("forcerig") if isinstance(extras.get("forcerig"), dict) else {}
     body = ours.get("body") if isinstance(ours.get("body"), dict) else {}
-    up = front = None
-    if body.get("up") is not None and body.get("front") is not None:
+    if up is None and front is None and body.get("up") is not None and body.get("front") is not None:
         up, front = np.asarray(body["up"], float), np.asarray(body["front"], float)
     plan = plan or body.get("plan")
     if isinstance(roles, dict):
@@ -99,11 +103,8 @@ def target_from_document(document: dict, blob: bytes, source: str, roles=None, p
 
 
 def names_to_roles(names, parents, positions, plan=None):
-    """Roles read from bone names by :mod:`forcerig.body.names` (all None before it exists)."""
-    try:
-        from ...body.names import roles_of
-    except ImportError:
-        return (None,) * len(names)
+    """Roles read from bone names (:func:`forcerig.body.names.roles_of`)."""
+    plan = plan if plan not in (None, "generic") else None
     return tuple(roles_of(list(names), np.asarray(parents), np.asarray(positions), plan))
 
 
@@ -232,24 +233,46 @@ def add_animations(document: dict, blob: bytes, animations) -> tuple[dict, bytes
     return document, bytes(data)
 
 
-def animate_document(document, blob, source, clips, *, roles=None, plan=None, feet=True):
+def animate_document(document, blob, source, clips, *, roles=None, plan=None, up=None,
+                     front=None, feet=True):
     """Retarget each clip onto the document's rig and append it as a named animation.
+
+    Parameters
+    ----------
+    document, blob
+        The parsed rig (a skinned glTF).
+    source : str
+        Its name, for messages.
+    clips : sequence of Clip
+        With roles (:meth:`~forcerig.motion.clip.Clip.read_roles`).
+    roles, plan, up, front
+        See :func:`target_from_document`.
+    feet : bool
+        See :func:`forcerig.motion.retarget.retarget`.
 
     Returns
     -------
     document, blob, motions
-    """
-    from ...motion.retarget import retarget
+        The new document and binary chunk (the input's are not changed), and each clip's
+        :class:`~forcerig.motion.retarget.Motion`.
 
-    target, joint_nodes = target_from_document(document, blob, source, roles=roles, plan=plan)
+    Raises
+    ------
+    InputError
+        The rig has no skin or no roles, or a clip cannot go onto it (another body plan, too
+        few shared roles); nothing is returned then.
+    """
+    target, joint_nodes = target_from_document(document, blob, source, roles=roles, plan=plan,
+                                               up=up, front=front)
     if all(r is None for r in target.roles):
         raise InputError("its joints have no roles and their names follow no convention "
-                         "forcerig reads: give a --map FILE.json", source)
+                         "forcerig reads (rig it with a body plan, or name its bones)", source)
     motions, animations = [], []
     for clip in clips:
         motion = retarget(clip, target, feet=feet)
         motions.append(motion)
         times = np.arange(motion.n_frames, dtype=np.float64) / motion.fps
-        animations.append((motion.name, times, motion_channels(document, joint_nodes, target, motion)))
+        animations.append((motion.name, times, motion_channels(document, joint_nodes, target,
+                                                               motion)))
     document, blob = add_animations(document, blob, animations)
     return document, blob, motions

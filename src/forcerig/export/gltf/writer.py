@@ -15,7 +15,8 @@ import numpy as np
 from ...core.errors import InputError
 from ...core.jsonable import finite_floats, json_safe, options_to_dict
 from ...io.atomic import atomic_write
-from ...io.glb import COMPONENT_DTYPE, TYPE_WIDTH, unique_names
+from ...io.glb import COMPONENT_DTYPE, TYPE_WIDTH, pack_glb, parse_glb, unique_names
+from .animation import animate_document
 
 FLOAT = 5126
 UNSIGNED_BYTE = 5121
@@ -453,12 +454,13 @@ def glb_bytes(rig, *, animation: bool = True, clips=(), feet: bool = True) -> by
     bytes
     """
     if clips:
-        from .animation import animate_document
-        from .glb import pack_glb, parse_glb
-
         document, blob = parse_glb(glb_bytes(rig, animation=False), "rig")
-        document, blob, _ = animate_document(document, blob, "rig", clips, feet=feet,
-                                             plan=getattr(rig.body, "plan", None))
+        body = getattr(rig, "body", None)
+        document, blob, _ = animate_document(
+            document, blob, os.path.basename(str(getattr(rig.model, "source", ""))) or "rig",
+            clips, feet=feet, roles=getattr(rig.skeleton, "roles", None),
+            plan=getattr(body, "plan", None), up=getattr(body, "up", None),
+            front=getattr(body, "front", None))
         return pack_glb(document, blob)
     lib_builder = _Builder()
     lib = lib_builder.lib
@@ -512,7 +514,6 @@ def glb_bytes(rig, *, animation: bool = True, clips=(), feet: bool = True) -> by
                 "edges": np.asarray(skeleton.edges, dtype=np.int64).reshape(-1, 2).tolist(),
                 "options": options_to_dict(getattr(rig, "options", None)),
                 "source": os.path.basename(str(getattr(model, "source", ""))),
-                **_body_extras(rig),
             }
         )
     }
@@ -529,20 +530,6 @@ def glb_bytes(rig, *, animation: bool = True, clips=(), feet: bool = True) -> by
         _add_animation(lib_builder, skeleton, list(range(n_joints)))
     gltf.scenes.append(lib.Scene(name="forcerig", nodes=[0, mesh_node]))
     return lib_builder.finish()
-
-
-def _body_extras(rig) -> dict:
-    """The joints' roles and the body (plan, up, front) where the rig has them."""
-    out = {}
-    roles = getattr(rig.skeleton, "roles", None)
-    if roles is not None:
-        out["roles"] = [r if r else None for r in roles]
-    body = getattr(rig, "body", None)
-    if body is not None:
-        out["body"] = {"plan": body.plan, "up": [float(v) for v in body.up],
-                       "front": [float(v) for v in body.front], "rest_pose": body.rest_pose,
-                       "naming": body.naming, "confidence": float(body.confidence)}
-    return out
 
 
 def write_glb(rig, path, *, animation: bool = True, clips=(), feet: bool = True) -> None:
