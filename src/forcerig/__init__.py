@@ -11,6 +11,8 @@ The public API::
     skeletonize(field, options) -> Skeleton     stages 7-13 (§3.3)
     bind(model, skeleton, ...) -> Binding       stage 14 (§3.4)
     pose(rig, rotations) -> vertices            forward kinematics + skinning (§3.4)
+    animate(rig, clips, out) -> [Motion]        clips (BVH, glTF, FBX, shipped) retargeted
+    read_clip(spec) -> Clip, retarget(clip, target) -> Motion
     export.write(rig, path)                     .glb, skeleton .json, RigNet .txt, .fbx
     rig_many(paths, out_dir, ...) -> BatchRun   many models in parallel, with a manifest
 
@@ -41,6 +43,9 @@ _LAZY = {
     "bind": ("binding.skinning", "bind"),
     "Binding": ("core.results", "Binding"),
     "pose": ("motion.posing", "pose"),
+    "animate": ("export.animate", "animate"),
+    "read_clip": ("motion.read", "read_clip"),
+    "retarget": ("motion.retarget", "retarget"),
     "rig": ("pipeline", "rig"),
     "Rig": ("core.results", "Rig"),
     "RigOptions": ("core.options", "RigOptions"),

@@ -81,12 +81,51 @@ def _count_leaves(skeleton) -> int:
     return sum(1 for kids in skeleton.children if not kids)
 
 
+def cmd_animate(args) -> int:
+    from ..core.errors import quote_name
+    from ..export.animate import OUTPUT_SUFFIXES, animate
+
+    output = args.output
+    if output is None:
+        output = os.path.splitext(os.path.basename(args.rig))[0] + ".animated.glb"
+    output = check_output_file(output, inputs=[args.rig, *args.clips, args.bone_map],
+                               suffixes=OUTPUT_SUFFIXES)
+    started = time.perf_counter()
+    motions = animate(args.rig, args.clips, output, bone_map=args.bone_map,
+                      feet=not args.no_feet, keep_animations=not args.replace)
+    say(args, f"rig:       {display_name(args.rig)}",
+        *(f"animation: {quote_name(m.name)}, {m.n_frames} frames at {m.fps:g} fps "
+          f"({(m.n_frames - 1) / m.fps:.2f} s{', loops' if m.loop else ''}), "
+          f"{len(m.mapped)} bones matched, root travel x{m.scale:.4g}" for m in motions),
+        f"time:      {time.perf_counter() - started:.2f} s",
+        f"wrote:     {display_name(output)}")
+    return 0
+
+
+def cmd_clips(args) -> int:
+    import json
+
+    from ..motion.read import list_library
+
+    clips = list_library()
+    if args.json:
+        print(json.dumps(clips, indent=1))
+        return 0
+    width = max(len(c["name"]) for c in clips)
+    print(f"{'name':<{width}}  {'plan':<9}  {'length':>7}  {'frames':>6}  loop  licence")
+    for c in clips:
+        print(f"{c['name']:<{width}}  {c['plan']:<9}  {c['seconds']:>6.2f}s  {c['frames']:>6}  "
+              f"{'yes ' if c['loop'] else 'no  '}  {c['licence']}")
+    return 0
+
+
 def cmd_rig(args) -> int:
     from ..export import write
     from ..pipeline import rig
 
     options = options_of(args)
-    output, fmt = output_path(args.model, args.output, args.format)
+    output, fmt = output_path(args.model, args.output, args.format,
+                              inputs=[*args.animate, args.bone_map])
     picture = check_picture(args.picture, [args.model], output) if args.picture else None
     page = check_view_options(args, output, fmt)
     if fmt == "fbx":  # find Blender before the work, not after it
@@ -104,7 +143,17 @@ def cmd_rig(args) -> int:
         with progress.stage("picture"):
             drawn = _draw(result, weights=weights)
     with progress.stage("write"):
-        write(result, output, format=fmt)
+        if args.animate:
+            from ..export.animate import animate
+
+            if fmt not in ("glb", "fbx"):
+                from ..core.errors import OptionError
+
+                raise OptionError("--animate writes animations into a .glb or .fbx, not "
+                                  f"{fmt}")
+            animate(result, args.animate, output, bone_map=args.bone_map)
+        else:
+            write(result, output, format=fmt)
         if drawn is not None:
             from ..io.atomic import atomic_write
 
@@ -354,6 +403,8 @@ def cmd_train(args) -> int:
 
 
 COMMANDS = {
+    "animate": cmd_animate,
+    "clips": cmd_clips,
     "train": cmd_train,
     "view": cmd_view,
     "rig": cmd_rig,

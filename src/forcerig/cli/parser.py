@@ -173,6 +173,13 @@ def build_parser() -> argparse.ArgumentParser:
     rig.add_argument("--picture", metavar="PNG",
                      help="also draw the mesh and skeleton from three sides into this .png file")
     _add_view_options(rig)
+    rig.add_argument("--animate", action="append", default=[], metavar="CLIP",
+                     help="retarget CLIP onto the rig as a named animation in place of the demo: "
+                          "a shipped clip (forcerig clips lists them), or a .bvh, .glb/.gltf "
+                          "or .fbx file; repeatable (needs a body plan's roles, or bone names "
+                          "of a common convention)")
+    rig.add_argument("--map", metavar="FILE.json", dest="bone_map",
+                     help="with --animate: a bone map, JSON {clip bone: role or rig bone}")
     _add_pipeline_options(rig, binding=True)
     _add_single_joint_option(rig)
 
@@ -270,6 +277,35 @@ def build_parser() -> argparse.ArgumentParser:
     _add_pipeline_options(evaluate, binding=True)
 
     _add_view_command(commands)
+
+    animate = commands.add_parser(
+        "animate", help="retarget motion clips onto a rig, write it animated",
+        description="Give a skinned rig (a .glb of forcerig's, or an artist's whose bones follow "
+                    "a common naming: Mixamo, Unity, VRM, UE, Rigify, CMU ...) each CLIP as a "
+                    "named animation: bones matched by role, rest poses aligned, rotations "
+                    "carried over, the root's travel scaled by hip height, feet planted. A clip "
+                    "is a .bvh (motion capture as it comes), a .glb/.gltf with animations "
+                    "(FILE.glb#NAME picks one; else all), an .fbx (through Blender) or a shipped "
+                    "clip's name. A clip for another body plan is refused, and nothing is "
+                    "written.")
+    animate.add_argument("rig", help="the rig: a skinned .glb or .gltf")
+    animate.add_argument("clips", nargs="+", metavar="CLIP", help="clip files or shipped names")
+    animate.add_argument("-o", "--output", metavar="OUT",
+                         help="the animated rig, .glb or .fbx (default: RIG's name with "
+                              ".animated.glb, in the current folder)")
+    animate.add_argument("--map", metavar="FILE.json", dest="bone_map",
+                         help="bone map for clips whose names no convention covers: JSON "
+                              "{clip bone: role (thigh.L, hips ...) or rig bone name}")
+    animate.add_argument("--no-feet", action="store_true",
+                         help="carry the legs' rotations as they are (no foot planting)")
+    animate.add_argument("--replace", action="store_true",
+                         help="drop the animations the rig already holds")
+    animate.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
+
+    clips = commands.add_parser("clips", help="list the shipped motion clips",
+                                description="The clips shipped with forcerig: name, body plan, "
+                                            "length, whether it loops, and licence.")
+    clips.add_argument("--json", action="store_true", help="print them as JSON")
 
     train = commands.add_parser("train", help="train a joint placement on artists' rigs",
                                 description="Learn from the artist rigs in DIR (laid out like "

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import dataclasses
 import importlib.util
+import json
 import os
 import shutil
 import subprocess
@@ -30,13 +31,15 @@ from ..core.errors import ExternalToolError, MissingDependencyError, OptionError
 from ..io.atomic import atomic_write
 from .gltf import write_glb
 
-__all__ = ["BLENDER_VARIABLE", "Blender", "find_blender", "write_fbx"]
+__all__ = ["BLENDER_VARIABLE", "Blender", "find_blender", "write_fbx", "glb_to_fbx", "fbx_to_gltf"]
 
 #: The environment variable naming the Blender (or bpy Python) to use.
 BLENDER_VARIABLE = "FORCERIG_BLENDER"
 
 #: The script Blender runs: glTF in, FBX out.
 SCRIPT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "blender_fbx.py")
+#: The script Blender runs to read an FBX clip: FBX in, glTF out.
+CLIP_SCRIPT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "blender_clip.py")
 
 HOW_TO_GET_BLENDER = (
     "writing FBX needs Blender: install it (e.g. `apt install blender`, or `pip install bpy` "
@@ -150,32 +153,82 @@ def write_fbx(rig, path, *, blender: Blender | None = None, timeout: float = 600
         raise OptionError(f"cannot write {path!r}: it is a folder")
     blender = blender or find_blender()
     with tempfile.TemporaryDirectory(prefix="forcerig-fbx-") as work:
-        source, target = os.path.join(work, "rig.glb"), os.path.join(work, "rig.fbx")
+        source = os.path.join(work, "rig.glb")
         write_glb(rig, source, clips=clips)
-        command = blender.command(SCRIPT, source, target)
-        try:
-            done = subprocess.run(command, capture_output=True, text=True, timeout=timeout,
-                                  stdin=subprocess.DEVNULL)
-        except subprocess.TimeoutExpired:
-            raise ExternalToolError(
-                f"Blender ({blender.executable}) took over {timeout:g} s to export FBX", path
-            ) from None
-        except OSError as error:
-            raise ExternalToolError(
-                f"cannot run Blender ({blender.executable}): {error.strerror or error}", path
-            ) from None
+        glb_to_fbx(source, path, blender=blender, timeout=timeout)
+
+
+def _run(blender: Blender, script: str, arguments, path: str, timeout: float, what: str):
+    command = blender.command(script, *arguments)
+    try:
+        return subprocess.run(command, capture_output=True, text=True, timeout=timeout,
+                              stdin=subprocess.DEVNULL)
+    except subprocess.TimeoutExpired:
+        raise ExternalToolError(
+            f"Blender ({blender.executable}) took over {timeout:g} s to {what}", path
+        ) from None
+    except OSError as error:
+        raise ExternalToolError(
+            f"cannot run Blender ({blender.executable}): {error.strerror or error}", path
+        ) from None
+
+
+def glb_to_fbx(source, path, *, blender: Blender | None = None, timeout: float = 600.0) -> dict:
+    """Convert a skinned ``.glb`` (ours, or one :func:`forcerig.animate` wrote) into a binary
+    FBX through Blender, atomically: the armature, the skinned meshes and every animation as a
+    baked action.
+
+    Returns
+    -------
+    dict
+        What Blender reports: ``bones``, ``meshes``, ``actions`` (one per glTF animation).
+    """
+    path = os.fspath(path)
+    blender = blender or find_blender()
+    with tempfile.TemporaryDirectory(prefix="forcerig-fbx-") as work:
+        target = os.path.join(work, "rig.fbx")
+        done = _run(blender, SCRIPT, (os.fspath(source), target), path, timeout, "export FBX")
         if done.returncode != 0 or not os.path.isfile(target) or os.path.getsize(target) == 0:
             raise ExternalToolError(
                 f"Blender ({blender.executable}, from {blender.origin}) could not export FBX: "
                 f"{_last_error(done)}", path
             )
         atomic_write(path, _chunks(target))
+    lines = [line for line in done.stdout.splitlines() if line.startswith("FORCERIG_FBX ")]
+    return json.loads(lines[-1].split(" ", 1)[1]) if lines else {}
+
+
+def fbx_to_gltf(source, folder, *, blender: Blender | None = None,
+                timeout: float = 600.0) -> str:
+    """An FBX file (a clip, or a rig) converted to ``.glb`` in ``folder`` by Blender's FBX
+    importer and glTF exporter, every action kept as an animation: how
+    :func:`forcerig.motion.read.read_clip` reads FBX clips.
+
+    Returns
+    -------
+    str
+        The ``.glb`` written.
+
+    Raises
+    ------
+    MissingDependencyError
+        No Blender.
+    ExternalToolError
+        Blender could not read the file (its message is quoted).
+    """
+    source = os.fspath(source)
+    blender = blender or find_blender()
+    target = os.path.join(os.fspath(folder), "clip.glb")
+    done = _run(blender, CLIP_SCRIPT, (source, target), source, timeout, "read the FBX")
+    if done.returncode != 0 or not os.path.isfile(target):
+        raise ExternalToolError(f"Blender could not read it as FBX: {_last_error(done)}", source)
+    return target
 
 
 def _last_error(done: subprocess.CompletedProcess) -> str:
     lines = [line.strip() for line in (done.stderr or "").splitlines() if line.strip()]
     for line in reversed(lines):
-        if line.startswith("FORCERIG_FBX_ERROR "):
+        if line.startswith(("FORCERIG_FBX_ERROR ", "FORCERIG_CLIP_ERROR ")):
             return line.split(" ", 1)[1]
     if lines:
         return lines[-1][:300]

@@ -218,11 +218,25 @@ def parse_bvh(text: str, source: str, *, name: str = "clip"):
                                                   degrees=True).as_quat()
     identity = np.zeros((n, 4))
     identity[:, 3] = 1.0
+    parents_array = np.array(parents, dtype=np.int64)
     return Clip(name=name, names=tuple(names), parents=np.array(parents, dtype=np.int64),
                 rest_translations=offsets, rest_rotations=identity, rest_scales=np.ones((n, 3)),
                 rotations=rotations, translations=translations,
                 scales=np.ones((frames, n, 3)), fps=_rate(frame_time),
-                roles=(None,) * n, plan=None, source=source, up=None, grounded=False)
+                roles=(None,) * n, plan=None, source=source, up=None,
+                grounded=_offsets_stand(offsets, parents_array, translations))
+
+
+def _offsets_stand(offsets, parents, translations):
+    """Whether the ``OFFSET`` pose stands where the motion does: its roots start within a tenth
+    of the skeleton's size of their offsets. CMU's roots have a zero offset and start at hip
+    height: their rest pose is then put on the motion's floor (:meth:`.clip.Clip.read_roles`)."""
+    rest = np.zeros_like(offsets)
+    for j, p in enumerate(parents):
+        rest[j] = offsets[j] + (rest[p] if p >= 0 else 0.0)
+    size = float(np.ptp(rest, axis=0).max()) or 1.0
+    roots = parents < 0
+    return bool(np.linalg.norm(translations[0, roots] - offsets[roots], axis=1).max() < 0.1 * size)
 
 
 def _rate(frame_time):
@@ -304,9 +318,8 @@ def bvh_text(clip, *, order: str = "ZXY", scale: float = 1.0, end_sites: bool = 
 
     def write(j, depth):
         pad = "  " * depth
+        # a root's offset is where the rest pose stands (position channels then replace it)
         offset = (rest_pos[j] - (rest_pos[parents[j]] if parents[j] >= 0 else 0.0)) * scale
-        if parents[j] < 0:
-            offset = np.zeros(3)
         numbers = " ".join(f"{v:.6f}" for v in offset)
         if end[j]:
             lines.extend([f"{pad}End Site", f"{pad}{{", f"{pad}  OFFSET {numbers}", f"{pad}}}"])

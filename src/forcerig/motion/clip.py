@@ -17,7 +17,7 @@ from scipy.spatial.transform import Rotation, Slerp
 from ..body.names import read_plan, roles_of
 from ..core.errors import InputError
 
-__all__ = ["Clip", "trs_matrices", "forward_kinematics", "rotation_part"]
+__all__ = ["Clip", "trs_matrices", "forward_kinematics", "rotation_part", "plan_of_roles"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -151,45 +151,60 @@ class Clip:
             ``bone_map`` names a bone the clip does not have.
         """
         _, positions = self.rest_world()
-        up = self.up
-        if up is None:  # BVH: Y-up by the format, Z-up from Blender; read from the body
-            first = roles_of(self.names, self.parents, positions,
-                             plan if plan not in (None, "generic") else None)
-            up = _up_of(first, positions)
-        clip = self if self.grounded else self._ground(up)
-        if plan is None:
-            plan = read_plan(self.names, self.parents, positions, up=up)
-        roles = list(roles_of(self.names, self.parents, positions,
-                              plan if plan != "generic" else None, up=up))
-        roles = _skip_hip_offset_joints(roles, self.parents, positions)
         if bone_map:
             missing = sorted(set(bone_map) - set(self.names))
             if missing:
                 raise InputError(f"the bone map names bones the clip does not have: "
                                  f"{', '.join(missing[:5])}", self.source)
+
+        def mapped(roles):
+            if not bone_map:
+                return list(roles)
             given = set(bone_map.values())
-            roles = [None if r in given else r for r in roles]
-            for k, bone in enumerate(self.names):
-                if bone in bone_map:
-                    roles[k] = bone_map[bone]
+            return [bone_map.get(bone, None if r in given else r)
+                    for bone, r in zip(self.names, roles)]
+
+        up = self.up
+        first = None
+        if up is None or not self.grounded:  # BVH: Y-up by the format, Z-up from Blender
+            first = mapped(roles_of(self.names, self.parents, positions,
+                                    plan if plan not in (None, "generic") else None))
+        if up is None:
+            up = _up_of(first, positions)
+        clip = self if self.grounded else self._ground(up, first)
+        if plan is None:
+            plan = read_plan(self.names, self.parents, positions, up=up)
+        roles = list(roles_of(self.names, self.parents, positions,
+                              plan if plan != "generic" else None, up=up))
+        roles = mapped(_skip_hip_offset_joints(roles, self.parents, positions))
+        if bone_map and plan in (None, "generic"):
+            plan = plan_of_roles(roles) or plan
         return dataclasses.replace(clip, roles=tuple(roles), plan=plan, up=up)
 
-    def _ground(self, up) -> "Clip":
-        """The clip with its reference pose moved (root translations) so that its lowest joint
-        is on the motion's floor (the lowest any joint reaches over the frames) and its roots
-        stand under the first frame's (see ``grounded``)."""
+    def _ground(self, up, roles=None) -> "Clip":
+        """The clip with its reference pose moved (root translations) so that it stands on
+        the motion's floor and its roots under the first frame's (see ``grounded``): its
+        lowest joint at the lowest any joint reaches in the motion."""
         up = np.asarray(up, dtype=np.float64)
         _, rest = self.rest_world()
         moving = self.world()[..., :3, 3]
-        floor = float((moving @ up).min())
-        roots = np.flatnonzero(np.asarray(self.parents) < 0)
+        lift = float((moving @ up).min()) - float((rest @ up).min())
         rest_t = self.rest_translations.copy()
-        for r in roots:
+        for r in np.flatnonzero(np.asarray(self.parents) < 0):
             first = moving[0, r]
             start = first - up * float(first @ up)                   # under the first frame
-            lift = floor - float((rest @ up).min())                 # feet onto the floor
-            rest_t[r] = start + up * (float(rest[r] @ up) + lift)
+            rest_t[r] = start + up * (float(rest[r] @ up) + lift)    # feet onto the floor
         return dataclasses.replace(self, rest_translations=rest_t, grounded=True)
+
+
+def plan_of_roles(roles) -> str | None:
+    """The body plan a set of roles belongs to (None when it says nothing)."""
+    roles = {r for r in roles if r}
+    if any(r.startswith(("front_", "back_")) for r in roles):
+        return "quadruped"
+    if any(r.startswith(("upper_arm", "forearm", "thigh")) for r in roles):
+        return "humanoid"
+    return None
 
 
 def _skip_hip_offset_joints(roles, parents, positions):

@@ -7,6 +7,7 @@ bones' roles are read from their names (:func:`forcerig.body.names.roles_of`) as
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 from dataclasses import dataclass
@@ -87,4 +88,5 @@ def library_clip(name: str, *, plan: str | None = None, folder=None):
                          name)
     entry = next((e for e in found if e.plan == plan), found[0])
     clip = read_gltf_clip(entry.file, entry.animation)
-    return clip.read_roles(plan=entry.plan).renamed(entry.name)
+    return dataclasses.replace(clip.read_roles(plan=entry.plan), name=entry.name,
+                               source=f"{entry.name} (shipped clip)")

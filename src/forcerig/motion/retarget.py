@@ -25,14 +25,17 @@ from scipy.spatial.transform import Rotation
 
 from ..body.roles import LEG_CHAINS, humanoid_structure, quadruped_structure, side_of
 from ..core.errors import InputError
-from .clip import Clip, rotation_part
+from .clip import Clip, plan_of_roles, rotation_part
 
 __all__ = ["Target", "Motion", "retarget", "retarget_joints", "plan_of_roles"]
 
 #: A foot is in contact where it is this close to its lowest height (fraction of the height).
 CONTACT_HEIGHT = 0.03
-#: ... and moves less than this per frame (fraction of the height).
-CONTACT_SPEED = 0.01
+#: ... and rises or falls slower than this (heights per second).
+CONTACT_RISE = 0.3
+#: A clip is in place where its hips move less than this over the ground (fraction of the
+#: height) in the whole clip.
+IN_PLACE = 0.05
 #: Feet may sink below the clip's (scaled) foot by this much (fraction of the height).
 FOOT_BAND = 0.005
 #: Seconds over which a foot eases into and out of its planted place.
@@ -97,6 +100,8 @@ class Motion:
         Rig hip height over clip hip height.
     loop : bool
         The clip's first and last frames hold the same pose.
+    advance : (f, 3) float64
+        The forward travel given to an in-place locomotion clip (zeros otherwise).
     """
 
     name: str
@@ -110,6 +115,7 @@ class Motion:
     frame: np.ndarray
     scale: float
     loop: bool
+    advance: np.ndarray
 
     @property
     def n_frames(self) -> int:
@@ -183,16 +189,6 @@ class Motion:
         return out
 
 
-def plan_of_roles(roles) -> str | None:
-    """The body plan a set of roles belongs to (None when it says nothing)."""
-    roles = {r for r in roles if r}
-    if any(r.startswith(("front_", "back_")) for r in roles):
-        return "quadruped"
-    if any(r.startswith(("upper_arm", "forearm", "thigh")) for r in roles):
-        return "humanoid"
-    return None
-
-
 def _structure(plan):
     if plan == "quadruped":
         return dict(quadruped_structure(n_spine=6, n_neck=4, n_tail=10, jaw=True, ears=True))
@@ -245,7 +241,8 @@ def _snap(frame, degrees=20.0):
     return np.stack([left, out[:, 1], np.cross(left, out[:, 1])], axis=1)
 
 
-def retarget(clip: Clip, target: Target, *, feet: bool = True, name: str | None = None) -> Motion:
+def retarget(clip: Clip, target: Target, *, feet: bool = True, root_motion: bool = True,
+             name: str | None = None) -> Motion:
     """Retarget ``clip`` onto ``target``.
 
     Parameters
@@ -257,6 +254,10 @@ def retarget(clip: Clip, target: Target, *, feet: bool = True, name: str | None 
     feet : bool
         Plant the feet the clip holds on the floor (two-bone IK); off, the legs carry the
         clip's rotations unchanged.
+    root_motion : bool
+        For a walk or run made in place (the clip's hips do not travel while its feet slide
+        under them): move the rig forward so that the feet in contact stay where they land
+        (``Motion.advance``); off, the rig walks in place as the clip does.
     name : str, optional
         The motion's name (default the clip's).
 
@@ -270,11 +271,12 @@ def retarget(clip: Clip, target: Target, *, feet: bool = True, name: str | None 
         The clip is for another body plan than the rig (naming both), or fewer than two roles
         are shared.
     """
-    clip_plan = clip.plan or plan_of_roles(clip.roles)
-    rig_plan = target.plan or plan_of_roles(target.roles)
+    clip_plan = clip.plan if clip.plan not in (None, "generic") else plan_of_roles(clip.roles)
+    rig_plan = (target.plan if target.plan not in (None, "generic")
+                else plan_of_roles(target.roles))
     if clip_plan and rig_plan and clip_plan != rig_plan:
-        raise InputError(f"clip {clip.name!r} is for a {clip_plan} and the rig "
-                         f"({target.source}) is a {rig_plan}", clip.source)
+        raise InputError(f"is a clip for a {clip_plan} body and the rig {target.source} is a "
+                         f"{rig_plan}: give it a {rig_plan}'s clip", clip.source)
     plan = rig_plan or clip_plan or "humanoid"
     clip_of = {r: k for k, r in enumerate(clip.roles) if r}
     rig_of = {r: k for k, r in enumerate(target.roles) if r}
@@ -336,8 +338,8 @@ def retarget(clip: Clip, target: Target, *, feet: bool = True, name: str | None 
     clip_by_name = {n: c for c, n in enumerate(clip.names)}
     taken = set(mapped.values())
     by_name = {}
-    for j, name in enumerate(target.names):
-        c = clip_by_name.get(name)
+    for j, bone in enumerate(target.names):
+        c = clip_by_name.get(bone)
         if j not in mapped and c is not None and c not in taken and clip.roles[c] is None:
             mapped[j] = by_name[j] = c
     rig_children = [[] for _ in range(n_j)]
@@ -411,45 +413,93 @@ def retarget(clip: Clip, target: Target, *, feet: bool = True, name: str | None 
         moved = c_pos[:, c] - c_pos[:, pc] - turned
         if np.abs(moved).max() > 1e-9 * clip_height:
             extra[j] = moved @ G.T * scale
-    place = _Placer(r_pos, kin, order, hips_r, top, travel, extra)
-    positions = place(rot)
 
-    # Feet: contact from the clip; planted by two-bone IK on the rig.
+    # Feet: contact from the clip (a foot near its lowest, not rising or falling).
     legs = [chain for chain in LEG_CHAINS.get(plan, ())
-            if all(r in rig_of for r in chain[:3]) and chain[2] in clip_of
-            and kin[rig_of[chain[2]]] == rig_of[chain[1]]
-            and kin[rig_of[chain[1]]] == rig_of[chain[0]]]  # a foot hanging from its shin
+            if chain[2] in rig_of and chain[2] in clip_of]
+    # the legs IK can solve: thigh, shin and a foot hanging from its shin, on the rig
+    solvable = [k for k, chain in enumerate(legs) if all(r in rig_of for r in chain[:3])
+                and kin[rig_of[chain[2]]] == rig_of[chain[1]]
+                and kin[rig_of[chain[1]]] == rig_of[chain[0]]]
     # A looping clip (last frame the pose of the first) is treated as a cycle: its feet's speeds
     # and contacts wrap around, so the retargeted first and last frames are the same again.
     loop = bool(n_f > 2 and _same_pose(clip, 0, n_f - 1))
     contact = np.zeros((n_f, len(legs)), dtype=bool)
     for k, chain in enumerate(legs):
-        foot = c_pos[:, clip_of[chain[2]]]
-        h = foot @ up_clip
-        speed = np.zeros(n_f)
+        h = c_pos[:, clip_of[chain[2]]] @ up_clip
+        rise = np.zeros(n_f)
         if n_f > 1:
-            step = np.linalg.norm(np.diff(foot, axis=0), axis=1)
-            before, after = np.r_[step[-1] if loop else step[0], step], np.r_[step, step[0] if loop else step[-1]]
-            speed = np.minimum(before, after)
+            step = np.abs(np.diff(h)) * clip.fps
+            before = np.r_[step[-1] if loop else step[0], step]
+            after = np.r_[step, step[0] if loop else step[-1]]
+            rise = np.minimum(before, after)
         contact[:, k] = (h - h.min() < CONTACT_HEIGHT * clip_height) & (
-            speed < CONTACT_SPEED * clip_height)
+            rise < CONTACT_RISE * clip_height)
         if loop:
             contact[-1, k] = contact[0, k]
-    if feet and legs:
-        # Where the clip's foot is, in the rig's frame and scale, from the rig foot's rest place.
-        planted = np.stack([r_pos[rig_of[c[2]]] + scale * (c_pos[:, clip_of[c[2]]]
-                            - ref_pos[clip_of[c[2]]]) @ G.T for c in legs], axis=1)
-        ramp = max(1, int(round(CONTACT_RAMP * clip.fps)))
-        weight = np.stack([_contact_weight(contact[:, k], ramp, loop) for k in range(len(legs))],
-                          axis=1)
+    ramp = max(1, int(round(CONTACT_RAMP * clip.fps)))
+    weight = np.stack([_contact_weight(contact[:, k], ramp, loop) for k in range(len(legs))],
+                      axis=1) if legs else np.zeros((n_f, 0))
+    # Where the clip's feet are, in the rig's frame and scale, from the rig feet's rest places.
+    planted = np.stack([r_pos[rig_of[c[2]]] + scale * (c_pos[:, clip_of[c[2]]]
+                        - ref_pos[clip_of[c[2]]]) @ G.T for c in legs], axis=1) if legs else None
+    advance = np.zeros((n_f, 3))
+    if root_motion and legs and _in_place(c_pos[:, clip_of["hips"]], up_clip, clip_height):
+        advance = _travel_from_feet(planted, contact, up_rig)
+        if not _steady(advance, IN_PLACE * float(np.ptp(r_pos @ up_rig))):
+            advance = np.zeros((n_f, 3))  # feet shuffling on the spot (a jump, an idle)
+        planted = planted + advance[:, None]
+        for j in travel:
+            travel[j] = travel[j] + advance
+    place = _Placer(r_pos, kin, order, hips_r, top, travel, extra)
+    positions = place(rot)
+    if feet and solvable:
         band = FOOT_BAND * float(np.ptp(r_pos @ up_rig))
-        rot, positions = _plant_feet(rot, positions, r_pos, legs, rig_of, planted, weight,
-                                     up_rig, place, band)
+        rot, positions = _plant_feet(rot, positions, r_pos, [legs[k] for k in solvable], rig_of,
+                                     planted[:, solvable], weight[:, solvable], up_rig, place,
+                                     band)
     return Motion(name=name or clip.name, fps=clip.fps, rotations=rot, positions=positions,
                   contact=contact, feet=tuple(rig_of[c[2]] for c in legs),
                   mapped=tuple(sorted(mapped.items())),
                   offsets=np.array([o.as_quat() for o in offsets]), frame=G, scale=scale,
-                  loop=loop)
+                  loop=loop, advance=advance)
+
+
+def _in_place(hips, up, height):
+    """Whether the clip's hips stay where they are (over the ground) through the clip: an
+    in-place walk or run, made for engines that move the character themselves."""
+    ground = hips - np.outer(hips @ up, up)
+    return bool(np.ptp(ground, axis=0).max() < IN_PLACE * height)
+
+
+def _steady(advance, least):
+    """Whether ``advance`` is a journey: at least ``least`` from start to end, and mostly
+    straight (the distance covered is at least 80% of the path's length)."""
+    net = float(np.linalg.norm(advance[-1] - advance[0]))
+    path = float(np.linalg.norm(np.diff(advance, axis=0), axis=1).sum())
+    return net >= least and net >= 0.8 * path
+
+
+def _travel_from_feet(planted, contact, up):
+    """``(f, 3)`` forward travel that holds the feet in contact still: frame to frame, minus
+    the mean motion over the ground of the feet in contact at both frames; where no foot is
+    down (a run's flight), the speed of the nearest frames that have one."""
+    n_f = len(planted)
+    if n_f < 2:
+        return np.zeros((n_f, 3))
+    step = np.diff(planted, axis=0)                               # (f-1, k, 3)
+    step = step - np.einsum("fk,a->fka", step @ up, up)           # over the ground only
+    w = (contact[1:] & contact[:-1]).astype(np.float64)            # (f-1, k)
+    total = w.sum(axis=1)
+    velocity = np.zeros((n_f - 1, 3))
+    have = total > 1e-9
+    if not have.any():
+        return np.zeros((n_f, 3))
+    velocity[have] = -np.einsum("fk,fka->fa", w[have], step[have]) / total[have, None]
+    frames = np.arange(n_f - 1)
+    for a in range(3):
+        velocity[~have, a] = np.interp(frames[~have], frames[have], velocity[have, a])
+    return np.vstack([np.zeros((1, 3)), np.cumsum(velocity, axis=0)])
 
 
 def retarget_joints(names, parents, roles, rest_positions, clip: Clip, *, plan=None, up=None,
@@ -708,6 +758,9 @@ def _two_bone(rot, positions, frames, hip, knee, ankle, goals, rest):
     # the angle at the hip between hip->goal and hip->knee (law of cosines)
     cos_hip = np.clip((la ** 2 + reach ** 2 - lb ** 2) / (2 * la * reach), -1, 1)
     direction = to_goal / distance[:, None]
+    # the bend axis, square to the hip-goal line (a goal off the leg's plane tilts the plane)
+    normal = normal - direction * np.einsum("ka,ka->k", normal, direction)[:, None]
+    normal /= np.maximum(np.linalg.norm(normal, axis=1), 1e-12)[:, None]
     knee_dir = Rotation.from_rotvec(normal * np.arccos(cos_hip)[:, None]).apply(direction)
     new_b = a + knee_dir * la
     shin = goals - new_b

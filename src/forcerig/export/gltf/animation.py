@@ -18,7 +18,7 @@ from scipy.spatial.transform import Rotation
 from ...body.names import roles_of
 from ...core.errors import InputError
 from ...io.glb import node_matrix, read_accessor
-from ...motion.retarget import Target, retarget
+from ...motion.retarget import Target, plan_of_roles, retarget
 
 __all__ = ["target_from_document", "motion_channels", "add_animations", "animate_document"]
 
@@ -98,6 +98,8 @@ def target_from_document(document: dict, blob: bytes, source: str, roles=None, p
             roles = tuple(r if isinstance(r, str) else None for r in kept)
         else:
             roles = names_to_roles(names, parents, bind[:, :3, 3], plan)
+    if plan is None:
+        plan = plan_of_roles(roles)
     return Target(names=names, parents=parents, roles=tuple(roles), bind=bind, plan=plan,
                   up=up, front=front, source=source), joint_nodes
 
