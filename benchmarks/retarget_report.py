@@ -96,6 +96,9 @@ def artist_rigs(plans):
             continue
         sk = ref.skeleton
         roles = roles_of(sk.names, sk.parents, sk.positions, plan)
+        if "hips" not in roles:
+            print(f"  skip {folder}/{name}: its bone names give no roles")
+            continue
         bind = np.repeat(np.eye(4)[None], sk.n_joints, axis=0)
         bind[:, :3, 3] = sk.positions
         target = Target(names=tuple(sk.names), parents=np.asarray(sk.parents), roles=roles,
@@ -182,13 +185,13 @@ def bone_pairs(target, clip, plan):
 
 
 def skin_positions(vertices, weights, motion, target, frames):
-    """Skinned vertices ``(len(frames), n, 3)`` by linear blend skinning."""
+    """Skinned vertices ``(len(frames), n, 3)`` by linear blend skinning: per frame the
+    weighted sum of the joints' ``3 x 4`` transforms, one matrix product."""
     m = motion.skinning(target.bind)[frames]                      # (f, j, 3, 4)
-    homogeneous = np.c_[vertices, np.ones(len(vertices))]
     out = np.empty((len(frames), len(vertices), 3))
     for i in range(len(frames)):
-        per_joint = np.einsum("jab,nb->nja", m[i], homogeneous)     # (n, j, 3)
-        out[i] = np.einsum("nj,nja->na", weights, per_joint)
+        blended = (weights @ m[i].reshape(len(m[i]), 12)).reshape(-1, 3, 4)   # (n, 3, 4)
+        out[i] = np.einsum("nab,nb->na", blended[:, :, :3], vertices) + blended[:, :, 3]
     return out
 
 

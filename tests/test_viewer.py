@@ -359,3 +359,54 @@ def test_a_skin_forcerig_cannot_read_still_gets_a_page(rig_file, tmp_path):
                                                                  for n in g["nodes"]]))
     with pytest.raises(InputError):
         viewer_html(plain)
+
+
+def test_the_viewer_lists_the_animations_and_plays_the_one_picked(browser, tmp_path):
+    """A rig animated with two clips: the page lists both, plays the one picked, and at a
+    key's time three.js skins the mesh where forcerig's retargeted motion puts it."""
+    import forcerig
+    from test_animate import figure_rig
+
+    rig = figure_rig()
+    path = tmp_path / "figure.glb"
+    motions = forcerig.animate(rig, ["walk", "wave"], path)
+    page = browser.new_page(viewport=VIEWPORT)
+    problems = []
+    page.on("pageerror", lambda e: problems.append(str(e)))
+    page.goto("file://" + os.path.abspath(write_viewer(path)))
+    page.wait_for_function("window.forcerigViewer && (forcerigViewer.ready || forcerigViewer.error)",
+                           timeout=30000)
+    assert page.evaluate("forcerigViewer.error") is None
+    assert page.evaluate("forcerigViewer.animations()") == ["walk", "wave"]
+    assert page.evaluate("forcerigViewer.animationName()") == "walk"
+    options = page.locator("#animation option").all_text_contents()
+    assert [o.split(" (")[0] for o in options] == ["walk", "wave"]
+    page.select_option("#animation", "1")
+    assert page.evaluate("forcerigViewer.animationName()") == "wave"
+    wave = motions[1]
+    frame = 20
+    page.evaluate(f"forcerigViewer.setPlaying(false); forcerigViewer.setAnimationTime({frame / wave.fps})")
+    n = page.evaluate("forcerigViewer.vertexCount")
+    shown = np.array(page.evaluate("forcerigViewer.skinnedPositions()")).reshape(n, 3)
+    m = wave.skinning(np.repeat(np.eye(4)[None], rig.skeleton.n_joints, axis=0)
+                      * 0 + _bind(rig.skeleton.positions))[frame]
+    joint = rig.binding.joints[:, 0]
+    ours = np.einsum("nab,nb->na", m[joint][:, :, :3], rig.model.input_vertices) + m[joint][:, :, 3]
+    height = np.ptp(rig.model.input_vertices, axis=0).max()
+    # the page's vertices may be reordered by the importer: compare as sets, nearest first
+    from scipy.spatial import cKDTree
+
+    distance, _ = cKDTree(ours).query(shown)
+    assert distance.max() < 1e-4 * height
+    rest = rig.model.input_vertices
+    assert np.linalg.norm(ours - rest, axis=1).max() > 0.02 * height   # it did move
+    assert page.evaluate("forcerigViewer.playAnimation('walk')") is True
+    assert page.evaluate("forcerigViewer.animationName()") == "walk"
+    assert problems == []
+    page.close()
+
+
+def _bind(positions):
+    bind = np.repeat(np.eye(4)[None], len(positions), axis=0)
+    bind[:, :3, 3] = positions
+    return bind

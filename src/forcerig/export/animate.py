@@ -17,6 +17,7 @@ from ..io.glb import pack_glb, parse_glb
 from ..motion.clip import Clip
 from ..motion.gltf_clip import load_gltf
 from ..motion.read import read_bone_map, read_clips
+from .fbx import fbx_to_gltf, find_blender, glb_to_fbx
 from .gltf.animation import animate_document, target_from_document
 from .gltf.writer import glb_bytes
 
@@ -24,12 +25,6 @@ __all__ = ["animate", "animated_glb"]
 
 #: What ``animate`` writes, by suffix.
 OUTPUT_SUFFIXES = (".glb", ".fbx")
-
-
-def _fbx_reader():
-    from .fbx import fbx_to_gltf  # Blender is looked for only when an FBX clip is given
-
-    return fbx_to_gltf
 
 
 def animated_glb(rig, clips, *, bone_map=None, feet: bool = True, keep_animations: bool = True):
@@ -79,7 +74,7 @@ def animated_glb(rig, clips, *, bone_map=None, feet: bool = True, keep_animation
     read = [c for c in clips if isinstance(c, Clip)]
     specs = [c for c in clips if not isinstance(c, Clip)]
     if specs:
-        fbx = _fbx_reader() if any(str(s).lower().endswith(".fbx") for s in specs) else None
+        fbx = fbx_to_gltf if any(str(s).lower().endswith(".fbx") for s in specs) else None
         read = read + read_clips(specs, plan=target.plan, bone_map=mapping, fbx_to_gltf=fbx)
     if not read:
         raise OptionError("no clip given: name a BVH, glTF or FBX file or a shipped clip")
@@ -108,8 +103,6 @@ def animate(rig, clips, output=None, *, bone_map=None, feet: bool = True,
             raise OptionError(f"cannot write {os.fspath(output)!r}: an animated rig is written "
                               f"as {' or '.join(OUTPUT_SUFFIXES)}")
         if suffix == ".fbx":
-            from .fbx import find_blender  # FBX only: found before the work
-
             blender = find_blender()
     data, motions = animated_glb(rig, clips, bone_map=bone_map, feet=feet,
                                  keep_animations=keep_animations)
@@ -118,8 +111,6 @@ def animate(rig, clips, output=None, *, bone_map=None, feet: bool = True,
     if suffix == ".glb":
         atomic_write(output, [data])
     else:
-        from .fbx import glb_to_fbx
-
         with tempfile.TemporaryDirectory(prefix="forcerig-animate-") as work:
             source = os.path.join(work, "rig.glb")
             with open(source, "wb") as handle:

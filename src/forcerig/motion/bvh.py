@@ -20,6 +20,8 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ..core.errors import InputError
+from ..io.formats import decode_text, read_bytes
+from .clip import Clip, euler_quats, rotation_part
 
 __all__ = ["read_bvh", "parse_bvh", "bvh_text"]
 
@@ -44,8 +46,6 @@ def read_bvh(path) -> "Clip":
     InputError
         Missing, unreadable or malformed (the message names the line and what was expected).
     """
-    from ..io.formats import decode_text, read_bytes
-
     source = os.fspath(path)
     text = decode_text(read_bytes(source, source), "BVH", source)
     name = os.path.splitext(os.path.basename(source))[0]
@@ -98,8 +98,6 @@ class _Tokens:
 
 def parse_bvh(text: str, source: str, *, name: str = "clip"):
     """Parse the text of a BVH file (see :func:`read_bvh`)."""
-    from .clip import Clip
-
     lines = text.splitlines()
     motion_line = next((k for k, line in enumerate(lines) if line.strip().upper() == "MOTION"),
                        None)
@@ -214,8 +212,7 @@ def parse_bvh(text: str, source: str, *, name: str = "clip"):
                 raise InputError(f"BVH joint {names[j]} repeats a rotation axis ({order})",
                                  source)
             # Channels apply left to right about the joint's moving axes: intrinsic Euler angles.
-            rotations[:, j] = Rotation.from_euler(order, np.stack(angles, axis=1),
-                                                  degrees=True).as_quat()
+            rotations[:, j] = euler_quats(order, np.stack(angles, axis=1))
     identity = np.zeros((n, 4))
     identity[:, 3] = 1.0
     parents_array = np.array(parents, dtype=np.int64)
@@ -290,8 +287,6 @@ def bvh_text(clip, *, order: str = "ZXY", scale: float = 1.0, end_sites: bool = 
     -------
     str
     """
-    from .clip import rotation_part
-
     order = order.upper()
     if sorted(order) != ["X", "Y", "Z"]:
         raise ValueError(f"order must hold X, Y and Z once each, not {order!r}")

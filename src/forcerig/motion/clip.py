@@ -17,7 +17,8 @@ from scipy.spatial.transform import Rotation, Slerp
 from ..body.names import read_plan, roles_of
 from ..core.errors import InputError
 
-__all__ = ["Clip", "trs_matrices", "forward_kinematics", "rotation_part", "plan_of_roles"]
+__all__ = ["Clip", "trs_matrices", "forward_kinematics", "rotation_part", "plan_of_roles",
+           "quat_product", "euler_quats"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -254,6 +255,36 @@ def _up_of(roles, positions: np.ndarray) -> np.ndarray:
     up = np.zeros(3)
     up[axis] = 1.0 if direction[axis] >= 0 else -1.0
     return up
+
+
+def quat_product(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """``(..., 4)`` quaternion products ``p q`` (the rotation ``q`` then ``p``), in scipy's
+    ``xyzw`` order, broadcast: ``Rotation.from_quat(p) * Rotation.from_quat(q)`` as an array
+    operation (scipy 1.17's ``Rotation.__mul__`` costs about 10 us a rotation; this, 0.05;
+    ``benchmarks/bench_bvh.py``)."""
+    p, q = np.asarray(p, dtype=np.float64), np.asarray(q, dtype=np.float64)
+    px, py, pz, pw = np.moveaxis(p, -1, 0)
+    qx, qy, qz, qw = np.moveaxis(q, -1, 0)
+    return np.stack([pw * qx + px * qw + py * qz - pz * qy,
+                     pw * qy - px * qz + py * qw + pz * qx,
+                     pw * qz + px * qy - py * qx + pz * qw,
+                     pw * qw - px * qx - py * qy - pz * qz], axis=-1)
+
+
+def euler_quats(order: str, degrees: np.ndarray) -> np.ndarray:
+    """``(f, 4)`` ``xyzw`` quaternions of intrinsic Euler angles ``(f, len(order))`` in
+    degrees (``order`` such as ``ZXY``: turn about Z, then about the turned X, then Y), as
+    ``Rotation.from_euler(order, degrees, degrees=True)`` gives them, built from scipy's
+    single-axis rotations and :func:`quat_product` (scipy's ``from_euler`` takes 15 us a
+    rotation here)."""
+    degrees = np.asarray(degrees, dtype=np.float64)
+    out = None
+    for k, axis in enumerate(order.upper()):
+        vector = np.zeros((len(degrees), 3))
+        vector[:, "XYZ".index(axis)] = np.radians(degrees[:, k])
+        turn = Rotation.from_rotvec(vector).as_quat()
+        out = turn if out is None else quat_product(out, turn)
+    return out
 
 
 def trs_matrices(translations, rotations, scales) -> np.ndarray:

@@ -19,16 +19,18 @@ import os
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
+from urllib.parse import unquote
+
 from ..core.errors import InputError
-from ..io.glb import node_matrix, parse_glb, read_accessor
+from ..io.formats import decode_text, parse_gltf_json, read_bytes
+from ..io.glb import node_matrix, parse_glb, read_accessor, unique_names
+from .clip import Clip
 
 __all__ = ["read_gltf_clip", "gltf_animation_names", "load_gltf"]
 
 
 def load_gltf(path) -> tuple[dict, bytes, str]:
     """The JSON document and first buffer of a ``.glb`` or ``.gltf`` file, and its name."""
-    from ..io.formats import decode_text, parse_gltf_json, read_bytes
-
     source = os.fspath(path)
     data = read_bytes(source, source)
     if data[:4] == b"glTF":
@@ -47,8 +49,6 @@ def load_gltf(path) -> tuple[dict, bytes, str]:
             except (ValueError, IndexError):
                 raise InputError("its buffer's data URI is not base64", source) from None
         else:
-            from urllib.parse import unquote
-
             name = os.path.join(os.path.dirname(source), unquote(uri))
             blob = read_bytes(name, name)
     return document, blob, source
@@ -90,8 +90,6 @@ def read_gltf_clip(path, animation: str | int | None = None):
 
 
 def _clip(document, blob, source, animation):
-    from .clip import Clip
-
     animations = document.get("animations") or []
     if not animations:
         raise InputError("holds no animation (a clip file needs one)", source)
@@ -204,8 +202,6 @@ def _clip(document, blob, source, animation):
 
 
 def _unique(names):
-    from ..io.glb import unique_names
-
     return tuple(unique_names(names, len(names)))
 
 

@@ -91,7 +91,9 @@ def _read_fbx(path, animation, fbx_to_gltf):
         converted = fbx_to_gltf(path, work)
         clip = read_gltf_clip(converted, animation)
     stem = os.path.splitext(os.path.basename(path))[0]
-    name = clip.name if clip.name and not clip.name.startswith("animation_") else stem
+    # Blender names an FBX take's action "Armature|Take": the take's name is the last part
+    name = clip.name.split("|")[-1] if clip.name and not clip.name.startswith("animation_") \
+        else stem
     return dataclasses.replace(clip, source=path, name=name)
 
 

@@ -451,7 +451,7 @@ def retarget(clip: Clip, target: Target, *, feet: bool = True, root_motion: bool
         planted = planted + advance[:, None]
         for j in travel:
             travel[j] = travel[j] + advance
-    place = _Placer(r_pos, kin, order, hips_r, top, travel, extra)
+    place = _Placer(r_pos, kin, order, hips_r, top, travel, extra, up_rig)
     positions = place(rot)
     if feet and solvable:
         band = FOOT_BAND * float(np.ptp(r_pos @ up_rig))
@@ -577,15 +577,25 @@ def _subtree(kin, top):
 class _Placer:
     """Joint positions of rotations: along the bones from the rest pose, then the subtree of
     ``top`` (the hips, or the hips' highest mapped ancestor below the clip's hips) moved so
-    that the hips reach their ``travel``, and every other mapped root moved by its own."""
+    that the hips reach their ``travel``, every other mapped root moved by its own, and the
+    joints neither moves (unmatched roots: a ``Root`` bone at the feet, props) carried over
+    the ground with the hips, so that the whole character goes where it walks."""
 
-    def __init__(self, rest, kin, order, hips, top, travel, extra):
+    def __init__(self, rest, kin, order, hips, top, travel, extra, up):
         self.rest, self.kin, self.order, self.hips = rest, kin, order, hips
         self.extra = extra
         self.travel = travel
-        self.moved = np.flatnonzero(_subtree(kin, top))
-        self.others = [(np.flatnonzero(_subtree(kin, j) & ~_subtree(kin, top)), t)
-                       for j, t in travel.items() if j != hips and kin[j] < 0]
+        moved = _subtree(kin, top)
+        self.moved = np.flatnonzero(moved)
+        self.others = []
+        for j, t in travel.items():
+            if j != hips and kin[j] < 0:
+                inside = _subtree(kin, j) & ~moved
+                self.others.append((np.flatnonzero(inside), t))
+                moved |= inside
+        self.left = np.flatnonzero(~moved)
+        ground = travel[hips] - np.outer(travel[hips] @ up, up)
+        self.ground = ground
 
     def __call__(self, rot):
         out = _positions(rot, self.rest, self.kin, self.order, self.extra)
@@ -593,6 +603,7 @@ class _Placer:
             out[:, joints] += t[:, None, :]
         shift = self.rest[self.hips] + self.travel[self.hips] - out[:, self.hips]
         out[:, self.moved] += shift[:, None, :]
+        out[:, self.left] += self.ground[:, None, :]
         return out
 
 

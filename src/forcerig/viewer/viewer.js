@@ -1,5 +1,6 @@
 // forcerig's rig viewer: the mesh, its skeleton drawn over it, the skin weights of the clicked
-// joint as a heat map, the demo animation and a slider per selected joint that bends it.
+// joint as a heat map, the animations (one picked from a list) and a slider per selected joint
+// that bends it.
 // three.js (FORCERIG_THREE, bundled into the page) skins the mesh on the GPU by linear blend
 // skinning as the glTF file defines it; skinnedPositions() computes the same on the CPU.
 // Everything is inside the page: the .glb is the base64 text of #forcerig-glb.
@@ -91,11 +92,12 @@
     panel.appendChild(element('h1', {}, summary.title));
     const table = element('table');
     const clip = gltf.animations[0];
+    const count = gltf.animations.length;
     const rows = [
       ['joints', summary.joints], ['bones', summary.bones], ['limb ends', summary.limb_ends],
       ['vertices', summary.vertices], ['triangles', summary.triangles],
       ['binding', summary.binding], ['joints per vertex', summary.joints_per_vertex],
-      ['animation', clip ? `${clip.name || 'animation'}` +
+      ['animation', count > 1 ? `${count} (pick one on the right)` : clip ? `${clip.name || 'animation'}` +
         (Number.isFinite(clip.duration) ? ` (${clip.duration.toFixed(1)} s)` : '') : 'none'],
       ['made by', summary.generator],
     ];
@@ -264,9 +266,14 @@
 
   // ---- posing: rest pose, the demo animation, then the sliders' bends ------------------------
   const turn = new T.Quaternion();
+  // three's mixer writes a bone only when its value changed since it last wrote it, so the
+  // bends are put on a copy of the animated rotations (`animated`), never left in the bone for
+  // the mixer to keep: a paused clip stays posed where it is, bent or not.
+  let animated = [];
   function pose(dt) {
-    bones.forEach((bone, j) => bone.quaternion.copy(restQuaternions[j]));
+    bones.forEach((bone, j) => bone.quaternion.copy(animated[j]));
     if (mixer) mixer.update(playing ? dt : 0);
+    bones.forEach((bone, j) => animated[j].copy(bone.quaternion));
     bends.forEach((state, j) => {
       if (!state.degrees) return;
       turn.setFromAxisAngle(localAxes[j][state.axis], T.MathUtils.degToRad(state.degrees));
@@ -406,6 +413,7 @@
     bones = skinned.skeleton.bones;
     parents = bones.map((b) => bones.indexOf(b.parent));
     restQuaternions = bones.map((b) => b.quaternion.clone());
+    animated = bones.map((b) => b.quaternion.clone());
     localAxes = jointAxes();
     const geometry = skinned.geometry;
     original = { material: skinned.material, colour: geometry.getAttribute('color') };
@@ -421,9 +429,28 @@
       mixer = new T.AnimationMixer(model);
       action = mixer.clipAction(gltf.animations[0]);
       action.play();
+      const picker = document.getElementById('animation');
+      gltf.animations.forEach((clip, k) => {
+        const label = `${clip.name || 'animation ' + k}` +
+          (Number.isFinite(clip.duration) ? ` (${clip.duration.toFixed(1)} s)` : '');
+        picker.appendChild(element('option', { value: String(k) }, label));
+      });
+      picker.style.display = gltf.animations.length > 1 ? '' : 'none';
+      picker.addEventListener('change', () => { playAnimation(Number(picker.value)); frame(); });
     } else {
       setPlaying(false);
       document.getElementById('play').disabled = true;
+    }
+    // one clip at a time: the picked one from its start, the others stopped; the rest pose is
+    // restored before the mixer runs (pose()), so a clip never inherits another's bones
+    function playAnimation(k) {
+      if (!mixer || !gltf.animations[k]) return false;
+      mixer.stopAllAction();  // puts the bones back at rest
+      bones.forEach((bone, j) => animated[j].copy(restQuaternions[j]));
+      action = mixer.clipAction(gltf.animations[k]);
+      action.reset().play();
+      document.getElementById('animation').value = String(k);
+      return true;
     }
     showSummary(gltf);
     frame();
@@ -460,6 +487,18 @@
         return Array.from(out);
       },
       bendAxis: (j, axis) => worldAxes[j][axis || 'bend'].toArray(),
+      jointPositions: () => {
+        pose(0);
+        return bones.map((bone) => bone.getWorldPosition(new T.Vector3()).toArray());
+      },
+      animations: () => gltf.animations.map((clip) => clip.name),
+      animationName: () => (action ? action.getClip().name : null),
+      playAnimation: (name) => {
+        const k = typeof name === 'number' ? name : gltf.animations.findIndex((c) => c.name === name);
+        const done = playAnimation(k);
+        frame();
+        return done;
+      },
       animationTime: () => (action ? action.time : null),
       setAnimationTime: (t) => { if (action) { action.time = t; frame(); } },
     });
