@@ -38,6 +38,8 @@ CONTACT_RISE = 0.3
 IN_PLACE = 0.05
 #: Feet may sink below the clip's (scaled) foot by this much (fraction of the height).
 FOOT_BAND = 0.005
+#: Roles whose rotation is carried as a turn from rest, without rest alignment.
+FEET = ("foot", "toe", "front_foot", "front_toe", "back_foot", "back_toe")
 #: Seconds over which a foot eases into and out of its planted place.
 CONTACT_RAMP = 0.1
 
@@ -368,6 +370,14 @@ def retarget(clip: Clip, target: Target, *, feet: bool = True, root_motion: bool
         if len(weights) > 1 and j not in by_name:
             weights[0] = np.inf  # the chain's own child (spine, neck) exactly
         offsets[j] = _align(clip_vec[keep], rig_vec[keep], weights)
+    # Feet and toes carry the clip's turn away from its rest, not its bones' directions: a
+    # foot's rest direction is its build (a chibi's steep foot, a realistic flat one), not a
+    # pose, and the rig's flat foot must stay flat where the clip's stays at rest.
+    for role, j in rig_of.items():
+        if j in mapped and role.split(".")[0] in FEET:
+            offsets[j] = Rotation.identity()
+            if j in leaves:
+                leaves.remove(j)
     for j in leaves:  # no bone vector: turned as the nearest aligned ancestor role
         anc = (_mapped_ancestor(target.roles[j], structure, mapped, rig_of) if j not in by_name
                else next((a for a in _ancestor_list(parents, j) if a in mapped), None))
