@@ -3,6 +3,7 @@
     PYTHONPATH=src python benchmarks/retarget_report.py                 # artists' rigs
     PYTHONPATH=src python benchmarks/retarget_report.py --rigs forcerig # forcerig's rigs
     PYTHONPATH=src python benchmarks/retarget_report.py --models        # one line per rig x clip
+    PYTHONPATH=src python benchmarks/retarget_report.py --no-feet       # without the foot IK
 
 * **Round trip**: every shipped clip onto the skeleton it was made for (``root_motion`` off):
   the largest world-rotation error (degrees) and joint-position error (fraction of the height)
@@ -195,8 +196,8 @@ def skin_positions(vertices, weights, motion, target, frames):
     return out
 
 
-def measure(target, vertices, weights, label, clip, plan):
-    motion = retarget(clip, target)
+def measure(target, vertices, weights, label, clip, plan, feet=True):
+    motion = retarget(clip, target, feet=feet)
     rig_pos = motion.positions
     c_pos = clip.world()[..., :3, 3]
     G = motion.frame
@@ -313,20 +314,24 @@ def main(argv=None) -> int:
     parser.add_argument("--rigs", choices=("artists", "forcerig"), default="artists")
     parser.add_argument("--models", action="store_true", help="one line per rig and clip")
     parser.add_argument("--skip-speed", action="store_true")
+    parser.add_argument("--no-feet", action="store_true",
+                        help="retarget without planting the feet (the comparison for the IK)")
+    parser.add_argument("--plans", default="humanoid,quadruped")
     args = parser.parse_args(argv)
     if not os.path.isdir(DATA):
         print(f"no data at {DATA}: nothing to measure")
         return 0
     round_trip()
     rigs = artist_rigs if args.rigs == "artists" else forcerig_rigs
-    for plan in ("humanoid", "quadruped"):
+    for plan in args.plans.split(","):
         clips = clips_for(plan)
         per_pack = collections.defaultdict(list)
         rows = []
         for pack, name, _, target, vertices, weights in rigs((plan,)):
             for label, clip in clips:
                 try:
-                    r = measure(target, vertices, weights, label, clip, plan)
+                    r = measure(target, vertices, weights, label, clip, plan,
+                                feet=not args.no_feet)
                 except Exception as exc:
                     print(f"  {name} x {label}: refused: {exc}")
                     continue

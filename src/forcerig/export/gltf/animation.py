@@ -171,9 +171,10 @@ def motion_channels(document: dict, joint_nodes, target, motion):
         linear = linear / np.linalg.norm(linear, axis=1, keepdims=True)
         quat = Rotation.from_matrix(linear).as_quat()
         # one hemisphere from frame to frame, so LINEAR interpolation takes the short way
-        for t in range(1, n_f):
-            if quat[t] @ quat[t - 1] < 0:
-                quat[t] = -quat[t]
+        if n_f > 1:
+            flips = np.einsum("fa,fa->f", quat[1:], quat[:-1]) < 0
+            sign = np.r_[1.0, np.where(np.cumsum(flips) % 2 == 1, -1.0, 1.0)]
+            quat *= sign[:, None]
         out.append((k, "rotation", quat.astype(np.float32)))
         translation = local[:, :3, 3]
         rest_t = np.asarray(nodes[k].get("translation", (0.0, 0.0, 0.0)), dtype=np.float64)
