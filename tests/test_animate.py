@@ -252,3 +252,22 @@ def test_blender_imports_one_action_per_clip_and_fbx_keeps_them(tmp_path, monkey
     monkeypatch.setenv("FORCERIG_BLENDER", BLENDER_PYTHON)
     motions = forcerig.animate(figure_rig(), [tmp_path / "figure.fbx"])
     assert motions[0].name in ("walk", "wave", "cmu_like_walk") and motions[0].n_frames > 2
+
+
+def test_cli_rig_refuses_bad_clips_before_rigging(tmp_path, monkeypatch, capsys):
+    import forcerig.pipeline
+
+    def never(*args, **kwargs):
+        raise AssertionError("rigged before the clips were checked")
+
+    monkeypatch.setattr(forcerig.pipeline, "rig", never)
+    model = os.path.join(DATA, "rigged_figure.bind.obj")
+    bad = tmp_path / "bad.bvh"
+    bad.write_text("HIERARCHY\nnonsense\n")
+    for clip in ("moonwalk", str(bad)):
+        assert main(["rig", model, "--animate", clip, "-o", str(tmp_path / "x.glb")]) == 2
+        assert "forcerig: error:" in capsys.readouterr().err
+    assert main(["rig", model, "--animate", "walk", "--format", "json",
+                 "-o", str(tmp_path / "x.json")]) == 2
+    assert "--animate writes animations" in capsys.readouterr().err
+    assert not list(tmp_path.glob("x.*"))

@@ -126,6 +126,19 @@ def cmd_rig(args) -> int:
     options = options_of(args)
     output, fmt = output_path(args.model, args.output, args.format,
                               inputs=[*args.animate, args.bone_map])
+    if args.animate:  # the clips are read before the rigging, and refused then
+        from ..core.errors import OptionError
+        from ..motion.read import check_clips, read_bone_map
+
+        if fmt not in ("glb", "fbx"):
+            raise OptionError(f"--animate writes animations into a .glb or .fbx, not {fmt}")
+        check_clips(args.animate)
+        if args.bone_map:
+            read_bone_map(args.bone_map, values=False)
+    elif args.bone_map:
+        from ..core.errors import OptionError
+
+        raise OptionError("--map goes with --animate")
     picture = check_picture(args.picture, [args.model], output) if args.picture else None
     page = check_view_options(args, output, fmt)
     if fmt == "fbx":  # find Blender before the work, not after it
@@ -146,11 +159,6 @@ def cmd_rig(args) -> int:
         if args.animate:
             from ..export.animate import animate
 
-            if fmt not in ("glb", "fbx"):
-                from ..core.errors import OptionError
-
-                raise OptionError("--animate writes animations into a .glb or .fbx, not "
-                                  f"{fmt}")
             animate(result, args.animate, output, bone_map=args.bone_map)
         else:
             write(result, output, format=fmt)

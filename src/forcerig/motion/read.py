@@ -18,7 +18,7 @@ from .clip import Clip
 from .gltf_clip import load_gltf, gltf_animation_names, read_gltf_clip
 from .library import library_clip, library_entries
 
-__all__ = ["read_clip", "read_clips", "read_bone_map", "list_library", "CLIP_SUFFIXES", "KNOWN_ROLES"]
+__all__ = ["read_clip", "read_clips", "check_clips", "read_bone_map", "list_library", "CLIP_SUFFIXES", "KNOWN_ROLES"]
 
 #: File suffixes :func:`read_clip` reads.
 CLIP_SUFFIXES = (".bvh", ".glb", ".gltf", ".fbx")
@@ -114,11 +114,33 @@ def read_clips(specs, **kwargs) -> list[Clip]:
     return out
 
 
-def read_bone_map(path, clip_names=None, rig_names=None, rig_roles=None) -> dict:
+def check_clips(specs, *, library=None) -> None:
+    """Refuse, before any work, what :func:`read_clip` would refuse of ``specs``: missing or
+    unreadable files (FBX files are only checked to exist: reading them needs Blender) and
+    names no shipped clip has.
+
+    Raises
+    ------
+    InputError
+    """
+    names = {e.name for e in library_entries(library)}
+    for spec in specs:
+        text = os.fspath(spec)
+        path = text.rsplit("#", 1)[0] if "#" in text and not os.path.exists(text) else text
+        if os.path.exists(path):
+            if os.path.splitext(path)[1].lower() != ".fbx":
+                read_clip(text, library=library)
+        elif text not in names:
+            read_clip(text, library=library)   # raises, saying what is wrong
+
+
+def read_bone_map(path, clip_names=None, rig_names=None, rig_roles=None, *,
+                  values: bool = True) -> dict:
     """A bone map file: a JSON object ``{clip bone: role or rig bone}``.
 
     Values that are roles (``thigh.L``, ``hips``) give the clip bone that role; values that are
-    rig bone names give it the role of that rig bone.
+    rig bone names give it the role of that rig bone. With ``values`` False only the file is
+    checked (JSON, an object of strings) and returned as it is.
 
     Returns
     -------
@@ -145,6 +167,8 @@ def read_bone_map(path, clip_names=None, rig_names=None, rig_roles=None) -> dict
                                              for k, v in data.items()):
         raise InputError("the bone map must be a JSON object of clip bone names to roles or "
                          "rig bone names", source)
+    if not values:  # the file only (before the rig exists): its values are checked later
+        return dict(data)
     rig_role = {}
     if rig_names is not None and rig_roles is not None:
         rig_role = {n: r for n, r in zip(rig_names, rig_roles) if r}
