@@ -317,14 +317,21 @@ def main(argv=None) -> int:
     parser.add_argument("--no-feet", action="store_true",
                         help="retarget without planting the feet (the comparison for the IK)")
     parser.add_argument("--plans", default="humanoid,quadruped")
+    parser.add_argument("--clips", default="", help="only clips whose label holds one of these "
+                                                    "comma-separated words")
+    parser.add_argument("--skip-round-trip", action="store_true")
     args = parser.parse_args(argv)
     if not os.path.isdir(DATA):
         print(f"no data at {DATA}: nothing to measure")
         return 0
-    round_trip()
+    if not args.skip_round_trip:
+        round_trip()
     rigs = artist_rigs if args.rigs == "artists" else forcerig_rigs
     for plan in args.plans.split(","):
         clips = clips_for(plan)
+        if args.clips:
+            words = args.clips.split(",")
+            clips = [(label, clip) for label, clip in clips if any(w in label for w in words)]
         per_pack = collections.defaultdict(list)
         rows = []
         for pack, name, _, target, vertices, weights in rigs((plan,)):
