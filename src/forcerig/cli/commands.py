@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import io
+import json
 import os
 import sys
 import time
@@ -27,12 +28,14 @@ from ..core.options import RigOptions
 from ..core.results import Rig
 from ..data import DEMO_MODEL
 from ..export import read_skeleton, write, write_posed
+from ..export.animate import OUTPUT_SUFFIXES, animate
 from ..export.fbx import find_blender
 from ..export.gltf import read_glb
 from ..export.skeleton_json import write_skeleton_json
 from ..field.rays import resolve_backend
 from ..io.atomic import atomic_write, same_file
 from ..io.model import load
+from ..motion.read import check_clips, list_library, read_bone_map
 from ..motion.posing import find_joint, parse_rotation, pose, posed_joints
 from ..pipeline import field_with, rig, skeleton_with
 from ..render import facing, render_rig
@@ -99,9 +102,49 @@ def _count_leaves(skeleton) -> int:
     return sum(1 for kids in skeleton.children if not kids)
 
 
+def cmd_animate(args) -> int:
+    output = args.output
+    if output is None:
+        output = os.path.splitext(os.path.basename(args.rig))[0] + ".animated.glb"
+    output = check_output_file(output, inputs=[args.rig, *args.clips, args.bone_map],
+                               suffixes=OUTPUT_SUFFIXES)
+    started = time.perf_counter()
+    motions = animate(args.rig, args.clips, output, bone_map=args.bone_map,
+                      feet=not args.no_feet, keep_animations=not args.replace)
+    say(args, f"rig:       {display_name(args.rig)}",
+        *(f"animation: {quote_name(m.name)}, {m.n_frames} frames at {m.fps:g} fps "
+          f"({(m.n_frames - 1) / m.fps:.2f} s{', loops' if m.loop else ''}), "
+          f"{len(m.mapped)} bones matched, root travel x{m.scale:.4g}" for m in motions),
+        f"time:      {time.perf_counter() - started:.2f} s",
+        f"wrote:     {display_name(output)}")
+    return 0
+
+
+def cmd_clips(args) -> int:
+    clips = list_library()
+    if args.json:
+        print(json.dumps(clips, indent=1))
+        return 0
+    width = max(len(c["name"]) for c in clips)
+    print(f"{'name':<{width}}  {'plan':<9}  {'length':>7}  {'frames':>6}  loop  licence")
+    for c in clips:
+        print(f"{c['name']:<{width}}  {c['plan']:<9}  {c['seconds']:>6.2f}s  {c['frames']:>6}  "
+              f"{'yes ' if c['loop'] else 'no  '}  {c['licence']}")
+    return 0
+
+
 def cmd_rig(args) -> int:
     options = options_of(args)
-    output, fmt = output_path(args.model, args.output, args.format)
+    output, fmt = output_path(args.model, args.output, args.format,
+                              inputs=[*args.animate, args.bone_map])
+    if args.animate:  # the clips are read before the rigging, and refused then
+        if fmt not in ("glb", "fbx"):
+            raise OptionError(f"--animate writes animations into a .glb or .fbx, not {fmt}")
+        check_clips(args.animate)
+        if args.bone_map:
+            read_bone_map(args.bone_map, values=False)
+    elif args.bone_map:
+        raise OptionError("--map goes with --animate")
     picture = check_picture(args.picture, [args.model], output) if args.picture else None
     page = check_view_options(args, output, fmt)
     if fmt == "fbx":  # find Blender before the work, not after it
@@ -118,7 +161,10 @@ def cmd_rig(args) -> int:
         with progress.stage("picture"):
             drawn = _draw(result, weights=weights)
     with progress.stage("write"):
-        write(result, output, format=fmt)
+        if args.animate:
+            animate(result, args.animate, output, bone_map=args.bone_map)
+        else:
+            write(result, output, format=fmt)
         if drawn is not None:
             atomic_write(picture, [drawn])
     _summarise_rig(args, result, output)
@@ -396,6 +442,8 @@ def _compile_kernels(options, progress, until: str) -> None:
 
 
 COMMANDS = {
+    "animate": cmd_animate,
+    "clips": cmd_clips,
     "train": cmd_train,
     "view": cmd_view,
     "rig": cmd_rig,

@@ -19,8 +19,9 @@ from ...core import __version__
 from ...core.errors import InputError
 from ...core.jsonable import body_to_dict, finite_floats, json_safe, options_to_dict
 from ...io.atomic import atomic_write
-from ...io.glb import COMPONENT_DTYPE, TYPE_WIDTH, unique_names
+from ...io.glb import COMPONENT_DTYPE, TYPE_WIDTH, pack_glb, parse_glb, unique_names
 from ...body.frames import BONE_AXES, bone_frames
+from .animation import animate_document
 
 FLOAT = 5126
 UNSIGNED_BYTE = 5121
@@ -465,7 +466,7 @@ def _canonical(quaternions: np.ndarray) -> np.ndarray:
     return np.where(quaternions[:, 3:4] < 0, -quaternions, quaternions)
 
 
-def glb_bytes(rig, *, animation: bool = True) -> bytes:
+def glb_bytes(rig, *, animation: bool = True, clips=(), feet: bool = True) -> bytes:
     """The skinned ``.glb`` of a rig, as bytes (see the module docstring for its content).
 
     Parameters
@@ -474,12 +475,26 @@ def glb_bytes(rig, *, animation: bool = True) -> bytes:
         Model (``input_vertices (n, 3)``, ``input_faces (m, 3)``), skeleton (``j`` joints) and
         binding (``(n, S)``).
     animation : bool
-        Add the ``demo`` animation that bends each limb in turn.
+        Add the ``demo`` animation that bends each limb in turn (when no clip is given).
+    clips : sequence of Clip
+        Motion clips (:mod:`forcerig.motion`), each retargeted onto the rig by the roles of its
+        joints and written as a glTF animation of the clip's name, in place of the demo.
+    feet : bool
+        Plant the feet of the clips (see :func:`forcerig.motion.retarget.retarget`).
 
     Returns
     -------
     bytes
     """
+    if clips:
+        document, blob = parse_glb(glb_bytes(rig, animation=False), "rig")
+        body = getattr(rig, "body", None)
+        document, blob, _ = animate_document(
+            document, blob, os.path.basename(str(getattr(rig.model, "source", ""))) or "rig",
+            clips, feet=feet, roles=getattr(rig.skeleton, "roles", None),
+            plan=getattr(body, "plan", None), up=getattr(body, "up", None),
+            front=getattr(body, "front", None))
+        return pack_glb(document, blob)
     lib_builder = _Builder()
     lib = lib_builder.lib
     skeleton, binding, model = rig.skeleton, rig.binding, rig.model
@@ -560,7 +575,7 @@ def glb_bytes(rig, *, animation: bool = True) -> bytes:
     return lib_builder.finish()
 
 
-def write_glb(rig, path, *, animation: bool = True) -> None:
+def write_glb(rig, path, *, animation: bool = True, clips=(), feet: bool = True) -> None:
     """Write a rig as a skinned, animated glTF binary, atomically.
 
     Parameters
@@ -571,9 +586,12 @@ def write_glb(rig, path, *, animation: bool = True) -> None:
         Destination ``.glb``. Written to a temporary file in the same folder, then renamed:
         an error midway leaves no file (and an existing file untouched).
     animation : bool
-        Include the ``demo`` animation that bends each limb in turn.
+        Include the ``demo`` animation that bends each limb in turn (when no clip is given).
+    clips, feet
+        See :func:`glb_bytes`.
     """
-    atomic_write(path, _lazy(lambda: glb_bytes(rig, animation=animation)))
+    atomic_write(path, _lazy(lambda: glb_bytes(rig, animation=animation, clips=clips,
+                                               feet=feet)))
 
 
 def _lazy(make):
