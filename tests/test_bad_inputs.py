@@ -4,7 +4,6 @@ awkward-but-good files (Latin-1 comments, a UTF-8 byte-order mark, CRLF) load an
 
 from __future__ import annotations
 
-import builtins
 import os
 import re
 import subprocess
@@ -74,17 +73,24 @@ def test_cli_in_a_process_of_its_own(case, tmp_path):
     assert not output.exists()
 
 
+def _refusing(path):
+    """``os.open`` as it is for a file this process may not read (the one place forcerig
+    opens an input: forcerig.formats.open_regular)."""
+    real_open = os.open
+
+    def refuse(name, *args, **kwargs):
+        if os.fspath(name) == str(path):
+            raise PermissionError(13, "Permission denied", str(name))
+        return real_open(name, *args, **kwargs)
+    return refuse
+
+
 def test_an_unreadable_file_is_named_as_such(tmp_path, monkeypatch):
     """Tests run as root, where chmod 000 does not stop reading: the open fails here."""
     path = tmp_path / "locked.obj"
     path.write_text(cube_obj_text())
 
-    def refuse(name, *args, **kwargs):
-        if os.fspath(name) == str(path):
-            raise PermissionError(13, "Permission denied", str(name))
-        return builtins.open(name, *args, **kwargs)
-
-    monkeypatch.setattr("forcerig.formats.open", refuse, raising=False)
+    monkeypatch.setattr(os, "open", _refusing(path))
     with pytest.raises(InputError, match=r"locked\.obj: cannot be read: permission denied"):
         forcerig.load(path)
 
@@ -93,12 +99,7 @@ def test_an_unreadable_file_through_the_cli(tmp_path, monkeypatch, capsys):
     path = tmp_path / "locked.stl"
     path.write_bytes(b"x" * 100)
 
-    def refuse(name, *args, **kwargs):
-        if os.fspath(name) == str(path):
-            raise PermissionError(13, "Permission denied", str(name))
-        return builtins.open(name, *args, **kwargs)
-
-    monkeypatch.setattr("forcerig.formats.open", refuse, raising=False)
+    monkeypatch.setattr(os, "open", _refusing(path))
     status = main(["field", str(path), "-q"])
     line = _one_error_line(capsys.readouterr().err)
     assert status == 2 and "locked.stl" in line and "permission denied" in line

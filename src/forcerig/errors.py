@@ -16,6 +16,9 @@ escapes is a bug in forcerig and keeps its traceback.
 ``MissingDependencyError``
     an optional package is not installed.
 
+``InputWarning`` (a warning, not an error)
+    a file read with a part left out (a texture it names outside its folder, say).
+
 File names in messages go through :func:`quote_name`, so a message is always one line.
 """
 
@@ -65,6 +68,11 @@ def one_line(text: str) -> str:
 
 class InputError(ForcerigError):
     """The mesh (or skeleton, or rig) given cannot be used: unreadable, empty, degenerate."""
+
+
+class InputWarning(UserWarning):
+    """A file was read with something left out: a material or texture it names that cannot
+    be used, or what a library reading it warned about."""
 
 
 class OptionError(ForcerigError):

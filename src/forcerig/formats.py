@@ -13,33 +13,178 @@ naming the problem in words, with the line where there is one.
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import io
 import json
+import logging
 import os
 import re
+import stat
 import struct
 
-from .errors import InputError
+from .errors import InputError, quote_name
 
 #: Bytes a text mesh file may hold: tab, line feed, vertical tab, form feed, carriage return,
 #: and everything from the space up (UTF-8 and Latin-1 text). Anything else is binary data.
 _TEXT_BYTES = bytes([9, 10, 11, 12, 13]) + bytes(range(32, 256))
 
 
-def read_bytes(path: str, source: str) -> bytes:
-    """The whole file, or an :class:`InputError` saying why it cannot be read."""
+#: The largest file forcerig reads (bytes): a bigger one is refused before it is read. A
+#: 2-million-triangle OBJ is about 0.1 GB, a textured GLB of that size well under 1 GB.
+MAX_FILE_BYTES = 2 * 2**30
+
+_KINDS = ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a named pipe (FIFO)"),
+          (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
+          (stat.S_ISSOCK, "a socket"))
+
+
+def _kind(mode: int) -> str:
+    for test, name in _KINDS:
+        if test(mode):
+            return name
+    return "not a regular file"
+
+
+def _size_text(size: int) -> str:
+    return f"{size / 2**30:.1f} GiB" if size >= 2**30 else f"{size / 2**20:.0f} MiB"
+
+
+def check_regular(path, source=None, what: str = "file") -> os.stat_result:
+    """The ``os.stat`` of ``path`` (links resolved) once it names a regular file; else an
+    :class:`InputError` saying what it is: missing, a broken link (and to what), a link loop,
+    a directory, a named pipe, a device, a socket, unreadable for want of permission.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+    source : str, optional
+        The name messages give (default: ``path``).
+    what : str
+        What the file should be, for the message (``"mesh file"``, ``"skeleton JSON"``).
+    """
+    path = os.fspath(path)
+    source = path if source is None else source
     try:
-        with open(path, "rb") as handle:
-            return handle.read()
+        status = os.stat(path)
+    except FileNotFoundError:
+        try:
+            if stat.S_ISLNK(os.lstat(path).st_mode):
+                raise InputError(f"is a broken link to {quote_name(os.readlink(path))} (which "
+                                 "does not exist)", source) from None
+        except OSError:
+            pass
+        raise InputError("no such file", source) from None
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            raise InputError("is a link loop (its symbolic links lead back to themselves)",
+                             source) from None
+        if exc.errno == errno.ENOTDIR:
+            raise InputError("no such file (a part of the path is a file, not a folder)",
+                             source) from None
+        if isinstance(exc, PermissionError):
+            raise InputError("cannot be read: permission denied (check the permissions of "
+                             "the file and its folders)", source) from None
+        raise InputError(f"cannot be read: {(exc.strerror or str(exc)).lower()}",
+                         source) from None
+    if not stat.S_ISREG(status.st_mode):
+        kind = _kind(status.st_mode)
+        through = ""
+        if os.path.islink(path):
+            through = f"leads (through a link) to {quote_name(os.path.realpath(path))}, "
+        if stat.S_ISDIR(status.st_mode):
+            raise InputError(f"{through or 'is '}{kind}, not a {what}", source)
+        raise InputError(f"{through or 'is '}{kind}, not a regular file: forcerig reads "
+                         f"{what}s only from regular files", source)
+    return status
+
+
+@contextlib.contextmanager
+def open_regular(path, source=None, what: str = "file", limit: int = MAX_FILE_BYTES):
+    """A binary file object of ``path`` and its size, once it is a regular file of at most
+    ``limit`` bytes: checked by :func:`check_regular` before it is opened, opened without
+    blocking (a named pipe put in its place cannot hang the open) and checked again on the
+    opened descriptor (``os.fstat``), so that what is read is the file that was checked.
+
+    Yields
+    ------
+    handle : binary file object
+    size : int
+        The size the descriptor reports; read no more than this.
+    """
+    path = os.fspath(path)
+    source = path if source is None else source
+    check_regular(path, source, what)
+    flags = (os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0)
+             | getattr(os, "O_CLOEXEC", 0) | getattr(os, "O_BINARY", 0))
+    try:
+        fd = os.open(path, flags)
     except PermissionError:
         raise InputError("cannot be read: permission denied (check the file's permissions)",
                          source) from None
-    except IsADirectoryError:
-        raise InputError("is a directory, not a mesh file", source) from None
-    except FileNotFoundError:
-        raise InputError("no such file", source) from None
     except OSError as exc:
-        raise InputError(f"cannot be read: {exc.strerror or exc}", source) from None
+        check_regular(path, source, what)  # changed since: say what it is now
+        raise InputError(f"cannot be read: {(exc.strerror or str(exc)).lower()}",
+                         source) from None
+    with os.fdopen(fd, "rb", buffering=0) as handle:
+        status = os.fstat(fd)
+        if not stat.S_ISREG(status.st_mode):
+            raise InputError(f"became {_kind(status.st_mode)} while being opened, not a "
+                             f"regular file: forcerig reads {what}s only from regular files",
+                             source)
+        if status.st_size > limit:
+            raise InputError(f"is {_size_text(status.st_size)}, more than the "
+                             f"{_size_text(limit)} forcerig reads from one {what}", source)
+        if hasattr(os, "set_blocking"):
+            os.set_blocking(fd, True)
+        yield handle, status.st_size
+
+
+def read_bytes(path, source=None, *, what: str = "file", limit: int = MAX_FILE_BYTES) -> bytes:
+    """The whole of a regular file, or an :class:`InputError` saying why it cannot be read.
+
+    The one way forcerig reads a file it is given (meshes, their glTF buffers and images,
+    skeletons, rigs, references, batch inputs): :func:`open_regular`'s checks, then at most the
+    size the opened file reports (a file that grows while it is read is read as it was).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+    source : str, optional
+        The name messages give (default: ``path``).
+    what : str
+        What the file should be (``"mesh file"``), for messages.
+    limit : int
+        The largest size read (:data:`MAX_FILE_BYTES`); a larger file is refused unread.
+    """
+    source = os.fspath(path) if source is None else source
+    try:
+        with open_regular(path, source, what, limit) as (handle, size):
+            chunks, left = [], size
+            while left > 0:
+                block = handle.read(min(left, 1 << 24))
+                if not block:
+                    break
+                chunks.append(block)
+                left -= len(block)
+            return b"".join(chunks)
+    except InputError:
+        raise
+    except OSError as exc:
+        raise InputError(f"cannot be read: {(exc.strerror or str(exc)).lower()}",
+                         source) from None
+
+
+def read_text(path, source=None, *, what: str = "file", limit: int = MAX_FILE_BYTES) -> str:
+    """:func:`read_bytes` decoded as UTF-8 (a byte-order mark dropped), or an
+    :class:`InputError` naming the byte that is not UTF-8 and its line."""
+    source = os.fspath(path) if source is None else source
+    data = strip_bom(read_bytes(path, source, what=what, limit=limit))
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise InputError(f"is not UTF-8 text (byte 0x{data[exc.start]:02x} on line "
+                         f"{_line_of(data, exc.start)}): not a {what}", source) from None
 
 
 def _line_of(data: bytes, offset: int) -> int:
@@ -397,21 +542,149 @@ def parse_gltf_json(text: str, source: str, chunk: bool) -> dict:
     return document
 
 
-def _check_uris(document: dict, folder: str, source: str) -> None:
-    """Refuse a glTF whose buffer files (the geometry) are missing; a missing image only
-    loses a texture, which trimesh reads past."""
-    for key, what in (("buffers", "buffer"),):
-        entries = document.get(key, [])
-        for entry in entries if isinstance(entries, list) else []:
-            uri = entry.get("uri") if isinstance(entry, dict) else None
-            if not isinstance(uri, str) or uri.startswith("data:"):
-                continue
-            from urllib.parse import unquote
+_SCHEME = re.compile(r"^[A-Za-z][A-Za-z0-9+.-]*:")
+_DATA_URI = re.compile(r"^data:([^,]*?)(;base64)?,", re.IGNORECASE | re.DOTALL)
 
-            target = os.path.join(folder, unquote(uri))
-            if not os.path.isfile(target):
-                raise InputError(f"refers to the {what} file {uri!r}, which is missing (looked "
-                                 f"for {target!r})", source)
+
+def _shown_uri(uri: str) -> str:
+    return repr(uri if len(uri) <= 80 else uri[:60] + "..." + uri[-12:])
+
+
+def resource_path(uri: str, folder: str, source: str, what: str = "buffer") -> str:
+    """The file a glTF (or MTL) ``uri`` names, in ``folder`` or below it.
+
+    A glTF file may name only files in and below its own folder: a ``uri`` with another
+    scheme (``http:``, ``file:``), an absolute path, a ``..`` step, or a symbolic link leading
+    out of the folder is refused, unread, with the ``uri`` quoted.
+
+    Returns
+    -------
+    str
+        The path to read (it may not exist).
+    """
+    from urllib.parse import unquote
+
+    shown = f"its {what} uri {_shown_uri(uri)}"
+    if _SCHEME.match(uri) and not re.match(r"^[A-Za-z]:[/\\]", uri):
+        scheme = uri.split(":", 1)[0]
+        raise InputError(f"{shown} uses the scheme {scheme + ':'!r}: forcerig reads only files "
+                         "in the model's folder and below, by relative path (refused unread)",
+                         source)
+    name = unquote(uri)
+    if "\0" in name or not name.strip():
+        raise InputError(f"{shown} is not a file name (refused unread)", source)
+    if name.startswith(("/", "\\")) or os.path.isabs(name) or re.match(r"^[A-Za-z]:", name):
+        raise InputError(f"{shown} is an absolute path: a glTF file may name only files in its "
+                         "own folder and below (refused unread)", source)
+    parts = [part for part in re.split(r"[/\\]", name) if part not in ("", ".")]
+    if ".." in parts:
+        raise InputError(f"{shown} leads out of the model's folder ('..'): a glTF file may name "
+                         "only files in its own folder and below (refused unread)", source)
+    target = os.path.join(folder, *parts)
+    root = os.path.realpath(folder)
+    real = os.path.realpath(target)
+    if os.path.commonpath([root, real]) != root:
+        raise InputError(f"{shown} leads (through a link) out of the model's folder, to "
+                         f"{quote_name(real)}: a glTF file may name only files in its own folder "
+                         "and below (refused unread)", source)
+    return target
+
+
+def data_uri_bytes(uri: str, source: str, what: str = "buffer", length=None) -> bytes:
+    """The bytes of a ``data:`` URI: strict base64 (no stray characters, right padding),
+    decoding to exactly ``length`` bytes when given; else an :class:`InputError` saying which."""
+    import base64
+    import binascii
+
+    found = _DATA_URI.match(uri)
+    if found is None:
+        raise InputError(f"its {what} has a malformed data: uri (no ',' after the media type)",
+                         source)
+    if not found.group(2):
+        raise InputError(f"its {what}'s data: uri is not base64 (glTF embeds data as "
+                         "'data:...;base64,...')", source)
+    payload = uri[found.end():]
+    try:
+        data = base64.b64decode(payload, validate=True)
+    except (binascii.Error, ValueError) as exc:
+        raise InputError(f"its {what}'s data: uri is not valid base64 ({exc}; {len(payload)} "
+                         "characters)", source) from None
+    if length is not None and len(data) != length:
+        raise InputError(f"its {what} declares {length} bytes but its data: uri holds "
+                         f"{len(data)}{' (it is cut short)' if len(data) < length else ''}",
+                         source)
+    return data
+
+
+def _entries(document: dict, key: str) -> list:
+    value = document.get(key, [])
+    if not isinstance(value, list):
+        raise InputError(f"its {key!r} is not a list", None)
+    return value
+
+
+def _meshopt_fallback(buffer: dict) -> bool:
+    extensions = buffer.get("extensions")
+    extension = extensions.get("EXT_meshopt_compression") if isinstance(extensions, dict) else None
+    return isinstance(extension, dict) and bool(extension.get("fallback"))
+
+
+def gltf_resources(document: dict, folder: str, source: str, blob=None) -> dict:
+    """Check every buffer and image a glTF document names, before anything is read: files
+    confined to ``folder`` (:func:`resource_path`), buffer files present and regular (their
+    images may be missing: a texture is lost, not the mesh), ``data:`` URIs strict
+    (:func:`data_uri_bytes`), declared lengths whole numbers.
+
+    Parameters
+    ----------
+    blob : bytes, optional
+        A ``.glb``'s BIN chunk: buffer 0 without a ``uri``.
+
+    Returns
+    -------
+    dict of int to int
+        The bytes each buffer really holds, where known (to check the bufferViews against).
+    """
+    sizes = {}
+    try:
+        buffers, images = _entries(document, "buffers"), _entries(document, "images")
+    except InputError as exc:
+        raise InputError(exc.message, source) from None
+    for b, buffer in enumerate(buffers):
+        what = f"buffer {b}"
+        if not isinstance(buffer, dict):
+            raise InputError(f"{what} is not a JSON object", source)
+        length = buffer.get("byteLength", 0)
+        if isinstance(length, bool) or not isinstance(length, int) or length < 0:
+            raise InputError(f"{what} has byteLength {length!r}, not a whole number of bytes",
+                             source)
+        uri = buffer.get("uri")
+        if uri is None:
+            if b == 0 and blob is not None:
+                sizes[b] = len(blob)
+            elif not _meshopt_fallback(buffer):
+                sizes[b] = 0  # its data is nowhere
+            continue
+        if not isinstance(uri, str):
+            raise InputError(f"{what} has a uri that is not a string ({uri!r})", source)
+        if uri[:5].lower() == "data:":
+            sizes[b] = len(data_uri_bytes(uri, source, what, length))
+            continue
+        target = resource_path(uri, folder, source, what)
+        if not os.path.lexists(target):
+            raise InputError(f"refers to the buffer file {uri!r}, which is missing (looked "
+                             f"for {target!r})", source)
+        sizes[b] = check_regular(target, f"{source}: {what} file {quote_name(uri)}",
+                                 "buffer file").st_size
+    for i, image in enumerate(images):
+        uri = image.get("uri") if isinstance(image, dict) else None
+        if not isinstance(uri, str):
+            continue
+        if uri[:5].lower() == "data:":
+            data_uri_bytes(uri, source, f"image {i}")
+        else:
+            resource_path(uri, folder, source, f"image {i}")
+    return sizes
 
 
 _COMPONENT_BYTES = {5120: 1, 5121: 1, 5122: 2, 5123: 2, 5125: 4, 5126: 4}
@@ -461,71 +734,136 @@ def _check_views(document: dict, buffer_bytes: dict, source: str) -> None:
                          f"({type(exc).__name__}: {exc})", source) from None
 
 
-def _external_buffer_sizes(document: dict, folder: str) -> dict:
-    from urllib.parse import unquote
-
-    sizes = {}
-    buffers = document.get("buffers", [])
-    for b, buffer in enumerate(buffers if isinstance(buffers, list) else []):
-        uri = buffer.get("uri") if isinstance(buffer, dict) else None
-        if isinstance(uri, str) and not uri.startswith("data:"):
-            target = os.path.join(folder, unquote(uri))
-            if os.path.isfile(target):
-                sizes[b] = os.path.getsize(target)
-    return sizes
-
-
 def check_gltf(data: bytes, path: str, source: str) -> bytes:
-    """The glTF JSON as UTF-8 bytes, once it parses, names glTF 2.0 and its files exist."""
+    """The glTF JSON as UTF-8 bytes, once it parses, names glTF 2.0 and its files are in its
+    folder and exist (:func:`gltf_resources`)."""
     text = decode_text(data, "glTF", source)
     document = parse_gltf_json(text, source, False)
     folder = os.path.dirname(os.path.abspath(path))
-    _check_uris(document, folder, source)
-    _check_views(document, _external_buffer_sizes(document, folder), source)
+    _check_views(document, gltf_resources(document, folder, source), source)
     return text.encode("utf-8")
 
 
 def check_glb(data: bytes, path: str, source: str) -> bytes:
     """A binary glTF's bytes, once its header, chunk lengths and JSON are consistent
-    (:func:`forcerig.export.gltf.parse_glb`) and its buffers hold what its accessors read."""
+    (:func:`forcerig.export.gltf.parse_glb`), its files are in its folder and its buffers hold
+    what its accessors read."""
     from .export.gltf import parse_glb
 
     document, blob = parse_glb(data, source)
     folder = os.path.dirname(os.path.abspath(path))
-    _check_uris(document, folder, source)
-    sizes = _external_buffer_sizes(document, folder)
-    if blob and 0 not in sizes:
-        sizes[0] = len(blob)  # the first buffer, without a uri, is the BIN chunk
-    buffers = document.get("buffers")
-    if isinstance(buffers, list) and buffers and isinstance(buffers[0], dict) \
-            and "uri" not in buffers[0]:
-        sizes.setdefault(0, 0)
-    _check_views(document, sizes, source)
+    _check_views(document, gltf_resources(document, folder, source, blob), source)
     return data
 
 
 # --------------------------------------------------------------------------------------------
 
+class _Resolver:
+    """What trimesh asks for beside a mesh (materials, textures, glTF buffers), read by
+    :func:`read_bytes` from the mesh's folder and below only (:func:`resource_path`)."""
+
+    def __init__(self, path: str, source: str):
+        self.parent = os.path.dirname(os.path.abspath(path))
+        self.source = source
+        self.skipped = []
+
+    def get(self, name):
+        name = str(name)
+        try:
+            try:
+                target = resource_path(name, self.parent, self.source, "file")
+            except InputError:
+                # As trimesh does: a file named by another machine's path ('C:\\maps\\a.png')
+                # is looked for by its base name beside the mesh.
+                base = re.split(r"[/\\]", name)[-1]
+                if base in ("", ".", "..") or not os.path.lexists(
+                        os.path.join(self.parent, base)):
+                    raise
+                target = resource_path(base, self.parent, self.source, "file")
+            blob = read_bytes(target, f"{self.source}: {quote_name(name)}", what="file")
+        except InputError as exc:
+            self.skipped.append(exc.message if exc.source == self.source else str(exc))
+            raise FileNotFoundError(name) from None
+        if name.lower().endswith(".mtl"):
+            try:
+                blob = decode_text(blob, "MTL", name).encode("utf-8")
+            except InputError:
+                blob = b""  # a binary .mtl: read the mesh without its materials
+        return blob
+
+    __getitem__ = get
+
+    def namespaced(self, namespace):
+        return self
+
+    def keys(self):
+        return iter(())
+
+    def write(self, name, data):
+        raise OSError("forcerig writes nothing beside its inputs")
+
+
+class _Captured(logging.Handler):
+    def __init__(self):
+        super().__init__(logging.WARNING)
+        self.messages = []
+
+    def emit(self, record):
+        try:
+            self.messages.append(record.getMessage())
+        except Exception:  # pragma: no cover - a malformed log record
+            pass
+
+
+#: trimesh's warnings while reading that say nothing the user can act on, or that forcerig
+#: says better itself (it checks the data first, and refuses what these would guess at).
+_NOISE = ("unable to", "failed to load", "specified material", "no vertices found")
+
+
+@contextlib.contextmanager
+def library_log(source: str):
+    """Within the block, trimesh's log lines of warning level and above reach no terminal:
+    each, once, becomes an :class:`~forcerig.errors.InputWarning` naming ``source``, except
+    the noise of :data:`_NOISE`."""
+    import warnings
+
+    from .errors import InputWarning
+
+    logger = logging.getLogger("trimesh")
+    handler = _Captured()
+    propagate = logger.propagate
+    logger.addHandler(handler)
+    logger.propagate = False
+    try:
+        yield handler
+    finally:
+        logger.removeHandler(handler)
+        logger.propagate = propagate
+        for message in dict.fromkeys(handler.messages):
+            if not message.lower().startswith(_NOISE):
+                warnings.warn(f"{quote_name(source)}: {message}", InputWarning, stacklevel=3)
+
+
 def trimesh_load(data: bytes, file_type: str, path: str, source: str, **kwargs):
     """trimesh's reading of ``data`` (already checked), with files it refers to (materials,
-    textures, buffers) resolved next to ``path`` and material text decoded as above."""
+    textures, buffers) read from ``path``'s folder and below (a reference elsewhere is left
+    out, with a warning), material text decoded as above, and trimesh's log kept off the
+    terminal (:func:`library_log`)."""
+    import warnings
+
     import trimesh
-    from trimesh.resolvers import FilePathResolver
 
-    class _Resolver(FilePathResolver):
-        def get(self, name):
-            blob = super().get(name)
-            if str(name).lower().endswith(".mtl") and isinstance(blob, bytes):
-                try:
-                    blob = decode_text(blob, "MTL", name).encode("utf-8")
-                except InputError:
-                    blob = b""  # a binary .mtl: read the mesh without its materials
-            return blob
+    from .errors import InputWarning
 
-    resolver = _Resolver(os.path.abspath(path))
+    resolver = _Resolver(path, source)
     try:
-        return trimesh.load(io.BytesIO(data), file_type=file_type, resolver=resolver, **kwargs)
+        with library_log(source):
+            loaded = trimesh.load(io.BytesIO(data), file_type=file_type, resolver=resolver,
+                                  **kwargs)
     except FileNotFoundError as exc:
+        if resolver.skipped:
+            raise InputError(f"refers to a file it cannot use: {resolver.skipped[-1]}",
+                             source) from None
         raise InputError(f"refers to a file that is missing ({exc})", source) from None
     except ModuleNotFoundError as exc:
         from .errors import MissingDependencyError
@@ -534,5 +872,14 @@ def trimesh_load(data: bytes, file_type: str, path: str, source: str, **kwargs):
                                      f"pip install {exc.name}", source) from None
     except InputError:
         raise
+    except RecursionError:
+        raise InputError("cannot read mesh (it nests too deeply)", source) from None
+    except MemoryError:
+        raise InputError("cannot read mesh (it would need more memory than this machine "
+                         "has)", source) from None
     except Exception as exc:  # trimesh raises many kinds; all mean "cannot read"
         raise InputError(f"cannot read mesh ({type(exc).__name__}: {exc})", source) from None
+    for message in dict.fromkeys(resolver.skipped):
+        warnings.warn(f"{quote_name(source)}: left out a file it names: {message}",
+                      InputWarning, stacklevel=2)
+    return loaded

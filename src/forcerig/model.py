@@ -67,19 +67,16 @@ def read_mesh(mesh, source):
     if isinstance(mesh, (str, os.PathLike)):
         path = os.fspath(mesh)
         source = source or path
-        if not os.path.exists(path):
-            raise InputError("no such file", source)
-        if os.path.isdir(path):
-            raise InputError("is a directory, not a mesh file", source)
         suffix = os.path.splitext(path)[1].lower()
+        from . import formats
+
+        formats.check_regular(path, source, "mesh file")
         if suffix not in SUPPORTED_SUFFIXES:
             raise InputError(
                 f"unsupported file type {suffix!r}; use one of {', '.join(SUPPORTED_SUFFIXES)}",
                 source,
             )
-        from . import formats
-
-        data = formats.read_bytes(path, source)
+        data = formats.read_bytes(path, source, what="mesh file")
         if not data:
             raise InputError("the file is empty", source)
         loaded = _read_file(path, suffix, data, source)
