@@ -149,12 +149,15 @@ def find_meshes(folder, *, exclude=None) -> list[str]:
 
 def input_hash(path) -> str | None:
     """SHA-256 of a file's bytes, or ``None`` if it cannot be read."""
+    from .formats import open_regular
+
     digest = hashlib.sha256()
     try:
-        with open(path, "rb") as handle:
-            while block := handle.read(1 << 20):
+        with open_regular(path, what="mesh file") as (handle, size):
+            while size > 0 and (block := handle.read(min(size, 1 << 20))):
                 digest.update(block)
-    except OSError:
+                size -= len(block)
+    except (OSError, InputError):
         return None
     return digest.hexdigest()
 

@@ -112,10 +112,11 @@ def _read_plain_obj(path: str):
     with C's correctly rounded ``strtod``), without importing trimesh, which is a good part of
     a command-line run's start-up. Anything else is left to trimesh.
     """
-    if os.path.getsize(path) > PLAIN_OBJ_MAX_BYTES:
+    from .formats import check_regular, read_bytes
+
+    if check_regular(path, path, "mesh file").st_size > PLAIN_OBJ_MAX_BYTES:
         return None
-    with open(path, "rb") as handle:
-        return plain_obj_arrays(handle.read())
+    return plain_obj_arrays(read_bytes(path, path, what="mesh file"))
 
 
 def plain_obj_arrays(data: bytes):

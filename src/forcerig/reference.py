@@ -20,6 +20,7 @@ alone, each re-linked to its nearest deforming ancestor.
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import zipfile
@@ -28,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import InputError
+from .formats import check_regular, read_bytes, read_text
 from .results import Skeleton, read_only
 from .tree import parents_first
 
@@ -145,8 +147,7 @@ def read_reference(directory, name: str, *, allow_unweighted: bool = False) -> R
     directory = os.fspath(directory)
     paths = {s: os.path.join(directory, name + s) for s in (MESH_SUFFIX, JOINTS_SUFFIX, SKIN_SUFFIX)}
     for path in paths.values():
-        if not os.path.isfile(path):
-            raise InputError("no such file", path)
+        check_regular(path, path, "reference file")
 
     names, positions, parents, deforming = _read_joints(paths[JOINTS_SUFFIX])
     weights = _read_weights(paths[SKIN_SUFFIX], names)
@@ -203,10 +204,10 @@ def read_reference(directory, name: str, *, allow_unweighted: bool = False) -> R
 
 
 def _read_joints(path):
+    text = read_text(path, path, what="joints JSON file")
     try:
-        with open(path, encoding="utf-8") as handle:
-            data = json.load(handle)
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        data = json.loads(text)
+    except (RecursionError, json.JSONDecodeError) as exc:
         raise InputError(f"cannot read joints JSON ({type(exc).__name__}: {exc})", path) from None
     if not isinstance(data, dict):
         raise InputError(f"must hold a JSON object, got {type(data).__name__}", path)
@@ -245,7 +246,8 @@ def _read_joints(path):
 
 def _read_weights(path, names):
     try:
-        with np.load(path, allow_pickle=False) as data:
+        with np.load(io.BytesIO(read_bytes(path, path, what="skin weights file")),
+                     allow_pickle=False) as data:
             if "weights" not in data.files:
                 raise InputError("has no 'weights' array", path)
             weights = np.array(data["weights"], dtype=np.float64)

@@ -217,10 +217,9 @@ def read_reference_glb(path, *, pose: str = "bind"):
     source = os.fspath(path)
     if pose not in ("bind", "rest"):
         raise ValueError(f"pose must be 'bind' or 'rest', got {pose!r}")
-    if not os.path.isfile(source):
-        raise InputError("no such file", source)
+    data = read_bytes(source, source, what="glTF binary")
     try:
-        document, blob = parse_glb(read_bytes(source, source), source)
+        document, blob = parse_glb(data, source)
         nodes = document.get("nodes", [])
         parent_of = np.full(len(nodes), -1, dtype=np.int64)
         for i, node in enumerate(nodes):

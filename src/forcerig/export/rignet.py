@@ -97,13 +97,9 @@ def read_rignet(path):
     from ..results import Binding, Skeleton
 
     source = os.fspath(path)
-    if not os.path.exists(source):
-        raise InputError("no such file", source)
-    try:
-        with open(source, encoding="utf-8") as handle:
-            lines = handle.read().splitlines()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read RigNet text ({type(exc).__name__}: {exc})", source) from None
+    from ..formats import read_text
+
+    lines = read_text(source, source, what="RigNet rig text").splitlines()
 
     names: list[str] = []
     index: dict[str, int] = {}

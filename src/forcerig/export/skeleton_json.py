@@ -92,13 +92,15 @@ def read_skeleton_json(path):
     from ..results import Skeleton
 
     source = os.fspath(path)
-    if not os.path.exists(source):
-        raise InputError("no such file", source)
+    from ..formats import read_text
+
+    text = read_text(source, source, what="skeleton JSON file")
     try:
-        with open(source, encoding="utf-8") as handle:
-            data = json.load(handle)
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
         raise InputError(f"not a skeleton JSON file ({type(exc).__name__}: {exc})", source) from None
+    except RecursionError:
+        raise InputError("not a skeleton JSON file (it nests too deeply)", source) from None
     if not isinstance(data, dict):
         raise InputError("not a skeleton JSON file (the top level is not an object)", source)
     if data.get("format", FORMAT) != FORMAT:

@@ -112,22 +112,22 @@ def _self_contained(data: bytes, source: str) -> tuple[bytes, list[str]]:
     InputError
         A buffer the file needs is not there.
     """
-    from urllib.parse import unquote
-
     from ..export.gltf import pack_glb, parse_glb
+    from ..formats import gltf_resources, read_bytes, resource_path
 
     gltf, blob = parse_glb(data, source)
     folder = os.path.dirname(os.path.abspath(source))
+    gltf_resources(gltf, folder, source, blob)  # every file in the rig's folder, data: strict
     changed, missing = False, []
     for key in ("images", "buffers"):
         for item in gltf.get(key) or []:
             uri = item.get("uri") if isinstance(item, dict) else None
-            if not isinstance(uri, str) or uri.startswith("data:"):
+            if not isinstance(uri, str) or uri[:5].lower() == "data:":
                 continue
-            path = os.path.join(folder, unquote(uri))
+            path = resource_path(uri, folder, source, key[:-1])
             if os.path.isfile(path):
-                with open(path, "rb") as handle:
-                    payload = base64.b64encode(handle.read()).decode("ascii")
+                payload = base64.b64encode(read_bytes(path, f"{source}: {uri!r}",
+                                                      what="file")).decode("ascii")
                 mime = (_MIME.get(os.path.splitext(path)[1].lower(), "application/octet-stream")
                         if key == "images" else "application/octet-stream")
                 item["uri"] = f"data:{mime};base64,{payload}"
@@ -150,10 +150,11 @@ def _plain_summary(source: str, error: InputError) -> dict:
     from ..export.gltf import parse_glb
     from ..render import WEIGHT_COLOURS
 
+    from ..formats import read_bytes
+
     try:
-        with open(source, "rb") as handle:
-            gltf, _ = parse_glb(handle.read(), source)
-    except (OSError, InputError):
+        gltf, _ = parse_glb(read_bytes(source, source, what="glTF binary"), source)
+    except InputError:
         raise error from None
     nodes = gltf.get("nodes") or []
     skinned = [n for n in nodes if isinstance(n, dict) and "mesh" in n and "skin" in n]
@@ -219,6 +220,7 @@ def viewer_html(rig_path) -> str:
     """
     from .. import __version__
     from ..export.gltf import parse_glb, read_glb
+    from ..formats import read_bytes
 
     source = os.fspath(rig_path)
     try:
@@ -227,11 +229,9 @@ def viewer_html(rig_path) -> str:
         # A skinned glTF that forcerig cannot take as one rig (a skin of several joint trees,
         # say) still shows as three.js reads it, with what its JSON says.
         info = _plain_summary(source, error)
-        with open(source, "rb") as handle:
-            data = handle.read()
+        data = read_bytes(source, source, what="glTF binary")
     else:
-        with open(source, "rb") as handle:
-            data = handle.read()
+        data = read_bytes(source, source, what="glTF binary")
         gltf, _ = parse_glb(data, source)
         info = summary(rig, gltf, source=os.path.basename(source))
     data, missing = _self_contained(data, source)

@@ -45,9 +45,7 @@ def read_glb(path):
     from ...results import Binding, Rig, Skeleton
 
     source = os.fspath(path)
-    if not os.path.exists(source):
-        raise InputError("no such file", source)
-    data = read_bytes(source, source)  # a folder, no permission: an InputError saying so
+    data = read_bytes(source, source, what="glTF binary")
     gltf, blob = parse_glb(data, source)
     try:
         return _rig_from_gltf(gltf, blob, source, load, Rig, Skeleton, Binding)
