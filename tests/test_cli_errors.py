@@ -481,6 +481,19 @@ def test_api_output_errors_are_forcerig_errors(inputs, tmp_path, monkeypatch):
         raise PermissionError(13, "Permission denied")
 
     monkeypatch.setattr(atomic.tempfile, "mkstemp", denied)
+    monkeypatch.setattr(atomic, "_unnamed_file", lambda folder: None)  # the named-file path
+    with pytest.raises(OutputError, match="permission denied"):
+        forcerig.export.write(rig, tmp_path / "r.glb")
+    assert sorted(os.listdir(tmp_path)) == ["file", "folder.glb"]
+    monkeypatch.undo()
+    real_open = os.open
+
+    def no_unnamed(path, flags, *args, **kwargs):
+        if flags & getattr(os, "O_TMPFILE", 0) == getattr(os, "O_TMPFILE", -1):
+            raise PermissionError(13, "Permission denied")
+        return real_open(path, flags, *args, **kwargs)
+
+    monkeypatch.setattr(os, "open", no_unnamed)
     with pytest.raises(OutputError, match="permission denied"):
         forcerig.export.write(rig, tmp_path / "r.glb")
     assert sorted(os.listdir(tmp_path)) == ["file", "folder.glb"]

@@ -1,10 +1,11 @@
-"""Output locations: checked before any work, written atomically (a temporary file in the
-target's folder, then ``os.replace``), and never one of the inputs."""
+"""Output locations: checked before any work, written atomically (an unnamed file in the
+target's folder linked into place, or a temporary file renamed), and never one of the inputs."""
 
 from __future__ import annotations
 
 import contextlib
 import os
+import re
 import signal
 import tempfile
 import threading
@@ -132,8 +133,114 @@ def _terminate_as_exit():
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
+#: Temporary files forcerig writes beside an output, where an unnamed one cannot be made:
+#: ``.NAME.forcerig-PID-RANDOM.tmp``; a later run into the folder removes those whose process
+#: is gone (:func:`remove_stale_temporaries`).
+_TEMPORARY = re.compile(r"^\..+\.forcerig-(\d+)-[A-Za-z0-9_]+\.tmp$")
+
+
+def _temporary_prefix(path: str) -> str:
+    return f".{os.path.basename(path)}.forcerig-{os.getpid()}-"
+
+
+def _alive(pid: int) -> bool:
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OSError):
+        return True  # someone else's process, or cannot tell: leave its file
+    return True
+
+
+def remove_stale_temporaries(folder: str) -> list:
+    """Remove the temporary files of forcerig's own naming in ``folder`` whose writer is no
+    longer running (a run killed by SIGKILL, or a power cut, between creating and renaming
+    one); others' files, and those of running writers, are left alone.
+
+    Returns
+    -------
+    list of str
+        The names removed.
+    """
+    removed = []
+    try:
+        names = os.listdir(folder)
+    except OSError:
+        return removed
+    for name in names:
+        found = _TEMPORARY.match(name)
+        if found is None or _alive(int(found.group(1))):
+            continue
+        try:
+            target = os.path.join(folder, name)
+            if os.path.isfile(target) and not os.path.islink(target):
+                os.unlink(target)
+                removed.append(name)
+        except OSError:
+            pass
+    return removed
+
+
+def _unnamed_file(folder: str):
+    """A descriptor of an unnamed file in ``folder`` (Linux's ``O_TMPFILE``), which vanishes
+    with the process unless linked into place; None where the system or file system has none."""
+    flag = getattr(os, "O_TMPFILE", None)
+    if flag is None or not os.path.isdir("/proc/self/fd"):
+        return None  # no unnamed files, or no way to link one into place
+    try:
+        return os.open(folder, flag | os.O_WRONLY | getattr(os, "O_CLOEXEC", 0), 0o600)
+    except PermissionError as exc:
+        raise OutputError(f"cannot write in folder {quote_name(folder)}: "
+                          f"{exc.strerror.lower()}") from None
+    except OSError:
+        return None  # EOPNOTSUPP, EISDIR (old kernels), EINVAL: a named temporary file then
+
+
+def _link_into_place(fd: int, path: str, folder: str) -> bool:
+    """Give the unnamed file of ``fd`` the name ``path``, replacing what is there; False when
+    this file system cannot link it (the caller then writes a named temporary file)."""
+    proc = f"/proc/self/fd/{fd}"
+    directory = os.open(folder, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    try:
+        name = os.path.basename(path)
+        try:
+            # linkat(AT_SYMLINK_FOLLOW): the dir_fd makes Python call linkat, not link, which
+            # would not follow /proc's link to the open file.
+            os.link(proc, name, src_dir_fd=directory, dst_dir_fd=directory,
+                    follow_symlinks=True)
+            return True
+        except FileExistsError:
+            pass
+        except OSError:
+            return False
+        # An older file is there: link under a temporary name, then rename over it (the name
+        # lives for one rename; a kill in between leaves a file the next run removes).
+        temporary = _temporary_prefix(path) + os.urandom(6).hex() + ".tmp"
+        os.link(proc, temporary, src_dir_fd=directory, dst_dir_fd=directory,
+                follow_symlinks=True)
+        try:
+            os.replace(temporary, name, src_dir_fd=directory, dst_dir_fd=directory)
+        except BaseException:
+            with contextlib.suppress(OSError):
+                os.unlink(temporary, dir_fd=directory)
+            raise
+        return True
+    finally:
+        os.close(directory)
+
+
 def atomic_write(path, chunks: Iterable[bytes]) -> None:
-    """Write ``chunks`` to ``path`` so that readers see the old file or the whole new one.
+    """Write ``chunks`` to ``path`` so that readers see the old file or the whole new one,
+    and a run killed while writing leaves nothing.
+
+    On Linux the content goes to an unnamed file in the target's folder (``O_TMPFILE``),
+    linked into place once complete: a kill, even SIGKILL, leaves no file at all. Elsewhere
+    (or on a file system without it) a hidden temporary file of forcerig's naming is renamed
+    into place, and the next write into the folder removes any such file left by a writer that
+    is gone (:func:`remove_stale_temporaries`).
 
     Parameters
     ----------
@@ -152,35 +259,73 @@ def atomic_write(path, chunks: Iterable[bytes]) -> None:
     """
     path = check_output(path)
     folder = os.path.dirname(os.path.abspath(path))
+    remove_stale_temporaries(folder)
+    if os.path.exists(path):
+        mode = os.stat(path).st_mode & 0o7777
+    else:
+        mode = _mode_for_new_file()
     with _terminate_as_exit():
-        try:
-            fd, temp = tempfile.mkstemp(dir=folder, prefix="." + os.path.basename(path) + ".",
-                                        suffix=".tmp")
-        except OSError as exc:
-            raise OutputError(f"cannot write {quote_name(path)}: {exc.strerror.lower()} in "
-                              f"folder {quote_name(_shown_folder(path))}") from None
-        try:
-            with os.fdopen(fd, "wb") as handle:
-                for chunk in chunks:
-                    handle.write(chunk)
-                handle.flush()
-                os.fsync(handle.fileno())
-            if os.path.exists(path):
-                mode = os.stat(path).st_mode & 0o7777
-            else:
-                mode = _mode_for_new_file()
-            os.chmod(temp, mode)
-            os.replace(temp, path)
-        except BaseException as exc:
+        fd = _unnamed_file(folder)
+        if fd is not None:
             try:
-                os.unlink(temp)
-            except FileNotFoundError:
-                pass
-            if isinstance(exc, OSError) and exc.errno is not None and not isinstance(
-                    exc, (FileNotFoundError, IsADirectoryError)):
-                raise OutputError(f"cannot write {quote_name(path)}: "
-                                  f"{(exc.strerror or str(exc)).lower()}") from exc
-            raise
+                with os.fdopen(fd, "wb", closefd=False) as handle:
+                    _write_all(handle, chunks, path)
+                os.fchmod(fd, mode)
+                if _link_into_place(fd, path, folder):
+                    return
+                chunks = [_read_back(fd)]
+            except OSError as exc:
+                error = _output_error(exc, path)
+                if error is exc:
+                    raise
+                raise error from exc
+            finally:
+                os.close(fd)
+        _write_named(path, folder, chunks, mode)
+
+
+def _read_back(fd: int) -> bytes:
+    """What was written to the unnamed file ``fd`` (write-only: read through /proc)."""
+    with open(f"/proc/self/fd/{fd}", "rb") as handle:
+        return handle.read()
+
+
+def _write_all(handle, chunks, path) -> None:
+    for chunk in chunks:
+        handle.write(chunk)
+    handle.flush()
+    os.fsync(handle.fileno())
+
+
+def _output_error(exc: OSError, path: str):
+    if exc.errno is not None and not isinstance(exc, (FileNotFoundError, IsADirectoryError)):
+        return OutputError(f"cannot write {quote_name(path)}: "
+                           f"{(exc.strerror or str(exc)).lower()}")
+    return exc
+
+
+def _write_named(path: str, folder: str, chunks, mode: int) -> None:
+    """:func:`atomic_write` through a named temporary file (no ``O_TMPFILE``)."""
+    try:
+        fd, temp = tempfile.mkstemp(dir=folder, prefix=_temporary_prefix(path), suffix=".tmp")
+    except OSError as exc:
+        raise OutputError(f"cannot write {quote_name(path)}: {exc.strerror.lower()} in "
+                          f"folder {quote_name(_shown_folder(path))}") from None
+    try:
+        with os.fdopen(fd, "wb") as handle:
+            _write_all(handle, chunks, path)
+        os.chmod(temp, mode)
+        os.replace(temp, path)
+    except BaseException as exc:
+        try:
+            os.unlink(temp)
+        except FileNotFoundError:
+            pass
+        if isinstance(exc, OSError):
+            error = _output_error(exc, path)
+            if error is not exc:
+                raise error from exc
+        raise
 
 
 def atomic_write_text(path, text: str) -> None:
