@@ -15,7 +15,7 @@ import pytest
 import forcerig
 from bad_inputs import BAD_CASES, CUBE_FACES, CUBE_VERTICES, GOOD_CASES, cube_obj_text
 from forcerig.cli import main
-from forcerig.errors import ForcerigError, InputError
+from forcerig.core.errors import ForcerigError, InputError
 
 
 def _one_error_line(err: str) -> str:
@@ -75,7 +75,7 @@ def test_cli_in_a_process_of_its_own(case, tmp_path):
 
 def _refusing(path):
     """``os.open`` as it is for a file this process may not read (the one place forcerig
-    opens an input: forcerig.formats.open_regular)."""
+    opens an input: forcerig.io.formats.open_regular)."""
     real_open = os.open
 
     def refuse(name, *args, **kwargs):
@@ -195,8 +195,8 @@ _FACE_VARIANTS = [("f 1//1", "f -8//-1"), ("f 1//1", "f 0//1"), ("f 1//1", "f 1/
 
 @pytest.mark.parametrize("old, new", [("", "")] + _FACE_VARIANTS)
 def test_the_face_kernel_never_passes_what_the_line_check_refuses(old, new):
-    from forcerig.formats import check_obj
-    from forcerig.objtext import obj_faces_clean
+    from forcerig.io.formats import check_obj
+    from forcerig.io.objtext import obj_faces_clean
 
     text = cube_obj_text(normals=True).replace(old, new, 1) if old else cube_obj_text(
         normals=True)

@@ -22,7 +22,8 @@ import json
 import os
 import sys
 
-from ..errors import InputError
+from ..core.errors import InputError
+from ..io.formats import gltf_resources, read_bytes, resource_path
 
 __all__ = ["THREE_VERSION", "open_in_browser", "summary", "viewer_html", "write_viewer"]
 
@@ -113,7 +114,6 @@ def _self_contained(data: bytes, source: str) -> tuple[bytes, list[str]]:
         A buffer the file needs is not there.
     """
     from ..export.gltf import pack_glb, parse_glb
-    from ..formats import gltf_resources, read_bytes, resource_path
 
     gltf, blob = parse_glb(data, source)
     folder = os.path.dirname(os.path.abspath(source))
@@ -149,8 +149,6 @@ def _plain_summary(source: str, error: InputError) -> dict:
     """
     from ..export.gltf import parse_glb
     from ..render import WEIGHT_COLOURS
-
-    from ..formats import read_bytes
 
     try:
         gltf, _ = parse_glb(read_bytes(source, source, what="glTF binary"), source)
@@ -220,8 +218,6 @@ def viewer_html(rig_path) -> str:
     """
     from .. import __version__
     from ..export.gltf import parse_glb, read_glb
-    from ..formats import read_bytes
-
     source = os.fspath(rig_path)
     try:
         rig = read_glb(source)
@@ -282,7 +278,7 @@ def write_viewer(rig_path, output=None) -> str:
     OptionError
         The output is not an ``.html`` file, is the rig itself, or its folder does not exist.
     """
-    from ..export.atomic import atomic_write, check_output
+    from ..io.atomic import atomic_write, check_output
 
     source = os.fspath(rig_path)
     if output is None:
