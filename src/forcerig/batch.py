@@ -38,7 +38,7 @@ from collections.abc import Iterable, Iterator
 from .core.defaults import DEFAULT_FORMAT
 from .core.errors import ForcerigError, InputError, MissingDependencyError, OptionError
 from .core.jsonable import options_to_dict
-from .io.formats import open_regular
+from .io.formats import open_regular, read_bytes
 
 __all__ = [
     "MANIFEST_NAME",
@@ -189,17 +189,18 @@ def read_manifest(out_dir) -> dict[str, dict]:
     """
     path = os.path.join(os.fspath(out_dir), MANIFEST_NAME)
     records = {}
-    try:
-        with open(path, encoding="utf-8") as handle:
-            for line in handle:
-                try:
-                    record = json.loads(line)
-                except ValueError:
-                    continue
-                if isinstance(record, dict) and isinstance(record.get("input"), str):
-                    records[record["input"]] = record
-    except FileNotFoundError:
-        pass
+    if not os.path.lexists(path):
+        return records
+    # Read as any input (a regular file, within its size): a named pipe put in its place
+    # cannot hang the run. A line cut by a kill may end in half a UTF-8 character.
+    text = read_bytes(path, path, what="batch manifest").decode("utf-8", errors="replace")
+    for line in text.splitlines():
+        try:
+            record = json.loads(line)
+        except (RecursionError, ValueError):
+            continue
+        if isinstance(record, dict) and isinstance(record.get("input"), str):
+            records[record["input"]] = record
     return records
 
 

@@ -8,12 +8,15 @@ mapped back with :meth:`Model.to_input`.
 
 from __future__ import annotations
 
+import json
 import math
 import os
 
 import numpy as np
 
 from ..core.errors import InputError
+from .compressed import compression_of, decompress_gltf
+from .glb import pack_glb, parse_glb
 from .objtext import PLAIN_OBJ_MAX_BYTES, obj_faces_clean, plain_obj_arrays
 from ..core.results import Model, read_only
 from ..geometry.topology import edge_pairs, face_parts, merge_rows, orient_outward, used_bounds
@@ -170,10 +173,25 @@ def _read_file(path: str, suffix: str, data: bytes, source: str):
         return formats.trimesh_load(formats.check_stl(data, source), "stl", path, source,
                                     **kwargs)
     if suffix == ".gltf":
-        return formats.trimesh_load(formats.check_gltf(data, path, source), "gltf", path,
-                                    source, **kwargs)
-    return formats.trimesh_load(formats.check_glb(data, path, source), "glb", path, source,
-                                **kwargs)
+        data, file_type = formats.check_gltf(data, path, source), "gltf"
+    else:
+        data, file_type = formats.check_glb(data, path, source), "glb"
+    data, file_type = _decompressed(data, file_type, path, source)
+    return formats.trimesh_load(data, file_type, path, source, **kwargs)
+
+
+def _decompressed(data: bytes, file_type: str, path: str, source: str):
+    """The checked glTF ``data`` as it is, or, when its geometry is compressed (Draco,
+    meshopt), a plain GLB of it (:func:`forcerig.io.compressed.decompress_gltf`)."""
+    if file_type == "glb":
+        document, blob = parse_glb(data, source)
+    else:
+        document, blob = json.loads(data), None
+    if not compression_of(document):
+        return data, file_type
+    document, blob = decompress_gltf(document, blob, os.path.dirname(os.path.abspath(path)),
+                                     source)
+    return pack_glb(document, blob), "glb"
 
 
 def _fan(polygons: np.ndarray) -> np.ndarray:

@@ -54,6 +54,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core.errors import InputError, MissingDependencyError
+from ..io.formats import read_text
 from ..data import PLACEMENT
 
 __all__ = ["Placement", "ChainTable", "chain_table", "chain_features", "point_features",
@@ -450,12 +451,10 @@ def load_placement(path=None) -> Placement:
 
 @functools.lru_cache(maxsize=8)
 def _load(path: str) -> Placement:
+    text = read_text(path, path, what="placement file")
     try:
-        with open(path, encoding="utf-8") as handle:
-            d = json.load(handle)
-    except OSError as exc:
-        raise InputError(f"cannot read the placement file: {exc.strerror or exc}", path) from None
-    except ValueError:
+        d = json.loads(text)
+    except (RecursionError, ValueError):
         raise InputError("not a placement file (not JSON)", path) from None
     if not isinstance(d, dict) or d.get("format") != FORMAT:
         raise InputError(f"not a placement file of format {FORMAT}", path)
