@@ -209,6 +209,7 @@ def read_reference_glb(path, *, pose: str = "bind"):
     """
     from ..core.errors import InputError
     from ..export.gltf import node_matrix, parse_glb, read_accessor
+    from ..io.compressed import decompress_gltf
     from ..io.formats import read_bytes
     from ..io.model import load
     from ..motion import posing
@@ -220,6 +221,9 @@ def read_reference_glb(path, *, pose: str = "bind"):
     data = read_bytes(source, source, what="glTF binary")
     try:
         document, blob = parse_glb(data, source)
+        # An artist's rig exported with Draco or meshopt geometry: read as plain buffers.
+        document, blob = decompress_gltf(document, blob, os.path.dirname(os.path.abspath(
+            source)), source)
         nodes = document.get("nodes", [])
         parent_of = np.full(len(nodes), -1, dtype=np.int64)
         for i, node in enumerate(nodes):

@@ -47,7 +47,9 @@ def _kind(mode: int) -> str:
 
 
 def _size_text(size: int) -> str:
-    return f"{size / 2**30:.1f} GiB" if size >= 2**30 else f"{size / 2**20:.0f} MiB"
+    if size >= 2**30:
+        return f"{size / 2**30:.1f} GiB"
+    return f"{size / 2**20:.0f} MiB" if size >= 2**20 else f"{size} bytes"
 
 
 def check_regular(path, source=None, what: str = "file") -> os.stat_result:
@@ -625,8 +627,10 @@ def _entries(document: dict, key: str) -> list:
 
 def _meshopt_fallback(buffer: dict) -> bool:
     extensions = buffer.get("extensions")
-    extension = extensions.get("EXT_meshopt_compression") if isinstance(extensions, dict) else None
-    return isinstance(extension, dict) and bool(extension.get("fallback"))
+    if not isinstance(extensions, dict):
+        return False
+    return any(isinstance(extensions.get(name), dict) and bool(extensions[name].get("fallback"))
+               for name in ("EXT_meshopt_compression", "KHR_meshopt_compression"))
 
 
 def gltf_resources(document: dict, folder: str, source: str, blob=None) -> dict:
@@ -782,7 +786,7 @@ class _Resolver:
                 target = resource_path(base, self.parent, self.source, "file")
             blob = read_bytes(target, f"{self.source}: {quote_name(name)}", what="file")
         except InputError as exc:
-            self.skipped.append(exc.message if exc.source == self.source else str(exc))
+            self.skipped.append(f"{quote_name(name)}, which it names: {exc.message}")
             raise FileNotFoundError(name) from None
         if name.lower().endswith(".mtl"):
             try:
@@ -862,7 +866,7 @@ def trimesh_load(data: bytes, file_type: str, path: str, source: str, **kwargs):
                                   **kwargs)
     except FileNotFoundError as exc:
         if resolver.skipped:
-            raise InputError(f"refers to a file it cannot use: {resolver.skipped[-1]}",
+            raise InputError(f"cannot use {resolver.skipped[-1]}",
                              source) from None
         raise InputError(f"refers to a file that is missing ({exc})", source) from None
     except ModuleNotFoundError as exc:
@@ -880,6 +884,6 @@ def trimesh_load(data: bytes, file_type: str, path: str, source: str, **kwargs):
     except Exception as exc:  # trimesh raises many kinds; all mean "cannot read"
         raise InputError(f"cannot read mesh ({type(exc).__name__}: {exc})", source) from None
     for message in dict.fromkeys(resolver.skipped):
-        warnings.warn(f"{quote_name(source)}: left out a file it names: {message}",
+        warnings.warn(f"{quote_name(source)}: left out {message}",
                       InputWarning, stacklevel=2)
     return loaded
