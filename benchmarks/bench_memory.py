@@ -6,12 +6,20 @@ the interior and the joints; the estimates are computed from those. An estimate 
 bound of the peak it bounds: every row prints ``ok`` or ``UNDER``, and the script exits 1 on any
 ``UNDER``.
 
-    PYTHONPATH=src python benchmarks/bench_memory.py            # about 6 minutes on 2 cores
+    PYTHONPATH=src python benchmarks/bench_memory.py            # voxel sizes: ~6 minutes
     PYTHONPATH=src python benchmarks/bench_memory.py --quick    # about 1 minute
+    PYTHONPATH=src python benchmarks/bench_memory.py --meshes   # 12 meshes, 1k-2M: ~5 min
 
 Models: the 12-triangle unit cube and a 3x1x1 bar (solid: nearly every cell interior; the
 cube gets one joint, so no volume binding, the bar several), and ``homer`` and ``spot`` from
 ../shared/data/meshes when present.
+
+``--meshes`` rigs twelve meshes of 1k to 2M triangles at the default options (what a user
+runs): ten of ../shared/data/meshes and two made from them by subdivision (each face split in four at its edges' midpoints) (igea x4,
+1.07M; ogre x16, 1.98M). Beside each peak it puts the estimate the check makes before any
+work ("before": every cell interior for voxelising, the interior the volume gives, 32 joints
+assumed) and the one made before the binding (the real interior and joints); each must bound
+the peak (``UNDER`` otherwise) and stay within 1.3 times it (``HIGH`` otherwise).
 """
 
 from __future__ import annotations
@@ -62,6 +70,87 @@ def child(path: str, voxel_size: float) -> None:
                       "voxelize_peak": after_voxelize, "peak": _peak()}))
 
 
+def child_defaults(path: str) -> None:
+    """Rig ``path`` at the default options (the memory check off); print what the estimates
+    need and the peak."""
+    from forcerig.core.defaults import DEFAULT_VOXEL_SIZE
+    from forcerig.core.memory import ASSUMED_JOINTS, _needed, estimate_memory
+    from forcerig.io.model import load
+    from forcerig.pipeline import rig
+    from forcerig.voxels.refine import binding_grid
+
+    unlimited = 1 << 50
+    model = load(path)
+    before = _needed(model, DEFAULT_VOXEL_SIZE, None, ASSUMED_JOINTS)[2]
+    result = rig(model, memory_limit=unlimited, allow_single_joint=True)
+    walked = binding_grid(result.field.grid, result.field.refined)
+    import numpy as np
+
+    cells = float(np.prod(walked.shape))
+    at_bind = estimate_memory(cells, walked.n_interior, result.skeleton.n_joints,
+                              len(model.faces), len(model.input_vertices))
+    print(json.dumps({"faces": len(model.faces), "vertices": len(model.input_vertices),
+                      "cells": cells, "interior": int(walked.n_interior),
+                      "joints": result.skeleton.n_joints, "before": before,
+                      "at_bind": at_bind, "peak": _peak()}))
+
+
+#: The meshes of ``--meshes``: name, file in ../shared/data/meshes, loop subdivisions.
+MESH_PLAN = [("knight", "decimated_knight.off", 0), ("airplane", "airplane.ply", 0),
+             ("spot", "spot.obj", 0), ("homer", "homer.obj", 0),
+             ("rocker_arm", "rocker_arm.obj", 0), ("beast", "beast.obj", 0),
+             ("armadillo", "armadillo.obj", 0), ("horse", "horse.ply", 0),
+             ("ogre", "ogre.obj", 0), ("igea", "igea_268k.ply", 0),
+             ("igea x4", "igea_268k.ply", 1), ("ogre x16", "ogre.obj", 2)]
+
+
+def _subdivided(source: str, times: int, folder: str) -> str:
+    import numpy as np
+    import trimesh
+
+    from forcerig.io.model import load
+
+    model = load(source)
+    vertices, faces = np.asarray(model.input_vertices), np.asarray(model.faces)
+    for _ in range(times):
+        vertices, faces = trimesh.remesh.subdivide(vertices, faces)  # each face in four
+    path = os.path.join(folder, f"{os.path.splitext(os.path.basename(source))[0]}_x{4**times}.obj")
+    with open(path, "w") as handle:
+        handle.write("".join("v %.9g %.9g %.9g\n" % tuple(v) for v in vertices))
+        handle.write("".join("f %d %d %d\n" % tuple(f + 1) for f in faces))
+    return path
+
+
+def meshes() -> int:
+    folder = tempfile.mkdtemp(prefix="bench_memory_")
+    mib = 2.0 ** 20
+    print(f"{'mesh':11} {'faces':>8} {'vertices':>8} {'cells':>9} {'interior':>9} {'joints':>6} "
+          f"{'before':>7} {'at bind':>7} {'peak':>7}  (MiB)  before/peak  at-bind/peak")
+    bad = 0
+    for name, file, times in MESH_PLAN:
+        source = os.path.join(MESHES, file)
+        if not os.path.exists(source):
+            print(f"{name:11} skipped: {source} not found")
+            continue
+        path = _subdivided(source, times, folder) if times else source
+        run = subprocess.run([sys.executable, __file__, "--child-defaults", path],
+                             capture_output=True, text=True)
+        if run.returncode:
+            print(f"{name:11} failed: {run.stderr.strip()[-300:]}")
+            bad += 1
+            continue
+        m = json.loads(run.stdout.strip().splitlines()[-1])
+        ratios = (m["before"] / m["peak"], m["at_bind"] / m["peak"])
+        verdict = ("UNDER" if min(ratios) < 1 else "HIGH" if max(ratios) > 1.3 else "ok")
+        bad += verdict != "ok"
+        print(f"{name:11} {m['faces']:8d} {m['vertices']:8d} {m['cells']:9.0f} {m['interior']:9d} "
+              f"{m['joints']:6d} {m['before'] / mib:7.0f} {m['at_bind'] / mib:7.0f} "
+              f"{m['peak'] / mib:7.0f}  {verdict:5} {ratios[0]:5.2f} {ratios[1]:5.2f}",
+              flush=True)
+    print("every estimate bounds its peak within 1.3x" if not bad else f"{bad} row(s) off")
+    return 1 if bad else 0
+
+
 def _solid(folder: str, name: str, stretch) -> str:
     path = os.path.join(folder, name + ".obj")
     with open(path, "w") as handle:
@@ -75,12 +164,20 @@ def _solid(folder: str, name: str, stretch) -> str:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="fewer, smaller runs")
+    parser.add_argument("--meshes", action="store_true",
+                        help="twelve meshes of 1k-2M triangles at the default options")
     parser.add_argument("--child", nargs=2, metavar=("MODEL", "VOXEL_SIZE"),
                         help=argparse.SUPPRESS)
+    parser.add_argument("--child-defaults", metavar="MODEL", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child:
         child(args.child[0], float(args.child[1]))
         return 0
+    if args.child_defaults:
+        child_defaults(args.child_defaults)
+        return 0
+    if args.meshes:
+        return meshes()
 
     from forcerig.core.memory import ASSUMED_JOINTS, estimate_memory
 

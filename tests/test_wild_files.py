@@ -342,3 +342,23 @@ def test_a_plain_glb_is_untouched_by_the_decoders(tmp_path):
     path = tmp_path / "plain.glb"
     path.write_bytes(pack_glb(document, blob))
     assert forcerig.load(path).faces.shape == (12, 3)
+
+
+# --- refusing is fast ------------------------------------------------------------------------
+
+def test_a_convex_lump_is_refused_without_the_finer_voxel_ladder(tmp_path):
+    """The 12-triangle cube has one joint at every voxel size: its refusal says why, measuring
+    no finer size (each would cost eight times the run); the capsule at 0.25 (a few voxels
+    deep) still gets its ladder (tests/test_cli_errors.py)."""
+    from forcerig.core.errors import UnusableRigError
+    from forcerig.pipeline import limbless_at_any_size
+
+    path = tmp_path / "cube.obj"
+    path.write_text(cube_obj_text())
+    with pytest.raises(UnusableRigError) as caught:
+        forcerig.rig(path)
+    error = caught.value
+    assert error.tried == () and error.suggested_voxel_size is None
+    assert "the shape is convex (its volume is 100% of its convex hull's), with no parts or " \
+           "limbs to bend at any voxel size" in str(error)
+    assert limbless_at_any_size(error.rig.field) == pytest.approx(1.0)

@@ -201,14 +201,19 @@ def check_usable(result, *, progress=None, flag: str = "allow_single_joint=True"
         return
     field = result.field
     voxel_size = result.options.voxel_size
-    suggested, tried = (None, ())
+    suggested, tried, solidity = (None, (), None)
     if field is not None:
-        suggested, tried = suggest_voxel_size(field.model, result.options, progress=progress)
+        solidity = limbless_at_any_size(field)
+        if solidity is None:
+            suggested, tried = suggest_voxel_size(field.model, result.options, progress=progress)
     joints = f"{skeleton.n_joints} joint" + ("s" if skeleton.n_joints != 1 else "")
     head = (f"not a usable rig: the skeleton has {joints} and no bone at voxel size "
             f"{voxel_size:.6g}")
     measured = ", ".join(f"{size:.6g}: {joints}" for size, joints in tried)
-    if suggested is not None:
+    if solidity is not None:
+        step = (f"the shape is convex (its volume is {100 * solidity:.0f}% of its convex "
+                "hull's), with no parts or limbs to bend at any voxel size")
+    elif suggested is not None:
         step = (f"joints measured at finer voxel sizes: {measured}; rerun with {voxel_flag} "
                 f"{suggested:.6g} (the coarsest usable one whose limb ends a finer size does "
                 "not add to)")
@@ -221,6 +226,47 @@ def check_usable(result, *, progress=None, flag: str = "allow_single_joint=True"
     raise UnusableRigError(f"{head}; {step}, or give {flag} to write it anyway",
                            getattr(result.model, "source", None), rig=result,
                            suggested_voxel_size=suggested, tried=tried)
+
+
+#: A body whose volume is at least this share of its convex hull's is one convex lump: there
+#: is no limb for a finer grid to find (a limb is a part the hull bridges over).
+CONVEX_SOLIDITY = 0.9
+
+#: ... once its thickest part lies this many voxels deep: its inside is resolved, so a finer
+#: grid only draws the same lump in more voxels.
+RESOLVED_DEPTH = 6.0
+
+
+def limbless_at_any_size(field: ForceField) -> float | None:
+    """The model's solidity (volume over convex hull volume) when its force field shows a
+    convex lump whose inside the grid resolves, where no finer voxel size can give a one-joint
+    skeleton a bone; None when a finer size may (a shape with hollows between parts, or one
+    only a few voxels thick).
+
+    This spares a refusal the ladder of :func:`suggest_voxel_size`, each step of which costs
+    eight times the run before it, where it cannot help.
+    """
+    # Imported here, on the refusal path only: scipy.spatial would add to every command's
+    # start-up (forcerig.cli imports this module).
+    import numpy as np
+    from scipy import ndimage
+    from scipy.spatial import ConvexHull, QhullError
+
+    model, grid = field.model, field.grid
+    faces = np.asarray(model.faces)
+    vertices = np.asarray(model.vertices)[np.unique(faces)]
+    a, b, c = (np.asarray(model.vertices)[faces[:, k]] for k in range(3))
+    volume = abs(float(np.einsum("ij,ij->", a, np.cross(b, c)))) / 6.0
+    try:
+        hull = ConvexHull(vertices).volume
+    except (QhullError, ValueError):
+        return None  # flat or degenerate: let the ladder measure
+    if not hull > 0 or volume / hull < CONVEX_SOLIDITY:
+        return None
+    depth = ndimage.distance_transform_edt(np.pad(np.asarray(grid.interior), 1)).max()
+    if depth < RESOLVED_DEPTH:
+        return None
+    return min(volume / hull, 1.0)
 
 
 def suggest_voxel_size(model, options: RigOptions | None = None, *,
