@@ -89,8 +89,12 @@ def child_defaults(path: str) -> None:
     cells = float(np.prod(walked.shape))
     at_bind = estimate_memory(cells, walked.n_interior, result.skeleton.n_joints,
                               len(model.faces), len(model.input_vertices))
+    refined = [piece.field.grid for piece in result.field.refined]
     print(json.dumps({"faces": len(model.faces), "vertices": len(model.input_vertices),
                       "cells": cells, "interior": int(walked.n_interior),
+                      "base_interior": int(result.field.grid.n_interior),
+                      "refined_cells": sum(float(np.prod(g.shape)) for g in refined),
+                      "refined_interior": sum(int(g.n_interior) for g in refined),
                       "joints": result.skeleton.n_joints, "before": before,
                       "at_bind": at_bind, "peak": _peak()}))
 

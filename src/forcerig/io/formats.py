@@ -861,7 +861,10 @@ def trimesh_load(data: bytes, file_type: str, path: str, source: str, **kwargs):
 
     resolver = _Resolver(path, source)
     try:
-        with library_log(source):
+        with library_log(source), warnings.catch_warnings():
+            # numpy's RuntimeWarnings from trimesh's own arithmetic (a texture's all-NaN
+            # slice, say) are no line for the user: what matters, forcerig checks and says.
+            warnings.simplefilter("ignore")
             loaded = trimesh.load(io.BytesIO(data), file_type=file_type, resolver=resolver,
                                   **kwargs)
     except FileNotFoundError as exc:
