@@ -88,7 +88,8 @@ def child_defaults(path: str) -> None:
 
     cells = float(np.prod(walked.shape))
     at_bind = estimate_memory(cells, walked.n_interior, result.skeleton.n_joints,
-                              len(model.faces), len(model.input_vertices))
+                              len(model.faces), len(model.input_vertices),
+                              sum(int(p.field.grid.n_interior) for p in result.field.refined))
     refined = [piece.field.grid for piece in result.field.refined]
     print(json.dumps({"faces": len(model.faces), "vertices": len(model.input_vertices),
                       "cells": cells, "interior": int(walked.n_interior),
@@ -125,13 +126,15 @@ def _subdivided(source: str, times: int, folder: str) -> str:
     return path
 
 
-def meshes() -> int:
+def meshes(only=None) -> int:
     folder = tempfile.mkdtemp(prefix="bench_memory_")
     mib = 2.0 ** 20
     print(f"{'mesh':11} {'faces':>8} {'vertices':>8} {'cells':>9} {'interior':>9} {'joints':>6} "
           f"{'before':>7} {'at bind':>7} {'peak':>7}  (MiB)  before/peak  at-bind/peak")
     bad = 0
     for name, file, times in MESH_PLAN:
+        if only and name not in only:
+            continue
         source = os.path.join(MESHES, file)
         if not os.path.exists(source):
             print(f"{name:11} skipped: {source} not found")
@@ -170,6 +173,8 @@ def main() -> int:
     parser.add_argument("--quick", action="store_true", help="fewer, smaller runs")
     parser.add_argument("--meshes", action="store_true",
                         help="twelve meshes of 1k-2M triangles at the default options")
+    parser.add_argument("--only", nargs="+", metavar="MESH",
+                        help="with --meshes: these of the twelve only")
     parser.add_argument("--child", nargs=2, metavar=("MODEL", "VOXEL_SIZE"),
                         help=argparse.SUPPRESS)
     parser.add_argument("--child-defaults", metavar="MODEL", help=argparse.SUPPRESS)
@@ -181,7 +186,7 @@ def main() -> int:
         child_defaults(args.child_defaults)
         return 0
     if args.meshes:
-        return meshes()
+        return meshes(args.only)
 
     from forcerig.core.memory import ASSUMED_JOINTS, estimate_memory
 

@@ -105,7 +105,7 @@ def test_a_budget_below_the_interpreter_s_own_needs_says_so(cube):
     with pytest.raises(OptionError) as info:
         forcerig.rig((CUBE_VERTICES, CUBE_FACES), memory_limit="1MiB")
     message = str(info.value)
-    assert "no voxel size fits in 1 MiB for this mesh (it needs about 382 MiB at any voxel " \
+    assert "no voxel size fits in 1 MiB for this mesh (it needs about 286 MiB at any voxel " \
            "size); raise the limit with memory_limit, e.g. to 1GiB" in message
 
 
@@ -165,12 +165,32 @@ def test_rig_checks_the_binding_with_the_skeleton_s_joints(monkeypatch):
     calls = []
     real = pipeline.check_memory
 
-    def spy(model, voxel_size, memory_limit, interior=None, joints=ASSUMED_JOINTS):
-        calls.append((voxel_size, memory_limit, interior, joints))
-        return real(model, voxel_size, memory_limit, interior=interior, joints=joints)
+    def spy(model, voxel_size, memory_limit, interior=None, joints=ASSUMED_JOINTS,
+            refined_interior=0):
+        calls.append((voxel_size, memory_limit, interior, joints, refined_interior))
+        return real(model, voxel_size, memory_limit, interior=interior, joints=joints,
+                    refined_interior=refined_interior)
 
     monkeypatch.setattr(pipeline, "check_memory", spy)
     capsule = trimesh.creation.capsule(height=2.0, radius=0.4, count=[16, 16])
     result = forcerig.rig(capsule, memory_limit="3GiB")
+    refined = sum(piece.field.grid.n_interior for piece in result.field.refined)
     assert calls == [(result.field.grid.voxel_size, 3 * 2**30, result.field.grid.n_interior,
-                      result.skeleton.n_joints)]
+                      result.skeleton.n_joints, refined)]
+
+
+def test_the_mesh_terms_let_a_two_million_triangle_mesh_fit_the_default_budget():
+    """A valid 2M-triangle OBJ peaks under 1 GiB at the default voxel size with tens of
+    joints (issue 22): the estimate made before any work, with 32 joints assumed and the grid
+    of the default voxel size, stays inside the default 2 GiB (it said 2.2 GiB)."""
+    cells = 66.0 ** 3
+    before = estimate_memory(cells, 0.3 * cells, ASSUMED_JOINTS, faces=2_000_000,
+                             vertices=1_000_000)
+    assert before < DEFAULT_MEMORY_LIMIT
+    # Above the diffusion's size the weighting's (vertices x joints) arrays still count.
+    assert estimate_memory(cells, 0.3 * cells, 40, 2_000_000, 1_000_000) > before
+
+
+def test_refined_thin_parts_count_in_the_estimate():
+    assert estimate_memory(1e5, 1e4, 20, 1000, 500, refined_interior=4e4) \
+        - estimate_memory(1e5, 1e4, 20, 1000, 500) == pytest.approx(2500.0 * 4e4, rel=0.5)

@@ -128,7 +128,8 @@ def rig(mesh, *, options: RigOptions | None = None, progress=None,
     walked = binding_grid(field.grid, field.refined)
     # The binding's tables grow with the joints, known now.
     check_memory(model, walked.voxel_size, options.memory_limit, interior=walked.n_interior,
-                 joints=skeleton.n_joints)
+                 joints=skeleton.n_joints,
+                 refined_interior=sum(piece.field.grid.n_interior for piece in field.refined))
     with clock("bind"):
         binding = bind(model, skeleton, method=options.binding,                    # 14
                        joints_per_vertex=options.joints_per_vertex, grid=walked)

@@ -17,19 +17,25 @@ MAX_GRID_CELLS = 2**31 - 1
 
 
 # Terms of the peak-memory estimate, bytes. Upper bounds of the peaks benchmarks/bench_memory.py
-# measures (ru_maxrss of a fresh process rigging the 12-triangle cube, a 3x1x1 bar, homer and spot
-# at voxel sizes 1/50 to 1/400, 0.06M to 16M cells): the interpreter with numpy, scipy, numba's
-# compiled kernels, trimesh and the ray scene take 250-350 MB before any voxel; voxelising adds
-# 12 bytes a cell (masks, labels) and 36 an interior voxel (indices, centres); the force field and
-# skeleton 24 a cell and 150 an interior voxel (field vectors, magnitudes, thinning order,
-# candidate tables); binding by volume distance keeps the field and grid and adds a node table
-# (8 a cell), a 26-neighbour table (104 an interior voxel), the nearest-source lists (16 a
-# candidate joint) and a tentative-length table (4 a joint): 256 + 16 c + 4 J an interior voxel;
-# the diffusion of the weights along the surface (forcerig.binding.bone_heat) holds about eight dense
-# (vertices x joints) arrays at once (the given weights, the four of conjugate gradients, the
-# clipped solution, its order and the sorted weights): 64 bytes a vertex and joint, where it runs
-# (defaults.MAX_DIFFUSED_ENTRIES).
-_BASE_BYTES = 400e6
+# measures (ru_maxrss of a fresh process): the voxel sweep (the 12-triangle cube, a 3x1x1 bar,
+# homer and spot at voxel sizes 1/50 to 1/400, 0.06M to 16M cells) for the grid terms, and
+# twelve meshes of 1k to 2M triangles at the default options (``--meshes``) for the base and
+# the mesh terms. The interpreter with numpy, scipy, numba's compiled kernels, trimesh and the
+# ray scene take 210-250 MB before any voxel (the smallest runs peak at 246-304 MB);
+# voxelising adds 12 bytes a cell (masks, labels) and 36 an interior voxel (indices, centres);
+# the force field and skeleton 24 a cell and 150 an interior voxel (field vectors, magnitudes,
+# thinning order, candidate tables), and the thin parts refined on finer grids (§5) about 2.5 kB
+# a fine interior voxel (their rays, fields and skeletons, one part after another); binding by
+# volume distance keeps the field and grid and adds a node table (8 a cell), a 26-neighbour
+# table (104 an interior voxel), the nearest-source lists (16 a candidate joint) and a
+# tentative-length table (4 a joint): 256 + 16 c + 4 J an interior voxel; the weighting holds
+# a few (vertices x joints) arrays (distances, weights: 28 bytes a vertex and joint), the
+# diffusion of the weights along the surface (forcerig.binding.bone_heat) about eight at once
+# (the given weights, the four of conjugate gradients, the clipped solution, its order and the
+# sorted weights): 64 bytes a vertex and joint, where it runs (defaults.MAX_DIFFUSED_ENTRIES).
+# The mesh itself (its arrays, the loader's, the ray scene's BVH) costs up to 200 bytes a face
+# and 200 a vertex: the 1.07M-triangle mesh adds 98 MB over its 269k-triangle source.
+_BASE_BYTES = 300e6
 
 
 _VOXELIZE_CELL, _VOXELIZE_INTERIOR = 12.0, 36.0
@@ -41,11 +47,15 @@ _FIELD_CELL, _FIELD_INTERIOR = 24.0, 150.0
 _BIND_CELL, _BIND_INTERIOR, _BIND_PER_CANDIDATE, _BIND_PER_JOINT = 32.0, 256.0, 16.0, 4.0
 
 
-_BIND_VERTEX_JOINT = 64.0
+_BIND_VERTEX_JOINT, _WEIGHT_VERTEX_JOINT = 64.0, 28.0
 
 
-#: Bytes per face and per vertex of the mesh (its arrays, trimesh's, the ray scene's, skin).
-_FACE_BYTES, _VERTEX_BYTES = 800.0, 400.0
+#: Bytes per fine interior voxel of the thin parts refined on finer grids.
+_REFINED_INTERIOR = 2500.0
+
+
+#: Bytes per face and per vertex of the mesh (its arrays, the loader's, the ray scene's, skin).
+_FACE_BYTES, _VERTEX_BYTES = 200.0, 200.0
 
 
 #: Joints assumed before the skeleton is made (most shared models get 15-40); the binding is
@@ -57,7 +67,8 @@ ASSUMED_JOINTS = 32
 _CANDIDATES = 5
 
 
-def estimate_memory(cells, interior=None, joints=ASSUMED_JOINTS, faces=0, vertices=0) -> float:
+def estimate_memory(cells, interior=None, joints=ASSUMED_JOINTS, faces=0, vertices=0,
+                    refined_interior=0) -> float:
     """An upper bound of the peak resident memory, in bytes, of rigging at a grid.
 
     Parameters
@@ -71,6 +82,8 @@ def estimate_memory(cells, interior=None, joints=ASSUMED_JOINTS, faces=0, vertic
         Joints of the skeleton (:data:`ASSUMED_JOINTS` before it is made).
     faces, vertices : int
         Size of the mesh.
+    refined_interior : int
+        Interior voxels of the thin parts refined on finer grids, once refined (§5).
 
     Returns
     -------
@@ -84,12 +97,13 @@ def estimate_memory(cells, interior=None, joints=ASSUMED_JOINTS, faces=0, vertic
     peaks = [mesh + _VOXELIZE_CELL * cells + _VOXELIZE_INTERIOR * n]
     if interior is not None:
         candidates = min(joints, _CANDIDATES)
-        peaks.append(mesh + _FIELD_CELL * cells + _FIELD_INTERIOR * n)
+        refined = _REFINED_INTERIOR * float(refined_interior)
+        peaks.append(mesh + _FIELD_CELL * cells + _FIELD_INTERIOR * n + refined)
         if joints > 1:  # one joint takes every vertex whole: no distance tables
             peaks.append(mesh + _BIND_CELL * cells + n * (
                 _BIND_INTERIOR + _BIND_PER_CANDIDATE * candidates + _BIND_PER_JOINT * joints)
-                + (_BIND_VERTEX_JOINT * vertices * joints
-                   if vertices * joints <= MAX_DIFFUSED_ENTRIES else 0.0))
+                + vertices * joints * (_BIND_VERTEX_JOINT if vertices * joints
+                                       <= MAX_DIFFUSED_ENTRIES else _WEIGHT_VERTEX_JOINT))
     return max(peaks)
 
 
@@ -153,7 +167,8 @@ def check_voxel_size(model: Model, voxel_size: float,
 
 
 def check_memory(model: Model, voxel_size: float, memory_limit=DEFAULT_MEMORY_LIMIT,
-                 interior: int | None = None, joints: int = ASSUMED_JOINTS) -> None:
+                 interior: int | None = None, joints: int = ASSUMED_JOINTS,
+                 refined_interior: int = 0) -> None:
     """Refuse a voxel size whose run would need more than ``memory_limit`` bytes at its peak
     (:func:`estimate_memory`), or a grid of more than :data:`MAX_GRID_CELLS` cells.
 
@@ -167,6 +182,8 @@ def check_memory(model: Model, voxel_size: float, memory_limit=DEFAULT_MEMORY_LI
         Interior voxels at ``voxel_size``, once voxelised (else every cell counts).
     joints : int
         Joints of the skeleton, once made.
+    refined_interior : int
+        Interior voxels of the refined thin parts, once refined.
 
     Raises
     ------
@@ -174,7 +191,7 @@ def check_memory(model: Model, voxel_size: float, memory_limit=DEFAULT_MEMORY_LI
     """
     limit = parse_memory_limit(memory_limit)
     h = float(voxel_size)
-    counts, cells, needed = _needed(model, h, interior, joints)
+    counts, cells, needed = _needed(model, h, interior, joints, refined_interior=refined_interior)
     if cells <= MAX_GRID_CELLS and needed <= limit:
         return
     shown = "x".join(f"{n:.0f}" if n < 1e12 else f"{n:.3g}" for n in counts)
@@ -204,7 +221,7 @@ def _round_up_gib(amount: float) -> str:
     return f"{int(np.ceil(amount / 2**30))}GiB"
 
 
-def _needed(model: Model, h: float, interior, joints, scaled_from=None):
+def _needed(model: Model, h: float, interior, joints, scaled_from=None, refined_interior=0):
     """``(counts, cells, bytes)``: the grid's counts per axis and cells at voxel size ``h``,
     and the estimated peak of the run (:func:`estimate_memory`).
 
@@ -221,7 +238,7 @@ def _needed(model: Model, h: float, interior, joints, scaled_from=None):
     if scaled_from is not None:
         h0, n0 = scaled_from
         interior = min(cells, 1.1 * n0 * (h0 / h) ** 3)
-    needed = estimate_memory(cells, interior, joints, *sizes)
+    needed = estimate_memory(cells, interior, joints, *sizes, refined_interior)
     if interior is None and cells <= MAX_GRID_CELLS:
         guess = min(cells, 1.2 * _volume(model) / h**3)
         needed = max(needed, estimate_memory(cells, guess, joints, *sizes))
