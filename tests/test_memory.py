@@ -105,7 +105,7 @@ def test_a_budget_below_the_interpreter_s_own_needs_says_so(cube):
     with pytest.raises(OptionError) as info:
         forcerig.rig((CUBE_VERTICES, CUBE_FACES), memory_limit="1MiB")
     message = str(info.value)
-    assert "no voxel size fits in 1 MiB for this mesh (it needs about 286 MiB at any voxel " \
+    assert "no voxel size fits in 1 MiB for this mesh (it needs about 291 MiB at any voxel " \
            "size); raise the limit with memory_limit, e.g. to 1GiB" in message
 
 

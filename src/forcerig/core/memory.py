@@ -21,7 +21,7 @@ MAX_GRID_CELLS = 2**31 - 1
 # homer and spot at voxel sizes 1/50 to 1/400, 0.06M to 16M cells) for the grid terms, and
 # twelve meshes of 1k to 2M triangles at the default options (``--meshes``) for the base and
 # the mesh terms. The interpreter with numpy, scipy, numba's compiled kernels, trimesh and the
-# ray scene take 210-250 MB before any voxel (the smallest runs peak at 246-304 MB);
+# ray scene take 210-250 MB before any voxel (the smallest runs peak at 246-305 MB);
 # voxelising adds 12 bytes a cell (masks, labels) and 36 an interior voxel (indices, centres);
 # the force field and skeleton 24 a cell and 150 an interior voxel (field vectors, magnitudes,
 # thinning order, candidate tables), and the thin parts refined on finer grids (§5) about 2.5 kB
@@ -29,13 +29,14 @@ MAX_GRID_CELLS = 2**31 - 1
 # volume distance keeps the field and grid and adds a node table (8 a cell), a 26-neighbour
 # table (104 an interior voxel), the nearest-source lists (16 a candidate joint) and a
 # tentative-length table (4 a joint): 256 + 16 c + 4 J an interior voxel; the weighting holds
-# a few (vertices x joints) arrays (distances, weights: 28 bytes a vertex and joint), the
+# a few (vertices x joints) arrays (distances, weights: 30 bytes a vertex and joint), the
 # diffusion of the weights along the surface (forcerig.binding.bone_heat) about eight at once
 # (the given weights, the four of conjugate gradients, the clipped solution, its order and the
 # sorted weights): 64 bytes a vertex and joint, where it runs (defaults.MAX_DIFFUSED_ENTRIES).
-# The mesh itself (its arrays, the loader's, the ray scene's BVH) costs up to 200 bytes a face
-# and 200 a vertex: the 1.07M-triangle mesh adds 98 MB over its 269k-triangle source.
-_BASE_BYTES = 300e6
+# The mesh itself (its arrays, the loader's, the ray scene's BVH) costs up to 220 bytes a face
+# and 220 a vertex (trimesh's PLY reader is the heaviest): the 1.07M-triangle OBJ adds 98 MB over
+# its 269k-triangle PLY source.
+_BASE_BYTES = 305e6
 
 
 _VOXELIZE_CELL, _VOXELIZE_INTERIOR = 12.0, 36.0
@@ -47,7 +48,7 @@ _FIELD_CELL, _FIELD_INTERIOR = 24.0, 150.0
 _BIND_CELL, _BIND_INTERIOR, _BIND_PER_CANDIDATE, _BIND_PER_JOINT = 32.0, 256.0, 16.0, 4.0
 
 
-_BIND_VERTEX_JOINT, _WEIGHT_VERTEX_JOINT = 64.0, 28.0
+_BIND_VERTEX_JOINT, _WEIGHT_VERTEX_JOINT = 64.0, 30.0
 
 
 #: Bytes per fine interior voxel of the thin parts refined on finer grids.
@@ -55,7 +56,7 @@ _REFINED_INTERIOR = 2500.0
 
 
 #: Bytes per face and per vertex of the mesh (its arrays, the loader's, the ray scene's, skin).
-_FACE_BYTES, _VERTEX_BYTES = 200.0, 200.0
+_FACE_BYTES, _VERTEX_BYTES = 220.0, 220.0
 
 
 #: Joints assumed before the skeleton is made (most shared models get 15-40); the binding is
