@@ -18,8 +18,9 @@ cube gets one joint, so no volume binding, the bar several), and ``homer`` and `
 runs): ten of ../shared/data/meshes and two made from them by subdivision (each face split in four at its edges' midpoints) (igea x4,
 1.07M; ogre x16, 1.98M). Beside each peak it puts the estimate the check makes before any
 work ("before": every cell interior for voxelising, the interior the volume gives, 32 joints
-assumed) and the one made before the binding (the real interior and joints); each must bound
-the peak (``UNDER`` otherwise) and stay within 1.3 times it (``HIGH`` otherwise).
+assumed) and the one made before the binding (the real interior and joints, and the interior
+of the thin parts refined on finer grids, which the first cannot know); each must bound the
+peak (``UNDER`` otherwise) and stay within 1.3 times it (``HIGH`` otherwise).
 """
 
 from __future__ import annotations

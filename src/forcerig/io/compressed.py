@@ -199,9 +199,13 @@ def _draco_primitive(document, primitive, extension, views: list, what: str, sou
                              source)
         values = np.asarray(values)
         values = values.reshape(len(values), -1) if values.ndim else values.reshape(1, 1)
-        if width != values.shape[1] and not (width == 1 and values.ndim == 2):
+        if width != values.shape[1]:
             raise InputError(f"{what}'s {role} holds {values.shape[1]} numbers a vertex in its "
                              f"Draco data but its accessor says {width}", source)
+        if np.issubdtype(dtype, np.integer) and np.issubdtype(values.dtype, np.floating) \
+                and target.get("normalized"):
+            # Draco hands normalised integers back as floats in [0, 1] (or [-1, 1]).
+            values = np.round(values * np.iinfo(dtype).max)
         data = np.ascontiguousarray(values, dtype=np.dtype(dtype).newbyteorder("<"))
         target.pop("sparse", None)
         target.update(bufferView=len(views), byteOffset=0, count=int(data.size // width))
