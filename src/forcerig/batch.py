@@ -48,6 +48,7 @@ from .export import FORMATS, format_for, write
 from .export.fbx import find_blender
 from .io.model import SUPPORTED_SUFFIXES, load
 from .pipeline import make_options, rig
+from .io.formats import open_regular, read_bytes
 
 __all__ = [
     "MANIFEST_NAME",
@@ -159,10 +160,11 @@ def input_hash(path) -> str | None:
     """SHA-256 of a file's bytes, or ``None`` if it cannot be read."""
     digest = hashlib.sha256()
     try:
-        with open(path, "rb") as handle:
-            while block := handle.read(1 << 20):
+        with open_regular(path, what="mesh file") as (handle, size):
+            while size > 0 and (block := handle.read(min(size, 1 << 20))):
                 digest.update(block)
-    except OSError:
+                size -= len(block)
+    except (OSError, InputError):
         return None
     return digest.hexdigest()
 
@@ -194,17 +196,18 @@ def read_manifest(out_dir) -> dict[str, dict]:
     """
     path = os.path.join(os.fspath(out_dir), MANIFEST_NAME)
     records = {}
-    try:
-        with open(path, encoding="utf-8") as handle:
-            for line in handle:
-                try:
-                    record = json.loads(line)
-                except ValueError:
-                    continue
-                if isinstance(record, dict) and isinstance(record.get("input"), str):
-                    records[record["input"]] = record
-    except FileNotFoundError:
-        pass
+    if not os.path.lexists(path):
+        return records
+    # Read as any input (a regular file, within its size): a named pipe put in its place
+    # cannot hang the run. A line cut by a kill may end in half a UTF-8 character.
+    text = read_bytes(path, path, what="batch manifest").decode("utf-8", errors="replace")
+    for line in text.splitlines():
+        try:
+            record = json.loads(line)
+        except (RecursionError, ValueError):
+            continue
+        if isinstance(record, dict) and isinstance(record.get("input"), str):
+            records[record["input"]] = record
     return records
 
 

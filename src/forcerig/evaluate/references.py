@@ -12,6 +12,7 @@ from ..core.errors import InputError
 from ..core.results import Binding, Rig, Skeleton
 from ..export.gltf import node_matrix, parse_glb, read_accessor, read_glb
 from ..export.rignet import read_rignet
+from ..io.compressed import decompress_gltf
 from ..io.formats import read_bytes
 from ..io.model import load, read_only
 from ..io.reference import JOINTS_SUFFIX, MESH_SUFFIX, Reference, SKIN_SUFFIX, read_reference
@@ -204,10 +205,12 @@ def read_reference_glb(path, *, pose: str = "bind"):
     source = os.fspath(path)
     if pose not in ("bind", "rest"):
         raise ValueError(f"pose must be 'bind' or 'rest', got {pose!r}")
-    if not os.path.isfile(source):
-        raise InputError("no such file", source)
+    data = read_bytes(source, source, what="glTF binary")
     try:
-        document, blob = parse_glb(read_bytes(source, source), source)
+        document, blob = parse_glb(data, source)
+        # An artist's rig exported with Draco or meshopt geometry: read as plain buffers.
+        document, blob = decompress_gltf(document, blob, os.path.dirname(os.path.abspath(
+            source)), source)
         nodes = document.get("nodes", [])
         parent_of = np.full(len(nodes), -1, dtype=np.int64)
         for i, node in enumerate(nodes):

@@ -21,6 +21,7 @@ from ..core.errors import InputError, OptionError
 from ..core.tree import parents_first
 from ..io.atomic import atomic_write_text
 from ..core.results import Binding, Skeleton
+from ..io.formats import read_text
 
 
 def rignet_text(skeleton, binding) -> str:
@@ -96,13 +97,7 @@ def read_rignet(path):
         and the line.
     """
     source = os.fspath(path)
-    if not os.path.exists(source):
-        raise InputError("no such file", source)
-    try:
-        with open(source, encoding="utf-8") as handle:
-            lines = handle.read().splitlines()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read RigNet text ({type(exc).__name__}: {exc})", source) from None
+    lines = read_text(source, source, what="RigNet rig text").splitlines()
 
     names: list[str] = []
     index: dict[str, int] = {}

@@ -13,7 +13,8 @@ from ..core.errors import InputError
 _TEXT_BYTES = bytes([9, 10, 11, 12, 13]) + bytes(range(32, 256))
 
 
-def _line_of(data: bytes, offset: int) -> int:
+def line_of(data: bytes, offset: int) -> int:
+    """The 1-based line of byte ``offset`` in ``data``."""
     return data.count(b"\n", 0, offset) + 1
 
 
@@ -34,7 +35,7 @@ def decode_text(data: bytes, kind: str, source: str) -> str:
     if binary:
         at = data.find(binary[:1])
         what = "a NUL byte" if binary[:1] == b"\0" else f"the control byte 0x{binary[0]:02x}"
-        raise InputError(f"has {what} on line {_line_of(data, at)}: binary data, not a text "
+        raise InputError(f"has {what} on line {line_of(data, at)}: binary data, not a text "
                          f"{kind} file", source)
     try:
         return data.decode("utf-8")
