@@ -20,12 +20,9 @@ References
 
 from __future__ import annotations
 
-import numba
 import numpy as np
-from llvmlite import ir
-from numba.core import cgutils, types
-from numba.extending import intrinsic
 
+from .compiled import kernel, on_jit
 from .errors import OptionError
 
 #: Largest dense (interior voxels x joints) table of tentative distances the volume distance may
@@ -67,7 +64,7 @@ def euclidean_nearest(points, a, b, owner, n_joints, k):
     return _k_smallest(_owner_distances(points, a, b, owner, n_joints), k)
 
 
-@numba.njit(cache=True, inline="always")
+@kernel(inline="always")
 def _segment_distance2(px, py, pz, a, b, t):
     """Squared distance from ``(px, py, pz)`` to segment ``a[t]``-``b[t]``; where the closest
     point is an end, to that end exactly."""
@@ -87,7 +84,7 @@ def _segment_distance2(px, py, pz, a, b, t):
     return dx * dx + dy * dy + dz * dz
 
 
-@numba.njit(cache=True)
+@kernel
 def _owner_distances(points, a, b, owner, n_joints):
     """``(m, n_joints)``: from each point, the distance to the nearest segment of each joint.
 
@@ -110,7 +107,7 @@ def _owner_distances(points, a, b, owner, n_joints):
     return out
 
 
-@numba.njit(cache=True)
+@kernel
 def _owner_distances_of(points, a, b, owner, n_joints, index):
     """``(m, c)``: ``_owner_distances(...)[i, index[i, j]]``, computing only those entries."""
     # The segments of each joint, by a counting sort on the owner.
@@ -222,7 +219,7 @@ def volume_nearest(points, a, b, owner, n_joints, k, grid):
     return index, dist
 
 
-@numba.njit(cache=True)
+@kernel
 def _rerank(index, dist, key, k):
     """The first ``k`` of each row of ``index`` and ``dist`` ``(m, c)`` reordered by ``dist``,
     then ``key``, then position: ``np.lexsort((key, dist))`` row by row (a stable insertion
@@ -326,7 +323,7 @@ def _nearest_centres(points, grid, node_of, tree):
 _NEAREST_SHELLS = 3
 
 
-@numba.njit(cache=True)
+@kernel
 def _nearest_by_shells(points, origin, h, node_of, centers, max_shell):
     """Nearest interior voxel centre of each point, searching shells of voxels outwards.
 
@@ -414,34 +411,45 @@ def _tentative_dtype(n_nodes, seed_units):
     return np.int32 if longest < np.iinfo(np.int32).max - 2 else np.int64
 
 
-@intrinsic
-def _prefetch(typingctx, array, i, j):
-    """Ask the CPU to fetch ``array[i, j]`` (``array[i]`` if 1-D; ``j`` then unused) into its
-    caches, and go on without waiting.
+def _numba_names():
+    """The intrinsic the kernels call, made once numba is loaded (only compiling needs it)."""
+    from llvmlite import ir
+    from numba.core import cgutils, types
+    from numba.extending import intrinsic
 
-    LLVM's ``llvm.prefetch`` (for a read, into every cache level): a hint only, which changes
-    no value and cannot fault.
-    """
+    @intrinsic
+    def _prefetch(typingctx, array, i, j):
+        """Ask the CPU to fetch ``array[i, j]`` (``array[i]`` if 1-D; ``j`` then unused) into its
+        caches, and go on without waiting.
 
-    def codegen(context, builder, signature, args):
-        aryty = signature.args[0]
-        ary = context.make_array(aryty)(context, builder, args[0])
-        inds = [context.cast(builder, args[1 + axis], signature.args[1 + axis], types.intp)
-                for axis in range(aryty.ndim)]
-        ptr = cgutils.get_item_pointer2(
-            context, builder, data=ary.data, shape=cgutils.unpack_tuple(builder, ary.shape),
-            strides=cgutils.unpack_tuple(builder, ary.strides), layout=aryty.layout,
-            inds=inds, wraparound=False, boundscheck=False,
-        )
-        byte_ptr = ir.IntType(8).as_pointer()
-        int32 = ir.IntType(32)
-        fnty = ir.FunctionType(ir.VoidType(), [byte_ptr, int32, int32, int32])
-        # Named by llvmlite for its pointer kind: llvm.prefetch.p0 (opaque) or .p0i8 (typed).
-        fn = builder.module.declare_intrinsic("llvm.prefetch", [byte_ptr], fnty)
-        builder.call(fn, [builder.bitcast(ptr, byte_ptr), int32(0), int32(3), int32(1)])
-        return context.get_dummy_value()
+        LLVM's ``llvm.prefetch`` (for a read, into every cache level): a hint only, which changes
+        no value and cannot fault.
+        """
 
-    return types.void(array, i, j), codegen
+        def codegen(context, builder, signature, args):
+            aryty = signature.args[0]
+            ary = context.make_array(aryty)(context, builder, args[0])
+            inds = [context.cast(builder, args[1 + axis], signature.args[1 + axis], types.intp)
+                    for axis in range(aryty.ndim)]
+            ptr = cgutils.get_item_pointer2(
+                context, builder, data=ary.data, shape=cgutils.unpack_tuple(builder, ary.shape),
+                strides=cgutils.unpack_tuple(builder, ary.strides), layout=aryty.layout,
+                inds=inds, wraparound=False, boundscheck=False,
+            )
+            byte_ptr = ir.IntType(8).as_pointer()
+            int32 = ir.IntType(32)
+            fnty = ir.FunctionType(ir.VoidType(), [byte_ptr, int32, int32, int32])
+            # Named by llvmlite for its pointer kind: llvm.prefetch.p0 (opaque) or .p0i8 (typed).
+            fn = builder.module.declare_intrinsic("llvm.prefetch", [byte_ptr], fnty)
+            builder.call(fn, [builder.bitcast(ptr, byte_ptr), int32(0), int32(3), int32(1)])
+            return context.get_dummy_value()
+
+        return types.void(array, i, j), codegen
+
+    return {"_prefetch": _prefetch}
+
+
+on_jit(globals(), _numba_names)
 
 
 #: How many entries of a bucket ahead of the one it settles the volume search asks for that
@@ -449,7 +457,7 @@ def _prefetch(typingctx, array, i, j):
 PREFETCH_AHEAD = 8
 
 
-@numba.njit(cache=True)
+@kernel
 def _queue(bucket, fill, cap, slot, key):
     """Append ``key`` to ring bucket ``slot``, doubling every bucket's capacity when full."""
     if fill[slot] == cap:
@@ -465,7 +473,7 @@ def _queue(bucket, fill, cap, slot, key):
     return bucket, cap
 
 
-@numba.njit(cache=True)
+@kernel
 def _grown(bucket, cap):
     """``bucket`` ``(ring, cap)`` copied into one of twice the capacity."""
     grown = np.empty((bucket.shape[0], 2 * cap), dtype=np.int64)
@@ -476,7 +484,7 @@ def _grown(bucket, cap):
     return grown
 
 
-@numba.njit(cache=True)
+@kernel
 def _k_nearest_sources(node_of, voxels, seed_node, seed_source, seed_units, n_sources, k,
                        best):
     """Dijkstra from all sources at once, settling each node for at most k sources.

@@ -33,8 +33,9 @@ References
 
 from __future__ import annotations
 
-import numba
 import numpy as np
+
+from .compiled import kernel
 
 #: Conjugate gradients stop where the residual (over all joints) is at most this share of the
 #: first one, from ``X = W``, or after MAX_STEPS.
@@ -87,7 +88,7 @@ def cotangent_weights(vertices: np.ndarray, faces: np.ndarray):
     return weights, areas
 
 
-@numba.njit(cache=True)
+@kernel
 def _apply(indptr, indices, data, diagonal, x, out, dot):
     """``out = (offdiag + diag(diagonal)) x`` for the rows of positive diagonal (others 0),
     and ``dot[c]`` the sum of ``x[:, c] * out[:, c]``."""
@@ -109,7 +110,7 @@ def _apply(indptr, indices, data, diagonal, x, out, dot):
             dot[c] += x[i, c] * out[i, c]
 
 
-@numba.njit(cache=True)
+@kernel
 def _conjugate_gradients(indptr, indices, data, diagonal, heat, given, tolerance, max_steps):
     """Conjugate gradients preconditioned with the diagonal, every column at once (three
     passes over the arrays a step), from ``X = given``, until the residual's norm over all

@@ -14,9 +14,9 @@ result does not depend on anything but the field.
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 
+from .compiled import kernel
 from .errors import InputError
 
 __all__ = ["force_minima", "joint_candidates"]
@@ -104,7 +104,7 @@ def point_index(grid, voxels: np.ndarray) -> np.ndarray:
     return rows
 
 
-@numba.njit(cache=True)
+@kernel
 def neighbour_offsets(stride_x, stride_y):
     """``(26,) int64`` flat-index steps to the 26 neighbours of a voxel in a C-ordered grid
     whose x and y strides are ``stride_x`` and ``stride_y`` (z's is 1)."""
@@ -119,7 +119,7 @@ def neighbour_offsets(stride_x, stride_y):
     return offsets
 
 
-@numba.njit(cache=True)
+@kernel
 def _minima(inside, force):
     """Flat indices (into the padded grid) of strict minima and one voxel per minimal plateau."""
     nx, ny, nz = inside.shape

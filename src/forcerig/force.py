@@ -13,11 +13,11 @@ import dataclasses
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 
 from .buried import (BURIED_RAYS_PER_PASS, Solid, buried_check, follow_buried,
                      maybe_buried_faces)
+from .compiled import kernel
 from .defaults import (DEFAULT_BACKEND, DEFAULT_DIRECTIONS, DEFAULT_MAX_REFINEMENT,
                        DEFAULT_MEMORY_LIMIT, DEFAULT_N_RAYS, DEFAULT_OCTREE_LEVEL,
                        DEFAULT_VOXEL_SIZE, ray_threads)
@@ -562,7 +562,7 @@ def _in_pieces(n: int, cost: int, work) -> list:
         return list(pool.map(work, bounds[:-1], bounds[1:]))
 
 
-@numba.njit(cache=True, nogil=True)
+@kernel(nogil=True)
 def _accumulate(t, weighted, vectors, shortest, escaped):
     """Add the terms ``w_j |r_j - p|^-2 s_j`` of distances ``t (n, k)`` to the sums, in place.
 
@@ -585,7 +585,7 @@ def _accumulate(t, weighted, vectors, shortest, escaped):
                 vectors[p, 2] += f * wz
 
 
-@numba.njit(cache=True, nogil=True)
+@kernel(nogil=True)
 def _run_starts(index, voxels, steps, first):
     """The interior points whose predecessor ``p - d`` along a step is not interior.
 
@@ -617,7 +617,7 @@ def _run_starts(index, voxels, steps, first):
     return point, direction
 
 
-@numba.njit(cache=True, nogil=True)
+@kernel(nogil=True)
 def _share_along_lines(index, voxels, steps, lengths, point, direction, hit, t):
     """Give each cast ray's hit to the interior points on it before the hit (paper §3.1).
 

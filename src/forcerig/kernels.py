@@ -6,14 +6,15 @@ pulls in numba's whole sorting library): compiling is what a first run waits for
 
 from __future__ import annotations
 
-import numba
 import numpy as np
+
+from .compiled import kernel
 
 #: Bits per digit of :func:`stable_order`'s radix sort: 256 buckets, cheap for a few keys.
 _DIGIT_BITS = 8
 
 
-@numba.njit(cache=True, nogil=True)
+@kernel(nogil=True)
 def stable_order(keys):
     """The permutation that sorts ``keys`` stably: ``np.argsort(keys, kind="stable")``.
 

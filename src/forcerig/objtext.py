@@ -6,11 +6,12 @@ from __future__ import annotations
 import math
 import os
 
-import numba
 import numpy as np
 
+from .compiled import kernel
 
-@numba.njit(cache=True)
+
+@kernel
 def obj_faces_clean(text):
     """Whether every face of OBJ text (bytes) is sound, in one pass: three or more corners,
     each ``v``, ``v/vt``, ``v//vn`` or ``v/vt/vn`` of ASCII integers, none 0, a negative
@@ -154,7 +155,7 @@ def plain_obj_arrays(data: bytes):
     return vertices, faces
 
 
-@numba.njit(cache=True)
+@kernel
 def _plain_obj_layout(text):
     """``(n_v, n_f, split)`` of OBJ text made of ``v x y z`` lines, then ``f a b c`` lines:
     their counts and the offset of the first ``f`` line; ``n_v = -1`` for anything else.
@@ -240,7 +241,7 @@ def _parse_coordinates(text: bytes, count: int):
     return values
 
 
-@numba.njit(cache=True)
+@kernel
 def _parse_decimals(text, count):
     """Decimal numbers separated by ``v`` and whitespace, each correctly rounded or left to
     :func:`_nearest_quotients`.
@@ -334,7 +335,7 @@ def _parse_decimals(text, count):
     return out, slow[:n_slow], mantissas[:n_slow], powers[:n_slow], exact and n == count
 
 
-@numba.njit(cache=True)
+@kernel
 def _nearest_quotients(mantissas, powers):
     """``m / 10**p`` correctly rounded (ties to even) for each ``0 < m < 2**60`` and
     ``0 < p <= 30``, and whether every exact comparison fitted in 128 bits.
@@ -416,7 +417,7 @@ def _nearest_quotients(mantissas, powers):
     return out, True
 
 
-@numba.njit(cache=True)
+@kernel
 def _parse_indices(text, count):
     """The runs of ASCII digits of ``text`` as int64, or an empty array if there are not
     ``count`` of them or one is too large for int64 (then no vertex has that index anyway)."""

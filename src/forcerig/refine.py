@@ -23,12 +23,12 @@ import dataclasses
 import weakref
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 from scipy import ndimage
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
+from .compiled import kernel
 from .defaults import DEFAULT_MAX_REFINEMENT, MAX_REFINEMENTS
 from .errors import OptionError
 from .model import read_only
@@ -195,7 +195,7 @@ def _core(mask: np.ndarray) -> np.ndarray:
     return out
 
 
-@numba.njit(cache=True)
+@kernel
 def _uncovered(points, origin, h, interior, offsets, limit):
     """``(n,) bool``: points farther than ``limit`` from every interior voxel centre."""
     nx, ny, nz = interior.shape
@@ -384,7 +384,7 @@ def _skin_samples(vertices, skin_faces, faces, part, h):
     return nodes, node_part, edges.astype(np.int64), count
 
 
-@numba.njit(cache=True)
+@kernel
 def _long_edges(vertices, faces, h):
     """``(e, 2) int64``: the face edges longer than ``h`` (each once per face using it)."""
     limit = h * h
@@ -636,7 +636,7 @@ def _level(model, grid: Grid, coverage, closed: bool, points, origin, fine, shap
 NEAR_REGION_VOXELS = 3
 
 
-@numba.njit(cache=True)
+@kernel
 def _labels_near(labels, cells, radius, n):
     """``(n + 1,) bool``: the labels (not 0) found within ``radius`` voxels along each axis of
     the ``cells`` (k, 3): what ``np.unique(labels[dilation of the cells by a cube of
@@ -653,7 +653,7 @@ def _labels_near(labels, cells, radius, n):
     return out
 
 
-@numba.njit(cache=True)
+@kernel
 def _next_to(mask, cells):
     """``(k,) bool``: cells (k, 3) with a voxel of ``mask`` among their 26 neighbours or
     themselves: ``ndimage.binary_dilation(mask, 3x3x3 cube)`` at those cells only."""

@@ -9,8 +9,9 @@ The same inputs always give the same picture.
 
 from __future__ import annotations
 
-import numba
 import numpy as np
+
+from .compiled import kernel
 
 #: Each view's image right and image up, in a frame where the model's up is +Y and its front
 #: faces +Z; the camera looks along ``-(right x up)``. ``front`` looks at the model's face,
@@ -231,7 +232,7 @@ def rasterize(xy: np.ndarray, depth: np.ndarray, values: np.ndarray, width: int,
     return image, face
 
 
-@numba.njit(cache=True)
+@kernel
 def _rasterize(xy, depth, width, height):
     zbuf = np.full((height, width), -np.inf)
     face = np.full((height, width), -1, dtype=np.int64)

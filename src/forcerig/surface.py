@@ -3,11 +3,12 @@ numbers of a closed surface at voxel centres, by crossings along grid lines (pap
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 
+from .compiled import kernel
 
-@numba.njit(cache=True, inline="always")
+
+@kernel(inline="always")
 def _axis_separates(ax, ay, az, v0x, v0y, v0z, v1x, v1y, v1z, v2x, v2y, v2z, half):
     p0 = ax * v0x + ay * v0y + az * v0z
     p1 = ax * v1x + ay * v1y + az * v1z
@@ -16,7 +17,7 @@ def _axis_separates(ax, ay, az, v0x, v0y, v0z, v1x, v1y, v1z, v2x, v2y, v2z, hal
     return min(p0, p1, p2) > r or max(p0, p1, p2) < -r
 
 
-@numba.njit(cache=True)
+@kernel
 def _tri_box(cx, cy, cz, half, a, b, c) -> bool:
     """Whether triangle ``abc`` meets the closed cube ``(cx, cy, cz) +- half`` (13-axis SAT).
 
@@ -54,7 +55,7 @@ def _tri_box(cx, cy, cz, half, a, b, c) -> bool:
     return abs(d) <= half * (abs(nx) + abs(ny) + abs(nz))
 
 
-@numba.njit(cache=True)
+@kernel
 def mark_surface(vertices, faces, origin, h, out):
     """Mark every voxel whose closed cube meets a triangle (conservatively, exact SAT test).
 
@@ -203,7 +204,7 @@ def closed_winding_numbers(vertices: np.ndarray, faces: np.ndarray, origin: np.n
     return w, unsure
 
 
-@numba.njit(cache=True)
+@kernel
 def _count_crossings(vertices, faces, origin, h, axis, w, unsure):
     """Signed crossing counts along the grid lines parallel to ``axis`` (see
     :func:`closed_winding_numbers`); ``w`` and ``unsure`` (zeros) are written.

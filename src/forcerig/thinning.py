@@ -40,10 +40,10 @@ round cap (:func:`forcerig.skeleton.extend_leaves` moves the end joint back out)
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 
 from .candidates import neighbour_offsets
+from .compiled import kernel
 from .defaults import KEEP_EVERY_END
 from .errors import InputError
 from .kernels import stable_order
@@ -184,7 +184,7 @@ def neighbour_counts(points: np.ndarray) -> np.ndarray:
     return np.where(points, counts, 0)
 
 
-@numba.njit(cache=True)
+@kernel
 def _crowd(present, p, sx, sy):
     """Points other than p remaining in the 5x5x5 box around p."""
     count = 0
@@ -209,13 +209,13 @@ def _layer_masks():
 _Z_LOW, _Z_HIGH, _Y_LOW, _Y_HIGH, _X_LOW, _X_HIGH = _layer_masks()
 
 
-@numba.njit(cache=True, inline="always")
+@kernel(inline="always")
 def _spread(bits, step, low, high):
     """``bits`` and their neighbours one step along an axis (``step`` 1, 3 or 9 positions)."""
     return bits | ((bits & ~high) << step) | ((bits & ~low) >> step)
 
 
-@numba.njit(cache=True)
+@kernel
 def _grow26(seed, allowed):
     """Bits of ``allowed`` 26-connected to ``seed`` (bit masks of the 3x3x3 cube).
 
@@ -233,7 +233,7 @@ def _grow26(seed, allowed):
     return seen
 
 
-@numba.njit(cache=True)
+@kernel
 def _grow6(seed, allowed):
     """Bits of ``allowed`` 6-connected to ``seed`` (one step along one axis at a time)."""
     seen = seed
@@ -246,7 +246,7 @@ def _grow6(seed, allowed):
     return seen
 
 
-@numba.njit(cache=True)
+@kernel
 def _removable(present, p, sx, sy, keep_holes, keep_ends, end_isolation, faces):
     """Rule 2 (and the hole and end rules) for the point at flat index p."""
     points = np.int64(0)
@@ -284,7 +284,7 @@ def _removable(present, p, sx, sy, keep_holes, keep_ends, end_isolation, faces):
     return parts == 1
 
 
-@numba.njit(cache=True)
+@kernel
 def _thin(present, protected, order, border_only, keep_holes, keep_ends, end_isolation, faces):
     """Passes over the points in force order until a pass removes nothing; edits ``present``.
 

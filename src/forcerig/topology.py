@@ -3,15 +3,15 @@ orientation outward, and the bounds of the vertices the faces use."""
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
+from .compiled import kernel
 from .kernels import stable_order
 
 
-@numba.njit(cache=True)
+@kernel
 def used_bounds(vertices, faces):
     """Lowest and highest corner ``(3,), (3,)`` of the vertices the faces use."""
     lo = np.full(3, np.inf)
@@ -43,7 +43,7 @@ def edge_pairs(faces: np.ndarray, n_vertices: int):
     return _edge_pairs_kernel(np.ascontiguousarray(faces, dtype=np.int64), int(n_vertices))
 
 
-@numba.njit(cache=True)
+@kernel
 def _edge_pairs_kernel(faces, n_vertices):
     """:func:`edge_pairs`, by bucketing the edges on their lower vertex (a counting sort)
     instead of sorting all edge keys."""
@@ -184,7 +184,7 @@ def orient_outward(vertices: np.ndarray, faces: np.ndarray, part: np.ndarray,
     return faces
 
 
-@numba.njit(cache=True)
+@kernel
 def _corner_and_cross(vertices, faces):
     """``a`` and ``b x c`` ``(m, 3)`` of the faces' corners about the cube's centre, exactly as
     ``vertices[faces[:, k]] - 0.5`` and ``np.cross(b, c)`` compute them (each product rounded,
@@ -279,7 +279,7 @@ def merge_rows(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return _merge_rows_kernel(np.ascontiguousarray(rows, dtype=np.int64))
 
 
-@numba.njit(cache=True)
+@kernel
 def _merge_rows_kernel(rows):
     """:func:`merge_rows` by open-addressing hashing, in one pass in input order."""
     n = rows.shape[0]

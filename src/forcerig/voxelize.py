@@ -16,10 +16,10 @@ from __future__ import annotations
 
 import warnings
 
-import numba
 import numpy as np
 from scipy import ndimage
 
+from .compiled import kernel
 from .defaults import DEFAULT_MEMORY_LIMIT, DEFAULT_VOXEL_SIZE
 from .memory import check_voxel_size, grid_shape
 from .model import read_only
@@ -426,7 +426,7 @@ def closed_and_consistent(faces: np.ndarray, n_vertices: int) -> bool:
                                               int(n_vertices)))
 
 
-@numba.njit(cache=True)
+@kernel
 def _closed_and_consistent_kernel(faces, n_vertices):
     """:func:`closed_and_consistent`: no directed edge twice and each one's reverse present.
 

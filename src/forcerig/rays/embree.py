@@ -18,12 +18,9 @@ import glob
 import os
 from concurrent.futures import ThreadPoolExecutor
 
-import numba
 import numpy as np
-from llvmlite import ir
-from numba import types
-from numba.extending import intrinsic
 
+from ..compiled import kernel, on_jit
 from ..errors import MissingDependencyError
 
 #: Rays per task of the thread pool: small enough that a busy core does not hold the others
@@ -234,21 +231,32 @@ class EmbreeScene:
 
 # --- the kernels: one rtcIntersect1 per ray, called from numba through its address ----------
 
-@intrinsic
-def _call_intersect1(typingctx, function, scene, rayhit):
-    """``rtcIntersect1(scene, rayhit, NULL)`` with the function, scene and ray given as
-    addresses (integers), so that the compiled kernel holds no address and caches."""
-    signature = types.void(types.intp, types.intp, types.intp)
+def _numba_names():
+    """The intrinsic the kernels call, made once numba is loaded (only compiling needs it)."""
+    from llvmlite import ir
+    from numba import types
+    from numba.extending import intrinsic
 
-    def codegen(context, builder, sig, args):
-        pointer = ir.IntType(8).as_pointer()
-        fnty = ir.FunctionType(ir.VoidType(), [pointer, pointer, pointer])
-        callee = builder.inttoptr(args[0], fnty.as_pointer())
-        builder.call(callee, [builder.inttoptr(args[1], pointer),
-                              builder.inttoptr(args[2], pointer), ir.Constant(pointer, None)])
-        return context.get_dummy_value()
+    @intrinsic
+    def _call_intersect1(typingctx, function, scene, rayhit):
+        """``rtcIntersect1(scene, rayhit, NULL)`` with the function, scene and ray given as
+        addresses (integers), so that the compiled kernel holds no address and caches."""
+        signature = types.void(types.intp, types.intp, types.intp)
 
-    return signature, codegen
+        def codegen(context, builder, sig, args):
+            pointer = ir.IntType(8).as_pointer()
+            fnty = ir.FunctionType(ir.VoidType(), [pointer, pointer, pointer])
+            callee = builder.inttoptr(args[0], fnty.as_pointer())
+            builder.call(callee, [builder.inttoptr(args[1], pointer),
+                                  builder.inttoptr(args[2], pointer), ir.Constant(pointer, None)])
+            return context.get_dummy_value()
+
+        return signature, codegen
+
+    return {"_call_intersect1": _call_intersect1}
+
+
+on_jit(globals(), _numba_names)
 
 
 # RTCRayHit (rtcore_ray.h), in 4-byte words: org 0-2, tnear 3, dir 4-6, time 7, tfar 8,
@@ -258,14 +266,14 @@ _WORDS = 32
 _INVALID = 0xFFFFFFFF
 
 
-@numba.njit(cache=True, nogil=True)
+@kernel(nogil=True)
 def _ray_buffer():
     raw = np.zeros(_WORDS + 16, dtype=np.float32)
     skip = ((64 - raw.ctypes.data % 64) % 64) // 4
     return raw[skip:skip + _WORDS]
 
 
-@numba.njit(cache=True, nogil=True)
+@kernel(nogil=True)
 def _trace(function, scene, ray, words, origins, directions, i):
     ray[0] = origins[i, 0]
     ray[1] = origins[i, 1]
@@ -290,7 +298,7 @@ def _trace(function, scene, ray, words, origins, directions, i):
 _CELLS = 8
 
 
-@numba.njit(cache=True, nogil=True)
+@kernel(nogil=True)
 def _by_direction(directions, start, stop):
     """Rays ``start..stop-1`` grouped by the cell of their direction (a stable counting sort).
 
@@ -319,7 +327,7 @@ def _by_direction(directions, start, stop):
     return order
 
 
-@numba.njit(cache=True, nogil=True)
+@kernel(nogil=True)
 def trace_distances(function, scene, origins, directions, order, out):
     """``out[i]`` = distance to the first hit of ray ``i`` (``inf`` on a miss), for the rays
     ``order`` in that order."""
@@ -331,7 +339,7 @@ def trace_distances(function, scene, origins, directions, order, out):
         out[i] = np.float32(np.inf) if t > _MISS else t
 
 
-@numba.njit(cache=True, nogil=True)
+@kernel(nogil=True)
 def trace_first_hit(function, scene, origins, directions, order, out_t, out_face):
     """Distance (float64, ``inf`` on a miss) and face (-1 on a miss) of the first hit of each
     ray of ``order``."""

@@ -20,12 +20,20 @@ as Embree stores them, and rays are tested in float64.
 
 from __future__ import annotations
 
-import numba
 import numpy as np
-from numba import prange
 
+from ..compiled import kernel, load_numba, on_jit
 from ..defaults import OCTREE_LEVEL_RANGE
 from ..errors import OptionError
+
+
+def _numba_names():
+    import numba
+
+    return {"prange": numba.prange}
+
+
+on_jit(globals(), _numba_names)  # the parallel kernels' loops, bound once numba is loaded
 
 #: Widening of every node's squares in the assignment test, relative to the root's half-edge,
 #: so that a triangle lying on a boundary between nodes (to rounding, or to the edge tolerance
@@ -44,7 +52,7 @@ _RAYS_PER_TASK = 2048
 # Construction
 # --------------------------------------------------------------------------------------------
 
-@numba.njit(cache=True, inline="always")
+@kernel(inline="always")
 def _overlap_2d(ax, ay, bx, by, cx, cy, sx, sy, s):
     """2D separating-axis test: does triangle (a, b, c) overlap the square centre (sx, sy),
     half-edge s? Axes: the square's two and the triangle's three edge normals."""
@@ -72,7 +80,7 @@ def _overlap_2d(ax, ay, bx, by, cx, cy, sx, sy, s):
     return True
 
 
-@numba.njit(cache=True, parallel=True)
+@kernel(parallel=True)
 def _child_masks(tris, pair_tri, pair_centre, pair_half, tolerance):
     """Which children of its node each (node, triangle) pair goes to, by projection (§3.2).
 
@@ -131,7 +139,7 @@ def _child_masks(tris, pair_tri, pair_centre, pair_half, tolerance):
     return masks
 
 
-@numba.njit(cache=True)
+@kernel
 def _split_pairs(pair_node, pair_tri, masks, node_rank, n_children):
     """The (child, triangle) pairs of the next level, grouped by child (stable counting sort).
 
@@ -182,7 +190,7 @@ def _split_pairs(pair_node, pair_tri, masks, node_rank, n_children):
 # Traversal
 # --------------------------------------------------------------------------------------------
 
-@numba.njit(cache=True, error_model="numpy")
+@kernel(error_model="numpy")
 def _trace_block(origins, directions, start, stop, nodes, leaf_tris, leaf_data, stack_node,
                  stack_t, out_t, out_f):
     """First hits of rays ``start:stop``, written to ``out_t`` and ``out_f``.
@@ -386,7 +394,7 @@ def _trace_block(origins, directions, start, stop, nodes, leaf_tris, leaf_data, 
         out_f[r] = best_face
 
 
-@numba.njit(cache=True, parallel=True, error_model="numpy")
+@kernel(parallel=True, error_model="numpy")
 def _cast(origins, directions, nodes, leaf_tris, leaf_data, max_stack, out_t, out_f):
     """First hits of many rays, in parallel over blocks of rays.
 
@@ -572,6 +580,7 @@ class OctreeScene:
         if n:
             # Blocks of rays go to threads one at a time rather than split evenly up front: on
             # a machine shared with other work one thread may run late, and rays differ in cost.
+            numba = load_numba()  # a parallel kernel: never built ahead of time
             previous = numba.set_parallel_chunksize(1)
             try:
                 _cast(origins, directions, self._nodes, self.leaf_tris, self._leaf_data,

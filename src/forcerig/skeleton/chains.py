@@ -5,10 +5,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 from scipy.sparse.csgraph import dijkstra
 
+from ..compiled import kernel
 from .graph import ThinnedGraph
 
 
@@ -196,7 +196,7 @@ def join_links(chains: list) -> list:
     return chains
 
 
-@numba.njit(cache=True)
+@kernel
 def arc_lengths(positions, path):
     """Length along ``path`` (indices into ``positions``) up to each of its points, 0 first:
     ``np.r_[0, np.cumsum(np.linalg.norm(np.diff(positions[path], axis=0), axis=1))]`` to the

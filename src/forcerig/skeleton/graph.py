@@ -6,12 +6,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
+from ..compiled import kernel
 from ..errors import InputError, OptionError
 from ..topology import link_parts
 
@@ -123,7 +123,7 @@ def voxel_adjacency(voxels: np.ndarray, voxel_size: float) -> csr_matrix:
                       shape=(n, n))
 
 
-@numba.njit(cache=True)
+@kernel
 def _adjacency_csr(lookup, local, offsets, step):
     """CSR arrays of the 26-adjacency, each row's columns sorted (they come out sorted when
     the voxels are in C order, as thinned points are)."""

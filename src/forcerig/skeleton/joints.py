@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
+from ..compiled import kernel
 from ..topology import link_parts
 from .chains import JointGraph, arc_lengths, chain_degrees
 from .graph import ThinnedGraph
@@ -28,7 +28,7 @@ def _segment_samples(length: float, h: float) -> int:
     return max(2, math.ceil(length / (0.25 * h)) + 1)
 
 
-@numba.njit(cache=True)
+@kernel
 def _samples_inside(interior, origin, h, a, b, n):
     """Whether the n points ``a + t (b - a)``, ``t = np.linspace(0, 1, n)``, all lie in
     interior voxels (``Grid.voxel_of``), computed as numpy computes them, stopping at the
@@ -45,7 +45,7 @@ def _samples_inside(interior, origin, h, a, b, n):
     return True
 
 
-@numba.njit(cache=True)
+@kernel
 def _bend_cuts(points, interior, origin, h, tolerance):
     """Where :func:`place_chain_joints` cuts a piece at its bends (step 4), ascending.
 

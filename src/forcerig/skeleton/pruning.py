@@ -3,9 +3,9 @@ sheet twigs and clumps of branch joints."""
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 
+from ..compiled import kernel
 from .chains import Chain, chain_degrees, join_links
 from .graph import ThinnedGraph
 
@@ -115,7 +115,7 @@ def spread_radius(interior: np.ndarray, voxels: np.ndarray, voxel_size: float,
     return np.quantile(exits, quantile, axis=1) * voxel_size
 
 
-@numba.njit(cache=True)
+@kernel
 def _exit_steps(interior, voxels, directions):
     """Distance (in voxels, steps of half a voxel) from each voxel centre out of the interior."""
     nx, ny, nz = interior.shape

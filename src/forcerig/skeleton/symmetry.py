@@ -3,11 +3,11 @@ their mirror image."""
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
+from ..compiled import kernel
 from .chains import Chain, arc_lengths, chain_degrees
 from .graph import ThinnedGraph
 
@@ -200,7 +200,7 @@ def grid_mirror_plane(grid, *, min_iou: float = MIRROR_IOU):
     return known if known is not None and known[2] >= min_iou else None
 
 
-@numba.njit(cache=True)
+@kernel
 def _mirror_overlaps(interior, voxels, axis, planes):
     """For each plane ``m``, the voxels whose mirror ``i -> m - i`` along ``axis`` is in the
     grid and interior too (:func:`mirror_plane`'s overlap of the set and its reflection)."""
