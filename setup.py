@@ -1,6 +1,6 @@
 """forcerig's build: the package (pyproject.toml) and its kernels compiled ahead of time.
 
-The extension module ``forcerig._aot`` is not C source: ``tools/build_kernels.py`` compiles
+The extension module ``forcerig.core._aot`` is not C source: ``tools/build_kernels.py`` compiles
 forcerig's numba kernels into it with numba's ``pycc`` and the machine's C compiler, so that
 the first run after installing compiles nothing. Where that fails the package still installs
 and numba compiles the kernels on first use, as in a plain source checkout.
@@ -17,7 +17,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 
 class BuildKernels(build_ext):
     def build_extension(self, ext):
-        if ext.name != "forcerig._aot":
+        if ext.name != "forcerig.core._aot":
             return super().build_extension(ext)
         output_dir = os.path.dirname(os.path.abspath(self.get_ext_fullpath(ext.name)))
         os.makedirs(output_dir, exist_ok=True)
@@ -31,5 +31,5 @@ class BuildKernels(build_ext):
                   "them on first use instead", file=sys.stderr)
 
 
-setup(ext_modules=[Extension("forcerig._aot", sources=[], optional=True)],
+setup(ext_modules=[Extension("forcerig.core._aot", sources=[], optional=True)],
       cmdclass={"build_ext": BuildKernels})

@@ -1,10 +1,10 @@
-"""forcerig's kernels compiled ahead of time: the extension module ``forcerig._aot``.
+"""forcerig's kernels compiled ahead of time: the extension module ``forcerig.core._aot``.
 
 ``setup.py`` calls :func:`build` when the package is built (``pip install .``, a wheel, an
 editable install): numba's ``pycc`` compiles every kernel listed in
 ``src/forcerig/data/kernels.json`` for the argument types listed there, with the machine's C
 compiler, into one extension module that needs neither numba nor a compiler at run time.
-See ``forcerig.compiled`` for how calls find it and when they fall back to numba's JIT.
+See ``forcerig.core.compiled`` for how calls find it and when they fall back to numba's JIT.
 
     python tools/build_kernels.py [--output-dir DIR]      build (default: beside the sources)
     python tools/build_kernels.py --record                run the recording workloads and add
@@ -35,7 +35,7 @@ SOURCE = os.path.join(HERE, "..", "src")
 def _compiled():
     if SOURCE not in sys.path:
         sys.path.insert(0, SOURCE)
-    from forcerig import compiled
+    from forcerig.core import compiled
 
     return compiled
 
@@ -63,7 +63,7 @@ def numba_type(kind: str):
 
 
 def build(output_dir: str | None = None, verbose: bool = True) -> str:
-    """Compile the kernels of ``kernels.json`` into ``forcerig._aot`` in ``output_dir``.
+    """Compile the kernels of ``kernels.json`` into ``forcerig.core._aot`` in ``output_dir``.
 
     Returns the path of the extension module written.
     """
@@ -76,7 +76,7 @@ def build(output_dir: str | None = None, verbose: bool = True) -> str:
     import_kernel_modules(compiled)
     signatures = compiled.read_signatures()
     cc = CC("_aot")
-    cc.output_dir = output_dir or compiled.PACKAGE
+    cc.output_dir = output_dir or os.path.dirname(os.path.abspath(compiled.__file__))
     # The kernel's own options where an exported function's code differs by them: nogil
     # (the ray kernels run in threads) and the error model.
     options_of = {}
@@ -154,8 +154,8 @@ def record() -> dict:
     import warnings
 
     import forcerig
-    from forcerig.defaults import BINDINGS
-    from forcerig.examples import DEMO_MODEL
+    from forcerig.core.defaults import BINDINGS
+    from forcerig.data import DEMO_MODEL
 
     root = os.path.join(HERE, "..")
     meshes = [DEMO_MODEL, *sorted(glob.glob(os.path.join(os.path.dirname(DEMO_MODEL), "*.obj")))]

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .compiled import kernel
+from .core.compiled import kernel
 
 #: Each view's image right and image up, in a frame where the model's up is +Y and its front
 #: faces +Z; the camera looks along ``-(right x up)``. ``front`` looks at the model's face,
@@ -452,7 +452,7 @@ def render_rig(path, vertices: np.ndarray, faces: np.ndarray, skeletons=(), *,
         return path
     import io
 
-    from .export.atomic import atomic_write
+    from .io.atomic import atomic_write
 
     # Drawn in memory, then written atomically: a failed write leaves no partial PNG.
     path = os.fspath(path)

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.sparse.csgraph import dijkstra
 
-from ..compiled import kernel
+from ..core.compiled import kernel
 from .graph import ThinnedGraph
 
 

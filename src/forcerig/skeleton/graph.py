@@ -11,9 +11,9 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-from ..compiled import kernel
-from ..errors import InputError, OptionError
-from ..topology import link_parts
+from ..core.compiled import kernel
+from ..core.errors import InputError, OptionError
+from ..geometry.topology import link_parts
 
 #: The candidate groupings of :func:`group_candidates`: ``ball`` for ``method="forcerig"``,
 #: ``transitive`` (the paper read literally, which chains the candidates along a limb or a

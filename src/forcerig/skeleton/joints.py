@@ -7,8 +7,8 @@ import math
 
 import numpy as np
 
-from ..compiled import kernel
-from ..topology import link_parts
+from ..core.compiled import kernel
+from ..geometry.topology import link_parts
 from .chains import JointGraph, arc_lengths, chain_degrees
 from .graph import ThinnedGraph
 from .options import SkeletonOptions

@@ -7,7 +7,7 @@ import numpy as np
 from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
-from ..compiled import kernel
+from ..core.compiled import kernel
 from .chains import Chain, arc_lengths, chain_degrees
 from .graph import ThinnedGraph
 
