@@ -6,10 +6,14 @@ options). ``pip install`` compiles the kernels once, ahead of time, into the ext
 ``tools/build_kernels.py``), for the argument types listed in ``data/kernels.json``
 (recorded by ``tools/build_kernels.py --record``). A call then runs that machine code
 straight away: no numba import, no compiling, no cache to load, and a first run is as fast
-as the hundredth. A call whose argument types were not built ahead of time, a source tree
-whose kernels changed since the module was built (its stamp, a hash of the package's
-sources, differs), a machine where it was not built, or ``FORCERIG_JIT=1`` use numba's JIT
-as before: ``numba.njit(cache=True)``, compiled on first call and cached on disk.
+as the hundredth. The module is built for the platform's generic CPU (no instruction set
+beyond the platform's baseline), so a wheel built on one machine runs on any of its platform.
+A call whose argument types were not built ahead of time, a ``parallel=True`` kernel (pycc
+does not build them; only the octree ray caster has them), a source tree edited since the
+module was built (its stamp, a hash of every ``.py`` of the package and of ``kernels.json``,
+differs; ``python tools/build_kernels.py`` rebuilds it), a machine where it was not built, or
+``FORCERIG_JIT=1`` use numba's JIT as before: ``numba.njit(cache=True)``, compiled on first
+call and cached on disk.
 
 Kernels that call kernels work in both: numba sees a :class:`Kernel` as its dispatcher
 (``_numba_type_``), and the ahead-of-time build compiles the callees into the module.
@@ -225,9 +229,14 @@ def ahead_of_time_table() -> dict:
             except ImportError:
                 module = None
             if module is not None and module.stamp() == int(source_stamp(), 16):
-                _aot = {key: {tuple(kinds): getattr(module, export_name(key, i))
-                              for i, kinds in enumerate(listed)}
-                        for key, listed in read_signatures().items()}
+                # A kernel the build left to the JIT (parallel, or one that did not compile
+                # there) has no export: its calls go to numba.
+                exports = {key: {tuple(kinds): getattr(module, export_name(key, i), None)
+                                 for i, kinds in enumerate(listed)}
+                           for key, listed in read_signatures().items()}
+                _aot = {key: {kinds: function for kinds, function in built.items()
+                              if function is not None}
+                        for key, built in exports.items()}
     return _aot
 
 
