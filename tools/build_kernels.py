@@ -194,7 +194,8 @@ def merge_folder(folder: str) -> dict:
     for path in glob.glob(os.path.join(folder, "kernels-*.json")):
         with open(path, encoding="utf-8") as handle:
             for key, listed in json.load(handle).items():
-                recorded.setdefault(key, set()).update(tuple(kinds) for kinds in listed)
+                if key.startswith("forcerig."):  # not the kernels a test file defines
+                    recorded.setdefault(key, set()).update(tuple(kinds) for kinds in listed)
     return recorded
 
 

@@ -110,6 +110,9 @@ def timing_line(timings: dict) -> str:
 def first_run_notice(args, progress=None, options=None, until: str = "bind") -> None:
     """numba compiles forcerig's kernels once; say so, and compile them as a stage of its own.
 
+    Nothing to do where the kernels were built ahead of time with the package (the usual
+    install) or numba's cache holds them. Otherwise the input is read first (``args.model``),
+    so that a mistake in it is reported before the half minute of compiling, not after.
     With ``progress`` and ``options``, the kernels are compiled by running the stages up to
     ``until`` (``field``, ``skeleton`` or ``bind``) on a small capsule, each reported as
     ``compile: STAGE``, so that the half minute of compiling shows progress instead of
@@ -126,7 +129,16 @@ def first_run_notice(args, progress=None, options=None, until: str = "bind") -> 
         skip += ("embree",)
     if not getattr(args, "picture", None) and args.command != "demo":
         skip += ("render",)
-    if getattr(args, "quiet", False) or compiled.cache_is_warm(skip):
+    if compiled.cache_is_warm(skip):
+        return
+    model = getattr(args, "model", None)
+    if model is not None:
+        from ..io.model import load
+
+        # Every mistake in the input is found before the kernels compile: reading the mesh
+        # compiles only the few kernels that parse it (a second), the rest take half a minute.
+        load(model)
+    if getattr(args, "quiet", False):
         return
     print("forcerig: first run: compiling forcerig's numba kernels once (up to half a minute); "
           "later runs load them from the cache", file=sys.stderr)
