@@ -12,10 +12,10 @@ from __future__ import annotations
 import io
 import os
 
-import numba
 import numpy as np
 from scipy.spatial import cKDTree
 
+from .core.compiled import kernel
 from .io.atomic import atomic_write
 
 #: Each view's image right and image up, in a frame where the model's up is +Y and its front
@@ -235,7 +235,7 @@ def rasterize(xy: np.ndarray, depth: np.ndarray, values: np.ndarray, width: int,
     return image, face
 
 
-@numba.njit(cache=True)
+@kernel
 def _rasterize(xy, depth, width, height):
     zbuf = np.full((height, width), -np.inf)
     face = np.full((height, width), -1, dtype=np.int64)
