@@ -6,7 +6,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test bench bench-batch quality clean viewer-assets chromium
+.PHONY: demo test bench bench-batch quality clean viewer-assets chromium blender-addon
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -41,6 +41,13 @@ chromium:
 test: $(STAMP) $(BLENDER_VENV)/.installed tools/node_modules/gltf-validator chromium
 	$(BIN)/python -m pytest -q -n 2 --dist loadfile
 
+# The Blender extension, dist/forcerig_blender-VERSION.zip: the add-on (blender/forcerig_blender/)
+# with forcerig's wheel and its dependencies' for this platform, less what Blender ships (read
+# from the bpy venv when there is one). Install it by dragging it into Blender.
+blender-addon: $(STAMP)
+	$(BIN)/python tools/build_blender_addon.py --out dist \
+		$(if $(wildcard $(BLENDER_VENV)/bin/python),--blender-python $(BLENDER_VENV)/bin/python)
+
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_speed.py
 
@@ -54,4 +61,4 @@ viewer-assets:
 	cd tools/viewer && npm install --no-audit --no-fund --silent && npm run build
 
 clean:
-	rm -rf $(VENV) $(BLENDER_VENV) tools/node_modules tools/viewer/node_modules out
+	rm -rf $(VENV) $(BLENDER_VENV) tools/node_modules tools/viewer/node_modules out dist
