@@ -45,7 +45,7 @@ test: $(STAMP) $(BLENDER_VENV)/.installed tools/node_modules/gltf-validator chro
 # with forcerig's wheel and its dependencies' for this platform, less what Blender ships (read
 # from the bpy venv when there is one). Install it by dragging it into Blender.
 blender-addon: $(STAMP)
-	$(BIN)/python tools/build_blender_addon.py --out dist \
+	$(BIN)/python tools/build_blender_addon.py --out dist --wheel-cache build/blender-wheels \
 		$(if $(wildcard $(BLENDER_VENV)/bin/python),--blender-python $(BLENDER_VENV)/bin/python)
 
 bench: $(STAMP)

@@ -111,31 +111,62 @@ def blender_platforms(wheels: list[str]) -> list[str]:
     return sorted(common or ())
 
 
-def pip(*arguments: str) -> None:
-    subprocess.run([sys.executable, "-m", "pip", *arguments], check=True)
+def pip(*arguments: str, quiet_failure: bool = False, env: dict | None = None) -> bool:
+    """Run this Python's pip; True when it succeeded (a failure raises unless
+    ``quiet_failure``)."""
+    done = subprocess.run([sys.executable, "-m", "pip", *arguments], env=env,
+                          capture_output=quiet_failure)
+    if done.returncode and not quiet_failure:
+        raise SystemExit(f"pip {arguments[0]} failed (exit {done.returncode})")
+    return done.returncode == 0
 
 
-def collect_wheels(folder: str, ships: dict[str, str], python_version: str) -> list[str]:
+def collect_wheels(folder: str, ships: dict[str, str], python_version: str,
+                   cache: str | None = None) -> tuple[str, list[str]]:
     """forcerig's wheel (built from this checkout) and its dependencies' (from PyPI), for
-    Blender's Python on this platform, less what Blender ships; file names, sorted."""
-    built = os.path.join(folder, "built")
-    pip("wheel", "--quiet", "--no-deps", "--wheel-dir", built, ROOT)
-    (forcerig_wheel,) = [os.path.join(built, f) for f in os.listdir(built) if f.endswith(".whl")]
+    Blender's Python on this platform, less what Blender ships.
+
+    ``cache`` is a folder of wheels kept between builds: the dependencies are resolved from it
+    alone when it holds them all (no network), else downloaded into it from PyPI.
+
+    Returns
+    -------
+    folder : str
+        Where the wheels are.
+    names : list of str
+        Their file names, sorted.
+    """
+    wheels = os.path.join(folder, "wheels")
+    os.makedirs(wheels)
+    # SOURCE_DATE_EPOCH: the wheel's entries dated as the zip's, so the same sources give the
+    # same wheel.
+    env = dict(os.environ, SOURCE_DATE_EPOCH="315532800")
+    pip("wheel", "--quiet", "--no-deps", "--wheel-dir", wheels, ROOT, env=env)
+    (forcerig_wheel,) = [os.path.join(wheels, f) for f in os.listdir(wheels)
+                         if f.endswith(".whl")]
     constraints = os.path.join(folder, "blender-ships.txt")
     with open(constraints, "w") as handle:
         handle.writelines(f"{name}=={version}\n" for name, version in sorted(ships.items()))
     abi = "cp" + python_version.replace(".", "")
-    downloaded = os.path.join(folder, "wheels")
-    pip("download", "--quiet", "--only-binary=:all:", "--python-version", python_version,
-        "--implementation", "cp", "--abi", abi, "--constraint", constraints,
-        "--dest", downloaded, forcerig_wheel)
+    target = ("--only-binary=:all:", "--python-version", python_version, "--implementation",
+              "cp", "--abi", abi, "--constraint", constraints)
+    downloads = cache or os.path.join(folder, "downloads")
+    os.makedirs(downloads, exist_ok=True)
+    # Resolved from the kept wheels alone (no network) when they hold them all; else the
+    # missing ones are downloaded into them and the resolution repeated.
+    offline = ("download", "--quiet", "--no-index", "--find-links", downloads, *target,
+               "--dest", wheels, forcerig_wheel)
+    if not (cache is not None and pip(*offline, quiet_failure=True)):
+        pip("download", "--quiet", *target, "--dest", downloads, forcerig_wheel)
+        os.remove(os.path.join(downloads, os.path.basename(forcerig_wheel)))  # kept fresh
+        pip(*offline)
     kept = []
-    for name in sorted(os.listdir(downloaded)):
+    for name in sorted(os.listdir(wheels)):
         if name.endswith(".whl") and wheel_name(name) not in ships:
             kept.append(name)
         else:
-            os.remove(os.path.join(downloaded, name))
-    return kept
+            os.remove(os.path.join(wheels, name))
+    return wheels, kept
 
 
 def manifest_text(version: str, wheels: list[str]) -> str:
@@ -181,15 +212,16 @@ def write_zip(path: str, manifest: str, wheel_folder: str, wheels: list[str]) ->
     os.replace(partial, path)
 
 
-def build(out_dir: str, blender_python: str | None = None) -> str:
-    """Build the extension zip into ``out_dir``; return its path."""
+def build(out_dir: str, blender_python: str | None = None, cache: str | None = None) -> str:
+    """Build the extension zip into ``out_dir``; return its path (``cache``: see
+    :func:`collect_wheels`)."""
     version = project_version()
     ships, python_version = blender_ships(blender_python)
     os.makedirs(out_dir, exist_ok=True)
     path = os.path.join(out_dir, f"{EXTENSION_ID}-{version}.zip")
     with tempfile.TemporaryDirectory(prefix="forcerig-addon-") as folder:
-        wheels = collect_wheels(folder, ships, python_version)
-        write_zip(path, manifest_text(version, wheels), os.path.join(folder, "wheels"), wheels)
+        wheel_folder, wheels = collect_wheels(folder, ships, python_version, cache)
+        write_zip(path, manifest_text(version, wheels), wheel_folder, wheels)
     return path
 
 
@@ -200,8 +232,11 @@ def main(argv=None) -> int:
     parser.add_argument("--blender-python", default=None,
                         help="Blender's Python (a bpy venv's python, or Blender's own): "
                              "what it ships is left out and pinned; default: bpy 5.0.1's list")
+    parser.add_argument("--wheel-cache", default=None,
+                        help="folder keeping the downloaded wheels between builds: a build "
+                             "that finds every wheel there needs no network")
     args = parser.parse_args(argv)
-    path = build(args.out, args.blender_python)
+    path = build(args.out, args.blender_python, args.wheel_cache)
     print(f"wrote {os.path.relpath(path)} ({os.path.getsize(path) / 2**20:.1f} MiB)")
     return 0
 

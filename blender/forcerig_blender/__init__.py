@@ -71,7 +71,7 @@ def _field_docs(cls) -> dict[str, str]:
 
 
 def _choices_for(name: str):
-    from forcerig import defaults
+    from forcerig.core import defaults
     from forcerig.body import roles
 
     wanted = CHOICES.get(name, name.upper() + "S")
@@ -218,7 +218,7 @@ def run_forcerig(mesh: MeshInput, overrides: dict, progress=None):
     """forcerig.rig on the mesh; a forcerig error becomes a :class:`RigMistake` naming the
     object."""
     import forcerig
-    from forcerig.errors import one_line
+    from forcerig.core.errors import one_line
 
     try:
         return forcerig.rig((mesh.vertices, mesh.faces), progress=progress, **overrides)
