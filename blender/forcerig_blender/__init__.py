@@ -26,6 +26,16 @@ import traceback
 import bpy
 import numpy as np
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
+from mathutils.kdtree import KDTree
+
+# forcerig's options, defaults and errors (light modules: the numerical stages load on the
+# first rig).
+import forcerig
+from forcerig.body import roles
+from forcerig.core import defaults
+from forcerig.core.errors import one_line
+from forcerig.core.options import RigOptions, parse_memory_limit
+from forcerig.skeleton.options import SkeletonOptions
 
 #: The operator's options shown first in its redo panel; the rest go under "More options".
 MAIN_OPTIONS = ("voxel_size", "body", "body_plan", "names", "naming", "binding", "placement",
@@ -71,9 +81,6 @@ def _field_docs(cls) -> dict[str, str]:
 
 
 def _choices_for(name: str):
-    from forcerig.core import defaults
-    from forcerig.body import roles
-
     wanted = CHOICES.get(name, name.upper() + "S")
     for module in (defaults, roles):
         value = getattr(module, wanted, None)
@@ -85,8 +92,6 @@ def _choices_for(name: str):
 def option_fields():
     """``(owner, field, default)`` for every option of RigOptions and SkeletonOptions that
     the operator exposes (``owner`` is ``"rig"`` or ``"skeleton"``)."""
-    from forcerig import RigOptions, SkeletonOptions
-
     out = []
     for owner, cls in (("rig", RigOptions), ("skeleton", SkeletonOptions)):
         for field in dataclasses.fields(cls):
@@ -108,8 +113,6 @@ def _label(name: str) -> str:
 
 def option_properties() -> dict:
     """Blender properties for the options, keyed by the option's name."""
-    from forcerig import RigOptions, SkeletonOptions
-
     docs = {**_field_docs(SkeletonOptions), **_field_docs(RigOptions)}
     props = {}
     for owner, name, default in option_fields():
@@ -151,16 +154,33 @@ def _value(name: str, value, default):
     return value
 
 
+def _is_default(value, default) -> bool:
+    """Whether a property holds forcerig's default: a float property stores 32 bits, so
+    0.15 comes back as 0.15000000596..."""
+    if isinstance(default, float) and isinstance(value, float):
+        return abs(value - default) <= 1e-6 * max(1.0, abs(default))
+    return value == default
+
+
 def overrides_of(operator) -> dict:
-    """The forcerig.rig keywords the operator's properties give."""
+    """The forcerig.rig keywords of the operator's properties that differ from forcerig's
+    defaults: what is left at its default is forcerig's own (bit for bit the command line's
+    run, and ``method="paper"`` still brings the paper's binding)."""
     out = {}
     for _owner, name, default in option_fields():
-        if name in operator.__class__.__annotations__ or hasattr(operator, name):
+        value = getattr(operator, name, None)
+        if value is None:
+            continue
+        value = _value(name, value, default)
+        if name == "memory_limit":
             try:
-                value = getattr(operator, name)
-            except AttributeError:
-                continue
-            out[name] = _value(name, value, default)
+                same = parse_memory_limit(value) == parse_memory_limit(default)
+            except Exception:  # an unreadable size: forcerig reports it
+                same = False
+        else:
+            same = _is_default(value, default)
+        if not same:
+            out[name] = value
     return out
 
 
@@ -189,7 +209,9 @@ def read_mesh(context) -> MeshInput:
     if obj is None:
         raise RigMistake("select a mesh object to rig (there is no active object)")
     if obj.type != "MESH":
-        raise RigMistake(f"'{obj.name}' is a {obj.type.lower()}, not a mesh: select a mesh "
+        kind = obj.type.lower().replace("_", " ")
+        article = "an" if kind[0] in "aeiou" else "a"
+        raise RigMistake(f"'{obj.name}' is {article} {kind}, not a mesh: select a mesh "
                          "object to rig")
     if obj.mode != "OBJECT":
         raise RigMistake(f"'{obj.name}' is in {obj.mode.replace('_', ' ').title()} mode: "
@@ -217,9 +239,6 @@ def read_mesh(context) -> MeshInput:
 def run_forcerig(mesh: MeshInput, overrides: dict, progress=None):
     """forcerig.rig on the mesh; a forcerig error becomes a :class:`RigMistake` naming the
     object."""
-    import forcerig
-    from forcerig.core.errors import one_line
-
     try:
         return forcerig.rig((mesh.vertices, mesh.faces), progress=progress, **overrides)
     except forcerig.ForcerigError as error:
@@ -364,8 +383,6 @@ def build_rig(context, mesh: MeshInput, result) -> bpy.types.Object:
 
 
 def _forcerig_version() -> str:
-    import forcerig
-
     return forcerig.__version__
 
 
@@ -402,8 +419,6 @@ def _weights_on_original(obj, mesh: MeshInput, binding):
     joints, weights = np.asarray(binding.joints), np.asarray(binding.weights)
     if len(mesh.vertices) == mesh.n_original:
         return joints, weights
-    from mathutils.kdtree import KDTree
-
     tree = KDTree(len(mesh.vertices))
     for i, point in enumerate(mesh.vertices.tolist()):
         tree.insert(point, i)

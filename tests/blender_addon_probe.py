@@ -1,0 +1,284 @@
+"""Install the forcerig extension zip in Blender (the ``bpy`` module), use it as an artist
+would, and report what happened.
+
+Run with the Blender venv's Python, in background mode, with ``BLENDER_USER_RESOURCES``
+pointing at an empty folder (the extension is installed there, not in the user's Blender)::
+
+    .venv-blender/bin/python tests/blender_addon_probe.py ZIP MESH.obj
+
+Prints one line ``FORCERIG_ADDON {json}`` with:
+
+- ``install``: the operator's result, whether the add-on is enabled, and the numpy Blender
+  runs after the install (its version and whether it is still Blender's own);
+- ``mistakes``: for each mistake (no active object, a camera, an empty mesh, a flat mesh, a
+  voxel size too small), the operator's outcome, its report, and whether the scene changed;
+- ``rig``: the first click's seconds, the armature's bones (names, parents, heads in world
+  space), each vertex's summed weight, the modifier and parent, whether the mesh's own
+  vertices or faces changed;
+- ``pose``: the bone posed and the largest distance of the deformed vertices from where a rigid
+  motion puts those fully in its subtree and from their rest for those with no weight in it;
+- ``undo``: the scene after ``ed.undo`` (no armature, no vertex group, no modifier);
+- ``moved``: the same mesh under a world transform (translation and uniform scale): its bones'
+  heads, to compare with the first rig's transformed.
+
+Undo in background mode: Blender starts there without an undo stack (``ed.undo`` refuses
+with "call ed.undo_push() to explicitly initialize"), and an operator called from Python pushes
+no undo step unless asked (the ``undo`` argument, True when the interface runs it). So the probe
+pushes the initial step and calls the operator as the interface does:
+``bpy.ops.forcerig.rig("EXEC_DEFAULT", True)``.
+"""
+
+import hashlib
+import json
+import math
+import sys
+import time
+
+import bpy
+import numpy as np
+from mathutils import Matrix, Quaternion
+
+EXTENSION = "bl_ext.user_default.forcerig_blender"
+
+
+def snapshot():
+    """Everything a failed run must leave as it was: objects, data blocks, each mesh's
+    vertices, vertex groups, modifiers and parent, the selection and the active object."""
+    state = {
+        "objects": sorted((o.name, o.type, o.parent.name if o.parent else None,
+                           [round(x, 9) for row in o.matrix_world for x in row])
+                          for o in bpy.data.objects),
+        "armatures": sorted(a.name for a in bpy.data.armatures),
+        "meshes": sorted(m.name for m in bpy.data.meshes),
+        "actions": sorted(a.name for a in bpy.data.actions),
+        "selected": sorted(o.name for o in bpy.context.view_layer.objects if o.select_get()),
+        "active": getattr(bpy.context.view_layer.objects.active, "name", None),
+    }
+    for obj in bpy.data.objects:
+        if obj.type == "MESH":
+            co = np.empty(len(obj.data.vertices) * 3)
+            obj.data.vertices.foreach_get("co", co)
+            state[obj.name] = {
+                "vertices": hashlib.sha256(co.tobytes()).hexdigest(),
+                "polygons": len(obj.data.polygons),
+                "vertex_groups": [g.name for g in obj.vertex_groups],
+                "modifiers": [m.type for m in obj.modifiers],
+            }
+    return state
+
+
+def call_rig(**options):
+    """The operator as the interface calls it (with an undo step): ``(result, reports)``; an
+    ERROR report reaches Python as a RuntimeError holding the report's text."""
+    try:
+        result = bpy.ops.forcerig.rig("EXEC_DEFAULT", True, **options)
+        return sorted(result), None
+    except RuntimeError as error:
+        return ["CANCELLED"], str(error)
+
+
+def make_active(obj):
+    for other in bpy.context.view_layer.objects:
+        other.select_set(False)
+    if obj is not None:
+        obj.select_set(True)
+    bpy.context.view_layer.objects.active = obj
+
+
+def mesh_object(name, vertices, faces):
+    mesh = bpy.data.meshes.new(name)
+    mesh.from_pydata(vertices, [], faces)
+    obj = bpy.data.objects.new(name, mesh)
+    bpy.context.scene.collection.objects.link(obj)
+    return obj
+
+
+def remove(obj):
+    data = obj.data
+    bpy.data.objects.remove(obj)
+    if isinstance(data, bpy.types.Mesh):
+        bpy.data.meshes.remove(data)
+    elif isinstance(data, bpy.types.Camera):
+        bpy.data.cameras.remove(data)
+
+
+def try_mistakes(subject):
+    camera = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    bpy.context.scene.collection.objects.link(camera)
+    empty = mesh_object("Empty mesh", [], [])
+    flat = mesh_object("Plane", [(-1, -1, 0), (1, -1, 0), (1, 1, 0), (-1, 1, 0)],
+                       [(0, 1, 2), (0, 2, 3)])
+    cases = [("no active object", None, {}), ("a camera", camera, {}),
+             ("an empty mesh", empty, {}), ("a flat mesh", flat, {}),
+             ("a voxel size too small", subject, {"voxel_size": 1e-4})]
+    out = []
+    for label, obj, options in cases:
+        make_active(obj)
+        before = snapshot()
+        started = time.perf_counter()
+        result, message = call_rig(**options)
+        out.append({"case": label, "result": result, "message": message,
+                    "seconds": time.perf_counter() - started,
+                    "unchanged": snapshot() == before})
+    for obj in (camera, empty, flat):
+        remove(obj)
+    bpy.context.view_layer.update()  # the view layer's object list forgets the removed ones
+    return out
+
+
+def weights_of(obj, names):
+    """``(n_vertices, n_bones)`` weights of the object's vertex groups named as the bones."""
+    index = {g.index: names.index(g.name) for g in obj.vertex_groups if g.name in names}
+    out = np.zeros((len(obj.data.vertices), len(names)))
+    for vertex in obj.data.vertices:
+        for element in vertex.groups:
+            if element.group in index:
+                out[vertex.index, index[element.group]] += element.weight
+    return out
+
+
+def world_vertices(obj, evaluated=False):
+    if evaluated:
+        depsgraph = bpy.context.evaluated_depsgraph_get()
+        source = obj.evaluated_get(depsgraph)
+        mesh = source.to_mesh()
+    else:
+        source, mesh = obj, obj.data
+    co = np.empty(len(mesh.vertices) * 3)
+    mesh.vertices.foreach_get("co", co)
+    world = np.array(source.matrix_world)
+    if evaluated:
+        source.to_mesh_clear()
+    co = co.reshape(-1, 3)
+    return co @ world[:3, :3].T + world[:3, 3]
+
+
+def bones_of(armature):
+    world = armature.matrix_world
+    bones = armature.data.bones
+    return {"names": [b.name for b in bones],
+            "parents": [b.parent.name if b.parent else None for b in bones],
+            "heads": [list(world @ b.head_local) for b in bones]}
+
+
+def pose_check(obj, armature):
+    """Rotate the bone whose subtree holds the most vertices fully (but not all) by 40 degrees
+    and measure the deformed mesh against the rigid motion it implies."""
+    bones = armature.data.bones
+    names = [b.name for b in bones]
+    weights = weights_of(obj, names)
+    subtree = {}
+    for bone in bones:
+        members = [names.index(b.name) for b in [bone, *bone.children_recursive]]
+        subtree[bone.name] = weights[:, members].sum(axis=1)
+    full = {name: int((share > 1 - 1e-6).sum()) for name, share in subtree.items()}
+    candidates = [n for n in names if 0 < full[n] < len(weights) // 2]
+    name = max(candidates, key=lambda n: (full[n], n))
+    rest = world_vertices(obj, evaluated=True)
+    pose_bone = armature.pose.bones[name]
+    pose_bone.rotation_mode = "QUATERNION"
+    pose_bone.rotation_quaternion = Quaternion((1.0, 0.0, 0.0), math.radians(40.0))
+    bpy.context.view_layer.update()
+    posed = world_vertices(obj, evaluated=True)
+    # The bone's motion in world space: posed matrix times the inverse of its rest matrix.
+    motion = np.array(armature.matrix_world @ pose_bone.matrix @ bones[name].matrix_local.inverted()
+                      @ armature.matrix_world.inverted())
+    expected = rest @ motion[:3, :3].T + motion[:3, 3]
+    share = subtree[name]
+    inside, outside = share > 1 - 1e-6, share < 1e-9
+    extent = float(np.ptp(rest, axis=0).max())
+    pose_bone.rotation_quaternion = Quaternion()
+    bpy.context.view_layer.update()
+    return {"bone": name, "vertices_in_subtree": int(inside.sum()),
+            "vertices_outside": int(outside.sum()),
+            "rigid_error": float(np.abs(posed[inside] - expected[inside]).max()) / extent,
+            "still_error": float(np.abs(posed[outside] - rest[outside]).max()) / extent,
+            "largest_move": float(np.linalg.norm(posed - rest, axis=1).max()) / extent}
+
+
+def main(zip_path, mesh_path):
+    for obj in list(bpy.data.objects):
+        remove(obj) if obj.type in {"MESH", "CAMERA"} else bpy.data.objects.remove(obj)
+    bpy.context.view_layer.update()
+    report = {}
+
+    started = time.perf_counter()
+    result = bpy.ops.extensions.package_install_files(filepath=zip_path, repo="user_default",
+                                                      enable_on_install=True)
+    import addon_utils
+
+    report["install"] = {
+        "result": sorted(result), "seconds": time.perf_counter() - started,
+        "enabled": EXTENSION in bpy.context.preferences.addons
+        and addon_utils.check(EXTENSION)[1],
+        "operator": hasattr(bpy.ops.forcerig, "rig") and bpy.ops.forcerig.rig.idname(),
+        "numpy": np.__version__, "numpy_path": np.__file__,
+        "in_menu": any(getattr(f, "__module__", "").startswith(EXTENSION)
+                       for f in bpy.types.VIEW3D_MT_object_animation._dyn_ui_initialize()),
+        "panel": hasattr(bpy.types, "VIEW3D_PT_forcerig"),
+    }
+    import numpy
+    import forcerig
+
+    report["install"]["numpy_after_forcerig"] = numpy.__version__
+    report["install"]["forcerig_path"] = forcerig.__file__
+
+    # Blender's axes are the file's: the rig compares with the command line's on the file.
+    bpy.ops.wm.obj_import(filepath=mesh_path, forward_axis="Y", up_axis="Z")
+    subject = bpy.context.selected_objects[0]
+    report["mistakes"] = try_mistakes(subject)
+
+    make_active(subject)
+    rest_world = world_vertices(subject)
+    before = snapshot()
+    bpy.ops.ed.undo_push(message="before forcerig")
+    started = time.perf_counter()
+    result, message = call_rig()
+    seconds = time.perf_counter() - started
+    armatures = [o for o in bpy.data.objects if o.type == "ARMATURE"]
+    rig = {"result": result, "message": message, "seconds": seconds,
+           "armatures": len(armatures)}
+    if armatures:
+        armature = armatures[0]
+        names = [b.name for b in armature.data.bones]
+        weights = weights_of(subject, names)
+        after = snapshot()[subject.name]
+        rig.update(bones_of(armature))
+        rig.update({
+            "weight_sums": [float(weights.sum(axis=1).min()), float(weights.sum(axis=1).max())],
+            "vertex_groups": [g.name for g in subject.vertex_groups],
+            "modifiers": [(m.type, m.object.name if m.object else None)
+                          for m in subject.modifiers],
+            "parent": subject.parent.name if subject.parent else None,
+            "armature_name": armature.name,
+            "vertices_unchanged": after["vertices"] == before[subject.name]["vertices"]
+            and bool(np.array_equal(world_vertices(subject), rest_world)),
+            "polygons_unchanged": after["polygons"] == before[subject.name]["polygons"],
+            "active": bpy.context.view_layer.objects.active.name,
+        })
+        report["pose"] = pose_check(subject, armature)
+        subject_name = subject.name
+        bpy.ops.ed.undo()
+        subject = bpy.data.objects[subject_name]  # undo rebuilt every data block
+        report["undo"] = {"unchanged": snapshot() == before,
+                          "armatures": len(bpy.data.armatures),
+                          "vertex_groups": len(subject.vertex_groups),
+                          "modifiers": len(subject.modifiers)}
+
+        moved = subject.copy()
+        moved.data = subject.data.copy()
+        moved.name = "moved"
+        bpy.context.scene.collection.objects.link(moved)
+        moved.matrix_world = Matrix.Translation((4.0, -2.0, 1.0)) @ Matrix.Scale(2.0, 4)
+        make_active(moved)
+        result, message = call_rig()
+        moved_armatures = [o for o in bpy.data.objects if o.type == "ARMATURE"]
+        report["moved"] = {"result": result, "message": message,
+                           **(bones_of(moved_armatures[0]) if moved_armatures else {})}
+    report["rig"] = rig
+    print("FORCERIG_ADDON " + json.dumps(report))
+
+
+if __name__ == "__main__":
+    arguments = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else sys.argv[1:]
+    main(*arguments)

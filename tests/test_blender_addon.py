@@ -1,0 +1,174 @@
+"""The Blender extension: ``make blender-addon``'s zip installs with
+``bpy.ops.extensions.package_install_files`` and rigs the selected mesh as ``forcerig rig``
+does on the same mesh.
+
+Blender runs in its own venv (``.venv-blender``: bpy pins numpy 1.26), in a subprocess on
+``tests/blender_addon_probe.py``, with ``BLENDER_USER_RESOURCES`` in a temporary folder so the
+extension is installed there and nowhere else. One Blender process does it all (the install
+and forcerig's first rig in it take most of the time; the kernels compile there once).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import tomllib
+import zipfile
+
+import numpy as np
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+BLENDER_PYTHON = os.path.join(ROOT, ".venv-blender", "bin", "python")
+PROBE = os.path.join(ROOT, "tests", "blender_addon_probe.py")
+MESH = os.path.join(ROOT, "src", "forcerig", "data", "male_casual.obj")
+WHEEL_CACHE = os.path.join(ROOT, "build", "blender-wheels")
+
+sys.path.insert(0, os.path.join(ROOT, "tools"))
+import build_blender_addon  # noqa: E402  (tools/ is not a package)
+
+pytestmark = pytest.mark.slow
+
+
+def _blender_or_skip():
+    if not os.path.exists(BLENDER_PYTHON):
+        pytest.skip("no Blender venv: create it with `python3.11 -m venv .venv-blender && "
+                    ".venv-blender/bin/pip install bpy`")
+    check = subprocess.run([BLENDER_PYTHON, "-c", "import bpy"], capture_output=True,
+                           text=True, timeout=300)
+    if check.returncode != 0:
+        pytest.skip(f".venv-blender cannot import bpy: {check.stderr.strip().splitlines()[-1:]}")
+
+
+@pytest.fixture(scope="module")
+def addon_zip(tmp_path_factory):
+    _blender_or_skip()
+    out = tmp_path_factory.mktemp("dist")
+    return build_blender_addon.build(str(out), BLENDER_PYTHON, WHEEL_CACHE)
+
+
+@pytest.fixture(scope="module")
+def probe(addon_zip, tmp_path_factory):
+    resources = tmp_path_factory.mktemp("blender-user")
+    env = dict(os.environ, BLENDER_USER_RESOURCES=str(resources))
+    env.pop("PYTHONPATH", None)  # Blender's Python must see only what the extension installs
+    result = subprocess.run([BLENDER_PYTHON, PROBE, "--", addon_zip, MESH], capture_output=True,
+                            text=True, timeout=1800, env=env)
+    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    lines = [line for line in result.stdout.splitlines() if line.startswith("FORCERIG_ADDON ")]
+    assert len(lines) == 1, result.stdout[-3000:] + result.stderr[-3000:]
+    report = json.loads(lines[0].split(" ", 1)[1])
+    report["resources"] = str(resources)
+    return report
+
+
+@pytest.fixture(scope="module")
+def command_line_rig(tmp_path_factory):
+    out = tmp_path_factory.mktemp("cli") / "male_casual.json"
+    result = subprocess.run([sys.executable, "-m", "forcerig.cli", "rig", MESH, "--format",
+                             "json", "-o", str(out)], capture_output=True, text=True,
+                            timeout=900)
+    assert result.returncode == 0, result.stderr[-3000:]
+    with open(out) as handle:
+        return json.load(handle)
+
+
+def test_zip_is_an_extension_with_forcerig_and_its_wheels_less_what_blender_has(addon_zip):
+    assert os.path.basename(addon_zip) == (f"forcerig_blender-"
+                                           f"{build_blender_addon.project_version()}.zip")
+    with zipfile.ZipFile(addon_zip) as archive:
+        names = set(archive.namelist())
+        manifest = tomllib.loads(archive.read("blender_manifest.toml").decode())
+    assert manifest["schema_version"] == "1.0.0" and manifest["type"] == "add-on"
+    assert manifest["id"] == "forcerig_blender"
+    assert manifest["version"] == build_blender_addon.project_version()
+    assert manifest["license"] == ["SPDX:GPL-3.0-or-later"]
+    assert manifest["blender_version_min"] >= "4.2.0"
+    assert "__init__.py" in names
+    wheels = [path.removeprefix("./") for path in manifest["wheels"]]
+    assert sorted(wheels) == sorted(n for n in names if n.startswith("wheels/"))
+    bundled = {build_blender_addon.wheel_name(w) for w in wheels}
+    ships, python = build_blender_addon.blender_ships(BLENDER_PYTHON)
+    # forcerig and every dependency it declares, none of what Blender has (its numpy stays).
+    assert {"forcerig", "scipy", "numba", "llvmlite", "trimesh", "embreex"} <= bundled
+    assert not bundled & set(ships) and "numpy" in ships
+    tag = "cp" + python.replace(".", "")
+    for wheel in wheels:
+        assert wheel.endswith(f"-{tag}-{tag}-" + wheel.split("-")[-1]) or "-none-" in wheel
+    assert manifest["platforms"] == build_blender_addon.blender_platforms(wheels)
+
+
+def test_install_enables_the_addon_and_keeps_blenders_numpy(probe):
+    install = probe["install"]
+    assert install["result"] == ["FINISHED"] and install["enabled"]
+    assert install["operator"] == "FORCERIG_OT_rig"
+    assert install["in_menu"] and install["panel"]
+    # forcerig comes from the extension's wheels; numpy stays Blender's own.
+    assert install["forcerig_path"].startswith(probe["resources"])
+    assert not install["numpy_path"].startswith(probe["resources"])
+    ships, _ = build_blender_addon.blender_ships(BLENDER_PYTHON)
+    assert install["numpy"] == install["numpy_after_forcerig"] == ships["numpy"]
+
+
+def test_rig_gives_the_command_lines_bones_and_skins_every_vertex(probe, command_line_rig):
+    rig = probe["rig"]
+    assert rig["result"] == ["FINISHED"], rig["message"]
+    assert rig["armatures"] == 1
+    names = command_line_rig["names"]
+    assert sorted(rig["names"]) == sorted(names)
+    parent_of = {name: (names[p] if p >= 0 else None)
+                 for name, p in zip(names, command_line_rig["parents"])}
+    assert dict(zip(rig["names"], rig["parents"])) == parent_of
+    positions = dict(zip(names, np.array(command_line_rig["positions"])))
+    heads = np.array(rig["heads"])
+    expected = np.array([positions[name] for name in rig["names"]])
+    np.testing.assert_allclose(heads, expected, atol=1e-5)
+
+    # One vertex group per bone; every vertex's weights sum to one.
+    assert sorted(rig["vertex_groups"]) == sorted(names)
+    assert rig["weight_sums"][0] > 1 - 1e-5 and rig["weight_sums"][1] < 1 + 1e-5
+    # The mesh: an Armature modifier on the new armature, parented to it, its own vertices
+    # and faces as they were; the armature is the new selection.
+    assert rig["modifiers"] == [["ARMATURE", rig["armature_name"]]]
+    assert rig["parent"] == rig["armature_name"] == rig["active"]
+    assert rig["vertices_unchanged"] and rig["polygons_unchanged"]
+
+
+def test_posing_a_bone_moves_its_part_of_the_mesh_rigidly_and_nothing_else(probe):
+    pose = probe["pose"]
+    assert pose["vertices_in_subtree"] > 0 and pose["vertices_outside"] > 0
+    assert pose["largest_move"] > 0.05  # fractions of the mesh's size
+    assert pose["rigid_error"] < 1e-5
+    assert pose["still_error"] < 1e-6
+
+
+def test_undo_removes_the_rig_in_one_step(probe):
+    undo = probe["undo"]
+    assert undo == {"unchanged": True, "armatures": 0, "vertex_groups": 0, "modifiers": 0}
+
+
+def test_world_transform_is_respected(probe, command_line_rig):
+    moved = probe["moved"]
+    assert moved["result"] == ["FINISHED"], moved["message"]
+    positions = dict(zip(command_line_rig["names"], np.array(command_line_rig["positions"])))
+    assert sorted(moved["names"]) == sorted(positions)
+    expected = np.array([2.0 * positions[n] + [4.0, -2.0, 1.0] for n in moved["names"]])
+    np.testing.assert_allclose(np.array(moved["heads"]), expected, atol=1e-4)
+
+
+@pytest.mark.parametrize("case, words", [
+    ("no active object", "select a mesh"),
+    ("a camera", "is a camera, not a mesh"),
+    ("an empty mesh", "empty"),
+    ("a flat mesh", "flat"),
+    ("a voxel size too small", "voxel"),
+])
+def test_mistakes_are_one_line_reports_and_change_nothing(probe, case, words):
+    (outcome,) = [m for m in probe["mistakes"] if m["case"] == case]
+    assert outcome["result"] == ["CANCELLED"]
+    message = outcome["message"]
+    assert message.startswith("Error: forcerig: ") and words in message, message
+    assert "\n" not in message.strip() and "Traceback" not in message
+    assert outcome["unchanged"]
