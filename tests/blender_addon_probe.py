@@ -196,6 +196,44 @@ def pose_check(obj, armature):
             "largest_move": float(np.linalg.norm(posed - rest, axis=1).max()) / extent}
 
 
+def worker_check(subject):
+    """The interface's path (``invoke``: forcerig in a worker thread while Blender stays
+    responsive; a modal timer polls it), without the window it needs: the add-on's
+    :class:`RigJob` run on a copy of the mesh, its progress read as the timer reads it, its
+    result built into an armature; then a job cancelled as Esc cancels it."""
+    addon = sys.modules[EXTENSION]
+    copy = subject.copy()
+    copy.data = subject.data.copy()
+    copy.name = "threaded"
+    copy.matrix_world = Matrix()
+    bpy.context.scene.collection.objects.link(copy)
+    make_active(copy)
+    mesh = addon.read_mesh(bpy.context)
+    job = addon.RigJob(mesh, {})
+    job.start()
+    seen = []
+    while job.is_alive():
+        seen.append(job.progress.percent())
+        time.sleep(0.005)
+    job.join()
+    armature = addon.build_rig(bpy.context, mesh, job.outcome())
+    out = {"names": [b.name for b in armature.data.bones], "stage": job.progress.stage,
+           "percent": job.progress.percent(), "polls": len(seen),
+           "never_back": seen == sorted(seen), "status": job.progress.text()}
+    before = snapshot()
+    cancelled = addon.RigJob(mesh, {})
+    cancelled.progress.cancelled = True
+    cancelled.start()
+    cancelled.join()
+    try:
+        cancelled.outcome()
+        out["cancel"] = "no error"
+    except addon.RigMistake as error:
+        out["cancel"] = str(error)
+    out["cancel_unchanged"] = snapshot() == before
+    return out
+
+
 def main(zip_path, mesh_path):
     for obj in list(bpy.data.objects):
         remove(obj) if obj.type in {"MESH", "CAMERA"} else bpy.data.objects.remove(obj)
@@ -275,6 +313,7 @@ def main(zip_path, mesh_path):
         moved_armatures = [o for o in bpy.data.objects if o.type == "ARMATURE"]
         report["moved"] = {"result": result, "message": message,
                            **(bones_of(moved_armatures[0]) if moved_armatures else {})}
+        report["worker"] = worker_check(subject)
     report["rig"] = rig
     print("FORCERIG_ADDON " + json.dumps(report))
 

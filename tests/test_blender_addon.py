@@ -172,3 +172,84 @@ def test_mistakes_are_one_line_reports_and_change_nothing(probe, case, words):
     assert message.startswith("Error: forcerig: ") and words in message, message
     assert "\n" not in message.strip() and "Traceback" not in message
     assert outcome["unchanged"]
+
+
+OPTIONS_PROBE = r"""
+import dataclasses, json, sys
+sys.path[:0] = [sys.argv[1], sys.argv[2]]
+import bpy
+import forcerig_blender as addon
+from forcerig.core.options import RigOptions
+from forcerig.skeleton.options import SkeletonOptions
+addon.register()
+properties = {p.identifier: p for p in bpy.ops.forcerig.rig.get_rna_type().properties
+              if p.identifier != "rna_type"}
+out = {"properties": {}}
+for name, p in properties.items():
+    out["properties"][name] = {
+        "type": p.type, "default": p.default if p.type != "ENUM" else p.default,
+        "items": [i.identifier for i in p.enum_items] if p.type == "ENUM" else None}
+
+class Operator:  # the values an operator at its defaults holds
+    pass
+operator = Operator()
+for name, p in properties.items():
+    setattr(operator, name, p.default)
+out["at_defaults"] = addon.overrides_of(operator)
+operator.method, operator.voxel_size, operator.max_refinement = "paper", 0.02, "4"
+out["changed"] = addon.overrides_of(operator)
+addon.unregister()
+out["unregistered"] = not hasattr(bpy.types, "VIEW3D_PT_forcerig")
+print("FORCERIG_OPTIONS " + json.dumps(out))
+"""
+
+
+def test_operator_options_are_forcerigs_with_its_defaults_and_choices():
+    """Every option of RigOptions and SkeletonOptions is a property of the operator, with
+    forcerig's default and, for a named choice, forcerig's list; an operator left at its
+    defaults passes forcerig no option (its run is the command line's)."""
+    import dataclasses
+
+    from forcerig.core import defaults
+    from forcerig.core.options import RigOptions
+    from forcerig.skeleton.options import SkeletonOptions
+
+    _blender_or_skip()
+    env = dict(os.environ)
+    env.pop("PYTHONPATH", None)
+    result = subprocess.run([BLENDER_PYTHON, "-c", OPTIONS_PROBE, os.path.join(ROOT, "src"),
+                             os.path.join(ROOT, "blender")], capture_output=True, text=True,
+                            timeout=300, env=env)
+    assert result.returncode == 0, result.stderr[-3000:]
+    (line,) = [x for x in result.stdout.splitlines() if x.startswith("FORCERIG_OPTIONS ")]
+    out = json.loads(line.split(" ", 1)[1])
+    properties = out["properties"]
+    fields = [f for f in dataclasses.fields(RigOptions) if f.name != "skeleton"] + [
+        f for f in dataclasses.fields(SkeletonOptions) if f.name != "method"]
+    assert set(properties) == {f.name for f in fields} | {"show_more"}
+    for field in fields:
+        prop = properties[field.name]
+        if field.name == "memory_limit":
+            assert prop["default"] == "2GiB"
+        elif prop["type"] == "ENUM":
+            assert prop["default"] == str(field.default)
+        elif prop["type"] == "FLOAT":
+            assert abs(prop["default"] - field.default) < 1e-6 * max(1, field.default)
+        else:
+            assert prop["default"] == field.default, field.name
+    assert properties["binding"]["items"] == list(defaults.BINDINGS)
+    assert properties["placement"]["items"] == list(defaults.PLACEMENTS)
+    assert properties["max_refinement"]["items"] == [str(v) for v in defaults.MAX_REFINEMENTS]
+    assert out["at_defaults"] == {}
+    assert out["changed"] == {"method": "paper", "voxel_size": 0.02, "max_refinement": 4}
+    assert out["unregistered"]
+
+
+def test_the_interfaces_worker_thread_rigs_the_same_and_cancels_cleanly(probe, command_line_rig):
+    worker = probe["worker"]
+    assert sorted(worker["names"]) == sorted(command_line_rig["names"])
+    # The bar the status line shows ends full and never runs back.
+    assert worker["stage"] == "bind" and worker["percent"] >= 96
+    assert worker["never_back"]
+    assert worker["status"].startswith("forcerig: bind")
+    assert worker["cancel"] == "cancelled; nothing was changed" and worker["cancel_unchanged"]

@@ -75,11 +75,12 @@ def blender_ships(blender_python: str | None) -> tuple[dict[str, str], str]:
     script = ("import importlib.metadata as m, json, sys; print(json.dumps({'python': "
               "'%d.%d' % sys.version_info[:2], 'packages': {d.metadata['Name']: d.version "
               "for d in m.distributions()}}))")
-    done = subprocess.run([blender_python, "-c", script], capture_output=True, text=True,
-                          check=True)
+    # -I: only Blender's own packages (not a PYTHONPATH's, such as this checkout's src/).
+    done = subprocess.run([blender_python, "-I", "-c", script], capture_output=True,
+                          text=True, check=True)
     found = json.loads(done.stdout)
     packages = {canonical(name): version for name, version in found["packages"].items()
-                if canonical(name) not in _TOOLING}
+                if canonical(name) not in _TOOLING | {"forcerig"}}
     return packages, found["python"]
 
 

@@ -81,11 +81,15 @@ def _field_docs(cls) -> dict[str, str]:
 
 
 def _choices_for(name: str):
-    wanted = CHOICES.get(name, name.upper() + "S")
-    for module in (defaults, roles):
-        value = getattr(module, wanted, None)
-        if isinstance(value, (tuple, list, dict)) and value:
-            return tuple(value)
+    """The values forcerig lists for an option (a tuple), or None when it lists none: the
+    name in :data:`CHOICES`, else ``NAME + "S"`` or ``NAME`` of ``forcerig.core.defaults`` or
+    ``forcerig.body.roles`` (``PLACEMENTS``, ``BINDINGS``, ``METHODS``...)."""
+    wanted = [CHOICES[name]] if name in CHOICES else [name.upper() + "S", name.upper()]
+    for attribute in wanted:
+        for module in (defaults, roles):
+            value = getattr(module, attribute, None)
+            if isinstance(value, (tuple, list, dict)) and value:
+                return tuple(value)
     return None
 
 
@@ -123,10 +127,11 @@ def option_properties() -> dict:
             # Bytes do not fit a Blender integer: a size as forcerig reads it ("2GiB").
             text = default if isinstance(default, str) else f"{default / 2**30:g}GiB"
             props[name] = StringProperty(default=text, **common)
-        elif choices is not None and default in choices:
-            items = [(str(c), str(c), "") for c in choices]
-            if isinstance(default, bool):
-                continue
+        elif choices is not None and not isinstance(default, bool) and (
+                default in choices or isinstance(default, str)):
+            # A default outside the list ("auto" before the plans) comes first.
+            listed = ([] if default in choices else [default]) + list(choices)
+            items = [(str(c), str(c), "") for c in listed]
             props[name] = EnumProperty(items=items, default=str(default), **common)
         elif isinstance(default, bool):
             props[name] = BoolProperty(default=default, **common)
