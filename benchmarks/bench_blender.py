@@ -14,7 +14,8 @@ own site-packages, as it does for a user):
 2. the next Blender session: the extension enabled again (its wheels stay installed), the
    first click of that session (the kernels load from numba's cache).
 
-Prints one line per figure. Skips (exit 0) without ``.venv-blender`` or the mesh.
+Prints wall and CPU seconds (the CPU figure is the one to read on a busy machine). Skips
+(exit 0) without ``.venv-blender`` or the mesh.
 """
 
 from __future__ import annotations
@@ -38,7 +39,7 @@ zip_path, mesh_path, mode = sys.argv[sys.argv.index("--") + 1:]
 for obj in list(bpy.data.objects):
     bpy.data.objects.remove(obj)
 out = {}
-started = time.perf_counter()
+started, cpu = time.perf_counter(), time.process_time()
 if mode == "install":
     bpy.ops.extensions.package_install_files(filepath=zip_path, repo="user_default",
                                              enable_on_install=True)
@@ -47,6 +48,7 @@ else:
     import addon_utils
     addon_utils.enable("bl_ext.user_default.forcerig_blender", default_set=True)
     out["enable"] = time.perf_counter() - started
+out["start_cpu"] = time.process_time() - cpu
 bpy.ops.wm.obj_import(filepath=mesh_path, forward_axis="Y", up_axis="Z")
 mesh = bpy.context.selected_objects[0]
 for click in ("first_click", "second_click"):
@@ -60,9 +62,10 @@ for click in ("first_click", "second_click"):
     mesh.parent = None
     bpy.context.view_layer.objects.active = mesh
     mesh.select_set(True)
-    started = time.perf_counter()
+    started, cpu = time.perf_counter(), time.process_time()
     result = bpy.ops.forcerig.rig()
     out[click] = time.perf_counter() - started
+    out[click + "_cpu"] = time.process_time() - cpu
     out["bones"] = len([o for o in bpy.data.objects if o.type == "ARMATURE"][0].data.bones)
 print("FORCERIG_BENCH " + json.dumps(out))
 '''
@@ -109,12 +112,15 @@ def main(argv=None) -> int:
         fresh = run_blender(script, [os.path.abspath(zip_path), mesh, "install"], env)
         session = run_blender(script, [os.path.abspath(zip_path), mesh, "session"], env)
     name = os.path.basename(args.mesh)
-    print(f"mesh: {name} ({fresh['bones']} bones)")
-    print(f"fresh install: install {fresh['install']:.2f} s, first click "
-          f"{fresh['first_click']:.2f} s (kernels compile), second click "
-          f"{fresh['second_click']:.2f} s")
-    print(f"next session:  enable {session['enable']:.2f} s, first click "
-          f"{session['first_click']:.2f} s, second click {session['second_click']:.2f} s")
+    print(f"mesh: {name} ({fresh['bones']} bones); wall seconds (CPU seconds of the Blender "
+          f"process, all its threads); load average {os.getloadavg()[0]:.1f}")
+    print(f"fresh install: install {fresh['install']:.2f} s ({fresh['start_cpu']:.2f}), "
+          f"first click {fresh['first_click']:.2f} s ({fresh['first_click_cpu']:.2f}; "
+          f"kernels compile), second click {fresh['second_click']:.2f} s "
+          f"({fresh['second_click_cpu']:.2f})")
+    print(f"next session:  enable {session['enable']:.2f} s ({session['start_cpu']:.2f}), "
+          f"first click {session['first_click']:.2f} s ({session['first_click_cpu']:.2f}), "
+          f"second click {session['second_click']:.2f} s ({session['second_click_cpu']:.2f})")
     return 0
 
 

@@ -234,6 +234,54 @@ def worker_check(subject):
     return out
 
 
+def modifier_check(subject):
+    """A copy of the mesh under a Subdivision Surface modifier: the rig is of the mesh as
+    Blender shows it (forcerig run here on the evaluated mesh, independently, gives the same
+    bones), every vertex of the object's own mesh gets weights, the Armature modifier goes
+    first (the subdivision then smooths the posed mesh)."""
+    copy = subject.copy()
+    copy.data = subject.data.copy()
+    copy.name = "subdivided"
+    copy.matrix_world = Matrix()
+    bpy.context.scene.collection.objects.link(copy)
+    copy.modifiers.new("Subdivision", "SUBSURF").levels = 1
+    bpy.context.view_layer.update()
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    evaluated = copy.evaluated_get(depsgraph)
+    mesh = evaluated.to_mesh()
+    mesh.calc_loop_triangles()
+    vertices = np.empty(len(mesh.vertices) * 3)
+    mesh.vertices.foreach_get("co", vertices)
+    faces = np.empty(len(mesh.loop_triangles) * 3, dtype=np.int64)
+    mesh.loop_triangles.foreach_get("vertices", faces)
+    evaluated.to_mesh_clear()
+    import forcerig
+
+    expected = forcerig.rig((vertices.reshape(-1, 3), faces.reshape(-1, 3))).skeleton
+    base = forcerig.rig((world_vertices(subject), np.array(
+        [t.vertices[:] for t in _triangles(subject)], dtype=np.int64))).skeleton
+    make_active(copy)
+    result, message = call_rig()
+    armature = bpy.context.view_layer.objects.active
+    names = [b.name for b in armature.data.bones]
+    weights = weights_of(copy, names)
+    heads = bones_of(armature)["heads"]
+    order = [list(expected.names).index(n) for n in names]
+    return {"result": result, "message": message,
+            "evaluated_vertices": len(vertices) // 3, "own_vertices": len(copy.data.vertices),
+            "names_equal": sorted(names) == sorted(expected.names),
+            "heads_error": float(np.abs(np.array(heads) - expected.positions[order]).max()),
+            "differs_from_base": (expected.n_joints != base.n_joints or not np.allclose(
+                expected.positions, base.positions, atol=1e-4)),
+            "weight_sums": [float(weights.sum(axis=1).min()), float(weights.sum(axis=1).max())],
+            "modifiers": [m.type for m in copy.modifiers]}
+
+
+def _triangles(obj):
+    obj.data.calc_loop_triangles()
+    return obj.data.loop_triangles
+
+
 def main(zip_path, mesh_path):
     for obj in list(bpy.data.objects):
         remove(obj) if obj.type in {"MESH", "CAMERA"} else bpy.data.objects.remove(obj)
@@ -314,6 +362,7 @@ def main(zip_path, mesh_path):
         report["moved"] = {"result": result, "message": message,
                            **(bones_of(moved_armatures[0]) if moved_armatures else {})}
         report["worker"] = worker_check(subject)
+        report["modified"] = modifier_check(subject)
     report["rig"] = rig
     print("FORCERIG_ADDON " + json.dumps(report))
 

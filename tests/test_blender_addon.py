@@ -253,3 +253,16 @@ def test_the_interfaces_worker_thread_rigs_the_same_and_cancels_cleanly(probe, c
     assert worker["never_back"]
     assert worker["status"].startswith("forcerig: bind")
     assert worker["cancel"] == "cancelled; nothing was changed" and worker["cancel_unchanged"]
+
+
+def test_rig_is_of_the_mesh_as_its_modifiers_make_it(probe):
+    modified = probe["modified"]
+    assert modified["result"] == ["FINISHED"], modified["message"]
+    assert modified["evaluated_vertices"] > modified["own_vertices"]
+    # forcerig on the evaluated mesh gives these bones, not those of the mesh without the
+    # subdivision.
+    assert modified["names_equal"] and modified["heads_error"] < 1e-5
+    assert modified["differs_from_base"]
+    # Every vertex of the object's own mesh is skinned; the Armature modifier comes first.
+    assert modified["weight_sums"][0] > 1 - 1e-5 and modified["weight_sums"][1] < 1 + 1e-5
+    assert modified["modifiers"] == ["ARMATURE", "SUBSURF"]
