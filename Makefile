@@ -6,7 +6,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test bench bench-batch quality clean viewer-assets chromium blender-addon
+.PHONY: demo test bench bench-batch bench-blender quality clean viewer-assets chromium blender-addon
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -47,6 +47,10 @@ test: $(STAMP) $(BLENDER_VENV)/.installed tools/node_modules/gltf-validator chro
 blender-addon: $(STAMP)
 	$(BIN)/python tools/build_blender_addon.py --out dist --wheel-cache build/blender-wheels \
 		$(if $(wildcard $(BLENDER_VENV)/bin/python),--blender-python $(BLENDER_VENV)/bin/python)
+
+# The add-on's first click in fresh Blender processes (a fresh install, then the next session).
+bench-blender: $(STAMP) $(BLENDER_VENV)/.installed
+	$(BIN)/python benchmarks/bench_blender.py
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_speed.py

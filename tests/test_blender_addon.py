@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import os
+import platform
 import subprocess
 import sys
 import tomllib
@@ -97,7 +98,11 @@ def test_zip_is_an_extension_with_forcerig_and_its_wheels_less_what_blender_has(
     tag = "cp" + python.replace(".", "")
     for wheel in wheels:
         assert wheel.endswith(f"-{tag}-{tag}-" + wheel.split("-")[-1]) or "-none-" in wheel
-    assert manifest["platforms"] == build_blender_addon.blender_platforms(wheels)
+    # Compiled wheels for this machine only: the zip names the one platform it runs on.
+    system = {"Linux": "linux", "Darwin": "macos", "Windows": "windows"}[platform.system()]
+    machine = {"x86_64": "x64", "AMD64": "x64", "aarch64": "arm64", "arm64": "arm64"}[
+        platform.machine()]
+    assert manifest["platforms"] == [f"{system}-{machine}"]
 
 
 def test_install_enables_the_addon_and_keeps_blenders_numpy(probe):
