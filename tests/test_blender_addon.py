@@ -185,7 +185,7 @@ sys.path[:0] = [sys.argv[1], sys.argv[2]]
 import bpy
 import forcerig_blender as addon
 from forcerig.core.options import RigOptions
-from forcerig.skeleton.options import SkeletonOptions
+from forcerig.core.options import SkeletonOptions
 addon.register()
 properties = {p.identifier: p for p in bpy.ops.forcerig.rig.get_rna_type().properties
               if p.identifier != "rna_type"}
@@ -217,7 +217,7 @@ def test_operator_options_are_forcerigs_with_its_defaults_and_choices():
 
     from forcerig.core import defaults
     from forcerig.core.options import RigOptions
-    from forcerig.skeleton.options import SkeletonOptions
+    from forcerig.core.options import SkeletonOptions
 
     _blender_or_skip()
     env = dict(os.environ)

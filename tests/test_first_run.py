@@ -21,16 +21,17 @@ from forcerig.core import compiled
 from forcerig.data import DEMO_MODEL
 
 _RUN = textwrap.dedent("""
-    import builtins, json, sys
+    import json, os, sys
     refused = sys.argv[1]
+    real_open = os.open
 
     def refuse(name, *args, **kwargs):
-        if str(name) == refused:
-            raise PermissionError(13, "Permission denied", str(name))
-        return builtins.open(name, *args, **kwargs)
+        # What a file without read permission gives (this may run as root, who reads all).
+        if os.fspath(name) == refused:
+            raise PermissionError(13, "Permission denied", os.fspath(name))
+        return real_open(name, *args, **kwargs)
 
-    import forcerig.io.formats
-    forcerig.io.formats.open = refuse
+    os.open = refuse
     from forcerig.cli import main
     status = main(sys.argv[2:])
     print(json.dumps({"status": status, "numba": "numba" in sys.modules}))

@@ -43,7 +43,7 @@ def _docstring_stages(function) -> list[tuple[int, str]]:
 
 #: The pipeline's functions that run a stretch of the stage sequence, which is written once
 #: across them: a call to one stands for the calls it makes.
-STAGE_RUNNERS = ("field_with", "clean_chains", "skeletonize", "bind_with")
+STAGE_RUNNERS = ("field_with", "clean_chains", "skeletonize", "know_body", "bind_with")
 
 
 def _calls_in_order(function) -> list[str]:
@@ -75,23 +75,26 @@ def test_rig_calls_every_stage_of_its_docstring_by_name_in_order():
 
 
 def test_the_conveniences_call_the_same_stages_in_the_same_order():
-    from forcerig.pipeline import field_with, force_field, skeletonize
+    from forcerig.pipeline import field_with, force_field, know_body, skeletonize
 
     rig_stages = [name for _, name in _docstring_stages(pipeline.rig)]
     field_stages = [name for _, name in _docstring_stages(field_with)]
     skeleton_stages = [name for _, name in _docstring_stages(skeletonize)]
+    body_stages = [name for _, name in _docstring_stages(know_body)]
     assert [n for n, _ in _docstring_stages(field_with)] == list(range(1, 7))
     assert [n for n, _ in _docstring_stages(skeletonize)] == list(range(7, 14))
-    assert field_stages + skeleton_stages == rig_stages[:13]
-    for function, names in ((field_with, field_stages), (skeletonize, skeleton_stages)):
+    assert [n for n, _ in _docstring_stages(know_body)] == list(range(14, 17))
+    assert field_stages + skeleton_stages + body_stages == rig_stages[:16]
+    for function, names in ((field_with, field_stages), (skeletonize, skeleton_stages),
+                            (know_body, body_stages)):
         assert [c for c in _calls_in_order(function) if c in names] == names
-    # The stage sequence is written once: force_field runs field_with's, rig all four runners.
+    # The stage sequence is written once: force_field runs field_with's, rig the runners.
     assert [c for c in _calls_in_order(force_field) if c in field_stages] == field_stages
     tree = ast.parse(textwrap.dedent(inspect.getsource(pipeline.rig)))
     direct = [n.func.id for n in sorted(ast.walk(tree), key=lambda n: getattr(n, "lineno", 0))
               if isinstance(n, ast.Call) and isinstance(n.func, ast.Name)
               and n.func.id in STAGE_RUNNERS]
-    assert direct == ["field_with", "skeletonize", "bind_with"]
+    assert direct == ["field_with", "skeletonize", "know_body", "bind_with"]
 
 
 def test_the_readme_numbers_the_stages_as_rig_does():

@@ -34,12 +34,10 @@ import forcerig
 from forcerig.body import roles
 from forcerig.core import defaults
 from forcerig.core.errors import one_line
-from forcerig.core.options import RigOptions, parse_memory_limit
-from forcerig.skeleton.options import SkeletonOptions
+from forcerig.core.options import RigOptions, SkeletonOptions, parse_memory_limit
 
 #: The operator's options shown first in its redo panel; the rest go under "More options".
-MAIN_OPTIONS = ("voxel_size", "body", "body_plan", "names", "naming", "binding", "placement",
-                "method")
+MAIN_OPTIONS = ("voxel_size", "body", "names", "up", "front", "binding", "placement", "method")
 
 #: Where forcerig lists the choices of an option, by option name: a name of
 #: ``forcerig.defaults`` or of ``forcerig.body.roles``; an option not listed here takes
@@ -48,13 +46,15 @@ CHOICES = {
     "backend": "RAY_BACKENDS",
     "directions": "DIRECTION_SETS",
     "max_refinement": "MAX_REFINEMENTS",
-    "body": "PLANS",
-    "body_plan": "PLANS",
+    "body": "BODY_CHOICES",
+    "names": "NAMINGS",
+    "up": "SIGNED_AXES",
+    "front": "SIGNED_AXES",
 }
 
 #: Share of the progress bar each stage of forcerig.rig ends at (the rays take most time).
-STAGE_END = {"load": 5, "voxelize": 15, "scene": 20, "rays": 70, "refine": 78, "skeleton": 88,
-             "bind": 96, "finer voxels": 96}
+STAGE_END = {"load": 5, "voxelize": 15, "scene": 20, "rays": 70, "refine": 78, "skeleton": 86,
+             "body": 90, "bind": 96, "finer voxels": 96}
 
 
 class RigMistake(Exception):
