@@ -156,7 +156,7 @@ def settings():
 
 def evaluate(entries: dict, truth: dict) -> dict:
     """Per model: the orientation, the plan of every grid setting."""
-    from forcerig.body import find_body
+    from forcerig.body.plan import find_body
     from forcerig.body.orient import find_orientation
     from forcerig.body.plan import PLAN_RULES, _unit_orientation, classify, limb_census
 

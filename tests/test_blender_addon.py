@@ -67,8 +67,20 @@ def probe(addon_zip, tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def command_line_rig(tmp_path_factory):
-    out = tmp_path_factory.mktemp("cli") / "male_casual.json"
-    result = subprocess.run([sys.executable, "-m", "forcerig.cli", "rig", MESH, "--format",
+    # Blender holds vertices in float32: the command line rigs the same numbers (the mesh's
+    # coordinates rounded to float32, written exactly), so that both runs see one input.
+    folder = tmp_path_factory.mktemp("cli")
+    mesh = folder / "male_casual.obj"
+    lines = []
+    with open(MESH) as handle:
+        for line in handle:
+            if line.startswith("v "):
+                values = np.array(line.split()[1:4], dtype=np.float64).astype(np.float32)
+                line = "v " + " ".join(repr(float(v)) for v in values) + "\n"
+            lines.append(line)
+    mesh.write_text("".join(lines))
+    out = folder / "male_casual.json"
+    result = subprocess.run([sys.executable, "-m", "forcerig.cli", "rig", str(mesh), "--format",
                              "json", "-o", str(out)], capture_output=True, text=True,
                             timeout=900)
     assert result.returncode == 0, result.stderr[-3000:]
@@ -236,6 +248,8 @@ def test_operator_options_are_forcerigs_with_its_defaults_and_choices():
         prop = properties[field.name]
         if field.name == "memory_limit":
             assert prop["default"] == "2GiB"
+        elif field.default is None:  # an optional file: an empty path is forcerig's own
+            assert prop["type"] == "STRING" and prop["default"] == ""
         elif prop["type"] == "ENUM":
             assert prop["default"] == str(field.default)
         elif prop["type"] == "FLOAT":

@@ -123,7 +123,10 @@ def option_properties() -> dict:
         description = docs.get(name, "")
         choices = _choices_for(name)
         common = dict(name=_label(name), description=description)
-        if name == "memory_limit":
+        if default is None:
+            # An optional file (the body tables): a path, empty for forcerig's own.
+            props[name] = StringProperty(default="", subtype="FILE_PATH", **common)
+        elif name == "memory_limit":
             # Bytes do not fit a Blender integer: a size as forcerig reads it ("2GiB").
             text = default if isinstance(default, str) else f"{default / 2**30:g}GiB"
             props[name] = StringProperty(default=text, **common)
@@ -149,7 +152,10 @@ def option_properties() -> dict:
 
 
 def _value(name: str, value, default):
-    """The operator's property value as forcerig takes it (an enum of numbers is a number)."""
+    """The operator's property value as forcerig takes it (an enum of numbers is a number, an
+    empty path None)."""
+    if default is None:
+        return value or None
     if isinstance(default, bool) or not isinstance(value, str) or name == "memory_limit":
         return value
     if isinstance(default, int):
