@@ -4,8 +4,8 @@ its numbers) is either read or refused with forcerig's one-line error (a Forceri
 never another exception, within a time and memory bound.
 
 The readers are those of :data:`READERS`, each given a file name and the path it is to read.
-A new reader joins by adding an entry (the BVH reader of ``forcerig.motion``, once it lands:
-``READERS["bvh"] = (seed_bvh, read_bvh)``), and is then fuzzed as the others are.
+A new reader joins by adding an entry, and is then fuzzed as the others are; the motion
+readers (BVH, and glTF animations read as clips) are among them.
 """
 
 from __future__ import annotations
@@ -148,8 +148,39 @@ def _read_reference_weights(path):
     return read_reference(folder, "m")
 
 
-#: suffix -> (seed bytes, reader of a path). The BVH reader joins here when it lands.
+def _bvh() -> bytes:
+    """The test BVH clip cut to its first three frames (the reader checks the frame count)."""
+    with open(os.path.join(os.path.dirname(__file__), "data", "cmu_like_walk.bvh")) as handle:
+        lines = handle.read().splitlines()
+    start = next(k for k, line in enumerate(lines) if line.startswith("Frames:"))
+    lines[start] = "Frames: 3"
+    return ("\n".join(lines[:start + 2 + 3]) + "\n").encode()
+
+
+def _clip_glb() -> bytes:
+    """The shipped idle clip (a skeleton and its animation)."""
+    from forcerig.motion.library import LIBRARY
+
+    with open(os.path.join(LIBRARY, "kaykit_idle.glb"), "rb") as handle:
+        return handle.read()
+
+
+def _read_bvh(path):
+    from forcerig.motion.bvh import read_bvh
+
+    return read_bvh(path)
+
+
+def _read_clip(path):
+    from forcerig.motion.gltf_clip import read_gltf_clip
+
+    return read_gltf_clip(path)
+
+
+#: suffix -> (seed bytes, reader of a path).
 READERS = {
+    "bvh": (_bvh(), _read_bvh),
+    "clip.glb": (_clip_glb(), _read_clip),
     "obj": (cube_obj_text().encode(), _read_mesh),
     "ply": (_ply_ascii(), _read_mesh),
     "bply.ply": (_ply_binary(), _read_mesh),
