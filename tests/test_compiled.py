@@ -98,9 +98,12 @@ def test_every_listed_signature_names_a_kernel():
         n_args = compiled.REGISTRY[key].py_func.__code__.co_argcount
         assert all(len(kinds) == n_args for kinds in signatures), key
     if compiled.ahead_of_time():
+        # Every listed signature is built, but those of parallel kernels (which pycc cannot
+        # build: they stay with the JIT).
         table = compiled.ahead_of_time_table()
         assert {key: len(v) for key, v in table.items()} == {
-            key: len(v) for key, v in listed.items()}
+            key: 0 if compiled.REGISTRY[key].parallel else len(v)
+            for key, v in listed.items()}
 
 
 @pytest.mark.skipif(not compiled.ahead_of_time(),
