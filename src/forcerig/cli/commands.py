@@ -16,10 +16,8 @@ import numpy as np
 from .checks import (check_folder, check_output_file, check_picture, check_view_options,
                      options_of, output_path, pipeline_kwargs, unusable_check)
 from .terminal import TerminalProgress, display_name, say, timing_line
-from .. import batch, evaluate
 from ..binding.skinning import bind
 from ..body.names import naming_for
-from ..evaluate.training import train_placement, train_tables
 from ..body.tables import save_tables
 from ..core import compiled
 from ..core.defaults import DEFAULT_BACKEND
@@ -272,6 +270,9 @@ def cmd_pose(args) -> int:
 
 
 def cmd_eval(args) -> int:
+    # start-up time: the evaluation (scipy.optimize) loads only for this command
+    from .. import evaluate
+
     if args.dataset:
         options_of(args)
         if not os.path.isdir(args.dataset):
@@ -354,6 +355,8 @@ def cmd_view(args) -> int:
 
 
 def cmd_batch(args) -> int:
+    from .. import batch  # start-up time: the process pool loads only for this command
+
     paths = batch.find_meshes(args.folder, exclude=args.output)
     if not paths:
         raise InputError("holds no mesh file (OBJ, PLY, STL, OFF, GLB or glTF)", args.folder)
@@ -367,6 +370,9 @@ def cmd_batch(args) -> int:
 
 
 def cmd_train(args) -> int:
+    # start-up time: training loads the evaluation only for this command
+    from ..evaluate.training import train_placement, train_tables
+
     out = args.output
     if not out.lower().endswith(".json"):
         raise OutputError(f"a {'body table' if args.learn_body else 'placement'} file ends in .json, "
