@@ -10,11 +10,14 @@ rigged by default; ``--all`` rigs the 62 artist-rigged models of ``rigged/``, ``
 
 Usage::
 
-    python benchmarks/rig_signature.py [--all] [--data DIR] [--without-names]
+    python benchmarks/rig_signature.py [--all] [--data DIR] [--without-names] [--body PLAN]
                                        [--save FILE | --check FILE]
 
 ``--without-names`` leaves the joint names out of the hash: a change that only renames bones
-(the body stage's names for generic rigs) keeps those signatures.
+(the body stage's names for generic rigs) keeps those signatures. ``--body PLAN`` rigs with
+``body=PLAN``: ``--body generic --without-names`` keeps the curve skeleton of stages 1-13 and
+its binding, bit for bit, so it compares with a tree from before the body stage (stages 14-16),
+which changes rigs by design (there, leave ``--body`` out: that tree has no such option).
 
 ``--save FILE`` writes the signatures as JSON; ``--check FILE`` compares with a saved file and
 exits 1 when any model differs (or is missing). Without ``../shared/data`` (or ``--data``) it
@@ -82,6 +85,8 @@ def main(argv=None) -> int:
     parser.add_argument("--data", default=DEFAULT_DATA, help="the shared data folder")
     parser.add_argument("--without-names", action="store_true",
                         help="hash positions, parents and binding only")
+    parser.add_argument("--body", metavar="PLAN",
+                        help="rig with body=PLAN (e.g. generic: the curve skeleton, unplaced)")
     group = parser.add_mutually_exclusive_group()
     group.add_argument("--save", metavar="FILE", help="write the signatures to FILE (JSON)")
     group.add_argument("--check", metavar="FILE", help="compare with the signatures in FILE")
@@ -92,13 +97,14 @@ def main(argv=None) -> int:
 
     import forcerig
 
+    options = {} if args.body is None else {"body": args.body}
     signatures = {}
     for name, path in models(args.data, args.all):
         if not os.path.exists(path):
             print(f"{name}: missing ({path})")
             continue
         start = time.perf_counter()
-        signatures[name] = signature(forcerig.rig(path), names=not args.without_names)
+        signatures[name] = signature(forcerig.rig(path, **options), names=not args.without_names)
         print(f"{name:40s} {signatures[name]}  {time.perf_counter() - start:6.1f} s", flush=True)
 
     if args.save:
