@@ -191,6 +191,21 @@ def _split_pairs(pair_node, pair_tri, masks, node_rank, n_children):
 # Traversal
 # --------------------------------------------------------------------------------------------
 
+@kernel(inline="always")
+def _mid_plane(o, d, iv, c, t0, t1):
+    """One axis of a node's entry test: whether a ray (origin coordinate ``o``, direction
+    ``d``, ``iv = 1 / d``) entering the node at ``t0`` starts on the upper side of its
+    mid-plane at ``c``, and the distance where it crosses that plane before leaving at ``t1``
+    (inf when it does not)."""
+    if d == 0.0:
+        return o >= c, np.inf
+    tm = (c - o) * iv
+    upper = (tm <= t0) != (d < 0.0)
+    if t0 < tm < t1:
+        return upper, tm
+    return upper, np.inf
+
+
 @kernel(error_model="numpy")
 def _trace_block(origins, directions, start, stop, nodes, leaf_tris, leaf_data, stack_node,
                  stack_t, out_t, out_f):
@@ -303,37 +318,10 @@ def _trace_block(origins, directions, start, stop, nodes, leaf_tris, leaf_data, 
             cz = nodes[node, 2]
             # The octant the ray is in on entry, and the distances where it crosses the node's
             # three mid-planes (inf when it does not cross one inside the node).
-            octant = 0
-            mx = np.inf
-            if dx == 0.0:
-                if ox >= cx:
-                    octant |= 1
-            else:
-                tm = (cx - ox) * ivx
-                if (tm <= t0) != (dx < 0.0):
-                    octant |= 1
-                if t0 < tm < t1:
-                    mx = tm
-            my = np.inf
-            if dy == 0.0:
-                if oy >= cy:
-                    octant |= 2
-            else:
-                tm = (cy - oy) * ivy
-                if (tm <= t0) != (dy < 0.0):
-                    octant |= 2
-                if t0 < tm < t1:
-                    my = tm
-            mz = np.inf
-            if dz == 0.0:
-                if oz >= cz:
-                    octant |= 4
-            else:
-                tm = (cz - oz) * ivz
-                if (tm <= t0) != (dz < 0.0):
-                    octant |= 4
-                if t0 < tm < t1:
-                    mz = tm
+            upper_x, mx = _mid_plane(ox, dx, ivx, cx, t0, t1)
+            upper_y, my = _mid_plane(oy, dy, ivy, cy, t0, t1)
+            upper_z, mz = _mid_plane(oz, dz, ivz, cz, t0, t1)
+            octant = upper_x * 1 + upper_y * 2 + upper_z * 4
             # Order the crossings, e0 <= e1 <= e2, with a0, a1, a2 the octant bits they flip;
             # by ranks (ties to the lower axis) and min/max rather than by branches.
             rx = (my < mx) + (mz < mx)
