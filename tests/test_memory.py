@@ -14,8 +14,9 @@ from bad_inputs import CUBE_FACES, CUBE_VERTICES
 from forcerig.cli import main
 from forcerig.core.errors import OptionError
 from forcerig.core.defaults import DEFAULT_MEMORY_LIMIT
+from forcerig.core.options import parse_memory_limit
 from forcerig.voxels.memory import (ASSUMED_JOINTS, MAX_GRID_CELLS, _grid_counts, check_memory,
-                                  check_voxel_size, estimate_memory, parse_memory_limit)
+                                  check_voxel_size, estimate_memory)
 from forcerig.voxels.voxelize import voxelize
 
 
@@ -76,6 +77,14 @@ def test_the_default_budget_is_2_gib():
     assert DEFAULT_MEMORY_LIMIT == 2 * 2**30
     assert forcerig.RigOptions().memory_limit == 2 * 2**30
     assert forcerig.make_options(memory_limit="3GiB").memory_limit == 3 * 2**30
+    # Parsed once, where the options are made: the stages are handed bytes.
+    assert forcerig.RigOptions(memory_limit="3GiB").memory_limit == 3 * 2**30
+    assert forcerig.RigOptions(memory_limit=5e8).memory_limit == 500_000_000
+
+
+def test_the_stages_take_bytes_only(cube):
+    with pytest.raises(OptionError, match="memory_limit must be a positive number of bytes"):
+        check_memory(cube, 0.05, "4GiB")
 
 
 def test_the_size_offered_is_the_smallest_that_fits(cube):
@@ -91,7 +100,7 @@ def test_the_size_offered_is_the_smallest_that_fits(cube):
         check_voxel_size(cube, suggested * 0.995, limit)
     # Raising the budget to what the message says lets the size through.
     raise_to = int(re.search(r"e\.g\. to (\d+)GiB", message).group(1))
-    check_voxel_size(cube, 0.002, f"{raise_to}GiB")
+    check_voxel_size(cube, 0.002, parse_memory_limit(f"{raise_to}GiB"))
 
 
 def test_the_issue_s_cube_at_0_0025_is_refused_before_any_work(cube):

@@ -244,8 +244,9 @@ class RigOptions:
     skeleton : SkeletonOptions
         Options of the skeleton stages (§3.3).
     memory_limit : int or str
-        Memory budget of the run in bytes, or a size such as ``"4GiB"`` (default 2 GiB): a
-        voxel size whose estimated peak (:func:`forcerig.voxels.memory.estimate_memory`) exceeds
+        Memory budget of the run in bytes, or a size such as ``"4GiB"`` (default 2 GiB),
+        parsed here once (:func:`parse_memory_limit`): the options hold it in bytes, an int,
+        and hand that down to every check. A voxel size whose estimated peak (:func:`forcerig.voxels.memory.estimate_memory`) exceeds
         it is refused before the work, naming the smallest voxel size that fits.
     body : str
         The body plan (:func:`forcerig.body.find_body`): ``auto`` (recognised; ``generic``,
@@ -280,7 +281,7 @@ class RigOptions:
     binding: str = DEFAULT_BINDING
     joints_per_vertex: int = DEFAULT_JOINTS_PER_VERTEX
     skeleton: SkeletonOptions = dataclasses.field(default_factory=SkeletonOptions)
-    memory_limit: int | str = DEFAULT_MEMORY_LIMIT
+    memory_limit: int = DEFAULT_MEMORY_LIMIT
     body: str = DEFAULT_BODY
     up: str | tuple = DEFAULT_AXIS
     front: str | tuple = DEFAULT_AXIS
@@ -300,7 +301,8 @@ class RigOptions:
         _check_choice("binding", self.binding, BINDINGS)
         _check_integer("joints_per_vertex", self.joints_per_vertex, 1, None)
         _check_choice("names", self.names, NAMINGS)
-        parse_memory_limit(self.memory_limit)
+        # Parsed once, here: every stage that checks memory is handed bytes.
+        object.__setattr__(self, "memory_limit", parse_memory_limit(self.memory_limit))
         check_max_refinement(self.max_refinement)
         _check_choice("body", self.body, BODY_CHOICES)
         directions = {}
@@ -376,8 +378,6 @@ def make_options(options: RigOptions | None = None, **overrides) -> RigOptions:
             f"unknown option {unknown[0]!r}; valid options are "
             f"{', '.join(sorted(rig_fields | skeleton_fields))}"
         )
-    if "memory_limit" in overrides:
-        overrides = dict(overrides, memory_limit=parse_memory_limit(overrides["memory_limit"]))
     skeleton_overrides = {k: v for k, v in overrides.items() if k in skeleton_fields}
     rig_overrides = {k: v for k, v in overrides.items() if k in rig_fields}
     skeleton = options.skeleton

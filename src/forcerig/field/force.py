@@ -58,8 +58,8 @@ def voxelize_interior(model, voxel_size: float = DEFAULT_VOXEL_SIZE,
     model : Model
     voxel_size : float
         The paper's *Voxel-Size*, a fraction of the unit cube.
-    memory_limit : int or str
-        Checked before voxelising (:func:`forcerig.voxels.voxelize.voxelize`) and again, with the
+    memory_limit : int
+        Bytes (``RigOptions.memory_limit``). Checked before voxelising (:func:`forcerig.voxels.voxelize.voxelize`) and again, with the
         interior's real size, for the stages after it (the binding's with an assumed joint
         count; :func:`forcerig.rig` checks it again with the real one).
     warn : bool

@@ -7,7 +7,6 @@ import numpy as np
 
 from ..core.defaults import DEFAULT_MEMORY_LIMIT, MAX_DIFFUSED_ENTRIES
 from ..core.errors import OptionError
-from ..core.options import parse_memory_limit
 from ..core.results import Model
 from ..geometry.topology import used_bounds
 
@@ -177,8 +176,9 @@ def check_memory(model: Model, voxel_size: float, memory_limit=DEFAULT_MEMORY_LI
     ----------
     model : Model
     voxel_size : float
-    memory_limit : int or str
-        Bytes, or a size such as ``"4GiB"`` (:func:`parse_memory_limit`).
+    memory_limit : int
+        Bytes, as :class:`~forcerig.core.options.RigOptions` holds it (it parses sizes such
+        as ``"4GiB"``: :func:`~forcerig.core.options.parse_memory_limit`).
     interior : int, optional
         Interior voxels at ``voxel_size``, once voxelised (else every cell counts).
     joints : int
@@ -190,7 +190,7 @@ def check_memory(model: Model, voxel_size: float, memory_limit=DEFAULT_MEMORY_LI
     ------
     OptionError
     """
-    limit = parse_memory_limit(memory_limit)
+    limit = _bytes(memory_limit)
     h = float(voxel_size)
     counts, cells, needed = _needed(model, h, interior, joints, refined_interior=refined_interior)
     if cells <= MAX_GRID_CELLS and needed <= limit:
@@ -216,6 +216,15 @@ def check_memory(model: Model, voxel_size: float, memory_limit=DEFAULT_MEMORY_LI
                        f"{_round_up_gib(needed)}")
     raise OptionError(f"voxel_size {h:.4g} gives a {shown} grid ({count} cells{what}), "
                       f"{reason}: {advice}", model.source)
+
+
+def _bytes(memory_limit) -> int:
+    """``memory_limit`` as a positive number of bytes, or an :class:`OptionError` saying so."""
+    if isinstance(memory_limit, (int, np.integer)) and not isinstance(memory_limit, bool) \
+            and memory_limit > 0:
+        return int(memory_limit)
+    raise OptionError(f"memory_limit must be a positive number of bytes here (RigOptions "
+                      f"and make_options take sizes such as '4GiB'), got {memory_limit!r}")
 
 
 def _round_up_gib(amount: float) -> str:

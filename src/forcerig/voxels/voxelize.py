@@ -58,8 +58,8 @@ def voxelize(model: Model, voxel_size: float = DEFAULT_VOXEL_SIZE,
         A loaded model (see :func:`forcerig.io.model.load`).
     voxel_size : float
         Voxel edge as a fraction of the unit cube, in (0, 1).
-    memory_limit : int or str
-        Memory budget in bytes (or a size such as ``"4GiB"``); voxelising must fit in it,
+    memory_limit : int
+        Memory budget in bytes (``RigOptions.memory_limit``); voxelising must fit in it,
         every cell counted as interior (:func:`check_voxel_size`). Default 2 GiB.
     warn : bool
         Warn of parts with no interior voxel (the force field, which refines them, warns of
