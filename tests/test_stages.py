@@ -43,7 +43,7 @@ def _docstring_stages(function) -> list[tuple[int, str]]:
 
 #: The pipeline's functions that run a stretch of the stage sequence, which is written once
 #: across them: a call to one stands for the calls it makes.
-STAGE_RUNNERS = ("field_with", "clean_chains", "skeletonize", "bind_with")
+STAGE_RUNNERS = ("field_with", "clean_chains", "skeletonize", "know_body", "bind_with")
 
 
 def _calls_in_order(function) -> list[str]:
@@ -85,13 +85,13 @@ def test_the_conveniences_call_the_same_stages_in_the_same_order():
     assert field_stages + skeleton_stages == rig_stages[:13]
     for function, names in ((field_with, field_stages), (skeletonize, skeleton_stages)):
         assert [c for c in _calls_in_order(function) if c in names] == names
-    # The stage sequence is written once: force_field runs field_with's, rig all four runners.
+    # The stage sequence is written once: force_field runs field_with's, rig its four stretches.
     assert [c for c in _calls_in_order(force_field) if c in field_stages] == field_stages
     tree = ast.parse(textwrap.dedent(inspect.getsource(pipeline.rig)))
     direct = [n.func.id for n in sorted(ast.walk(tree), key=lambda n: getattr(n, "lineno", 0))
               if isinstance(n, ast.Call) and isinstance(n.func, ast.Name)
               and n.func.id in STAGE_RUNNERS]
-    assert direct == ["field_with", "skeletonize", "bind_with"]
+    assert direct == ["field_with", "skeletonize", "know_body", "bind_with"]
 
 
 def test_the_readme_numbers_the_stages_as_rig_does():

@@ -14,7 +14,7 @@ import os
 
 import numpy as np
 
-from ..core.results import Body, Skeleton, read_only
+from ..core.results import Body, Skeleton
 from ..field.force import voxelize_interior
 from ..voxels.refine import binding_grid
 from .anatomy import limb_paths, place_roles, role_rows
@@ -74,10 +74,10 @@ def place_by_anatomy(model, field, skeleton: Skeleton, body, *, tables=None,
     depth = interior.depth[nearest]
     child = np.flatnonzero(parents >= 0)
     edges = np.sort(np.stack([parents[child], child], axis=1), axis=1).astype(np.int64)
-    return Skeleton(positions=read_only(positions), parents=read_only(parents),
-                    names=tuple(roles), surface_distance=read_only(depth),
-                    force=read_only(np.full(len(roles), np.nan)),
-                    edges=read_only(edges.reshape(-1, 2)), roles=tuple(roles))
+    return Skeleton(positions=positions, parents=parents,
+                    names=tuple(roles), surface_distance=depth,
+                    force=np.full(len(roles), np.nan),
+                    edges=edges.reshape(-1, 2), roles=tuple(roles))
 
 
 def training_rows(interior, plan: str, roles, positions) -> dict:

@@ -2,7 +2,8 @@
 
 :class:`Model` (stage 1, §3), :class:`Grid` (stage 2, §3.1), :class:`ForceField` (stages 5-6,
 §3.1-3.2, §5), :class:`Skeleton` (stages 7-13, §3.3), :class:`Binding` (stage 17, §3.4) and
-:class:`Rig`, all frozen dataclasses of read-only numpy arrays. Export, reference reading and
+:class:`Rig`, all frozen dataclasses of read-only numpy arrays (made so as each is made:
+:class:`ReadOnlyArrays`). Export, reference reading and
 evaluation import them from here without loading any numerical stage; the stage modules
 import them from here too, so ``forcerig.io.model.Model``, ``forcerig.field.force.ForceField`` and the
 other old paths still name the same classes.
@@ -32,8 +33,20 @@ def read_only(array: np.ndarray) -> np.ndarray:
     return array
 
 
+class ReadOnlyArrays:
+    """Base of the frozen results: every numpy array a result is made with is made read-only
+    (:func:`read_only`) as the result is made, here and nowhere else, so that no stage has to
+    remember to, and no later stage can write into an earlier one's arrays."""
+
+    def __post_init__(self):
+        for item in dataclasses.fields(self):
+            value = getattr(self, item.name)
+            if isinstance(value, np.ndarray):
+                object.__setattr__(self, item.name, read_only(value))
+
+
 @dataclass(frozen=True, eq=False)
-class Model:
+class Model(ReadOnlyArrays):
     """A triangle mesh merged into one model and normalised into the unit cube.
 
     Attributes
@@ -98,7 +111,7 @@ class Model:
 
 
 @dataclass(frozen=True, eq=False)
-class Grid:
+class Grid(ReadOnlyArrays):
     """The voxel grid over a model and its interior voxels.
 
     Attributes
@@ -157,7 +170,7 @@ class Grid:
 
 
 @dataclass(frozen=True, eq=False)
-class ForceField:
+class ForceField(ReadOnlyArrays):
     """The repulsive force at every interior voxel centre (paper §3.1).
 
     All lengths and forces here are in the unit cube the paper works in; use
@@ -233,7 +246,7 @@ class ForceField:
 
 
 @dataclass(frozen=True, eq=False)
-class Skeleton:
+class Skeleton(ReadOnlyArrays):
     """An animation skeleton: a tree of joints, in the input's coordinates.
 
     Attributes
@@ -286,7 +299,7 @@ class Skeleton:
 
 
 @dataclass(frozen=True, eq=False)
-class Body:
+class Body(ReadOnlyArrays):
     """What body a model is: its plan, orientation and rest pose.
 
     Attributes
@@ -317,7 +330,7 @@ class Body:
 
 
 @dataclass(frozen=True, eq=False)
-class Binding:
+class Binding(ReadOnlyArrays):
     """Skin weights: each input vertex bound to at most S joints.
 
     Attributes

@@ -14,7 +14,7 @@ from ..export.gltf import node_matrix, parse_glb, read_accessor, read_glb
 from ..export.rignet import read_rignet
 from ..io.compressed import decompress_gltf
 from ..io.formats import read_bytes
-from ..io.model import load, read_only
+from ..io.model import load
 from ..io.reference import JOINTS_SUFFIX, MESH_SUFFIX, Reference, SKIN_SUFFIX, read_reference
 from ..motion import posing
 
@@ -66,20 +66,20 @@ def reference_from_rig(rig, *, name: str | None = None, model_path: str | None =
     w = normalize_weights(weights[:, keep])
     source = getattr(rig.model, "source", "") or ""
     reduced = Skeleton(
-        positions=read_only(np.asarray(skeleton.positions, dtype=np.float64)[keep]),
-        parents=read_only(new_parents.astype(np.int64)),
+        positions=np.asarray(skeleton.positions, dtype=np.float64)[keep],
+        parents=new_parents.astype(np.int64),
         names=names,
-        surface_distance=read_only(np.asarray(skeleton.surface_distance, dtype=np.float64)[keep]),
-        force=read_only(np.asarray(skeleton.force, dtype=np.float64)[keep]),
-        edges=read_only(edges.astype(np.int64)),
+        surface_distance=np.asarray(skeleton.surface_distance, dtype=np.float64)[keep],
+        force=np.asarray(skeleton.force, dtype=np.float64)[keep],
+        edges=edges.astype(np.int64),
     )
     return Reference(
         name=name or os.path.basename(source).split(".")[0],
         model_path=model_path or source,
         skeleton=reduced,
-        weights=read_only(w),
+        weights=w,
         names=names,
-        joint_index=read_only(keep.astype(np.int64)),
+        joint_index=keep.astype(np.int64),
     )
 
 

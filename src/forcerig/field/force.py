@@ -23,7 +23,6 @@ from ..core.defaults import (DEFAULT_BACKEND, DEFAULT_MAX_REFINEMENT, DEFAULT_ME
 from ..core.errors import InputError
 from ..core.options import check_max_refinement
 from ..voxels.memory import check_memory
-from ..io.model import read_only
 from .rays import build_scene
 from ..core.results import ForceField, Grid
 from ..core.timing import StageClock
@@ -182,10 +181,10 @@ def cast_rays(model, grid: Grid, rays, scene: RayScene, *, progress=None) -> For
     else:
         vectors, magnitude, shortest, escaped, rays_cast = cast_lattice_force_rays(
             scene.scene, grid, steps, weights, progress=progress, **buried)
-    return ForceField(model=model, grid=grid, directions=read_only(units),
-                      weights=read_only(weights), vectors=read_only(vectors),
-                      magnitude=read_only(magnitude), shortest=read_only(shortest),
-                      escaped=read_only(escaped), backend=scene.backend,
+    return ForceField(model=model, grid=grid, directions=units,
+                      weights=weights, vectors=vectors,
+                      magnitude=magnitude, shortest=shortest,
+                      escaped=escaped, backend=scene.backend,
                       rays_cast=int(rays_cast))
 
 

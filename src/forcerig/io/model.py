@@ -18,7 +18,7 @@ from ..core.errors import InputError
 from .compressed import compression_of, decompress_gltf
 from .glb import pack_glb, parse_glb
 from .objtext import PLAIN_OBJ_MAX_BYTES, obj_faces_clean, plain_obj_arrays
-from ..core.results import Model, read_only
+from ..core.results import Model
 from ..geometry.topology import edge_pairs, face_parts, merge_rows, orient_outward, used_bounds
 from . import formats
 
@@ -279,16 +279,16 @@ def _build_model(vertices, faces, uv, visual, source) -> Model:
     part = face_parts(merged_faces, len(merged_vertices), edges)
     oriented = orient_outward(merged_vertices, merged_faces, part, edges)
     return Model(
-        vertices=read_only(merged_vertices),
-        faces=read_only(oriented),
-        part=read_only(part),
-        input_vertices=read_only(vertices.copy()),
-        input_faces=read_only(faces.copy()),
-        merged_index=read_only(merged_index.astype(np.int64)),
+        vertices=merged_vertices,
+        faces=oriented,
+        part=part,
+        input_vertices=vertices.copy(),
+        input_faces=faces.copy(),
+        merged_index=merged_index.astype(np.int64),
         scale=float(scale),
-        offset=read_only(offset),
+        offset=offset,
         source=source,
-        uv=None if uv is None else read_only(uv.copy()),
+        uv=None if uv is None else uv.copy(),
         visual=visual,
     )
 

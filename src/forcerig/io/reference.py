@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core.errors import InputError
-from ..core.results import Skeleton, read_only
+from ..core.results import ReadOnlyArrays, Skeleton
 from ..core.tree import parents_first
 from .formats import check_regular, read_bytes, read_text
 from .model import read_mesh
@@ -43,7 +43,7 @@ MIN_ROW_WEIGHT = 1e-6
 
 
 @dataclass(frozen=True, eq=False)
-class Reference:
+class Reference(ReadOnlyArrays):
     """An artist's rig of one mesh: deforming skeleton and skin weights.
 
     Attributes
@@ -187,20 +187,20 @@ def read_reference(directory, name: str, *, allow_unweighted: bool = False) -> R
     edges = edges[np.lexsort((edges[:, 1], edges[:, 0]))] if len(edges) else edges.reshape(0, 2)
     kept_names = tuple(names[i] for i in keep)
     skeleton = Skeleton(
-        positions=read_only(joint_positions),
-        parents=read_only(new_parents.astype(np.int64)),
+        positions=joint_positions,
+        parents=new_parents.astype(np.int64),
         names=kept_names,
-        surface_distance=read_only(surface),
-        force=read_only(np.full(len(keep), np.nan)),
-        edges=read_only(edges),
+        surface_distance=surface,
+        force=np.full(len(keep), np.nan),
+        edges=edges,
     )
     return Reference(
         name=name,
         model_path=paths[MESH_SUFFIX],
         skeleton=skeleton,
-        weights=read_only(w),
+        weights=w,
         names=kept_names,
-        joint_index=read_only(keep.astype(np.int64)),
+        joint_index=keep.astype(np.int64),
     )
 
 

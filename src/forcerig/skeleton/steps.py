@@ -15,7 +15,6 @@ from scipy.spatial import cKDTree
 from .candidates import force_minima
 from ..core.defaults import KEEP_EVERY_END
 from ..core.errors import InputError
-from ..io.model import read_only
 from ..core.results import Skeleton
 from .thinning import END_ISOLATION, thin
 from .thinning import label as label_parts
@@ -509,12 +508,12 @@ def finish_skeleton(field, stage: CleanedChains, joint_graph: JointGraph,
     warn_bones_outside(parents, outside(positions[order]), model.source, joint_part[order])
     names = ("root",) + tuple(f"joint_{i:02d}" for i in range(1, len(order)))
     return Skeleton(
-        positions=read_only(model.to_input(positions[order])),
-        parents=read_only(parents),
+        positions=model.to_input(positions[order]),
+        parents=parents,
         names=names,
-        surface_distance=read_only(model.length_to_input(joint_shortest[order])),
-        force=read_only(joint_force[order]),
-        edges=read_only(final_edges.astype(np.int64)),
+        surface_distance=model.length_to_input(joint_shortest[order]),
+        force=joint_force[order],
+        edges=final_edges.astype(np.int64),
     )
 
 

@@ -32,7 +32,7 @@ from scipy.spatial import cKDTree
 from ..core.compiled import kernel
 from ..core.defaults import DEFAULT_MAX_REFINEMENT, MIN_LIMB_LENGTH, MIN_PART_EXTENT
 from ..core.options import check_max_refinement
-from ..io.model import read_only
+from ..core.results import ReadOnlyArrays, read_only
 from .voxelize import (Grid, centres_of,
                        closed_and_consistent, interior_closed, interior_general)
 
@@ -102,7 +102,7 @@ MAX_REGIONS = 64
 
 
 @dataclass(frozen=True, eq=False)
-class ThinRegion:
+class ThinRegion(ReadOnlyArrays):
     """Skin the base grid misses: a group of uncovered vertices (see :func:`find_thin_regions`).
 
     Attributes
@@ -123,7 +123,7 @@ class ThinRegion:
 
 
 @dataclass(frozen=True, eq=False)
-class RefinedField:
+class RefinedField(ReadOnlyArrays):
     """The force field of one fine component (paper §3.1 on a finer local grid, §5).
 
     Attributes
@@ -329,8 +329,7 @@ def find_thin_regions(model, grid: Grid, coverage: np.ndarray | None = None) -> 
         parts = tuple(int(p) for p in np.unique(node_part[members]))
         if parts and all(size[p] < MIN_PART_SIZE for p in parts):
             continue  # buttons and eyes: artists give them no joints
-        regions.append(ThinRegion(points=read_only(nodes[members]), low=read_only(low),
-                                  high=read_only(high), parts=parts))
+        regions.append(ThinRegion(points=nodes[members], low=low, high=high, parts=parts))
     regions.sort(key=lambda r: (-float(np.prod(r.high - r.low)), tuple(r.low)))
     return regions[:MAX_REGIONS]
 
@@ -578,7 +577,7 @@ def refine_field(model, grid: Grid, cast, *, max_refinement: int = DEFAULT_MAX_R
             high = local.origin + np.asarray(local.shape) * fine + h
             replaces = crumbs[((crumb_centres >= low) & (crumb_centres <= high)).all(axis=1)]
             out.append(RefinedField(field=cast(local), factor=factor,
-                                    contact=read_only(contact), replaces=read_only(replaces)))
+                                    contact=contact, replaces=replaces))
     return tuple(out)
 
 
@@ -671,9 +670,9 @@ def _component_grid(grid: Grid, origin, fine, idx) -> Grid:
     interior[tuple((idx - lo).T)] = True
     local_origin = origin + lo * fine
     voxels = np.argwhere(interior).astype(np.int32)
-    return Grid(origin=read_only(np.asarray(local_origin, dtype=np.float64)), voxel_size=fine,
-                shape=shape, interior=read_only(interior), voxels=read_only(voxels),
-                centers=read_only(centres_of(voxels, local_origin, fine)),
+    return Grid(origin=np.asarray(local_origin, dtype=np.float64), voxel_size=fine,
+                shape=shape, interior=interior, voxels=voxels,
+                centers=centres_of(voxels, local_origin, fine),
                 skin_faces=grid.skin_faces, empty_parts=())
 
 
@@ -711,9 +710,8 @@ def binding_grid(grid: Grid, refined) -> Grid:
         cells = cells[((cells >= 0) & (cells < shape)).all(axis=1)]
         interior[tuple(cells.T)] = True
     voxels = np.argwhere(interior).astype(np.int32)
-    return dataclasses.replace(grid, interior=read_only(interior), voxels=read_only(voxels),
-                               centers=read_only(centres_of(voxels, grid.origin,
-                                                            grid.voxel_size)))
+    return dataclasses.replace(grid, interior=interior, voxels=voxels,
+                               centers=centres_of(voxels, grid.origin, grid.voxel_size))
 
 
 def part_sizes(model) -> np.ndarray:

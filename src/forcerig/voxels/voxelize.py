@@ -22,7 +22,6 @@ from scipy import ndimage
 from ..core.compiled import kernel
 from ..core.defaults import DEFAULT_MEMORY_LIMIT, DEFAULT_VOXEL_SIZE
 from .memory import check_voxel_size, grid_shape
-from ..io.model import read_only
 from ..core.results import Grid, Model
 from .surface import closed_winding_numbers, mark_surface
 from ..geometry.topology import closed_parts
@@ -114,13 +113,13 @@ def voxelize(model: Model, voxel_size: float = DEFAULT_VOXEL_SIZE,
             stacklevel=2,
         )
     return Grid(
-        origin=read_only(origin),
+        origin=origin,
         voxel_size=h,
         shape=shape,
-        interior=read_only(interior),
-        voxels=read_only(voxels),
-        centers=read_only(centres_of(voxels, origin, h)),
-        skin_faces=read_only(skin),
+        interior=interior,
+        voxels=voxels,
+        centers=centres_of(voxels, origin, h),
+        skin_faces=skin,
         empty_parts=tuple(empty),
     )
 
