@@ -258,7 +258,8 @@ def test_rest_pose_t_a_or_other(angle, forward, pose):
     # The same figure lying along +Z, facing -Y: the pose is read against its own up.
     turn = Rotation.from_euler("x", 90, degrees=True)
     lying = _arms(angle, forward=forward)
-    lying = dataclasses.replace(lying, positions=turn.apply(lying.positions))
+    # (a copy: scipy's apply refuses a read-only buffer, and a skeleton's arrays are read-only)
+    lying = dataclasses.replace(lying, positions=turn.apply(np.array(lying.positions)))
     assert rest_pose_of(lying, Body("humanoid", 1.0, turn.apply(UP), turn.apply(FRONT))) == pose
     assert rest_pose_of(_arms(angle), Body("quadruped", 1.0, UP, FRONT)) == "other"
     assert describe_body(body, _arms(angle, forward=forward), "unity").rest_pose == pose

@@ -408,21 +408,17 @@ def test_closed_parts_tell_closed_oriented_and_open_parts_apart():
     assert not closed_parts(with_sliver, np.zeros(5, int), 4)[0]
 
 
-def test_every_result_is_made_with_read_only_arrays():
-    """The result types freeze what they are made with (``ReadOnlyArrays``), whoever makes
-    them: a reader's skeleton and binding as much as the pipeline's."""
-    from forcerig.core.results import Binding, Body, Skeleton
+def test_a_skeleton_is_made_with_read_only_arrays():
+    """The result types a stage hands on freeze what they are made with (``ReadOnlyArrays``),
+    whoever makes them: a reader's skeleton as much as the pipeline's."""
+    from forcerig.core.results import Skeleton
 
     positions = np.arange(12.0).reshape(3, 4)[:, :3]  # not contiguous
     skeleton = Skeleton(positions=positions, parents=np.array([-1, 0, 1]),
                         names=("a", "b", "c"), surface_distance=np.zeros(3), force=np.zeros(3),
                         edges=np.array([[0, 1], [1, 2]]))
-    binding = Binding(joints=np.zeros((2, 1), dtype=np.int64), weights=np.ones((2, 1)),
-                      method="rigid")
-    body = Body(plan="generic", confidence=1.0, up=np.array([0.0, 1.0, 0.0]),
-                front=np.array([0.0, 0.0, 1.0]))
-    for array in (skeleton.positions, skeleton.parents, skeleton.edges, binding.joints,
-                  binding.weights, body.up, body.front):
+    for array in (skeleton.positions, skeleton.parents, skeleton.surface_distance,
+                  skeleton.force, skeleton.edges):
         assert not array.flags.writeable and array.flags.c_contiguous
         with pytest.raises(ValueError):
             array[0] = 0

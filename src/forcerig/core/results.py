@@ -2,8 +2,8 @@
 
 :class:`Model` (stage 1, §3), :class:`Grid` (stage 2, §3.1), :class:`ForceField` (stages 5-6,
 §3.1-3.2, §5), :class:`Skeleton` (stages 7-13, §3.3), :class:`Binding` (stage 17, §3.4) and
-:class:`Rig`, all frozen dataclasses of read-only numpy arrays (made so as each is made:
-:class:`ReadOnlyArrays`). Export, reference reading and
+:class:`Rig`, all frozen dataclasses; the arrays of a model, grid, force field and skeleton are
+made read-only as the result is made (:class:`ReadOnlyArrays`). Export, reference reading and
 evaluation import them from here without loading any numerical stage; the stage modules
 import them from here too, so ``forcerig.io.model.Model``, ``forcerig.field.force.ForceField`` and the
 other old paths still name the same classes.
@@ -34,9 +34,11 @@ def read_only(array: np.ndarray) -> np.ndarray:
 
 
 class ReadOnlyArrays:
-    """Base of the frozen results: every numpy array a result is made with is made read-only
-    (:func:`read_only`) as the result is made, here and nowhere else, so that no stage has to
-    remember to, and no later stage can write into an earlier one's arrays."""
+    """Base of the frozen results that stages hand on (:class:`Model`, :class:`Grid`,
+    :class:`ForceField`, :class:`Skeleton`, the refinement's pieces): every numpy array one is
+    made with is made read-only (:func:`read_only`: in place, a copy only when it is not
+    C-contiguous) as the result is made, here and nowhere else, so that no stage has to
+    remember to and no later stage can write into an earlier one's arrays."""
 
     def __post_init__(self):
         for item in dataclasses.fields(self):
@@ -299,7 +301,7 @@ class Skeleton(ReadOnlyArrays):
 
 
 @dataclass(frozen=True, eq=False)
-class Body(ReadOnlyArrays):
+class Body:
     """What body a model is: its plan, orientation and rest pose.
 
     Attributes
@@ -330,7 +332,7 @@ class Body(ReadOnlyArrays):
 
 
 @dataclass(frozen=True, eq=False)
-class Binding(ReadOnlyArrays):
+class Binding:
     """Skin weights: each input vertex bound to at most S joints.
 
     Attributes
