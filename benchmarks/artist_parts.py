@@ -27,7 +27,7 @@ BINS = (0.0, 0.005, 0.01, 0.02, 0.03, 0.05, 0.1, 0.2, 0.5, 10.0)
 def main() -> int:
     from forcerig.io.model import load
     from forcerig.io.reference import list_references, read_reference
-    from forcerig.geometry.winding import winding_numbers
+    from forcerig.voxels.winding import winding_numbers
 
     rows = []
     bones, thin_bones = [], []

@@ -13,7 +13,7 @@ from forcerig.body.roles import humanoid_structure, quadruped_structure, mirror_
 from forcerig.body.tables import fit_tables, load_tables, save_tables, plan_table, SHIPPED
 from forcerig.core.errors import InputError
 from forcerig.core.results import Body
-from forcerig.geometry.winding import winding_numbers
+from forcerig.voxels.winding import winding_numbers
 from forcerig.io.model import load
 
 UP_Y = np.array([0.0, 1.0, 0.0])

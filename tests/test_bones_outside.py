@@ -175,7 +175,7 @@ def test_bones_leaving_the_mesh_are_warned_of_and_counted():
 
 def test_a_kept_winding_tree_gives_the_winding_numbers_to_the_bit():
     # The skeleton stage asks one tree for all its bones-outside calls, not one per call.
-    from forcerig.geometry.winding import winding_numbers, winding_tree
+    from forcerig.voxels.winding import winding_numbers, winding_tree
 
     mesh = trimesh.creation.capsule(height=1.0, radius=0.3, count=[12, 12])
     vertices, faces = np.array(mesh.vertices), np.array(mesh.faces)

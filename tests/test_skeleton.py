@@ -28,7 +28,7 @@ from forcerig.skeleton import (
                                mirror_plane,
                                spread_radius,
                                )
-from forcerig.geometry.winding import winding_numbers
+from forcerig.voxels.winding import winding_numbers
 
 VOXEL = 1 / 40
 HERE = os.path.dirname(__file__)

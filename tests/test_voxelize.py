@@ -15,7 +15,7 @@ from forcerig.voxels.surface import closed_winding_numbers, mark_surface
 from forcerig.geometry.topology import used_bounds
 from forcerig.voxels.voxelize import (ThinPartWarning, closed_and_consistent, interior_closed,
                                       interior_general, voxelize)
-from forcerig.geometry.winding import buried_faces, winding_numbers
+from forcerig.voxels.winding import buried_faces, winding_numbers
 
 
 def ball(radius=1.0, center=(0.0, 0.0, 0.0), subdivisions=2):

@@ -18,7 +18,7 @@ import numpy as np
 
 from .rays import build_scene
 from ..geometry.topology import closed_parts
-from ..geometry.winding import winding_numbers
+from ..voxels.winding import winding_numbers
 
 
 #: How far past a crossing a held ray's winding number is evaluated and the ray cast again

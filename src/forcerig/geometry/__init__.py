@@ -1,2 +1,2 @@
-"""Geometry helpers over triangle meshes, knowing no grid: winding numbers and topology (parts,
-orientation, edges)."""
+"""Geometry helpers over triangle meshes, knowing no grid: topology (parts, orientation, edges,
+the bounds of the used vertices)."""

@@ -8,7 +8,7 @@ import warnings
 import numpy as np
 
 from ..core.errors import OptionError
-from ..geometry.winding import winding_numbers
+from ..voxels.winding import winding_numbers
 from ..voxels.surface import mark_surface
 
 
@@ -29,7 +29,7 @@ def bones_outside(positions: np.ndarray, bones: np.ndarray, vertices: np.ndarray
 
     Each segment is cut into ``ceil(length / step)`` equal pieces (at least one) and the
     middle of each piece is tested: it is inside when the generalised winding number of the
-    surface there exceeds 1/2 (:func:`forcerig.geometry.winding.winding_numbers`, the voxeliser's own
+    surface there exceeds 1/2 (:func:`forcerig.voxels.winding.winding_numbers`, the voxeliser's own
     test), so a segment that runs through a part thinner than a voxel counts as inside, and
     one that crosses air between two limbs as outside. Without ``grid`` every middle is
     evaluated, and the result is exact up to ``step``. With ``grid`` and ``shortest``, a
@@ -63,7 +63,7 @@ def bones_outside(positions: np.ndarray, bones: np.ndarray, vertices: np.ndarray
     winding : callable, optional
         ``winding(points) -> (k,) float``, the winding numbers of this surface at ``points``
         ((k, 3) float), when the caller keeps one tree for several calls
-        (:func:`forcerig.geometry.winding.winding_tree`); by default each call builds its own.
+        (:func:`forcerig.voxels.winding.winding_tree`); by default each call builds its own.
 
     Returns
     -------

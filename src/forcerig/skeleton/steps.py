@@ -19,7 +19,7 @@ from ..core.results import Skeleton
 from .thinning import END_ISOLATION, thin
 from .thinning import label as label_parts
 from ..geometry.topology import link_parts
-from ..geometry.winding import winding_tree
+from ..voxels.winding import winding_tree
 from .chains import JointGraph, chains_of
 from .graph import (ThinnedGraph, adjacency_links, branch_points, connect_candidates, end_points,
                     group_candidates, merge_groups, thinned_graph)

@@ -25,7 +25,7 @@ from .memory import check_voxel_size, grid_shape
 from ..core.results import Grid, Model
 from .surface import closed_winding_numbers, mark_surface
 from ..geometry.topology import closed_parts
-from ..geometry.winding import winding_numbers
+from .winding import winding_numbers
 
 
 class ThinPartWarning(UserWarning):
@@ -132,7 +132,7 @@ def interior_closed(vertices, faces, origin, h, shape):
     count (:func:`closed_winding_numbers`), which costs a pass over the faces
     where the fast winding number would build a tree over them and sum over it per voxel. The
     few centres the count leaves unsure (on or within rounding of the surface) are evaluated
-    with :func:`forcerig.geometry.winding.winding_numbers`, so that every voxel gets what
+    with :func:`forcerig.voxels.winding.winding_numbers`, so that every voxel gets what
     :func:`interior_general` gives it.
 
     Returns
@@ -149,7 +149,7 @@ def interior_closed(vertices, faces, origin, h, shape):
 
 def settle_by_winding(vertices, faces, origin, h, idx, interior, doubled) -> np.ndarray:
     """Settle voxels the cheaper tests leave unsure by the generalized winding number at their
-    centres (:func:`forcerig.geometry.winding.winding_numbers`): interior where it exceeds
+    centres (:func:`forcerig.voxels.winding.winding_numbers`): interior where it exceeds
     1/2, doubly covered where it exceeds 3/2 (§3.1; every voxeliser's last word).
 
     Parameters

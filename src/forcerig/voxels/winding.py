@@ -1,5 +1,9 @@
 """Generalised winding numbers: the one place forcerig calls libigl.
 
+They live with the voxeliser, their first user: ``w > 1/2`` is stage 2's interior test
+(:mod:`forcerig.voxels.voxelize`), and the later stages that ask whether a point is inside the
+solid (the force field's buried faces, the skeleton's bones outside) ask the same test here.
+
 A winding number is +1 inside a closed outward-oriented surface, 0 outside, k inside k
 overlapping closed parts, and about 1/2 across a hole, so ``w > 1/2`` is an interior test that
 holds on meshes with holes and overlapping parts (Jacobson, Kavan, Sorkine-Hornung 2013), where
