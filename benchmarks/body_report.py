@@ -7,7 +7,7 @@ Each model (the 93 artist-rigged ones of ``rigged*/`` and the meshes of ``meshes
 once up to its finished curve skeleton at the default options; the skeleton, the force field
 (without its refined pieces) and the artist's deforming joints are cached in
 ``out/body_cache/`` (one pickle per model, rebuilt when missing).
-:func:`forcerig.body.find_body` then runs on the cache.
+:func:`forcerig.body.plan.find_body` then runs on the cache.
 
 Ground truth:
 
@@ -156,7 +156,7 @@ def settings():
 
 def evaluate(entries: dict, truth: dict) -> dict:
     """Per model: the orientation, the plan of every grid setting."""
-    from forcerig.body import find_body
+    from forcerig.body.plan import find_body
     from forcerig.body.orient import find_orientation
     from forcerig.body.plan import PLAN_RULES, _unit_orientation, classify, limb_census
 

@@ -184,8 +184,7 @@ import dataclasses, json, sys
 sys.path[:0] = [sys.argv[1], sys.argv[2]]
 import bpy
 import forcerig_blender as addon
-from forcerig.core.options import RigOptions
-from forcerig.skeleton.options import SkeletonOptions
+from forcerig.core.options import RigOptions, SkeletonOptions
 addon.register()
 properties = {p.identifier: p for p in bpy.ops.forcerig.rig.get_rna_type().properties
               if p.identifier != "rna_type"}
@@ -216,8 +215,7 @@ def test_operator_options_are_forcerigs_with_its_defaults_and_choices():
     import dataclasses
 
     from forcerig.core import defaults
-    from forcerig.core.options import RigOptions
-    from forcerig.skeleton.options import SkeletonOptions
+    from forcerig.core.options import RigOptions, SkeletonOptions
 
     _blender_or_skip()
     env = dict(os.environ)
@@ -236,6 +234,8 @@ def test_operator_options_are_forcerigs_with_its_defaults_and_choices():
         prop = properties[field.name]
         if field.name == "memory_limit":
             assert prop["default"] == "2GiB"
+        elif field.default is None:  # a file or nothing: an empty path
+            assert prop["type"] == "STRING" and prop["default"] == ""
         elif prop["type"] == "ENUM":
             assert prop["default"] == str(field.default)
         elif prop["type"] == "FLOAT":

@@ -12,7 +12,7 @@ from scipy.spatial.transform import Rotation
 
 import forcerig
 from forcerig.binding.skinning import bind
-from forcerig.body import find_body
+from forcerig.body.plan import find_body
 from forcerig.body.orient import find_orientation, limb_chains, nearest_axis, snap
 from forcerig.body.plan import LimbCensus, check_plan, classify
 from forcerig.cli import main

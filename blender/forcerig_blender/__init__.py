@@ -34,8 +34,7 @@ import forcerig
 from forcerig.body import roles
 from forcerig.core import defaults
 from forcerig.core.errors import one_line
-from forcerig.core.options import RigOptions, parse_memory_limit
-from forcerig.skeleton.options import SkeletonOptions
+from forcerig.core.options import RigOptions, SkeletonOptions, parse_memory_limit
 
 #: The operator's options shown first in its redo panel; the rest go under "More options".
 MAIN_OPTIONS = ("voxel_size", "body", "body_plan", "names", "naming", "binding", "placement",
@@ -145,11 +144,17 @@ def option_properties() -> dict:
                 props[name] = FloatProperty(default=default, min=0.0, precision=3, **common)
         elif isinstance(default, str):
             props[name] = StringProperty(default=default, **common)
+        elif default is None:
+            # A file or nothing (body_tables): an empty path is forcerig's None.
+            props[name] = StringProperty(default="", subtype="FILE_PATH", **common)
     return props
 
 
 def _value(name: str, value, default):
-    """The operator's property value as forcerig takes it (an enum of numbers is a number)."""
+    """The operator's property value as forcerig takes it (an enum of numbers is a number, an
+    empty path None)."""
+    if default is None:
+        return value or None
     if isinstance(default, bool) or not isinstance(value, str) or name == "memory_limit":
         return value
     if isinstance(default, int):

@@ -249,7 +249,7 @@ class RigOptions:
         and hand that down to every check. A voxel size whose estimated peak (:func:`forcerig.voxels.memory.estimate_memory`) exceeds
         it is refused before the work, naming the smallest voxel size that fits.
     body : str
-        The body plan (:func:`forcerig.body.find_body`): ``auto`` (recognised; ``generic``,
+        The body plan (:func:`forcerig.body.plan.find_body`): ``auto`` (recognised; ``generic``,
         today's pipeline, when none fits) or one of ``humanoid``, ``quadruped``, ``winged``,
         ``multilegged``, ``limbless``, ``generic`` to force it.
     up, front : str or tuple of float
