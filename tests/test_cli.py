@@ -161,13 +161,15 @@ def test_skeleton_then_bind_then_pose(capsule_file, tmp_path, capsys):
     status, _, err = run(["bind", capsule_file, "--skeleton", skeleton, "-o", tmp_path / "b.glb"],
                          capsys)
     assert status == 0, err
-    # Rotating the root by 90 degrees about z turns every vertex by 90 degrees about the root.
-    status, _, err = run(["pose", tmp_path / "b.glb", "--rotate", "root=z:90",
-                          "-o", tmp_path / "posed.obj"], capsys)
-    assert status == 0, err
     import json
 
-    root = np.array(json.loads(skeleton.read_text())["positions"][0])
+    written = json.loads(skeleton.read_text())
+    # Rotating the root by 90 degrees about z turns every vertex by 90 degrees about the root
+    # (named by the body stage: the first joint's name, whatever the plan).
+    status, _, err = run(["pose", tmp_path / "b.glb", "--rotate", f"{written['names'][0]}=z:90",
+                          "-o", tmp_path / "posed.obj"], capsys)
+    assert status == 0, err
+    root = np.array(written["positions"][0])
     rest = trimesh.load(capsule_file, process=False).vertices
     posed = trimesh.load(tmp_path / "posed.obj", process=False).vertices
     turn = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])

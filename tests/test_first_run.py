@@ -21,16 +21,18 @@ from forcerig.core import compiled
 from forcerig.data import DEMO_MODEL
 
 _RUN = textwrap.dedent("""
-    import builtins, json, sys
+    import json, os, sys
     refused = sys.argv[1]
+    opens = os.open
 
+    # The readers open a file by os.open (forcerig.io.formats.open_regular): refusing it
+    # there stands for a file without read permission, which root could read anyway.
     def refuse(name, *args, **kwargs):
-        if str(name) == refused:
-            raise PermissionError(13, "Permission denied", str(name))
-        return builtins.open(name, *args, **kwargs)
+        if os.fspath(name) == refused:
+            raise PermissionError(13, "Permission denied", os.fspath(name))
+        return opens(name, *args, **kwargs)
 
-    import forcerig.io.formats
-    forcerig.io.formats.open = refuse
+    os.open = refuse
     from forcerig.cli import main
     status = main(sys.argv[2:])
     print(json.dumps({"status": status, "numba": "numba" in sys.modules}))

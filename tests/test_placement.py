@@ -79,7 +79,7 @@ def test_bad_placement_file(tmp_path):
     path.write_text("{}")
     with pytest.raises(InputError, match="not a placement file"):
         P.load_placement(path)
-    with pytest.raises(InputError, match="cannot read"):
+    with pytest.raises(InputError, match="missing.json: no such file"):
         P.load_placement(tmp_path / "missing.json")
 
 
