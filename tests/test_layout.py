@@ -68,3 +68,11 @@ def test_one_statement_is_counted_once(tmp_path, statement, loaded):
                                "cli.py": f"def main():\n    {statement}  # start-up time\n"})
     found = imports_tool.measure(str(root))
     assert len(found["inside"]) == 1 and found["upward"] == []
+
+
+def test_the_package_holds_at_most_18_entries_besides_its_init():
+    """Each a folder per stage or service, the pipeline, or a room users enter
+    (``docs/ARCHITECTURE.md``): a new module finds its folder rather than lying flat."""
+    package = ROOT / "src" / "forcerig"
+    entries = {p.name for p in package.iterdir()} - {"__init__.py", "__pycache__"}
+    assert len(entries) <= 18, sorted(entries)
