@@ -246,8 +246,9 @@ class RigOptions:
     memory_limit : int or str
         Memory budget of the run in bytes, or a size such as ``"4GiB"`` (default 2 GiB),
         parsed here once (:func:`parse_memory_limit`): the options hold it in bytes, an int,
-        and hand that down to every check. A voxel size whose estimated peak (:func:`forcerig.voxels.memory.estimate_memory`) exceeds
-        it is refused before the work, naming the smallest voxel size that fits.
+        and hand that down to every check. A voxel size whose estimated peak
+        (:func:`forcerig.voxels.memory.estimate_memory`) exceeds it is refused before the
+        work, naming the smallest voxel size that fits.
     body : str
         The body plan (:func:`forcerig.body.plan.find_body`): ``auto`` (recognised; ``generic``,
         today's pipeline, when none fits) or one of ``humanoid``, ``quadruped``, ``winged``,

@@ -58,9 +58,10 @@ def voxelize_interior(model, voxel_size: float = DEFAULT_VOXEL_SIZE,
     voxel_size : float
         The paper's *Voxel-Size*, a fraction of the unit cube.
     memory_limit : int
-        Bytes (``RigOptions.memory_limit``). Checked before voxelising (:func:`forcerig.voxels.voxelize.voxelize`) and again, with the
-        interior's real size, for the stages after it (the binding's with an assumed joint
-        count; :func:`forcerig.rig` checks it again with the real one).
+        Bytes (``RigOptions.memory_limit``). Checked before voxelising
+        (:func:`forcerig.voxels.voxelize.voxelize`) and again, with the interior's real size,
+        for the stages after it (the binding's with an assumed joint count;
+        :func:`forcerig.rig` checks it again with the real one).
     warn : bool
         Warn of parts thinner than a voxel (when no refinement will give them joints).
 
@@ -181,11 +182,9 @@ def cast_rays(model, grid: Grid, rays, scene: RayScene, *, progress=None) -> For
     else:
         vectors, magnitude, shortest, escaped, rays_cast = cast_lattice_force_rays(
             scene.scene, grid, steps, weights, progress=progress, **buried)
-    return ForceField(model=model, grid=grid, directions=units,
-                      weights=weights, vectors=vectors,
-                      magnitude=magnitude, shortest=shortest,
-                      escaped=escaped, backend=scene.backend,
-                      rays_cast=int(rays_cast))
+    return ForceField(model=model, grid=grid, directions=units, weights=weights,
+                      vectors=vectors, magnitude=magnitude, shortest=shortest,
+                      escaped=escaped, backend=scene.backend, rays_cast=int(rays_cast))
 
 
 def refine_thin_parts(field: ForceField, scene: RayScene, rays,
