@@ -51,11 +51,29 @@ def addon_zip(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def probe(addon_zip, tmp_path_factory):
+def mesh(tmp_path_factory):
+    """The bundled figure with every coordinate rounded to a float32 and written exactly:
+    Blender holds vertices in 32 bits, so the add-on and the command line rig the same
+    numbers (rounding the original's six decimals moves this figure's spine joints by up to
+    0.08, on the curve skeleton already)."""
+    out = tmp_path_factory.mktemp("mesh") / "male_casual.obj"
+    lines = []
+    with open(MESH, encoding="utf-8") as handle:
+        for line in handle:
+            if line.startswith("v "):
+                xyz = np.array(line.split()[1:4], dtype=np.float64).astype(np.float32)
+                line = "v " + " ".join(repr(float(x)) for x in xyz) + "\n"
+            lines.append(line)
+    out.write_text("".join(lines), encoding="utf-8")
+    return str(out)
+
+
+@pytest.fixture(scope="module")
+def probe(addon_zip, mesh, tmp_path_factory):
     resources = tmp_path_factory.mktemp("blender-user")
     env = dict(os.environ, BLENDER_USER_RESOURCES=str(resources))
     env.pop("PYTHONPATH", None)  # Blender's Python must see only what the extension installs
-    result = subprocess.run([BLENDER_PYTHON, PROBE, "--", addon_zip, MESH], capture_output=True,
+    result = subprocess.run([BLENDER_PYTHON, PROBE, "--", addon_zip, mesh], capture_output=True,
                             text=True, timeout=1800, env=env)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     lines = [line for line in result.stdout.splitlines() if line.startswith("FORCERIG_ADDON ")]
@@ -66,9 +84,9 @@ def probe(addon_zip, tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def command_line_rig(tmp_path_factory):
+def command_line_rig(mesh, tmp_path_factory):
     out = tmp_path_factory.mktemp("cli") / "male_casual.json"
-    result = subprocess.run([sys.executable, "-m", "forcerig.cli", "rig", MESH, "--format",
+    result = subprocess.run([sys.executable, "-m", "forcerig.cli", "rig", mesh, "--format",
                              "json", "-o", str(out)], capture_output=True, text=True,
                             timeout=900)
     assert result.returncode == 0, result.stderr[-3000:]
