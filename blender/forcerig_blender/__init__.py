@@ -53,7 +53,7 @@ CHOICES = {
 
 #: Share of the progress bar each stage of forcerig.rig ends at (the rays take most time).
 STAGE_END = {"load": 5, "voxelize": 15, "scene": 20, "rays": 70, "refine": 78, "skeleton": 88,
-             "bind": 96, "finer voxels": 96}
+             "body": 92, "bind": 96, "finer voxels": 96}
 
 
 class RigMistake(Exception):

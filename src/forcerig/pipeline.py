@@ -87,7 +87,7 @@ def rig(mesh, *, options: RigOptions | None = None, progress=None,
         All options at once; keywords override single fields.
     progress : callable, optional
         ``progress(stage, done, total)`` is called as stages advance: ``load``, ``voxelize``,
-        ``scene``, ``rays``, ``skeleton`` (stages 7-13), ``bind``.
+        ``scene``, ``rays``, ``skeleton`` (stages 7-13), ``body`` (14-16), ``bind``.
     allow_single_joint : bool
         Return a rig whose skeleton has a single joint (nothing to pose) instead of raising
         :class:`~forcerig.core.errors.UnusableRigError`.
