@@ -51,11 +51,29 @@ def addon_zip(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def probe(addon_zip, tmp_path_factory):
+def mesh(tmp_path_factory):
+    """The bundled figure with every coordinate rounded to a float32 and written exactly:
+    Blender holds vertices in 32 bits, so the add-on and the command line rig the same
+    numbers (rounding the original's six decimals moves this figure's spine joints by up to
+    0.08, on the curve skeleton already)."""
+    out = tmp_path_factory.mktemp("mesh") / "male_casual.obj"
+    lines = []
+    with open(MESH, encoding="utf-8") as handle:
+        for line in handle:
+            if line.startswith("v "):
+                xyz = np.array(line.split()[1:4], dtype=np.float64).astype(np.float32)
+                line = "v " + " ".join(repr(float(x)) for x in xyz) + "\n"
+            lines.append(line)
+    out.write_text("".join(lines), encoding="utf-8")
+    return str(out)
+
+
+@pytest.fixture(scope="module")
+def probe(addon_zip, mesh, tmp_path_factory):
     resources = tmp_path_factory.mktemp("blender-user")
     env = dict(os.environ, BLENDER_USER_RESOURCES=str(resources))
     env.pop("PYTHONPATH", None)  # Blender's Python must see only what the extension installs
-    result = subprocess.run([BLENDER_PYTHON, PROBE, "--", addon_zip, MESH], capture_output=True,
+    result = subprocess.run([BLENDER_PYTHON, PROBE, "--", addon_zip, mesh], capture_output=True,
                             text=True, timeout=1800, env=env)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     lines = [line for line in result.stdout.splitlines() if line.startswith("FORCERIG_ADDON ")]
@@ -66,21 +84,9 @@ def probe(addon_zip, tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def command_line_rig(tmp_path_factory):
-    # Blender holds vertices in float32: the command line rigs the same numbers (the mesh's
-    # coordinates rounded to float32, written exactly), so that both runs see one input.
-    folder = tmp_path_factory.mktemp("cli")
-    mesh = folder / "male_casual.obj"
-    lines = []
-    with open(MESH) as handle:
-        for line in handle:
-            if line.startswith("v "):
-                values = np.array(line.split()[1:4], dtype=np.float64).astype(np.float32)
-                line = "v " + " ".join(repr(float(v)) for v in values) + "\n"
-            lines.append(line)
-    mesh.write_text("".join(lines))
-    out = folder / "male_casual.json"
-    result = subprocess.run([sys.executable, "-m", "forcerig.cli", "rig", str(mesh), "--format",
+def command_line_rig(mesh, tmp_path_factory):
+    out = tmp_path_factory.mktemp("cli") / "male_casual.json"
+    result = subprocess.run([sys.executable, "-m", "forcerig.cli", "rig", mesh, "--format",
                              "json", "-o", str(out)], capture_output=True, text=True,
                             timeout=900)
     assert result.returncode == 0, result.stderr[-3000:]
@@ -196,8 +202,7 @@ import dataclasses, json, sys
 sys.path[:0] = [sys.argv[1], sys.argv[2]]
 import bpy
 import forcerig_blender as addon
-from forcerig.core.options import RigOptions
-from forcerig.core.options import SkeletonOptions
+from forcerig.core.options import RigOptions, SkeletonOptions
 addon.register()
 properties = {p.identifier: p for p in bpy.ops.forcerig.rig.get_rna_type().properties
               if p.identifier != "rna_type"}
@@ -228,8 +233,7 @@ def test_operator_options_are_forcerigs_with_its_defaults_and_choices():
     import dataclasses
 
     from forcerig.core import defaults
-    from forcerig.core.options import RigOptions
-    from forcerig.core.options import SkeletonOptions
+    from forcerig.core.options import RigOptions, SkeletonOptions
 
     _blender_or_skip()
     env = dict(os.environ)
@@ -248,7 +252,7 @@ def test_operator_options_are_forcerigs_with_its_defaults_and_choices():
         prop = properties[field.name]
         if field.name == "memory_limit":
             assert prop["default"] == "2GiB"
-        elif field.default is None:  # an optional file: an empty path is forcerig's own
+        elif field.default is None:  # a file or nothing: an empty path
             assert prop["type"] == "STRING" and prop["default"] == ""
         elif prop["type"] == "ENUM":
             assert prop["default"] == str(field.default)

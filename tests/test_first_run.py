@@ -23,13 +23,14 @@ from forcerig.data import DEMO_MODEL
 _RUN = textwrap.dedent("""
     import json, os, sys
     refused = sys.argv[1]
-    real_open = os.open
+    opens = os.open
 
+    # The readers open a file by os.open (forcerig.io.formats.open_regular): refusing it
+    # there stands for a file without read permission, which root could read anyway.
     def refuse(name, *args, **kwargs):
-        # What a file without read permission gives (this may run as root, who reads all).
         if os.fspath(name) == refused:
             raise PermissionError(13, "Permission denied", os.fspath(name))
-        return real_open(name, *args, **kwargs)
+        return opens(name, *args, **kwargs)
 
     os.open = refuse
     from forcerig.cli import main

@@ -88,7 +88,7 @@ def test_the_conveniences_call_the_same_stages_in_the_same_order():
     for function, names in ((field_with, field_stages), (skeletonize, skeleton_stages),
                             (know_body, body_stages)):
         assert [c for c in _calls_in_order(function) if c in names] == names
-    # The stage sequence is written once: force_field runs field_with's, rig the runners.
+    # The stage sequence is written once: force_field runs field_with's, rig its four stretches.
     assert [c for c in _calls_in_order(force_field) if c in field_stages] == field_stages
     tree = ast.parse(textwrap.dedent(inspect.getsource(pipeline.rig)))
     direct = [n.func.id for n in sorted(ast.walk(tree), key=lambda n: getattr(n, "lineno", 0))

@@ -53,8 +53,8 @@ CHOICES = {
 }
 
 #: Share of the progress bar each stage of forcerig.rig ends at (the rays take most time).
-STAGE_END = {"load": 5, "voxelize": 15, "scene": 20, "rays": 70, "refine": 78, "skeleton": 86,
-             "body": 90, "bind": 96, "finer voxels": 96}
+STAGE_END = {"load": 5, "voxelize": 15, "scene": 20, "rays": 70, "refine": 78, "skeleton": 88,
+             "body": 92, "bind": 96, "finer voxels": 96}
 
 
 class RigMistake(Exception):

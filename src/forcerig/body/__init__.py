@@ -1,4 +1,3 @@
-"""The body (stages 14-16 of :func:`forcerig.rig`): orientation and body plan (:mod:`.plan`,
-:mod:`.orient`), the roles every convention maps to (:mod:`.roles`, :mod:`.names`), anatomical
-placement (:mod:`.limbs`, :mod:`.anatomy`, :mod:`.placing`, :mod:`.tables`) and bone names
-and frames (:mod:`.names`, :mod:`.frames`)."""
+"""Stages 14-16: the body. Orientation and body plan (:func:`forcerig.body.plan.find_body`), joint
+roles (:mod:`forcerig.body.roles`, light: the add-on and the command line read it without
+loading the numerical stages), anatomical placement and bone names."""

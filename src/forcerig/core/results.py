@@ -2,7 +2,8 @@
 
 :class:`Model` (stage 1, §3), :class:`Grid` (stage 2, §3.1), :class:`ForceField` (stages 5-6,
 §3.1-3.2, §5), :class:`Skeleton` (stages 7-13, §3.3), :class:`Binding` (stage 17, §3.4) and
-:class:`Rig`, all frozen dataclasses of read-only numpy arrays. Export, reference reading and
+:class:`Rig`, all frozen dataclasses; the arrays of a model, grid, force field and skeleton are
+made read-only as the result is made (:class:`ReadOnlyArrays`). Export, reference reading and
 evaluation import them from here without loading any numerical stage; the stage modules
 import them from here too, so ``forcerig.io.model.Model``, ``forcerig.field.force.ForceField`` and the
 other old paths still name the same classes.
@@ -32,8 +33,22 @@ def read_only(array: np.ndarray) -> np.ndarray:
     return array
 
 
+class ReadOnlyArrays:
+    """Base of the frozen results that stages hand on (:class:`Model`, :class:`Grid`,
+    :class:`ForceField`, :class:`Skeleton`, the refinement's pieces): every numpy array one is
+    made with is made read-only (:func:`read_only`: in place, a copy only when it is not
+    C-contiguous) as the result is made, here and nowhere else, so that no stage has to
+    remember to and no later stage can write into an earlier one's arrays."""
+
+    def __post_init__(self):
+        for item in dataclasses.fields(self):
+            value = getattr(self, item.name)
+            if isinstance(value, np.ndarray):
+                object.__setattr__(self, item.name, read_only(value))
+
+
 @dataclass(frozen=True, eq=False)
-class Model:
+class Model(ReadOnlyArrays):
     """A triangle mesh merged into one model and normalised into the unit cube.
 
     Attributes
@@ -98,7 +113,7 @@ class Model:
 
 
 @dataclass(frozen=True, eq=False)
-class Grid:
+class Grid(ReadOnlyArrays):
     """The voxel grid over a model and its interior voxels.
 
     Attributes
@@ -157,7 +172,7 @@ class Grid:
 
 
 @dataclass(frozen=True, eq=False)
-class ForceField:
+class ForceField(ReadOnlyArrays):
     """The repulsive force at every interior voxel centre (paper §3.1).
 
     All lengths and forces here are in the unit cube the paper works in; use
@@ -233,7 +248,7 @@ class ForceField:
 
 
 @dataclass(frozen=True, eq=False)
-class Skeleton:
+class Skeleton(ReadOnlyArrays):
     """An animation skeleton: a tree of joints, in the input's coordinates.
 
     Attributes

@@ -22,11 +22,10 @@ from scipy import ndimage
 from ..core.compiled import kernel
 from ..core.defaults import DEFAULT_MEMORY_LIMIT, DEFAULT_VOXEL_SIZE
 from .memory import check_voxel_size, grid_shape
-from ..io.model import read_only
 from ..core.results import Grid, Model
 from .surface import closed_winding_numbers, mark_surface
 from ..geometry.topology import closed_parts
-from ..geometry.winding import winding_numbers
+from .winding import winding_numbers
 
 
 class ThinPartWarning(UserWarning):
@@ -58,8 +57,8 @@ def voxelize(model: Model, voxel_size: float = DEFAULT_VOXEL_SIZE,
         A loaded model (see :func:`forcerig.io.model.load`).
     voxel_size : float
         Voxel edge as a fraction of the unit cube, in (0, 1).
-    memory_limit : int or str
-        Memory budget in bytes (or a size such as ``"4GiB"``); voxelising must fit in it,
+    memory_limit : int
+        Memory budget in bytes (``RigOptions.memory_limit``); voxelising must fit in it,
         every cell counted as interior (:func:`check_voxel_size`). Default 2 GiB.
     warn : bool
         Warn of parts with no interior voxel (the force field, which refines them, warns of
@@ -114,13 +113,13 @@ def voxelize(model: Model, voxel_size: float = DEFAULT_VOXEL_SIZE,
             stacklevel=2,
         )
     return Grid(
-        origin=read_only(origin),
+        origin=origin,
         voxel_size=h,
         shape=shape,
-        interior=read_only(interior),
-        voxels=read_only(voxels),
-        centers=read_only(centres_of(voxels, origin, h)),
-        skin_faces=read_only(skin),
+        interior=interior,
+        voxels=voxels,
+        centers=centres_of(voxels, origin, h),
+        skin_faces=skin,
         empty_parts=tuple(empty),
     )
 
@@ -133,7 +132,7 @@ def interior_closed(vertices, faces, origin, h, shape):
     count (:func:`closed_winding_numbers`), which costs a pass over the faces
     where the fast winding number would build a tree over them and sum over it per voxel. The
     few centres the count leaves unsure (on or within rounding of the surface) are evaluated
-    with :func:`forcerig.geometry.winding.winding_numbers`, so that every voxel gets what
+    with :func:`forcerig.voxels.winding.winding_numbers`, so that every voxel gets what
     :func:`interior_general` gives it.
 
     Returns
@@ -150,7 +149,7 @@ def interior_closed(vertices, faces, origin, h, shape):
 
 def settle_by_winding(vertices, faces, origin, h, idx, interior, doubled) -> np.ndarray:
     """Settle voxels the cheaper tests leave unsure by the generalized winding number at their
-    centres (:func:`forcerig.geometry.winding.winding_numbers`): interior where it exceeds
+    centres (:func:`forcerig.voxels.winding.winding_numbers`): interior where it exceeds
     1/2, doubly covered where it exceeds 3/2 (§3.1; every voxeliser's last word).
 
     Parameters
