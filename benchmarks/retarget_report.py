@@ -61,6 +61,8 @@ from forcerig.motion.retarget import Target, retarget, _frame  # noqa: E402
 
 FOLDERS = ("rigged", "rigged_cc0", "rigged_more", "rigged_named")
 LOCOMOTION = ("walk", "run", "gallop", "sprint")
+RUNS = ("run", "gallop", "sprint")
+FEET = ("foot", "toe", "front_foot", "front_toe", "back_foot", "back_toe")
 
 
 def _kinds():
@@ -108,8 +110,10 @@ def artist_rigs(plans):
         yield pack, name, plan, target, vertices, ref.weights
 
 
-def forcerig_rigs(plans):
-    """The same models rigged by forcerig (with the body plan where the option exists)."""
+def forcerig_rigs(plans, cache=None):
+    """The same models rigged by forcerig (with the body plan where the option exists);
+    ``cache``, a folder, keeps each rig's arrays between runs (delete it after changing the
+    rigging)."""
     import forcerig
 
     for (folder, name), (pack, plan) in sorted(_kinds().items()):
@@ -118,29 +122,64 @@ def forcerig_rigs(plans):
         path = os.path.join(DATA, folder, name + ".bind.obj")
         if not os.path.isfile(path):
             continue
-        try:
-            rig = forcerig.rig(path, body=plan)
-        except TypeError:  # no body option yet
-            rig = forcerig.rig(path)
-        except Exception as exc:
-            print(f"  skip {folder}/{name}: {exc}")
+        kept = os.path.join(cache, f"{folder}_{name}.npz") if cache else None
+        if kept and os.path.isfile(kept):
+            z = np.load(kept, allow_pickle=False)
+            if not z["ok"]:
+                print(f"  skip {folder}/{name}: {z['why']}")
+                continue
+            roles = tuple(r or None for r in z["roles"].tolist())
+            bind = np.repeat(np.eye(4)[None], len(roles), axis=0)
+            bind[:, :3, 3] = z["positions"]
+            target = Target(names=tuple(z["names"].tolist()), parents=z["parents"],
+                            roles=roles, bind=bind, plan=plan, source=name,
+                            up=z["up"] if z["up"].size else None,
+                            front=z["front"] if z["front"].size else None)
+            yield pack, name, plan, target, z["vertices"], z["weights"]
             continue
-        roles = getattr(rig.skeleton, "roles", None)
-        if roles is None or not any(roles):
-            print(f"  skip {folder}/{name}: forcerig's rig carries no roles")
-            continue
-        sk = rig.skeleton
-        bind = np.repeat(np.eye(4)[None], sk.n_joints, axis=0)
-        bind[:, :3, 3] = sk.positions
-        body = getattr(rig, "body", None)
-        target = Target(names=tuple(sk.names), parents=np.asarray(sk.parents),
-                        roles=tuple(roles), bind=bind, plan=plan, source=name,
-                        up=getattr(body, "up", None), front=getattr(body, "front", None))
-        weights = np.zeros((len(rig.model.input_vertices), sk.n_joints))
-        rows = np.arange(len(weights))[:, None]
-        np.add.at(weights, (np.broadcast_to(rows, rig.binding.joints.shape), rig.binding.joints),
-                  rig.binding.weights)
-        yield pack, name, plan, target, rig.model.input_vertices, weights
+        for item in _rig_one(forcerig, path, folder, name, pack, plan):
+            if kept:
+                os.makedirs(cache, exist_ok=True)
+                if isinstance(item, str):
+                    np.savez(kept, ok=False, why=item)
+                else:
+                    t = item[3]
+                    np.savez(kept, ok=True, names=np.array(t.names), parents=t.parents,
+                             roles=np.array([r or "" for r in t.roles]), positions=t.positions,
+                             up=np.zeros(0) if t.up is None else np.asarray(t.up, float),
+                             front=np.zeros(0) if t.front is None else np.asarray(t.front, float),
+                             vertices=item[4], weights=item[5])
+            if isinstance(item, str):
+                print(f"  skip {folder}/{name}: {item}")
+            else:
+                yield item
+
+
+def _rig_one(forcerig, path, folder, name, pack, plan):
+    """One rig's ``(pack, name, plan, target, vertices, weights)``, or why there is none."""
+    try:
+        rig = forcerig.rig(path, body=plan)
+    except TypeError:  # no body option yet
+        rig = forcerig.rig(path)
+    except Exception as exc:
+        yield str(exc)
+        return
+    roles = getattr(rig.skeleton, "roles", None)
+    if roles is None or not any(roles):
+        yield "forcerig's rig carries no roles"
+        return
+    sk = rig.skeleton
+    bind = np.repeat(np.eye(4)[None], sk.n_joints, axis=0)
+    bind[:, :3, 3] = sk.positions
+    body = getattr(rig, "body", None)
+    target = Target(names=tuple(sk.names), parents=np.asarray(sk.parents),
+                    roles=tuple(roles), bind=bind, plan=plan, source=name,
+                    up=getattr(body, "up", None), front=getattr(body, "front", None))
+    weights = np.zeros((len(rig.model.input_vertices), sk.n_joints))
+    rows = np.arange(len(weights))[:, None]
+    np.add.at(weights, (np.broadcast_to(rows, rig.binding.joints.shape), rig.binding.joints),
+              rig.binding.weights)
+    yield pack, name, plan, target, rig.model.input_vertices, weights
 
 
 def clips_for(plan):
@@ -223,9 +262,22 @@ def measure(target, vertices, weights, label, clip, plan, feet=True):
     floor = float((vertices @ up).min())
     lowest = (skinned @ up).min(axis=1)
     on_floor = float(np.mean(np.abs(lowest - floor) < 0.03 * height))
-    clip_low = (c_pos @ (clip.up if clip.up is not None else np.array([0.0, 1.0, 0.0]))).min(axis=1)
+    # the clip's own feet (foot and toe roles; every joint where it has none): how often its
+    # lowest one is within 3% of its height of the lowest it goes (a run in flight is not)
+    clip_up = clip.up if clip.up is not None else np.array([0.0, 1.0, 0.0])
+    c_feet = [k for k, r in enumerate(clip.roles) if r and r.split(".")[0] in FEET] or \
+        list(range(clip.n_bones))
+    clip_low = (c_pos[:, c_feet] @ clip_up).min(axis=1)
     clip_height = float(np.ptp(clip.rest_world()[1], axis=0).max())
     clip_floor = float(np.mean(clip_low - clip_low.min() < 0.03 * clip_height))
+    # the rig's foot joints the same way, against their rest height: the retargeting alone,
+    # without the skin binding (a sole bound to the thigh swings with it)
+    r_feet = [k for k, r in enumerate(target.roles) if r and r.split(".")[0] in FEET]
+    joint_floor = float("nan")
+    if r_feet:
+        r_low = (rig_pos[:, r_feet] @ up).min(axis=1)
+        rest_low = float((target.positions[r_feet] @ up).min())
+        joint_floor = float(np.mean(np.abs(r_low - rest_low) < 0.03 * height))
     advance = float((rig_pos[-1, hips] - rig_pos[0, hips]) @ front) / height
     slides = []
     for k, foot in enumerate(motion.feet):
@@ -234,7 +286,8 @@ def measure(target, vertices, weights, label, clip, plan, feet=True):
         slides.append(step)
     slides = np.concatenate(slides) if slides else np.zeros(0)
     return {"label": label, "angles": angles, "moved": moved, "on_floor": on_floor,
-            "clip_floor": clip_floor,
+            "clip_floor": clip_floor, "joint_floor": joint_floor,
+            "slide_max": float(slides.max()) if len(slides) else float("nan"),
             "advance": advance, "slide95": float(np.percentile(slides, 95)) if len(slides) else
             float("nan"), "locomotion": any(w in label.lower() for w in LOCOMOTION)}
 
@@ -309,6 +362,53 @@ def speed():
           f"{min(skins[1:]):.2f} s\n")
 
 
+def _worst(rs, key, pick=min):
+    values = [r[key] for r in rs if not np.isnan(r[key])]
+    return pick(values) if values else float("nan")
+
+
+def summary(plan, rows, per_pack, rigs):
+    """Per source pack and overall: fidelity (median over every mapped bone and frame), the
+    largest vertex move; for walks and runs apart, the worst rig x clip's share of frames on
+    the floor (skinned vertices; foot joints; the clip's own feet), the least hips' advance,
+    and the feet in contact's motion per frame (95th percentile, largest) over every clip."""
+    print(f"{plan}: {len({r['name'] for r in rows})} rigs x {len({r['label'] for r in rows})} "
+          f"clips ({rigs}' rigs)")
+    print(f"  {'pack':40s} {'rigs':>4s} {'fidelity':>8s} {'moved':>5s} {'walk floor':>10s} "
+          f"{'run floor':>9s} {'advance':>7s} {'slide95':>7s} {'slidemax':>8s}")
+    for pack, rs in sorted(per_pack.items()):
+        walks = [r for r in rs if r["locomotion"] and not any(w in r["label"] for w in RUNS)]
+        runs = [r for r in rs if r["locomotion"] and any(w in r["label"] for w in RUNS)]
+        print(f"  {pack[:40]:40s} {len({r['name'] for r in rs}):4d} "
+              f"{np.median(np.concatenate([r['angles'] for r in rs])):7.1f}° "
+              f"{max(r['moved'] for r in rs):5.2f} "
+              f"{_worst(walks, 'on_floor'):10.0%} {_worst(runs, 'on_floor'):9.0%} "
+              f"{_worst(walks + runs, 'advance'):+7.2f} "
+              f"{_worst(rs, 'slide95', max):7.3f} {_worst(rs, 'slide_max', max):8.3f}")
+    print(f"  all: fidelity median {np.median(np.concatenate([r['angles'] for r in rows])):.1f}"
+          f" deg (target <= 10); per pack at worst "
+          f"{max(np.median(np.concatenate([r['angles'] for r in rs])) for rs in per_pack.values()):.1f}"
+          f"; 90th percentile {np.percentile(np.concatenate([r['angles'] for r in rows]), 90):.1f}"
+          f"; largest vertex move {max(r['moved'] for r in rows):.2f} heights (<= 1.5)")
+    for kind, rs in (("walks", [r for r in rows if r["locomotion"]
+                                and not any(w in r["label"] for w in RUNS)]),
+                     ("runs", [r for r in rows if r["locomotion"]
+                               and any(w in r["label"] for w in RUNS)])):
+        if not rs:
+            continue
+        share = np.array([r["on_floor"] for r in rs])
+        print(f"  {kind} ({len(rs)} rig x clip): lowest vertex on the floor in >= 90% of frames "
+              f"for {np.mean(share >= 0.9):.0%} of them (median {np.median(share):.0%}, worst "
+              f"{share.min():.0%}); foot joints: {np.mean(np.array([r['joint_floor'] for r in rs]) >= 0.9):.0%}"
+              f"; the clips' own feet: {np.mean(np.array([r['clip_floor'] for r in rs]) >= 0.9):.0%}"
+              f"; hips advance at least {min(r['advance'] for r in rs):+.2f} heights (> 0)")
+    print(f"  feet in contact, every clip: 95th percentile of the per-frame motion at worst "
+          f"{_worst(rows, 'slide95', max):.3f} heights (< 0.02; under 0.02 for "
+          f"{np.mean([r['slide95'] < 0.02 for r in rows if not np.isnan(r['slide95'])]):.0%} of "
+          f"rig x clip), largest {_worst(rows, 'slide_max', max):.3f}")
+    print()
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rigs", choices=("artists", "forcerig"), default="artists")
@@ -320,13 +420,16 @@ def main(argv=None) -> int:
     parser.add_argument("--clips", default="", help="only clips whose label holds one of these "
                                                     "comma-separated words")
     parser.add_argument("--skip-round-trip", action="store_true")
+    parser.add_argument("--cache", default=None, help="with --rigs forcerig: a folder keeping "
+                        "the rigs between runs")
     args = parser.parse_args(argv)
     if not os.path.isdir(DATA):
         print(f"no data at {DATA}: nothing to measure")
         return 0
     if not args.skip_round_trip:
         round_trip()
-    rigs = artist_rigs if args.rigs == "artists" else forcerig_rigs
+    rigs = (artist_rigs if args.rigs == "artists" else
+            lambda plans: forcerig_rigs(plans, cache=args.cache))
     for plan in args.plans.split(","):
         clips = clips_for(plan)
         if args.clips:
@@ -348,32 +451,12 @@ def main(argv=None) -> int:
                 if args.models:
                     print(f"  {name:30s} {label:24s} median {np.median(r['angles']):5.1f} deg  "
                           f"moved {r['moved']:.2f}  floor {r['on_floor']:.0%} "
-                          f"(clip's {r['clip_floor']:.0%})  "
-                          f"advance {r['advance']:+.2f}  slide95 {r['slide95']:.3f}")
+                          f"(joints {r['joint_floor']:.0%}, clip's {r['clip_floor']:.0%})  "
+                          f"advance {r['advance']:+.2f}  slide95 {r['slide95']:.3f} "
+                          f"max {r['slide_max']:.3f}")
         if not rows:
             continue
-        print(f"{plan}: {len({r['name'] for r in rows})} rigs x {len(clips)} clips "
-              f"({args.rigs}' rigs)")
-        print(f"  {'pack':44s} {'rigs':>4s} {'fidelity':>8s} {'moved':>6s} {'floor':>6s} "
-              f"{'advance':>7s} {'slide95':>7s}")
-        for pack, rs in sorted(per_pack.items()):
-            loco = [r for r in rs if r["locomotion"]]
-            print(f"  {pack[:44]:44s} {len({r['name'] for r in rs}):4d} "
-                  f"{np.median(np.concatenate([r['angles'] for r in rs])):7.1f}° "
-                  f"{max(r['moved'] for r in rs):6.2f} "
-                  f"{min((r['on_floor'] for r in loco), default=float('nan')):6.0%} "
-                  f"{min((r['advance'] for r in loco), default=float('nan')):+7.2f} "
-                  f"{np.nanmax([r['slide95'] for r in loco] or [np.nan]):7.3f}")
-        loco = [r for r in rows if r["locomotion"]]
-        print(f"  all: fidelity median {np.median(np.concatenate([r['angles'] for r in rows])):.1f}"
-              f" deg (target <= 10); largest vertex move {max(r['moved'] for r in rows):.2f} "
-              f"heights (<= 1.5)")
-        if loco:
-            print(f"  walks/runs: lowest vertex on the floor in {min(r['on_floor'] for r in loco):.0%}"
-                  f" of frames at worst (>= 90%), hips advance {min(r['advance'] for r in loco):+.2f}"
-                  f" heights at least (> 0), contact feet 95th pct "
-                  f"{np.nanmax([r['slide95'] for r in loco]):.3f} heights/frame at worst (< 0.02)")
-        print()
+        summary(plan, rows, per_pack, args.rigs)
     if not args.skip_speed:
         speed()
     return 0

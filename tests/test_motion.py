@@ -348,6 +348,73 @@ def test_feet_in_contact_stay_planted_on_another_skeleton():
         assert planted < 0.8 * free and planted < 0.005 * height
 
 
+def long_pelvis(clip, raise_by=0.15):
+    """The clip's skeleton with the hips and everything above the legs raised by ``raise_by``
+    of its size, the legs as they were: a rig whose hip height (and so the hips' travel,
+    scaled by it) outgrows its legs."""
+    target = own_target(clip)
+    parents = np.asarray(target.parents)
+    legs, stack = set(), [target.roles.index(f"thigh.{s}") for s in "LR"]
+    while stack:
+        j = stack.pop()
+        legs.add(j)
+        stack.extend(np.flatnonzero(parents == j).tolist())
+    upper, stack = [], [target.roles.index("hips")]
+    while stack:
+        j = stack.pop()
+        if j not in legs:
+            upper.append(j)
+            stack.extend(np.flatnonzero(parents == j).tolist())
+    bind = target.bind.copy()
+    bind[upper, 1, 3] += raise_by * np.ptp(target.positions, axis=0).max()
+    return dataclasses.replace(target, bind=bind)
+
+
+def test_feet_in_contact_reach_the_floor_on_legs_short_for_the_hips_travel():
+    """The hips' travel scaled by hip height asks more of the legs than they reach: the
+    hips are lowered so that the feet in contact stand where the clip's do (without it the
+    stretched legs lift them 3% of the height)."""
+    clip = read_clip("walk")
+    target = long_pelvis(clip)
+    motion = retarget(clip, target)
+    height = np.ptp(target.positions, axis=0).max()
+    world, rest = clip.world()[..., :3, 3], clip.rest_world()[1]
+    for k, foot in enumerate(motion.feet):
+        down = motion.contact[:, k]
+        assert down.sum() >= 5
+        want = target.positions[foot, 1] + motion.scale * (world[:, foot, 1] - rest[foot, 1])
+        assert np.abs(motion.positions[down, foot, 1] - want[down]).max() < 0.002 * height
+    # the legs keep their lengths (the hips came down; no bone was stretched)
+    for side in "LR":
+        a, b = target.roles.index(f"thigh.{side}"), target.roles.index(f"shin.{side}")
+        rest_length = np.linalg.norm(target.positions[b] - target.positions[a])
+        length = np.linalg.norm(motion.positions[:, b] - motion.positions[:, a], axis=1)
+        np.testing.assert_allclose(length, rest_length, rtol=1e-5)
+
+
+def test_an_in_place_gallop_goes_forward_with_its_feet_held():
+    """The shipped gallop is made in place (its hips surge back and forth within the stride
+    but end where they began): retargeted, it travels forward, and the feet in contact move
+    less than half as much as they slide under an in-place rig."""
+    clip = read_clip("gallop", plan="quadruped")
+    target = own_target(clip)
+    height = np.ptp(target.positions, axis=0).max()
+    moving, still = retarget(clip, target), retarget(clip, target, root_motion=False)
+    hips = target.roles.index("hips")
+    forward = (moving.positions[-1, hips] - moving.positions[0, hips]) @ [0.0, 0.0, 1.0]
+    assert forward > 0.1 * height
+    assert np.abs(still.positions[-1, hips] - still.positions[0, hips]).max() < 1e-6 * height
+
+    def slide(motion):
+        steps = []
+        for k, foot in enumerate(motion.feet):
+            held = motion.contact[1:, k] & motion.contact[:-1, k]
+            steps.append(np.linalg.norm(np.diff(motion.positions[:, foot], axis=0), axis=1)[held])
+        return np.concatenate(steps).max()
+
+    assert slide(moving) < 0.5 * slide(still)
+
+
 def test_two_bone_ik_reaches_the_goal_in_the_knee_plane():
     rng = np.random.default_rng(3)
     n = 50

@@ -11,7 +11,9 @@ is the joint's world rotation relative to its bind pose. Unmapped joints turn wi
 parent (their local rotation stays at rest). Joint positions follow from the rotations along
 the rig's bones; the hips travel as the clip's hips do, scaled by the ratio of hip heights.
 Feet: where the clip holds a foot still on the floor, the rig's leg is solved (two-bone IK,
-in the plane of the knee) so that its foot stays where it landed and on the rig's floor.
+in the plane of the knee) so that its foot stays where it landed and on the rig's floor; where
+the leg is too short for that (the hips' travel scaled by hip heights rises higher than the
+rig's stretched leg reaches), the hips are lowered first.
 
 Rotations are :class:`scipy.spatial.transform.Rotation` throughout.
 """
@@ -33,8 +35,8 @@ __all__ = ["Target", "Motion", "retarget", "retarget_joints", "plan_of_roles"]
 CONTACT_HEIGHT = 0.03
 #: ... and rises or falls slower than this (heights per second).
 CONTACT_RISE = 0.3
-#: A clip is in place where its hips move less than this over the ground (fraction of the
-#: height) in the whole clip.
+#: A clip is in place where its hips end less than this from where they began, over the
+#: ground (fraction of the height).
 IN_PLACE = 0.05
 #: Feet may sink below the clip's (scaled) foot by this much (fraction of the height).
 FOOT_BAND = 0.005
@@ -42,6 +44,9 @@ FOOT_BAND = 0.005
 FEET = ("foot", "toe", "front_foot", "front_toe", "back_foot", "back_toe")
 #: Seconds over which a foot eases into and out of its planted place.
 CONTACT_RAMP = 0.1
+#: The farthest a leg stretches to reach a planted foot (fraction of thigh plus shin): the
+#: two-bone solver's own limit; beyond it the pelvis is lowered.
+REACH = 0.9999
 
 
 @dataclass(frozen=True, eq=False)
@@ -476,18 +481,23 @@ def retarget(clip: Clip, target: Target, *, feet: bool = True, root_motion: bool
 
 
 def _in_place(hips, up, height):
-    """Whether the clip's hips stay where they are (over the ground) through the clip: an
-    in-place walk or run, made for engines that move the character themselves."""
+    """Whether the clip's hips end where they began (over the ground): an in-place walk or
+    run, made for engines that move the character themselves. The net displacement, not the
+    range: a gallop's hips surge back and forth within the stride and come back."""
     ground = hips - np.outer(hips @ up, up)
-    return bool(np.ptp(ground, axis=0).max() < IN_PLACE * height)
+    return bool(np.linalg.norm(ground[-1] - ground[0]) < IN_PLACE * height)
 
 
 def _steady(advance, least):
-    """Whether ``advance`` is a journey: at least ``least`` from start to end, and mostly
-    straight (the distance covered is at least 80% of the path's length)."""
-    net = float(np.linalg.norm(advance[-1] - advance[0]))
-    path = float(np.linalg.norm(np.diff(advance, axis=0), axis=1).sum())
-    return net >= least and net >= 0.8 * path
+    """Whether ``advance`` is a journey: at least ``least`` from start to end, and going
+    forward (the steps back along the way add up to at most 20% of the distance covered).
+    Steps to the side do not count against it: a gallop's feet sweep in and out."""
+    net_vector = advance[-1] - advance[0]
+    net = float(np.linalg.norm(net_vector))
+    if net < least or net == 0.0:
+        return False
+    along = np.diff(advance, axis=0) @ (net_vector / net)
+    return float(np.maximum(-along, 0.0).sum()) <= 0.2 * net
 
 
 def _travel_from_feet(planted, contact, up):
@@ -607,11 +617,16 @@ class _Placer:
         ground = travel[hips] - np.outer(travel[hips] @ up, up)
         self.ground = ground
 
-    def __call__(self, rot):
+    def __call__(self, rot, drop=None):
+        """Joint positions ``(f, j, 3)`` of world rotations ``rot`` ``(f, j, 4)``; ``drop``
+        ``(f, 3)``, where given, moves the hips' subtree by that much more (the pelvis lowered
+        so that planted feet are within the legs' reach)."""
         out = _positions(rot, self.rest, self.kin, self.order, self.extra)
         for joints, t in self.others:
             out[:, joints] += t[:, None, :]
         shift = self.rest[self.hips] + self.travel[self.hips] - out[:, self.hips]
+        if drop is not None:
+            shift = shift + drop
         out[:, self.moved] += shift[:, None, :]
         out[:, self.left] += self.ground[:, None, :]
         return out
@@ -729,20 +744,57 @@ def _plant_feet(rot, positions, rest, legs, rig_of, planted, weight, up, place, 
     """Two-bone IK on the legs (all frames of a leg at once): each foot goes to its ``planted``
     place ``(f, k, 3)`` (the clip's foot, scaled into the rig) by ``weight`` ``(f, k)``: in
     contact the rig's foot stands and stays where the clip's does; and no foot goes lower
-    than the clip's, by more than ``band``. Frames whose foot is within a millionth of the
-    rig's size of its goal are left as they are (a clip on its own skeleton is unchanged)."""
+    than the clip's, by more than ``band``. Where a goal lies beyond its leg's reach, the hips
+    are first lowered (along ``up``, all frames' drops at once) by the least that brings every
+    goal within reach. Frames whose foot is within a millionth of the rig's size of its goal
+    are left as they are (a clip on its own skeleton is unchanged)."""
     rot = rot.copy()
     size = float(np.ptp(rest, axis=0).max()) or 1.0
-    for k, chain in enumerate(legs):
-        hip, knee, ankle = (rig_of[r] for r in chain[:3])
+    chains = [tuple(rig_of[r] for r in chain[:3]) for chain in legs]
+
+    def goals_of(positions):
+        out = []
+        for k, (hip, knee, ankle) in enumerate(chains):
+            foot = positions[:, ankle]
+            goal = foot + weight[:, k, None] * (planted[:, k] - foot)
+            depth = planted[:, k] @ up - band - goal @ up
+            goal[depth > 0] += np.outer(depth[depth > 0], up)
+            out.append(goal)
+        return out
+
+    goals = goals_of(positions)
+    # The pelvis lowered where a goal lies beyond its leg's reach (a rig whose legs are short
+    # for its hips' travel, scaled from the clip's): a stretched leg would lift its foot.
+    # (A leg reaches at least as far as it already does: a foot at its goal asks for nothing.)
+    drop = np.zeros(len(positions))
+    for (hip, knee, ankle), goal in zip(chains, goals):
+        reach = np.maximum(REACH * (np.linalg.norm(rest[knee] - rest[hip])
+                                    + np.linalg.norm(rest[ankle] - rest[knee])),
+                           np.linalg.norm(positions[:, ankle] - positions[:, hip], axis=1))
+        drop = np.maximum(drop, _drop_to_reach(positions[:, hip] - goal, up, reach))
+    lowered = None
+    if drop.max() > 1e-6 * size:
+        lowered = -np.outer(drop, up)
+        positions = place(rot, lowered)
+        goals = goals_of(positions)  # a swinging foot lowered with the hips: not into the floor
+    for k, (hip, knee, ankle) in enumerate(chains):
         foot = positions[:, ankle]
-        goal = foot + weight[:, k, None] * (planted[:, k] - foot)
-        depth = planted[:, k] @ up - band - goal @ up
-        goal[depth > 0] += np.outer(depth[depth > 0], up)
-        change = np.flatnonzero(np.linalg.norm(goal - foot, axis=1) > 1e-6 * size)
+        change = np.flatnonzero(np.linalg.norm(goals[k] - foot, axis=1) > 1e-6 * size)
         if len(change):
-            _two_bone(rot, positions, change, hip, knee, ankle, goal[change], rest)
-    return rot, place(rot)
+            _two_bone(rot, positions, change, hip, knee, ankle, goals[k][change], rest)
+    return rot, place(rot, lowered)
+
+
+def _drop_to_reach(v, up, reach):
+    """``(f,)`` least distance ``d >= 0`` to move a hip down along ``up`` so that the goal
+    ``v`` ``(f, 3)`` (hip minus goal) away is within ``reach`` (``(f,)`` or a number): the smaller root of
+    ``|v - d up| = reach``; where the goal is farther than ``reach`` sideways, the drop that
+    brings it nearest (``v . up``)."""
+    along = v @ up
+    far = np.einsum("fa,fa->f", v, v) - reach * reach
+    disc = along * along - far
+    d = np.where(disc >= 0, along - np.sqrt(np.maximum(disc, 0.0)), along)
+    return np.where(far > 0, np.maximum(d, 0.0), 0.0)
 
 
 def _turn_between(u, v):
@@ -775,7 +827,7 @@ def _two_bone(rot, positions, frames, hip, knee, ankle, goals, rest):
     normal = normal[bent] / size[bent, None]
     to_goal = goals - a
     distance = np.maximum(np.linalg.norm(to_goal, axis=1), 1e-12)
-    reach = np.clip(distance, abs(la - lb) + 1e-9, (la + lb) * 0.9999)
+    reach = np.clip(distance, abs(la - lb) + 1e-9, (la + lb) * REACH)
     # the angle at the hip between hip->goal and hip->knee (law of cosines)
     cos_hip = np.clip((la ** 2 + reach ** 2 - lb ** 2) / (2 * la * reach), -1, 1)
     direction = to_goal / distance[:, None]
