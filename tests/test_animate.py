@@ -215,6 +215,49 @@ def test_cli_rig_animate_puts_the_clip_in_place_of_the_demo(tmp_path, monkeypatc
     assert "quadruped" in capsys.readouterr().err and not (tmp_path / "no.glb").exists()
 
 
+def test_the_pipelines_own_rig_is_animated_end_to_end(tmp_path, capsys):
+    """``forcerig rig MODEL --animate``, nothing stood in: the pipeline's rig (its body plan,
+    roles and standard names from the body stage) gets the clips; the file validates, holds
+    them by name with a channel for every joint, and its hips walk forward as the motion's
+    do, read back through the file's own node tree."""
+    from test_export import assert_valid
+
+    out = tmp_path / "figure.glb"
+    model = os.path.join(DATA, "rigged_figure.bind.obj")
+    assert main(["rig", model, "--body", "humanoid", "--animate", "walk", "--animate", CMU,
+                 "-o", str(out), "-q"]) == 0
+    assert_valid([out])
+    with open(out, "rb") as handle:
+        document, _ = parse_glb(handle.read(), "x")
+    assert [a["name"] for a in document["animations"]] == ["walk", "cmu_like_walk"]
+    joints = document["skins"][0]["joints"]
+    for animation in document["animations"]:
+        rotated = {c["target"]["node"] for c in animation["channels"]
+                   if c["target"]["path"] == "rotation"}
+        assert set(joints) <= rotated
+    rig = forcerig.rig(model, body="humanoid")
+    motion = forcerig.animate(rig, ["walk"])[0]
+    hips = rig.skeleton.roles.index("hips")
+    read_back = joint_world_positions(out, "walk")
+    height = np.ptp(rig.model.input_vertices, axis=0).max()
+    np.testing.assert_allclose(read_back, motion.positions, atol=1e-4 * height)
+    front = rig.body.front
+    assert (motion.positions[-1, hips] - motion.positions[0, hips]) @ front > 0.2 * height
+
+
+def test_a_humanoid_clip_onto_the_pipelines_quadruped_is_refused_in_one_line(tmp_path, capsys):
+    """The wolf rigged by the pipeline is a quadruped: a humanoid's BVH is refused naming both
+    plans, exit 2, nothing written."""
+    out = tmp_path / "wolf.glb"
+    model = os.path.join(DATA, "quaternius_wolf.bind.obj")
+    assert main(["rig", model, "--body", "quadruped", "--animate", CMU, "-o", str(out),
+                 "-q"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("forcerig: error: ")
+    assert "humanoid" in err[0] and "quadruped" in err[0]
+    assert not out.exists() and not list(tmp_path.iterdir())
+
+
 # ---- Blender -------------------------------------------------------------------------------
 
 def _need_blender():
