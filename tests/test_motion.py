@@ -17,7 +17,8 @@ from forcerig.motion.bvh import bvh_text, parse_bvh, read_bvh
 from forcerig.motion.clip import rotation_part
 from forcerig.motion.library import library_entries
 from forcerig.motion.read import read_bone_map, read_clip, read_clips
-from forcerig.motion.retarget import (Target, _two_bone, retarget, retarget_joints)
+from forcerig.motion.retarget import (FOOT_BAND, Target, _two_bone, retarget,
+                                      retarget_joints)
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 CMU = os.path.join(HERE, "data", "cmu_like_walk.bvh")
@@ -383,7 +384,16 @@ def test_feet_in_contact_reach_the_floor_on_legs_short_for_the_hips_travel():
         down = motion.contact[:, k]
         assert down.sum() >= 5
         want = target.positions[foot, 1] + motion.scale * (world[:, foot, 1] - rest[foot, 1])
-        assert np.abs(motion.positions[down, foot, 1] - want[down]).max() < 0.002 * height
+        got = motion.positions[:, foot, 1]
+        # the hips come down to reach the floor, not to push a foot under it: where the clip's
+        # heel dips below its rest height, the rig's foot is between the clip's and the floor
+        floor = target.positions[foot, 1] - FOOT_BAND * np.ptp(target.positions[:, 1])
+        above = down & (want >= floor)
+        assert above.sum() >= 5
+        assert np.abs(got[above] - want[above]).max() < 0.002 * height
+        dips = down & ~above
+        tolerance = 0.002 * height
+        assert ((got[dips] >= want[dips] - tolerance) & (got[dips] <= floor + tolerance)).all()
     # the legs keep their lengths (the hips came down; no bone was stretched)
     for side in "LR":
         a, b = target.roles.index(f"thigh.{side}"), target.roles.index(f"shin.{side}")

@@ -765,13 +765,18 @@ def _plant_feet(rot, positions, rest, legs, rig_of, planted, weight, up, place, 
     goals = goals_of(positions)
     # The pelvis lowered where a goal lies beyond its leg's reach (a rig whose legs are short
     # for its hips' travel, scaled from the clip's): a stretched leg would lift its foot.
-    # (A leg reaches at least as far as it already does: a foot at its goal asks for nothing.)
+    # A leg reaches at least as far as it already does (a foot at its goal asks for nothing);
+    # the hips come down for a foot to reach the floor, never to push it through (a goal below
+    # the foot's rest height, less the band, asks only for the rest height: a quadruped's hock
+    # sinks in the clip's walk far below where the rig's stands).
     drop = np.zeros(len(positions))
     for (hip, knee, ankle), goal in zip(chains, goals):
         reach = np.maximum(REACH * (np.linalg.norm(rest[knee] - rest[hip])
                                     + np.linalg.norm(rest[ankle] - rest[knee])),
                            np.linalg.norm(positions[:, ankle] - positions[:, hip], axis=1))
-        drop = np.maximum(drop, _drop_to_reach(positions[:, hip] - goal, up, reach))
+        low = rest[ankle] @ up - band - goal @ up
+        floor_goal = goal + np.outer(np.maximum(low, 0.0), up)
+        drop = np.maximum(drop, _drop_to_reach(positions[:, hip] - floor_goal, up, reach))
     lowered = None
     if drop.max() > 1e-6 * size:
         lowered = -np.outer(drop, up)
