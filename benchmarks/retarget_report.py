@@ -385,6 +385,14 @@ def summary(plan, rows, per_pack, rigs):
               f"{_worst(walks, 'on_floor'):10.0%} {_worst(runs, 'on_floor'):9.0%} "
               f"{_worst(walks + runs, 'advance'):+7.2f} "
               f"{_worst(rs, 'slide95', max):7.3f} {_worst(rs, 'slide_max', max):8.3f}")
+    def med(rs, q=50):
+        return float(np.percentile(np.concatenate([r["angles"] for r in rs]), q))
+
+    by_clip = collections.defaultdict(list)
+    for r in rows:
+        by_clip[r["label"]].append(r)
+    print("  fidelity per clip (median over its rigs' mapped bones and frames; 90th percentile): "
+          + ", ".join(f"{c} {med(rs):.1f} ({med(rs, 90):.0f})" for c, rs in by_clip.items()))
     print(f"  all: fidelity median {np.median(np.concatenate([r['angles'] for r in rows])):.1f}"
           f" deg (target <= 10); per pack at worst "
           f"{max(np.median(np.concatenate([r['angles'] for r in rs])) for rs in per_pack.values()):.1f}"
