@@ -4,6 +4,7 @@
     PYTHONPATH=src python benchmarks/retarget_report.py --rigs forcerig # forcerig's rigs
     PYTHONPATH=src python benchmarks/retarget_report.py --models        # one line per rig x clip
     PYTHONPATH=src python benchmarks/retarget_report.py --no-feet       # without the foot IK
+    PYTHONPATH=src python benchmarks/retarget_report.py --rigs forcerig --cache DIR  # rigs kept
 
 * **Round trip**: every shipped clip onto the skeleton it was made for (``root_motion`` off):
   the largest world-rotation error (degrees) and joint-position error (fraction of the height)
@@ -18,10 +19,12 @@
   largest vertex displacement from its rest place carried along by the hips' travel over the
   ground (target at most 1.5 heights); for walks and runs, the share of frames whose lowest
   vertex is within 3% of the height of the floor (the rest pose's lowest vertex; target at
-  least 90%; beside it the share of frames the clip's own lowest joint is within 3% of its
-  lowest, on its own skeleton: a run with flight phases cannot do better), the hips' advance
-  along the rig's front (target > 0), and the 95th percentile of the per-frame motion of feet
-  in contact (target under 2% of the height).
+  least 90%; beside it the same for the rig's foot and toe joints against their rest height,
+  the motion without the skin, and the share of frames the clip's own lowest foot or toe
+  joint is within 3% of its lowest, on its own skeleton: a run with flight phases cannot do
+  better), the hips' advance along the rig's front (target > 0), and, for every clip, the
+  95th percentile and the largest per-frame motion of feet in contact (target under 2% of
+  the height). Walks and runs (run, sprint, gallop) are summed up apart.
 * **Speed**: a 10-second clip at 30 fps (the walk, looped) onto a 20,000-vertex rig, warm:
   retargeting plus the glTF animation channels (target at most 0.5 s); skinning every frame is
   timed beside it.
