@@ -17,7 +17,7 @@ from forcerig.motion.bvh import bvh_text, parse_bvh, read_bvh
 from forcerig.motion.clip import rotation_part
 from forcerig.motion.library import library_entries
 from forcerig.motion.read import read_bone_map, read_clip, read_clips
-from forcerig.motion.retarget import (FOOT_BAND, Target, _two_bone, retarget,
+from forcerig.motion.retarget import (FOOT_BAND, Target, _foot_locks, _two_bone, retarget,
                                       retarget_joints)
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -423,6 +423,42 @@ def test_an_in_place_gallop_goes_forward_with_its_feet_held():
         return np.concatenate(steps).max()
 
     assert slide(moving) < 0.5 * slide(still)
+
+
+def test_foot_locks_hold_each_contact_in_one_place_over_the_ground():
+    """A foot drifting forward through its contacts (a capture floor slipping): with its lock
+    it stands still over the ground through each run of contact frames, at the run's middle
+    frame's place, its height untouched; the lock fades out over the ramp around each run;
+    a looping clip's run that wraps around the end is one run, unwrapped by the cycle's
+    travel."""
+    up = np.array([0.0, 1.0, 0.0])
+    n = 21
+    t = np.arange(n, dtype=float)
+    planted = np.stack([0.01 * t, 0.001 * t, 0.02 * t], axis=1)[:, None, :]  # (f, 1, 3)
+    contact = np.zeros((n, 1), dtype=bool)
+    contact[4:9] = contact[14:17] = True
+    held = planted + _foot_locks(planted, contact, up, ramp=2)
+    for run in (np.arange(4, 9), np.arange(14, 17)):
+        middle = run[len(run) // 2]
+        np.testing.assert_allclose(held[run, 0][:, [0, 2]],
+                                   np.repeat(planted[[middle], 0][:, [0, 2]], len(run), axis=0),
+                                   atol=1e-12)
+    np.testing.assert_allclose(held[:, 0, 1], planted[:, 0, 1], atol=1e-12)          # heights kept
+    # fading: one frame after a run, two thirds of its last displacement; three frames, none
+    last = held[8, 0] - planted[8, 0]
+    np.testing.assert_allclose(held[9, 0] - planted[9, 0], last * (2 / 3), atol=1e-12)
+    np.testing.assert_allclose(held[11, 0], planted[11, 0], atol=1e-12)
+    # a loop: frames 18, 19 and 0, 1 in contact are one run (frame 20 is frame 0's pose, a
+    # cycle's travel on): held in one place, the frames past the seam a cycle back
+    contact = np.zeros((n, 1), dtype=bool)
+    contact[18:] = contact[:2] = True
+    shift = _foot_locks(planted, contact, up, ramp=1, loop=True)
+    cycle = (planted[20, 0] - planted[0, 0])[[0, 2]]
+    ground = (planted + shift)[:, 0][:, [0, 2]]
+    for t in (18, 19):
+        np.testing.assert_allclose(ground[t], ground[0] + cycle, atol=1e-12)
+    np.testing.assert_allclose(ground[1], ground[0], atol=1e-12)
+    np.testing.assert_allclose(shift[20], shift[0], atol=1e-12)
 
 
 def test_two_bone_ik_reaches_the_goal_in_the_knee_plane():

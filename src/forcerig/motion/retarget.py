@@ -466,6 +466,10 @@ def retarget(clip: Clip, target: Target, *, feet: bool = True, root_motion: bool
         planted = planted + advance[:, None]
         for j in travel:
             travel[j] = travel[j] + advance
+    if root_motion and legs:
+        # each contact held in one place over the ground (the clip's feet, with the travel,
+        # still drift: a gallop's feet do not move together, capture floors slip)
+        planted = planted + _foot_locks(planted, contact, up_rig, ramp, loop)
     place = _Placer(r_pos, kin, order, hips_r, top, travel, extra, up_rig)
     positions = place(rot)
     if feet and solvable:
@@ -719,6 +723,59 @@ def _align(onto, vectors, weights):
     if len(unit) == 1 or np.linalg.norm(np.cross(unit[0], unit[1:]), axis=1).max() < 1e-6:
         return _turn_between(vectors[:1], onto[:1])[0] if len(unit) else Rotation.identity()
     return Rotation.align_vectors(onto, vectors, weights=weights)[0]
+
+
+def _foot_locks(planted, contact, up, ramp, loop=False):
+    """``(f, k, 3)`` displacements over the ground that hold each foot's contact in one place:
+    through a run of contact frames, from the planted place to the place at the run's middle
+    frame; around it, the run's first and last displacements fading to zero over ``ramp``
+    frames (as the IK's weight does). For a looping clip the runs wrap around (the frames past
+    the seam a cycle's travel on), and the last frame (the first's pose) gets the first's
+    displacement; a foot down through the whole cycle is left as it is."""
+    n_f, n_k = contact.shape
+    out = np.zeros((n_f, n_k, 3))
+    loop = bool(loop and n_f > 2)
+    n = n_f - 1 if loop else n_f
+    ground = planted - np.einsum("fk,a->fka", planted @ up, up)
+    for k in range(n_k):
+        c = contact[:n, k]
+        if not c.any() or (loop and c.all()):
+            continue  # never down, or down throughout a cycle (no place to hold)
+        # a looping clip's frames after the seam are a cycle's travel on: a run that wraps
+        # around the end is unwrapped by it
+        cycle = ground[n_f - 1, k] - ground[0, k] if loop else np.zeros(3)
+        start = int(np.flatnonzero(~c)[0]) if loop else 0  # no run wraps past here
+        runs, current = [], []
+        for step in range(n):
+            t = (step + start) % n
+            if c[t]:
+                current.append((t, step + start >= n))
+            elif current:
+                runs.append(current)
+                current = []
+        if current:
+            runs.append(current)
+        shift = np.zeros((n, 3))
+        held = np.zeros(n, dtype=bool)
+        for run in runs:
+            frames = np.array([t for t, _ in run])
+            unwrapped = ground[frames, k] + np.outer([w for _, w in run], cycle)
+            shift[frames] = unwrapped[len(run) // 2] - unwrapped
+            held[frames] = True
+        # the frames around each run: its edge's displacement, fading over the ramp
+        frames = np.flatnonzero(held)
+        t = np.arange(n)
+        if loop:
+            gap = np.abs(t[:, None] - frames[None, :])
+            gap = np.minimum(gap, n - gap)
+        else:
+            gap = np.abs(t[:, None] - frames[None, :])
+        nearest = frames[np.argmin(gap, axis=1)]
+        fade = np.clip(1.0 - gap.min(axis=1) / (ramp + 1.0), 0.0, 1.0)
+        out[:n, k] = np.where(held[:, None], shift, shift[nearest] * fade[:, None])
+    if n < n_f:
+        out[n:] = out[:1]
+    return out
 
 
 def _contact_weight(contact, ramp, loop=False):
