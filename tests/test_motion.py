@@ -402,6 +402,32 @@ def test_feet_in_contact_reach_the_floor_on_legs_short_for_the_hips_travel():
         np.testing.assert_allclose(length, rest_length, rtol=1e-5)
 
 
+def test_feet_in_contact_stay_up_on_legs_that_hardly_fold():
+    """Knees moved to a fifth of the way up from the ankles: a leg folds no closer than its
+    thigh less its shin, and the jump's crouch asks for closer. The hips come up instead of
+    the planted feet being pushed through the floor (6% of the height without it)."""
+    clip = read_clip("jump")
+    target = own_target(clip)
+    bind = target.bind.copy()
+    for side in "LR":
+        knee, foot = target.roles.index(f"shin.{side}"), target.roles.index(f"foot.{side}")
+        bind[knee, :3, 3] = bind[foot, :3, 3] + 0.2 * (bind[knee, :3, 3] - bind[foot, :3, 3])
+    target = dataclasses.replace(target, bind=bind)
+    motion = retarget(clip, target)
+    height = np.ptp(target.positions, axis=0).max()
+    world, rest = clip.world()[..., :3, 3], clip.rest_world()[1]
+    for k, foot in enumerate(motion.feet):
+        down = motion.contact[:, k]
+        assert down.sum() >= 10
+        want = target.positions[foot, 1] + motion.scale * (world[:, foot, 1] - rest[foot, 1])
+        assert np.abs(motion.positions[down, foot, 1] - want[down]).max() < 1e-4 * height
+    hips = target.roles.index("hips")
+    loose = retarget(clip, target, feet=False)
+    # the crouch is made shallower, never deeper
+    assert (motion.positions[:, hips, 1] >= loose.positions[:, hips, 1] - 1e-9 * height).all()
+    assert (motion.positions[:, hips, 1] > loose.positions[:, hips, 1] + 0.01 * height).any()
+
+
 def test_an_in_place_gallop_goes_forward_with_its_feet_held():
     """The shipped gallop is made in place (its hips surge back and forth within the stride
     but end where they began): retargeted, it travels forward, and the feet in contact move

@@ -803,7 +803,8 @@ def _plant_feet(rot, positions, rest, legs, rig_of, planted, weight, up, place, 
     contact the rig's foot stands and stays where the clip's does; and no foot goes lower
     than the clip's, by more than ``band``. Where a goal lies beyond its leg's reach, the hips
     are first lowered (along ``up``, all frames' drops at once) by the least that brings every
-    goal within reach. Frames whose foot is within a millionth of the rig's size of its goal
+    goal within reach; where one is closer than the leg folds, raised by the least that lets
+    it stand. Frames whose foot is within a millionth of the rig's size of its goal
     are left as they are (a clip on its own skeleton is unchanged)."""
     rot = rot.copy()
     size = float(np.ptp(rest, axis=0).max()) or 1.0
@@ -826,17 +827,27 @@ def _plant_feet(rot, positions, rest, legs, rig_of, planted, weight, up, place, 
     # the hips come down for a foot to reach the floor, never to push it through (a goal below
     # the foot's rest height, less the band, asks only for the rest height: a quadruped's hock
     # sinks in the clip's walk far below where the rig's stands).
+    # Likewise a leg folds no closer than the difference of its bones' lengths (a knee placed
+    # near the ankle hardly folds): where a planted goal is closer, the hips come up by the
+    # least that lets the foot stay (a crouch made shallower, not a foot pushed into the floor).
     drop = np.zeros(len(positions))
-    for (hip, knee, ankle), goal in zip(chains, goals):
-        reach = np.maximum(REACH * (np.linalg.norm(rest[knee] - rest[hip])
-                                    + np.linalg.norm(rest[ankle] - rest[knee])),
-                           np.linalg.norm(positions[:, ankle] - positions[:, hip], axis=1))
+    lift = np.zeros(len(positions))
+    for k, ((hip, knee, ankle), goal) in enumerate(zip(chains, goals)):
+        la = np.linalg.norm(rest[knee] - rest[hip])
+        lb = np.linalg.norm(rest[ankle] - rest[knee])
+        now = np.linalg.norm(positions[:, ankle] - positions[:, hip], axis=1)
+        reach = np.maximum(REACH * (la + lb), now)
         low = rest[ankle] @ up - band - goal @ up
         floor_goal = goal + np.outer(np.maximum(low, 0.0), up)
         drop = np.maximum(drop, _drop_to_reach(positions[:, hip] - floor_goal, up, reach))
+        fold = np.minimum(abs(la - lb) / REACH, now)
+        planted_now = weight[:, k] >= 1.0  # only for a foot in contact: a swinging foot may
+        lift = np.maximum(lift, np.where(   # fold short of its goal
+            planted_now, _lift_to_fold(positions[:, hip] - goal, up, fold), 0.0))
+    lift[drop > 0] = 0.0  # a leg out of reach wins: the feet that can, stand
     lowered = None
-    if drop.max() > 1e-6 * size:
-        lowered = -np.outer(drop, up)
+    if max(drop.max(), lift.max()) > 1e-6 * size:
+        lowered = np.outer(lift - drop, up)
         positions = place(rot, lowered)
         goals = goals_of(positions)  # a swinging foot lowered with the hips: not into the floor
     for k, (hip, knee, ankle) in enumerate(chains):
@@ -845,6 +856,16 @@ def _plant_feet(rot, positions, rest, legs, rig_of, planted, weight, up, place, 
         if len(change):
             _two_bone(rot, positions, change, hip, knee, ankle, goals[k][change], rest)
     return rot, place(rot, lowered)
+
+
+def _lift_to_fold(v, up, fold):
+    """``(f,)`` least distance ``l >= 0`` to move a hip up along ``up`` so that the goal ``v``
+    ``(f, 3)`` (hip minus goal) away is at least ``fold`` (``(f,)`` or a number) from it: the
+    larger root of ``|v + l up| = fold`` where the goal is closer than ``fold``, else 0."""
+    along = v @ up
+    near = fold * fold - np.einsum("fa,fa->f", v, v)
+    l = -along + np.sqrt(np.maximum(along * along + near, 0.0))
+    return np.where(near > 0, np.maximum(l, 0.0), 0.0)
 
 
 def _drop_to_reach(v, up, reach):
