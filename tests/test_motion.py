@@ -17,7 +17,8 @@ from forcerig.motion.bvh import bvh_text, parse_bvh, read_bvh
 from forcerig.motion.clip import rotation_part
 from forcerig.motion.library import library_entries
 from forcerig.motion.read import read_bone_map, read_clip, read_clips
-from forcerig.motion.retarget import (Target, _two_bone, retarget, retarget_joints)
+from forcerig.motion.retarget import (FOOT_BAND, Target, _foot_locks, _two_bone, retarget,
+                                      retarget_joints)
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 CMU = os.path.join(HERE, "data", "cmu_like_walk.bvh")
@@ -346,6 +347,144 @@ def test_feet_in_contact_stay_planted_on_another_skeleton():
         planted = np.abs(motion.positions[down, foot, 1] - rest).mean()
         free = np.abs(loose.positions[down, foot, 1] - rest).mean()
         assert planted < 0.8 * free and planted < 0.005 * height
+
+
+def long_pelvis(clip, raise_by=0.15):
+    """The clip's skeleton with the hips and everything above the legs raised by ``raise_by``
+    of its size, the legs as they were: a rig whose hip height (and so the hips' travel,
+    scaled by it) outgrows its legs."""
+    target = own_target(clip)
+    parents = np.asarray(target.parents)
+    legs, stack = set(), [target.roles.index(f"thigh.{s}") for s in "LR"]
+    while stack:
+        j = stack.pop()
+        legs.add(j)
+        stack.extend(np.flatnonzero(parents == j).tolist())
+    upper, stack = [], [target.roles.index("hips")]
+    while stack:
+        j = stack.pop()
+        if j not in legs:
+            upper.append(j)
+            stack.extend(np.flatnonzero(parents == j).tolist())
+    bind = target.bind.copy()
+    bind[upper, 1, 3] += raise_by * np.ptp(target.positions, axis=0).max()
+    return dataclasses.replace(target, bind=bind)
+
+
+def test_feet_in_contact_reach_the_floor_on_legs_short_for_the_hips_travel():
+    """The hips' travel scaled by hip height asks more of the legs than they reach: the
+    hips are lowered so that the feet in contact stand where the clip's do (without it the
+    stretched legs lift them 3% of the height)."""
+    clip = read_clip("walk")
+    target = long_pelvis(clip)
+    motion = retarget(clip, target)
+    height = np.ptp(target.positions, axis=0).max()
+    world, rest = clip.world()[..., :3, 3], clip.rest_world()[1]
+    for k, foot in enumerate(motion.feet):
+        down = motion.contact[:, k]
+        assert down.sum() >= 5
+        want = target.positions[foot, 1] + motion.scale * (world[:, foot, 1] - rest[foot, 1])
+        got = motion.positions[:, foot, 1]
+        # the hips come down to reach the floor, not to push a foot under it: where the clip's
+        # heel dips below its rest height, the rig's foot is between the clip's and the floor
+        floor = target.positions[foot, 1] - FOOT_BAND * np.ptp(target.positions[:, 1])
+        above = down & (want >= floor)
+        assert above.sum() >= 5
+        assert np.abs(got[above] - want[above]).max() < 0.002 * height
+        dips = down & ~above
+        tolerance = 0.002 * height
+        assert ((got[dips] >= want[dips] - tolerance) & (got[dips] <= floor + tolerance)).all()
+    # the legs keep their lengths (the hips came down; no bone was stretched)
+    for side in "LR":
+        a, b = target.roles.index(f"thigh.{side}"), target.roles.index(f"shin.{side}")
+        rest_length = np.linalg.norm(target.positions[b] - target.positions[a])
+        length = np.linalg.norm(motion.positions[:, b] - motion.positions[:, a], axis=1)
+        np.testing.assert_allclose(length, rest_length, rtol=1e-5)
+
+
+def test_feet_in_contact_stay_up_on_legs_that_hardly_fold():
+    """Knees moved to a fifth of the way up from the ankles: a leg folds no closer than its
+    thigh less its shin, and the jump's crouch asks for closer. The hips come up instead of
+    the planted feet being pushed through the floor (6% of the height without it)."""
+    clip = read_clip("jump")
+    target = own_target(clip)
+    bind = target.bind.copy()
+    for side in "LR":
+        knee, foot = target.roles.index(f"shin.{side}"), target.roles.index(f"foot.{side}")
+        bind[knee, :3, 3] = bind[foot, :3, 3] + 0.2 * (bind[knee, :3, 3] - bind[foot, :3, 3])
+    target = dataclasses.replace(target, bind=bind)
+    motion = retarget(clip, target)
+    height = np.ptp(target.positions, axis=0).max()
+    world, rest = clip.world()[..., :3, 3], clip.rest_world()[1]
+    for k, foot in enumerate(motion.feet):
+        down = motion.contact[:, k]
+        assert down.sum() >= 10
+        want = target.positions[foot, 1] + motion.scale * (world[:, foot, 1] - rest[foot, 1])
+        assert np.abs(motion.positions[down, foot, 1] - want[down]).max() < 1e-4 * height
+    hips = target.roles.index("hips")
+    loose = retarget(clip, target, feet=False)
+    # the crouch is made shallower, never deeper
+    assert (motion.positions[:, hips, 1] >= loose.positions[:, hips, 1] - 1e-9 * height).all()
+    assert (motion.positions[:, hips, 1] > loose.positions[:, hips, 1] + 0.01 * height).any()
+
+
+def test_an_in_place_gallop_goes_forward_with_its_feet_held():
+    """The shipped gallop is made in place (its hips surge back and forth within the stride
+    but end where they began): retargeted, it travels forward, and the feet in contact move
+    less than half as much as they slide under an in-place rig."""
+    clip = read_clip("gallop", plan="quadruped")
+    target = own_target(clip)
+    height = np.ptp(target.positions, axis=0).max()
+    moving, still = retarget(clip, target), retarget(clip, target, root_motion=False)
+    hips = target.roles.index("hips")
+    forward = (moving.positions[-1, hips] - moving.positions[0, hips]) @ [0.0, 0.0, 1.0]
+    assert forward > 0.1 * height
+    assert np.abs(still.positions[-1, hips] - still.positions[0, hips]).max() < 1e-6 * height
+
+    def slide(motion):
+        steps = []
+        for k, foot in enumerate(motion.feet):
+            held = motion.contact[1:, k] & motion.contact[:-1, k]
+            steps.append(np.linalg.norm(np.diff(motion.positions[:, foot], axis=0), axis=1)[held])
+        return np.concatenate(steps).max()
+
+    assert slide(moving) < 0.5 * slide(still)
+
+
+def test_foot_locks_hold_each_contact_in_one_place_over_the_ground():
+    """A foot drifting forward through its contacts (a capture floor slipping): with its lock
+    it stands still over the ground through each run of contact frames, at the run's middle
+    frame's place, its height untouched; the lock fades out over the ramp around each run;
+    a looping clip's run that wraps around the end is one run, unwrapped by the cycle's
+    travel."""
+    up = np.array([0.0, 1.0, 0.0])
+    n = 21
+    t = np.arange(n, dtype=float)
+    planted = np.stack([0.01 * t, 0.001 * t, 0.02 * t], axis=1)[:, None, :]  # (f, 1, 3)
+    contact = np.zeros((n, 1), dtype=bool)
+    contact[4:9] = contact[14:17] = True
+    held = planted + _foot_locks(planted, contact, up, ramp=2)
+    for run in (np.arange(4, 9), np.arange(14, 17)):
+        middle = run[len(run) // 2]
+        np.testing.assert_allclose(held[run, 0][:, [0, 2]],
+                                   np.repeat(planted[[middle], 0][:, [0, 2]], len(run), axis=0),
+                                   atol=1e-12)
+    np.testing.assert_allclose(held[:, 0, 1], planted[:, 0, 1], atol=1e-12)          # heights kept
+    # fading: one frame after a run, two thirds of its last displacement; three frames, none
+    last = held[8, 0] - planted[8, 0]
+    np.testing.assert_allclose(held[9, 0] - planted[9, 0], last * (2 / 3), atol=1e-12)
+    np.testing.assert_allclose(held[11, 0], planted[11, 0], atol=1e-12)
+    # a loop: frames 18, 19 and 0, 1 in contact are one run (frame 20 is frame 0's pose, a
+    # cycle's travel on): held in one place, the frames past the seam a cycle back
+    contact = np.zeros((n, 1), dtype=bool)
+    contact[18:] = contact[:2] = True
+    shift = _foot_locks(planted, contact, up, ramp=1, loop=True)
+    cycle = (planted[20, 0] - planted[0, 0])[[0, 2]]
+    ground = (planted + shift)[:, 0][:, [0, 2]]
+    for t in (18, 19):
+        np.testing.assert_allclose(ground[t], ground[0] + cycle, atol=1e-12)
+    np.testing.assert_allclose(ground[1], ground[0], atol=1e-12)
+    np.testing.assert_allclose(shift[20], shift[0], atol=1e-12)
 
 
 def test_two_bone_ik_reaches_the_goal_in_the_knee_plane():

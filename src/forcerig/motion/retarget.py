@@ -11,7 +11,9 @@ is the joint's world rotation relative to its bind pose. Unmapped joints turn wi
 parent (their local rotation stays at rest). Joint positions follow from the rotations along
 the rig's bones; the hips travel as the clip's hips do, scaled by the ratio of hip heights.
 Feet: where the clip holds a foot still on the floor, the rig's leg is solved (two-bone IK,
-in the plane of the knee) so that its foot stays where it landed and on the rig's floor.
+in the plane of the knee) so that its foot stays where it landed and on the rig's floor; where
+the leg is too short for that (the hips' travel scaled by hip heights rises higher than the
+rig's stretched leg reaches), the hips are lowered first.
 
 Rotations are :class:`scipy.spatial.transform.Rotation` throughout.
 """
@@ -33,8 +35,8 @@ __all__ = ["Target", "Motion", "retarget", "retarget_joints", "plan_of_roles"]
 CONTACT_HEIGHT = 0.03
 #: ... and rises or falls slower than this (heights per second).
 CONTACT_RISE = 0.3
-#: A clip is in place where its hips move less than this over the ground (fraction of the
-#: height) in the whole clip.
+#: A clip is in place where its hips end less than this from where they began, over the
+#: ground (fraction of the height).
 IN_PLACE = 0.05
 #: Feet may sink below the clip's (scaled) foot by this much (fraction of the height).
 FOOT_BAND = 0.005
@@ -42,6 +44,9 @@ FOOT_BAND = 0.005
 FEET = ("foot", "toe", "front_foot", "front_toe", "back_foot", "back_toe")
 #: Seconds over which a foot eases into and out of its planted place.
 CONTACT_RAMP = 0.1
+#: The farthest a leg stretches to reach a planted foot (fraction of thigh plus shin): the
+#: two-bone solver's own limit; beyond it the pelvis is lowered.
+REACH = 0.9999
 
 
 @dataclass(frozen=True, eq=False)
@@ -461,6 +466,10 @@ def retarget(clip: Clip, target: Target, *, feet: bool = True, root_motion: bool
         planted = planted + advance[:, None]
         for j in travel:
             travel[j] = travel[j] + advance
+    if root_motion and legs:
+        # each contact held in one place over the ground (the clip's feet, with the travel,
+        # still drift: a gallop's feet do not move together, capture floors slip)
+        planted = planted + _foot_locks(planted, contact, up_rig, ramp, loop)
     place = _Placer(r_pos, kin, order, hips_r, top, travel, extra, up_rig)
     positions = place(rot)
     if feet and solvable:
@@ -476,18 +485,23 @@ def retarget(clip: Clip, target: Target, *, feet: bool = True, root_motion: bool
 
 
 def _in_place(hips, up, height):
-    """Whether the clip's hips stay where they are (over the ground) through the clip: an
-    in-place walk or run, made for engines that move the character themselves."""
+    """Whether the clip's hips end where they began (over the ground): an in-place walk or
+    run, made for engines that move the character themselves. The net displacement, not the
+    range: a gallop's hips surge back and forth within the stride and come back."""
     ground = hips - np.outer(hips @ up, up)
-    return bool(np.ptp(ground, axis=0).max() < IN_PLACE * height)
+    return bool(np.linalg.norm(ground[-1] - ground[0]) < IN_PLACE * height)
 
 
 def _steady(advance, least):
-    """Whether ``advance`` is a journey: at least ``least`` from start to end, and mostly
-    straight (the distance covered is at least 80% of the path's length)."""
-    net = float(np.linalg.norm(advance[-1] - advance[0]))
-    path = float(np.linalg.norm(np.diff(advance, axis=0), axis=1).sum())
-    return net >= least and net >= 0.8 * path
+    """Whether ``advance`` is a journey: at least ``least`` from start to end, and going
+    forward (the steps back along the way add up to at most 20% of the distance covered).
+    Steps to the side do not count against it: a gallop's feet sweep in and out."""
+    net_vector = advance[-1] - advance[0]
+    net = float(np.linalg.norm(net_vector))
+    if net < least or net == 0.0:
+        return False
+    along = np.diff(advance, axis=0) @ (net_vector / net)
+    return float(np.maximum(-along, 0.0).sum()) <= 0.2 * net
 
 
 def _travel_from_feet(planted, contact, up):
@@ -607,11 +621,16 @@ class _Placer:
         ground = travel[hips] - np.outer(travel[hips] @ up, up)
         self.ground = ground
 
-    def __call__(self, rot):
+    def __call__(self, rot, drop=None):
+        """Joint positions ``(f, j, 3)`` of world rotations ``rot`` ``(f, j, 4)``; ``drop``
+        ``(f, 3)``, where given, moves the hips' subtree by that much more (the pelvis lowered
+        so that planted feet are within the legs' reach)."""
         out = _positions(rot, self.rest, self.kin, self.order, self.extra)
         for joints, t in self.others:
             out[:, joints] += t[:, None, :]
         shift = self.rest[self.hips] + self.travel[self.hips] - out[:, self.hips]
+        if drop is not None:
+            shift = shift + drop
         out[:, self.moved] += shift[:, None, :]
         out[:, self.left] += self.ground[:, None, :]
         return out
@@ -706,6 +725,59 @@ def _align(onto, vectors, weights):
     return Rotation.align_vectors(onto, vectors, weights=weights)[0]
 
 
+def _foot_locks(planted, contact, up, ramp, loop=False):
+    """``(f, k, 3)`` displacements over the ground that hold each foot's contact in one place:
+    through a run of contact frames, from the planted place to the place at the run's middle
+    frame; around it, the run's first and last displacements fading to zero over ``ramp``
+    frames (as the IK's weight does). For a looping clip the runs wrap around (the frames past
+    the seam a cycle's travel on), and the last frame (the first's pose) gets the first's
+    displacement; a foot down through the whole cycle is left as it is."""
+    n_f, n_k = contact.shape
+    out = np.zeros((n_f, n_k, 3))
+    loop = bool(loop and n_f > 2)
+    n = n_f - 1 if loop else n_f
+    ground = planted - np.einsum("fk,a->fka", planted @ up, up)
+    for k in range(n_k):
+        c = contact[:n, k]
+        if not c.any() or (loop and c.all()):
+            continue  # never down, or down throughout a cycle (no place to hold)
+        # a looping clip's frames after the seam are a cycle's travel on: a run that wraps
+        # around the end is unwrapped by it
+        cycle = ground[n_f - 1, k] - ground[0, k] if loop else np.zeros(3)
+        start = int(np.flatnonzero(~c)[0]) if loop else 0  # no run wraps past here
+        runs, current = [], []
+        for step in range(n):
+            t = (step + start) % n
+            if c[t]:
+                current.append((t, step + start >= n))
+            elif current:
+                runs.append(current)
+                current = []
+        if current:
+            runs.append(current)
+        shift = np.zeros((n, 3))
+        held = np.zeros(n, dtype=bool)
+        for run in runs:
+            frames = np.array([t for t, _ in run])
+            unwrapped = ground[frames, k] + np.outer([w for _, w in run], cycle)
+            shift[frames] = unwrapped[len(run) // 2] - unwrapped
+            held[frames] = True
+        # the frames around each run: its edge's displacement, fading over the ramp
+        frames = np.flatnonzero(held)
+        t = np.arange(n)
+        if loop:
+            gap = np.abs(t[:, None] - frames[None, :])
+            gap = np.minimum(gap, n - gap)
+        else:
+            gap = np.abs(t[:, None] - frames[None, :])
+        nearest = frames[np.argmin(gap, axis=1)]
+        fade = np.clip(1.0 - gap.min(axis=1) / (ramp + 1.0), 0.0, 1.0)
+        out[:n, k] = np.where(held[:, None], shift, shift[nearest] * fade[:, None])
+    if n < n_f:
+        out[n:] = out[:1]
+    return out
+
+
 def _contact_weight(contact, ramp, loop=False):
     """``(f,)`` weight of a foot's planted place: 1 in contact, falling linearly to 0 over
     ``ramp`` frames on either side, so that the foot eases into and out of its plant; for a
@@ -729,20 +801,83 @@ def _plant_feet(rot, positions, rest, legs, rig_of, planted, weight, up, place, 
     """Two-bone IK on the legs (all frames of a leg at once): each foot goes to its ``planted``
     place ``(f, k, 3)`` (the clip's foot, scaled into the rig) by ``weight`` ``(f, k)``: in
     contact the rig's foot stands and stays where the clip's does; and no foot goes lower
-    than the clip's, by more than ``band``. Frames whose foot is within a millionth of the
-    rig's size of its goal are left as they are (a clip on its own skeleton is unchanged)."""
+    than the clip's, by more than ``band``. Where a goal lies beyond its leg's reach, the hips
+    are first lowered (along ``up``, all frames' drops at once) by the least that brings every
+    goal within reach; where one is closer than the leg folds, raised by the least that lets
+    it stand. Frames whose foot is within a millionth of the rig's size of its goal
+    are left as they are (a clip on its own skeleton is unchanged)."""
     rot = rot.copy()
     size = float(np.ptp(rest, axis=0).max()) or 1.0
-    for k, chain in enumerate(legs):
-        hip, knee, ankle = (rig_of[r] for r in chain[:3])
+    chains = [tuple(rig_of[r] for r in chain[:3]) for chain in legs]
+
+    def goals_of(positions):
+        out = []
+        for k, (hip, knee, ankle) in enumerate(chains):
+            foot = positions[:, ankle]
+            goal = foot + weight[:, k, None] * (planted[:, k] - foot)
+            depth = planted[:, k] @ up - band - goal @ up
+            goal[depth > 0] += np.outer(depth[depth > 0], up)
+            out.append(goal)
+        return out
+
+    goals = goals_of(positions)
+    # The pelvis lowered where a goal lies beyond its leg's reach (a rig whose legs are short
+    # for its hips' travel, scaled from the clip's): a stretched leg would lift its foot.
+    # A leg reaches at least as far as it already does (a foot at its goal asks for nothing);
+    # the hips come down for a foot to reach the floor, never to push it through (a goal below
+    # the foot's rest height, less the band, asks only for the rest height: a quadruped's hock
+    # sinks in the clip's walk far below where the rig's stands).
+    # Likewise a leg folds no closer than the difference of its bones' lengths (a knee placed
+    # near the ankle hardly folds): where a planted goal is closer, the hips come up by the
+    # least that lets the foot stay (a crouch made shallower, not a foot pushed into the floor).
+    drop = np.zeros(len(positions))
+    lift = np.zeros(len(positions))
+    for k, ((hip, knee, ankle), goal) in enumerate(zip(chains, goals)):
+        la = np.linalg.norm(rest[knee] - rest[hip])
+        lb = np.linalg.norm(rest[ankle] - rest[knee])
+        now = np.linalg.norm(positions[:, ankle] - positions[:, hip], axis=1)
+        reach = np.maximum(REACH * (la + lb), now)
+        low = rest[ankle] @ up - band - goal @ up
+        floor_goal = goal + np.outer(np.maximum(low, 0.0), up)
+        drop = np.maximum(drop, _drop_to_reach(positions[:, hip] - floor_goal, up, reach))
+        fold = np.minimum(abs(la - lb) / REACH, now)
+        planted_now = weight[:, k] >= 1.0  # only for a foot in contact: a swinging foot may
+        lift = np.maximum(lift, np.where(   # fold short of its goal
+            planted_now, _lift_to_fold(positions[:, hip] - goal, up, fold), 0.0))
+    lift[drop > 0] = 0.0  # a leg out of reach wins: the feet that can, stand
+    lowered = None
+    if max(drop.max(), lift.max()) > 1e-6 * size:
+        lowered = np.outer(lift - drop, up)
+        positions = place(rot, lowered)
+        goals = goals_of(positions)  # a swinging foot lowered with the hips: not into the floor
+    for k, (hip, knee, ankle) in enumerate(chains):
         foot = positions[:, ankle]
-        goal = foot + weight[:, k, None] * (planted[:, k] - foot)
-        depth = planted[:, k] @ up - band - goal @ up
-        goal[depth > 0] += np.outer(depth[depth > 0], up)
-        change = np.flatnonzero(np.linalg.norm(goal - foot, axis=1) > 1e-6 * size)
+        change = np.flatnonzero(np.linalg.norm(goals[k] - foot, axis=1) > 1e-6 * size)
         if len(change):
-            _two_bone(rot, positions, change, hip, knee, ankle, goal[change], rest)
-    return rot, place(rot)
+            _two_bone(rot, positions, change, hip, knee, ankle, goals[k][change], rest)
+    return rot, place(rot, lowered)
+
+
+def _lift_to_fold(v, up, fold):
+    """``(f,)`` least distance ``l >= 0`` to move a hip up along ``up`` so that the goal ``v``
+    ``(f, 3)`` (hip minus goal) away is at least ``fold`` (``(f,)`` or a number) from it: the
+    larger root of ``|v + l up| = fold`` where the goal is closer than ``fold``, else 0."""
+    along = v @ up
+    near = fold * fold - np.einsum("fa,fa->f", v, v)
+    l = -along + np.sqrt(np.maximum(along * along + near, 0.0))
+    return np.where(near > 0, np.maximum(l, 0.0), 0.0)
+
+
+def _drop_to_reach(v, up, reach):
+    """``(f,)`` least distance ``d >= 0`` to move a hip down along ``up`` so that the goal
+    ``v`` ``(f, 3)`` (hip minus goal) away is within ``reach`` (``(f,)`` or a number): the smaller root of
+    ``|v - d up| = reach``; where the goal is farther than ``reach`` sideways, the drop that
+    brings it nearest (``v . up``)."""
+    along = v @ up
+    far = np.einsum("fa,fa->f", v, v) - reach * reach
+    disc = along * along - far
+    d = np.where(disc >= 0, along - np.sqrt(np.maximum(disc, 0.0)), along)
+    return np.where(far > 0, np.maximum(d, 0.0), 0.0)
 
 
 def _turn_between(u, v):
@@ -775,7 +910,7 @@ def _two_bone(rot, positions, frames, hip, knee, ankle, goals, rest):
     normal = normal[bent] / size[bent, None]
     to_goal = goals - a
     distance = np.maximum(np.linalg.norm(to_goal, axis=1), 1e-12)
-    reach = np.clip(distance, abs(la - lb) + 1e-9, (la + lb) * 0.9999)
+    reach = np.clip(distance, abs(la - lb) + 1e-9, (la + lb) * REACH)
     # the angle at the hip between hip->goal and hip->knee (law of cosines)
     cos_hip = np.clip((la ** 2 + reach ** 2 - lb ** 2) / (2 * la * reach), -1, 1)
     direction = to_goal / distance[:, None]
