@@ -17,7 +17,16 @@ Prints one line ``FORCERIG_ADDON {json}`` with:
   vertices or faces changed;
 - ``pose``: the bone posed and the largest distance of the deformed vertices from where a rigid
   motion puts those fully in its subtree and from their rest for those with no weight in it;
-- ``undo``: the scene after ``ed.undo`` (no armature, no vertex group, no modifier);
+- ``animate_mistakes``: for each mistake of ``forcerig.animate`` (no armature active, a mesh
+  with no armature, an unknown clip, a missing clip file, a clip of another body plan, an
+  armature with no readable roles), the outcome, its report, and whether the scene changed;
+- ``animate``: ``forcerig.animate(clip="walk")`` on the rig: its CPU and wall seconds, the
+  actions it made, the one assigned, its F-curves' key counts, the scene's frame range and
+  rate, the bones' rest matrices and posed matrices (armature space) at a few frames, and how
+  far the skinned mesh moves;
+- ``animate_undo``: the scene after ``ed.undo`` of the animate (as before it, no new action);
+- ``undo``: the scene after ``ed.undo`` of the rig (no armature, no vertex group, no
+  modifier);
 - ``moved``: the same mesh under a world transform (translation and uniform scale): its bones'
   heads, to compare with the first rig's transformed.
 
@@ -51,6 +60,10 @@ def snapshot():
         "armatures": sorted(a.name for a in bpy.data.armatures),
         "meshes": sorted(m.name for m in bpy.data.meshes),
         "actions": sorted(a.name for a in bpy.data.actions),
+        "animated": sorted((o.name, o.animation_data.action.name) for o in bpy.data.objects
+                           if o.animation_data and o.animation_data.action),
+        "scene": [bpy.context.scene.frame_start, bpy.context.scene.frame_end,
+                  bpy.context.scene.render.fps, bpy.context.scene.render.fps_base],
         "selected": sorted(o.name for o in bpy.context.view_layer.objects if o.select_get()),
         "active": getattr(bpy.context.view_layer.objects.active, "name", None),
     }
@@ -72,6 +85,15 @@ def call_rig(**options):
     ERROR report reaches Python as a RuntimeError holding the report's text."""
     try:
         result = bpy.ops.forcerig.rig("EXEC_DEFAULT", True, **options)
+        return sorted(result), None
+    except RuntimeError as error:
+        return ["CANCELLED"], str(error)
+
+
+def call_animate(**options):
+    """``forcerig.animate`` as the interface calls it (with an undo step)."""
+    try:
+        result = bpy.ops.forcerig.animate("EXEC_DEFAULT", True, **options)
         return sorted(result), None
     except RuntimeError as error:
         return ["CANCELLED"], str(error)
@@ -123,6 +145,105 @@ def try_mistakes(subject):
     for obj in (camera, empty, flat):
         remove(obj)
     bpy.context.view_layer.update()  # the view layer's object list forgets the removed ones
+    return out
+
+
+def armature_object(name, bones):
+    """An armature of ``bones`` ``[(name, head, tail, parent index or None)]``."""
+    obj = bpy.data.objects.new(name, bpy.data.armatures.new(name))
+    bpy.context.scene.collection.objects.link(obj)
+    make_active(obj)
+    bpy.ops.object.mode_set(mode="EDIT")
+    made = []
+    for bone_name, head, tail, parent in bones:
+        bone = obj.data.edit_bones.new(bone_name)
+        bone.head, bone.tail = head, tail
+        if parent is not None:
+            bone.parent = made[parent]
+        made.append(bone)
+    bpy.ops.object.mode_set(mode="OBJECT")
+    return obj
+
+
+def try_animate_mistakes(armature):
+    unnamed = armature_object("Unnamed", [("Bone", (0, 0, 0), (0, 0, 1), None),
+                                          ("Bone.001", (0, 0, 1), (0, 0, 2), 0),
+                                          ("Bone.002", (0, 0, 2), (0, 0, 3), 1)])
+    cube = mesh_object("Cube", [(0, 0, 0), (1, 0, 0), (0, 1, 0), (0, 0, 1)],
+                       [(0, 2, 1), (0, 1, 3), (0, 3, 2), (1, 2, 3)])
+    cases = [("no armature active", None, {"clip": "walk"}),
+             ("a mesh with no armature", cube, {"clip": "walk"}),
+             ("an unknown clip", armature, {"clip": "moonwalk"}),
+             ("a missing clip file", armature, {"filepath": "/nonexistent/mocap.bvh"}),
+             ("a clip of another body plan", armature, {"clip": "gallop"}),
+             ("an armature with no readable roles", unnamed, {"clip": "walk"})]
+    out = []
+    for label, obj, options in cases:
+        make_active(obj)
+        before = snapshot()
+        result, message = call_animate(**options)
+        out.append({"case": label, "result": result, "message": message,
+                    "unchanged": snapshot() == before})
+    data = unnamed.data
+    bpy.data.objects.remove(unnamed)
+    bpy.data.armatures.remove(data)
+    remove(cube)
+    bpy.context.view_layer.update()
+    return out
+
+
+def fcurves_of(action):
+    """Every F-curve of an action, layered (Blender 4.4 and later) or legacy."""
+    if hasattr(action, "layers"):
+        return [curve for layer in action.layers for strip in layer.strips
+                for bag in strip.channelbags for curve in bag.fcurves]
+    return list(action.fcurves)
+
+
+def animate_check(subject, armature):
+    """``forcerig.animate(clip="walk")`` on the rig, and what it made."""
+    make_active(armature)
+    rest_mesh = world_vertices(subject, evaluated=True)
+    actions_before = {a.name for a in bpy.data.actions}
+    cpu, wall = time.process_time(), time.perf_counter()
+    result, message = call_animate(clip="walk")
+    cpu, wall = time.process_time() - cpu, time.perf_counter() - wall
+    out = {"result": result, "message": message, "cpu_seconds": cpu, "seconds": wall,
+           "new_actions": sorted(a.name for a in bpy.data.actions
+                                 if a.name not in actions_before)}
+    data = armature.animation_data
+    action = data.action if data is not None else None
+    if action is None:
+        return out
+    scene = bpy.context.scene
+    curves = fcurves_of(action)
+    out.update({
+        "assigned": action.name,
+        "slot": getattr(getattr(data, "action_slot", None), "identifier", None),
+        "fcurves": len(curves),
+        "key_counts": sorted({len(c.keyframe_points) for c in curves}),
+        "keyed_bones": len({c.data_path.split('"')[1] for c in curves}),
+        "first_key": min(c.keyframe_points[0].co[0] for c in curves),
+        "frame_start": scene.frame_start, "frame_end": scene.frame_end,
+        "fps": scene.render.fps / scene.render.fps_base,
+        "rotation_modes": sorted({b.rotation_mode for b in armature.pose.bones}),
+        "names": [b.name for b in armature.data.bones],
+        "rest": [[list(row) for row in b.matrix_local] for b in armature.data.bones],
+    })
+    n = scene.frame_end - scene.frame_start + 1
+    frames = sorted({0, n // 4, n // 2, (3 * n) // 4, n - 1})
+    posed, moves = [], []
+    extent = float(np.ptp(rest_mesh, axis=0).max())
+    for k in frames:
+        scene.frame_set(scene.frame_start + k)
+        posed.append([[list(row) for row in armature.pose.bones[b.name].matrix]
+                      for b in armature.data.bones])
+        step = world_vertices(subject, evaluated=True) - rest_mesh
+        # how far it goes, and how far it goes otherwise than all together (its shape)
+        moves.append([float(np.linalg.norm(step, axis=1).max()) / extent,
+                      float(np.linalg.norm(step - step.mean(axis=0), axis=1).max()) / extent])
+    scene.frame_set(scene.frame_start)
+    out.update({"frames": frames, "posed": posed, "mesh_moves": moves})
     return out
 
 
@@ -302,6 +423,9 @@ def main(zip_path, mesh_path):
         "in_menu": any(getattr(f, "__module__", "").startswith(EXTENSION)
                        for f in bpy.types.VIEW3D_MT_object_animation._dyn_ui_initialize()),
         "panel": hasattr(bpy.types, "VIEW3D_PT_forcerig"),
+        "animate_operator": hasattr(bpy.ops.forcerig, "animate")
+        and bpy.ops.forcerig.animate.idname(),
+        "animate_menu": hasattr(bpy.types, "FORCERIG_MT_animate"),
     }
     import numpy
     import forcerig
@@ -343,7 +467,19 @@ def main(zip_path, mesh_path):
             "active": bpy.context.view_layer.objects.active.name,
         })
         report["pose"] = pose_check(subject, armature)
-        subject_name = subject.name
+        subject_name, armature_name = subject.name, armature.name
+        report["animate_mistakes"] = try_animate_mistakes(armature)
+        make_active(armature)
+        before_animate = snapshot()
+        report["animate"] = animate_check(subject, armature)
+        bpy.ops.ed.undo()
+        armature = bpy.data.objects[armature_name]
+        report["animate_undo"] = {
+            "unchanged": snapshot() == before_animate,
+            "actions": sorted(a.name for a in bpy.data.actions),
+            "assigned": (armature.animation_data.action.name
+                         if armature.animation_data and armature.animation_data.action
+                         else None)}
         bpy.ops.ed.undo()
         subject = bpy.data.objects[subject_name]  # undo rebuilt every data block
         report["undo"] = {"unchanged": snapshot() == before,

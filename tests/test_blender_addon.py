@@ -66,7 +66,7 @@ def probe(addon_zip, tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def command_line_rig(tmp_path_factory):
+def float32_mesh(tmp_path_factory):
     # Blender holds vertices in float32: the command line rigs the same numbers (the mesh's
     # coordinates rounded to float32, written exactly), so that both runs see one input.
     folder = tmp_path_factory.mktemp("cli")
@@ -79,13 +79,34 @@ def command_line_rig(tmp_path_factory):
                 line = "v " + " ".join(repr(float(v)) for v in values) + "\n"
             lines.append(line)
     mesh.write_text("".join(lines))
-    out = folder / "male_casual.json"
-    result = subprocess.run([sys.executable, "-m", "forcerig.cli", "rig", str(mesh), "--format",
-                             "json", "-o", str(out)], capture_output=True, text=True,
-                            timeout=900)
+    return mesh
+
+
+def _forcerig(*arguments):
+    result = subprocess.run([sys.executable, "-m", "forcerig.cli", *map(str, arguments)],
+                            capture_output=True, text=True, timeout=900)
     assert result.returncode == 0, result.stderr[-3000:]
+
+
+@pytest.fixture(scope="module")
+def command_line_rig(float32_mesh):
+    out = float32_mesh.with_suffix(".json")
+    _forcerig("rig", float32_mesh, "--format", "json", "-o", out)
     with open(out) as handle:
         return json.load(handle)
+
+
+@pytest.fixture(scope="module")
+def command_line_walk(float32_mesh):
+    """``forcerig animate RIG.glb walk`` on the command line's rig of the same mesh, read back
+    from the file it writes: its ``walk`` animation as a clip (joint world matrices)."""
+    from forcerig.motion.gltf_clip import read_gltf_clip
+
+    rig = float32_mesh.with_suffix(".glb")
+    walk = float32_mesh.with_suffix(".walk.glb")
+    _forcerig("rig", float32_mesh, "-o", rig)
+    _forcerig("animate", rig, "walk", "-o", walk)
+    return read_gltf_clip(str(walk), "walk")
 
 
 def test_zip_is_an_extension_with_forcerig_and_its_wheels_less_what_blender_has(addon_zip):
@@ -122,6 +143,7 @@ def test_install_enables_the_addon_and_keeps_blenders_numpy(probe):
     assert install["result"] == ["FINISHED"] and install["enabled"]
     assert install["operator"] == "FORCERIG_OT_rig"
     assert install["in_menu"] and install["panel"]
+    assert install["animate_operator"] == "FORCERIG_OT_animate" and install["animate_menu"]
     # forcerig comes from the extension's wheels; numpy stays Blender's own.
     assert install["forcerig_path"].startswith(probe["resources"])
     assert not install["numpy_path"].startswith(probe["resources"])
@@ -285,3 +307,85 @@ def test_rig_is_of_the_mesh_as_its_modifiers_make_it(probe):
     # Every vertex of the object's own mesh is skinned; the Armature modifier comes first.
     assert modified["weight_sums"][0] > 1 - 1e-5 and modified["weight_sums"][1] < 1 + 1e-5
     assert modified["modifiers"] == ["ARMATURE", "SUBSURF"]
+
+
+def _shipped(name, plan="humanoid"):
+    from forcerig.motion.read import list_library
+
+    (entry,) = [c for c in list_library() if c["name"] == name and c["plan"] == plan]
+    return entry
+
+
+def test_animate_makes_one_action_named_after_the_clip_with_its_frames(probe):
+    animate = probe["animate"]
+    assert animate["result"] == ["FINISHED"], animate["message"]
+    walk = _shipped("walk")
+    assert animate["new_actions"] == ["walk"] and animate["assigned"] == "walk"
+    # One key a frame on every bone, from the scene's first frame; the scene plays the clip.
+    assert animate["key_counts"] == [walk["frames"]]
+    assert animate["keyed_bones"] == len(animate["names"])
+    assert animate["fcurves"] >= 4 * len(animate["names"])
+    assert animate["first_key"] == animate["frame_start"] == 1
+    assert animate["frame_end"] - animate["frame_start"] + 1 == walk["frames"]
+    assert animate["fps"] == pytest.approx(walk["fps"])
+    assert animate["rotation_modes"] == ["QUATERNION"]
+
+
+def test_animate_poses_the_bones_as_forcerig_animate_does(probe, command_line_walk):
+    """Each bone's posed matrix (armature space) at a few frames is the joint's world matrix
+    in the animation ``forcerig animate`` writes into the command line's rig of the same mesh:
+    the same place (within a millionth of the rig's size) and the same turn from rest (all
+    three axes: the bone's direction and its roll) within a hundredth of a degree."""
+    animate = probe["animate"]
+    clip = command_line_walk
+    assert clip.n_frames == _shipped("walk")["frames"]
+    names = animate["names"]
+    index = [list(clip.names).index(name) for name in names]
+    world = clip.world()[:, index]                       # (f, j, 4, 4)
+    rest_world, _ = clip.rest_world()
+    rest_world = rest_world[index]
+    rest = np.array(animate["rest"])                     # Blender's bone.matrix_local
+    size = float(np.ptp(rest[:, :3, 3], axis=0).max())
+    np.testing.assert_allclose(rest[:, :3, 3], rest_world[:, :3, 3], atol=1e-5 * size)
+    assert len(animate["frames"]) >= 4
+    for frame, posed in zip(animate["frames"], np.array(animate["posed"])):
+        expected = world[frame]
+        heads = np.abs(posed[:, :3, 3] - expected[:, :3, 3]).max()
+        assert heads < 1e-5 * size, (frame, heads / size)
+        # turn from rest: posed @ rest^-1 in Blender, world @ bind^-1 in the file
+        turn = posed[:, :3, :3] @ np.swapaxes(rest[:, :3, :3], 1, 2)
+        turn_file = expected[:, :3, :3] @ np.linalg.inv(rest_world[:, :3, :3])
+        between = np.swapaxes(turn, 1, 2) @ turn_file
+        angle = np.degrees(np.arccos(np.clip((np.trace(between, axis1=1, axis2=2) - 1) / 2,
+                                             -1, 1)))
+        assert angle.max() < 0.01, (frame, names[int(angle.argmax())], angle.max())
+    # The clip does move the bones (the comparison is not of two rest poses).
+    last = np.array(animate["posed"])[-1]
+    assert np.abs(last[:, :3, 3] - rest[:, :3, 3]).max() > 0.1 * size
+
+
+def test_animate_moves_the_skinned_mesh(probe):
+    moves = np.array(probe["animate"]["mesh_moves"])     # (frames, 2), over the mesh's size
+    assert moves[:, 0].max() > 0.2        # it walks
+    assert moves[1:, 1].min() > 0.02      # and its limbs swing (not only carried along)
+
+
+def test_undo_removes_the_action_in_one_step(probe):
+    assert probe["animate_undo"] == {"unchanged": True, "actions": [], "assigned": None}
+
+
+@pytest.mark.parametrize("case, words", [
+    ("no armature active", "select an armature"),
+    ("a mesh with no armature", "is a mesh, not an armature"),
+    ("an unknown clip", "moonwalk: is neither a clip file nor a shipped clip"),
+    ("a missing clip file", "no such clip file"),
+    ("a clip of another body plan", "is a clip for a quadruped body"),
+    ("an armature with no readable roles", "no roles"),
+])
+def test_animate_mistakes_are_one_line_reports_and_change_nothing(probe, case, words):
+    (outcome,) = [m for m in probe["animate_mistakes"] if m["case"] == case]
+    assert outcome["result"] == ["CANCELLED"]
+    message = outcome["message"]
+    assert message.startswith("Error: forcerig: ") and words in message, message
+    assert "\n" not in message.strip() and "Traceback" not in message
+    assert outcome["unchanged"]

@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""forcerig in Blender: rig the selected mesh in one click.
+"""forcerig in Blender: rig the selected mesh in one click, animate it with a clip.
 
 Object > Animation > "Rig Selected Mesh (forcerig)" and the 3D view's sidebar (N) tab
 "forcerig" run :func:`forcerig.rig` on the active mesh object as Blender shows it (modifiers
@@ -13,6 +13,9 @@ A mistake (nothing or no mesh selected, an empty or flat mesh, a voxel size too 
 is one report and leaves the scene as it was; Ctrl-Z undoes a rig in one step. From the
 interface the work runs in a background thread, with its stage and the seconds so far in the
 status bar (Esc cancels); from a script (``bpy.ops.forcerig.rig()``) it runs at once.
+
+``bpy.ops.forcerig.animate(clip="walk")`` (:mod:`.animate`; the same menu, "Animate with
+forcerig", and sidebar tab) retargets a clip onto the active armature as a new action.
 """
 
 from __future__ import annotations
@@ -35,6 +38,8 @@ from forcerig.body import roles
 from forcerig.core import defaults
 from forcerig.core.errors import one_line
 from forcerig.core.options import RigOptions, SkeletonOptions, parse_memory_limit
+
+from . import animate
 
 #: The operator's options shown first in its redo panel; the rest go under "More options".
 MAIN_OPTIONS = ("voxel_size", "body", "names", "up", "front", "binding", "placement", "method")
@@ -358,6 +363,12 @@ def build_rig(context, mesh: MeshInput, result) -> bpy.types.Object:
         body = getattr(result, "body", None)
         if body is not None and getattr(body, "plan", None):
             armature["forcerig_body_plan"] = str(body.plan)
+            # The body's orientation, in armature space (world space when rigged): what
+            # forcerig.animate retargets with, as forcerig's own .glb keeps it.
+            for key in ("up", "front"):
+                value = getattr(body, key, None)
+                if value is not None:
+                    armature[f"forcerig_body_{key}"] = [float(v) for v in np.asarray(value)]
 
         groups = [obj.vertex_groups.new(name=name) for name in names]
         for joint_column, weight_column in zip(weights[0].T, weights[1].T):
@@ -623,20 +634,29 @@ class VIEW3D_PT_forcerig(bpy.types.Panel):
     def draw(self, context):
         layout = self.layout
         obj = context.active_object
+        if obj is not None and obj.type == "ARMATURE":
+            layout.label(text=obj.name, icon="ARMATURE_DATA")
+            layout.label(text="Animate with a clip:")
+            animate.draw_clip_buttons(layout.column(align=True))
+            return
         if obj is None or obj.type != "MESH":
             layout.label(text="Select a mesh object", icon="INFO")
         else:
             layout.label(text=obj.name, icon="MESH_DATA")
         layout.operator(FORCERIG_OT_rig.bl_idname, icon="ARMATURE_DATA")
+        if obj is not None and any(m.type == "ARMATURE" and m.object is not None
+                                   for m in obj.modifiers):
+            layout.menu(animate.FORCERIG_MT_animate.bl_idname, icon="ACTION")
 
 
 def _menu(self, context):
     self.layout.separator()
     self.layout.operator(FORCERIG_OT_rig.bl_idname, text="Rig Selected Mesh (forcerig)",
                          icon="ARMATURE_DATA")
+    self.layout.menu(animate.FORCERIG_MT_animate.bl_idname, icon="ACTION")
 
 
-CLASSES = (FORCERIG_OT_rig, VIEW3D_PT_forcerig)
+CLASSES = (FORCERIG_OT_rig, *animate.CLASSES, VIEW3D_PT_forcerig)
 
 
 def register():

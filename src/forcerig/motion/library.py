@@ -13,7 +13,6 @@ import os
 from dataclasses import dataclass
 
 from ..core.errors import InputError
-from .gltf_clip import read_gltf_clip
 
 __all__ = ["LibraryEntry", "library_entries", "library_clip", "LIBRARY"]
 
@@ -87,6 +86,9 @@ def library_clip(name: str, *, plan: str | None = None, folder=None):
         raise InputError(f"is neither a clip file nor a shipped clip (shipped: {', '.join(names)})",
                          name)
     entry = next((e for e in found if e.plan == plan), found[0])
+    # start-up time: listing the clips (the Blender add-on's menu) loads no scipy
+    from .gltf_clip import read_gltf_clip
+
     clip = read_gltf_clip(entry.file, entry.animation)
     return dataclasses.replace(clip.read_roles(plan=entry.plan), name=entry.name,
                                source=f"{entry.name} (shipped clip)")
