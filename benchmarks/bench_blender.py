@@ -1,8 +1,9 @@
 """The Blender extension's first click: seconds of "Rig selected mesh" in fresh Blender
-processes (the ``bpy`` module of ``.venv-blender``, background mode).
+processes (the ``bpy`` module of ``.venv-blender``, background mode), and of "Animate" with
+a shipped clip on the rig.
 
     python benchmarks/bench_blender.py [--zip dist/forcerig_blender-VERSION.zip]
-                                       [--mesh ../shared/data/meshes/homer.obj]
+                                       [--mesh ../shared/data/meshes/homer.obj] [--clip walk]
 
 Without ``--zip`` the zip is built first (``tools/build_blender_addon.py``, wheels kept in
 ``build/blender-wheels``). Two Blender processes share a new, empty ``BLENDER_USER_RESOURCES``
@@ -35,7 +36,7 @@ DEFAULT_MESH = os.path.join(ROOT, "..", "shared", "data", "meshes", "homer.obj")
 INSIDE = r'''
 import json, sys, time
 import bpy
-zip_path, mesh_path, mode = sys.argv[sys.argv.index("--") + 1:]
+zip_path, mesh_path, mode, clip = sys.argv[sys.argv.index("--") + 1:]
 for obj in list(bpy.data.objects):
     bpy.data.objects.remove(obj)
 out = {}
@@ -67,6 +68,16 @@ for click in ("first_click", "second_click"):
     out[click] = time.perf_counter() - started
     out[click + "_cpu"] = time.process_time() - cpu
     out["bones"] = len([o for o in bpy.data.objects if o.type == "ARMATURE"][0].data.bones)
+armature = bpy.context.view_layer.objects.active
+for animate in ("first_animate", "second_animate"):
+    for action in list(bpy.data.actions):
+        bpy.data.actions.remove(action)
+    started, cpu = time.perf_counter(), time.process_time()
+    bpy.ops.forcerig.animate(clip=clip)
+    out[animate] = time.perf_counter() - started
+    out[animate + "_cpu"] = time.process_time() - cpu
+    out["frames"] = bpy.context.scene.frame_end - bpy.context.scene.frame_start + 1
+    out["action"] = armature.animation_data.action.name
 print("FORCERIG_BENCH " + json.dumps(out))
 '''
 
@@ -85,6 +96,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--zip", default=None, help="the extension zip (default: build it)")
     parser.add_argument("--mesh", default=DEFAULT_MESH, help="the mesh to rig (an OBJ)")
+    parser.add_argument("--clip", default="walk", help="the shipped clip to animate it with")
     args = parser.parse_args(argv)
     if not os.path.exists(BLENDER_PYTHON):
         print("skipped: no .venv-blender (see the Makefile)")
@@ -109,8 +121,8 @@ def main(argv=None) -> int:
         env.update(BLENDER_USER_RESOURCES=os.path.join(folder, "blender-user"),
                    XDG_CACHE_HOME=os.path.join(folder, "cache"))
         mesh = os.path.abspath(args.mesh)
-        fresh = run_blender(script, [os.path.abspath(zip_path), mesh, "install"], env)
-        session = run_blender(script, [os.path.abspath(zip_path), mesh, "session"], env)
+        fresh = run_blender(script, [os.path.abspath(zip_path), mesh, "install", args.clip], env)
+        session = run_blender(script, [os.path.abspath(zip_path), mesh, "session", args.clip], env)
     name = os.path.basename(args.mesh)
     print(f"mesh: {name} ({fresh['bones']} bones); wall seconds (CPU seconds of the Blender "
           f"process, all its threads); load average {os.getloadavg()[0]:.1f}")
@@ -121,6 +133,10 @@ def main(argv=None) -> int:
     print(f"next session:  enable {session['enable']:.2f} s ({session['start_cpu']:.2f}), "
           f"first click {session['first_click']:.2f} s ({session['first_click_cpu']:.2f}), "
           f"second click {session['second_click']:.2f} s ({session['second_click_cpu']:.2f})")
+    for label, run in (("fresh install", fresh), ("next session", session)):
+        print(f"{label}: animate {args.clip} ({run['frames']} frames) first "
+              f"{run['first_animate']:.2f} s ({run['first_animate_cpu']:.2f}), second "
+              f"{run['second_animate']:.2f} s ({run['second_animate_cpu']:.2f})")
     return 0
 
 

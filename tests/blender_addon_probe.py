@@ -24,6 +24,8 @@ Prints one line ``FORCERIG_ADDON {json}`` with:
   actions it made, the one assigned, its F-curves' key counts, the scene's frame range and
   rate, the bones' rest matrices and posed matrices (armature space) at a few frames, and how
   far the skinned mesh moves;
+- ``names``: the walk on the moved rig with its stored roles, and again with the roles read
+  from its bone names (:func:`names_check`): how far apart the poses are;
 - ``animate_undo``: the scene after ``ed.undo`` of the animate (as before it, no new action);
 - ``undo``: the scene after ``ed.undo`` of the rig (no armature, no vertex group, no
   modifier);
@@ -245,6 +247,36 @@ def animate_check(subject, armature):
     scene.frame_set(scene.frame_start)
     out.update({"frames": frames, "posed": posed, "mesh_moves": moves})
     return out
+
+
+def names_check(armature):
+    """The same clip on the same bones, with the roles forcerig stored and with the roles read
+    from the bone names (the custom properties removed, the armature stood up in Blender's
+    +Z, the up an armature without forcerig's body is taken to have): the same poses."""
+    make_active(armature)
+    bpy.context.scene.frame_start = 1
+
+    def posed():
+        out = []
+        for k in (1, 10, 20, 30):
+            bpy.context.scene.frame_set(k)
+            out.append([np.array(armature.pose.bones[b.name].matrix) for b in armature.data.bones])
+        return np.array(out)
+
+    stored, _ = call_animate(clip="walk")
+    with_roles = posed()
+    for bone in armature.data.bones:
+        del bone["forcerig_role"]
+    for key in ("forcerig_body_plan", "forcerig_body_up", "forcerig_body_front"):
+        del armature[key]
+    armature.matrix_world = Matrix.Rotation(math.radians(90.0), 4, "X")
+    result, message = call_animate(clip="walk")
+    from_names = posed()
+    size = float(np.ptp(with_roles[0, :, :3, 3], axis=0).max())
+    return {"stored_result": stored, "result": result, "message": message,
+            "action": armature.animation_data.action.name,
+            "difference": float(np.abs(with_roles - from_names).max()) / size,
+            "moves": float(np.abs(with_roles[-1] - with_roles[0]).max()) / size}
 
 
 def weights_of(obj, names):
@@ -497,6 +529,7 @@ def main(zip_path, mesh_path):
         moved_armatures = [o for o in bpy.data.objects if o.type == "ARMATURE"]
         report["moved"] = {"result": result, "message": message,
                            **(bones_of(moved_armatures[0]) if moved_armatures else {})}
+        report["names"] = names_check(moved_armatures[0])
         report["worker"] = worker_check(subject)
         report["modified"] = modifier_check(subject)
     report["rig"] = rig

@@ -336,6 +336,8 @@ def test_animate_poses_the_bones_as_forcerig_animate_does(probe, command_line_wa
     in the animation ``forcerig animate`` writes into the command line's rig of the same mesh:
     the same place (within a millionth of the rig's size) and the same turn from rest (all
     three axes: the bone's direction and its roll) within a hundredth of a degree."""
+    from scipy.spatial.transform import Rotation
+
     animate = probe["animate"]
     clip = command_line_walk
     assert clip.n_frames == _shipped("walk")["frames"]
@@ -355,13 +357,21 @@ def test_animate_poses_the_bones_as_forcerig_animate_does(probe, command_line_wa
         # turn from rest: posed @ rest^-1 in Blender, world @ bind^-1 in the file
         turn = posed[:, :3, :3] @ np.swapaxes(rest[:, :3, :3], 1, 2)
         turn_file = expected[:, :3, :3] @ np.linalg.inv(rest_world[:, :3, :3])
-        between = np.swapaxes(turn, 1, 2) @ turn_file
-        angle = np.degrees(np.arccos(np.clip((np.trace(between, axis1=1, axis2=2) - 1) / 2,
-                                             -1, 1)))
+        # (the angle through scipy's quaternion: arccos of the trace loses float32's digits)
+        angle = np.degrees(Rotation.from_matrix(np.swapaxes(turn, 1, 2) @ turn_file).magnitude())
         assert angle.max() < 0.01, (frame, names[int(angle.argmax())], angle.max())
     # The clip does move the bones (the comparison is not of two rest poses).
     last = np.array(animate["posed"])[-1]
     assert np.abs(last[:, :3, 3] - rest[:, :3, 3]).max() > 0.1 * size
+
+
+def test_animate_reads_the_roles_from_the_bone_names_on_an_armature_forcerig_did_not_make(
+        probe):
+    names = probe["names"]
+    assert names["stored_result"] == names["result"] == ["FINISHED"], names["message"]
+    assert names["action"] == "walk.001"
+    assert names["moves"] > 0.1
+    assert names["difference"] < 1e-6
 
 
 def test_animate_moves_the_skinned_mesh(probe):

@@ -27,6 +27,7 @@ readable roles) is one report and changes nothing; Ctrl-Z removes the action in 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import os
 import traceback
 
@@ -46,16 +47,17 @@ class AnimateMistake(Exception):
     """A mistake of the user's (the selection, the clip, the bones): reported in one line."""
 
 
-def shipped_clips() -> list[tuple[str, list[str]]]:
+@functools.lru_cache(maxsize=1)
+def shipped_clips() -> tuple[tuple[str, tuple[str, ...]], ...]:
     """The shipped clips' names, each once, with the body plans each exists for, in the
-    library's order (what ``forcerig clips`` lists)."""
+    library's order (what ``forcerig clips`` lists); read once (menus redraw often)."""
     # start-up time: the library's index only (no scipy) when a menu or panel is drawn
     from forcerig.motion.library import library_entries
 
     out: dict[str, list[str]] = {}
     for entry in library_entries():
         out.setdefault(entry.name, []).append(entry.plan)
-    return list(out.items())
+    return tuple((name, tuple(plans)) for name, plans in out.items())
 
 
 # ---------------------------------------------------------------------------------------------
