@@ -1,6 +1,7 @@
 """The Blender extension: ``make blender-addon``'s zip installs with
-``bpy.ops.extensions.package_install_files`` and rigs the selected mesh as ``forcerig rig``
-does on the same mesh.
+``bpy.ops.extensions.package_install_files``, rigs the selected mesh as ``forcerig rig``
+does on the same mesh, and animates the rig with a shipped clip as ``forcerig animate`` does
+on that rig's ``.glb``.
 
 Blender runs in its own venv (``.venv-blender``: bpy pins numpy 1.26), in a subprocess on
 ``tests/blender_addon_probe.py``, with ``BLENDER_USER_RESOURCES`` in a temporary folder so the
