@@ -4,7 +4,7 @@ would, and report what happened.
 Run with the Blender venv's Python, in background mode, with ``BLENDER_USER_RESOURCES``
 pointing at an empty folder (the extension is installed there, not in the user's Blender)::
 
-    .venv-blender/bin/python tests/blender_addon_probe.py ZIP MESH.obj
+    .venv-blender/bin/python tests/blender_addon_probe.py ZIP MESH.obj CLIP.bvh
 
 Prints one line ``FORCERIG_ADDON {json}`` with:
 
@@ -26,6 +26,8 @@ Prints one line ``FORCERIG_ADDON {json}`` with:
   far the skinned mesh moves;
 - ``names``: the walk on the moved rig with its stored roles, and again with the roles read
   from its bone names (:func:`names_check`): how far apart the poses are;
+- ``file``: ``forcerig.animate(filepath=CLIP.bvh)`` on the moved rig: the action's name, its
+  keys per F-curve, the scene's frame count and rate;
 - ``animate_undo``: the scene after ``ed.undo`` of the animate (as before it, no new action);
 - ``undo``: the scene after ``ed.undo`` of the rig (no armature, no vertex group, no
   modifier);
@@ -435,7 +437,21 @@ def _triangles(obj):
     return obj.data.loop_triangles
 
 
-def main(zip_path, mesh_path):
+def file_check(armature, clip_path):
+    """``forcerig.animate(filepath=CLIP)``: a clip file's action, named after the clip."""
+    make_active(armature)
+    result, message = call_animate(filepath=clip_path)
+    data = armature.animation_data
+    scene = bpy.context.scene
+    return {"result": result, "message": message,
+            "action": data.action.name if data and data.action else None,
+            "keys": sorted({len(c.keyframe_points) for c in fcurves_of(data.action)})
+            if data and data.action else [],
+            "frames": scene.frame_end - scene.frame_start + 1,
+            "fps": scene.render.fps / scene.render.fps_base}
+
+
+def main(zip_path, mesh_path, clip_path):
     for obj in list(bpy.data.objects):
         remove(obj) if obj.type in {"MESH", "CAMERA"} else bpy.data.objects.remove(obj)
     bpy.context.view_layer.update()
@@ -530,6 +546,7 @@ def main(zip_path, mesh_path):
         report["moved"] = {"result": result, "message": message,
                            **(bones_of(moved_armatures[0]) if moved_armatures else {})}
         report["names"] = names_check(moved_armatures[0])
+        report["file"] = file_check(moved_armatures[0], clip_path)
         report["worker"] = worker_check(subject)
         report["modified"] = modifier_check(subject)
     report["rig"] = rig

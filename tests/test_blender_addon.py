@@ -26,6 +26,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 BLENDER_PYTHON = os.path.join(ROOT, ".venv-blender", "bin", "python")
 PROBE = os.path.join(ROOT, "tests", "blender_addon_probe.py")
 MESH = os.path.join(ROOT, "src", "forcerig", "data", "male_casual.obj")
+CLIP_FILE = os.path.join(ROOT, "tests", "data", "cmu_like_walk.bvh")
 WHEEL_CACHE = os.path.join(ROOT, "build", "blender-wheels")
 
 sys.path.insert(0, os.path.join(ROOT, "tools"))
@@ -56,8 +57,8 @@ def probe(addon_zip, tmp_path_factory):
     resources = tmp_path_factory.mktemp("blender-user")
     env = dict(os.environ, BLENDER_USER_RESOURCES=str(resources))
     env.pop("PYTHONPATH", None)  # Blender's Python must see only what the extension installs
-    result = subprocess.run([BLENDER_PYTHON, PROBE, "--", addon_zip, MESH], capture_output=True,
-                            text=True, timeout=1800, env=env)
+    result = subprocess.run([BLENDER_PYTHON, PROBE, "--", addon_zip, MESH, CLIP_FILE],
+                            capture_output=True, text=True, timeout=1800, env=env)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     lines = [line for line in result.stdout.splitlines() if line.startswith("FORCERIG_ADDON ")]
     assert len(lines) == 1, result.stdout[-3000:] + result.stderr[-3000:]
@@ -373,6 +374,17 @@ def test_animate_reads_the_roles_from_the_bone_names_on_an_armature_forcerig_did
     assert names["action"] == "walk.001"
     assert names["moves"] > 0.1
     assert names["difference"] < 1e-6
+
+
+def test_animate_takes_a_clip_file(probe):
+    from forcerig.motion.read import read_clip
+
+    clip = read_clip(CLIP_FILE)
+    animate = probe["file"]
+    assert animate["result"] == ["FINISHED"], animate["message"]
+    assert animate["action"] == clip.name == "cmu_like_walk"
+    assert animate["keys"] == [clip.n_frames] and animate["frames"] == clip.n_frames
+    assert animate["fps"] == pytest.approx(clip.fps)
 
 
 def test_animate_moves_the_skinned_mesh(probe):
