@@ -1,6 +1,7 @@
 """The Blender extension: ``make blender-addon``'s zip installs with
-``bpy.ops.extensions.package_install_files`` and rigs the selected mesh as ``forcerig rig``
-does on the same mesh.
+``bpy.ops.extensions.package_install_files``, rigs the selected mesh as ``forcerig rig``
+does on the same mesh, and animates the rig with a shipped clip as ``forcerig animate`` does
+on that rig's ``.glb``.
 
 Blender runs in its own venv (``.venv-blender``: bpy pins numpy 1.26), in a subprocess on
 ``tests/blender_addon_probe.py``, with ``BLENDER_USER_RESOURCES`` in a temporary folder so the
@@ -12,6 +13,7 @@ from __future__ import annotations
 
 import json
 import os
+import pathlib
 import platform
 import subprocess
 import sys
@@ -25,6 +27,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 BLENDER_PYTHON = os.path.join(ROOT, ".venv-blender", "bin", "python")
 PROBE = os.path.join(ROOT, "tests", "blender_addon_probe.py")
 MESH = os.path.join(ROOT, "src", "forcerig", "data", "male_casual.obj")
+CLIP_FILE = os.path.join(ROOT, "tests", "data", "cmu_like_walk.bvh")
 WHEEL_CACHE = os.path.join(ROOT, "build", "blender-wheels")
 
 sys.path.insert(0, os.path.join(ROOT, "tools"))
@@ -73,8 +76,8 @@ def probe(addon_zip, mesh, tmp_path_factory):
     resources = tmp_path_factory.mktemp("blender-user")
     env = dict(os.environ, BLENDER_USER_RESOURCES=str(resources))
     env.pop("PYTHONPATH", None)  # Blender's Python must see only what the extension installs
-    result = subprocess.run([BLENDER_PYTHON, PROBE, "--", addon_zip, mesh], capture_output=True,
-                            text=True, timeout=1800, env=env)
+    result = subprocess.run([BLENDER_PYTHON, PROBE, "--", addon_zip, mesh, CLIP_FILE],
+                            capture_output=True, text=True, timeout=1800, env=env)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     lines = [line for line in result.stdout.splitlines() if line.startswith("FORCERIG_ADDON ")]
     assert len(lines) == 1, result.stdout[-3000:] + result.stderr[-3000:]
@@ -84,14 +87,31 @@ def probe(addon_zip, mesh, tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def command_line_rig(mesh, tmp_path_factory):
-    out = tmp_path_factory.mktemp("cli") / "male_casual.json"
-    result = subprocess.run([sys.executable, "-m", "forcerig.cli", "rig", mesh, "--format",
-                             "json", "-o", str(out)], capture_output=True, text=True,
-                            timeout=900)
+def _forcerig(*arguments):
+    result = subprocess.run([sys.executable, "-m", "forcerig.cli", *map(str, arguments)],
+                            capture_output=True, text=True, timeout=900)
     assert result.returncode == 0, result.stderr[-3000:]
+
+
+@pytest.fixture(scope="module")
+def command_line_rig(mesh):
+    out = pathlib.Path(mesh).with_suffix(".json")
+    _forcerig("rig", mesh, "--format", "json", "-o", out)
     with open(out) as handle:
         return json.load(handle)
+
+
+@pytest.fixture(scope="module")
+def command_line_walk(mesh):
+    """``forcerig animate RIG.glb walk`` on the command line's rig of the same mesh, read back
+    from the file it writes: its ``walk`` animation as a clip (joint world matrices)."""
+    from forcerig.motion.gltf_clip import read_gltf_clip
+
+    rig = pathlib.Path(mesh).with_suffix(".glb")
+    walk = pathlib.Path(mesh).with_suffix(".walk.glb")
+    _forcerig("rig", mesh, "-o", rig)
+    _forcerig("animate", rig, "walk", "-o", walk)
+    return read_gltf_clip(str(walk), "walk")
 
 
 def test_zip_is_an_extension_with_forcerig_and_its_wheels_less_what_blender_has(addon_zip):
@@ -128,6 +148,7 @@ def test_install_enables_the_addon_and_keeps_blenders_numpy(probe):
     assert install["result"] == ["FINISHED"] and install["enabled"]
     assert install["operator"] == "FORCERIG_OT_rig"
     assert install["in_menu"] and install["panel"]
+    assert install["animate_operator"] == "FORCERIG_OT_animate" and install["animate_menu"]
     # forcerig comes from the extension's wheels; numpy stays Blender's own.
     assert install["forcerig_path"].startswith(probe["resources"])
     assert not install["numpy_path"].startswith(probe["resources"])
@@ -289,3 +310,106 @@ def test_rig_is_of_the_mesh_as_its_modifiers_make_it(probe):
     # Every vertex of the object's own mesh is skinned; the Armature modifier comes first.
     assert modified["weight_sums"][0] > 1 - 1e-5 and modified["weight_sums"][1] < 1 + 1e-5
     assert modified["modifiers"] == ["ARMATURE", "SUBSURF"]
+
+
+def _shipped(name, plan="humanoid"):
+    from forcerig.motion.read import list_library
+
+    (entry,) = [c for c in list_library() if c["name"] == name and c["plan"] == plan]
+    return entry
+
+
+def test_animate_makes_one_action_named_after_the_clip_with_its_frames(probe):
+    animate = probe["animate"]
+    assert animate["result"] == ["FINISHED"], animate["message"]
+    walk = _shipped("walk")
+    assert animate["new_actions"] == ["walk"] and animate["assigned"] == "walk"
+    # One key a frame on every bone, from the scene's first frame; the scene plays the clip.
+    assert animate["key_counts"] == [walk["frames"]]
+    assert animate["keyed_bones"] == len(animate["names"])
+    assert animate["fcurves"] >= 4 * len(animate["names"])
+    assert animate["first_key"] == animate["frame_start"] == 1
+    assert animate["frame_end"] - animate["frame_start"] + 1 == walk["frames"]
+    assert animate["fps"] == pytest.approx(walk["fps"])
+    assert animate["rotation_modes"] == ["QUATERNION"]
+
+
+def test_animate_poses_the_bones_as_forcerig_animate_does(probe, command_line_walk):
+    """Each bone's posed matrix (armature space) at a few frames is the joint's world matrix
+    in the animation ``forcerig animate`` writes into the command line's rig of the same mesh:
+    the same place (within a millionth of the rig's size) and the same turn from rest (all
+    three axes: the bone's direction and its roll) within a hundredth of a degree."""
+    from scipy.spatial.transform import Rotation
+
+    animate = probe["animate"]
+    clip = command_line_walk
+    assert clip.n_frames == _shipped("walk")["frames"]
+    names = animate["names"]
+    index = [list(clip.names).index(name) for name in names]
+    world = clip.world()[:, index]                       # (f, j, 4, 4)
+    rest_world, _ = clip.rest_world()
+    rest_world = rest_world[index]
+    rest = np.array(animate["rest"])                     # Blender's bone.matrix_local
+    size = float(np.ptp(rest[:, :3, 3], axis=0).max())
+    np.testing.assert_allclose(rest[:, :3, 3], rest_world[:, :3, 3], atol=1e-5 * size)
+    assert len(animate["frames"]) >= 4
+    for frame, posed in zip(animate["frames"], np.array(animate["posed"])):
+        expected = world[frame]
+        heads = np.abs(posed[:, :3, 3] - expected[:, :3, 3]).max()
+        assert heads < 1e-5 * size, (frame, heads / size)
+        # turn from rest: posed @ rest^-1 in Blender, world @ bind^-1 in the file
+        turn = posed[:, :3, :3] @ np.swapaxes(rest[:, :3, :3], 1, 2)
+        turn_file = expected[:, :3, :3] @ np.linalg.inv(rest_world[:, :3, :3])
+        # (the angle through scipy's quaternion: arccos of the trace loses float32's digits)
+        angle = np.degrees(Rotation.from_matrix(np.swapaxes(turn, 1, 2) @ turn_file).magnitude())
+        assert angle.max() < 0.01, (frame, names[int(angle.argmax())], angle.max())
+    # The clip does move the bones (the comparison is not of two rest poses).
+    last = np.array(animate["posed"])[-1]
+    assert np.abs(last[:, :3, 3] - rest[:, :3, 3]).max() > 0.1 * size
+
+
+def test_animate_reads_the_roles_from_the_bone_names_on_an_armature_forcerig_did_not_make(
+        probe):
+    names = probe["names"]
+    assert names["stored_result"] == names["result"] == ["FINISHED"], names["message"]
+    assert names["action"] == "walk.001"
+    assert names["moves"] > 0.1
+    assert names["difference"] < 1e-6
+
+
+def test_animate_takes_a_clip_file(probe):
+    from forcerig.motion.read import read_clip
+
+    clip = read_clip(CLIP_FILE)
+    animate = probe["file"]
+    assert animate["result"] == ["FINISHED"], animate["message"]
+    assert animate["action"] == clip.name == "cmu_like_walk"
+    assert animate["keys"] == [clip.n_frames] and animate["frames"] == clip.n_frames
+    assert animate["fps"] == pytest.approx(clip.fps)
+
+
+def test_animate_moves_the_skinned_mesh(probe):
+    moves = np.array(probe["animate"]["mesh_moves"])     # (frames, 2), over the mesh's size
+    assert moves[:, 0].max() > 0.2        # it walks
+    assert moves[1:, 1].min() > 0.02      # and its limbs swing (not only carried along)
+
+
+def test_undo_removes_the_action_in_one_step(probe):
+    assert probe["animate_undo"] == {"unchanged": True, "actions": [], "assigned": None}
+
+
+@pytest.mark.parametrize("case, words", [
+    ("no armature active", "select an armature"),
+    ("a mesh with no armature", "is a mesh, not an armature"),
+    ("an unknown clip", "moonwalk: is neither a clip file nor a shipped clip"),
+    ("a missing clip file", "no such clip file"),
+    ("a clip of another body plan", "is a clip for a quadruped body"),
+    ("an armature with no readable roles", "no roles"),
+])
+def test_animate_mistakes_are_one_line_reports_and_change_nothing(probe, case, words):
+    (outcome,) = [m for m in probe["animate_mistakes"] if m["case"] == case]
+    assert outcome["result"] == ["CANCELLED"]
+    message = outcome["message"]
+    assert message.startswith("Error: forcerig: ") and words in message, message
+    assert "\n" not in message.strip() and "Traceback" not in message
+    assert outcome["unchanged"]
