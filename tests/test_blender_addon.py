@@ -86,7 +86,6 @@ def probe(addon_zip, mesh, tmp_path_factory):
     return report
 
 
-@pytest.fixture(scope="module")
 def _forcerig(*arguments):
     result = subprocess.run([sys.executable, "-m", "forcerig.cli", *map(str, arguments)],
                             capture_output=True, text=True, timeout=900)
