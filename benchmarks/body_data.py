@@ -3,8 +3,8 @@
     python benchmarks/body_data.py            # build the cache ($TMPDIR/forcerig_body_cache/), one line a model
 
 Every artist-rigged model (``rigged``, ``rigged_cc0``, ``rigged_more``, ``rigged_named``) is
-rigged once up to its skeleton at the library's defaults (:func:`forcerig.pipeline.skeleton_with`:
-the force field and today's rules skeleton); that part is cached in ``$TMPDIR/forcerig_body_cache/`` (or
+rigged once up to its skeleton at the library's defaults (:func:`rules_rig`:
+the force field and today's rules skeleton, stages 1-13); that part is cached in ``$TMPDIR/forcerig_body_cache/`` (or
 ``$FORCERIG_BODY_CACHE``; one pickle per model, rebuilt when missing), so the body stage is measured by re-running it alone.
 Each model's body plan and source pack come from ``benchmarks/body_plans.json`` (the kinds of
 each folder's ``SOURCES.md``).
@@ -27,7 +27,9 @@ DATA = os.path.normpath(os.path.join(HERE, "..", "..", "shared", "data"))
 FOLDERS = ("rigged", "rigged_cc0", "rigged_more", "rigged_named")
 CACHE = os.environ.get("FORCERIG_BODY_CACHE",
                        os.path.join(tempfile.gettempdir(), "forcerig_body_cache"))
-CACHE_VERSION = 1
+#: 2: the skeleton is the curve skeleton of stages 1-13 (version 1 held ``skeleton_with``'s,
+#: which the body stage had already placed once ``--body auto`` became the default).
+CACHE_VERSION = 2
 PLANS = os.path.join(HERE, "body_plans.json")
 
 
@@ -53,6 +55,17 @@ def model_list(data: str = DATA) -> list:
     return out
 
 
+def rules_rig(model) -> tuple:
+    """``(field, skeleton)`` of ``model`` at the library's defaults: the force field and the
+    curve skeleton of stages 1-13 (today's rules, before the body stage places anything: what
+    :func:`forcerig.pipeline.know_body` is given inside ``rig()``)."""
+    from forcerig.pipeline import field_with, make_options, skeletonize
+
+    options = make_options()
+    field = field_with(model, options)
+    return field, skeletonize(field, options.skeleton)
+
+
 def cached(folder: str, name: str, data: str = DATA) -> dict:
     """The expensive part of one model, from the cache or computed and stored:
     ``field``, ``skeleton`` (today's rules), ``reference`` (the artist's deforming skeleton),
@@ -66,17 +79,16 @@ def cached(folder: str, name: str, data: str = DATA) -> dict:
             return entry
     from forcerig.evaluate import local_shape_diameter
     from forcerig.io.model import load
-    from forcerig.pipeline import make_options, skeleton_with
     from forcerig.io.reference import read_reference
 
     reference = read_reference(os.path.join(data, folder), name, allow_unweighted=True)
     model = load(reference.model_path)
-    made = skeleton_with(model, make_options())
+    made = rules_rig(model)
     vertices = np.asarray(model.input_vertices, dtype=np.float64)
     faces = np.asarray(model.input_faces, dtype=np.int64)
     ref = reference.skeleton
     diameter = local_shape_diameter(np.asarray(ref.positions), vertices, faces)
-    entry = {"version": CACHE_VERSION, "field": made.field, "skeleton": made.skeleton,
+    entry = {"version": CACHE_VERSION, "field": made[0], "skeleton": made[1],
              "reference": ref, "names": tuple(reference.names), "vertices": vertices,
              "faces": faces, "diameter": diameter}
     tmp = path + ".tmp"

@@ -44,7 +44,8 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 DATA = os.path.normpath(os.path.join(HERE, "..", "..", "shared", "data"))
 CACHE = os.path.normpath(os.path.join(HERE, "..", "out", "body_cache"))
-CACHE_VERSION = 2
+#: 3: the curve skeleton of stages 1-13 (2 held the body stage's placed one).
+CACHE_VERSION = 3
 PLANS_FILE = os.path.join(HERE, "body_plans.json")
 sys.path.insert(0, os.path.join(HERE, "..", "src"))
 
@@ -83,18 +84,18 @@ def cached(data: str, key: str) -> dict:
         if entry.get("version") == CACHE_VERSION:
             return entry
     from forcerig.io.model import load
-    from forcerig.pipeline import make_options, skeleton_with
+    from body_data import rules_rig
 
     source = mesh_path(data, key)
     model = load(source)
     t0 = time.perf_counter()
-    made = skeleton_with(model, make_options())
+    made_field, made_skeleton = rules_rig(model)
     # The field without its refined pieces (the body stage reads the base grid only), its
     # model without the textures (which do not pickle).
-    field = dataclasses.replace(made.field, refined=(),
-                                model=dataclasses.replace(made.field.model, visual=None))
+    field = dataclasses.replace(made_field, refined=(),
+                                model=dataclasses.replace(made_field.model, visual=None))
     entry = {"version": CACHE_VERSION, "source": os.path.relpath(source, data),
-             "skeleton": made.skeleton, "field": field,
+             "skeleton": made_skeleton, "field": field,
              "seconds": time.perf_counter() - t0, "reference": None}
     folder, name = key.split("/", 1)
     if folder != "meshes":
