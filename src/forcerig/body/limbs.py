@@ -20,12 +20,15 @@ refinement found, :func:`forcerig.refine.binding_grid`):
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from scipy import ndimage
-from scipy.sparse import coo_matrix
+from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
+
+from ..core.compiled import kernel
 
 #: A limb end is kept when the branch leading to it is at least this long, as a fraction of the
 #: body's size (the longest side of its box in the body frame).
@@ -89,7 +92,7 @@ class Interior:
         """A k-d tree of :attr:`frame`, built once."""
         known = self.__dict__.get("_tree")
         if known is None:
-            known = cKDTree(self.frame)
+            known = cKDTree(self.frame, balanced_tree=False, compact_nodes=False)
             object.__setattr__(self, "_tree", known)  # a cache, not a field
         return known
 
@@ -133,8 +136,12 @@ def mirror_plane_of(vertices, left) -> tuple[float, bool]:
     step = max(1, len(vertices) // MIRROR_SAMPLES)
     sample = vertices[::step]
     mirrored = sample - 2.0 * ((sample @ left) - plane)[:, None] * left[None, :]
-    gap, _ = cKDTree(vertices).query(mirrored)
-    return plane, bool(size > 0 and np.median(gap) <= MIRROR_TOLERANCE * size)
+    limit = MIRROR_TOLERANCE * size
+    # Gaps beyond twice the tolerance come back infinite: the median of the gaps (the mean
+    # of the two middle ones for an even count) is within the tolerance just as often.
+    tree = cKDTree(vertices, balanced_tree=False, compact_nodes=False)
+    gap, _ = tree.query(mirrored, distance_upper_bound=2.0 * limit)
+    return plane, bool(size > 0 and np.median(gap) <= limit)
 
 
 def interior_of(grid, model, up, front) -> Interior:
@@ -156,14 +163,16 @@ def interior_of(grid, model, up, front) -> Interior:
     """
     axes = body_axes(up, front)
     voxels = np.asarray(grid.voxels, dtype=np.int64)
-    points = model.to_input(grid.centers_of(voxels))
+    points = model.to_input(grid.centers)
     h = float(model.length_to_input(grid.voxel_size))
     # The interior's box, one voxel of outside around it: depths, pieces and neighbours.
     lo = voxels.min(axis=0)
     cells = voxels - lo + 1
     box = np.zeros(tuple(cells.max(axis=0) + 2), dtype=bool)
     box[tuple(cells.T)] = True
-    depth = ndimage.distance_transform_edt(box)[tuple(cells.T)] * h
+    # The exact Euclidean distance transform (ndimage.distance_transform_edt's, bit for bit:
+    # the square root of the same integer), without its feature transform.
+    depth = np.sqrt(_squared_edt(box)[tuple(cells.T)].astype(np.float64)) * h
     plane_x, symmetric = mirror_plane_of(model.input_vertices, axes[0])
     local = points @ axes.T
     lo, hi = local.min(axis=0), local.max(axis=0)
@@ -173,31 +182,147 @@ def interior_of(grid, model, up, front) -> Interior:
     size = float((hi - lo).max()) + h
 
     n = len(voxels)
-    lookup = np.full(box.size, -1, dtype=np.int64)
-    flat = np.ravel_multi_index(tuple(cells.T), box.shape)
-    lookup[flat] = np.arange(n)
-    steps = np.ravel_multi_index(tuple((_OFFSETS + 1).T), box.shape) - \
-        np.ravel_multi_index((1, 1, 1), box.shape)
-    other = lookup[flat[:, None] + steps[None, :]]                  # (n, 13)
+    lookup = np.full(box.shape, -1, dtype=np.int64)
+    lookup[tuple(cells.T)] = np.arange(n)
     lengths = h * np.linalg.norm(_OFFSETS, axis=1)
-    rows, which = np.nonzero(other >= 0)
-    cols = other[rows, which]
-    costs = lengths[which] / (0.5 * (depth[rows] + depth[cols]))
-    pieces, count = ndimage.label(box, structure=np.ones((3, 3, 3), dtype=bool))
-    if count > 1:
-        rows, cols, costs = _bridge(points, rows, cols, costs, pieces[tuple(cells.T)] - 1,
-                                    count, h)
-    graph = coo_matrix((costs, (rows, cols)), shape=(n, n)).tocsr()
+    indptr, indices, costs, forward = _graph_csr(lookup, cells, _OFFSETS, lengths, depth)
+    graph = csr_matrix((costs, indices, indptr), shape=(n, n))
 
     centre = points.mean(axis=0)
     deep = np.flatnonzero(depth >= 0.5 * depth.max())
     core = int(deep[np.argmin(np.linalg.norm(points[deep] - centre, axis=1))])
-    _, predecessor = dijkstra(graph, directed=False, indices=core, return_predecessors=True)
+    _, predecessor = dijkstra(graph, directed=True, indices=core, return_predecessors=True)
+    if (predecessor < 0).sum() > 1:
+        # Pieces modelled apart: bridged, and the tree grown again.
+        pieces, count = ndimage.label(box, structure=np.ones((3, 3, 3), dtype=bool))
+        rows = np.repeat(np.arange(n), forward)
+        first = np.repeat(indptr[:-1], forward)
+        slot = first + np.arange(len(rows)) - np.repeat(np.cumsum(forward) - forward, forward)
+        rows, cols, costs = _bridge(points, rows, indices[slot], costs[slot],
+                                    pieces[tuple(cells.T)] - 1, count, h)
+        graph = coo_matrix((costs, (rows, cols)), shape=(n, n)).tocsr()
+        _, predecessor = dijkstra(graph, directed=False, indices=core,
+                                  return_predecessors=True)
     predecessor = np.asarray(predecessor, dtype=np.int64)
     arclength = _arclength(points, predecessor, core)
     return Interior(points=points, frame=frame, depth=depth, size=size, core=core,
                     predecessor=predecessor, arclength=arclength, axes=axes, origin=origin,
                     symmetric=symmetric, spacing=h)
+
+
+@kernel
+def _squared_edt(box):
+    """Squared Euclidean distance of every cell of the 3D boolean array ``box`` to the nearest
+    False cell (in cells; ``2**40`` where a line has none), exact in integers: the nearest
+    False cell along the first axis, then the lower envelope of parabolas along the second
+    and the third (Felzenszwalb and Huttenlocher 2012)."""
+    nx, ny, nz = box.shape
+    far = 1 << 40
+    out = np.empty((nx, ny, nz), dtype=np.int64)
+    for j in range(ny):
+        for k in range(nz):
+            last = -1
+            for i in range(nx):
+                if not box[i, j, k]:
+                    last = i
+                out[i, j, k] = i - last if last >= 0 else far
+            last = -1
+            for i in range(nx - 1, -1, -1):
+                if not box[i, j, k]:
+                    last = i
+                if last >= 0:
+                    d = last - i
+                    if d < out[i, j, k]:
+                        out[i, j, k] = d
+            for i in range(nx):
+                d = out[i, j, k]
+                out[i, j, k] = d * d if d < far else far
+    longest = max(nx, ny, nz)
+    f = np.empty(longest, dtype=np.int64)
+    v = np.empty(longest, dtype=np.int64)
+    z = np.empty(longest + 1, dtype=np.float64)
+    for axis in (1, 2):
+        n = ny if axis == 1 else nz
+        lines_a = nx
+        lines_b = nz if axis == 1 else ny
+        for a in range(lines_a):
+            for b in range(lines_b):
+                for q in range(n):
+                    f[q] = out[a, q, b] if axis == 1 else out[a, b, q]
+                k = 0
+                v[0] = 0
+                z[0] = -np.inf
+                z[1] = np.inf
+                for q in range(1, n):
+                    if f[q] >= far:
+                        continue
+                    if f[v[0]] >= far:
+                        v[0] = q
+                        continue
+                    s = ((f[q] + q * q) - (f[v[k]] + v[k] * v[k])) / (2.0 * (q - v[k]))
+                    while s <= z[k]:
+                        k -= 1
+                        s = ((f[q] + q * q) - (f[v[k]] + v[k] * v[k])) / (2.0 * (q - v[k]))
+                    k += 1
+                    v[k] = q
+                    z[k] = s
+                    z[k + 1] = np.inf
+                k = 0
+                for q in range(n):
+                    while z[k + 1] < q:
+                        k += 1
+                    if f[v[k]] >= far:
+                        d = far
+                    else:
+                        d = (q - v[k]) * (q - v[k]) + f[v[k]]
+                    if axis == 1:
+                        out[a, q, b] = d
+                    else:
+                        out[a, b, q] = d
+    return out
+
+
+@kernel
+def _graph_csr(lookup, cells, offsets, lengths, depth):
+    """The interior's graph as CSR arrays, each edge in both directions, costing ``length /
+    mean depth``: each voxel's row lists its neighbours at the 13 forward ``offsets``, then
+    those at the 13 backward ones, each part by ascending index (the order in which
+    ``dijkstra(..., directed=False)`` scans the forward graph's row and then its transpose's,
+    so a directed search on these rows takes the same steps). ``forward``: how many of each
+    row's entries are forward edges."""
+    n = cells.shape[0]
+    m = offsets.shape[0]
+    indptr = np.zeros(n + 1, dtype=np.int64)
+    forward = np.zeros(n, dtype=np.int64)
+    indices = np.empty(2 * m * n, dtype=np.int64)
+    data = np.empty(2 * m * n, dtype=np.float64)
+    e = 0
+    for r in range(n):
+        for sign in (1, -1):
+            start = e
+            for step in range(m):
+                # Backward offsets last to first: their neighbours come ascending too.
+                o = step if sign == 1 else m - 1 - step
+                c = lookup[cells[r, 0] + sign * offsets[o, 0], cells[r, 1] + sign * offsets[o, 1],
+                           cells[r, 2] + sign * offsets[o, 2]]
+                if c >= 0:
+                    # The forward edge's cost, its two ends in the same order both ways.
+                    if sign == 1:
+                        cost = lengths[o] / (0.5 * (depth[r] + depth[c]))
+                    else:
+                        cost = lengths[o] / (0.5 * (depth[c] + depth[r]))
+                    slot = e
+                    while slot > start and indices[slot - 1] > c:
+                        indices[slot] = indices[slot - 1]
+                        data[slot] = data[slot - 1]
+                        slot -= 1
+                    indices[slot] = c
+                    data[slot] = cost
+                    e += 1
+            if sign == 1:
+                forward[r] = e - start
+        indptr[r + 1] = e
+    return indptr, indices[:e].copy(), data[:e].copy(), forward
 
 
 def _bridge(points, rows, cols, costs, label, count, h):
@@ -248,9 +373,9 @@ def _arclength(points, predecessor, core):
     return out
 
 
-@dataclass(frozen=True, eq=False)
-class End:
-    """A limb end: its voxel, where its branch leaves a longer one, and the branch's length."""
+class End(NamedTuple):
+    """A limb end: its voxel, where its branch leaves a longer one, and the branch's length
+    (a named tuple: a body has a thousand of them, made in a loop)."""
 
     voxel: int
     joint: int
@@ -271,31 +396,45 @@ def limb_ends(interior: Interior, min_branch: float = MIN_BRANCH) -> list:
     list of End
     """
     arc = interior.arclength
-    pred = interior.predecessor.tolist()
     order = np.flatnonzero(np.isfinite(arc))
-    order = order[np.argsort(-arc[order], kind="stable")].tolist()
-    arc_list = arc.tolist()
-    best = [-1] * len(arc_list)
-    branches = []
+    order = order[np.argsort(-arc[order], kind="stable")]
+    leaf, joint = _branches(order, interior.predecessor, arc)
+    length = arc[leaf] - arc[joint]
+    keep = np.flatnonzero(length >= min_branch * interior.size)
+    keep = keep[np.lexsort((leaf[keep], -arc[leaf[keep]]))]
+    return [End(voxel, at, size) for voxel, at, size in
+            zip(leaf[keep].tolist(), joint[keep].tolist(), length[keep].tolist())]
+
+
+@kernel
+def _branches(order, predecessor, arc):
+    """The tree's branches (see :func:`limb_ends`): ``(leaf, joint)`` arrays, one per leaf, in
+    the order they end. ``order``: the reached voxels, farthest first."""
+    best = np.full(len(arc), -1, dtype=np.int64)
+    leaf = np.empty(len(order), dtype=np.int64)
+    joint = np.empty(len(order), dtype=np.int64)
+    e = 0
     for v in order:
         if best[v] < 0:
             best[v] = v
-        p = pred[v]
+        p = predecessor[v]
         if p < 0:
-            branches.append((best[v], v))
+            leaf[e] = best[v]
+            joint[e] = v
+            e += 1
             continue
         if best[p] < 0:
             best[p] = best[v]
-        elif arc_list[best[v]] > arc_list[best[p]]:
-            branches.append((best[p], p))
+        elif arc[best[v]] > arc[best[p]]:
+            leaf[e] = best[p]
+            joint[e] = p
+            e += 1
             best[p] = best[v]
         else:
-            branches.append((best[v], p))
-    limit = min_branch * interior.size
-    ends = [End(voxel=int(leaf), joint=int(joint), length=float(arc_list[leaf] - arc_list[joint]))
-            for leaf, joint in branches if arc_list[leaf] - arc_list[joint] >= limit]
-    ends.sort(key=lambda e: (-arc_list[e.voxel], e.voxel))
-    return ends
+            leaf[e] = best[v]
+            joint[e] = p
+            e += 1
+    return leaf[:e].copy(), joint[:e].copy()
 
 
 #: Two limbs' paths meet where one comes within this many voxels of the other or of the mirror
