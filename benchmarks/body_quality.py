@@ -172,26 +172,139 @@ def measure(skeleton, entry: dict) -> dict:
     return row
 
 
-def crossvalidate(models, entries, prepared) -> dict:
-    """Per model, the rules' and the body stage's metrics; the body stage's tables fitted on
-    the other packs' rigs only (leave one pack out)."""
-    from forcerig.body.placing import place_by_anatomy
+def placements(entry: dict, item: dict, tables: dict) -> dict:
+    """The body stage's skeleton of one model in each joint mode
+    (:data:`forcerig.body.tables.JOINT_MODES`), with ``tables``; ``{}`` for a body it does not
+    place."""
+    from forcerig.body.placing import (MERGE_GAP, PLACED_PLANS, place_by_anatomy,
+                                       rules_with_roles, with_rules_joints)
 
-    out = {"rules": [None] * len(models), "body": [None] * len(models)}
+    if item["body"].plan not in PLACED_PLANS:
+        return {}
+    rules = entry["skeleton"]
+    placed = place_by_anatomy(entry["field"].model, entry["field"], rules, item["body"],
+                              tables=tables, interior=item["interior"], mode="anatomy")
+    return {"anatomy": placed, "rules": rules_with_roles(placed, rules),
+            "both": with_rules_joints(placed, rules, MERGE_GAP * item["interior"].size)}
+
+
+def j2j(skeleton, entry: dict) -> float:
+    """CD-J2J against the artist's deforming joints (as :func:`measure` gives it)."""
+    from forcerig.evaluate.metrics import bbox_scale, cd_j2j
+
+    return cd_j2j(np.asarray(skeleton.positions), np.asarray(entry["reference"].positions),
+                  scale=bbox_scale(entry["vertices"]))
+
+
+def inner_scores(models, entries, prepared, packs, progress=True) -> dict:
+    """For every pair of source packs, the CD-J2J of each of their models in each joint mode
+    with tables fitted on the *other* packs (neither of the two): ``{(pack_a, pack_b): {model:
+    {mode: cd}}}``, pairs sorted. What the joint modes are chosen on for a held-out pack, so
+    that neither the tables nor the choice ever saw it."""
+    out = {}
+    clock = time.perf_counter()
+    pairs = [(a, b) for k, a in enumerate(packs) for b in packs[k + 1:]]
+    for n, (a, b) in enumerate(pairs):
+        inside = [i for i, m in enumerate(models) if m[2] in (a, b)]
+        tables = fit(prepared, [i for i, m in enumerate(models) if m[2] not in (a, b)])
+        cell = {}
+        for i in inside:
+            cell[i] = {mode: j2j(sk, entries[i]) for mode, sk in
+                       placements(entries[i], prepared[i], tables).items()}
+        out[(a, b)] = cell
+        if progress:
+            print(f"\r  inner folds {n + 1}/{len(pairs)} {time.perf_counter() - clock:6.1f}s",
+                  end="", file=sys.stderr, flush=True)
+    if progress:
+        print(file=sys.stderr)
+    return out
+
+
+def chosen_joints(models, prepared, inner, held_out: str) -> dict:
+    """The joint mode per found plan for the pack ``held_out``: the lowest median CD-J2J over
+    the other packs' models, each scored with tables fitted without its pack and
+    ``held_out`` (:func:`inner_scores`)."""
+    from forcerig.body.tables import choose_joints
+
+    scores: dict = {}
+    for i, m in enumerate(models):
+        if m[2] == held_out:
+            continue
+        cell = inner[tuple(sorted((held_out, m[2])))].get(i, {})
+        if cell:
+            scores.setdefault(prepared[i]["body"].plan, []).append(cell)
+    return choose_joints(scores)
+
+
+def held_out_joints(models, entries, prepared) -> dict:
+    """The joint modes chosen on every model (:func:`forcerig.body.tables.choose_joints`),
+    each scored with tables fitted on the other packs: what the shipped tables carry."""
+    from forcerig.body.tables import choose_joints
+
+    scores: dict = {}
+    for pack in sorted({m[2] for m in models}):
+        tables = fit(prepared, [i for i, m in enumerate(models) if m[2] != pack])
+        for i in [i for i, m in enumerate(models) if m[2] == pack]:
+            cell = {mode: j2j(sk, entries[i]) for mode, sk in
+                    placements(entries[i], prepared[i], tables).items()}
+            if cell:
+                scores.setdefault(prepared[i]["body"].plan, []).append(cell)
+    return choose_joints(scores)
+
+
+def crossvalidate(models, entries, prepared, progress=True) -> dict:
+    """Per model, the rules' and the body stage's metrics; the body stage's tables fitted on
+    the other packs' rigs only and its joint mode per plan chosen on them only (leave one pack
+    out, the choice nested: :func:`chosen_joints`). ``modes`` holds each model's CD-J2J in
+    every joint mode with its held-out tables, ``chosen`` each pack's choice."""
+    from forcerig.body.tables import JOINT_MODES
+
+    out = {"rules": [None] * len(models), "body": [None] * len(models),
+           "modes": [None] * len(models), "chosen": {}}
     packs = sorted({m[2] for m in models})
+    inner = inner_scores(models, entries, prepared, packs, progress=progress)
     for pack in packs:
         test = [i for i, m in enumerate(models) if m[2] == pack]
         tables = fit(prepared, [i for i, m in enumerate(models) if m[2] != pack])
+        chosen = chosen_joints(models, prepared, inner, pack)
+        out["chosen"][pack] = chosen
         for i in test:
             e, item = entries[i], prepared[i]
             rules = e["skeleton"]
             out["rules"][i] = measure(rules, e)
-            placed = place_by_anatomy(e["field"].model, e["field"], rules, item["body"],
-                                      tables=tables, interior=item.get("interior"))
+            made = placements(e, item, tables)
+            out["modes"][i] = {mode: j2j(sk, e) for mode, sk in made.items()}
+            mode = chosen.get(item["body"].plan, chosen.get("*", JOINT_MODES[0]))
+            placed = made.get(mode, rules)
             row = measure(placed, e)
             row["roles"] = role_accuracy(placed, e, item["roles"], item["plan"])
+            row["mode"] = mode if made else None
             out["body"][i] = row
     return out
+
+
+def mode_table(models, results) -> str:
+    """Median CD-J2J per true plan of each fixed joint mode (held-out tables), beside the
+    rules and the learned choice."""
+    from forcerig.body.tables import JOINT_MODES
+
+    lines = ["| plan | models | rules | " + " | ".join(JOINT_MODES) + " | chosen (modes used) |",
+             "|---|---:|---:|" + "---:|" * len(JOINT_MODES) + "---|"]
+    for scope in sorted({m[3] for m in models}) + ["all"]:
+        idx = [i for i, m in enumerate(models) if scope in ("all", m[3])]
+        cells = [f"{np.median([results['rules'][i]['cd_j2j'] for i in idx]):.4f}"]
+        for mode in JOINT_MODES:
+            values = [results["modes"][i].get(mode, results["rules"][i]["cd_j2j"])
+                      for i in idx]
+            cells.append(f"{np.median(values):.4f}")
+        used: dict = {}
+        for i in idx:
+            used[results["body"][i]["mode"] or "rules (not placed)"] = \
+                used.get(results["body"][i]["mode"] or "rules (not placed)", 0) + 1
+        chosen = f"{np.median([results['body'][i]['cd_j2j'] for i in idx]):.4f} (" + \
+            ", ".join(f"{k} {v}" for k, v in sorted(used.items())) + ")"
+        lines.append(f"| {scope} | {len(idx)} | " + " | ".join(cells) + f" | {chosen} |")
+    return "\n".join(lines)
 
 
 def summary(models, prepared, results) -> dict:
@@ -279,6 +392,17 @@ def main(argv=None) -> int:
     print(table(s))
     print()
     print("\n".join(targets(s)))
+    print("\nCD-J2J per joint mode (median, held-out tables; 'chosen': the mode learned per "
+          "found plan on the other packs):\n")
+    print(mode_table(models, results))
+    final = {}
+    for chosen in results["chosen"].values():
+        for plan, mode in chosen.items():
+            final.setdefault(plan, {}).setdefault(mode, 0)
+            final[plan][mode] += 1
+    print("\nmodes chosen over the packs: " + "; ".join(
+        f"{plan}: " + ", ".join(f"{m} {n}" for m, n in sorted(v.items()))
+        for plan, v in sorted(final.items())))
     if args.json:
         rows = []
         for i, m in enumerate(models):
@@ -286,6 +410,9 @@ def main(argv=None) -> int:
             for label in ("rules", "body"):
                 row[label] = {k: float(results[label][i][k]) for k, _, _ in KEYS}
             row["roles"] = [int(v) for v in results["body"][i]["roles"]]
+            row["mode"] = results["body"][i]["mode"]
+            row["modes"] = results["modes"][i]
+            row["found_plan"] = prepared[i]["found_plan"]
             rows.append(row)
         with open(args.json, "w", encoding="utf-8") as handle:
             json.dump({"summary": s, "models": rows}, handle, indent=1)

@@ -8,7 +8,10 @@ The rigs are those of :mod:`body_data` (the four ``rigged*`` folders, their fiel
 roles of the artist's joints read from their names (:func:`forcerig.body.names.roles_of`), the
 plans those of ``benchmarks/body_plans.json`` and the orientation the rigs' own (as in
 :mod:`body_quality`, which scores tables fitted the same way on the other packs only).
-``forcerig train --body-tables`` does the same from a studio's folder of rigs.
+The joint mode of each plan (``joints``: the structure placed by anatomy, the curve skeleton
+with roles, or both: :func:`forcerig.body.tables.choose_joints`) is chosen on every rig scored
+with the tables of the other packs. ``forcerig train --body-tables`` relearns the proportions
+from a studio's folder of rigs and keeps the shipped joint modes.
 """
 
 from __future__ import annotations
@@ -37,6 +40,9 @@ def main(argv=None) -> int:
     entries = body_data.entries(models)
     prepared = body_quality.prepare(models, entries)
     tables = body_quality.fit(prepared, range(len(models)))
+    # How each plan's joints are made: chosen on every rig scored with the other packs'
+    # tables (body_quality.py scores the same choice made on the other packs only).
+    tables["joints"] = body_quality.held_out_joints(models, entries, prepared)
     used = [f"{m[0]}/{m[1]} ({m[3]})" for m, p in zip(models, prepared) if "rows" in p]
     tables["meta"] = {"rigs": len(used), "source": "../shared/data rigged*", "models": used}
     save_tables(tables, args.output)

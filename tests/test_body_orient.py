@@ -4,6 +4,7 @@ several orientations; forced plans; the options; ``--body generic`` is today's p
 from __future__ import annotations
 
 import os
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -18,7 +19,7 @@ from forcerig.body.plan import LimbCensus, check_plan, classify
 from forcerig.cli import main
 from forcerig.core.errors import OptionError
 from forcerig.core.options import make_options, parse_axis
-from forcerig.pipeline import skeleton_with
+from forcerig.pipeline import field_with, skeleton_with, skeletonize
 from forcerig.voxels.refine import binding_grid
 
 
@@ -70,7 +71,12 @@ def turned(mesh, rotation: Rotation):
 
 
 def body_of(mesh, **kwargs):
-    made = skeleton_with((mesh.vertices, mesh.faces), make_options())
+    """The model, its field and its curve skeleton (stages 1-13: what ``rig()`` gives
+    find_body), and the body found."""
+    options = make_options()
+    field = field_with((mesh.vertices, mesh.faces), options)
+    made = SimpleNamespace(model=field.model, field=field,
+                           skeleton=skeletonize(field, options.skeleton))
     return made, find_body(made.model, made.field, made.skeleton, **kwargs)
 
 

@@ -292,6 +292,8 @@ def test_forcerig_train_body_learns_the_tables_of_a_studios_rigs(tmp_path, monke
     body = Body(plan="humanoid", confidence=1.0, up=UP_Y, front=FRONT_Z)
     rows = training_rows(body_interior(model, field, body), "humanoid", roles, positions)
     assert tables["plans"] == fit_tables({"humanoid": [rows]})["plans"]
+    # The joint modes are the shipped ones (chosen on whole rigs under cross-validation).
+    assert tables["joints"] == load_tables()["joints"]
     # A rig reads them back: its mirror-symmetric joints where the studio's rig has them.
     skeleton = place_by_anatomy(model, field, None, body,
                                 tables=str(tmp_path / "tables.json"))
@@ -309,3 +311,95 @@ def test_forcerig_train_body_refuses_plan_without_body(tmp_path, monkeypatch, ca
     assert main(["train", "--plan", "humanoid", "studio", "-o", "t.json"]) == 2
     assert "--plan goes with --body" in capsys.readouterr().err
     assert not (tmp_path / "t.json").exists()
+
+
+def _chain(points, parents, roles=None):
+    from forcerig.body.placing import _skeleton
+
+    points = np.asarray(points, dtype=np.float64)
+    n = len(points)
+    return _skeleton(points, parents, roles if roles is not None else (None,) * n,
+                     np.arange(n, dtype=np.float64), np.full(n, 7.0))
+
+
+def test_rules_with_roles_gives_each_role_to_the_nearest_curve_joint_once():
+    from forcerig.body.placing import rules_with_roles
+
+    placed = _chain([(0, 0, 0), (0, 1, 0), (0, 1.1, 0)], [-1, 0, 1], ("hips", "spine", "chest"))
+    rules = _chain([(0, 0.05, 0), (0, 0.5, 0), (0, 1.02, 0), (0, 2, 0)], [-1, 0, 1, 2])
+    out = rules_with_roles(placed, rules)
+    # The curve joints, parents, depths and forces are kept; spine takes the joint at 1.02
+    # (0.02 away), chest the nearest one left (at 0.5; 2.0 is farther).
+    assert np.array_equal(out.positions, rules.positions)
+    assert np.array_equal(out.parents, rules.parents)
+    assert np.array_equal(out.surface_distance, rules.surface_distance)
+    assert np.array_equal(out.force, rules.force)
+    assert out.roles == ("hips", "chest", "spine", None)
+    assert [tuple(e) for e in out.edges] == [(0, 1), (1, 2), (2, 3)]
+
+
+def test_with_rules_joints_adds_the_far_curve_joints_as_one_tree():
+    from forcerig.body.placing import with_rules_joints
+
+    placed = _chain([(0, 0, 0), (0, 1, 0), (1, 1, 0)], [-1, 0, 1], ("hips", "spine", "hand.L"))
+    # Curve: a root near the hips, a joint near the spine, then a tail of two joints far from
+    # the structure (its first hangs from a dropped curve joint: from the spine, the placed
+    # joint nearest that one), and a far curve root's child.
+    rules = _chain([(0, 0.01, 0), (0, 0.98, 0), (0, 2.0, 0), (0, 3.0, 0)], [-1, 0, 1, 2])
+    out = with_rules_joints(placed, rules, gap=0.1)
+    assert out.n_joints == 5
+    assert np.array_equal(out.positions[:3], placed.positions)
+    assert np.array_equal(out.positions[3:], rules.positions[2:])
+    assert out.parents.tolist() == [-1, 0, 1, 1, 3]
+    assert out.roles == ("hips", "spine", "hand.L", None, None)
+    assert out.surface_distance.tolist() == [0.0, 1.0, 2.0, 2.0, 3.0]
+    # Nothing beyond the gap: the placed skeleton itself.
+    assert with_rules_joints(placed, rules, gap=10.0) is placed
+    # A kept curve root hangs from the placed joint nearest it.
+    far_root = _chain([(2, 1, 0), (0, 0.01, 0)], [-1, 0])
+    joined = with_rules_joints(placed, far_root, gap=0.1)
+    assert joined.parents.tolist() == [-1, 0, 1, 2]
+
+
+def test_choose_joints_takes_the_lowest_median_regret_per_plan():
+    from forcerig.body.tables import choose_joints
+
+    # Anatomy has the lower median (0.031 against 0.032), but rig by rig "both" is at most
+    # 0.002 from the best while anatomy loses 0.001 and 0.03: median regrets 0.001 and 0.
+    rigs = [{"anatomy": 0.030, "rules": 0.05, "both": 0.032},
+            {"anatomy": 0.031, "rules": 0.05, "both": 0.030},
+            {"anatomy": 0.070, "rules": 0.05, "both": 0.040}]
+    assert np.median([r["anatomy"] for r in rigs]) < np.median([r["both"] for r in rigs])
+    rigs = rigs + rigs[1:]                                   # five rigs: a choice of its own
+    assert choose_joints({"humanoid": rigs}) == {"humanoid": "both", "*": "both"}
+    # Ties go to the first mode; rigs lacking a mode are left out; a plan with fewer than
+    # five rigs gets the choice over all rigs ("*").
+    tie = [{"anatomy": 0.1, "rules": 0.1, "both": 0.1}] * 5
+    few = [{"anatomy": 0.2, "rules": 0.1, "both": 0.3}] * 4
+    assert choose_joints({"quadruped": tie, "winged": [{"rules": 0.1}]}) == \
+        {"quadruped": "anatomy", "*": "anatomy"}
+    assert choose_joints({"limbless": few}) == {"*": "rules"}
+    assert choose_joints({"limbless": few, "humanoid": rigs}) == {"humanoid": "both",
+                                                                "*": "both"}
+
+
+def test_joint_modes_from_the_tables_reach_the_placement(human, human_tables):
+    from forcerig.body.placing import joints_mode
+
+    model, body = human
+    tables = fit_tables({}, joints={"humanoid": "rules"})
+    assert tables["joints"] == {"humanoid": "rules"}
+    assert joints_mode(tables, "humanoid") == "rules"
+    assert joints_mode(tables, "quadruped") == "anatomy"
+    assert joints_mode({"joints": {"humanoid": "nonsense"}}, "humanoid") == "anatomy"
+    assert joints_mode({"joints": {"*": "both", "humanoid": "rules"}}, "winged") == "both"
+    curve = _chain([(0.0, 0.9, 0.0), (0.0, 1.7, 0.0), (0.0, 3.0, 0.0)], [-1, 0, 1])
+    anatomy = place_by_anatomy(model, None, curve, body, tables=human_tables)
+    with_rules = dict(human_tables, joints={"humanoid": "rules"})
+    as_rules = place_by_anatomy(model, None, curve, body, tables=with_rules)
+    assert np.array_equal(as_rules.positions, curve.positions)
+    assert set(as_rules.roles) == {"hips", "head", "neck"}   # each to its nearest curve joint
+    both = place_by_anatomy(model, None, curve, body, tables=human_tables, mode="both")
+    assert both.n_joints == anatomy.n_joints + 1             # only the joint above the head
+    assert np.array_equal(both.positions[:anatomy.n_joints], anatomy.positions)
+    assert np.array_equal(both.positions[-1], curve.positions[2])

@@ -20,10 +20,21 @@ from ..voxels.refine import binding_grid
 from .anatomy import limb_paths, place_roles, role_rows
 from .limbs import interior_of
 from .names import read_plan, roles_of
-from .tables import fit_tables, load_tables, plan_table
+from .tables import JOINT_MODES, fit_tables, load_tables, plan_table
 
 #: Plans the stage places; the others keep the curve skeleton.
 PLACED_PLANS = ("humanoid", "quadruped", "winged", "multilegged", "limbless")
+
+# How a plan's joints are made (:data:`forcerig.body.tables.JOINT_MODES`, the tables'
+# ``joints``, chosen per plan by :func:`forcerig.body.tables.choose_joints`): ``anatomy``, the
+# plan's structure placed by anatomy; ``rules``, the curve skeleton's joints as they are, each
+# role given to the curve joint nearest where anatomy puts it; ``both``, the placed structure
+# plus the curve skeleton's joints farther than :data:`MERGE_GAP` from all of its joints
+# (ears, jaws, fins, extra tail joints the structure has no role for), unnamed.
+
+#: ``both`` keeps the curve joints farther than this from every placed joint, as a fraction
+#: of the body's size (the issue's role tolerance, 0.05 of the longest side; fixed, not fitted).
+MERGE_GAP = 0.05
 
 
 def body_interior(model, field, body):
@@ -38,7 +49,7 @@ def body_interior(model, field, body):
 
 
 def place_by_anatomy(model, field, skeleton: Skeleton, body, *, tables=None,
-                     interior=None) -> Skeleton:
+                     interior=None, mode=None) -> Skeleton:
     """Joints where the anatomy puts them, in the structure of the body's plan.
 
     Parameters
@@ -46,8 +57,9 @@ def place_by_anatomy(model, field, skeleton: Skeleton, body, *, tables=None,
     model : Model
     field : ForceField or None
         The rig's force field (its grid and refined thin parts); None voxelises the model.
-    skeleton : Skeleton
-        Today's curve skeleton (returned as is for a plan not in :data:`PLACED_PLANS`).
+    skeleton : Skeleton or None
+        Today's curve skeleton (returned as is for a plan not in :data:`PLACED_PLANS`); None
+        places the plan's structure alone (``anatomy``, whatever the mode).
     body : Body or None
         Plan and orientation (``up``, ``front`` in the input's frame); None or ``generic``
         returns ``skeleton`` unchanged.
@@ -56,14 +68,19 @@ def place_by_anatomy(model, field, skeleton: Skeleton, body, *, tables=None,
         file; default the shipped ones.
     interior : Interior, optional
         Already computed by :func:`body_interior` (the training and the benchmarks reuse it).
+    mode : str, optional
+        One of :data:`JOINT_MODES`; default the tables' choice for the plan
+        (:func:`joints_mode`).
 
     Returns
     -------
     Skeleton
-        Positions in the input's coordinates, parents following the plan's structure (root
-        first), ``roles`` one per joint, ``names`` the roles (placeholders), ``edges`` the
-        bones (lower index first), ``surface_distance`` the depth of each joint's voxel,
-        ``force`` NaN.
+        Positions in the input's coordinates, ``roles`` one per joint (None for a curve joint
+        without one), ``names`` the roles (placeholders), ``edges`` the bones (lower index
+        first). ``anatomy``: parents following the plan's structure (root first),
+        ``surface_distance`` the depth of each joint's voxel, ``force`` NaN; ``rules``: the
+        curve skeleton with roles (:func:`rules_with_roles`); ``both``: the placed structure
+        and the curve joints beyond :data:`MERGE_GAP` (:func:`with_rules_joints`).
     """
     if body is None or body.plan not in PLACED_PLANS:
         return skeleton
@@ -72,12 +89,118 @@ def place_by_anatomy(model, field, skeleton: Skeleton, body, *, tables=None,
     roles, parents, positions = place_roles(interior, body.plan, plan_table(tables, body.plan))
     _, nearest = interior.tree.query(interior.to_frame(positions))
     depth = interior.depth[nearest]
+    placed = _skeleton(positions, parents, roles, depth, np.full(len(roles), np.nan))
+    mode = mode if mode is not None else joints_mode(tables, body.plan)
+    if skeleton is None:
+        return placed
+    if mode == "rules":
+        return rules_with_roles(placed, skeleton)
+    if mode == "both":
+        return with_rules_joints(placed, skeleton, MERGE_GAP * interior.size)
+    return placed
+
+
+def joints_mode(tables: dict, plan: str) -> str:
+    """How ``plan``'s joints are made (:data:`JOINT_MODES`): the tables' ``joints`` entry for
+    the plan, else their ``"*"`` entry (the choice over all rigs), else ``anatomy``."""
+    joints = tables.get("joints", {})
+    mode = joints.get(plan, joints.get("*", "anatomy"))
+    return mode if mode in JOINT_MODES else "anatomy"
+
+
+def _skeleton(positions, parents, roles, depth, force) -> Skeleton:
+    parents = np.asarray(parents, dtype=np.int64)
     child = np.flatnonzero(parents >= 0)
     edges = np.sort(np.stack([parents[child], child], axis=1), axis=1).astype(np.int64)
-    return Skeleton(positions=read_only(positions), parents=read_only(parents),
-                    names=tuple(roles), surface_distance=read_only(depth),
-                    force=read_only(np.full(len(roles), np.nan)),
+    return Skeleton(positions=read_only(np.asarray(positions, dtype=np.float64)),
+                    parents=read_only(parents),
+                    names=tuple(r if r is not None else f"joint_{j:02d}"
+                                for j, r in enumerate(roles)),
+                    surface_distance=read_only(np.asarray(depth, dtype=np.float64)),
+                    force=read_only(np.asarray(force, dtype=np.float64)),
                     edges=read_only(edges.reshape(-1, 2)), roles=tuple(roles))
+
+
+def rules_with_roles(placed: Skeleton, rules: Skeleton) -> Skeleton:
+    """The curve skeleton ``rules`` as it is (positions, parents, depths, forces), each role
+    of ``placed`` given to the curve joint nearest it: pairs taken nearest first, one role per
+    joint (the roles left over have no joint).
+
+    Parameters
+    ----------
+    placed : Skeleton
+        The plan's structure placed by anatomy (:func:`place_by_anatomy`), with ``roles``.
+    rules : Skeleton
+        The curve skeleton.
+
+    Returns
+    -------
+    Skeleton
+        ``rules`` with ``roles`` (None for joints given none) and the roles as names.
+    """
+    ours = np.asarray(placed.positions, dtype=np.float64)
+    theirs = np.asarray(rules.positions, dtype=np.float64)
+    gap = np.linalg.norm(ours[:, None, :] - theirs[None, :, :], axis=2)
+    order = np.argsort(gap, axis=None, kind="stable")
+    roles: list = [None] * len(theirs)
+    taken = np.zeros(len(ours), dtype=bool)
+    for flat in order.tolist():
+        i, j = divmod(flat, len(theirs))
+        if taken[i] or roles[j] is not None:
+            continue
+        roles[j] = placed.roles[i]
+        taken[i] = True
+        if taken.all():
+            break
+    return _skeleton(theirs, rules.parents, roles, rules.surface_distance, rules.force)
+
+
+def with_rules_joints(placed: Skeleton, rules: Skeleton, gap: float) -> Skeleton:
+    """The placed structure plus the curve skeleton's joints farther than ``gap`` (input
+    units) from all of its joints, without roles.
+
+    A kept curve joint hangs from its curve parent when that is kept too, else from the placed
+    joint nearest that parent (the nearest to the joint itself for the curve root), so the
+    result is one tree rooted at the placed root.
+
+    Parameters
+    ----------
+    placed : Skeleton
+        The plan's structure placed by anatomy, root first.
+    rules : Skeleton
+        The curve skeleton.
+    gap : float
+
+    Returns
+    -------
+    Skeleton
+        ``placed``'s joints first (unchanged), then the kept curve joints in their order.
+    """
+    ours = np.asarray(placed.positions, dtype=np.float64)
+    theirs = np.asarray(rules.positions, dtype=np.float64)
+    dist = np.linalg.norm(theirs[:, None, :] - ours[None, :, :], axis=2)
+    nearest = np.argmin(dist, axis=1)
+    keep = np.flatnonzero(dist.min(axis=1) > gap)
+    if not len(keep):
+        return placed
+    index = np.full(len(theirs), -1, dtype=np.int64)
+    index[keep] = len(ours) + np.arange(len(keep))
+    curve_parents = np.asarray(rules.parents, dtype=np.int64)
+    parents = []
+    for j in keep.tolist():
+        p = int(curve_parents[j])
+        if p < 0:
+            parents.append(int(nearest[j]))
+        elif index[p] >= 0:
+            parents.append(int(index[p]))
+        else:
+            parents.append(int(nearest[p]))
+    return _skeleton(np.concatenate([ours, theirs[keep]]),
+                     np.concatenate([np.asarray(placed.parents, dtype=np.int64), parents]),
+                     tuple(placed.roles) + (None,) * len(keep),
+                     np.concatenate([placed.surface_distance,
+                                     np.asarray(rules.surface_distance)[keep]]),
+                     np.concatenate([placed.force, np.asarray(rules.force)[keep]]))
 
 
 def training_rows(interior, plan: str, roles, positions) -> dict:

@@ -28,7 +28,62 @@ SHIPPED = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
                        "body.json")
 
 
-def fit_tables(rows_by_plan: dict, meta: dict | None = None) -> dict:
+#: The joint modes a plan's ``joints`` entry may name, in the order ties go
+#: (:data:`forcerig.body.placing.JOINT_MODES`).
+JOINT_MODES = ("anatomy", "rules", "both")
+
+
+#: A plan's joint mode is chosen on its own rigs when it has at least this many; else the
+#: choice over all rigs (``"*"``) stands for it: a median regret of one or two rigs is no
+#: evidence (a plan found on one rig of the training packs).
+MIN_CHOICE_RIGS = 5
+
+
+def _least_regret(rigs) -> tuple:
+    rows = np.array([[rig[m] for m in JOINT_MODES] for rig in rigs
+                     if all(m in rig for m in JOINT_MODES)], dtype=np.float64)
+    if not len(rows):
+        return None, 0
+    regret = np.median(rows - rows.min(axis=1, keepdims=True), axis=0)
+    return JOINT_MODES[int(np.argmin(regret))], len(rows)
+
+
+def choose_joints(scores: dict) -> dict:
+    """Per plan, the joint mode with the lowest median *regret* over the rigs: a rig's regret
+    in a mode is its score there (CD-J2J against the artist's rig) minus its best mode's.
+
+    A paired comparison: two modes whose medians lie close (the placed structure and the
+    structure with the curve's extra joints, on humanoids) are told apart rig by rig, not by
+    two medians of different rigs that flip with which packs are left out. A plan with fewer
+    than :data:`MIN_CHOICE_RIGS` rigs gets no entry of its own: the choice over all rigs,
+    ``"*"``, stands for it.
+
+    Parameters
+    ----------
+    scores : dict of str to list of dict of str to float
+        Per plan (the plan the body stage found on each rig), one ``{mode: score}`` per rig,
+        each measured with tables not fitted on that rig's source; a rig lacking a mode is
+        left out of the choice.
+
+    Returns
+    -------
+    dict of str to str
+        Plan (and ``"*"``) to mode; ties go to the mode first in :data:`JOINT_MODES`.
+    """
+    out = {}
+    pooled = []
+    for plan, rigs in sorted(scores.items()):
+        pooled += list(rigs)
+        mode, n = _least_regret(rigs)
+        if mode is not None and n >= MIN_CHOICE_RIGS:
+            out[plan] = mode
+    mode, _ = _least_regret(pooled)
+    if mode is not None:
+        out["*"] = mode
+    return out
+
+
+def fit_tables(rows_by_plan: dict, meta: dict | None = None, joints: dict | None = None) -> dict:
     """The tables from training rows.
 
     Parameters
@@ -37,12 +92,16 @@ def fit_tables(rows_by_plan: dict, meta: dict | None = None) -> dict:
         Per plan, one :func:`forcerig.body.anatomy.role_rows` result per training rig.
     meta : dict, optional
         Stored as is (what the tables were trained on).
+    joints : dict of str to str, optional
+        Per plan, how its joints are made (:func:`choose_joints`); stored as ``joints`` when
+        given (a plan without one is placed by anatomy).
 
     Returns
     -------
     dict
-        ``{"format", "meta", "plans": {plan: {role: {"u", "offset", "place", "n"}}}}``; ``u``
-        and ``offset`` are None for a role never found on its limb.
+        ``{"format", "meta", "plans": {plan: {role: {"u", "offset", "place", "n"}}}}`` and
+        ``joints`` when given; ``u`` and ``offset`` are None for a role never found on its
+        limb.
     """
     plans: dict = {}
     for plan, rigs in sorted(rows_by_plan.items()):
@@ -65,7 +124,10 @@ def fit_tables(rows_by_plan: dict, meta: dict | None = None) -> dict:
                 entry["u"], entry["offset"] = None, None
             table[role] = entry
         plans[plan] = table
-    return {"format": FORMAT, "meta": meta or {}, "plans": plans}
+    out = {"format": FORMAT, "meta": meta or {}, "plans": plans}
+    if joints:
+        out["joints"] = {plan: str(mode) for plan, mode in sorted(joints.items())}
+    return out
 
 
 def save_tables(tables: dict, path) -> None:

@@ -15,7 +15,7 @@ import numpy as np
 from ..body.names import read_plan
 from ..body.placing import PLACED_PLANS, body_interior, rig_body
 from ..body.placing import training_rows as body_training_rows
-from ..body.tables import fit_tables
+from ..body.tables import fit_tables, load_tables
 from ..core.errors import InputError
 from ..core.options import make_options
 from ..io.model import load
@@ -143,4 +143,7 @@ def train_tables(folders, *, options=None, plan=None, progress=None) -> dict:
     if not by_plan:
         raise InputError("no rig with a body plan (humanoid, quadruped, winged, multilegged, "
                          "limbless) among the rigs", folders[0])
-    return fit_tables(by_plan, meta={"rigs": len(used), "models": used})
+    # The joint modes are chosen by scoring whole rigs under cross-validation by source pack
+    # (benchmarks/train_body.py); a studio's tables keep the shipped ones.
+    return fit_tables(by_plan, meta={"rigs": len(used), "models": used},
+                      joints=load_tables().get("joints"))
