@@ -120,3 +120,27 @@ def test_branches_kernel_is_the_loop_on_a_random_tree_with_ties():
     # Every leaf of the tree ends exactly one branch.
     leaves = set(range(n)) - set(parent[1:].tolist())
     assert sorted(leaf.tolist()) == sorted(leaves)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_cheapest_tree_is_scipys_dijkstra_tie_for_tie(seed):
+    """Whole-number costs on a random graph tie often: the tree must still be scipy's."""
+    rng = np.random.default_rng(seed)
+    n = 300
+    rows = rng.integers(0, n, size=1500)
+    cols = rng.integers(0, n, size=1500)
+    keep = rows != cols
+    costs = rng.integers(1, 4, size=keep.sum()).astype(np.float64)
+    graph = coo_matrix((costs, (rows[keep], cols[keep])), shape=(n, n)).tocsr()
+    back = graph.T.tocsr()
+    for source in (0, 17, n - 1):
+        _, directed = dijkstra(graph, directed=True, indices=source, return_predecessors=True)
+        ours = limbs._cheapest_tree(graph.indptr.astype(np.int64),
+                                    graph.indices.astype(np.int64), graph.data, source)
+        assert np.array_equal(ours, directed)
+        _, undirected = dijkstra(graph, directed=False, indices=source,
+                                 return_predecessors=True)
+        both = limbs._both_ways(graph.indptr.astype(np.int64), graph.indices.astype(np.int64),
+                                graph.data, back.indptr.astype(np.int64),
+                                back.indices.astype(np.int64), back.data)
+        assert np.array_equal(limbs._cheapest_tree(*both, source), undirected)

@@ -9,7 +9,7 @@ refinement found, :func:`forcerig.refine.binding_grid`):
    depth (distance to the surface), so that cheapest paths run along the medial axis;
    disconnected pieces (parts modelled apart) are bridged at their closest voxels;
 2. cheapest paths from a *core* voxel deep in the body near its centre of mass (one
-   shortest-path tree, :func:`scipy.sparse.csgraph.dijkstra`);
+   shortest-path tree, Dijkstra's search as :func:`scipy.sparse.csgraph.dijkstra` makes it);
 3. *limb ends*: the tree's far ends, kept when the branch that leads to them (from where it
    leaves a longer branch) is long enough to be a limb;
 4. for a body plan and an orientation (up, front), which end is which limb
@@ -20,12 +20,12 @@ refinement found, :func:`forcerig.refine.binding_grid`):
 from __future__ import annotations
 
 from dataclasses import dataclass
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
 from scipy import ndimage
-from scipy.sparse import coo_matrix, csr_matrix
-from scipy.sparse.csgraph import dijkstra
+from scipy.sparse import coo_matrix
 from scipy.spatial import cKDTree
 
 from ..core.compiled import kernel
@@ -186,12 +186,11 @@ def interior_of(grid, model, up, front) -> Interior:
     lookup[tuple(cells.T)] = np.arange(n)
     lengths = h * np.linalg.norm(_OFFSETS, axis=1)
     indptr, indices, costs, forward = _graph_csr(lookup, cells, _OFFSETS, lengths, depth)
-    graph = csr_matrix((costs, indices, indptr), shape=(n, n))
 
     centre = points.mean(axis=0)
     deep = np.flatnonzero(depth >= 0.5 * depth.max())
     core = int(deep[np.argmin(np.linalg.norm(points[deep] - centre, axis=1))])
-    _, predecessor = dijkstra(graph, directed=True, indices=core, return_predecessors=True)
+    predecessor = _cheapest_tree(indptr, indices, costs, core)
     if (predecessor < 0).sum() > 1:
         # Pieces modelled apart: bridged, and the tree grown again.
         pieces, count = ndimage.label(box, structure=np.ones((3, 3, 3), dtype=bool))
@@ -201,9 +200,11 @@ def interior_of(grid, model, up, front) -> Interior:
         rows, cols, costs = _bridge(points, rows, indices[slot], costs[slot],
                                     pieces[tuple(cells.T)] - 1, count, h)
         graph = coo_matrix((costs, (rows, cols)), shape=(n, n)).tocsr()
-        _, predecessor = dijkstra(graph, directed=False, indices=core,
-                                  return_predecessors=True)
-    predecessor = np.asarray(predecessor, dtype=np.int64)
+        back = graph.T.tocsr()
+        indptr, indices, costs = _both_ways(
+            graph.indptr.astype(np.int64), graph.indices.astype(np.int64), graph.data,
+            back.indptr.astype(np.int64), back.indices.astype(np.int64), back.data)
+        predecessor = _cheapest_tree(indptr, indices, costs, core)
     arclength = _arclength(points, predecessor, core)
     return Interior(points=points, frame=frame, depth=depth, size=size, core=core,
                     predecessor=predecessor, arclength=arclength, axes=axes, origin=origin,
@@ -325,6 +326,105 @@ def _graph_csr(lookup, cells, offsets, lengths, depth):
     return indptr, indices[:e].copy(), data[:e].copy(), forward
 
 
+@kernel
+def _both_ways(indptr, indices, data, back_indptr, back_indices, back_data):
+    """CSR rows of a graph searched both ways: each row's entries of the graph, then those of
+    its transpose (``back_*``), in the order ``dijkstra(..., directed=False)`` scans them."""
+    n = len(indptr) - 1
+    out_ptr = np.zeros(n + 1, dtype=np.int64)
+    out_idx = np.empty(len(indices) + len(back_indices), dtype=np.int64)
+    out_dat = np.empty(len(indices) + len(back_indices), dtype=np.float64)
+    e = 0
+    for v in range(n):
+        for k in range(indptr[v], indptr[v + 1]):
+            out_idx[e] = indices[k]
+            out_dat[e] = data[k]
+            e += 1
+        for k in range(back_indptr[v], back_indptr[v + 1]):
+            out_idx[e] = back_indices[k]
+            out_dat[e] = back_data[k]
+            e += 1
+        out_ptr[v + 1] = e
+    return out_ptr, out_idx, out_dat
+
+
+@kernel
+def _cheapest_tree(indptr, indices, data, source):
+    """Each node's predecessor on its cheapest path from ``source`` (-9999 at the source and
+    where none reaches), Dijkstra's search over CSR rows (scanned in their order).
+
+    The heap holds each reached, unsettled node once, keyed by (cost so far, node), the larger
+    node first on equal costs: the order in which ``scipy.sparse.csgraph.dijkstra`` settles
+    nodes, so the tree is its tree, tie for tie (checked against it in
+    ``tests/test_body_limbs.py``)."""
+    n = len(indptr) - 1
+    dist = np.full(n, np.inf)
+    pred = np.full(n, -9999, dtype=np.int64)
+    done = np.zeros(n, dtype=np.bool_)
+    heap = np.empty(n, dtype=np.int64)          # nodes
+    key = np.empty(n, dtype=np.float64)         # their costs, beside them
+    where = np.full(n, -1, dtype=np.int64)      # each node's slot in the heap
+    dist[source] = 0.0
+    heap[0] = source
+    key[0] = 0.0
+    where[source] = 0
+    size = 1
+    while size > 0:
+        v = heap[0]
+        d = key[0]
+        where[v] = -1
+        done[v] = True
+        size -= 1
+        if size > 0:
+            # The last node sifted down from the root.
+            u = heap[size]
+            du = key[size]
+            i = 0
+            while True:
+                c = 2 * i + 1
+                if c >= size:
+                    break
+                if c + 1 < size and (key[c + 1] < key[c] or (key[c + 1] == key[c]
+                                                               and heap[c + 1] > heap[c])):
+                    c += 1
+                if key[c] < du or (key[c] == du and heap[c] > u):
+                    heap[i] = heap[c]
+                    key[i] = key[c]
+                    where[heap[i]] = i
+                    i = c
+                else:
+                    break
+            heap[i] = u
+            key[i] = du
+            where[u] = i
+        for e in range(indptr[v], indptr[v + 1]):
+            w = indices[e]
+            if done[w]:
+                continue
+            nd = d + data[e]
+            if nd < dist[w]:
+                dist[w] = nd
+                pred[w] = v
+                i = where[w]
+                if i < 0:
+                    i = size
+                    size += 1
+                # Sifted up from its slot (a new node from the end).
+                while i > 0:
+                    p = (i - 1) // 2
+                    if nd < key[p] or (nd == key[p] and w > heap[p]):
+                        heap[i] = heap[p]
+                        key[i] = key[p]
+                        where[heap[i]] = i
+                        i = p
+                    else:
+                        break
+                heap[i] = w
+                key[i] = nd
+                where[w] = i
+    return pred
+
+
 def _bridge(points, rows, cols, costs, label, count, h):
     """Edges joining the graph's pieces (``label``, ``count`` of them, 26-connected): each
     piece to the rest at its closest voxel pair, costed as a step through one voxel's depth
@@ -393,7 +493,8 @@ def limb_ends(interior: Interior, min_branch: float = MIN_BRANCH) -> list:
 
     Returns
     -------
-    list of End
+    Ends
+        A sequence of :class:`End`.
     """
     arc = interior.arclength
     order = np.flatnonzero(np.isfinite(arc))
@@ -402,8 +503,29 @@ def limb_ends(interior: Interior, min_branch: float = MIN_BRANCH) -> list:
     length = arc[leaf] - arc[joint]
     keep = np.flatnonzero(length >= min_branch * interior.size)
     keep = keep[np.lexsort((leaf[keep], -arc[leaf[keep]]))]
-    return [End(voxel, at, size) for voxel, at, size in
-            zip(leaf[keep].tolist(), joint[keep].tolist(), length[keep].tolist())]
+    return Ends(voxel=leaf[keep], joint=joint[keep], length=length[keep])
+
+
+class Ends(Sequence):
+    """Limb ends as arrays (a body has a thousand of them), a read-only sequence of
+    :class:`End` made one at a time when asked for.
+
+    Attributes
+    ----------
+    voxel, joint : (e,) int64
+    length : (e,) float64
+    """
+
+    def __init__(self, voxel, joint, length):
+        self.voxel, self.joint, self.length = voxel, joint, length
+
+    def __len__(self) -> int:
+        return len(self.voxel)
+
+    def __getitem__(self, k):
+        if isinstance(k, slice):
+            return [self[j] for j in range(*k.indices(len(self)))]
+        return End(int(self.voxel[k]), int(self.joint[k]), float(self.length[k]))
 
 
 @kernel
@@ -487,20 +609,12 @@ def top_of_head(interior: Interior) -> End:
 MAX_LEG_PAIRS = 4
 
 
-def _toe(cands, tips, spacing) -> int:
-    """Of limb ends at a foot, the toe: the frontmost of those within two voxels of the
-    lowest (a shoe's or a paw's folds make ends of their own)."""
-    low = min(tips[k][1] for k in cands)
-    near = [k for k in cands if tips[k][1] <= low + 2.0 * spacing]
-    return max(near, key=lambda k: (tips[k][2], -k))
-
-
 def assign_ends(interior: Interior, ends: list, plan: str) -> dict:
     """Which limb end is which, for a body plan.
 
-    Humanoid: ``foot.L/R`` the toe (:func:`_toe`) of the low ends on each side, ``head`` the
+    Humanoid: ``foot.L/R`` the toe (the frontmost of the ends within two voxels of the lowest) of the low ends on each side, ``head`` the
     top of the head (:func:`top_of_head`), ``hand.L/R`` the end farthest from the mirror
-    plane of the rest on each side above the feet. Quadruped: on each side the toe (:func:`_toe`) of the ends off the plane in the front half of the
+    plane of the rest on each side above the feet. Quadruped: on each side the toe (the frontmost of the ends within two voxels of the lowest) of the ends off the plane in the front half of the
     body's box the ``front_foot``, of those in the back half the ``back_foot``, ``head`` the
     frontmost of the rest, ``tail`` the hindmost central one. Winged: ``foot`` as a
     humanoid's, ``wing`` the longest of the rest per side, then head and tail as a
@@ -516,81 +630,102 @@ def assign_ends(interior: Interior, ends: list, plan: str) -> dict:
     """
     frame = interior.frame
     size = interior.size
-    tips = frame[[e.voxel for e in ends]].tolist() if ends else []
-    central = 0.04 * size
     out: dict = {}
-    free = list(range(len(ends)))
+    n = len(ends)
+    if not isinstance(ends, Ends):
+        ends = Ends(np.array([e.voxel for e in ends], dtype=np.int64),
+                    np.array([e.joint for e in ends], dtype=np.int64),
+                    np.array([e.length for e in ends], dtype=np.float64))
+    tips = frame[ends.voxel] if n else np.zeros((0, 3))
+    x, y, z = tips[:, 0], tips[:, 1], tips[:, 2]
+    lengths = ends.length
+    central = 0.04 * size
+    side = np.where(x > central, 1, np.where(x < -central, -1, 0))
+    free = np.ones(n, dtype=bool)
+    sign = {"L": 1, "R": -1}
 
-    sides = ["L" if t[0] > central else ("R" if t[0] < -central else None) for t in tips]
+    # Candidates are the free ends where a mask holds, in ascending order; a choice by the
+    # largest (smallest) key takes the first such end, as max() (min()) over the list would.
+    def cands(mask):
+        return np.flatnonzero(free & mask)
 
-    def side(k):
-        return sides[k]
+    def first_max(c, key):
+        return int(c[int(np.argmax(key[c]))])
+
+    def first_min(c, key):
+        return int(c[int(np.argmin(key[c]))])
 
     def take(key, k):
         out[key] = ends[k]
-        free.remove(k)
+        free[k] = False
+
+    def toe(c):
+        """Of limb ends at a foot, the toe: the frontmost of those within two voxels of the
+        lowest (a shoe's or a paw's folds make ends of their own); ties the first."""
+        near = c[y[c] <= float(y[c].min()) + 2.0 * interior.spacing]
+        return first_max(near, z)
 
     if plan in ("humanoid", "winged"):
         low = 0.35 * frame[:, 1].max()
+        feet = []
         for s in ("L", "R"):
-            cands = [k for k in free if side(k) == s and tips[k][1] < low]
-            if cands:
-                take(f"foot.{s}", _toe(cands, tips, interior.spacing))
+            c = cands((side == sign[s]) & (y < low))
+            if len(c):
+                k = toe(c)
+                take(f"foot.{s}", k)
+                feet.append(k)
         if plan == "humanoid":
             out["head"] = top_of_head(interior)
-            feet_y = max([tips[ends.index(out[f"foot.{s}"])][1] for s in "LR"
-                          if f"foot.{s}" in out] or [0.0])
+            feet_y = max([float(y[k]) for k in feet] or [0.0])
             for s in ("L", "R"):
-                cands = [k for k in free if side(k) == s and tips[k][1] > feet_y + 0.1 * size]
-                if cands:
-                    take(f"hand.{s}", max(cands, key=lambda k: abs(tips[k][0])))
+                c = cands((side == sign[s]) & (y > feet_y + 0.1 * size))
+                if len(c):
+                    take(f"hand.{s}", first_max(c, np.abs(x)))
             return out
         for s in ("L", "R"):
-            cands = [k for k in free if side(k) == s]
-            if cands:
-                take(f"wing.{s}", max(cands, key=lambda k: ends[k].length))
+            c = cands(side == sign[s])
+            if len(c):
+                take(f"wing.{s}", first_max(c, lengths))
     if plan == "quadruped":
         low = 0.4 * frame[:, 1].max()
         for s in ("L", "R"):
-            cands = [k for k in free if side(k) == s and tips[k][1] < low]
+            c = cands((side == sign[s]) & (y < low))
             # The lowest end of a side in the front half of the body and in the back half
             # (of its box along the front): its feet (not two tips of one hoof or paw).
-            fore = [k for k in cands if tips[k][2] >= 0.0]
-            hind = [k for k in cands if tips[k][2] < 0.0]
-            if fore and hind:
-                front = _toe(fore, tips, interior.spacing)
-                back = _toe(hind, tips, interior.spacing)
+            fore, hind = c[z[c] >= 0.0], c[z[c] < 0.0]
+            if len(fore) and len(hind):
+                front, back = toe(fore), toe(hind)
                 take(f"front_foot.{s}", front)
                 take(f"back_foot.{s}", back)
     if plan in ("quadruped", "winged"):
-        mid = [k for k in free if abs(tips[k][0]) < 0.15 * size]
-        if mid:
-            take("head", max(mid, key=lambda k: tips[k][2] + 0.5 * tips[k][1]))
-        mid = [k for k in free if abs(tips[k][0]) < 0.15 * size and tips[k][2] < 0]
-        if mid:
-            take("tail", min(mid, key=lambda k: tips[k][2]))
+        c = cands(np.abs(x) < 0.15 * size)
+        if len(c):
+            take("head", first_max(c, z + 0.5 * y))
+        c = cands((np.abs(x) < 0.15 * size) & (z < 0))
+        if len(c):
+            take("tail", first_min(c, z))
         return out
     if plan == "multilegged":
         low = 0.5 * frame[:, 1].max()
         # The longest low branches of a side are its legs (at most MAX_LEG_PAIRS), front first.
         per_side = {}
         for s in "LR":
-            legs = sorted([k for k in free if side(k) == s and tips[k][1] < low],
-                          key=lambda k: (-ends[k].length, k))[:MAX_LEG_PAIRS]
-            per_side[s] = sorted(legs, key=lambda k: (-tips[k][2], k))
+            c = cands((side == sign[s]) & (y < low))
+            legs = c[np.lexsort((c, -lengths[c]))][:MAX_LEG_PAIRS]
+            per_side[s] = legs[np.lexsort((legs, -z[legs]))].tolist()
         pairs = min(len(per_side["L"]), len(per_side["R"]))
         for s in "LR":
             for pair, k in enumerate(per_side[s][:pairs]):
                 take(f"leg{pair + 1}.{s}", k)
-        mid = [k for k in free if abs(tips[k][0]) < 0.15 * size]
-        if mid:
-            take("head", max(mid, key=lambda k: tips[k][2]))
+        c = cands(np.abs(x) < 0.15 * size)
+        if len(c):
+            take("head", first_max(c, z))
         return out
-    if plan == "limbless" and ends:
-        head = max(free, key=lambda k: tips[k][2])
-        take("head", head)
-        if free:
-            take("tail", min(free, key=lambda k: tips[k][2]))
+    if plan == "limbless" and n:
+        take("head", first_max(cands(np.ones(n, dtype=bool)), z))
+        c = cands(np.ones(n, dtype=bool))
+        if len(c):
+            take("tail", first_min(c, z))
     return out
 
 
