@@ -144,3 +144,29 @@ def test_cheapest_tree_is_scipys_dijkstra_tie_for_tie(seed):
                                 graph.data, back.indptr.astype(np.int64),
                                 back.indices.astype(np.int64), back.data)
         assert np.array_equal(limbs._cheapest_tree(*both, source), undirected)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_nearest_within_is_the_k_d_trees_distance_within_the_radius(seed):
+    from scipy.spatial import cKDTree
+
+    rng = np.random.default_rng(seed)
+    points = rng.normal(size=(800, 3)) * np.array([1.0, 2.0, 0.5])
+    queries = np.vstack([points[::7] + rng.normal(scale=0.05, size=(115, 3)),
+                         rng.uniform(-6.0, 6.0, size=(60, 3))])    # some far from all points
+    exact, _ = cKDTree(points).query(queries)
+    for radius in (0.03, 0.2, 1.0):
+        got = limbs._nearest_within(points, queries, radius)
+        assert np.array_equal(got, np.where(exact <= radius, exact, np.inf))
+        assert np.isinf(got).any() and np.isfinite(got).any()
+
+
+def test_mirror_test_tells_a_symmetric_mesh_from_a_lopsided_one():
+    rng = np.random.default_rng(7)
+    half = rng.uniform(0.0, 1.0, size=(600, 3))
+    symmetric = np.vstack([half, half * np.array([-1.0, 1.0, 1.0])])
+    left = np.array([1.0, 0.0, 0.0])
+    plane, is_symmetric = limbs.mirror_plane_of(symmetric, left)
+    assert plane == 0.0 and is_symmetric
+    lopsided = np.vstack([half, rng.uniform(-1.0, 0.0, size=(600, 3))])
+    assert not limbs.mirror_plane_of(lopsided, left)[1]

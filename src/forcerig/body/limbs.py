@@ -137,11 +137,76 @@ def mirror_plane_of(vertices, left) -> tuple[float, bool]:
     sample = vertices[::step]
     mirrored = sample - 2.0 * ((sample @ left) - plane)[:, None] * left[None, :]
     limit = MIRROR_TOLERANCE * size
+    if not size > 0:
+        return plane, False
     # Gaps beyond twice the tolerance come back infinite: the median of the gaps (the mean
     # of the two middle ones for an even count) is within the tolerance just as often.
-    tree = cKDTree(vertices, balanced_tree=False, compact_nodes=False)
-    gap, _ = tree.query(mirrored, distance_upper_bound=2.0 * limit)
-    return plane, bool(size > 0 and np.median(gap) <= limit)
+    gap = _nearest_within(vertices, mirrored, 2.0 * limit)
+    return plane, bool(np.median(gap) <= limit)
+
+
+@kernel
+def _nearest_within(points, queries, radius):
+    """The distance from each query to its nearest point when that is at most ``radius``,
+    else infinity: the points bucketed in cubes of side ``radius``, each query against the
+    27 cubes around its own (a nearer point than ``radius`` lies in one of them)."""
+    n = points.shape[0]
+    lo = np.empty(3)
+    dims = np.empty(3, dtype=np.int64)
+    for a in range(3):
+        low = points[0, a]
+        high = points[0, a]
+        for i in range(n):
+            low = min(low, points[i, a])
+            high = max(high, points[i, a])
+        lo[a] = low
+        dims[a] = int((high - low) / radius) + 1
+    cell = np.empty(n, dtype=np.int64)
+    count = np.zeros(dims[0] * dims[1] * dims[2] + 1, dtype=np.int64)
+    for i in range(n):
+        c0 = min(int((points[i, 0] - lo[0]) / radius), dims[0] - 1)
+        c1 = min(int((points[i, 1] - lo[1]) / radius), dims[1] - 1)
+        c2 = min(int((points[i, 2] - lo[2]) / radius), dims[2] - 1)
+        cell[i] = (c0 * dims[1] + c1) * dims[2] + c2
+        count[cell[i] + 1] += 1
+    for k in range(len(count) - 1):
+        count[k + 1] += count[k]
+    order = np.empty(n, dtype=np.int64)
+    fill = count[:-1].copy()
+    for i in range(n):
+        order[fill[cell[i]]] = i
+        fill[cell[i]] += 1
+    out = np.full(queries.shape[0], np.inf)
+    for q in range(queries.shape[0]):
+        best = np.inf
+        base = np.empty(3, dtype=np.int64)
+        for a in range(3):
+            base[a] = int(np.floor((queries[q, a] - lo[a]) / radius))
+        for d0 in range(-1, 2):
+            c0 = base[0] + d0
+            if c0 < 0 or c0 >= dims[0]:
+                continue
+            for d1 in range(-1, 2):
+                c1 = base[1] + d1
+                if c1 < 0 or c1 >= dims[1]:
+                    continue
+                for d2 in range(-1, 2):
+                    c2 = base[2] + d2
+                    if c2 < 0 or c2 >= dims[2]:
+                        continue
+                    k = (c0 * dims[1] + c1) * dims[2] + c2
+                    for j in range(count[k], count[k + 1]):
+                        i = order[j]
+                        e0 = queries[q, 0] - points[i, 0]
+                        e1 = queries[q, 1] - points[i, 1]
+                        e2 = queries[q, 2] - points[i, 2]
+                        dd = e0 * e0 + e1 * e1 + e2 * e2
+                        if dd < best:
+                            best = dd
+        gap = np.sqrt(best)
+        if gap <= radius:
+            out[q] = gap
+    return out
 
 
 def interior_of(grid, model, up, front) -> Interior:
