@@ -279,42 +279,39 @@ def interior_of(grid, model, up, front) -> Interior:
 @kernel
 def _squared_edt(box):
     """Squared Euclidean distance of every cell of the 3D boolean array ``box`` to the nearest
-    False cell (in cells; ``2**40`` where a line has none), exact in integers: the nearest
-    False cell along the first axis, then the lower envelope of parabolas along the second
-    and the third (Felzenszwalb and Huttenlocher 2012)."""
+    False cell (in cells; ``2**40`` where there is none), exact in integers: the nearest False
+    cell along the last axis (contiguous), then the lower envelope of parabolas along the
+    second and the first (Felzenszwalb and Huttenlocher 2012; any order of the axes gives the
+    same integers)."""
     nx, ny, nz = box.shape
     far = 1 << 40
     out = np.empty((nx, ny, nz), dtype=np.int64)
-    for j in range(ny):
-        for k in range(nz):
+    for i in range(nx):
+        for j in range(ny):
             last = -1
-            for i in range(nx):
+            for k in range(nz):
                 if not box[i, j, k]:
-                    last = i
-                out[i, j, k] = i - last if last >= 0 else far
+                    last = k
+                out[i, j, k] = k - last if last >= 0 else far
             last = -1
-            for i in range(nx - 1, -1, -1):
+            for k in range(nz - 1, -1, -1):
                 if not box[i, j, k]:
-                    last = i
-                if last >= 0:
-                    d = last - i
-                    if d < out[i, j, k]:
-                        out[i, j, k] = d
-            for i in range(nx):
+                    last = k
                 d = out[i, j, k]
+                if last >= 0 and last - k < d:
+                    d = last - k
                 out[i, j, k] = d * d if d < far else far
     longest = max(nx, ny, nz)
     f = np.empty(longest, dtype=np.int64)
     v = np.empty(longest, dtype=np.int64)
     z = np.empty(longest + 1, dtype=np.float64)
-    for axis in (1, 2):
-        n = ny if axis == 1 else nz
-        lines_a = nx
-        lines_b = nz if axis == 1 else ny
+    for axis in (1, 0):
+        n = ny if axis == 1 else nx
+        lines_a = nx if axis == 1 else ny
         for a in range(lines_a):
-            for b in range(lines_b):
+            for b in range(nz):
                 for q in range(n):
-                    f[q] = out[a, q, b] if axis == 1 else out[a, b, q]
+                    f[q] = out[a, q, b] if axis == 1 else out[q, a, b]
                 k = 0
                 v[0] = 0
                 z[0] = -np.inf
@@ -344,7 +341,7 @@ def _squared_edt(box):
                     if axis == 1:
                         out[a, q, b] = d
                     else:
-                        out[a, b, q] = d
+                        out[q, a, b] = d
     return out
 
 
