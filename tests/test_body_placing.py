@@ -371,16 +371,19 @@ def test_choose_joints_takes_the_lowest_median_regret_per_plan():
             {"anatomy": 0.070, "rules": 0.05, "both": 0.040}]
     assert np.median([r["anatomy"] for r in rigs]) < np.median([r["both"] for r in rigs])
     rigs = rigs + rigs[1:]                                   # five rigs: a choice of its own
-    assert choose_joints({"humanoid": rigs}) == {"humanoid": "both", "*": "both"}
+    fixed = {"humanoid": "anatomy"}   # the standard humanoid structure, whatever the scores
+    assert choose_joints({"quadruped": rigs}) == {"quadruped": "both", "*": "both", **fixed}
+    # A humanoid keeps its structure; its rigs still count in the choice over all rigs.
+    assert choose_joints({"humanoid": rigs}) == {"*": "both", **fixed}
     # Ties go to the first mode; rigs lacking a mode are left out; a plan with fewer than
     # five rigs gets the choice over all rigs ("*").
     tie = [{"anatomy": 0.1, "rules": 0.1, "both": 0.1}] * 5
     few = [{"anatomy": 0.2, "rules": 0.1, "both": 0.3}] * 4
     assert choose_joints({"quadruped": tie, "winged": [{"rules": 0.1}]}) == \
-        {"quadruped": "anatomy", "*": "anatomy"}
-    assert choose_joints({"limbless": few}) == {"*": "rules"}
-    assert choose_joints({"limbless": few, "humanoid": rigs}) == {"humanoid": "both",
-                                                                "*": "both"}
+        {"quadruped": "anatomy", "*": "anatomy", **fixed}
+    assert choose_joints({"limbless": few}) == {"*": "rules", **fixed}
+    assert choose_joints({"limbless": few, "quadruped": rigs}) == {"quadruped": "both",
+                                                                 "*": "both", **fixed}
 
 
 def test_joint_modes_from_the_tables_reach_the_placement(human, human_tables):
