@@ -29,6 +29,7 @@ import argparse
 import json
 import os
 import resource
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -49,7 +50,58 @@ QUICK = {"cube": [0.01, 0.007], "bar": [0.006], "homer": [1 / 128, 0.005], "spot
 
 
 def _peak() -> int:
+    """The process's peak resident memory, bytes: ``VmHWM`` on Linux (the high-water mark of
+    this program's own memory), else ``ru_maxrss``, which on Linux also keeps the parent's
+    resident size at the fork (a parent holding a subdivided mesh would count)."""
+    try:
+        with open("/proc/self/status") as handle:
+            for line in handle:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) * 1024  # kB
+    except OSError:
+        pass
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # KiB on Linux
+
+
+def _resident() -> int:
+    """The process's resident memory now, bytes (Linux)."""
+    with open("/proc/self/statm") as handle:
+        return int(handle.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+
+
+#: The pipeline's stages that ``--stages`` follows: (module, function, name shown).
+STAGES = [("forcerig.pipeline", "voxelize_interior", "voxelize"),
+          ("forcerig.pipeline", "ray_scene", "scene"),
+          ("forcerig.pipeline", "cast_rays", "rays"),
+          ("forcerig.field.force", "refine_field", "refine"),
+          ("forcerig.pipeline", "skeletonize", "skeleton"),
+          ("forcerig.pipeline", "know_body", "body"),
+          ("forcerig.pipeline", "bind", "bind")]
+
+
+def _record_stages(stages: list):
+    """Wrap the pipeline's stage functions so that each appends ``(name, peak, resident)``
+    to ``stages`` when it returns; returns the function that unwraps them."""
+    import importlib
+
+    saved = []
+    for module_name, attribute, shown in STAGES:
+        module = importlib.import_module(module_name)
+        function = getattr(module, attribute)
+
+        def wrapped(*args, _function=function, _shown=shown, **kwargs):
+            value = _function(*args, **kwargs)
+            stages.append((_shown, _peak(), _resident()))
+            return value
+
+        saved.append((module, attribute, function))
+        setattr(module, attribute, wrapped)
+
+    def restore():
+        for module, attribute, function in saved:
+            setattr(module, attribute, function)
+
+    return restore
 
 
 def child(path: str, voxel_size: float) -> None:
@@ -74,23 +126,32 @@ def child(path: str, voxel_size: float) -> None:
 def child_defaults(path: str) -> None:
     """Rig ``path`` at the default options (the memory check off); print what the estimates
     need and the peak."""
+    from forcerig.core.compiled import ahead_of_time
     from forcerig.core.defaults import DEFAULT_VOXEL_SIZE
-    from forcerig.voxels.memory import ASSUMED_JOINTS, _needed, estimate_memory
+    from forcerig.voxels.memory import ASSUMED_JOINTS, _needed
     from forcerig.io.model import load
     from forcerig.pipeline import rig
     from forcerig.voxels.refine import binding_grid
 
     unlimited = 1 << 50
+    stages = [("imports", _peak(), _resident())]
     model = load(path)
+    stages.append(("load", _peak(), _resident()))
+    libraries = sorted(name for name in ("numba", "trimesh") if name in sys.modules)
     before = _needed(model, DEFAULT_VOXEL_SIZE, None, ASSUMED_JOINTS)[2]
-    result = rig(model, memory_limit=unlimited, allow_single_joint=True)
+    restore = _record_stages(stages)
+    try:
+        result = rig(model, memory_limit=unlimited, allow_single_joint=True)
+    finally:
+        restore()
     walked = binding_grid(result.field.grid, result.field.refined)
     import numpy as np
 
     cells = float(np.prod(walked.shape))
-    at_bind = estimate_memory(cells, walked.n_interior, result.skeleton.n_joints,
-                              len(model.faces), len(model.input_vertices),
-                              sum(int(p.field.grid.n_interior) for p in result.field.refined))
+    # What the pipeline's check before the binding computes (pipeline.bind_with).
+    at_bind = _needed(model, walked.voxel_size, walked.n_interior, result.skeleton.n_joints,
+                      refined_interior=sum(int(p.field.grid.n_interior)
+                                           for p in result.field.refined))[2]
     refined = [piece.field.grid for piece in result.field.refined]
     print(json.dumps({"faces": len(model.faces), "vertices": len(model.input_vertices),
                       "cells": cells, "interior": int(walked.n_interior),
@@ -98,7 +159,9 @@ def child_defaults(path: str) -> None:
                       "refined_cells": sum(float(np.prod(g.shape)) for g in refined),
                       "refined_interior": sum(int(g.n_interior) for g in refined),
                       "joints": result.skeleton.n_joints, "before": before,
-                      "at_bind": at_bind, "peak": _peak()}))
+                      "at_bind": at_bind, "peak": _peak(), "stages": stages,
+                      "ahead_of_time": ahead_of_time(), "parts": int(model.n_parts),
+                      "libraries_after_load": libraries}))
 
 
 #: The meshes of ``--meshes``: name, file in ../shared/data/meshes, loop subdivisions.
@@ -127,8 +190,9 @@ def _subdivided(source: str, times: int, folder: str) -> str:
     return path
 
 
-def meshes(only=None) -> int:
+def meshes(only=None, stages=False, save=None) -> int:
     folder = tempfile.mkdtemp(prefix="bench_memory_")
+    rows = []
     mib = 2.0 ** 20
     print(f"{'mesh':11} {'faces':>8} {'vertices':>8} {'cells':>9} {'interior':>9} {'joints':>6} "
           f"{'before':>7} {'at bind':>7} {'peak':>7}  (MiB)  before/peak  at-bind/peak")
@@ -140,7 +204,11 @@ def meshes(only=None) -> int:
         if not os.path.exists(source):
             print(f"{name:11} skipped: {source} not found")
             continue
-        path = _subdivided(source, times, folder) if times else source
+        path = source
+        if times:  # in a child of its own: this process stays small (see _peak)
+            path = subprocess.run([sys.executable, __file__, "--subdivide", source, str(times),
+                                   folder], capture_output=True, text=True,
+                                  check=True).stdout.strip().splitlines()[-1]
         run = subprocess.run([sys.executable, __file__, "--child-defaults", path],
                              capture_output=True, text=True)
         if run.returncode:
@@ -155,6 +223,14 @@ def meshes(only=None) -> int:
               f"{m['joints']:6d} {m['before'] / mib:7.0f} {m['at_bind'] / mib:7.0f} "
               f"{m['peak'] / mib:7.0f}  {verdict:5} {ratios[0]:5.2f} {ratios[1]:5.2f}",
               flush=True)
+        if stages:  # the peak so far / resident after each stage, MiB
+            print("    " + " ".join(f"{stage} {peak / mib:.0f}/{now / mib:.0f}"
+                                    for stage, peak, now in m["stages"]), flush=True)
+        rows.append(dict(m, name=name))
+    shutil.rmtree(folder, ignore_errors=True)
+    if save:
+        with open(save, "w") as handle:
+            json.dump(rows, handle, indent=1)
     print("every estimate bounds its peak within 1.3x" if not bad else f"{bad} row(s) off")
     return 1 if bad else 0
 
@@ -176,18 +252,28 @@ def main() -> int:
                         help="twelve meshes of 1k-2M triangles at the default options")
     parser.add_argument("--only", nargs="+", metavar="MESH",
                         help="with --meshes: these of the twelve only")
+    parser.add_argument("--stages", action="store_true",
+                        help="with --meshes: the peak so far and the resident memory after "
+                             "each stage of the pipeline")
+    parser.add_argument("--save", metavar="JSON",
+                        help="with --meshes: write every row's measurements to this file")
     parser.add_argument("--child", nargs=2, metavar=("MODEL", "VOXEL_SIZE"),
                         help=argparse.SUPPRESS)
     parser.add_argument("--child-defaults", metavar="MODEL", help=argparse.SUPPRESS)
+    parser.add_argument("--subdivide", nargs=3, metavar=("MODEL", "TIMES", "FOLDER"),
+                        help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child:
         child(args.child[0], float(args.child[1]))
+        return 0
+    if args.subdivide:
+        print(_subdivided(args.subdivide[0], int(args.subdivide[1]), args.subdivide[2]))
         return 0
     if args.child_defaults:
         child_defaults(args.child_defaults)
         return 0
     if args.meshes:
-        return meshes(args.only)
+        return meshes(args.only, args.stages, args.save)
 
     from forcerig.voxels.memory import ASSUMED_JOINTS, estimate_memory
 

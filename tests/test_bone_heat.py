@@ -232,7 +232,8 @@ def test_memory_counts_the_diffusion_only_where_it_runs():
 
     joints = 32
     under = MAX_DIFFUSED_ENTRIES // joints
-    small, large = (estimate_memory(1e5, interior=1e4, joints=joints, faces=2 * v, vertices=v)
+    # A grid whose binding tables outgrow the force field's (the binding is the peak).
+    small, large = (estimate_memory(2e6, interior=1e6, joints=joints, faces=2 * v, vertices=v)
                     for v in (under, under + 1))
     # One more vertex costs its mesh bytes; past the cap the diffusion's arrays go.
     assert large < small

@@ -14,8 +14,10 @@ from bad_inputs import CUBE_FACES, CUBE_VERTICES
 from forcerig.cli import main
 from forcerig.core.errors import OptionError
 from forcerig.core.defaults import DEFAULT_MEMORY_LIMIT
-from forcerig.voxels.memory import (ASSUMED_JOINTS, MAX_GRID_CELLS, _grid_counts, check_memory,
-                                  check_voxel_size, estimate_memory, parse_memory_limit)
+from forcerig.voxels import memory
+from forcerig.voxels.memory import (ASSUMED_JOINTS, MAX_GRID_CELLS, _grid_counts, _needed,
+                                  check_memory, check_voxel_size, estimate_memory, format_bytes,
+                                  parse_memory_limit)
 from forcerig.voxels.voxelize import voxelize
 
 
@@ -105,8 +107,12 @@ def test_a_budget_below_the_interpreter_s_own_needs_says_so(cube):
     with pytest.raises(OptionError) as info:
         forcerig.rig((CUBE_VERTICES, CUBE_FACES), memory_limit="1MiB")
     message = str(info.value)
-    assert "no voxel size fits in 1 MiB for this mesh (it needs about 291 MiB at any voxel " \
-           "size); raise the limit with memory_limit, e.g. to 1GiB" in message
+    # What the largest voxel size needs: the interpreter and its libraries in this process
+    # (the JIT's numba or the ahead-of-time kernels, trimesh), a few MiB for the cube.
+    least = _needed(cube, 0.5, None, ASSUMED_JOINTS)[2]
+    assert memory._BASE_BYTES < least < 2**30
+    assert f"no voxel size fits in 1 MiB for this mesh (it needs about {format_bytes(least)} " \
+           "at any voxel size); raise the limit with memory_limit, e.g. to 1GiB" in message
 
 
 def test_the_later_stages_are_checked_with_the_real_interior_and_joints(cube):
@@ -187,8 +193,9 @@ def test_the_mesh_terms_let_a_two_million_triangle_mesh_fit_the_default_budget()
     before = estimate_memory(cells, 0.3 * cells, ASSUMED_JOINTS, faces=2_000_000,
                              vertices=1_000_000)
     assert before < DEFAULT_MEMORY_LIMIT
-    # Above the diffusion's size the weighting's (vertices x joints) arrays still count.
-    assert estimate_memory(cells, 0.3 * cells, 40, 2_000_000, 1_000_000) > before
+    # Above the diffusion's size the weighting's (vertices x joints) table still counts, once
+    # it outgrows the skeleton's winding-number tree over the faces.
+    assert estimate_memory(cells, 0.3 * cells, 80, 2_000_000, 1_000_000) > before
 
 
 def test_refined_thin_parts_count_in_the_estimate():

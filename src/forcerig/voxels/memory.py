@@ -3,9 +3,12 @@
 
 from __future__ import annotations
 
+import sys
+
 import numpy as np
 
-from ..core.defaults import DEFAULT_MEMORY_LIMIT, MAX_DIFFUSED_ENTRIES
+from ..core.compiled import ahead_of_time
+from ..core.defaults import DEFAULT_MEMORY_LIMIT, DEFAULT_N_RAYS, MAX_DIFFUSED_ENTRIES
 from ..core.errors import OptionError
 from ..core.options import parse_memory_limit
 from ..core.results import Model
@@ -16,47 +19,71 @@ from ..geometry.topology import used_bounds
 MAX_GRID_CELLS = 2**31 - 1
 
 
-# Terms of the peak-memory estimate, bytes. Upper bounds of the peaks benchmarks/bench_memory.py
-# measures (ru_maxrss of a fresh process): the voxel sweep (the 12-triangle cube, a 3x1x1 bar,
-# homer and spot at voxel sizes 1/50 to 1/400, 0.06M to 16M cells) for the grid terms, and
-# twelve meshes of 1k to 2M triangles at the default options (``--meshes``) for the base and
-# the mesh terms. The interpreter with numpy, scipy, numba's compiled kernels, trimesh and the
-# ray scene take 210-250 MB before any voxel (the smallest runs peak at 246-305 MB);
-# voxelising adds 12 bytes a cell (masks, labels) and 36 an interior voxel (indices, centres);
-# the force field and skeleton 24 a cell and 150 an interior voxel (field vectors, magnitudes,
-# thinning order, candidate tables), and the thin parts refined on finer grids (§5) about 2.5 kB
-# a fine interior voxel (their rays, fields and skeletons, one part after another); binding by
-# volume distance keeps the field and grid and adds a node table (8 a cell), a 26-neighbour
-# table (104 an interior voxel), the nearest-source lists (16 a candidate joint) and a
-# tentative-length table (4 a joint): 256 + 16 c + 4 J an interior voxel; the weighting holds
-# a few (vertices x joints) arrays (distances, weights: 30 bytes a vertex and joint), the
-# diffusion of the weights along the surface (forcerig.binding.bone_heat) about eight at once
-# (the given weights, the four of conjugate gradients, the clipped solution, its order and the
-# sorted weights): 64 bytes a vertex and joint, where it runs (defaults.MAX_DIFFUSED_ENTRIES).
-# The mesh itself (its arrays, the loader's, the ray scene's BVH) costs up to 220 bytes a face
-# and 220 a vertex (trimesh's PLY reader is the heaviest): the 1.07M-triangle OBJ adds 98 MB over
-# its 269k-triangle PLY source.
-_BASE_BYTES = 305e6
+# Terms of the peak-memory estimate, bytes: upper bounds of the peaks (high-water resident
+# memory of a fresh process) that benchmarks/bench_memory.py measures, stage by stage
+# (``--stages``), on twelve meshes of 1k to 2M triangles at the default options (``--meshes``)
+# and on grids of 0.06M to 16M cells (the voxel sweep); figures in benchmarks/RESULTS.md.
+# The interpreter with numpy, scipy, forcerig and its kernels built ahead of time holds the
+# base; numba's JIT (its compiler and the cached kernels it loads) adds its own; so does
+# trimesh where it read the mesh (the plain-OBJ scanner needs none).
+_BASE_BYTES = 92e6
+_JIT_BYTES = 118e6
+_TRIMESH_BYTES = 35e6
+#: What trimesh's readers keep beside the model, a face.
+_TRIMESH_FACE_BYTES = 60.0
 
-
+# Voxelising: 12 bytes a cell (masks, labels) and 36 an interior voxel (indices, centres).
 _VOXELIZE_CELL, _VOXELIZE_INTERIOR = 12.0, 36.0
 
-
+# The force field and skeleton: 24 a cell and 150 an interior voxel (field vectors,
+# magnitudes, thinning order, candidate tables); the cast's block of point-direction pairs
+# (field.force.PAIRS_PER_BLOCK, at most 2**22: their distances, ray starts and hits, and
+# the Embree threads' buffers) adds a fixed part and 12 bytes a pair, the rays of an interior
+# voxel being DEFAULT_N_RAYS directions.
 _FIELD_CELL, _FIELD_INTERIOR = 24.0, 150.0
+_RAYS_BYTES, _RAY_PAIR_BYTES, _RAY_PAIRS_MAX = 16e6, 12.0, float(2**22)
 
+# The skeleton's test of bones running outside the mesh builds a winding-number tree over the
+# surface (forcerig.geometry.winding.winding_tree): 160 bytes a face while it lasts.
+_TREE_FACE_BYTES = 200.0
 
+# Binding by volume distance keeps the field and grid and adds a node table (8 a cell), a
+# 26-neighbour table (104 an interior voxel), the nearest-source lists (16 a candidate joint)
+# and a tentative-length table (4 a joint): 256 + 16 c + 4 J an interior voxel.
 _BIND_CELL, _BIND_INTERIOR, _BIND_PER_CANDIDATE, _BIND_PER_JOINT = 32.0, 256.0, 16.0, 4.0
 
+# The weighting holds a (vertices x joints) table of distances and its k smallest: 8 bytes a
+# vertex and joint (traced); the diffusion along the surface (forcerig.binding.bone_heat)
+# several such arrays at once (the given weights, conjugate gradients' vectors, the sorted
+# weights): 40 bytes a vertex and joint where it runs (MAX_DIFFUSED_ENTRIES).
+_BIND_VERTEX_JOINT, _WEIGHT_VERTEX_JOINT = 40.0, 8.0
 
-_BIND_VERTEX_JOINT, _WEIGHT_VERTEX_JOINT = 64.0, 30.0
-
-
-#: Bytes per fine interior voxel of the thin parts refined on finer grids.
+#: Bytes per fine interior voxel of the thin parts refined on finer grids (§5): each part's
+#: fine voxelising and cast, one part after another, and the fields kept.
 _REFINED_INTERIOR = 2500.0
 
+#: Bytes per cell of the refinement's budget (refine.MAX_REFINED_SHARE times the base cells,
+#: at least refine.MAX_REGION_CELLS), counted before the thin parts are known for a model
+#: whose mean thickness (twice its volume over its area) is under :data:`_THIN_VOXELS`
+#: voxels: most of such a model is thinner than the grid resolves, and its refinement spends
+#: the budget (a model of thick parts refines a few small ones, if any).
+_REFINED_BUDGET_CELL = 45.0
+_THIN_VOXELS = 3.0
+_REFINED_SHARE, _REGION_CELLS = 8, 2**21
 
-#: Bytes per face and per vertex of the mesh (its arrays, the loader's, the ray scene's, skin).
-_FACE_BYTES, _VERTEX_BYTES = 220.0, 220.0
+#: Bytes per face and per vertex of the mesh: its arrays, the loader's while it reads, the
+#: ray scene's tree (Embree's), the skin's tables.
+_FACE_BYTES, _VERTEX_BYTES = 200.0, 200.0
+
+#: Bytes per face of a model of several parts: the winding-number tree over the surface that
+#: settles the voxels the crossing count leaves unsure, and the ray scene's second tree over
+#: the faces that may be buried (field.buried.Solid); each while it is built.
+_PARTS_FACE_BYTES = 380.0
+
+#: Bytes per ray followed on through faces that may be buried inside another part
+#: (field.buried.follow_buried, at most BURIED_RAYS_PER_PASS rays at a time); the rays held
+#: are counted as the cast's pairs times the share of the faces that may be buried.
+_BURIED_RAY_BYTES, _BURIED_RAYS_MAX = 80.0, float(2**21)
 
 
 #: Joints assumed before the skeleton is made (most shared models get 15-40); the binding is
@@ -68,8 +95,16 @@ ASSUMED_JOINTS = 32
 _CANDIDATES = 5
 
 
+def loaded_libraries() -> tuple[bool, bool]:
+    """``(jit, trimesh)``: whether this process runs numba's JIT (the kernels were not built
+    ahead of time: :func:`forcerig.core.compiled.ahead_of_time`), and whether it holds trimesh
+    (imported to read every format but plain OBJ)."""
+    return not ahead_of_time(), "trimesh" in sys.modules
+
+
 def estimate_memory(cells, interior=None, joints=ASSUMED_JOINTS, faces=0, vertices=0,
-                    refined_interior=0) -> float:
+                    refined_interior=0, *, parts=1, overlapping=0, refine_budget=0.0,
+                    jit=None, trimesh=None) -> float:
     """An upper bound of the peak resident memory, in bytes, of rigging at a grid.
 
     Parameters
@@ -83,8 +118,18 @@ def estimate_memory(cells, interior=None, joints=ASSUMED_JOINTS, faces=0, vertic
         Joints of the skeleton (:data:`ASSUMED_JOINTS` before it is made).
     faces, vertices : int
         Size of the mesh.
-    refined_interior : int
+    refined_interior : float
         Interior voxels of the thin parts refined on finer grids, once refined (§5).
+    parts : int
+        Connected parts of the mesh.
+    overlapping : int
+        Faces whose box meets another part's (they may be buried: winding numbers and rays
+        followed through them).
+    refine_budget : float
+        Fine cells the refinement is expected to spend, before the thin parts are known.
+    jit, trimesh : bool, optional
+        Whether numba's JIT runs the kernels, and trimesh read the mesh; default what this
+        process does (:func:`loaded_libraries`).
 
     Returns
     -------
@@ -94,13 +139,30 @@ def estimate_memory(cells, interior=None, joints=ASSUMED_JOINTS, faces=0, vertic
     """
     n = float(cells) if interior is None else float(interior)
     cells = float(cells)
+    if jit is None or trimesh is None:
+        loaded = loaded_libraries()
+        jit = loaded[0] if jit is None else jit
+        trimesh = loaded[1] if trimesh is None else trimesh
     mesh = _BASE_BYTES + _FACE_BYTES * faces + _VERTEX_BYTES * vertices
-    peaks = [mesh + _VOXELIZE_CELL * cells + _VOXELIZE_INTERIOR * n]
+    if jit:
+        mesh += _JIT_BYTES
+    if trimesh:
+        mesh += _TRIMESH_BYTES + _TRIMESH_FACE_BYTES * faces
+    # Several parts: winding numbers while voxelising, a second tree while the scene is built.
+    parted = mesh + (_PARTS_FACE_BYTES * faces if parts > 1 else 0.0)
+    peaks = [parted + _VOXELIZE_CELL * cells + _VOXELIZE_INTERIOR * n]
     if interior is not None:
         candidates = min(joints, _CANDIDATES)
-        refined = _REFINED_INTERIOR * float(refined_interior)
-        peaks.append(mesh + _FIELD_CELL * cells + _FIELD_INTERIOR * n + refined)
-        if joints > 1:  # one joint takes every vertex whole: no distance tables
+        refined = (_REFINED_INTERIOR * float(refined_interior)
+                   + _REFINED_BUDGET_CELL * float(refine_budget))
+        pairs = n * DEFAULT_N_RAYS
+        rays = _RAYS_BYTES + _RAY_PAIR_BYTES * min(pairs, _RAY_PAIRS_MAX)
+        if overlapping and faces:
+            rays += _BURIED_RAY_BYTES * min(pairs, _BURIED_RAYS_MAX) * overlapping / faces
+        field = _FIELD_CELL * cells + _FIELD_INTERIOR * n
+        peaks.append(parted + field + rays + refined)
+        if joints > 1:  # one joint takes every vertex whole: no bones to test, no tables
+            peaks.append(mesh + field + _TREE_FACE_BYTES * faces)
             peaks.append(mesh + _BIND_CELL * cells + n * (
                 _BIND_INTERIOR + _BIND_PER_CANDIDATE * candidates + _BIND_PER_JOINT * joints)
                 + vertices * joints * (_BIND_VERTEX_JOINT if vertices * joints
@@ -169,7 +231,7 @@ def check_voxel_size(model: Model, voxel_size: float,
 
 def check_memory(model: Model, voxel_size: float, memory_limit=DEFAULT_MEMORY_LIMIT,
                  interior: int | None = None, joints: int = ASSUMED_JOINTS,
-                 refined_interior: int = 0) -> None:
+                 refined_interior: int | None = None) -> None:
     """Refuse a voxel size whose run would need more than ``memory_limit`` bytes at its peak
     (:func:`estimate_memory`), or a grid of more than :data:`MAX_GRID_CELLS` cells.
 
@@ -183,8 +245,9 @@ def check_memory(model: Model, voxel_size: float, memory_limit=DEFAULT_MEMORY_LI
         Interior voxels at ``voxel_size``, once voxelised (else every cell counts).
     joints : int
         Joints of the skeleton, once made.
-    refined_interior : int
-        Interior voxels of the refined thin parts, once refined.
+    refined_interior : int, optional
+        Interior voxels of the refined thin parts, once refined (before, the refinement of
+        a thin model is counted at its budget).
 
     Raises
     ------
@@ -222,7 +285,8 @@ def _round_up_gib(amount: float) -> str:
     return f"{int(np.ceil(amount / 2**30))}GiB"
 
 
-def _needed(model: Model, h: float, interior, joints, scaled_from=None, refined_interior=0):
+def _needed(model: Model, h: float, interior, joints, scaled_from=None,
+            refined_interior=None):
     """``(counts, cells, bytes)``: the grid's counts per axis and cells at voxel size ``h``,
     and the estimated peak of the run (:func:`estimate_memory`).
 
@@ -230,19 +294,30 @@ def _needed(model: Model, h: float, interior, joints, scaled_from=None, refined_
     interior, and the later stages are judged by the interior the model's volume gives (20%
     more, at most every cell), to refuse a hopeless size before any work; ``scaled_from``
     ``(h0, n0)`` instead scales an interior count measured at ``h0`` to ``h`` (it grows as the
-    inverse cube of the voxel size; 10% more for the rounding of the boundary layer).
+    inverse cube of the voxel size; 10% more for the rounding of the boundary layer). With
+    ``refined_interior`` None (the thin parts not refined yet), a model thinner on average
+    than :data:`_THIN_VOXELS` voxels counts the refinement's whole budget.
     """
     _, counts = _grid_counts(model, h)
     with np.errstate(over="ignore"):
         cells = float(np.prod(counts))
-    sizes = (len(model.faces), len(model.input_vertices))
+    volume, area, overlapping = _shape_of(model)
+    sizes = {"faces": len(model.faces), "vertices": len(model.input_vertices),
+             "parts": model.n_parts, "overlapping": overlapping}
+    budget = 0.0
+    if refined_interior is None:
+        refined_interior = 0
+        if 2 * volume < _THIN_VOXELS * h * area:
+            budget = max(_REFINED_SHARE * cells, _REGION_CELLS)
     if scaled_from is not None:
         h0, n0 = scaled_from
         interior = min(cells, 1.1 * n0 * (h0 / h) ** 3)
-    needed = estimate_memory(cells, interior, joints, *sizes, refined_interior)
+    needed = estimate_memory(cells, interior, joints, refined_interior=refined_interior,
+                             refine_budget=budget, **sizes)
     if interior is None and cells <= MAX_GRID_CELLS:
-        guess = min(cells, 1.2 * _volume(model) / h**3)
-        needed = max(needed, estimate_memory(cells, guess, joints, *sizes))
+        guess = min(cells, 1.2 * volume / h**3)
+        needed = max(needed, estimate_memory(cells, guess, joints, refine_budget=budget,
+                                             **sizes))
     return counts, cells, needed
 
 
@@ -251,13 +326,35 @@ def _fits(model, limit, h, interior_at, joints) -> bool:
     return cells <= MAX_GRID_CELLS and needed <= limit
 
 
-def _volume(model: Model) -> float:
-    """The volume the model's surface encloses (unit-cube units), by the divergence theorem
-    over its outward-oriented faces; at most the box's."""
+_last_shape: list = [None, (0.0, 0.0, 0)]  # the model last measured, and its measures
+
+
+def _shape_of(model: Model) -> tuple[float, float, int]:
+    """``(volume, area, overlapping)``: the volume the model's surface encloses (unit-cube
+    units, by the divergence theorem over its outward-oriented faces, at most the box's), the
+    surface's area, and the faces whose box meets another part's (those that may be buried:
+    :func:`forcerig.field.buried.maybe_buried_faces` before the grid drops any). Kept for the
+    model last asked about (the search for a fitting voxel size asks a hundred times)."""
+    if _last_shape[0] is model:
+        return _last_shape[1]
     a, b, c = (model.vertices[model.faces[:, k]] for k in range(3))
     volume = abs(float(np.einsum("ij,ij->", a, np.cross(b, c)))) / 6.0
+    area = 0.5 * float(np.linalg.norm(np.cross(b - a, c - a), axis=1).sum())
     low, high = used_bounds(model.vertices, model.faces)
-    return min(volume, float(np.prod(high - low)))
+    overlapping = 0
+    if model.n_parts > 1:
+        lo, hi = np.minimum(np.minimum(a, b), c), np.maximum(np.maximum(a, b), c)
+        part = np.asarray(model.part)
+        part_lo = np.full((model.n_parts, 3), np.inf)
+        part_hi = np.full((model.n_parts, 3), -np.inf)
+        np.minimum.at(part_lo, part, lo)
+        np.maximum.at(part_hi, part, hi)
+        meets = np.zeros(len(part), dtype=np.bool_)
+        for p in range(model.n_parts):
+            meets |= (part != p) & (lo <= part_hi[p]).all(axis=1) & (hi >= part_lo[p]).all(axis=1)
+        overlapping = int(meets.sum())
+    _last_shape[:] = [model, (min(volume, float(np.prod(high - low))), area, overlapping)]
+    return _last_shape[1]
 
 
 def _smallest_fitting(model: Model, limit: int, voxel_size: float, interior=None,
