@@ -1,26 +1,34 @@
-"""Peak memory of a run against the estimate the memory check uses (forcerig.voxels.voxelize).
+"""Peak memory of a run against the estimate the memory check uses (forcerig.voxels.memory).
 
 Each (model, voxel size) is rigged in a fresh process (the memory check turned off), which
-reports its peak resident memory (``ru_maxrss``) after voxelising and at the end, with the grid,
-the interior and the joints; the estimates are computed from those. An estimate must be an upper
-bound of the peak it bounds: every row prints ``ok`` or ``UNDER``, and the script exits 1 on any
-``UNDER``.
+reports its peak resident memory (``VmHWM``, the high-water mark of its own memory; Linux's
+``ru_maxrss`` would also keep the parent's size at the fork) after voxelising and at the end,
+with the grid, the interior and the joints, and the estimates made there (they count what that
+process holds: numba's JIT or the kernels built ahead of time, trimesh). An estimate must be an
+upper bound of the peak it bounds: every row prints ``ok`` or ``UNDER``, and the script exits 1
+on any ``UNDER``.
 
     PYTHONPATH=src python benchmarks/bench_memory.py            # voxel sizes: ~6 minutes
     PYTHONPATH=src python benchmarks/bench_memory.py --quick    # about 1 minute
-    PYTHONPATH=src python benchmarks/bench_memory.py --meshes   # 12 meshes, 1k-2M: ~5 min
+    PYTHONPATH=src python benchmarks/bench_memory.py --meshes   # 12 meshes, 1k-2M: ~5-20 min
+    ... --meshes --stages --save rows.json   # the peak after each stage; every row's figures
+
+Run it on an installed build (``pip install -e .``: kernels ahead of time) and with
+``FORCERIG_JIT=1`` for the two kinds of run; the peaks differ by numba's share.
 
 Models: the 12-triangle unit cube and a 3x1x1 bar (solid: nearly every cell interior; the
 cube gets one joint, so no volume binding, the bar several), and ``homer`` and ``spot`` from
 ../shared/data/meshes when present.
 
 ``--meshes`` rigs twelve meshes of 1k to 2M triangles at the default options (what a user
-runs): ten of ../shared/data/meshes and two made from them by subdivision (each face split in four at its edges' midpoints) (igea x4,
-1.07M; ogre x16, 1.98M). Beside each peak it puts the estimate the check makes before any
-work ("before": every cell interior for voxelising, the interior the volume gives, 32 joints
-assumed) and the one made before the binding (the real interior and joints, and the interior
-of the thin parts refined on finer grids, which the first cannot know); each must bound the
-peak (``UNDER`` otherwise) and stay within 1.3 times it (``HIGH`` otherwise).
+runs): ten of ../shared/data/meshes and two made from them by subdivision (each face split in
+four at its edges' midpoints, in a child process of its own) (igea x4, 1.07M; ogre x16, 1.98M).
+Beside each peak it puts the estimate the check makes before any work ("before": every cell
+interior for voxelising, the interior the volume gives, 32 joints assumed, the refinement's
+budget for a thin model) and the one the pipeline makes before the binding (the real interior
+and joints, and the interior of the thin parts refined on finer grids, which the first cannot
+know); each must bound the peak (``UNDER`` otherwise) and stay within 1.3 times it (``HIGH``
+otherwise). ``--stages`` prints, after each stage, the peak so far and the resident memory.
 """
 
 from __future__ import annotations
@@ -109,6 +117,7 @@ def child(path: str, voxel_size: float) -> None:
 
     from forcerig.io.model import load
     from forcerig.pipeline import rig
+    from forcerig.voxels.memory import ASSUMED_JOINTS, _shape_of, estimate_memory
     from forcerig.voxels.voxelize import voxelize
 
     unlimited = 1 << 50
@@ -117,9 +126,16 @@ def child(path: str, voxel_size: float) -> None:
     after_voxelize = _peak()
     cells, interior = int(np.prod(grid.shape)), grid.n_interior
     del grid
-    result = rig(model, voxel_size=voxel_size, memory_limit=unlimited)
-    print(json.dumps({"cells": cells, "interior": interior, "joints": result.skeleton.n_joints,
-                      "faces": len(model.faces), "vertices": len(model.input_vertices),
+    result = rig(model, voxel_size=voxel_size, memory_limit=unlimited, allow_single_joint=True)
+    joints = result.skeleton.n_joints
+    # The estimates, here: they count what this process holds (its kernels, trimesh).
+    _, _, overlapping = _shape_of(model)
+    sizes = {"faces": len(model.faces), "vertices": len(model.input_vertices),
+             "parts": model.n_parts, "overlapping": overlapping}
+    print(json.dumps({"cells": cells, "interior": interior, "joints": joints,
+                      "vox_estimate": estimate_memory(cells, None, 1, **sizes),
+                      "estimate": estimate_memory(cells, interior, joints, **sizes),
+                      "assumed": estimate_memory(cells, interior, ASSUMED_JOINTS, **sizes),
                       "voxelize_peak": after_voxelize, "peak": _peak()}))
 
 
@@ -275,7 +291,7 @@ def main() -> int:
     if args.meshes:
         return meshes(args.only, args.stages, args.save)
 
-    from forcerig.voxels.memory import ASSUMED_JOINTS, estimate_memory
+    from forcerig.voxels.memory import ASSUMED_JOINTS
 
     folder = tempfile.mkdtemp(prefix="bench_memory_")
     models = {"cube": _solid(folder, "cube", (1, 1, 1)), "bar": _solid(folder, "bar", (3, 1, 1)),
@@ -298,10 +314,7 @@ def main() -> int:
                 under += 1
                 continue
             m = json.loads(run.stdout.strip().splitlines()[-1])
-            sizes_of = (m["faces"], m["vertices"])
-            vox_estimate = estimate_memory(m["cells"], None, 1, *sizes_of)
-            estimate = estimate_memory(m["cells"], m["interior"], m["joints"], *sizes_of)
-            assumed = estimate_memory(m["cells"], m["interior"], ASSUMED_JOINTS, *sizes_of)
+            vox_estimate, estimate, assumed = m["vox_estimate"], m["estimate"], m["assumed"]
             ok = vox_estimate >= m["voxelize_peak"] and estimate >= m["peak"]
             under += not ok
             mib = 2.0 ** 20
@@ -310,6 +323,7 @@ def main() -> int:
                   f"{estimate / mib:8.0f} {assumed / mib:8.0f} {m['peak'] / mib:8.0f}  "
                   f"{'ok' if ok else 'UNDER'} (est/peak {estimate / m['peak']:.2f})",
                   flush=True)
+    shutil.rmtree(folder, ignore_errors=True)
     print("every estimate bounds its peak" if not under else f"{under} estimate(s) UNDER")
     return 1 if under else 0
 

@@ -230,9 +230,9 @@ def test_memory_counts_the_diffusion_only_where_it_runs():
     from forcerig.core.defaults import MAX_DIFFUSED_ENTRIES
     from forcerig.voxels.memory import estimate_memory
 
-    joints = 32
+    joints = 256
     under = MAX_DIFFUSED_ENTRIES // joints
-    # A grid whose binding tables outgrow the force field's (the binding is the peak).
+    # A grid and joints whose binding tables outgrow the skeleton's (the binding is the peak).
     small, large = (estimate_memory(2e6, interior=1e6, joints=joints, faces=2 * v, vertices=v)
                     for v in (under, under + 1))
     # One more vertex costs its mesh bytes; past the cap the diffusion's arrays go.

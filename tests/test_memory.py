@@ -123,9 +123,10 @@ def test_the_later_stages_are_checked_with_the_real_interior_and_joints(cube):
     check_memory(cube, h, int(field_peak) + 1, interior=n, joints=1)
     with pytest.raises(OptionError, match=r"interior voxels\), which needs about"):
         check_memory(cube, h, int(field_peak) - 1, interior=n, joints=1)
-    # More joints, larger binding tables.
-    assert estimate_memory(cells, n, 200) > estimate_memory(cells, n, ASSUMED_JOINTS) \
-        > estimate_memory(cells, n, 2)
+    # More joints, larger binding tables (on a mesh whose binding is the peak).
+    assert estimate_memory(cells, n, 200, 100_000, 2_000_000) \
+        > estimate_memory(cells, n, ASSUMED_JOINTS, 100_000, 2_000_000) \
+        > estimate_memory(cells, n, 2, 100_000, 2_000_000)
 
 
 def test_estimates_grow_with_the_grid_and_stay_finite_as_floats():

@@ -32,20 +32,23 @@ _TRIMESH_BYTES = 35e6
 #: What trimesh's readers keep beside the model, a face.
 _TRIMESH_FACE_BYTES = 60.0
 
-# Voxelising: 12 bytes a cell (masks, labels) and 36 an interior voxel (indices, centres).
-_VOXELIZE_CELL, _VOXELIZE_INTERIOR = 12.0, 36.0
+# Voxelising: 6 bytes a cell (masks) and 84 an interior voxel (labels, indices, centres, the
+# crossing counts' work arrays).
+_VOXELIZE_CELL, _VOXELIZE_INTERIOR = 6.0, 84.0
 
-# The force field and skeleton: 24 a cell and 150 an interior voxel (field vectors,
-# magnitudes, thinning order, candidate tables); the cast's block of point-direction pairs
+# The force field: 30 a cell and 160 an interior voxel (the grid's index, field vectors,
+# magnitudes, shortest hits); the cast's block of point-direction pairs
 # (field.force.PAIRS_PER_BLOCK, at most 2**22: their distances, ray starts and hits, and
 # the Embree threads' buffers) adds a fixed part and 12 bytes a pair, the rays of an interior
 # voxel being DEFAULT_N_RAYS directions.
-_FIELD_CELL, _FIELD_INTERIOR = 24.0, 150.0
+_FIELD_CELL, _FIELD_INTERIOR = 30.0, 160.0
 _RAYS_BYTES, _RAY_PAIR_BYTES, _RAY_PAIRS_MAX = 16e6, 12.0, float(2**22)
 
-# The skeleton's test of bones running outside the mesh builds a winding-number tree over the
-# surface (forcerig.geometry.winding.winding_tree): 160 bytes a face while it lasts.
-_TREE_FACE_BYTES = 200.0
+# The skeleton of more than one joint, beside the field: the thinning's order and queues,
+# the candidates' tables and the distance to the surface, 1100 bytes an interior voxel; its
+# test of bones running outside the mesh builds a winding-number tree over the surface
+# (forcerig.geometry.winding.winding_tree), 200 bytes a face while it lasts.
+_SKELETON_INTERIOR, _TREE_FACE_BYTES = 1100.0, 200.0
 
 # Binding by volume distance keeps the field and grid and adds a node table (8 a cell), a
 # 26-neighbour table (104 an interior voxel), the nearest-source lists (16 a candidate joint)
@@ -162,7 +165,7 @@ def estimate_memory(cells, interior=None, joints=ASSUMED_JOINTS, faces=0, vertic
         field = _FIELD_CELL * cells + _FIELD_INTERIOR * n
         peaks.append(parted + field + rays + refined)
         if joints > 1:  # one joint takes every vertex whole: no bones to test, no tables
-            peaks.append(mesh + field + _TREE_FACE_BYTES * faces)
+            peaks.append(mesh + field + _SKELETON_INTERIOR * n + _TREE_FACE_BYTES * faces)
             peaks.append(mesh + _BIND_CELL * cells + n * (
                 _BIND_INTERIOR + _BIND_PER_CANDIDATE * candidates + _BIND_PER_JOINT * joints)
                 + vertices * joints * (_BIND_VERTEX_JOINT if vertices * joints
