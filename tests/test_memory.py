@@ -202,3 +202,32 @@ def test_the_mesh_terms_let_a_two_million_triangle_mesh_fit_the_default_budget()
 def test_refined_thin_parts_count_in_the_estimate():
     assert estimate_memory(1e5, 1e4, 20, 1000, 500, refined_interior=4e4) \
         - estimate_memory(1e5, 1e4, 20, 1000, 500) == pytest.approx(2500.0 * 4e4, rel=0.5)
+
+
+def test_the_estimate_s_mirrors_of_other_modules_limits_agree_with_them():
+    """memory.py sits below the field and beside the refinement: it repeats their limits."""
+    from forcerig.core.defaults import DEFAULT_N_RAYS
+    from forcerig.field import buried, force
+    from forcerig.voxels import refine
+
+    assert memory._RAY_PAIRS_MAX == force.PAIRS_PER_BLOCK
+    assert memory._BURIED_RAYS_MAX == buried.BURIED_RAYS_PER_PASS
+    assert (memory._REFINED_SHARE, memory._REGION_CELLS) == (refine.MAX_REFINED_SHARE,
+                                                             refine.MAX_REGION_CELLS)
+    assert memory.DEFAULT_N_RAYS == DEFAULT_N_RAYS
+
+
+def test_a_thin_model_counts_the_refinement_budget_before_it_is_refined():
+    """A plate 1/100 thick (mean thickness about 1.3 voxels at 1/64) is thin; a cube is not."""
+    plate = forcerig.load(([(x, y, z) for x, y, z in np.array(CUBE_VERTICES) * [1, 1, 0.01]],
+                           CUBE_FACES), source="plate.obj")
+    cube = forcerig.load((CUBE_VERTICES, CUBE_FACES), source="cube.obj")
+    h = 1 / 64
+    for model, thin in ((plate, True), (cube, False)):
+        n = 1000
+        unknown = _needed(model, h, n, ASSUMED_JOINTS)[2]
+        refined = _needed(model, h, n, ASSUMED_JOINTS, refined_interior=0)[2]
+        cells = float(np.prod(_grid_counts(model, h)[1]))
+        budget = memory._REFINED_BUDGET_CELL * max(memory._REFINED_SHARE * cells,
+                                                   memory._REGION_CELLS)
+        assert unknown - refined == (pytest.approx(budget, rel=0.05) if thin else 0.0)
