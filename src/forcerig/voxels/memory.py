@@ -25,7 +25,7 @@ MAX_GRID_CELLS = 2**31 - 1
 # and on grids of 0.06M to 16M cells (the voxel sweep); figures in benchmarks/RESULTS.md.
 # The interpreter with numpy, scipy, forcerig and its kernels built ahead of time holds the
 # base; numba's JIT (its compiler and the cached kernels it loads) adds its own; so does
-# trimesh where it read the mesh (the plain-OBJ scanner needs none).
+# trimesh once imported (every reader but the plain-OBJ scanner uses it).
 _BASE_BYTES = 92e6
 _JIT_BYTES = 118e6
 _TRIMESH_BYTES = 35e6
@@ -44,10 +44,11 @@ _VOXELIZE_CELL, _VOXELIZE_INTERIOR = 6.0, 84.0
 _FIELD_CELL, _FIELD_INTERIOR = 30.0, 160.0
 _RAYS_BYTES, _RAY_PAIR_BYTES, _RAY_PAIRS_MAX = 16e6, 12.0, float(2**22)
 
-# The skeleton of more than one joint, beside the field: the thinning's order and queues,
-# the candidates' tables and the distance to the surface, 1100 bytes an interior voxel; its
-# test of bones running outside the mesh builds a winding-number tree over the surface
-# (forcerig.geometry.winding.winding_tree), 200 bytes a face while it lasts.
+# A skeleton of more than one joint, beside the field: on fine grids its stages and the body
+# stage after them (forcerig.body: plan, placement, names) peak at 800-1000 bytes an interior
+# voxel (measured), 1100 counted; its test of bones running outside the mesh builds a
+# winding-number tree over the surface (forcerig.geometry.winding.winding_tree), 200 bytes a
+# face while it lasts. A single joint skips both.
 _SKELETON_INTERIOR, _TREE_FACE_BYTES = 1100.0, 200.0
 
 # Binding by volume distance keeps the field and grid and adds a node table (8 a cell), a
