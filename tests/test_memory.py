@@ -15,8 +15,9 @@ from forcerig.cli import main
 from forcerig.core.errors import OptionError
 from forcerig.core.defaults import DEFAULT_MEMORY_LIMIT
 from forcerig.core.options import parse_memory_limit
-from forcerig.voxels.memory import (ASSUMED_JOINTS, MAX_GRID_CELLS, _grid_counts, check_memory,
-                                  check_voxel_size, estimate_memory)
+from forcerig.voxels import memory
+from forcerig.voxels.memory import (ASSUMED_JOINTS, MAX_GRID_CELLS, _grid_counts, _needed,
+                                  check_memory, check_voxel_size, estimate_memory, format_bytes)
 from forcerig.voxels.voxelize import voxelize
 
 
@@ -114,8 +115,12 @@ def test_a_budget_below_the_interpreter_s_own_needs_says_so(cube):
     with pytest.raises(OptionError) as info:
         forcerig.rig((CUBE_VERTICES, CUBE_FACES), memory_limit="1MiB")
     message = str(info.value)
-    assert "no voxel size fits in 1 MiB for this mesh (it needs about 291 MiB at any voxel " \
-           "size); raise the limit with memory_limit, e.g. to 1GiB" in message
+    # What the largest voxel size needs: the interpreter and its libraries in this process
+    # (the JIT's numba or the ahead-of-time kernels, trimesh), a few MiB for the cube.
+    least = _needed(cube, 0.5, None, ASSUMED_JOINTS)[2]
+    assert memory._BASE_BYTES < least < 2**30
+    assert f"no voxel size fits in 1 MiB for this mesh (it needs about {format_bytes(least)} " \
+           "at any voxel size); raise the limit with memory_limit, e.g. to 1GiB" in message
 
 
 def test_the_later_stages_are_checked_with_the_real_interior_and_joints(cube):
@@ -126,9 +131,10 @@ def test_the_later_stages_are_checked_with_the_real_interior_and_joints(cube):
     check_memory(cube, h, int(field_peak) + 1, interior=n, joints=1)
     with pytest.raises(OptionError, match=r"interior voxels\), which needs about"):
         check_memory(cube, h, int(field_peak) - 1, interior=n, joints=1)
-    # More joints, larger binding tables.
-    assert estimate_memory(cells, n, 200) > estimate_memory(cells, n, ASSUMED_JOINTS) \
-        > estimate_memory(cells, n, 2)
+    # More joints, larger binding tables (on a mesh whose binding is the peak).
+    assert estimate_memory(cells, n, 200, 100_000, 2_000_000) \
+        > estimate_memory(cells, n, ASSUMED_JOINTS, 100_000, 2_000_000) \
+        > estimate_memory(cells, n, 2, 100_000, 2_000_000)
 
 
 def test_estimates_grow_with_the_grid_and_stay_finite_as_floats():
@@ -196,10 +202,40 @@ def test_the_mesh_terms_let_a_two_million_triangle_mesh_fit_the_default_budget()
     before = estimate_memory(cells, 0.3 * cells, ASSUMED_JOINTS, faces=2_000_000,
                              vertices=1_000_000)
     assert before < DEFAULT_MEMORY_LIMIT
-    # Above the diffusion's size the weighting's (vertices x joints) arrays still count.
-    assert estimate_memory(cells, 0.3 * cells, 40, 2_000_000, 1_000_000) > before
+    # Above the diffusion's size the weighting's (vertices x joints) table still counts, once
+    # it outgrows the skeleton's winding-number tree over the faces.
+    assert estimate_memory(cells, 0.3 * cells, 80, 2_000_000, 1_000_000) > before
 
 
 def test_refined_thin_parts_count_in_the_estimate():
     assert estimate_memory(1e5, 1e4, 20, 1000, 500, refined_interior=4e4) \
         - estimate_memory(1e5, 1e4, 20, 1000, 500) == pytest.approx(2500.0 * 4e4, rel=0.5)
+
+
+def test_the_estimate_s_mirrors_of_other_modules_limits_agree_with_them():
+    """memory.py sits below the field and beside the refinement: it repeats their limits."""
+    from forcerig.core.defaults import DEFAULT_N_RAYS
+    from forcerig.field import buried, force
+    from forcerig.voxels import refine
+
+    assert memory._RAY_PAIRS_MAX == force.PAIRS_PER_BLOCK
+    assert memory._BURIED_RAYS_MAX == buried.BURIED_RAYS_PER_PASS
+    assert (memory._REFINED_SHARE, memory._REGION_CELLS) == (refine.MAX_REFINED_SHARE,
+                                                             refine.MAX_REGION_CELLS)
+    assert memory.DEFAULT_N_RAYS == DEFAULT_N_RAYS
+
+
+def test_a_thin_model_counts_the_refinement_budget_before_it_is_refined():
+    """A plate 1/100 thick (mean thickness about 1.3 voxels at 1/64) is thin; a cube is not."""
+    plate = forcerig.load(([(x, y, z) for x, y, z in np.array(CUBE_VERTICES) * [1, 1, 0.01]],
+                           CUBE_FACES), source="plate.obj")
+    cube = forcerig.load((CUBE_VERTICES, CUBE_FACES), source="cube.obj")
+    h = 1 / 64
+    for model, thin in ((plate, True), (cube, False)):
+        n = 1000
+        unknown = _needed(model, h, n, ASSUMED_JOINTS)[2]
+        refined = _needed(model, h, n, ASSUMED_JOINTS, refined_interior=0)[2]
+        cells = float(np.prod(_grid_counts(model, h)[1]))
+        budget = memory._REFINED_BUDGET_CELL * max(memory._REFINED_SHARE * cells,
+                                                   memory._REGION_CELLS)
+        assert unknown - refined == (pytest.approx(budget, rel=0.05) if thin else 0.0)
